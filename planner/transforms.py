@@ -1,0 +1,101 @@
+"""Rigid transforms as 4x4 homogeneous matrices.
+
+Convention used throughout palmgrasp: ``T_a_b`` is the pose of frame ``b`` expressed in
+frame ``a``, so a point ``p_b`` in ``b`` maps to ``p_a = T_a_b @ [p_b, 1]``. Rotations
+are ``T[:3, :3]`` and translations ``T[:3, 3]`` in metres. A palm's frame has its origin
+at the palm centre and its z axis along the palm normal, pointing towards the object.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import InputError
+
+RIGID_TOLERANCE = 1e-6
+"""Largest deviation from orthonormality / det = 1 / last row [0, 0, 0, 1] accepted."""
+
+
+def as_transform(value: object, field: str, *, tolerance: float = RIGID_TOLERANCE) -> np.ndarray:
+    """Validate ``value`` as a rigid transform and return it as a float 4x4 array.
+
+    Args:
+        value: Anything ``numpy.asarray`` turns into a 4x4 array.
+        field: Argument name used in the error message.
+        tolerance: Accepted deviation of ``R^T R`` from identity, of ``det R`` from 1
+            and of the last row from ``[0, 0, 0, 1]``.
+
+    Returns:
+        A new ``(4, 4)`` float64 array.
+
+    Raises:
+        InputError: If the shape is not (4, 4), an entry is not finite, or the matrix is
+            not a rigid transform within ``tolerance``.
+    """
+    try:
+        T = np.array(value, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InputError(field, f"expected a 4x4 numeric matrix, got {type(value).__name__}") from e
+    if T.shape != (4, 4):
+        raise InputError(field, f"expected shape (4, 4), got {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise InputError(field, "entries must be finite (got NaN or inf)")
+    R = T[:3, :3]
+    orth_err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    if orth_err > tolerance:
+        raise InputError(field, f"rotation part is not orthonormal (max |R^T R - I| = {orth_err:.3g}, "
+                                f"tolerance {tolerance:g})")
+    det = float(np.linalg.det(R))
+    if abs(det - 1.0) > tolerance:
+        raise InputError(field, f"rotation part has det {det:.6g}, expected +1 (a reflection is not a pose)")
+    row_err = float(np.max(np.abs(T[3] - [0.0, 0.0, 0.0, 1.0])))
+    if row_err > tolerance:
+        raise InputError(field, f"last row must be [0, 0, 0, 1], got {T[3].tolist()}")
+    return T
+
+
+def make_transform(rotation: np.ndarray | None = None, translation: object = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """Build a 4x4 transform from a 3x3 rotation (identity if None) and a translation [m]."""
+    T = np.eye(4)
+    if rotation is not None:
+        T[:3, :3] = rotation
+    T[:3, 3] = np.asarray(translation, dtype=float)
+    return T
+
+
+def inverse(T: np.ndarray) -> np.ndarray:
+    """Inverse of a rigid transform, without a general matrix inverse."""
+    R = T[:3, :3]
+    out = np.eye(4)
+    out[:3, :3] = R.T
+    out[:3, 3] = -R.T @ T[:3, 3]
+    return out
+
+
+def rot_x(angle_rad: float) -> np.ndarray:
+    """Rotation matrix about x by ``angle_rad``."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle_rad: float) -> np.ndarray:
+    """Rotation matrix about y by ``angle_rad``."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle_rad: float) -> np.ndarray:
+    """Rotation matrix about z by ``angle_rad``."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rpy_to_matrix(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """URDF convention: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
+    return rot_z(yaw_rad) @ rot_y(pitch_rad) @ rot_x(roll_rad)
+
+
+def pose_from_xyz_rpy(xyz: object, rpy: object = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """4x4 transform from a translation [m] and URDF roll-pitch-yaw angles [rad]."""
+    r, p, y = (float(v) for v in rpy)
+    return make_transform(rpy_to_matrix(r, p, y), xyz)
