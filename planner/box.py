@@ -1,0 +1,118 @@
+"""The object's bounding box and its six faces.
+
+A box is given by its edge lengths along its own axes [m] and the 4x4 pose of its centre
+in the robot setup's world frame, ``T_world_box``. Its faces are named by the outward
+box axis they face: ``"+x"``, ``"-x"``, ``"+y"``, ``"-y"``, ``"+z"``, ``"-z"``.
+
+Each face has a frame ``T_world_face`` with its origin at the face centre and its z axis
+along the face's *inward* normal, i.e. the direction a palm on that face must point
+(a palm's z axis points towards the object). Its x and y axes span the face and
+``half_extents`` are the face's half-lengths along them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import InputError
+from .transforms import as_transform
+from .validation import as_positive
+
+FACE_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
+"""Names of a box's faces, by the outward box axis they face."""
+
+FACE_PAIRS = (("+x", "-x"), ("+y", "-y"), ("+z", "-z"))
+"""The three pairs of opposite faces."""
+
+
+@dataclass(frozen=True)
+class Face:
+    """One face of a box.
+
+    Attributes:
+        name: ``"+x"`` ... ``"-z"``.
+        T_world_face: 4x4 pose of the face frame (origin at the face centre, z = inward normal).
+        half_extents: Half-lengths [m] of the face along its frame's x and y axes.
+        width: Distance [m] to the opposite face (the box size along the face's normal).
+    """
+
+    name: str
+    T_world_face: np.ndarray
+    half_extents: tuple[float, float]
+    width: float
+
+
+@dataclass(frozen=True)
+class Box:
+    """An object's bounding box.
+
+    Args:
+        size: Edge lengths ``(sx, sy, sz)`` [m] along the box's own x, y, z axes, each > 0.
+        pose: 4x4 pose of the box centre in the world frame (``T_world_box``); identity
+            when omitted.
+
+    Raises:
+        InputError: If a size is not finite and > 0, or ``pose`` is not a rigid transform.
+    """
+
+    size: tuple[float, float, float]
+    pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self) -> None:
+        try:
+            values = [float(v) for v in np.asarray(self.size, dtype=float).reshape(-1)]
+        except (TypeError, ValueError) as e:
+            raise InputError("size", f"expected three lengths in metres, got {self.size!r}") from e
+        if len(values) != 3:
+            raise InputError("size", f"expected three lengths (sx, sy, sz) in metres, got {len(values)} values")
+        sizes = tuple(as_positive(v, f"size[{i}]", unit="m") for i, v in enumerate(values))
+        object.__setattr__(self, "size", sizes)
+        pose = as_transform(self.pose, "pose")
+        pose.setflags(write=False)
+        object.__setattr__(self, "pose", pose)
+
+    @property
+    def half_size(self) -> np.ndarray:
+        """Half edge lengths [m]."""
+        return 0.5 * np.asarray(self.size)
+
+    def face(self, name: str) -> Face:
+        """The face called ``name`` (one of :data:`FACE_NAMES`).
+
+        Raises:
+            InputError: If ``name`` is not a face name.
+        """
+        if name not in FACE_NAMES:
+            raise InputError("face", f"unknown face {name!r}; valid faces: {', '.join(FACE_NAMES)}")
+        axis = "xyz".index(name[1])
+        sign = 1.0 if name[0] == "+" else -1.0
+        outward = np.zeros(3)
+        outward[axis] = sign
+        # Face frame in box coordinates: z = inward normal, x and y along the other two box axes,
+        # ordered so that the frame is right-handed.
+        z = -outward
+        u, v = (axis + 1) % 3, (axis + 2) % 3
+        x = np.zeros(3)
+        x[u] = 1.0
+        y = np.cross(z, x)
+        R_box_face = np.column_stack([x, y, z])
+        T_box_face = np.eye(4)
+        T_box_face[:3, :3] = R_box_face
+        T_box_face[:3, 3] = self.half_size[axis] * outward
+        half = self.half_size
+        return Face(
+            name=name,
+            T_world_face=self.pose @ T_box_face,
+            half_extents=(float(half[u]), float(half[v])),
+            width=float(self.size[axis]),
+        )
+
+    def faces(self) -> tuple[Face, ...]:
+        """All six faces, in the order of :data:`FACE_NAMES`."""
+        return tuple(self.face(n) for n in FACE_NAMES)
+
+    def to_dict(self) -> dict:
+        """Plain JSON types: ``{"size": [...], "pose": 4x4 nested list}``."""
+        return {"size": list(self.size), "pose": self.pose.tolist()}
