@@ -130,11 +130,9 @@ def _motion_subspace_axis(model: pin.Model, joint_id: int, angular: bool) -> np.
 def _mimic_motion(model: pin.Model, joint_id: int) -> _JointMotion:
     """Identify a mimic joint's motion by probing pinocchio's own ``calc``."""
     mimic = model.joints[joint_id].extract()
-    primary_ids = [int(p) for s, p in zip(model.mimicking_joints, model.mimicked_joints, strict=True)
-                   if int(s) == joint_id]
-    if len(primary_ids) != 1:
-        raise _unsupported(model, joint_id, "its primary joint cannot be identified")
-    primary = model.joints[primary_ids[0]]
+    # A mimic joint owns no coordinates: its idx_q/idx_v are those of its primary joint.
+    primary = next(model.joints[j] for j in range(1, model.njoints)
+                   if model.joints[j].nv > 0 and model.joints[j].idx_v == mimic.idx_v)
     if primary.nq != 1 or primary.nv != 1:
         raise _unsupported(model, joint_id, "it mimics a joint that is not a 1-DOF bounded joint")
     scaling, offset = float(mimic.scaling), float(mimic.offset)
