@@ -1,0 +1,161 @@
+"""Benchmark: palm poses through the CasADi kinematics vs pinocchio's own FK.
+
+Run ``python -m planner.benchmarks.kinematics`` (``--repeat``/``--number`` to change
+the sampling). For each built-in setup it prints medians of:
+
+- the one-time costs: ``load_robot`` without visuals in a fresh (cold) subprocess, the
+  imports of that subprocess, and ``build_frame_kinematics`` for the two palm frames;
+- one numeric evaluation of both palm poses [us], by
+  - the baseline: ``pin.framesForwardKinematics`` + reading the two ``data.oMf[fid]``
+    as 4x4 arrays (same process; ``q`` given, so no conversion is timed),
+  - pinocchio's cheaper path ``forwardKinematics`` + two ``updateFramePlacement``
+    (for reference),
+  - the CasADi Function: ``f(theta)`` (returns DM), ``f(theta)`` converted to numpy,
+    ``f.call([theta])``, and :class:`planner.kinematics.FramePoseEvaluator`
+    (``Function.buffer()``), whose ratio to the baseline is the one the target
+    (<= 3x) applies to.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import timeit
+
+import numpy as np
+
+from planner.kinematics import FramePoseEvaluator, build_frame_kinematics, configuration_from_angles
+
+SETUPS = ("baxter", "dual_ur5", "dual_panda")
+
+_COLD_LOAD = """
+import time
+t0 = time.perf_counter()
+import planner.robot_model as rm
+t1 = time.perf_counter()
+rm.load_robot({name!r}, visuals=False)
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
+
+
+def _cold_load(name: str, runs: int) -> tuple[float, float]:
+    """Median (import time, load_robot time) [s] over ``runs`` fresh interpreters."""
+    imports, loads = [], []
+    for _ in range(runs):
+        out = subprocess.run([sys.executable, "-c", _COLD_LOAD.format(name=name)], check=True,
+                             capture_output=True, text=True).stdout.split()
+        imports.append(float(out[-2]))
+        loads.append(float(out[-1]))
+    return statistics.median(imports), statistics.median(loads)
+
+
+def _median_us(fn, number: int, repeat: int) -> float:
+    times = timeit.repeat(fn, number=number, repeat=repeat)
+    return statistics.median(times) / number * 1e6
+
+
+def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: int) -> dict[str, float]:
+    import pinocchio as pin
+
+    from planner.robot_model import load_robot
+
+    robot = load_robot(name, visuals=False)
+    model = robot.model
+    fids = [robot.palm_frame_ids[arm] for arm in robot.arms]
+    f0, f1 = fids
+
+    build_s = statistics.median(
+        timeit.repeat(lambda: build_frame_kinematics(model, fids), number=1, repeat=5))
+    f = build_frame_kinematics(model, fids)
+    evaluate = FramePoseEvaluator(f)
+
+    rng = np.random.default_rng(seed)
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    theta = rng.uniform(lower, upper)
+    q = configuration_from_angles(model, theta)
+    data = model.createData()
+
+    def pinocchio_frames():
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[f0].homogeneous, data.oMf[f1].homogeneous
+
+    def pinocchio_two_frames():
+        pin.forwardKinematics(model, data, q)
+        return pin.updateFramePlacement(model, data, f0).homogeneous, \
+            pin.updateFramePlacement(model, data, f1).homogeneous
+
+    def casadi_call():
+        return f(theta)
+
+    def casadi_call_numpy():
+        T0, T1 = f(theta)
+        return np.asarray(T0), np.asarray(T1)
+
+    def casadi_function_call():
+        return f.call([theta])
+
+    def casadi_buffer():
+        return evaluate(theta)
+
+    # The benchmark measures the right thing: both paths give the same poses.
+    for T_cas, T_pin in zip(casadi_buffer(), pinocchio_frames(), strict=True):
+        err = float(np.abs(T_cas - T_pin).max())
+        if err > 1e-12:
+            raise RuntimeError(f"{name}: CasADi and pinocchio palm poses differ by {err:.3g}")
+
+    result = {
+        "nv": model.nv,
+        "instructions": f.n_instructions(),
+        "build_ms": build_s * 1e3,
+        "pin_frames_us": _median_us(pinocchio_frames, number, repeat),
+        "pin_two_frames_us": _median_us(pinocchio_two_frames, number, repeat),
+        "ca_call_us": _median_us(casadi_call, number, repeat),
+        "ca_call_numpy_us": _median_us(casadi_call_numpy, number, repeat),
+        "ca_function_call_us": _median_us(casadi_function_call, number, repeat),
+        "ca_buffer_us": _median_us(casadi_buffer, number, repeat),
+    }
+    result["import_s"], result["load_s"] = _cold_load(name, cold_runs)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print the table; returns 0."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--number", type=int, default=2000, help="calls per timing sample")
+    parser.add_argument("--repeat", type=int, default=9, help="timing samples (median reported)")
+    parser.add_argument("--cold-runs", type=int, default=3, help="fresh subprocesses for the cold load")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("setups", nargs="*", default=list(SETUPS))
+    args = parser.parse_args(argv)
+
+    rows = {name: _bench_setup(name, number=args.number, repeat=args.repeat, cold_runs=args.cold_runs,
+                               seed=args.seed) for name in args.setups}
+
+    print(f"Palm poses (both palms, one evaluation), medians of {args.repeat} x {args.number} calls [us]; "
+          "ratio = / pinocchio framesForwardKinematics (baseline)")
+    header = (f"{'setup':<11} {'nv':>3} {'SX ops':>6} {'pin fFK':>8} {'pin FK+2':>8} {'f(x)':>8} "
+              f"{'f(x)->np':>8} {'f.call':>8} {'buffer':>8} {'ratio':>6}")
+    print(header)
+    print("-" * len(header))
+    for name, r in rows.items():
+        print(f"{name:<11} {r['nv']:>3} {r['instructions']:>6} {r['pin_frames_us']:>8.2f} "
+              f"{r['pin_two_frames_us']:>8.2f} {r['ca_call_us']:>8.2f} {r['ca_call_numpy_us']:>8.2f} "
+              f"{r['ca_function_call_us']:>8.2f} {r['ca_buffer_us']:>8.2f} "
+              f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f}")
+    print()
+    print(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
+          "their imports, build_frame_kinematics (5 builds)")
+    header = f"{'setup':<11} {'imports [s]':>11} {'load [s]':>9} {'build [ms]':>10}"
+    print(header)
+    print("-" * len(header))
+    for name, r in rows.items():
+        print(f"{name:<11} {r['import_s']:>11.3f} {r['load_s']:>9.3f} {r['build_ms']:>10.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
