@@ -23,6 +23,7 @@ import statistics
 import subprocess
 import sys
 import timeit
+from pathlib import Path
 
 import numpy as np
 
@@ -52,9 +53,17 @@ def _cold_load(name: str, runs: int) -> tuple[float, float]:
     return statistics.median(imports), statistics.median(loads)
 
 
-def _median_us(fn, number: int, repeat: int) -> float:
-    times = timeit.repeat(fn, number=number, repeat=repeat)
-    return statistics.median(times) / number * 1e6
+def _median_us(fns: dict, number: int, repeat: int) -> dict[str, float]:
+    """Median time per call [us] of each function, sampled in interleaved rounds.
+
+    Interleaving puts every method under the same background load (the machine is
+    shared), so the ratios are fairer than timing one method after the other.
+    """
+    samples: dict[str, list[float]] = {key: [] for key in fns}
+    for _ in range(repeat):
+        for key, fn in fns.items():
+            samples[key].append(timeit.timeit(fn, number=number) / number * 1e6)
+    return {key: statistics.median(values) for key, values in samples.items()}
 
 
 def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: int) -> dict[str, float]:
@@ -111,15 +120,21 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         "nv": model.nv,
         "instructions": f.n_instructions(),
         "build_ms": build_s * 1e3,
-        "pin_frames_us": _median_us(pinocchio_frames, number, repeat),
-        "pin_two_frames_us": _median_us(pinocchio_two_frames, number, repeat),
-        "ca_call_us": _median_us(casadi_call, number, repeat),
-        "ca_call_numpy_us": _median_us(casadi_call_numpy, number, repeat),
-        "ca_function_call_us": _median_us(casadi_function_call, number, repeat),
-        "ca_buffer_us": _median_us(casadi_buffer, number, repeat),
     }
+    result.update(_median_us({
+        "pin_frames_us": pinocchio_frames,
+        "pin_two_frames_us": pinocchio_two_frames,
+        "ca_call_us": casadi_call,
+        "ca_call_numpy_us": casadi_call_numpy,
+        "ca_function_call_us": casadi_function_call,
+        "ca_buffer_us": casadi_buffer,
+    }, number, repeat))
     result["import_s"], result["load_s"] = _cold_load(name, cold_runs)
     return result
+
+
+def _label(name: str) -> str:
+    return Path(name).stem if name.endswith(".toml") else name
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,16 +151,19 @@ def main(argv: list[str] | None = None) -> int:
                                seed=args.seed) for name in args.setups}
 
     print(f"Palm poses (both palms, one evaluation), medians of {args.repeat} x {args.number} calls [us]; "
-          "ratio = / pinocchio framesForwardKinematics (baseline)")
+          "ratio = buffer / pinocchio framesForwardKinematics (baseline); "
+          "vs FK+2 = buffer / (forwardKinematics + 2 updateFramePlacement)")
     header = (f"{'setup':<11} {'nv':>3} {'SX ops':>6} {'pin fFK':>8} {'pin FK+2':>8} {'f(x)':>8} "
-              f"{'f(x)->np':>8} {'f.call':>8} {'buffer':>8} {'ratio':>6}")
+              f"{'f(x)->np':>8} {'f.call':>8} {'buffer':>8} {'ratio':>6} {'vs FK+2':>7}")
     print(header)
     print("-" * len(header))
     for name, r in rows.items():
+        name = _label(name)
         print(f"{name:<11} {r['nv']:>3} {r['instructions']:>6} {r['pin_frames_us']:>8.2f} "
               f"{r['pin_two_frames_us']:>8.2f} {r['ca_call_us']:>8.2f} {r['ca_call_numpy_us']:>8.2f} "
               f"{r['ca_function_call_us']:>8.2f} {r['ca_buffer_us']:>8.2f} "
-              f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f}")
+              f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f} "
+              f"{r['ca_buffer_us'] / r['pin_two_frames_us']:>7.2f}")
     print()
     print(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
           "their imports, build_frame_kinematics (5 builds)")
@@ -153,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     print(header)
     print("-" * len(header))
     for name, r in rows.items():
+        name = _label(name)
         print(f"{name:<11} {r['import_s']:>11.3f} {r['load_s']:>9.3f} {r['build_ms']:>10.2f}")
     return 0
 
