@@ -1,0 +1,558 @@
+"""Pinocchio models of the two-arm robot setups, with a palm frame and palm disk per arm.
+
+:func:`load_robot` turns a :class:`~planner.robot_setup.RobotSetup` into a
+:class:`RobotModel`:
+
+1. each URDF copy is parsed by pinocchio (model + collision geometry, + visual geometry
+   on request; ``package://`` meshes resolve through example-robot-data's data folder);
+2. the names in the setup are checked against the URDF (unknown joints and frames are
+   reported with candidates), and every movable joint must be an arm joint or locked;
+3. in a two-copy setup every joint, frame and geometry name gets the arm's prefix, and
+   the copies are appended to one model, each at its base placement in the world;
+4. the model is reduced to the arm joints (``pin.buildReducedModel``, the other joints
+   fixed at their locked values), so the joint vector holds exactly the planner's
+   variables: ``model.joints[1:]`` are both arms' joints in pinocchio's depth-first order;
+5. a frame ``"<arm>_palm"`` (``OP_FRAME``) is added on each palm's parent frame with the
+   mount transform, the links the palm replaces leave the geometry models, and the palm
+   disk joins them: a ``coal.Cylinder`` of the palm's radius and thickness whose contact
+   face is the palm frame's ``z = 0`` plane, body behind it (``z`` in ``[-thickness, 0]``).
+
+Joint vector ``theta``: one coordinate per DOF (length ``model.nv``, ordered by
+``idx_v``) -- an angle [rad] for revolute joints, continuous ones included, or a
+displacement [m] for prismatic joints; :meth:`RobotModel.configuration` converts it to
+pinocchio's ``q`` (see :mod:`planner.kinematics`). World frame = the setup's world
+(for a one-URDF setup, the URDF root link placed at ``base``).
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import os
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import InputError, RobotError
+from .kinematics import build_frame_kinematics, configuration_from_angles, supported_joint_types
+from .robot_setup import (
+    ArmSetup,
+    RobotSetup,
+    UrdfSource,
+    example_robot_data_dir,
+    load_setup,
+    resolve_setup_file,
+)
+
+__all__ = ["PALM_COLOR", "RobotModel", "clear_cache", "load_robot", "palm_frame_name"]
+
+PALM_COLOR = np.array([0.85, 0.55, 0.2, 1.0])
+"""RGBA colour of the palm disks in the visual model."""
+
+_LIMIT_INF = 1e300  # pinocchio stores "no limit" as +-max double; treat as unbounded
+_UNBOUNDED_TYPES = (
+    "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
+)
+_CACHE: dict[tuple[Path, bool], RobotModel] = {}
+_CACHE_LOCK = threading.Lock()
+
+
+def palm_frame_name(arm: str) -> str:
+    """Name of the palm frame (and palm geometry) of ``arm``: ``"<arm>_palm"``."""
+    return f"{arm}_palm"
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A two-arm robot with palms, ready for kinematics and collision queries.
+
+    Attributes:
+        setup: The setup it was built from.
+        model: Pinocchio model of the whole setup reduced to both arms' joints, with a
+            frame ``"<arm>_palm"`` per arm.
+        collision_model: Collision geometry: the URDF's, less the links the palms
+            replace, plus a palm disk ``"<arm>_palm"`` per arm. No collision pairs are
+            registered (the caller chooses them).
+        visual_model: Visual geometry the same way (mesh paths resolved), or None when
+            loaded without ``visuals=True``.
+        arms: The two arm names, e.g. ``("left", "right")``.
+        joint_names: Names of ``model.joints[1:]`` (the URDF's, prefixed in two-copy setups).
+        arm_joint_indices: Per arm, the indices in the joint vector of the arm's joints,
+            in the order of the setup's ``joints`` list.
+        palm_frame_ids: Per arm, the pinocchio frame id of the palm frame.
+        palm_parent_frames: Per arm, the model frame (URDF link, prefixed) carrying the palm.
+        T_parent_palm: Per arm, the mount transform (4, 4).
+        lower: (nv,) lower joint limits [rad] / [m]; -inf for continuous joints.
+        upper: (nv,) upper joint limits [rad] / [m]; +inf for continuous joints.
+        rest: (nv,) rest posture [rad] / [m].
+    """
+
+    setup: RobotSetup
+    model: pin.Model
+    collision_model: pin.GeometryModel
+    visual_model: pin.GeometryModel | None
+    arms: tuple[str, str]
+    joint_names: tuple[str, ...]
+    arm_joint_indices: dict[str, np.ndarray]
+    palm_frame_ids: dict[str, int]
+    palm_parent_frames: dict[str, str]
+    T_parent_palm: dict[str, np.ndarray]
+    lower: np.ndarray
+    upper: np.ndarray
+    rest: np.ndarray
+
+    @property
+    def nv(self) -> int:
+        """Length of the joint vector (number of degrees of freedom of both arms)."""
+        return int(self.model.nv)
+
+    def configuration(self, theta) -> np.ndarray:
+        """Pinocchio configuration ``q`` (``model.nq``) of the joint vector ``theta`` (``nv``).
+
+        Differs from ``theta`` only for continuous joints, which take ``(cos, sin)``.
+
+        Raises:
+            InputError: ``theta`` has the wrong length or non-finite values.
+        """
+        return configuration_from_angles(self.model, theta)
+
+    def joint_vector(self, q_by_arm: dict[str, np.ndarray]) -> np.ndarray:
+        """Assemble the full joint vector from one vector per arm.
+
+        Args:
+            q_by_arm: ``{arm: values}`` for both arms, each in the order of the arm's
+                setup ``joints`` [rad] / [m].
+
+        Raises:
+            InputError: A missing or unknown arm, or a vector of the wrong length.
+        """
+        if not isinstance(q_by_arm, dict) or set(q_by_arm) != set(self.arms):
+            got = sorted(q_by_arm) if isinstance(q_by_arm, dict) else type(q_by_arm).__name__
+            raise InputError("q_by_arm", f"expected a dict with exactly the arms {list(self.arms)}, "
+                                         f"got {got}")
+        theta = np.zeros(self.nv)
+        for arm in self.arms:
+            idx = self.arm_joint_indices[arm]
+            theta[idx] = _vector(q_by_arm[arm], idx.size, f"q_by_arm[{arm!r}]")
+        return theta
+
+    def split(self, theta) -> dict[str, np.ndarray]:
+        """Split a full joint vector into ``{arm: values}`` (setup joint order).
+
+        Raises:
+            InputError: ``theta`` has the wrong length or non-finite values.
+        """
+        theta = _vector(theta, self.nv, "theta")
+        return {arm: theta[self.arm_joint_indices[arm]].copy() for arm in self.arms}
+
+    def palm_poses(self, theta) -> dict[str, np.ndarray]:
+        """World poses ``T_world_palm`` (4x4) of both palms, by pinocchio's numeric FK.
+
+        Raises:
+            InputError: ``theta`` has the wrong length or non-finite values.
+        """
+        q = self.configuration(theta)
+        pin.framesForwardKinematics(self.model, self._data, q)
+        return {arm: self._data.oMf[self.palm_frame_ids[arm]].homogeneous.copy() for arm in self.arms}
+
+    @functools.cached_property
+    def _data(self) -> pin.Data:
+        """Pinocchio workspace for :meth:`palm_poses` (one per model; not thread-safe)."""
+        return self.model.createData()
+
+    @functools.cached_property
+    def palm_kinematics(self) -> ca.Function:
+        """CasADi SX Function ``theta -> (T_world_palm[arms[0]], T_world_palm[arms[1]])``.
+
+        Built on first use (milliseconds) by :func:`planner.kinematics.build_frame_kinematics`
+        and kept; outputs are 4x4 in the order of :attr:`arms`.
+        """
+        return build_frame_kinematics(self.model, [self.palm_frame_ids[a] for a in self.arms],
+                                      name=f"{self.setup.name}_palm_kinematics")
+
+
+def clear_cache() -> None:
+    """Forget the models cached by :func:`load_robot` (e.g. after editing a setup file)."""
+    with _CACHE_LOCK:
+        _CACHE.clear()
+
+
+def load_robot(name_or_path: str | os.PathLike, *, visuals: bool = False) -> RobotModel:
+    """Build (or return the cached) :class:`RobotModel` of a robot setup.
+
+    Args:
+        name_or_path: A built-in setup name (``planner.available_robots()``) or the path
+            of a setup ``.toml`` file.
+        visuals: Also load the visual meshes (slower; needed for display only).
+
+    Returns:
+        The model; a second call with the same file and ``visuals`` returns the same
+        object (cached per process; :func:`clear_cache` forgets).
+
+    Raises:
+        RobotError: Unknown setup, malformed setup file, missing URDF or mesh file, a
+            joint or frame name not in the URDF (with candidates), an unsupported joint
+            type, or a rest posture / locked value / limit override outside the limits.
+    """
+    file = resolve_setup_file(name_or_path)
+    key = (file, bool(visuals))
+    with _CACHE_LOCK:
+        cached = _CACHE.get(key)
+    if cached is not None:
+        return cached
+    robot = _build(load_setup(file), bool(visuals))
+    with _CACHE_LOCK:
+        return _CACHE.setdefault(key, robot)
+
+
+# --------------------------------------------------------------------------------------
+# Building
+
+
+@dataclass
+class _Copy:
+    """One URDF copy of a setup: the arms it holds and its parsed models."""
+
+    urdf: UrdfSource
+    prefix: str
+    T_world_root: np.ndarray
+    arms: list[ArmSetup]
+    locked: dict[str, tuple[str, float]]  # URDF joint name -> (setup key, value)
+    model: pin.Model | None = None
+    collision: pin.GeometryModel | None = None
+    visual: pin.GeometryModel | None = None
+
+
+def _copies(setup: RobotSetup) -> list[_Copy]:
+    if setup.shared_urdf:
+        a = setup.arms[0]
+        locked = {j: ("locked", v) for j, v in setup.locked.items()}
+        for arm in setup.arms:
+            locked.update({j: (f"arms.{arm.name}.locked", v) for j, v in arm.locked.items()})
+        return [_Copy(a.urdf, "", a.T_world_base, list(setup.arms), locked)]
+    return [
+        _Copy(arm.urdf, arm.prefix, arm.T_world_base, [arm],
+              {j: (f"arms.{arm.name}.locked", v) for j, v in arm.locked.items()})
+        for arm in setup.arms
+    ]
+
+
+def _package_dirs(urdf: UrdfSource) -> list[str]:
+    robots = example_robot_data_dir()
+    # The URDFs say package://example-robot-data/robots/..., so share/ is the package root.
+    dirs = [*urdf.package_dirs, robots, robots.parent, robots.parent.parent, urdf.file.parent]
+    return [str(d) for d in dirs]
+
+
+def _parse(setup: RobotSetup, copy: _Copy, visuals: bool) -> None:
+    where = f"{setup.file}: URDF {copy.urdf.file}"
+    try:
+        copy.model = pin.buildModelFromUrdf(str(copy.urdf.file))
+    except (ValueError, RuntimeError) as e:
+        raise RobotError(f"{where}: pinocchio cannot parse it: {e}") from e
+    dirs = _package_dirs(copy.urdf)
+    kinds = [("collision", pin.GeometryType.COLLISION)]
+    if visuals:
+        kinds.append(("visual", pin.GeometryType.VISUAL))
+    for attr, kind in kinds:
+        try:
+            geom = pin.buildGeomFromUrdf(copy.model, str(copy.urdf.file), kind, package_dirs=dirs)
+        except (ValueError, RuntimeError) as e:
+            raise RobotError(f"{where}: cannot load its {attr} geometry ({e}); searched package dirs: "
+                             f"{', '.join(dirs)} (add folders with urdf.package_dirs)") from e
+        setattr(copy, attr, geom)
+
+
+def _candidates(name: str, pool: list[str], what: str) -> str:
+    close = difflib.get_close_matches(name, pool, n=5, cutoff=0.5)
+    if close:
+        return f"did you mean {', '.join(map(repr, close))}? ({what}: {', '.join(pool)})"
+    return f"{what}: {', '.join(pool)}"
+
+
+def _movable_joints(model: pin.Model) -> list[str]:
+    return [model.names[j] for j in range(1, model.njoints) if model.joints[j].nv > 0]
+
+
+def _frame_names(model: pin.Model) -> list[str]:
+    return [f.name for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT,
+                                                        pin.FrameType.OP_FRAME)]
+
+
+def _check_names(setup: RobotSetup, copy: _Copy) -> None:
+    """Check the setup's names against this URDF copy (before prefixing)."""
+    model = copy.model
+    file = setup.file
+    urdf = copy.urdf.file.name
+    movable = _movable_joints(model)
+    all_joints = list(model.names)[1:]
+    supported = supported_joint_types()
+    arm_joints: set[str] = set()
+    for arm in copy.arms:
+        for j in arm.joints:
+            key = f"arms.{arm.name}.joints"
+            if j not in all_joints:
+                raise RobotError(f"{file}: {key}: joint {j!r} is not in {urdf}; "
+                                 f"{_candidates(j, movable, 'movable joints')}")
+            joint = model.joints[model.getJointId(j)]
+            jtype = joint.shortname()
+            if jtype not in supported or jtype == "JointModelMimic" or joint.nv != 1:
+                raise RobotError(f"{file}: {key}: joint {j!r} of {urdf} has type {jtype}, which the planner "
+                                 "does not support as an arm joint; supported: "
+                                 f"{', '.join(t for t in supported if t != 'JointModelMimic')}")
+            arm_joints.add(j)
+        frames = _frame_names(model)
+        palm = arm.palm
+        if not model.existFrame(palm.parent):
+            raise RobotError(f"{file}: arms.{arm.name}.palm.parent: frame {palm.parent!r} is not in {urdf}; "
+                             f"{_candidates(palm.parent, frames, 'frames')}")
+        links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+        for link in palm.replaces:
+            if link not in links:
+                raise RobotError(f"{file}: arms.{arm.name}.palm.replaces: link {link!r} is not in {urdf}; "
+                                 f"{_candidates(link, links, 'links')}")
+    for j, (key, value) in copy.locked.items():
+        if j not in all_joints:
+            raise RobotError(f"{file}: {key}.{j}: joint {j!r} is not in {urdf}; "
+                             f"{_candidates(j, movable, 'movable joints')}")
+        joint = model.joints[model.getJointId(j)]
+        jtype = joint.shortname()
+        if joint.nv != 1 or (jtype not in supported and jtype not in _UNBOUNDED_TYPES):
+            raise RobotError(f"{file}: {key}.{j}: joint {j!r} of {urdf} has type {jtype} with {joint.nv} "
+                             "degrees of freedom; only 1-DOF joints can be locked at a value")
+        if jtype not in _UNBOUNDED_TYPES:
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if not lo <= value <= hi:
+                raise RobotError(f"{file}: {key}.{j}: locked value {value!r} is outside the URDF limits "
+                                 f"[{lo:g}, {hi:g}] of joint {j!r}")
+    free = [j for j in movable if j not in arm_joints and j not in copy.locked]
+    if free:
+        where = "locked" if setup.shared_urdf else f"arms.{copy.arms[0].name}.locked"
+        raise RobotError(f"{file}: movable joint(s) {', '.join(map(repr, free))} of {urdf} are neither arm "
+                         f"joints nor locked; add them to {where} with a value")
+
+
+def _prefix(copy: _Copy) -> None:
+    """Prepend the copy's prefix to every joint, frame and geometry name."""
+    if not copy.prefix:
+        return
+    p = copy.prefix
+    model = copy.model
+    for j in range(1, model.njoints):
+        model.names[j] = p + model.names[j]
+    for f in range(1, model.nframes):
+        model.frames[f].name = p + model.frames[f].name
+    model.name = p + model.name
+    for geom in (copy.collision, copy.visual):
+        if geom is not None:
+            for obj in geom.geometryObjects:
+                obj.name = p + obj.name
+
+
+def _check_unique(setup: RobotSetup, copies: list[_Copy]) -> None:
+    if len(copies) < 2:
+        return
+    names = [
+        {("joint", n) for n in list(c.model.names)[1:]} | {("frame", f.name) for f in c.model.frames[1:]}
+        for c in copies
+    ]
+    clash = sorted(names[0] & names[1])
+    if clash:
+        kind, n = clash[0]
+        raise RobotError(f"{setup.file}: {kind} name {n!r} occurs in both arms' URDF copies "
+                         f"({len(clash)} clashing names); give the arms different prefixes")
+
+
+def _merge(copies: list[_Copy], visuals: bool):
+    """Append the copies to one model at their base placements: (model, collision, visual)."""
+    if len(copies) == 1 and np.allclose(copies[0].T_world_root, np.eye(4), atol=0.0):
+        c = copies[0]
+        return c.model, c.collision, c.visual
+    model = pin.Model()
+    collision = pin.GeometryModel()
+    visual = pin.GeometryModel() if visuals else None
+    for c in copies:
+        placement = pin.SE3(c.T_world_root[:3, :3], c.T_world_root[:3, 3])
+        merged, collision = pin.appendModel(model, c.model, collision, c.collision, 0, placement)
+        if visuals:
+            _, visual = pin.appendModel(model, c.model, visual, c.visual, 0, placement)
+        model = merged
+    model.name = "+".join(c.model.name for c in copies)
+    return model, collision, visual
+
+
+def _lock(setup: RobotSetup, model: pin.Model, geoms: list[pin.GeometryModel], copies: list[_Copy]):
+    """Reduce the merged model to the arm joints; locked joints take their setup values."""
+    q_ref = pin.neutral(model)
+    lock_ids = []
+    for c in copies:
+        for j, (_, value) in c.locked.items():
+            jid = model.getJointId(c.prefix + j)
+            joint = model.joints[jid]
+            if joint.shortname() in _UNBOUNDED_TYPES:
+                q_ref[joint.idx_q:joint.idx_q + 2] = (np.cos(value), np.sin(value))
+            else:
+                q_ref[joint.idx_q] = value
+            lock_ids.append(jid)
+    if not lock_ids:
+        return model, geoms
+    reduced, reduced_geoms = pin.buildReducedModel(model, geoms, sorted(lock_ids), q_ref)
+    return reduced, list(reduced_geoms)
+
+
+def _joint_limits(setup: RobotSetup, model: pin.Model, arm_index: dict[str, tuple[ArmSetup, int]]):
+    lower = np.empty(model.nv)
+    upper = np.empty(model.nv)
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        iv, iq = joint.idx_v, joint.idx_q
+        if joint.shortname() in _UNBOUNDED_TYPES:
+            lo, hi = -np.inf, np.inf
+        else:
+            lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+            lo = -np.inf if lo <= -_LIMIT_INF else lo
+            hi = np.inf if hi >= _LIMIT_INF else hi
+        arm, k = arm_index[model.names[jid]]
+        urdf_name = arm.joints[k]
+        if urdf_name in arm.limits:
+            new_lo, new_hi = arm.limits[urdf_name]
+            if new_lo < lo or new_hi > hi:
+                raise RobotError(f"{setup.file}: arms.{arm.name}.limits.{urdf_name}: override "
+                                 f"[{new_lo:g}, {new_hi:g}] must lie within the URDF limits [{lo:g}, {hi:g}]")
+            lo, hi = new_lo, new_hi
+            if joint.shortname() not in _UNBOUNDED_TYPES:
+                model.lowerPositionLimit[iq] = max(lo, -np.finfo(float).max)
+                model.upperPositionLimit[iq] = min(hi, np.finfo(float).max)
+        lower[iv], upper[iv] = lo, hi
+    return lower, upper
+
+
+def _palm(setup: RobotSetup, model: pin.Model, arm: ArmSetup, arm_jids: set[int]) -> tuple[int, str]:
+    """Add the palm frame of ``arm``; returns (frame id, parent frame name)."""
+    parent_name = arm.model_name(arm.palm.parent)
+    parent_id = model.getFrameId(parent_name)
+    parent = model.frames[parent_id]
+    supports = {int(j) for j in model.supports[parent.parentJoint]} - {0}
+    foreign = supports - arm_jids
+    if foreign:
+        names = ", ".join(repr(model.names[j]) for j in sorted(foreign))
+        raise RobotError(f"{setup.file}: arms.{arm.name}.palm.parent: frame {arm.palm.parent!r} is moved by "
+                         f"joint(s) {names} that are not joints of arm {arm.name!r}")
+    idle = arm_jids - supports
+    if idle:
+        names = ", ".join(repr(model.names[j]) for j in sorted(idle))
+        raise RobotError(f"{setup.file}: arms.{arm.name}.joints: joint(s) {names} do not move the palm frame "
+                         f"{arm.palm.parent!r} (not on its chain from the base); lock them instead")
+    name = palm_frame_name(arm.name)
+    if model.existFrame(name):
+        raise RobotError(f"{setup.file}: arms.{arm.name}: the model already has a frame {name!r}; "
+                         "rename the arm")
+    mount = pin.SE3(arm.palm.T_parent_palm[:3, :3], arm.palm.T_parent_palm[:3, 3])
+    frame = pin.Frame(name, parent.parentJoint, parent_id, parent.placement * mount, pin.FrameType.OP_FRAME)
+    return int(model.addFrame(frame, False)), parent_name
+
+
+def _palm_geometry(setup: RobotSetup, model: pin.Model, geom: pin.GeometryModel, arm: ArmSetup,
+                   frame_id: int, visual: bool) -> None:
+    replaced = {arm.model_name(link) for link in arm.palm.replaces}
+    # Collect names first: the Python objects are views into the vector that removal shifts.
+    doomed = [obj.name for obj in geom.geometryObjects if model.frames[obj.parentFrame].name in replaced]
+    for name in doomed:
+        geom.removeGeometryObject(name)
+    name = palm_frame_name(arm.name)
+    if geom.existGeometryName(name):
+        raise RobotError(f"{setup.file}: arms.{arm.name}: the URDF already has a geometry {name!r}; "
+                         "rename the arm")
+    frame = model.frames[frame_id]
+    t = arm.palm.thickness_m
+    # coal's cylinder is centred on its origin along z: shift it behind the contact face.
+    placement = frame.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.5 * t]))
+    disk = coal.Cylinder(arm.palm.radius_m, t)
+    obj = pin.GeometryObject(name, frame.parentJoint, frame_id, placement, disk)
+    if visual:
+        obj.meshColor = PALM_COLOR.copy()
+        obj.overrideMaterial = True
+    geom.addGeometryObject(obj)
+
+
+def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
+    copies = _copies(setup)
+    for c in copies:
+        _parse(setup, c, visuals)
+        _check_names(setup, c)
+        _prefix(c)
+    _check_unique(setup, copies)
+    merged, collision, visual = _merge(copies, visuals)
+    geoms = [collision] + ([visual] if visuals else [])
+    model, geoms = _lock(setup, merged, geoms, copies)
+    collision = geoms[0]
+    visual = geoms[1] if visuals else None
+    model.name = setup.name
+
+    joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+    arm_index = {arm.model_name(j): (arm, k) for arm in setup.arms for k, j in enumerate(arm.joints)}
+    if set(joint_names) != set(arm_index):  # guaranteed by _check_names; guards the reduction
+        raise RobotError(f"{setup.file}: reduced model joints {joint_names} differ from the arm joints")
+    arm_joint_indices = {
+        arm.name: np.array([model.joints[model.getJointId(n)].idx_v for n in arm.model_joint_names],
+                           dtype=int)
+        for arm in setup.arms
+    }
+    lower, upper = _joint_limits(setup, model, arm_index)
+
+    palm_ids: dict[str, int] = {}
+    parents: dict[str, str] = {}
+    for arm in setup.arms:
+        jids = {model.getJointId(n) for n in arm.model_joint_names}
+        palm_ids[arm.name], parents[arm.name] = _palm(setup, model, arm, jids)
+    for arm in setup.arms:
+        _palm_geometry(setup, model, collision, arm, palm_ids[arm.name], visual=False)
+        if visual is not None:
+            _palm_geometry(setup, model, visual, arm, palm_ids[arm.name], visual=True)
+
+    rest = np.zeros(model.nv)
+    for arm in setup.arms:
+        idx = arm_joint_indices[arm.name]
+        rest[idx] = arm.rest
+        for k, j in enumerate(arm.joints):
+            v, lo, hi = arm.rest[k], lower[idx[k]], upper[idx[k]]
+            if not lo <= v <= hi:
+                raise RobotError(f"{setup.file}: arms.{arm.name}.rest[{k}]: rest value {v!r} of joint {j!r} "
+                                 f"is outside its limits [{lo:g}, {hi:g}]")
+
+    for a in (lower, upper, rest):
+        a.setflags(write=False)
+    for idx in arm_joint_indices.values():
+        idx.setflags(write=False)
+    return RobotModel(
+        setup=setup,
+        model=model,
+        collision_model=collision,
+        visual_model=visual,
+        arms=setup.arm_names,
+        joint_names=joint_names,
+        arm_joint_indices=arm_joint_indices,
+        palm_frame_ids=palm_ids,
+        palm_parent_frames=parents,
+        T_parent_palm={arm.name: arm.palm.T_parent_palm for arm in setup.arms},
+        lower=lower,
+        upper=upper,
+        rest=rest,
+    )
+
+
+def _vector(value, length: int, field: str) -> np.ndarray:
+    try:
+        x = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as e:
+        raise InputError(field, f"expected {length} numbers, got {value!r}") from e
+    if x.size != length:
+        raise InputError(field, f"expected {length} values, got {x.size}")
+    if not np.all(np.isfinite(x)):
+        raise InputError(field, f"values must be finite, got {x.tolist()}")
+    return x

@@ -1,0 +1,610 @@
+"""Declarative two-arm robot setups: the ``robots/*.toml`` files, parsed and validated.
+
+A robot setup says which URDF(s) make up the robot, where they stand in the setup's
+world frame, which joints belong to each of the two arms (the planner's variables),
+which other joints are locked and at what value, where each arm's palm is mounted and
+which links it replaces, a rest posture and optional joint-limit overrides. This module
+reads and checks everything that can be checked *without* the URDF (types, shapes,
+rigid transforms, names that contradict each other); :mod:`planner.robot_model` builds
+the pinocchio model and checks the names and limits against the URDF.
+
+File format (TOML; every key below is allowed, no other)::
+
+    description = "..."                 # required, one line shown by `palmgrasp robots`
+
+    # Either ONE URDF that holds both arms (e.g. Baxter) ...
+    urdf = { source = "example-robot-data", path = "baxter_description/urdf/baxter.urdf" }
+    base = { xyz = [0, 0, 0], rpy = [0, 0, 0] }   # optional: pose of the URDF root in the world
+    locked = { head_pan = 0.0 }                   # optional: joints that belong to no arm
+
+    [palm]                              # required: defaults for both palms
+    radius_m = 0.08                     # palm disk radius [m] (display / collision model)
+    thickness_m = 0.02                  # palm disk thickness [m]
+
+    [arms.left]                         # exactly two arms; the key is the arm's name
+    # ... OR one URDF copy per arm (then no top-level urdf/base/locked):
+    # urdf = { source = "example-robot-data", path = "ur_description/urdf/ur5_robot.urdf" }
+    # prefix = "left_"                  # prepended to every joint, frame and geometry name
+    # base = { xyz = [0, 0.4, 0], rpy = [0, 0, 0] }  # pose of this copy's root in the world
+    joints = ["left_s0", "left_s1", ...]          # arm joints, names as in the URDF file
+    rest = [0.0, -0.55, ...]                      # rest posture, one value per joint
+    locked = { l_gripper_l_finger_joint = 0.0 }   # optional: this arm's locked joints
+    limits = { left_s0 = [-1.0, 1.0] }            # optional: narrower limits [rad] / [m]
+
+    [arms.left.palm]
+    parent = "left_hand_link"           # URDF frame (link) the palm is mounted on
+    mount = { xyz = [0, 0, 0.02], rpy = [0, 0, 0] }  # T_parent_palm (or matrix = 4x4 rows)
+    replaces = ["left_gripper_base_link"]            # optional: links removed from collision
+    # radius_m / thickness_m: optional per-arm overrides of [palm]
+
+Names inside an arm (joints, locked, limits, palm parent, replaces) are the names
+written in that arm's URDF file; the prefix of a two-copy setup is added when the
+model is built, so a controller receives the prefixed names of the merged model.
+
+URDF sources: ``source = "example-robot-data"`` takes ``path`` relative to
+example-robot-data's installed ``robots`` folder; ``source = "file"`` takes an absolute
+path or one relative to the setup file's folder. ``package_dirs`` (optional, list of
+folders, relative to the setup file) helps resolve a user URDF's ``package://`` meshes.
+
+Angles are radians, lengths metres; ``rpy`` follows the URDF convention
+``R = Rz(yaw) Ry(pitch) Rx(roll)`` (see :func:`planner.transforms.rpy_to_matrix`).
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib.metadata
+import math
+import os
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .data import data_dir
+from .exceptions import InputError, RobotError
+from .transforms import as_transform, pose_from_xyz_rpy
+
+__all__ = [
+    "SOURCE_EXAMPLE_ROBOT_DATA",
+    "SOURCE_FILE",
+    "ArmSetup",
+    "PalmMount",
+    "Placement",
+    "RobotSetup",
+    "UrdfSource",
+    "available_robots",
+    "example_robot_data_dir",
+    "load_setup",
+    "resolve_setup_file",
+]
+
+SOURCE_EXAMPLE_ROBOT_DATA = "example-robot-data"
+"""``urdf.source`` value: ``path`` is relative to example-robot-data's ``robots`` folder."""
+SOURCE_FILE = "file"
+"""``urdf.source`` value: ``path`` is absolute or relative to the setup file's folder."""
+
+_SOURCES = (SOURCE_EXAMPLE_ROBOT_DATA, SOURCE_FILE)
+_ARM_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_TOP_KEYS = ("description", "urdf", "base", "locked", "palm", "arms")
+_URDF_KEYS = ("source", "path", "package_dirs")
+_PALM_DEFAULT_KEYS = ("radius_m", "thickness_m")
+_ARM_KEYS = ("urdf", "prefix", "base", "joints", "rest", "locked", "limits", "palm")
+_PALM_KEYS = ("parent", "mount", "replaces", "radius_m", "thickness_m")
+_PLACEMENT_KEYS = ("xyz", "rpy", "matrix")
+
+
+# --------------------------------------------------------------------------------------
+# Value types
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A rigid transform read from a setup file.
+
+    Attributes:
+        matrix: The 4x4 homogeneous transform, row by row (a tuple so the record stays
+            immutable); use :attr:`T` for a numpy array.
+    """
+
+    matrix: tuple[tuple[float, float, float, float], ...]
+
+    @classmethod
+    def identity(cls) -> Placement:
+        """The identity transform."""
+        return cls.from_matrix(np.eye(4))
+
+    @classmethod
+    def from_matrix(cls, T: np.ndarray) -> Placement:
+        """Wrap a 4x4 array (assumed rigid; use :func:`planner.transforms.as_transform` first)."""
+        return cls(tuple(tuple(float(v) for v in row) for row in np.asarray(T, dtype=float)))
+
+    @property
+    def T(self) -> np.ndarray:  # noqa: N802 (T_a_b convention)
+        """The transform as a new (4, 4) float array."""
+        return np.array(self.matrix, dtype=float)
+
+
+@dataclass(frozen=True)
+class UrdfSource:
+    """Where a URDF file comes from.
+
+    Attributes:
+        source: ``"example-robot-data"`` or ``"file"`` (see the module docstring).
+        path: The path as written in the setup file.
+        file: The resolved absolute path (checked to exist when the setup is loaded).
+        package_dirs: Extra folders searched for ``package://`` meshes (absolute).
+    """
+
+    source: str
+    path: str
+    file: Path
+    package_dirs: tuple[Path, ...] = ()
+
+
+@dataclass(frozen=True)
+class PalmMount:
+    """A flat circular palm mounted on an arm, replacing its gripper or hand.
+
+    The palm frame has its origin at the centre of the contact face and its z axis along
+    the face's outward normal (towards the object). The palm's body is the disk of
+    radius ``radius_m`` behind the face, ``z`` in ``[-thickness_m, 0]`` of the palm frame.
+
+    Attributes:
+        parent: URDF frame (link) name the palm is mounted on, without a copy prefix.
+        mount: ``T_parent_palm``, the palm frame in the parent frame.
+        replaces: URDF link names (without prefix) whose geometry the palm replaces; they
+            leave the collision and visual models.
+        radius_m: Palm disk radius [m].
+        thickness_m: Palm disk thickness [m].
+    """
+
+    parent: str
+    mount: Placement
+    replaces: tuple[str, ...]
+    radius_m: float
+    thickness_m: float
+
+    @property
+    def T_parent_palm(self) -> np.ndarray:  # noqa: N802 (T_a_b convention)
+        """The mount transform as a (4, 4) array."""
+        return self.mount.T
+
+
+@dataclass(frozen=True)
+class ArmSetup:
+    """One arm of a setup.
+
+    Attributes:
+        name: Arm name (the ``[arms.<name>]`` key), e.g. ``"left"``.
+        urdf: The URDF this arm belongs to (the shared one in a one-URDF setup).
+        prefix: Prefix of this arm's URDF copy in the merged model (``""`` for a shared URDF).
+        base: Pose of the URDF copy's root link in the setup's world frame.
+        joints: Arm joint names as in the URDF file, in the order of the arm's joint vector.
+        rest: Rest posture, one value per joint [rad] / [m].
+        locked: This arm's locked joints (URDF names) and their values [rad] / [m].
+        limits: Joint-limit overrides ``name -> (lower, upper)`` [rad] / [m].
+        palm: The palm mount.
+    """
+
+    name: str
+    urdf: UrdfSource
+    prefix: str
+    base: Placement
+    joints: tuple[str, ...]
+    rest: tuple[float, ...]
+    locked: Mapping[str, float]
+    limits: Mapping[str, tuple[float, float]]
+    palm: PalmMount
+
+    @property
+    def T_world_base(self) -> np.ndarray:  # noqa: N802 (T_a_b convention)
+        """Pose of the arm's URDF root in the world, (4, 4)."""
+        return self.base.T
+
+    def model_name(self, urdf_name: str) -> str:
+        """The name a URDF joint/frame of this arm gets in the merged model (prefixed)."""
+        return self.prefix + urdf_name
+
+    @property
+    def model_joint_names(self) -> tuple[str, ...]:
+        """The arm's joint names as they appear in the built model."""
+        return tuple(self.model_name(j) for j in self.joints)
+
+
+@dataclass(frozen=True)
+class RobotSetup:
+    """A validated two-arm robot setup (see the module docstring for the file format).
+
+    Attributes:
+        name: Setup name: the file name without ``.toml``.
+        file: Absolute path of the setup file.
+        description: One-line description.
+        shared_urdf: True when one URDF holds both arms (no prefixes); False for one URDF
+            copy per arm.
+        locked: Locked joints that belong to no arm (shared URDF only), URDF names.
+        palm_radius_m: Default palm radius [m].
+        palm_thickness_m: Default palm thickness [m].
+        arms: The two arms, in file order.
+    """
+
+    name: str
+    file: Path
+    description: str
+    shared_urdf: bool
+    locked: Mapping[str, float]
+    palm_radius_m: float
+    palm_thickness_m: float
+    arms: tuple[ArmSetup, ArmSetup]
+
+    @property
+    def arm_names(self) -> tuple[str, str]:
+        """Names of the two arms, in file order."""
+        return (self.arms[0].name, self.arms[1].name)
+
+    def arm(self, name: str) -> ArmSetup:
+        """The arm called ``name``.
+
+        Raises:
+            RobotError: No such arm (the message lists the arms).
+        """
+        for arm in self.arms:
+            if arm.name == name:
+                return arm
+        raise RobotError(f"setup {self.name!r} has no arm {name!r}; arms: {', '.join(self.arm_names)}")
+
+
+# --------------------------------------------------------------------------------------
+# Built-in setups and file lookup
+
+
+@cache
+def example_robot_data_dir() -> Path:
+    """example-robot-data's installed ``robots`` folder (located with importlib.metadata).
+
+    Raises:
+        RobotError: example-robot-data is not installed or its data folder is missing.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as e:
+        raise RobotError("example-robot-data is not installed (pip install example-robot-data)") from e
+    robots = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    if not robots.is_dir():
+        raise RobotError(f"example-robot-data is installed but its robots folder {robots} is missing")
+    return robots
+
+
+def available_robots() -> tuple[str, ...]:
+    """Names of the built-in setups (``robots/<name>.toml``), sorted."""
+    return tuple(sorted(p.stem for p in data_dir("robots").glob("*.toml")))
+
+
+def _looks_like_path(name_or_path: str | os.PathLike) -> bool:
+    if isinstance(name_or_path, os.PathLike):
+        return True
+    text = str(name_or_path)
+    return text.endswith(".toml") or "/" in text or os.sep in text
+
+
+def resolve_setup_file(name_or_path: str | os.PathLike) -> Path:
+    """The absolute path of a built-in setup name or a setup file path.
+
+    A ``PathLike``, or a string containing a path separator or ending in ``.toml``, is a
+    path; any other string is the name of a built-in setup.
+
+    Raises:
+        RobotError: Unknown setup name (the message lists the available ones), or the
+            setup file does not exist.
+    """
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise RobotError(f"robot: expected a setup name or a path, got {type(name_or_path).__name__}")
+    if _looks_like_path(name_or_path):
+        path = Path(name_or_path).expanduser()
+        if not path.is_file():
+            raise RobotError(f"robot setup file not found: {path}")
+        return path.resolve()
+    available = available_robots()
+    if name_or_path not in available:
+        close = difflib.get_close_matches(name_or_path, available, n=3)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        raise RobotError(f"unknown robot setup {name_or_path!r}{hint}; available: {', '.join(available)} "
+                         "(or give the path of a setup .toml file)")
+    return (data_dir("robots") / f"{name_or_path}.toml").resolve()
+
+
+def load_setup(name_or_path: str | os.PathLike) -> RobotSetup:
+    """Read and validate a robot setup.
+
+    Args:
+        name_or_path: A built-in setup name (see :func:`available_robots`) or the path of
+            a setup file (see :func:`resolve_setup_file` for how the two are told apart).
+
+    Returns:
+        The validated setup; URDF files are checked to exist, their contents are checked
+        by :func:`planner.robot_model.load_robot`.
+
+    Raises:
+        RobotError: Unknown name, missing file, TOML syntax error, or any malformed key
+            (the message names the file and the key).
+    """
+    file = resolve_setup_file(name_or_path)
+    try:
+        with file.open("rb") as f:
+            raw = tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise RobotError(f"{file}: not valid TOML: {e}") from e
+    except OSError as e:
+        raise RobotError(f"{file}: cannot read: {e}") from e
+    return _Parser(file).setup(raw)
+
+
+# --------------------------------------------------------------------------------------
+# Parsing
+
+
+class _Parser:
+    """Validates the raw TOML dict of one file; errors name the file and the dotted key."""
+
+    def __init__(self, file: Path) -> None:
+        self.file = file
+
+    def error(self, key: str, message: str) -> RobotError:
+        return RobotError(f"{self.file}: {key}: {message}")
+
+    # generic values -------------------------------------------------------------------
+
+    def table(self, value: Any, key: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
+        if not isinstance(value, dict):
+            raise self.error(key, f"expected a table, got {_describe(value)}")
+        for k in value:
+            if k not in allowed:
+                close = difflib.get_close_matches(k, allowed, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise self.error(f"{key}.{k}" if key else k,
+                                 f"unknown key{hint}; allowed keys here: {', '.join(allowed)}")
+        for k in required:
+            if k not in value:
+                raise self.error(f"{key}.{k}" if key else k, "missing (required)")
+        return value
+
+    def string(self, value: Any, key: str, *, allow_empty: bool = False) -> str:
+        if not isinstance(value, str):
+            raise self.error(key, f"expected a string, got {_describe(value)}")
+        if not allow_empty and not value.strip():
+            raise self.error(key, "must not be empty")
+        return value
+
+    def number(self, value: Any, key: str, *, allow_inf: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(key, f"expected a number, got {_describe(value)}")
+        x = float(value)
+        if math.isnan(x) or (math.isinf(x) and not allow_inf):
+            raise self.error(key, f"must be finite, got {x!r}")
+        return x
+
+    def positive(self, value: Any, key: str) -> float:
+        x = self.number(value, key)
+        if x <= 0.0:
+            raise self.error(key, f"must be > 0 m, got {x!r}")
+        return x
+
+    def numbers(self, value: Any, key: str, length: int | None = None, *,
+                what: str = "") -> tuple[float, ...]:
+        if not isinstance(value, list):
+            raise self.error(key, f"expected a list of numbers, got {_describe(value)}")
+        if length is not None and len(value) != length:
+            raise self.error(key, f"expected {length} values{what}, got {len(value)}")
+        return tuple(self.number(v, f"{key}[{i}]") for i, v in enumerate(value))
+
+    def names(self, value: Any, key: str, *, non_empty: bool) -> tuple[str, ...]:
+        if not isinstance(value, list):
+            raise self.error(key, f"expected a list of names, got {_describe(value)}")
+        if non_empty and not value:
+            raise self.error(key, "must list at least one name")
+        out = tuple(self.string(v, f"{key}[{i}]") for i, v in enumerate(value))
+        seen: set[str] = set()
+        for name in out:
+            if name in seen:
+                raise self.error(key, f"{name!r} is listed twice")
+            seen.add(name)
+        return out
+
+    def placement(self, value: Any, key: str) -> Placement:
+        value = self.table(value, key, _PLACEMENT_KEYS)
+        if "matrix" in value:
+            if "xyz" in value or "rpy" in value:
+                raise self.error(key, "give either matrix or xyz/rpy, not both")
+            rows = value["matrix"]
+            if not isinstance(rows, list) or len(rows) != 4:
+                raise self.error(f"{key}.matrix", f"expected 4 rows of 4 numbers, got {_describe(rows)}")
+            T = np.array([self.numbers(r, f"{key}.matrix[{i}]", 4) for i, r in enumerate(rows)])
+            try:
+                T = as_transform(T, f"{key}.matrix")
+            except InputError as e:
+                raise self.error(f"{key}.matrix", f"not a rigid transform: {str(e).split(': ', 1)[1]}") from e
+            return Placement.from_matrix(T)
+        xyz = self.numbers(value.get("xyz", [0.0, 0.0, 0.0]), f"{key}.xyz", 3, what=" (x, y, z [m])")
+        rpy = self.numbers(value.get("rpy", [0.0, 0.0, 0.0]), f"{key}.rpy", 3,
+                           what=" (roll, pitch, yaw [rad])")
+        return Placement.from_matrix(pose_from_xyz_rpy(xyz, rpy))
+
+    def joint_values(self, value: Any, key: str) -> dict[str, float]:
+        if not isinstance(value, dict):
+            raise self.error(key, f"expected a table joint = value, got {_describe(value)}")
+        return {self.string(k, key): self.number(v, f"{key}.{k}") for k, v in value.items()}
+
+    # structure ------------------------------------------------------------------------
+
+    def urdf(self, value: Any, key: str) -> UrdfSource:
+        value = self.table(value, key, _URDF_KEYS, required=("source", "path"))
+        source = self.string(value["source"], f"{key}.source")
+        if source not in _SOURCES:
+            choices = ", ".join(map(repr, _SOURCES))
+            raise self.error(f"{key}.source", f"must be one of {choices}, got {source!r}")
+        path = self.string(value["path"], f"{key}.path")
+        if source == SOURCE_EXAMPLE_ROBOT_DATA:
+            if Path(path).is_absolute():
+                raise self.error(f"{key}.path", f"must be relative to example-robot-data's robots folder, "
+                                                f"got the absolute path {path!r} (use source = \"file\")")
+            root = example_robot_data_dir()
+            file = root / path
+            if not file.is_file():
+                raise self.error(f"{key}.path", f"URDF file not found: {file} "
+                                                f"(example-robot-data robots folder: {root})")
+        else:
+            file = Path(path).expanduser()
+            if not file.is_absolute():
+                file = self.file.parent / file
+            if not file.is_file():
+                raise self.error(f"{key}.path", f"URDF file not found: {file}")
+        package_dirs = []
+        dirs = self.names(value.get("package_dirs", []), f"{key}.package_dirs", non_empty=False)
+        for i, d in enumerate(dirs):
+            folder = Path(d).expanduser()
+            folder = folder if folder.is_absolute() else self.file.parent / folder
+            if not folder.is_dir():
+                raise self.error(f"{key}.package_dirs[{i}]", f"folder not found: {folder}")
+            package_dirs.append(folder.resolve())
+        return UrdfSource(source, path, file.resolve(), tuple(package_dirs))
+
+    def setup(self, raw: dict) -> RobotSetup:
+        self.table(raw, "", _TOP_KEYS, required=("description", "palm", "arms"))
+        description = self.string(raw["description"], "description")
+        palm = self.table(raw["palm"], "palm", _PALM_DEFAULT_KEYS, required=_PALM_DEFAULT_KEYS)
+        radius = self.positive(palm["radius_m"], "palm.radius_m")
+        thickness = self.positive(palm["thickness_m"], "palm.thickness_m")
+
+        shared = "urdf" in raw
+        if not shared:
+            for k in ("base", "locked"):
+                if k in raw:
+                    raise self.error(k, "only allowed with a top-level urdf (a URDF shared by both arms); "
+                                        "with one URDF per arm put it in [arms.<name>]")
+        shared_urdf = self.urdf(raw["urdf"], "urdf") if shared else None
+        shared_base = self.placement(raw["base"], "base") if "base" in raw else Placement.identity()
+        shared_locked = self.joint_values(raw.get("locked", {}), "locked")
+
+        arms_raw = raw["arms"]
+        if not isinstance(arms_raw, dict):
+            raise self.error("arms", f"expected a table of arm tables, got {_describe(arms_raw)}")
+        if len(arms_raw) != 2:
+            raise self.error("arms", f"expected exactly 2 arms, got {len(arms_raw)} ({', '.join(arms_raw)})")
+        arms = tuple(
+            self.arm(name, value, shared_urdf, shared_base, radius, thickness)
+            for name, value in arms_raw.items()
+        )
+        self.cross_check(arms, shared, shared_locked)
+        return RobotSetup(
+            name=self.file.stem,
+            file=self.file,
+            description=description,
+            shared_urdf=shared,
+            locked=MappingProxyType(shared_locked),
+            palm_radius_m=radius,
+            palm_thickness_m=thickness,
+            arms=arms,  # type: ignore[arg-type]
+        )
+
+    def arm(self, name: str, value: Any, shared_urdf: UrdfSource | None, shared_base: Placement,
+            radius: float, thickness: float) -> ArmSetup:
+        key = f"arms.{name}"
+        if not _ARM_NAME.match(name):
+            raise self.error(key, "an arm name must start with a letter and contain only letters, digits "
+                                  "and '_' (it names the palm frame '<arm>_palm')")
+        value = self.table(value, key, _ARM_KEYS, required=("joints", "rest", "palm"))
+        if shared_urdf is not None:
+            for k in ("urdf", "prefix", "base"):
+                if k in value:
+                    raise self.error(f"{key}.{k}", "not allowed when the setup has a top-level urdf shared "
+                                                   "by both arms (remove it, or give every arm its own urdf)")
+            urdf, prefix, base = shared_urdf, "", shared_base
+        else:
+            for k in ("urdf", "prefix"):
+                if k not in value:
+                    raise self.error(f"{key}.{k}", "missing (required when the setup has no top-level urdf: "
+                                                   "each arm then has its own URDF copy and name prefix)")
+            urdf = self.urdf(value["urdf"], f"{key}.urdf")
+            prefix = self.string(value["prefix"], f"{key}.prefix", allow_empty=True)
+            base = self.placement(value["base"], f"{key}.base") if "base" in value else Placement.identity()
+
+        joints = self.names(value["joints"], f"{key}.joints", non_empty=True)
+        rest = self.numbers(value["rest"], f"{key}.rest", len(joints),
+                            what=f" (one per joint of {key}.joints)")
+        locked = self.joint_values(value.get("locked", {}), f"{key}.locked")
+        for j in locked:
+            if j in joints:
+                raise self.error(f"{key}.locked.{j}", f"joint {j!r} is locked but is also an arm joint "
+                                                      f"({key}.joints); a joint is either moved or locked")
+
+        limits_raw = value.get("limits", {})
+        if not isinstance(limits_raw, dict):
+            raise self.error(f"{key}.limits",
+                             f"expected a table joint = [lower, upper], got {_describe(limits_raw)}")
+        limits: dict[str, tuple[float, float]] = {}
+        for j, bounds in limits_raw.items():
+            k = f"{key}.limits.{j}"
+            if j not in joints:
+                raise self.error(k, f"{j!r} is not an arm joint; limits can be given for: "
+                                    f"{', '.join(joints)}")
+            if not isinstance(bounds, list) or len(bounds) != 2:
+                raise self.error(k, f"expected [lower, upper], got {_describe(bounds)}")
+            lo = self.number(bounds[0], f"{k}[0]", allow_inf=True)
+            hi = self.number(bounds[1], f"{k}[1]", allow_inf=True)
+            if not lo < hi:
+                raise self.error(k, f"lower must be < upper, got [{lo}, {hi}]")
+            limits[j] = (lo, hi)
+
+        palm_raw = self.table(value["palm"], f"{key}.palm", _PALM_KEYS, required=("parent", "mount"))
+        palm = PalmMount(
+            parent=self.string(palm_raw["parent"], f"{key}.palm.parent"),
+            mount=self.placement(palm_raw["mount"], f"{key}.palm.mount"),
+            replaces=self.names(palm_raw.get("replaces", []), f"{key}.palm.replaces", non_empty=False),
+            radius_m=self.positive(palm_raw.get("radius_m", radius), f"{key}.palm.radius_m"),
+            thickness_m=self.positive(palm_raw.get("thickness_m", thickness), f"{key}.palm.thickness_m"),
+        )
+        return ArmSetup(
+            name=name, urdf=urdf, prefix=prefix, base=base, joints=joints, rest=rest,
+            locked=MappingProxyType(locked), limits=MappingProxyType(limits), palm=palm,
+        )
+
+    def cross_check(self, arms: tuple[ArmSetup, ...], shared: bool, shared_locked: dict[str, float]) -> None:
+        a, b = arms
+        if shared:
+            common = [j for j in a.joints if j in b.joints]
+            if common:
+                raise self.error(f"arms.{b.name}.joints",
+                                 f"joint(s) {', '.join(map(repr, common))} also belong to arm {a.name!r}")
+            for arm, other in ((a, b), (b, a)):
+                for j in arm.locked:
+                    if j in other.joints:
+                        raise self.error(f"arms.{arm.name}.locked.{j}",
+                                         f"joint {j!r} is locked but is an arm joint of arm {other.name!r}")
+                    if j in other.locked:
+                        raise self.error(f"arms.{arm.name}.locked.{j}",
+                                         f"joint {j!r} is also locked in arms.{other.name}.locked")
+            for j in shared_locked:
+                for arm in arms:
+                    if j in arm.joints:
+                        raise self.error(f"locked.{j}", f"joint {j!r} is locked but is also an arm joint "
+                                                        f"of arm {arm.name!r}")
+                    if j in arm.locked:
+                        raise self.error(f"locked.{j}",
+                                         f"joint {j!r} is also locked in arms.{arm.name}.locked")
+        elif a.prefix == b.prefix and a.urdf.file == b.urdf.file:
+            raise self.error(f"arms.{b.name}.prefix",
+                             f"both arms use {a.urdf.file.name} with the prefix {a.prefix!r}: two copies of "
+                             "one URDF need different prefixes so that their names stay distinct")
+
+
+def _describe(value: Any) -> str:
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{type(value).__name__} {text}"
