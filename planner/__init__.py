@@ -6,6 +6,20 @@ matrices (see :mod:`planner.transforms`).
 """
 
 from .exceptions import InputError, PlannerError, RobotError, SolverError, VerificationError
+from .robot_setup import RobotSetup, available_robots
+
+# Names whose modules import pinocchio/casadi are loaded on first use (PEP 562), so that
+# `import planner` and the CLI's start stay light.
+_LAZY = {"RobotModel": ".robot_model", "load_robot": ".robot_model"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __version__ = "0.1.0"
 
@@ -13,7 +27,11 @@ __all__ = [
     "InputError",
     "PlannerError",
     "RobotError",
+    "RobotModel",
+    "RobotSetup",
     "SolverError",
     "VerificationError",
     "__version__",
+    "available_robots",
+    "load_robot",
 ]
