@@ -1,0 +1,190 @@
+"""``palmgrasp robots``: list the robot setups, or show one.
+
+``palmgrasp robots`` lists the built-in setups (arms, joint counts, palm frames) from
+their setup files; ``palmgrasp robots NAME`` (or ``palmgrasp robots path/to/setup.toml``)
+builds the model, so every name and limit is checked against the URDF, and shows the
+joints with their limits and rest posture and the palm mounts. ``--json`` prints the
+same information as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from typing import Any
+
+HELP = "list the robot setups, or show one (joints, limits, rest posture, palm mounts)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``palmgrasp robots``."""
+    parser.add_argument("robot", nargs="?", metavar="NAME_OR_FILE",
+                        help="a built-in setup name or the path of a setup .toml file (omit to list them)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def run(args: argparse.Namespace) -> int:
+    """List the setups or show one; returns 0 (errors are raised as PlannerError)."""
+    if args.robot is None:
+        info = list_setups()
+        print(json.dumps(info, indent=2) if args.json else format_list(info))
+    else:
+        info = describe_robot(args.robot)
+        print(json.dumps(info, indent=2) if args.json else format_robot(info))
+    return 0
+
+
+# --------------------------------------------------------------------------------------
+# Data
+
+
+def list_setups() -> list[dict[str, Any]]:
+    """Summary of every built-in setup, read from the setup files (no URDF is parsed)."""
+    from ..robot_model import palm_frame_name
+    from ..robot_setup import available_robots, load_setup
+
+    out = []
+    for name in available_robots():
+        setup = load_setup(name)
+        out.append({
+            "name": name,
+            "description": setup.description,
+            "file": str(setup.file),
+            "arms": [
+                {"name": arm.name, "joints": len(arm.joints), "palm_frame": palm_frame_name(arm.name),
+                 "palm_parent": arm.model_name(arm.palm.parent)}
+                for arm in setup.arms
+            ],
+        })
+    return out
+
+
+def _xyz_rpy(T) -> tuple[list[float], list[float]]:
+    import pinocchio as pin
+
+    # "+ 0.0" turns -0.0 into 0.0 for display.
+    return [float(v) + 0.0 for v in T[:3, 3]], [float(v) + 0.0 for v in pin.rpy.matrixToRpy(T[:3, :3])]
+
+
+def _unit(joint_type: str) -> str:
+    return "m" if joint_type.startswith(("JointModelP", "JointModelPrismatic")) else "rad"
+
+
+def _bound(x: float) -> float | None:
+    return None if math.isinf(x) else float(x)
+
+
+def describe_robot(name_or_path: str) -> dict[str, Any]:
+    """Everything ``palmgrasp robots NAME`` shows, as plain data (builds the model).
+
+    Raises:
+        RobotError: Unknown setup or any problem found while building the model.
+    """
+    from ..robot_model import load_robot
+
+    robot = load_robot(name_or_path)
+    setup = robot.setup
+    model = robot.model
+    poses = robot.palm_poses(robot.rest)
+    arms = []
+    for arm_setup in setup.arms:
+        arm = arm_setup.name
+        joints = []
+        for k, name in enumerate(arm_setup.model_joint_names):
+            i = int(robot.arm_joint_indices[arm][k])
+            jtype = model.joints[model.getJointId(name)].shortname()
+            joints.append({"name": name, "index": i, "type": jtype, "unit": _unit(jtype),
+                           "lower": _bound(robot.lower[i]), "upper": _bound(robot.upper[i]),
+                           "rest": float(robot.rest[i]),
+                           "overridden": arm_setup.joints[k] in arm_setup.limits})
+        xyz, rpy = _xyz_rpy(robot.T_parent_palm[arm])
+        T = poses[arm]
+        arms.append({
+            "name": arm,
+            "urdf": {"source": arm_setup.urdf.source, "path": arm_setup.urdf.path,
+                     "file": str(arm_setup.urdf.file)},
+            "prefix": arm_setup.prefix,
+            "base": dict(zip(("xyz", "rpy"), _xyz_rpy(arm_setup.T_world_base), strict=True)),
+            "joints": joints,
+            "locked": {arm_setup.model_name(j): v for j, v in arm_setup.locked.items()},
+            "palm": {
+                "frame": robot.model.frames[robot.palm_frame_ids[arm]].name,
+                "parent": robot.palm_parent_frames[arm],
+                "mount": {"xyz": xyz, "rpy": rpy},
+                "replaces": [arm_setup.model_name(link) for link in arm_setup.palm.replaces],
+                "radius_m": arm_setup.palm.radius_m,
+                "thickness_m": arm_setup.palm.thickness_m,
+                "rest_position": [float(v) for v in T[:3, 3]],
+                "rest_normal": [float(v) for v in T[:3, 2]],
+            },
+        })
+    return {
+        "name": setup.name,
+        "description": setup.description,
+        "file": str(setup.file),
+        "shared_urdf": setup.shared_urdf,
+        "locked": dict(setup.locked),
+        "nv": robot.nv,
+        "arms": arms,
+    }
+
+
+# --------------------------------------------------------------------------------------
+# Text
+
+
+def format_list(info: list[dict[str, Any]]) -> str:
+    """Text of ``palmgrasp robots``."""
+    width = max((len(s["name"]) for s in info), default=4)
+    lines = ["Built-in robot setups (palmgrasp robots NAME shows one; a setup file path works too):", ""]
+    for s in info:
+        lines.append(f"  {s['name']:<{width}}  {s['description']}")
+        for arm in s["arms"]:
+            lines.append(f"  {'':<{width}}    {arm['name']}: {arm['joints']} joints, palm frame "
+                         f"{arm['palm_frame']} on {arm['palm_parent']}")
+    return "\n".join(lines)
+
+
+def _num(x: float | None, infinite: str) -> str:
+    return f"{infinite:>8}" if x is None else f"{x:8.4f}"
+
+
+def _vec(v: list[float]) -> str:
+    return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+
+
+def format_robot(info: dict[str, Any]) -> str:
+    """Text of ``palmgrasp robots NAME``."""
+    lines = [f"{info['name']}: {info['description']}", f"  setup file: {info['file']}"]
+    if info["shared_urdf"]:
+        urdf = info["arms"][0]["urdf"]
+        lines.append(f"  URDF: {urdf['path']} ({urdf['source']}) -> {urdf['file']}")
+        if info["locked"]:
+            lines.append("  locked: " + ", ".join(f"{j} = {v:g}" for j, v in info["locked"].items()))
+    lines.append(f"  joint vector: {info['nv']} values (both arms)")
+    for arm in info["arms"]:
+        lines.append("")
+        lines.append(f"arm {arm['name']} ({len(arm['joints'])} joints)")
+        if not info["shared_urdf"]:
+            lines.append(f"  URDF: {arm['urdf']['path']} ({arm['urdf']['source']}) -> {arm['urdf']['file']}")
+            lines.append(f"  prefix {arm['prefix']!r}, base xyz {_vec(arm['base']['xyz'])} m, "
+                         f"rpy {_vec(arm['base']['rpy'])} rad")
+        width = max(len(j["name"]) for j in arm["joints"])
+        lines.append(f"  {'index':>5}  {'joint':<{width}}  {'lower':>8}  {'upper':>8}  {'rest':>8}  unit")
+        for j in arm["joints"]:
+            lo, hi = _num(j["lower"], "-inf"), _num(j["upper"], "inf")
+            note = "  (override)" if j["overridden"] else ""
+            lines.append(f"  {j['index']:>5}  {j['name']:<{width}}  {lo}  {hi}  {j['rest']:8.4f}  "
+                         f"{j['unit']}{note}")
+        if arm["locked"]:
+            lines.append("  locked: " + ", ".join(f"{j} = {v:g}" for j, v in arm["locked"].items()))
+        p = arm["palm"]
+        lines.append(f"  palm frame {p['frame']} on {p['parent']}: mount xyz {_vec(p['mount']['xyz'])} m, "
+                     f"rpy {_vec(p['mount']['rpy'])} rad; disk radius {p['radius_m']:g} m, "
+                     f"thickness {p['thickness_m']:g} m")
+        if p["replaces"]:
+            lines.append(f"  palm replaces: {', '.join(p['replaces'])}")
+        lines.append(f"  palm at rest (world): centre {_vec(p['rest_position'])} m, "
+                     f"normal {_vec(p['rest_normal'])}")
+    return "\n".join(lines)
