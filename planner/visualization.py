@@ -452,7 +452,7 @@ def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, 
         vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))  # an empty, named node tests and users can find
         paths["not_a_grasp"] = NOT_A_GRASP_PATH
     if label:
-        top = max(A[2, 3], B[2, 3]) + 2.5 * a + 0.15
+        top = max(A[2, 3], B[2, 3]) + max(c.base_radius for c in cones.values()) + 0.05
         centre = 0.5 * (A[:3, 3] + B[:3, 3])
         paths["label"] = draw_label(vis, text, [centre[0], centre[1], top], colour=GREEN if is_grasp else RED)
     return GraspDrawing(names=(n1, n2), palm_poses=poses, cones=cones, contains_other=contains,
@@ -512,14 +512,17 @@ def set_camera(vis: Any, position: object) -> None:
 
 
 def _auto_camera(vis: Any, points: np.ndarray) -> None:
-    """A camera in front of (+x), to the side of and above the points, far enough to see
-    them and the world origin it looks at."""
-    pts = np.vstack([points, np.zeros(3)])
+    """A camera that sees the points. meshcat 0.3.2's camera always looks at the world
+    origin, so the camera is put beyond the points' centre as seen from the origin (raised
+    and turned a little), which brings the centre near the middle of the view."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
     centre = pts.mean(axis=0)
-    radius = float(np.max(np.linalg.norm(pts - centre, axis=1)))
-    distance = np.linalg.norm(centre) + 2.2 * max(radius, 0.3)
-    direction = np.array([1.0, 0.5, 0.7])
-    set_camera(vis, direction / np.linalg.norm(direction) * distance)
+    radius = max(float(np.max(np.linalg.norm(pts - centre, axis=1))), 0.3)
+    if np.linalg.norm(centre) > 0.2:
+        w = centre / np.linalg.norm(centre) + np.array([0.0, 0.35, 0.5])
+    else:
+        w = np.array([1.0, 0.5, 0.7])
+    set_camera(vis, centre + 2.8 * radius * w / np.linalg.norm(w))
 
 
 @dataclass(frozen=True)
@@ -528,14 +531,15 @@ class Scene:
 
     Attributes:
         visualizer: The ``meshcat.Visualizer`` drawn into.
-        drawing: The :class:`GraspDrawing` (cones, verdict, critical point, paths).
+        drawing: The :class:`GraspDrawing` (cones, verdict, critical point, paths); None
+            for a failed plan that reached no palm poses (refused before any solve).
         server: The :class:`planner.viewer_server.ViewerServer` started for this scene,
             or None when drawing into a caller's visualizer. ``stop()`` stops it.
         robot: pinocchio's ``MeshcatVisualizer`` of the robot, or None.
     """
 
     visualizer: Any
-    drawing: GraspDrawing
+    drawing: GraspDrawing | None
     server: ViewerServer | None = None
     robot: Any = None
 
@@ -612,7 +616,8 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
 
     A plan with ``success=False`` is still drawn (the configuration the solver reached)
     with red cones, the label "NOT A GRASP: <reason>" and the node
-    :data:`NOT_A_GRASP_PATH`.
+    :data:`NOT_A_GRASP_PATH`; one refused before any solve (no palm poses) shows the box,
+    the robot at its rest posture and that label.
 
     Args:
         plan: The plan (``robot``, ``box``, ``mu``, ``palm_radius``, ``faces``, ``q``,
@@ -634,26 +639,39 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
     if meshes not in MESHES:
         raise InputError("meshes", f"must be one of {list(MESHES)}, got {meshes!r}")
     poses = getattr(plan, "palm_poses", None)
-    if not isinstance(poses, Mapping) or len(poses) != 2:
-        raise InputError("plan", f"expected a GraspPlan with two palm poses, got {type(plan).__name__}")
+    if not isinstance(poses, Mapping) or len(poses) not in (0, 2) or not hasattr(plan, "box"):
+        raise InputError("plan", f"expected a GraspPlan (a box and two palm poses), "
+                                 f"got {type(plan).__name__}")
+    if not poses and plan.success:
+        raise InputError("plan", "a successful plan must have two palm poses")
     names = tuple(poses)
     if robot_model is None and meshes != "none":
         from .robot_model import load_robot
 
         robot_model = load_robot(plan.robot, visuals=True)
-    if robot_model is not None and tuple(getattr(robot_model, "arms", names)) != names:
-        names = tuple(n for n in robot_model.arms if n in poses) or names
-    theta = robot_model.joint_vector(plan.q) if robot_model is not None and meshes != "none" else None
+    if robot_model is not None and poses and set(robot_model.arms) == set(names):
+        names = tuple(robot_model.arms)  # palm 1 = the robot's first arm
+    theta = None
+    if robot_model is not None and meshes != "none":
+        q = getattr(plan, "q", None)
+        theta = robot_model.joint_vector(dict(q)) if q else np.array(robot_model.rest)
+    failed = None if plan.success else (plan.reason or "verification failed")
     vis, server = _open(vis, port)
     try:
         vis[ROOT].delete()
         draw_box(vis, plan.box)
-        failed = None if plan.success else (plan.reason or "verification failed")
-        drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], plan.palm_radius, plan.mu,
-                             names=names, failed=failed)
+        drawing = None
+        pts = [plan.box.pose[:3, 3]]
+        if poses:
+            drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], plan.palm_radius, plan.mu,
+                                 names=names, failed=failed)
+            pts += [np.asarray(T)[:3, 3] for T in poses.values()]
+        else:  # refused or unsolved: nothing reached; show the box, the robot at rest, why
+            vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))
+            top = plan.box.pose[:3, 3] + [0.0, 0.0, 0.5 * max(plan.box.size) + 0.15]
+            draw_label(vis, f"NOT A GRASP: {failed}", top, colour=RED)
         robot = draw_robot(vis, robot_model, theta, meshes=meshes) if theta is not None else None
-        pts = np.array([plan.box.pose[:3, 3], *(np.asarray(T)[:3, 3] for T in poses.values())])
-        _auto_camera(vis, pts)
+        _auto_camera(vis, np.array(pts))
     except BaseException:
         if server is not None:
             server.stop()
@@ -698,10 +716,81 @@ def write_html(draw: Callable[[Any], object], path: str | Path) -> int:
         return save_html(server.visualizer, path)
 
 
+CHROMIUM = "/usr/bin/chromium"
+"""The browser :func:`screenshot_html` drives (Debian's package; never downloaded)."""
+
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync")
+
+_COUNT_OBJECTS_JS = """() => { const v = window.viewer; if (!v || !v.scene_tree) return -1;
+  let n = v.scene_tree.children.meshcat; n = n && n.children.palmgrasp; if (!n) return 0;
+  let count = 0; const walk = (node) => { for (const [k, c] of Object.entries(node.children)) {
+    if (k === '<object>') count++; else walk(c); } }; walk(n); return count; }"""
+
+
+def screenshot_html(html_path: str | Path, png_path: str | Path, *, width: int = 1200, height: int = 800,
+                    timeout_s: float = 180.0, settle_s: float = 2.0, chromium: str = CHROMIUM) -> int:
+    """Render a saved page in headless Chromium and write a PNG screenshot.
+
+    Waits until the number of loaded objects under ``palmgrasp`` has been stable for
+    ``settle_s`` (Collada meshes are parsed by the page: Baxter's take 15-35 s), then
+    captures the viewport. Uses a fresh, temporary browser profile.
+
+    Returns:
+        The number of objects loaded.
+
+    Raises:
+        InputError: If ``html_path`` does not exist or the folder of ``png_path`` does not.
+        ViewerError: If playwright or Chromium is missing, or the page loads nothing
+            within ``timeout_s``.
+    """
+    import tempfile
+    import time
+
+    html_path, png_path = Path(html_path), Path(png_path)
+    if not html_path.is_file():
+        raise InputError("html_path", f"no such file: {str(html_path)!r}")
+    if not png_path.parent.is_dir():
+        raise InputError("png_path", f"folder {str(png_path.parent)!r} does not exist")
+    if not Path(chromium).exists():
+        raise ViewerError(f"Chromium not found at {chromium!r} (Debian: apt-get install chromium)")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError as e:
+        raise ViewerError("screenshots need the 'playwright' package (pip install 'palmgrasp[test]'); "
+                          "it drives the system Chromium, no browser download") from e
+    with tempfile.TemporaryDirectory(prefix="palmgrasp-chromium-") as profile, sync_playwright() as pw:
+        context = pw.chromium.launch_persistent_context(profile, executable_path=chromium, headless=True,
+                                                        args=list(CHROMIUM_FLAGS),
+                                                        viewport={"width": width, "height": height})
+        try:
+            page = context.new_page()
+            page.goto(html_path.resolve().as_uri())
+            deadline = time.monotonic() + timeout_s
+            last, since = -1, time.monotonic()
+            while True:
+                count = page.evaluate(_COUNT_OBJECTS_JS)
+                now = time.monotonic()
+                if count != last:
+                    last, since = count, now
+                elif count > 0 and now - since >= settle_s:
+                    break
+                if now > deadline:
+                    if count > 0:
+                        break
+                    raise ViewerError(f"the page loaded no palmgrasp objects within {timeout_s:g} s")
+                time.sleep(0.25)
+            page.wait_for_timeout(500)
+            page.screenshot(path=str(png_path))
+        finally:
+            context.close()
+    return last
+
+
 __all__ = [
     "BOX_PATH", "CONES_PATH", "CRITICAL_PATH", "GRASPS", "GREEN", "LABEL_PATH", "MESHES", "NOT_A_GRASP_PATH",
     "PALMS_PATH", "RED", "ROBOT_PATH", "ROOT", "FrictionCone", "GraspDrawing", "Scene", "ViewerError",
     "ViewerServer", "draw_box", "draw_cone", "draw_grasp", "draw_label", "draw_palm", "draw_robot",
-    "friction_cone", "save_html", "serve_until_interrupted", "set_camera", "show_check", "show_plan",
-    "write_html",
+    "friction_cone", "save_html", "screenshot_html", "serve_until_interrupted", "set_camera", "show_check",
+    "show_plan", "write_html",
 ]

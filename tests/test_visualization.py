@@ -473,3 +473,28 @@ def test_show_check_opens_and_stops_its_own_server():
         pid = scene.server.pid
         assert scene.web_url == scene.server.web_url and scene.drawing.is_grasp
     assert pid_gone(pid)
+
+
+def test_show_plan_refused_before_any_solve(rec):
+    """A plan with no palm poses (e.g. a box too narrow for the friction) still shows the
+    box and why it is not a grasp."""
+    vis, window = rec
+    plan = FakePlan(box=light_plan().box, palm_poses={}, success=False, reason="too narrow: 0.1 m < 2a/mu")
+    scene = viz.show_plan(plan, vis, meshes="none")
+    assert scene.drawing is None
+    assert "/meshcat/palmgrasp/not_a_grasp" in window.transforms()
+    label = window.objects()["/meshcat/palmgrasp/label"]
+    assert label["textures"][0]["text"] == "NOT A GRASP: too narrow: 0.1 m < 2a/mu"
+    assert not any("/palms/" in p or "/cones/" in p for p in window.objects())
+    with pytest.raises(InputError, match="successful plan"):
+        viz.show_plan(FakePlan(box=plan.box, palm_poses={}), vis, meshes="none")
+
+
+def test_screenshot_html_errors(tmp_path):
+    with pytest.raises(InputError, match="html_path"):
+        viz.screenshot_html(tmp_path / "none.html", tmp_path / "x.png")
+    (tmp_path / "a.html").write_text("<html></html>")
+    with pytest.raises(InputError, match="png_path"):
+        viz.screenshot_html(tmp_path / "a.html", tmp_path / "missing" / "x.png")
+    with pytest.raises(ViewerError, match="Chromium not found"):
+        viz.screenshot_html(tmp_path / "a.html", tmp_path / "x.png", chromium=str(tmp_path / "no-chromium"))

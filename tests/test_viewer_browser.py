@@ -1,0 +1,177 @@
+"""The viewer in a real headless Chromium: live server, saved page, CLI --view, Baxter meshes.
+
+Each page must load with no request leaving 127.0.0.1 (live) or the file (saved page);
+the scene read back from ``window.viewer.scene_tree`` must hold the box, both palms and
+both cones at the drawn poses (positions within 1 mm, axes within 1e-3); a screenshot must
+differ from one with the palmgrasp nodes hidden in at least 1 % of its pixels (so the
+objects were rendered, not just loaded). Servers are gone (PID) after each test.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import meshcat
+import numpy as np
+import pytest
+from browser import RequestLog, changed_pixels, read_scene, set_visible
+from test_visualization import MU, A, RecordingWindow, facing_palms, light_plan, pid_gone
+
+from planner import visualization as viz
+
+pytestmark = pytest.mark.browser
+
+POS_TOL = 1e-3  # [m]
+AXIS_TOL = 1e-3
+MIN_CHANGED = 0.01 * 800 * 600
+
+
+def scene_paths(names=("left", "right")):
+    paths = {"meshcat/palmgrasp/box": None}
+    for n in names:
+        paths[f"meshcat/palmgrasp/palms/{n}"] = n
+        paths[f"meshcat/palmgrasp/cones/{n}"] = n
+    return paths
+
+
+def check_scene(found: dict, plan, drawing) -> None:
+    """Box, palms and cones where they were drawn, with the cones' real shape."""
+    np.testing.assert_allclose(found["meshcat/palmgrasp/box"]["T"][:3, 3], plan.box.pose[:3, 3], atol=POS_TOL)
+    for name, T in plan.palm_poses.items():
+        palm = found[f"meshcat/palmgrasp/palms/{name}"]
+        np.testing.assert_allclose(palm["T"][:3, 3], T[:3, 3], atol=POS_TOL)
+        np.testing.assert_allclose(palm["T"][:3, 2], T[:3, 2], atol=AXIS_TOL)
+        assert palm["geometry"]["radiusTop"] == pytest.approx(plan.palm_radius)
+        cone = found[f"meshcat/palmgrasp/cones/{name}"]
+        apex = T[:3, 3] + (plan.palm_radius / plan.mu) * T[:3, 2]  # ERRATA: c + (a / mu) n
+        np.testing.assert_allclose(cone["T"][:3, 3], apex, atol=POS_TOL)
+        np.testing.assert_allclose(cone["T"][:3, 2], T[:3, 2], atol=AXIS_TOL)
+        geo = cone["geometry"]
+        assert geo["radiusTop"] == 0
+        assert math.atan2(geo["radiusBottom"], geo["height"]) == pytest.approx(math.atan(plan.mu), abs=1e-9)
+        assert cone["colour"] == (viz.GREEN if drawing.is_grasp else viz.RED)
+
+
+def assert_rendered(page) -> None:
+    shot = page.screenshot()
+    set_visible(page, "meshcat/palmgrasp", False)
+    bare = page.screenshot()
+    set_visible(page, "meshcat/palmgrasp", True)
+    assert changed_pixels(shot, bare) > MIN_CHANGED
+
+
+def test_live_view(page):
+    plan = light_plan()
+    with viz.show_plan(plan, meshes="none") as scene:
+        pid = scene.server.pid
+        log = RequestLog(page)
+        page.goto(scene.web_url)
+        found = read_scene(page, scene_paths())
+        check_scene(found, plan, scene.drawing)
+        assert_rendered(page)
+        assert log.urls and not log.outside(), log.outside()
+        port = scene.server.web_url.split(":")[2].split("/")[0]
+        assert all(f":{port}/" in u for u in log.urls if not u.startswith(("data:", "blob:")))
+    assert pid_gone(pid)
+
+
+def test_saved_page_opens_offline(page, tmp_path):
+    plan = light_plan(success=False, reason="left palm off its face")
+    html = tmp_path / "plan.html"
+    size = viz.write_html(lambda vis: viz.show_plan(plan, vis, meshes="none"), html)
+    assert size == html.stat().st_size < 1_200_000  # the viewer (~850 kB) and a light scene
+    log = RequestLog(page)
+    page.goto(html.as_uri())
+    paths = [*scene_paths(), "meshcat/palmgrasp/not_a_grasp", "meshcat/palmgrasp/label"]
+    found = read_scene(page, [p for p in paths if not p.endswith("not_a_grasp")])
+    drawing = viz.show_plan(plan, meshcat.Visualizer(window=RecordingWindow()), meshes="none").drawing
+    check_scene(found, plan, drawing)
+    assert page.evaluate("() => !!window.viewer.scene_tree.children.meshcat.children.palmgrasp"
+                         ".children.not_a_grasp")
+    assert found["meshcat/palmgrasp/label"]["type"] == "Sprite"
+    assert_rendered(page)
+    assert not log.outside(allowed_hosts=()), log.outside(allowed_hosts=())
+
+
+def test_cli_view_stops_its_server_on_ctrl_c(page):
+    """`palmgrasp check ... --view`: URL and server PID printed, page served, SIGINT stops it."""
+    from planner.viewer_server import free_port
+
+    check = Path(__file__).parents[1] / "planner" / "commands" / "check.py"
+    if not check.exists() or "--view" not in check.read_text():
+        pytest.skip("planner/commands/check.py has no --view yet")
+    port = free_port()
+    T1, T2 = facing_palms()
+    args = [sys.executable, "-m", "planner", "check", "--palm1", *map(str, T1.ravel()),
+            "--palm2", *map(str, T2.ravel()), "--mu", str(MU), "--palm-radius", str(A), "--view",
+            "--port", str(port)]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = pid = None
+        deadline = time.monotonic() + 30
+        while (url is None or pid is None) and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            if m := re.search(r"meshcat viewer: (\S+)", line):
+                url = m.group(1)
+            if m := re.search(r"meshcat server pid: (\d+)", line):
+                pid = int(m.group(1))
+        alive = proc.poll() is None
+        assert url == f"http://127.0.0.1:{port}/static/", url if alive else proc.stderr.read()
+        assert pid is not None and not pid_gone(pid)
+        log = RequestLog(page)
+        page.goto(url)
+        read_scene(page, ["meshcat/palmgrasp/palms/palm1", "meshcat/palmgrasp/cones/palm2"])
+        assert not log.outside()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(15) == 0
+        assert pid_gone(pid)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+
+
+@pytest.mark.slow
+def test_baxter_meshes_at_rest(page):
+    """The real Baxter visual meshes (Collada, parsed by the page: 15-35 s here)."""
+    robot_model_mod = pytest.importorskip("planner.robot_model")
+    try:
+        robot = robot_model_mod.load_robot("baxter", visuals=True)
+    except Exception as e:  # the setup file may not have landed yet
+        pytest.skip(f"baxter setup not loadable yet: {e}")
+    theta = robot.rest
+    poses = robot.palm_poses(theta)
+    from planner.viewer_server import ViewerServer
+
+    with ViewerServer() as server:
+        pid = server.pid
+        vis = server.visualizer
+        viz.draw_grasp(vis, poses[robot.arms[0]], poses[robot.arms[1]], A, MU, names=robot.arms)
+        viz.draw_robot(vis, robot, theta, meshes="visual")
+        log = RequestLog(page)
+        page.goto(server.web_url)
+        visuals = [o.name for o in robot.visual_model.geometryObjects]
+        mesh_paths = [f"meshcat/palmgrasp/robot/visuals/{n}" for n in visuals]
+        found = read_scene(page, mesh_paths, timeout_s=120.0)
+        # Every link where pinocchio puts it (data.oMg), within 1 mm.
+        import pinocchio as pin
+
+        data, gdata = robot.model.createData(), pin.GeometryData(robot.visual_model)
+        pin.forwardKinematics(robot.model, data, robot.configuration(theta))
+        pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
+        for i, name in enumerate(visuals):
+            expected = gdata.oMg[i].translation
+            np.testing.assert_allclose(found[f"meshcat/palmgrasp/robot/visuals/{name}"]["T"][:3, 3], expected,
+                                       atol=POS_TOL, err_msg=name)
+        assert sum(f["meshes"] for f in found.values()) >= len(visuals)
+        assert_rendered(page)
+        assert not log.outside()
+    assert pid_gone(pid)
