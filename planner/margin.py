@@ -1,0 +1,460 @@
+"""Exact FCGC geometry: signed point margin, closure margin and required friction.
+
+Ground truth for everything else in palmgrasp (the paper's algorithms are checked
+against it; the planner's verification reuses it). Notation of the paper and ERRATA:
+
+- Palm ``i``: disk of radius ``a`` [m], centre ``c_i``, unit normal ``n_i`` (the z axis
+  of its pose ``T_i``) pointing towards the object; ``theta = atan(mu)``, ``b = a / mu``.
+- Outside-in cone of palm ``i`` (eqs 8, 24a): apex ``zeta_i = c_i + b n_i``, axis ``n_i``,
+  half-angle ``theta``. Inside-out grasps (Theorem 4.1, second case) use the rear cone,
+  apex ``c_i - b n_i``, axis ``-n_i`` (eq 24b): the same as an outside-in cone of the palm
+  with its normal reversed, which is how it is implemented.
+- Signed point margin of ``p`` in a cone (apex ``zeta``, axis ``n``), with
+  ``d = p - zeta`` and ``d_perp = d - (d.n) n``::
+
+      m(p) = (mu (d.n) - |d_perp|) / sqrt(1 + mu^2)
+
+  the Euclidean distance to the cone surface inside the cone, ``m >= 0`` exactly in the
+  (closed) cone; concave and 1-Lipschitz in ``p``.
+- A disk is inside a convex cone exactly when its rim circle is, so the closure margin
+  ``min(min_{rim 2} m_cone1, min_{rim 1} m_cone2)`` is exact; the configuration is an
+  FCGC (Theorems 4.1/4.2, open cones of eq 21) exactly when it is ``> 0``.
+
+The minimum over a rim is computed as the minimum of a smooth function of the rim angle
+``t``: ``f(t) = mu g(t) - sqrt(h(t))`` with ``g`` a first-order and ``h`` a second-order
+trigonometric polynomial. ``f`` is non-smooth only where the rim crosses the cone axis,
+and there it has a local *maximum* (a ridge), so every minimum is at a smooth point.
+The rim is sampled at :data:`RIM_SAMPLES` angles, every sample is refined with
+:data:`NEWTON_STEPS` safeguarded Newton steps on ``f'(t) = 0`` (clipped to its sampling
+cell), and the smallest value seen is returned. Every value is that of a real rim point,
+so the result never under-estimates the minimum; the tests bound it from below with the
+circumscribed polygon of ERRATA and find it within 1e-9 a of the true minimum.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import InputError
+from .transforms import as_transform
+from .validation import as_positive
+
+GRASPS = ("outside-in", "inside-out")
+"""Accepted values of the ``grasp`` keyword (Theorem 4.1: front cones / rear cones)."""
+
+RIM_SAMPLES = 48
+"""Rim angles sampled before refinement (one per 7.5 degrees)."""
+
+NEWTON_STEPS = 8
+"""Most Newton steps per discrete local minimum in the scalar path (converges in 3-5)."""
+
+_T = np.arange(RIM_SAMPLES) * (2.0 * math.pi / RIM_SAMPLES)
+_COS, _SIN = np.cos(_T), np.sin(_T)
+_CC, _SS, _CS = _COS * _COS, _SIN * _SIN, _COS * _SIN
+_PREV = np.roll(np.arange(RIM_SAMPLES), 1)
+_NEXT = np.roll(np.arange(RIM_SAMPLES), -1)
+
+FRICTION_RTOL = 1e-9
+"""Relative width of the final bracket ``[lo, hi]`` of :func:`required_friction`."""
+
+FRICTION_MAX = 1e12
+"""Largest friction coefficient :func:`required_friction` searches before giving up (inf)."""
+
+_FLIP = np.diag([1.0, -1.0, -1.0])  # rotation by pi about x: reverses the palm normal
+
+
+@dataclass(frozen=True)
+class MarginDetails:
+    """The exact closure margin with the rim points that set it.
+
+    Attributes:
+        margin: ``min(margin_2_in_1, margin_1_in_2)`` [m]; ``> 0`` means FCGC.
+        margin_2_in_1: Smallest point margin of palm 2's rim in palm 1's cone [m].
+        margin_1_in_2: Smallest point margin of palm 1's rim in palm 2's cone [m].
+        critical_point_2_in_1: World position of the palm-2 rim point with margin
+            ``margin_2_in_1`` [m], shape (3,).
+        critical_point_1_in_2: World position of the palm-1 rim point with margin
+            ``margin_1_in_2`` [m], shape (3,).
+        grasp: ``"outside-in"`` or ``"inside-out"``.
+    """
+
+    margin: float
+    margin_2_in_1: float
+    margin_1_in_2: float
+    critical_point_2_in_1: np.ndarray
+    critical_point_1_in_2: np.ndarray
+    grasp: str
+
+    @property
+    def critical_palm(self) -> int:
+        """Which palm's rim point sets :attr:`margin` (2: palm 2's rim in cone 1; 1: the other)."""
+        return 2 if self.margin_2_in_1 <= self.margin_1_in_2 else 1
+
+    @property
+    def critical_point(self) -> np.ndarray:
+        """World position [m] of the rim point that sets :attr:`margin`."""
+        return self.critical_point_2_in_1 if self.critical_palm == 2 else self.critical_point_1_in_2
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form (floats and lists)."""
+        return {
+            "margin": self.margin,
+            "margin_2_in_1": self.margin_2_in_1,
+            "margin_1_in_2": self.margin_1_in_2,
+            "critical_point_2_in_1": [float(v) for v in self.critical_point_2_in_1],
+            "critical_point_1_in_2": [float(v) for v in self.critical_point_1_in_2],
+            "critical_palm": self.critical_palm,
+            "grasp": self.grasp,
+        }
+
+
+def as_grasp(grasp: object) -> str:
+    """Validate the ``grasp`` keyword.
+
+    Raises:
+        InputError: If ``grasp`` is not one of :data:`GRASPS`.
+    """
+    if not isinstance(grasp, str) or grasp not in GRASPS:
+        raise InputError("grasp", f"must be one of {list(GRASPS)}, got {grasp!r}")
+    return grasp
+
+
+def effective_poses(T1: object, T2: object, grasp: str) -> tuple[np.ndarray, np.ndarray]:
+    """Validated poses, with both normals reversed for inside-out grasps.
+
+    The rear cone of a palm (eq 24b) is the front cone of the same disk with its normal
+    reversed, so every inside-out computation is an outside-in one on these poses.
+    """
+    A = as_transform(T1, "T1")
+    B = as_transform(T2, "T2")
+    if as_grasp(grasp) == "inside-out":
+        A[:3, :3] = A[:3, :3] @ _FLIP
+        B[:3, :3] = B[:3, :3] @ _FLIP
+    return A, B
+
+
+def point_margin(p: object, apex: object, axis: object, mu: float) -> np.ndarray:
+    """Signed margin [m] of points ``p`` (shape (..., 3)) in the cone (apex, unit axis, mu).
+
+    ``(mu (d.n) - |d_perp|) / sqrt(1 + mu^2)`` with ``d = p - apex`` (ERRATA, "exact
+    geometry"): distance to the cone surface inside, negative outside. Broadcasts.
+    """
+    d = np.asarray(p, dtype=float) - np.asarray(apex, dtype=float)
+    n = np.asarray(axis, dtype=float)
+    dn = np.sum(d * n, axis=-1)
+    perp = np.linalg.norm(d - dn[..., None] * n, axis=-1)
+    return (mu * dn - perp) / math.sqrt(1.0 + mu * mu)
+
+
+def cone_of(T: np.ndarray, palm_radius: float, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """Apex [m] and axis of the outside-in cone of the palm at pose ``T`` (eq 24a)."""
+    n = T[:3, 2]
+    return T[:3, 3] + (palm_radius / mu) * n, n
+
+
+def rim_min_batch(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: float | np.ndarray,
+                  apex: np.ndarray, axis: np.ndarray, mu: float | np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum of the point margin over rims ``centre + radius (cos t u + sin t v)``.
+
+    All array arguments have shape (B, 3) (``u``, ``v`` orthonormal, ``axis`` unit);
+    ``radius`` and ``mu`` are scalars or shape (B,).
+
+    Returns:
+        ``(margin, t)``: the smallest margin [m] per row, shape (B,), and the rim angle
+        [rad] where it is reached.
+    """
+    nrow = centre.shape[0]
+    mu_c = np.broadcast_to(np.asarray(mu, dtype=float), (nrow,))[:, None]
+    rad = np.broadcast_to(np.asarray(radius, dtype=float), (nrow,))
+    d0 = centre - apex
+    g0 = np.sum(d0 * axis, axis=1)
+    g1 = rad * np.sum(u * axis, axis=1)
+    g2 = rad * np.sum(v * axis, axis=1)
+    P0 = d0 - g0[:, None] * axis
+    P1 = rad[:, None] * u - g1[:, None] * axis
+    P2 = rad[:, None] * v - g2[:, None] * axis
+    hA = np.sum(P0 * P0, axis=1)[:, None]
+    hB = np.sum(P1 * P1, axis=1)[:, None]
+    hC = np.sum(P2 * P2, axis=1)[:, None]
+    hD = np.sum(P0 * P1, axis=1)[:, None]
+    hE = np.sum(P0 * P2, axis=1)[:, None]
+    hF = np.sum(P1 * P2, axis=1)[:, None]
+    g0, g1, g2 = g0[:, None], g1[:, None], g2[:, None]
+    scale = 1.0 / np.sqrt(1.0 + mu_c * mu_c)
+
+    def value(t: np.ndarray) -> np.ndarray:
+        c, s = np.cos(t), np.sin(t)
+        h = hA + hB * c * c + hC * s * s + 2.0 * (hD * c + hE * s + hF * c * s)
+        return (mu_c * (g0 + g1 * c + g2 * s) - np.sqrt(np.maximum(h, 0.0))) * scale
+
+    # Same method as the scalar path (_rim_min_newton): sample, then refine the (at most 4)
+    # lowest discrete local minima of each row with Newton steps clipped to their cells.
+    cell = 2.0 * math.pi / RIM_SAMPLES
+    vals0 = value(np.broadcast_to(_T, (nrow, RIM_SAMPLES)))
+    is_min = (vals0 <= vals0[:, _PREV]) & (vals0 <= vals0[:, _NEXT])
+    masked = np.where(is_min, vals0, np.inf)
+    nk = min(4, RIM_SAMPLES)
+    k = np.argpartition(masked, nk - 1, axis=1)[:, :nk]
+    t0 = k * cell
+    t = t0.copy()
+    best_v = np.take_along_axis(vals0, k, axis=1)
+    best_t = t0.copy()
+    for _ in range(NEWTON_STEPS):
+        c, s = np.cos(t), np.sin(t)
+        cc, ss, cs = c * c, s * s, c * s
+        h = np.maximum(hA + hB * cc + hC * ss + 2.0 * (hD * c + hE * s + hF * cs), 1e-300)
+        dh = 2.0 * ((hC - hB) * cs - hD * s + hE * c + hF * (cc - ss))
+        ddh = 2.0 * ((hC - hB) * (cc - ss) - hD * c - hE * s) - 8.0 * hF * cs
+        sq = np.sqrt(h)
+        df = mu_c * (g2 * c - g1 * s) - 0.5 * dh / sq
+        ddf = -mu_c * (g1 * c + g2 * s) - 0.5 * ddh / sq + 0.25 * dh * dh / (h * sq)
+        convex = ddf > 0.0
+        step = np.where(convex, -df / np.where(convex, ddf, 1.0), np.copysign(0.25 * cell, -df))
+        t = np.clip(t + step, t0 - cell, t0 + cell)
+        v = value(t)
+        better = v < best_v
+        best_v = np.where(better, v, best_v)
+        best_t = np.where(better, t, best_t)
+    j = np.argmin(best_v, axis=1)
+    rows = np.arange(nrow)
+    vals, ts, k = best_v, best_t, j
+    return vals[rows, k], ts[rows, k]
+
+
+def _coefficients(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: float,
+                  apex: np.ndarray, axis: np.ndarray) -> tuple[float, ...]:
+    """Coefficients ``(g0, g1, g2, hA, hB, hC, hD, hE, hF)`` of ``g(t)`` and ``h(t)`` for one rim."""
+    d0 = (centre - apex).tolist()
+    n = axis.tolist()
+    uu = (radius * u).tolist()
+    vv = (radius * v).tolist()
+    g0 = sum(p * q for p, q in zip(d0, n, strict=True))
+    g1 = sum(p * q for p, q in zip(uu, n, strict=True))
+    g2 = sum(p * q for p, q in zip(vv, n, strict=True))
+    P0 = [p - g0 * q for p, q in zip(d0, n, strict=True)]
+    P1 = [p - g1 * q for p, q in zip(uu, n, strict=True)]
+    P2 = [p - g2 * q for p, q in zip(vv, n, strict=True)]
+
+    def dot(x: list[float], y: list[float]) -> float:
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    return (g0, g1, g2, dot(P0, P0), dot(P1, P1), dot(P2, P2), dot(P0, P1), dot(P0, P2), dot(P1, P2))
+
+
+def _rim_min_newton(coefs: list[tuple[float, ...]], mu: float) -> list[tuple[float, float]]:
+    """Scalar fast path of :func:`rim_min_batch` for a few rims: sampling + bracketed Newton.
+
+    The rim is sampled at :data:`RIM_SAMPLES` angles (vectorized); each discrete local
+    minimum (the 4 lowest, as ``f`` has at most 4) is refined by Newton steps on
+    ``f'(t) = 0`` clipped to its two neighbouring cells, stopping when the step is below
+    1e-10 rad (at most :data:`NEWTON_STEPS`).
+    Returns ``(margin, t)`` per rim.
+    """
+    C = np.array(coefs)
+    g0, g1, g2, hA, hB, hC, hD, hE, hF = (C[:, i:i + 1] for i in range(9))
+    c, s = _COS, _SIN
+    h = hA + hB * _CC + hC * _SS + 2.0 * (hD * c + hE * s + hF * _CS)
+    vals = mu * (g0 + g1 * c + g2 * s) - np.sqrt(np.maximum(h, 0.0))
+    is_min = (vals <= vals[:, _PREV]) & (vals <= vals[:, _NEXT])
+    scale = 1.0 / math.sqrt(1.0 + mu * mu)
+    cell = 2.0 * math.pi / RIM_SAMPLES
+    out = []
+    for row, (cg0, cg1, cg2, a0, b0, c0, d0, e0, f0) in enumerate(coefs):
+        k_best = int(np.argmin(vals[row]))
+        best_v, best_t = float(vals[row, k_best]), k_best * cell
+        ks = np.flatnonzero(is_min[row])
+        if ks.size > 4:  # f has at most 4 local minima (f' = 0 has <= 8 roots); plateaus give more
+            ks = ks[np.argsort(vals[row, ks], kind="stable")[:4]]
+        for k in ks.tolist():
+            t0 = k * cell
+            t = t0
+            for _ in range(NEWTON_STEPS):
+                ct, st = math.cos(t), math.sin(t)
+                hh = a0 + b0 * ct * ct + c0 * st * st + 2.0 * (d0 * ct + e0 * st + f0 * ct * st)
+                if hh <= 1e-300:
+                    break
+                sq = math.sqrt(hh)
+                dh = 2.0 * ((c0 - b0) * ct * st - d0 * st + e0 * ct + f0 * (ct * ct - st * st))
+                ddh = 2.0 * ((c0 - b0) * (ct * ct - st * st) - d0 * ct - e0 * st) - 8.0 * f0 * ct * st
+                df = mu * (cg2 * ct - cg1 * st) - 0.5 * dh / sq
+                ddf = -mu * (cg1 * ct + cg2 * st) - 0.5 * ddh / sq + 0.25 * dh * dh / (hh * sq)
+                step = -df / ddf if ddf > 0.0 else math.copysign(0.25 * cell, -df)
+                t_new = min(max(t + step, t0 - cell), t0 + cell)
+                ct, st = math.cos(t_new), math.sin(t_new)
+                hh = a0 + b0 * ct * ct + c0 * st * st + 2.0 * (d0 * ct + e0 * st + f0 * ct * st)
+                v = mu * (cg0 + cg1 * ct + cg2 * st) - math.sqrt(max(hh, 0.0))
+                if v < best_v:
+                    best_v, best_t = v, t_new
+                if abs(t_new - t) < 1e-10:  # quadratic convergence: the value is exact to ~1e-20
+                    break
+                t = t_new
+        out.append((best_v * scale, best_t))
+    return out
+
+
+def _margins_batch(T1: np.ndarray, T2: np.ndarray, a: float, mu: float | np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Directional margins and critical rim angles for stacks of poses (B, 4, 4).
+
+    Outside-in only (callers reverse the normals for inside-out). Returns
+    ``(m_2_in_1, m_1_in_2, t_2_in_1, t_1_in_2)``, each shape (B,).
+    """
+    B = T1.shape[0]
+    mu_arr = np.broadcast_to(np.asarray(mu, dtype=float), (B,))
+    centre = np.concatenate([T2[:, :3, 3], T1[:, :3, 3]])
+    u = np.concatenate([T2[:, :3, 0], T1[:, :3, 0]])
+    v = np.concatenate([T2[:, :3, 1], T1[:, :3, 1]])
+    axis = np.concatenate([T1[:, :3, 2], T2[:, :3, 2]])
+    mu2 = np.concatenate([mu_arr, mu_arr])
+    apex = np.concatenate([T1[:, :3, 3], T2[:, :3, 3]]) + (a / mu2)[:, None] * axis
+    m, t = rim_min_batch(centre, u, v, a, apex, axis, mu2)
+    return m[:B], m[B:], t[:B], t[B:]
+
+
+def _margins_pair(A: np.ndarray, B: np.ndarray, a: float, mu: float
+                  ) -> list[tuple[float, float]]:
+    """``[(m_2_in_1, t), (m_1_in_2, t)]`` for one pair of (valid, outside-in) poses."""
+    b = a / mu
+    coefs = [_coefficients(B[:3, 3], B[:3, 0], B[:3, 1], a, A[:3, 3] + b * A[:3, 2], A[:3, 2]),
+             _coefficients(A[:3, 3], A[:3, 0], A[:3, 1], a, B[:3, 3] + b * B[:3, 2], B[:3, 2])]
+    return _rim_min_newton(coefs, mu)
+
+
+def closure_margin_batch(T1: np.ndarray, T2: np.ndarray, palm_radius: float, mu: float | np.ndarray,
+                         *, grasp: str = "outside-in") -> np.ndarray:
+    """Exact closure margins [m] for stacks of (already valid) poses, shape (B, 4, 4).
+
+    No validation beyond the grasp keyword: meant for tests, sampling and benchmarks.
+    """
+    T1 = np.array(T1, dtype=float)
+    T2 = np.array(T2, dtype=float)
+    if as_grasp(grasp) == "inside-out":
+        T1[:, :3, :3] = T1[:, :3, :3] @ _FLIP
+        T2[:, :3, :3] = T2[:, :3, :3] @ _FLIP
+    out = np.empty(T1.shape[0])
+    mu_arr = np.broadcast_to(np.asarray(mu, dtype=float), (T1.shape[0],))
+    for i in range(0, T1.shape[0], 20000):  # bounded memory
+        sl = slice(i, i + 20000)
+        m21, m12, _, _ = _margins_batch(T1[sl], T2[sl], float(palm_radius), mu_arr[sl])
+        out[sl] = np.minimum(m21, m12)
+    return out
+
+
+def closure_margin_details(T1: object, T2: object, palm_radius: float, mu: float, *,
+                           grasp: str = "outside-in") -> MarginDetails:
+    """Exact closure margin with, per direction, the rim point that sets it.
+
+    Args:
+        T1: Pose of palm 1 (4x4, world frame; z = palm normal towards the object).
+        T2: Pose of palm 2 (4x4, same frame).
+        palm_radius: Palm radius ``a`` [m], > 0.
+        mu: Friction coefficient, > 0.
+        grasp: ``"outside-in"`` (front cones) or ``"inside-out"`` (rear cones).
+
+    Returns:
+        :class:`MarginDetails`.
+
+    Raises:
+        InputError: Bad pose (shape, non-finite, not rigid within 1e-6), ``palm_radius``
+            or ``mu`` not > 0, or an unknown ``grasp``.
+    """
+    A, B = effective_poses(T1, T2, grasp)
+    a = as_positive(palm_radius, "palm_radius", unit="m")
+    mu = as_positive(mu, "mu")
+    (m21, t21), (m12, t12) = _margins_pair(A, B, a, mu)
+    p21 = B[:3, 3] + a * (math.cos(t21) * B[:3, 0] + math.sin(t21) * B[:3, 1])
+    p12 = A[:3, 3] + a * (math.cos(t12) * A[:3, 0] + math.sin(t12) * A[:3, 1])
+    return MarginDetails(margin=min(m21, m12), margin_2_in_1=m21,
+                         margin_1_in_2=m12, critical_point_2_in_1=p21,
+                         critical_point_1_in_2=p12, grasp=grasp)
+
+
+def closure_margin(T1: object, T2: object, palm_radius: float, mu: float, *,
+                   grasp: str = "outside-in") -> float:
+    """Exact signed closure margin [m] of two palms; ``> 0`` exactly for an FCGC.
+
+    ``min(min over palm 2's rim of its margin in palm 1's cone, min over palm 1's rim of
+    its margin in palm 2's cone)`` (Theorems 4.1/4.2 with the point margin of ERRATA),
+    accurate to 1e-9 ``palm_radius``.
+
+    Args:
+        T1: Pose of palm 1 (4x4, world frame; z = palm normal towards the object).
+        T2: Pose of palm 2 (4x4, same frame).
+        palm_radius: Palm radius ``a`` [m], > 0.
+        mu: Friction coefficient, > 0.
+        grasp: ``"outside-in"`` (front cones) or ``"inside-out"`` (rear cones).
+
+    Raises:
+        InputError: As :func:`closure_margin_details`.
+    """
+    return closure_margin_details(T1, T2, palm_radius, mu, grasp=grasp).margin
+
+
+def _front_clearance(A: np.ndarray, B: np.ndarray, a: float) -> float:
+    """Smallest height [m] of either palm's rim above the other palm's plane.
+
+    The mu -> inf limit of the cones is the open half-space in front of the palm, so an
+    FCGC exists for some finite mu exactly when this is > 0.
+    """
+    out = math.inf
+    for P, Q in ((A, B), (B, A)):
+        n = P[:3, 2]
+        cosang = float(np.clip(n @ Q[:3, 2], -1.0, 1.0))
+        out = min(out, float(n @ (Q[:3, 3] - P[:3, 3])) - a * math.sqrt(max(0.0, 1.0 - cosang * cosang)))
+    return out
+
+
+def required_friction(T1: object, T2: object, palm_radius: float, *, grasp: str = "outside-in") -> float:
+    """Smallest friction coefficient for which the palms are in an FCGC.
+
+    FCGC is monotone in mu (every palm cone grows with mu: all pass through the palm's
+    rim and widen), so the configuration holds for every mu above the returned mu*.
+    Bracketing by doubling from 1, then bisection in log(mu) on the exact verdict
+    ``closure_margin > 0``, to a bracket ``[lo, hi]`` with ``hi / lo - 1 <= 1e-9``
+    (:data:`FRICTION_RTOL`); ``hi`` (an FCGC) is returned.
+
+    Args:
+        T1: Pose of palm 1 (4x4). T2: Pose of palm 2 (4x4).
+        palm_radius: Palm radius ``a`` [m], > 0.
+        grasp: ``"outside-in"`` or ``"inside-out"``.
+
+    Returns:
+        mu* (> 0), or ``math.inf`` when no friction suffices: a palm's rim is not strictly
+        in front of the other palm's plane (the mu -> inf limit), or mu* > 1e12.
+
+    Raises:
+        InputError: As :func:`closure_margin`.
+    """
+    A, B = effective_poses(T1, T2, grasp)
+    a = as_positive(palm_radius, "palm_radius", unit="m")
+    if _front_clearance(A, B, a) <= 0.0:
+        return math.inf
+
+    def ok(mu: float) -> bool:
+        (m21, _), (m12, _) = _margins_pair(A, B, a, mu)
+        return min(m21, m12) > 0.0
+
+    lo, hi = 1.0, 1.0
+    if ok(1.0):
+        lo = 0.5
+        while ok(lo):
+            hi, lo = lo, lo * 0.5
+            if lo < 1e-300:  # cannot happen for two disks (the cones shrink to rays), but never loop
+                return 0.0
+    else:
+        hi = 2.0
+        while not ok(hi):
+            lo, hi = hi, hi * 2.0
+            if hi > FRICTION_MAX:
+                return math.inf
+    while hi / lo - 1.0 > FRICTION_RTOL:
+        mid = math.sqrt(lo * hi)
+        if ok(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
