@@ -6,6 +6,9 @@ matrices (see :mod:`planner.transforms`).
 """
 
 from .exceptions import InputError, PlannerError, RobotError, SolverError, VerificationError
+from .margin import MarginDetails, closure_margin, closure_margin_details, required_friction
+from .paper2d import Fcgc2dReport, check_fcgc_2d
+from .paper3d import DirectionParameters, FcgcReport, check_fcgc
 from .robot_setup import RobotSetup, available_robots
 
 # Names whose modules import pinocchio/casadi are loaded on first use (PEP 562), so that
@@ -24,7 +27,11 @@ def __getattr__(name: str):
 __version__ = "0.1.0"
 
 __all__ = [
+    "DirectionParameters",
+    "Fcgc2dReport",
+    "FcgcReport",
     "InputError",
+    "MarginDetails",
     "PlannerError",
     "RobotError",
     "RobotModel",
@@ -33,5 +40,10 @@ __all__ = [
     "VerificationError",
     "__version__",
     "available_robots",
+    "check_fcgc",
+    "check_fcgc_2d",
+    "closure_margin",
+    "closure_margin_details",
     "load_robot",
+    "required_friction",
 ]
