@@ -1,0 +1,215 @@
+"""Exact closure margin and required friction (planner/margin.py) against independent references.
+
+References: dense rim sampling (inscribed points over-estimate the minimum, points on the
+circumscribed polygon under-estimate it: ERRATA), closed forms for coaxial palms, and the
+geometric definition of the point margin. Tolerances are stated per test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from fcgc_sampling import near_fcgc_pairs, random_poses
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner import InputError, closure_margin, closure_margin_details, required_friction
+from planner.margin import closure_margin_batch, point_margin
+from planner.transforms import make_transform, rot_x, rpy_to_matrix
+
+K_BRUTE = 100_000
+_T = np.arange(K_BRUTE) * (2.0 * math.pi / K_BRUTE)
+
+
+def brute_rim_margin(T_cone: np.ndarray, T_rim: np.ndarray, a: float, mu: float, radius: float) -> float:
+    """min over ``K_BRUTE`` points of a circle of ``radius`` in palm ``T_rim``'s plane."""
+    n = T_cone[:3, 2]
+    pts = T_rim[:3, 3] + radius * (np.cos(_T)[:, None] * T_rim[:3, 0] + np.sin(_T)[:, None] * T_rim[:3, 1])
+    return float(point_margin(pts, T_cone[:3, 3] + (a / mu) * n, n, mu).min())
+
+
+def facing(Z: float, x: float = 0.0, tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Palm 1 at the origin (normal +z), palm 2 at (x, 0, Z) facing it, tilted about y."""
+    return np.eye(4), make_transform(rpy_to_matrix(math.pi, tilt, 0.0), [x, 0.0, Z])
+
+
+def test_exact_margin_matches_dense_rim_sampling():
+    """Within the sampling bounds: circumscribed <= exact <= inscribed, and within 1e-9 a."""
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for k in range(120):
+        a, mu = float(rng.uniform(0.05, 1.0)), float(rng.uniform(0.2, 3.0))
+        if k % 2:
+            T1, T2 = (x[0] for x in near_fcgc_pairs(rng, 1, a, mu))
+        else:
+            T1, T2 = random_poses(rng, 2, spread=2.0)
+        d = closure_margin_details(T1, T2, a, mu)
+        for exact, Tc, Tr in ((d.margin_2_in_1, T1, T2), (d.margin_1_in_2, T2, T1)):
+            inscribed = brute_rim_margin(Tc, Tr, a, mu, a)
+            circumscribed = brute_rim_margin(Tc, Tr, a, mu, a / math.cos(math.pi / K_BRUTE))
+            assert circumscribed - 1e-12 <= exact <= inscribed + 1e-12
+            worst = max(worst, (inscribed - exact) / a)
+        assert d.margin == min(d.margin_2_in_1, d.margin_1_in_2)
+    assert worst <= 1e-9
+
+
+def test_critical_points_are_rim_points_with_the_margin():
+    rng = np.random.default_rng(12)
+    T1, T2 = near_fcgc_pairs(rng, 20, 0.2, 0.8)
+    for A, B in zip(T1, T2, strict=True):
+        d = closure_margin_details(A, B, 0.2, 0.8)
+        for p, Tc, Tr, m in ((d.critical_point_2_in_1, A, B, d.margin_2_in_1),
+                             (d.critical_point_1_in_2, B, A, d.margin_1_in_2)):
+            local = Tr[:3, :3].T @ (p - Tr[:3, 3])
+            assert abs(np.hypot(local[0], local[1]) - 0.2) < 1e-12 and abs(local[2]) < 1e-12
+            apex = Tc[:3, 3] + (0.2 / 0.8) * Tc[:3, 2]
+            assert abs(float(point_margin(p, apex, Tc[:3, 2], 0.8)) - m) < 1e-12
+        assert np.array_equal(d.critical_point, d.critical_point_2_in_1 if d.critical_palm == 2
+                              else d.critical_point_1_in_2)
+        json.dumps(d.to_dict())
+
+
+def test_batch_and_scalar_paths_agree():
+    rng = np.random.default_rng(13)
+    T1, T2 = near_fcgc_pairs(rng, 300, 0.3, 1.2)
+    batch = closure_margin_batch(T1, T2, 0.3, 1.2)
+    single = np.array([closure_margin(A, B, 0.3, 1.2) for A, B in zip(T1, T2, strict=True)])
+    np.testing.assert_allclose(batch, single, rtol=0, atol=1e-12)
+
+
+def test_point_margin_is_distance_to_cone_surface():
+    mu = 0.7
+    th = math.atan(mu)
+    # On the axis at distance L from the apex: distance to the surface L sin(theta).
+    assert float(point_margin([0, 0, 3.0], [0, 0, 1.0], [0, 0, 1.0], mu)) == pytest.approx(2.0 * math.sin(th))
+    # On the surface: 0; outside, beside the surface: minus the distance.
+    surf = np.array([math.sin(th), 0.0, math.cos(th)]) * 2.0
+    assert abs(float(point_margin(surf, [0, 0, 0], [0, 0, 1], mu))) < 1e-15
+    normal_out = np.array([math.cos(th), 0.0, -math.sin(th)])
+    assert float(point_margin(surf + 0.1 * normal_out, [0, 0, 0], [0, 0, 1], mu)) == pytest.approx(-0.1)
+
+
+@pytest.mark.parametrize("mu", [0.3, 1.0, 2.5])
+def test_coaxial_facing_palms_closed_form(mu):
+    """Rim at height Z, radius a; apex at b: margin (mu (Z - b) - a) / sqrt(1 + mu^2), 0 at Z = 2b."""
+    a = 0.15
+    b = a / mu
+    for Z in (2.0 * b, 3.0 * b, 10.0 * b, 0.5 * b):
+        T1, T2 = facing(Z)
+        expected = (mu * (Z - b) - a) / math.sqrt(1.0 + mu * mu)
+        assert closure_margin(T1, T2, a, mu) == pytest.approx(expected, abs=1e-12)
+
+
+def test_inside_out_is_outside_in_with_reversed_normals():
+    rng = np.random.default_rng(14)
+    T1, T2 = near_fcgc_pairs(rng, 30, 0.2, 0.9)
+    flip = make_transform(rot_x(math.pi))
+    for A, B in zip(T1, T2, strict=True):
+        assert closure_margin(A @ flip, B @ flip, 0.2, 0.9, grasp="inside-out") == pytest.approx(
+            closure_margin(A, B, 0.2, 0.9), abs=1e-12)
+        assert required_friction(A @ flip, B @ flip, 0.2, grasp="inside-out") == pytest.approx(
+            required_friction(A, B, 0.2), rel=1e-8)
+
+
+def test_required_friction_examples():
+    a = 0.1
+    # Coaxial facing palms at distance Z: margin 0 when mu (Z - a/mu) = a, i.e. mu* = 2a / Z.
+    T1, T2 = facing(0.5)
+    assert required_friction(T1, T2, a) == pytest.approx(2 * a / 0.5, rel=1e-8)
+    # Palm 2 behind palm 1's plane, or facing away: no friction suffices.
+    assert required_friction(*facing(-0.5), a) == math.inf
+    assert required_friction(np.eye(4), make_transform(None, [0, 0, 0.5]), a) == math.inf
+    # Tilted by 90 degrees close to palm 1: part of palm 2's rim is behind palm 1's plane.
+    assert required_friction(*facing(0.05, tilt=math.pi / 2), a) == math.inf
+
+
+@st.composite
+def pair(draw):
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    a = draw(st.floats(0.05, 0.5))
+    mu = draw(st.floats(0.3, 2.0))
+    T1, T2 = near_fcgc_pairs(rng, 1, a, mu)
+    G = random_poses(rng, 1, spread=3.0)[0]
+    return T1[0], T2[0], a, mu, G
+
+
+@settings(max_examples=60, deadline=None)
+@given(pair())
+def test_rigid_motion_invariance_and_swap_symmetry(p):
+    T1, T2, a, mu, G = p
+    m = closure_margin(T1, T2, a, mu)
+    assert closure_margin(G @ T1, G @ T2, a, mu) == pytest.approx(m, abs=1e-9 * max(1.0, abs(m)))
+    assert closure_margin(T2, T1, a, mu) == pytest.approx(m, abs=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(pair(), st.floats(1.01, 3.0))
+def test_verdict_monotone_in_mu(p, factor):
+    T1, T2, a, mu, _ = p
+    if closure_margin(T1, T2, a, mu) > 0:
+        assert closure_margin(T1, T2, a, mu * factor) > 0
+    else:
+        assert closure_margin(T1, T2, a, mu / factor) <= 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(pair())
+def test_required_friction_consistent_with_the_check(p):
+    T1, T2, a, _, _ = p
+    mu_star = required_friction(T1, T2, a)
+    if math.isinf(mu_star):
+        assert closure_margin(T1, T2, a, 1e6) <= 0
+    else:
+        assert closure_margin(T1, T2, a, mu_star * (1 + 1e-6)) > 0
+        assert closure_margin(T1, T2, a, mu_star * (1 - 1e-6)) <= 0
+
+
+NOT_RIGID = np.diag([1.0, 1.0, 1.0 + 1e-5, 1.0])
+
+
+BAD_INPUTS = [
+    ({"T1": np.full((4, 4), np.nan)}, "T1"),
+    ({"T2": np.where(np.eye(4) > 0, np.inf, 0.0)}, "T2"),
+    ({"T1": NOT_RIGID}, "T1"),
+    ({"T2": np.diag([1.0, 1.0, -1.0, 1.0])}, "T2"),
+    ({"T1": np.eye(3)}, "T1"),
+    ({"T2": "pose"}, "T2"),
+    ({"palm_radius": 0.0}, "palm_radius"),
+    ({"palm_radius": -0.1}, "palm_radius"),
+    ({"palm_radius": float("nan")}, "palm_radius"),
+    ({"mu": 0.0}, "mu"),
+    ({"mu": -1.0}, "mu"),
+    ({"mu": float("inf")}, "mu"),
+    ({"grasp": "outside"}, "grasp"),
+    ({"grasp": None}, "grasp"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "field", "fn"), [
+    (k, f, fn) for fn in ("closure_margin", "closure_margin_details", "required_friction")
+    for k, f in BAD_INPUTS if not (fn == "required_friction" and f == "mu")])
+def test_bad_input_names_the_argument(kwargs, field, fn):
+    args = {"T1": np.eye(4), "T2": facing(1.0)[1], "palm_radius": 0.1, "mu": 0.5, "grasp": "outside-in"}
+    args.update(kwargs)
+    if fn == "required_friction":
+        del args["mu"]
+    func = {"closure_margin": closure_margin, "closure_margin_details": closure_margin_details,
+            "required_friction": required_friction}[fn]
+    T1, T2 = args.pop("T1"), args.pop("T2")
+    with pytest.raises(InputError) as e:
+        func(T1, T2, **args)
+    assert e.value.field == field
+    if field == "grasp":
+        assert "outside-in" in str(e.value) and "inside-out" in str(e.value)
+
+
+def test_rigid_tolerance_is_1e_6():
+    almost = np.eye(4)
+    almost[0, 1] = 1e-7
+    closure_margin(almost, facing(1.0)[1], 0.1, 0.5)  # accepted
+    with pytest.raises(InputError):
+        closure_margin(NOT_RIGID, facing(1.0)[1], 0.1, 0.5)
