@@ -76,6 +76,15 @@ BOX_OPACITY = 0.4
 PALM_THICKNESS = 0.004
 """Drawn thickness [m] of a palm disk; it lies behind the contact plane (z in [-t, 0])."""
 
+VIEW_MESHES = "visual"
+"""Default robot geometry of a live view (nothing is written; Baxter's meshes take 15-35 s
+to parse in the browser)."""
+
+HTML_MESHES = "collision"
+"""Default robot geometry of a saved page: Baxter's page is 1.9 MB with the collision
+geometry and 36 MB with the visual meshes (a scene without a robot: 0.87 MB, nearly all of
+it the viewer's JavaScript)."""
+
 MESHES = ("visual", "collision", "none")
 """Robot geometry choices: the visual meshes (Collada files, faithful, heavy), the
 collision geometry (mostly primitives; a small page), or no robot."""
@@ -325,36 +334,46 @@ def draw_cone(vis: Any, name: str, apex: object, axis: object, half_angle: float
 
 
 
-def _sprite_label(text: str, colour: int, width_m: float):
-    """A camera-facing square of side ``width_m`` [m] showing ``text``, drawn by the page
-    on a canvas (meshcat's ``_text`` texture; no font or file is fetched)."""
+def _sprite(material: dict, texture: dict | None, scale: tuple[float, float], render_order: int):
+    """A camera-facing three.js Sprite (``scale`` [m] wide and high) with the given
+    SpriteMaterial fields and optional texture."""
     g = _meshcat()
 
-    class TextTexture(g.Texture):
+    class Texture(g.Texture):
         def lower(self, object_data):
-            return {"uuid": self.uuid, "type": "_text", "text": text, "font_size": 40,
-                    "font_face": "sans-serif"}
+            return {"uuid": self.uuid, **texture}
 
     class SpriteMaterial(g.Material):
         def lower(self, object_data):
-            return {"uuid": self.uuid, "type": "SpriteMaterial", "color": int(colour), "transparent": True,
-                    "depthTest": False, "map": TextTexture().lower_in_object(object_data)}
+            out = {"uuid": self.uuid, "type": "SpriteMaterial", "transparent": True, "depthTest": False,
+                   **material}
+            if texture is not None:
+                out["map"] = Texture().lower_in_object(object_data)
+            return out
 
     class SpriteGeometry(g.Geometry):  # a Sprite has no geometry of its own; this sets its size
         def lower(self, object_data):
             return {"uuid": self.uuid, "type": "BufferGeometry", "data": {"attributes": {}}}
 
         def intrinsic_transform(self):
-            return np.diag([width_m, width_m, width_m, 1.0])
+            return np.diag([scale[0], scale[1], 1.0, 1.0])
 
     class Sprite(g.Object):
         _type = "Sprite"
+
+        def lower(self):
+            data = super().lower()
+            data["object"]["renderOrder"] = render_order  # drawn after (over) the scene
+            return data
 
     return Sprite(SpriteGeometry(), SpriteMaterial())
 
 
 def draw_label(vis: Any, text: str, position: object, *, colour: int, width_m: float = 0.5) -> str:
     """Draw a camera-facing text label centred at ``position`` [m] (path :data:`LABEL_PATH`).
+
+    The text (black, drawn by the page on a canvas with meshcat's ``_text`` texture; no
+    font or file is fetched) sits on a bar of ``colour`` (``LABEL_PATH/background``).
 
     Raises:
         InputError: Empty text, a bad position or width.
@@ -367,7 +386,15 @@ def draw_label(vis: Any, text: str, position: object, *, colour: int, width_m: f
         raise InputError("position", f"expected a finite 3-vector [m], got {p.tolist()}")
     width_m = as_positive(width_m, "width_m", unit="m")
     node = vis[LABEL_PATH]
-    node.set_object(_sprite_label(text, colour, width_m))
+    text_json = {"type": "_text", "text": text, "font_size": 40, "font_face": "sans-serif"}
+    node.set_object(_sprite({"color": 0xFFFFFF}, text_json, (width_m, width_m), 3))
+    # The canvas text is 40 px high at most, its baseline at the canvas centre: the bar is
+    # 1/5 of the width high and raised by 11/256 of it to sit behind the glyphs.
+    bar = vis[f"{LABEL_PATH}/background"]
+    bar.set_object(_sprite({"color": int(colour), "opacity": 0.75}, None, (1.02 * width_m, 0.2 * width_m), 2))
+    T_bar = np.eye(4)
+    T_bar[2, 3] = 11 / 256 * width_m
+    bar.set_transform(T_bar)
     T = np.eye(4)
     T[:3, 3] = p
     node.set_transform(T)
@@ -716,6 +743,41 @@ def write_html(draw: Callable[[Any], object], path: str | Path) -> int:
         return save_html(server.visualizer, path)
 
 
+def view_plan(plan: Any, *, port: int | None = None, meshes: str = VIEW_MESHES, robot_model: Any = None,
+              announce: Callable[[str], object] = print, **kwargs: Any) -> int:
+    """``palmgrasp plan --view``: serve the plan's scene until Ctrl-C, then stop the server.
+
+    Prints (through ``announce``) the page URL and the server PID. Other keywords go to
+    :func:`serve_until_interrupted`. Returns its exit status (0 after Ctrl-C).
+    """
+    return serve_until_interrupted(lambda vis: show_plan(plan, vis, meshes=meshes, robot_model=robot_model),
+                                   port=port, announce=announce, **kwargs)
+
+
+def save_plan_html(plan: Any, path: str | Path, *, meshes: str = HTML_MESHES, robot_model: Any = None) -> int:
+    """``palmgrasp plan --html FILE``: write the plan's self-contained page; returns its size [bytes]."""
+    return write_html(lambda vis: show_plan(plan, vis, meshes=meshes, robot_model=robot_model), path)
+
+
+def view_check(T1: object, T2: object, palm_radius: float, mu: float, *, grasp: str = "outside-in",
+               port: int | None = None, announce: Callable[[str], object] = print, **kwargs: Any) -> int:
+    """``palmgrasp check --view``: serve the two palms and their cones until Ctrl-C."""
+    A, B = as_transform(T1, "T1"), as_transform(T2, "T2")  # bad input fails before a server starts
+    a, mu = as_positive(palm_radius, "palm_radius", unit="m"), as_positive(mu, "mu")
+    as_grasp(grasp)
+    return serve_until_interrupted(lambda vis: show_check(A, B, a, mu, vis, grasp=grasp), port=port,
+                                   announce=announce, **kwargs)
+
+
+def save_check_html(T1: object, T2: object, palm_radius: float, mu: float, path: str | Path, *,
+                    grasp: str = "outside-in") -> int:
+    """``palmgrasp check --html FILE``: write the page of two palms and their cones; returns its size."""
+    A, B = as_transform(T1, "T1"), as_transform(T2, "T2")
+    a, mu = as_positive(palm_radius, "palm_radius", unit="m"), as_positive(mu, "mu")
+    as_grasp(grasp)
+    return write_html(lambda vis: show_check(A, B, a, mu, vis, grasp=grasp), path)
+
+
 CHROMIUM = "/usr/bin/chromium"
 """The browser :func:`screenshot_html` drives (Debian's package; never downloaded)."""
 
@@ -788,9 +850,42 @@ def screenshot_html(html_path: str | Path, png_path: str | Path, *, width: int =
 
 
 __all__ = [
-    "BOX_PATH", "CONES_PATH", "CRITICAL_PATH", "GRASPS", "GREEN", "LABEL_PATH", "MESHES", "NOT_A_GRASP_PATH",
-    "PALMS_PATH", "RED", "ROBOT_PATH", "ROOT", "FrictionCone", "GraspDrawing", "Scene", "ViewerError",
-    "ViewerServer", "draw_box", "draw_cone", "draw_grasp", "draw_label", "draw_palm", "draw_robot",
-    "friction_cone", "save_html", "screenshot_html", "serve_until_interrupted", "set_camera", "show_check",
-    "show_plan", "write_html",
+    "BOX_PATH",
+    "CHROMIUM",
+    "CONES_PATH",
+    "CRITICAL_PATH",
+    "GRASPS",
+    "GREEN",
+    "HTML_MESHES",
+    "LABEL_PATH",
+    "MESHES",
+    "NOT_A_GRASP_PATH",
+    "PALMS_PATH",
+    "RED",
+    "ROBOT_PATH",
+    "ROOT",
+    "VIEW_MESHES",
+    "FrictionCone",
+    "GraspDrawing",
+    "Scene",
+    "ViewerError",
+    "ViewerServer",
+    "draw_box",
+    "draw_cone",
+    "draw_grasp",
+    "draw_label",
+    "draw_palm",
+    "draw_robot",
+    "friction_cone",
+    "save_check_html",
+    "save_html",
+    "save_plan_html",
+    "screenshot_html",
+    "serve_until_interrupted",
+    "set_camera",
+    "show_check",
+    "show_plan",
+    "view_check",
+    "view_plan",
+    "write_html",
 ]

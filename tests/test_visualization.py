@@ -228,7 +228,7 @@ def test_failed_plan_is_red_and_marked(rec):
     label = window.objects()["/meshcat/palmgrasp/label"]
     assert label["object"]["type"] == "Sprite"
     assert label["textures"][0]["type"] == "_text" and label["textures"][0]["text"] == d.label
-    assert label["materials"][0]["color"] == viz.RED
+    assert window.objects()["/meshcat/palmgrasp/label/background"]["materials"][0]["color"] == viz.RED
 
 
 def test_scene_paths(rec):
@@ -498,3 +498,26 @@ def test_screenshot_html_errors(tmp_path):
         viz.screenshot_html(tmp_path / "a.html", tmp_path / "missing" / "x.png")
     with pytest.raises(ViewerError, match="Chromium not found"):
         viz.screenshot_html(tmp_path / "a.html", tmp_path / "x.png", chromium=str(tmp_path / "no-chromium"))
+
+
+def test_cli_helpers_validate_before_starting_and_stop_after(tmp_path):
+    T1, T2 = facing_palms()
+    with pytest.raises(InputError, match="mu"):
+        viz.view_check(T1, T2, A, 0.0)
+    with pytest.raises(InputError, match="T1"):
+        viz.save_check_html(np.eye(3), T2, A, MU, tmp_path / "c.html")
+    seen = {}
+
+    def ready(server):
+        seen["pid"] = server.pid
+        raise KeyboardInterrupt
+
+    assert viz.view_check(T1, T2, A, MU, announce=lambda line: None, ready=ready) == 0
+    assert pid_gone(seen["pid"])
+    assert viz.view_plan(light_plan(), meshes="none", announce=lambda line: None, ready=ready) == 0
+    assert pid_gone(seen["pid"])
+    n = viz.save_check_html(T1, T2, A, MU, tmp_path / "c.html")
+    m = viz.save_plan_html(light_plan(), tmp_path / "p.html", meshes="none")
+    assert n == (tmp_path / "c.html").stat().st_size and m == (tmp_path / "p.html").stat().st_size
+    assert 800_000 < n < m < 1_200_000  # the viewer's JavaScript (~850 kB) and a light scene
+    assert viz.HTML_MESHES == "collision" and viz.VIEW_MESHES == "visual"
