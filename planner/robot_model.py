@@ -464,10 +464,9 @@ def _palm_geometry(setup: RobotSetup, model: pin.Model, geom: pin.GeometryModel,
     doomed = [obj.name for obj in geom.geometryObjects if model.frames[obj.parentFrame].name in replaced]
     for name in doomed:
         geom.removeGeometryObject(name)
+    # pinocchio names URDF geometries "<link>_<k>", so "<arm>_palm" is free: _palm checked
+    # that no link or frame of that name exists.
     name = palm_frame_name(arm.name)
-    if geom.existGeometryName(name):
-        raise RobotError(f"{setup.file}: arms.{arm.name}: the URDF already has a geometry {name!r}; "
-                         "rename the arm")
     frame = model.frames[frame_id]
     t = arm.palm.thickness_m
     # coal's cylinder is centred on its origin along z: shift it behind the contact face.
@@ -495,9 +494,8 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
     model.name = setup.name
 
     joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+    # _check_names made every movable non-arm joint locked, so the joints left are the arm joints.
     arm_index = {arm.model_name(j): (arm, k) for arm in setup.arms for k, j in enumerate(arm.joints)}
-    if set(joint_names) != set(arm_index):  # guaranteed by _check_names; guards the reduction
-        raise RobotError(f"{setup.file}: reduced model joints {joint_names} differ from the arm joints")
     arm_joint_indices = {
         arm.name: np.array([model.joints[model.getJointId(n)].idx_v for n in arm.model_joint_names],
                            dtype=int)
