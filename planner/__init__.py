@@ -5,15 +5,26 @@ The theory is Caraza and Yun, "Force-Closure Grasps With Two Palms" (U. Pennsylv
 matrices (see :mod:`planner.transforms`).
 """
 
+from .box import Box
 from .exceptions import InputError, PlannerError, RobotError, SolverError, VerificationError
 from .margin import MarginDetails, closure_margin, closure_margin_details, required_friction
 from .paper2d import Fcgc2dReport, check_fcgc_2d
 from .paper3d import DirectionParameters, FcgcReport, check_fcgc
+from .problem import GraspProblem, available_problems, load_problem
 from .robot_setup import RobotSetup, available_robots
 
 # Names whose modules import pinocchio/casadi are loaded on first use (PEP 562), so that
 # `import planner` and the CLI's start stay light.
-_LAZY = {"RobotModel": ".robot_model", "load_robot": ".robot_model"}
+_LAZY = {
+    "RobotModel": ".robot_model",
+    "load_robot": ".robot_model",
+    "GraspPlan": ".plan",
+    "PlannerOptions": ".plan",
+    "plan_grasp": ".plan",
+    "NLPOptions": ".nlp",
+    "Tolerances": ".verification",
+    "VerificationReport": ".verification",
+}
 
 
 def __getattr__(name: str):
@@ -27,6 +38,16 @@ def __getattr__(name: str):
 __version__ = "0.1.0"
 
 __all__ = [
+    "Box",
+    "GraspPlan",
+    "GraspProblem",
+    "NLPOptions",
+    "PlannerOptions",
+    "Tolerances",
+    "VerificationReport",
+    "available_problems",
+    "load_problem",
+    "plan_grasp",
     "DirectionParameters",
     "Fcgc2dReport",
     "FcgcReport",

@@ -47,6 +47,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PlannerError as e:
         print(f"palmgrasp {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `palmgrasp plan | head`: the reader left, nothing to report
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

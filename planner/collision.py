@@ -1,0 +1,125 @@
+"""Collision check of a grasp posture against the box and between the two arms (coal).
+
+Used by the verification post-step, on the robot's real collision geometry (pinocchio
+``GeometryModel`` with coal shapes and meshes):
+
+- every robot geometry (arms, torso, base, ...) against the box, except the two palm
+  disks, whose contact with their faces is the grasp itself;
+- every geometry of one arm (its palm disk included) against every geometry of the
+  other arm.
+
+The palm disks are drawn at the plan's palm radius (the collision model's own disks
+have the setup's default radius), as ``coal.Cylinder`` whose contact face is the palm
+frame's z = 0 plane and whose body lies behind it. Self-collision within one arm is not
+checked here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from .box import Box
+
+if TYPE_CHECKING:
+    from .robot_model import RobotModel
+
+
+@dataclass(frozen=True)
+class CollisionReport:
+    """Colliding pairs found by :meth:`CollisionChecker.check`.
+
+    Attributes:
+        box_contacts: Names of robot geometries that intersect the box.
+        arm_contacts: Pairs of geometry names, one per arm, that intersect.
+    """
+
+    box_contacts: tuple[str, ...]
+    arm_contacts: tuple[tuple[str, str], ...]
+
+    @property
+    def collision_free(self) -> bool:
+        """No contact with the box and none between the arms."""
+        return not self.box_contacts and not self.arm_contacts
+
+
+class CollisionChecker:
+    """Collision queries for one robot model; build once, check many postures.
+
+    Args:
+        robot: The robot model (its ``collision_model`` holds a disk per palm, named
+            ``f"{arm}_palm"``).
+        palm_thickness_m: Thickness of the palm disks [m].
+    """
+
+    def __init__(self, robot: RobotModel, palm_thickness_m: float) -> None:
+        self.robot = robot
+        self.palm_thickness_m = palm_thickness_m
+        self._geom_model = robot.collision_model
+        self._geom_data = pin.GeometryData(self._geom_model)
+        self._data = robot.model.createData()
+        joint_arm: dict[int, str] = {}
+        for arm in robot.arms:
+            arm_dofs = set(int(i) for i in robot.arm_joint_indices[arm])
+            for jid in range(1, robot.model.njoints):
+                if robot.model.joints[jid].idx_v in arm_dofs:
+                    joint_arm[jid] = arm
+        palm_names = {f"{arm}_palm" for arm in robot.arms}
+        self._body: list[int] = []          # every non-palm geometry: checked against the box
+        self._by_arm: dict[str, list[int]] = {arm: [] for arm in robot.arms}
+        for gid, obj in enumerate(self._geom_model.geometryObjects):
+            if obj.name in palm_names:
+                continue
+            self._body.append(gid)
+            arm = joint_arm.get(int(obj.parentJoint))
+            if arm is not None:
+                self._by_arm[arm].append(gid)
+        self._request = coal.CollisionRequest()
+
+    def _collide(self, g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry,
+                 T2: np.ndarray) -> bool:
+        result = coal.CollisionResult()
+        tf1 = coal.Transform3s(T1[:3, :3], T1[:3, 3])
+        tf2 = coal.Transform3s(T2[:3, :3], T2[:3, 3])
+        return coal.collide(g1, tf1, g2, tf2, self._request, result) > 0
+
+    def check(self, theta: np.ndarray, box: Box, palm_poses: dict[str, np.ndarray],
+              palm_radius: float) -> CollisionReport:
+        """Collisions of the posture ``theta`` with ``box`` and between the arms.
+
+        Args:
+            theta: Joint vector of both arms.
+            box: The object's bounding box.
+            palm_poses: World pose of each palm at ``theta`` (from pinocchio).
+            palm_radius: Palm radius [m] of the plan.
+        """
+        robot = self.robot
+        pin.updateGeometryPlacements(robot.model, self._data, self._geom_model, self._geom_data,
+                                     robot.configuration(theta))
+        placements = {gid: self._geom_data.oMg[gid].homogeneous for gid in self._body}
+        objects = self._geom_model.geometryObjects
+        box_shape = coal.Box(*box.size)
+        box_contacts = tuple(
+            objects[gid].name for gid in self._body
+            if self._collide(objects[gid].geometry, placements[gid], box_shape, box.pose)
+        )
+        # Palm disks at the plan's radius: contact face at z = 0, body behind it.
+        disk = coal.Cylinder(palm_radius, self.palm_thickness_m)
+        offset = np.eye(4)
+        offset[2, 3] = -0.5 * self.palm_thickness_m
+        parts: dict[str, list[tuple[str, coal.CollisionGeometry, np.ndarray]]] = {}
+        for arm in robot.arms:
+            parts[arm] = [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]]
+            parts[arm].append((f"{arm}_palm", disk, palm_poses[arm] @ offset))
+        first, second = robot.arms
+        arm_contacts = tuple(
+            (n1, n2)
+            for n1, g1, T1 in parts[first]
+            for n2, g2, T2 in parts[second]
+            if self._collide(g1, T1, g2, T2)
+        )
+        return CollisionReport(box_contacts=box_contacts, arm_contacts=arm_contacts)

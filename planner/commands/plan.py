@@ -1,0 +1,63 @@
+"""``palmgrasp plan``: plan a verified two-palm grasp for a problem file or built-in problem.
+
+Exit status: 0 when a verified grasp was found, 1 when none was (the summary says why),
+2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+HELP = "plan a verified force-closure grasp for a problem (default: the built-in carton for Baxter)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``palmgrasp plan``."""
+    from ..problem import DEFAULT_PROBLEM
+
+    parser.add_argument("problem", nargs="?", default=DEFAULT_PROBLEM,
+                        help=f"a built-in problem name or a .toml problem file (default: {DEFAULT_PROBLEM}); "
+                             "--list shows the built-in ones")
+    parser.add_argument("--list", action="store_true", help="list the built-in problems and exit")
+    parser.add_argument("--faces", nargs=2, metavar=("FACE1", "FACE2"),
+                        help="force the face of each arm, in the robot's arm order (e.g. +y -y)")
+    parser.add_argument("--json", action="store_true", help="print the plan as JSON (GraspPlan.to_dict())")
+    parser.add_argument("--view", action="store_true",
+                        help="show the plan in meshcat (served on 127.0.0.1) until Ctrl-C")
+    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--html", metavar="FILE", help="write the plan's scene as a self-contained HTML page")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, print, optionally show; returns 0 for a verified grasp, 1 otherwise."""
+    from ..plan import plan_grasp
+    from ..problem import available_problems, load_problem
+
+    if args.list:
+        for name in available_problems():
+            print(f"{name:24s} {load_problem(name).description}")
+        return 0
+    problem = load_problem(args.problem)
+    faces = tuple(args.faces) if args.faces else problem.faces
+    if args.port is not None:
+        from ..viewer_server import check_port
+
+        check_port(args.port)  # bad input fails before planning
+    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius, faces=faces)
+    if args.json:
+        print(json.dumps(plan.to_dict(), indent=2))
+    else:
+        print(f"problem {problem.name}: {problem.description}")
+        print(plan.summary())
+    if args.html:
+        from ..visualization import save_plan_html
+
+        size = save_plan_html(plan, args.html)
+        if not args.json:
+            print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
+    if args.view:
+        from ..visualization import view_plan
+
+        view_plan(plan, port=args.port)
+    return 0 if plan.success else 1

@@ -1,0 +1,514 @@
+"""Plan a two-palm grasp: bounding box in, verified joint targets for both arms out.
+
+:func:`plan_grasp` tries the box's face pairs as candidates, best first:
+
+1. A pair of opposite faces ``w`` apart admits an FCGC only if ``w > 2a/mu`` (the
+   paper's necessary condition, eq 45a); narrower pairs are skipped with that reason
+   before any solve, as are faces too small to keep the palm centre ``inset`` inside
+   their edges.
+2. For fixed parallel palm planes ``w`` apart, the exact closure margin is
+   ``(mu (w - a/mu) - a - |delta|) / sqrt(1 + mu^2)``, where ``delta`` is the lateral
+   offset of the palm centres, so the best a pair can reach is the aligned value
+   ``(mu w - 2a) / sqrt(1 + mu^2)`` (its *bound*). Candidates (each pair with both
+   assignments of arms to faces) are ordered by bound, and the search stops as soon as
+   a verified plan reaches the bound of every remaining candidate (within
+   ``stop_tolerance_m``).
+3. Each candidate is solved by the grasp NLP (:mod:`planner.nlp`) from deterministic
+   seeds: the user's start posture if given, an inverse kinematics of both palms onto
+   the face centres (:mod:`planner.seeds`), and the rest posture. Every solver result is
+   checked by the independent verification (:mod:`planner.verification`); the first
+   verified result of a candidate ends its seeds.
+
+The result is a :class:`GraspPlan`; ``success`` is True only when verification passed.
+A plan that failed still carries what the solver reached and says why it failed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .box import FACE_NAMES, FACE_PAIRS, Box, Face
+from .collision import CollisionChecker
+from .exceptions import InputError, SolverError, VerificationError
+from .margin import required_friction
+from .nlp import NLPOptions, grasp_nlp
+from .robot_model import RobotModel, load_robot
+from .seeds import face_ik
+from .validation import as_finite, as_positive
+from .verification import Tolerances, VerificationReport, dof_names, verify_grasp
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Options of :func:`plan_grasp`.
+
+    Attributes:
+        nlp: Options of the grasp NLP (rim polygon, IPOPT settings).
+        tolerances: Verification tolerances.
+        stop_tolerance_m: A verified margin within this of the best remaining bound
+            ends the search [m].
+        ik_iterations: Iteration limit of the face-centre inverse kinematics seed.
+    """
+
+    nlp: NLPOptions = field(default_factory=NLPOptions)
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    stop_tolerance_m: float = 1e-6
+    ik_iterations: int = 30
+
+
+@dataclass(frozen=True)
+class SolverReport:
+    """How the NLP solve behind a plan went.
+
+    Attributes:
+        status: IPOPT's return status.
+        converged: Whether IPOPT reported convergence.
+        iterations: IPOPT iterations of this solve.
+        time_s: Wall time of this solve [s].
+        seed: Which starting point it came from (``"start"``, ``"ik"`` or ``"rest"``).
+        margin_lower_bound: The NLP's margin variable [m] (a lower bound, polygon rim).
+        max_violation: Largest constraint violation at the solver's point [m or rad].
+        total_iterations: IPOPT iterations over every solve of the plan.
+        total_solves: Number of NLP solves of the plan.
+    """
+
+    status: str
+    converged: bool
+    iterations: int
+    time_s: float
+    seed: str
+    margin_lower_bound: float
+    max_violation: float
+    total_iterations: int
+    total_solves: int
+
+    def to_dict(self) -> dict:
+        """Plain JSON types."""
+        return {k: _plain(v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One assignment of the arms to a pair of opposite faces, and what became of it.
+
+    Attributes:
+        faces: Face of each arm, e.g. ``{"left": "+y", "right": "-y"}``.
+        width_m: Distance between the two faces [m].
+        bound_m: Best margin this pair admits (aligned palms) [m].
+        outcome: ``"verified"``, ``"failed"``, ``"skipped"`` or ``"not needed"``.
+        reason: Why it was skipped or failed ("" when verified).
+        margin: Exact margin of its best attempt [m], None if never solved.
+    """
+
+    faces: dict[str, str]
+    width_m: float
+    bound_m: float
+    outcome: str
+    reason: str = ""
+    margin: float | None = None
+
+    def to_dict(self) -> dict:
+        """Plain JSON types."""
+        return {k: _plain(v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class PalmMountInfo:
+    """Where a palm sits on its arm: enough to recompute its pose from the joint targets.
+
+    Attributes:
+        parent_frame: Model frame (URDF link name, prefixed in two-copy setups).
+        T_parent_palm: 4x4 transform from that frame to the palm frame.
+    """
+
+    parent_frame: str
+    T_parent_palm: np.ndarray
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """The result of :func:`plan_grasp`.
+
+    Attributes:
+        success: True only if the posture passed every verification check.
+        reason: Why there is no verified grasp ("" on success).
+        robot: Robot setup name.
+        box: The object's bounding box.
+        mu: Friction coefficient.
+        palm_radius: Palm radius [m].
+        faces: Face of each arm (``{"left": "+y", "right": "-y"}``); empty if nothing was solved.
+        margin: Exact closure margin [m] of the verified palm poses (> 0 for a grasp);
+            None if nothing was solved.
+        margin_bound: Best margin the chosen face pair admits (aligned palms) [m].
+        required_friction: Smallest mu for which the palm poses form an FCGC (inf if none).
+        q: Per arm, the joint vector [rad] / [m] in the setup's joint order.
+        arm_joints: Per arm, the joint names (URDF, prefixed for two-copy setups) in the
+            order of ``q[arm]``.
+        joint_targets: Joint name (URDF, prefixed for two-copy setups) -> target [rad] / [m].
+        palm_poses: Per arm, ``T_world_palm`` (4x4) from pinocchio's forward kinematics.
+        palm_mounts: Per arm, the palm's parent frame and mount transform.
+        solver: The solve behind the plan, or None if nothing was solved.
+        verification: The verification of the plan's posture, or None.
+        candidates: Every face-pair candidate and its outcome, in search order.
+        time_s: Total planning time [s] (after the one-time build).
+    """
+
+    success: bool
+    reason: str
+    robot: str
+    box: Box
+    mu: float
+    palm_radius: float
+    faces: dict[str, str]
+    margin: float | None
+    margin_bound: float | None
+    required_friction: float | None
+    q: dict[str, np.ndarray]
+    arm_joints: dict[str, tuple[str, ...]]
+    joint_targets: dict[str, float]
+    palm_poses: dict[str, np.ndarray]
+    palm_mounts: dict[str, PalmMountInfo]
+    solver: SolverReport | None
+    verification: VerificationReport | None
+    candidates: tuple[Candidate, ...]
+    time_s: float
+
+    def raise_for_failure(self) -> GraspPlan:
+        """Return the plan if it succeeded; otherwise raise.
+
+        Raises:
+            SolverError: No solve converged (carries this plan as ``result``).
+            VerificationError: A solve converged but its posture failed verification.
+        """
+        if self.success:
+            return self
+        if self.solver is None or not self.solver.converged:
+            raise SolverError(f"no grasp found: {self.reason}",
+                              status=None if self.solver is None else self.solver.status, result=self)
+        raise VerificationError(f"no verified grasp: {self.reason}", result=self)
+
+    def summary(self) -> str:
+        """A readable multi-line report: verdict, faces, margin, joint targets, checks."""
+        lines = []
+        size = " x ".join(f"{s:.3f}" for s in self.box.size)
+        where = ", ".join(f"{v:.3f}" for v in self.box.pose[:3, 3])
+        lines.append(f"robot {self.robot}, mu {self.mu:g}, palm radius {self.palm_radius:.3f} m, "
+                     f"box {size} m at ({where}) m")
+        if self.success:
+            lines.append("VERIFIED GRASP: " + _faces_label(self.faces))
+        else:
+            lines.append("NO VERIFIED GRASP: " + self.reason)
+            if self.faces:
+                lines.append("what the solver reached (NOT a grasp): " + _faces_label(self.faces))
+        if self.margin is not None:
+            ratio = f", {100 * self.margin / self.margin_bound:.1f} % of it" if self.margin_bound else ""
+            lines.append(f"  closure margin     {self.margin:.5f} m (best for this face pair "
+                         f"{self.margin_bound:.5f} m{ratio})")
+            lines.append(f"  required friction  {self.required_friction:.4g} (holds for any mu above it)")
+        if self.solver is not None:
+            s = self.solver
+            lines.append(f"  solver             IPOPT {s.status}, {s.iterations} iterations, {1e3 * s.time_s:.1f} ms "
+                         f"(seed {s.seed}; {s.total_solves} solve(s), {s.total_iterations} iterations in all)")
+        lines.append(f"  planning time      {1e3 * self.time_s:.1f} ms")
+        if self.joint_targets:
+            lines.append("joint targets [rad]:")
+            for arm, names in self.arm_joints.items():
+                lines.append(f"  {arm}: " + ", ".join(f"{n}={self.joint_targets[n]:+.4f}" for n in names))
+        if self.verification is not None:
+            lines.append("verification:")
+            for c in self.verification.checks:
+                value = c.value if isinstance(c.value, str) else f"{c.value:.3g}"
+                tol = "" if c.tolerance is None else f" (tol {c.tolerance:g})"
+                lines.append(f"  {'ok  ' if c.passed else 'FAIL'} {c.name:20s} {value}{tol}")
+        lines.append("face pairs:")
+        for c in self.candidates:
+            margin = "" if c.margin is None else f", margin {c.margin:.4g} m"
+            why = f": {c.reason}" if c.reason else ""
+            lines.append(f"  {_faces_label(c.faces)} (bound {c.bound_m:.4g} m): {c.outcome}{margin}{why}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """Plain JSON types (lists, floats, strings; non-finite numbers become None)."""
+        return {
+            "success": self.success,
+            "reason": self.reason,
+            "robot": self.robot,
+            "box": self.box.to_dict(),
+            "mu": self.mu,
+            "palm_radius": self.palm_radius,
+            "faces": dict(self.faces),
+            "margin": _plain(self.margin),
+            "margin_bound": _plain(self.margin_bound),
+            "required_friction": _plain(self.required_friction),
+            "q": {arm: v.tolist() for arm, v in self.q.items()},
+            "arm_joints": {arm: list(names) for arm, names in self.arm_joints.items()},
+            "joint_targets": {k: float(v) for k, v in self.joint_targets.items()},
+            "palm_poses": {arm: T.tolist() for arm, T in self.palm_poses.items()},
+            "palm_mounts": {arm: {"parent_frame": m.parent_frame, "T_parent_palm": m.T_parent_palm.tolist()}
+                            for arm, m in self.palm_mounts.items()},
+            "solver": None if self.solver is None else self.solver.to_dict(),
+            "verification": None if self.verification is None else self.verification.to_dict(),
+            "candidates": [c.to_dict() for c in self.candidates],
+            "time_s": self.time_s,
+        }
+
+
+def face_pair_bound(width_m: float, mu: float, palm_radius: float) -> float:
+    """Best exact closure margin [m] of two palms on parallel faces ``width_m`` apart.
+
+    Reached by coaxial palms: ``(mu w - 2a) / sqrt(1 + mu^2)`` (> 0 iff ``w > 2a/mu``).
+    """
+    return (mu * width_m - 2.0 * palm_radius) / math.sqrt(1.0 + mu * mu)
+
+
+def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
+               palm_radius: float = 0.06, *, faces: Sequence[str] | Mapping[str, str] | None = None,
+               q_start: Mapping[str, Any] | None = None, face_inset_m: float | None = None,
+               options: PlannerOptions | None = None) -> GraspPlan:
+    """Find joint targets for both arms that hold ``box`` between the palms in an FCGC.
+
+    Args:
+        box: The object's bounding box, in the robot setup's world frame.
+        robot: A built-in setup name, a setup file path, or a loaded :class:`RobotModel`.
+        mu: Friction coefficient between palm and object (> 0).
+        palm_radius: Palm radius ``a`` [m] (> 0).
+        faces: Force the face of each arm: a pair in the robot's arm order
+            (``("+y", "-y")``) or a mapping (``{"left": "+y", "right": "-y"}``). The two
+            faces must be opposite. Default: search every pair.
+        q_start: Optional starting posture ``{arm: joint vector}``, tried first.
+        face_inset_m: Distance [m] the palm centre keeps from the face edges; default
+            the palm radius, i.e. the whole palm disk rests on the face.
+        options: Planner options (defaults: :class:`PlannerOptions`).
+
+    Returns:
+        The plan; check ``plan.success`` (or call ``plan.raise_for_failure()``).
+
+    Raises:
+        InputError: Bad ``box``, ``mu``, ``palm_radius``, ``faces``, ``q_start`` or inset.
+        RobotError: Unknown or malformed robot setup.
+        SolverError: The NLP could not be built or run at all (not a failed solve:
+            that is a plan with ``success=False``).
+    """
+    if not isinstance(box, Box):
+        raise InputError("box", f"expected a planner.Box, got {type(box).__name__}")
+    mu = as_positive(mu, "mu")
+    palm_radius = as_positive(palm_radius, "palm_radius", unit="m")
+    inset = palm_radius if face_inset_m is None else as_finite(face_inset_m, "face_inset_m")
+    if inset < 0.0:
+        raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
+    options = options or PlannerOptions()
+    model = robot if isinstance(robot, RobotModel) else load_robot(robot)
+    forced = _forced_faces(faces, model.arms)
+    theta_start = None if q_start is None else model.joint_vector(dict(q_start))
+    return _Planner(model, options).plan(box, mu, palm_radius, inset, forced, theta_start)
+
+
+class _Planner:
+    """The search over candidates and seeds for one robot (its NLP and collision checker cached)."""
+
+    _checkers: ClassVar[dict[int, tuple[RobotModel, CollisionChecker]]] = {}
+
+    def __init__(self, robot: RobotModel, options: PlannerOptions) -> None:
+        self.robot = robot
+        self.options = options
+        self.nlp = grasp_nlp(robot, options.nlp)
+        cached = self._checkers.get(id(robot))
+        if cached is None or cached[0] is not robot:
+            cached = (robot, CollisionChecker(robot, robot.setup.palm_thickness_m))
+            self._checkers[id(robot)] = cached
+        self.collisions = cached[1]
+
+    def candidates(self, box: Box, mu: float, a: float, inset: float,
+                   forced: dict[str, str] | None) -> tuple[list[Candidate], list[Candidate]]:
+        """Candidates to solve (best bound first) and those skipped, with reasons."""
+        arms = self.robot.arms
+        rest_palms = self.robot.palm_poses(self.robot.rest)
+        face = {f.name: f for f in box.faces()}
+        to_solve, skipped = [], []
+        pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
+        for pair in pairs:
+            width = face[pair[0]].width
+            bound = face_pair_bound(width, mu, a)
+            assignments = [pair, pair[::-1]] if forced is None else [pair]
+            reason = ""
+            if width <= 2.0 * a / mu:
+                reason = (f"too narrow: faces {pair[0]}/{pair[1]} are {width:.4g} m apart, no wider than "
+                          f"2a/mu = {2.0 * a / mu:.4g} m, so no FCGC exists (paper eq 45a)")
+            else:
+                for name in pair:
+                    ex, ey = face[name].half_extents
+                    if min(ex, ey) <= inset:
+                        reason = (f"face {name} is {2 * ex:.4g} x {2 * ey:.4g} m: too small to keep the palm "
+                                  f"centre {inset:.4g} m inside its edges")
+                        break
+            for assignment in assignments:
+                candidate = Candidate(faces=dict(zip(arms, assignment, strict=True)), width_m=width,
+                                      bound_m=bound, outcome="skipped" if reason else "pending", reason=reason)
+                (skipped if reason else to_solve).append(candidate)
+
+        def reach(candidate: Candidate) -> float:
+            return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3]
+                                            - rest_palms[arm][:3, 3])) for arm in arms)
+
+        to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
+        return to_solve, skipped
+
+    def plan(self, box: Box, mu: float, a: float, inset: float, forced: dict[str, str] | None,
+             theta_start: np.ndarray | None) -> GraspPlan:
+        t0 = time.perf_counter()
+        robot, opts = self.robot, self.options
+        to_solve, skipped = self.candidates(box, mu, a, inset, forced)
+        done: list[Candidate] = []
+        best: _Attempt | None = None          # best verified attempt
+        fallback: _Attempt | None = None      # best unverified attempt, for a failed plan
+        solves = iterations = 0
+        for index, candidate in enumerate(to_solve):
+            if best is not None and best.margin >= candidate.bound_m - opts.stop_tolerance_m:
+                done += [_replace(c, outcome="not needed",
+                                  reason=f"the verified margin {best.margin:.4g} m reaches this pair's bound")
+                         for c in to_solve[index:]]
+                break
+            faces = {arm: box.face(candidate.faces[arm]) for arm in robot.arms}
+            face_pair = (faces[robot.arms[0]], faces[robot.arms[1]])
+            attempts = []
+            for seed_name, seed in self._seeds(face_pair, inset, theta_start):
+                solution = self.nlp.solve(face_pair, mu, a, inset, seed, robot.rest)
+                solves += 1
+                iterations += solution.iterations
+                report = verify_grasp(robot, solution.theta, box, faces, mu, a, inset, solution.status,
+                                      solution.converged, self.collisions, opts.tolerances)
+                attempt = _Attempt(candidate, seed_name, solution, report)
+                attempts.append(attempt)
+                if report.passed:
+                    break
+            verified = [t for t in attempts if t.report.passed]
+            if verified:
+                top = max(verified, key=lambda t: t.margin)
+                done.append(_replace(candidate, outcome="verified", margin=top.margin))
+                if best is None or top.margin > best.margin:
+                    best = top
+            else:
+                top = max(attempts, key=lambda t: (t.solution.converged, -len(t.report.failures), t.margin))
+                done.append(_replace(candidate, outcome="failed", reason=top.describe_failure(),
+                                     margin=top.margin))
+                if fallback is None or (top.solution.converged, -len(top.report.failures), top.margin) > (
+                        fallback.solution.converged, -len(fallback.report.failures), fallback.margin):
+                    fallback = top
+        candidates = tuple(done + skipped)
+        chosen = best or fallback
+        if best is not None:
+            reason = ""
+        elif not to_solve:
+            reason = "no face pair can hold an FCGC: " + "; ".join(
+                dict.fromkeys(c.reason for c in skipped))
+        else:
+            reason = "no candidate passed verification: " + "; ".join(
+                f"{_faces_label(c.faces)}: {c.reason}" for c in candidates if c.outcome == "failed")
+            if skipped:
+                reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
+        return self._assemble(box, mu, a, chosen, best is not None, reason, candidates, solves, iterations,
+                              time.perf_counter() - t0)
+
+    def _seeds(self, face_pair: tuple[Face, Face], inset: float, theta_start: np.ndarray | None):
+        """Deterministic starting points: the user's, the face IK's, the rest posture."""
+        robot = self.robot
+        if theta_start is not None:
+            yield "start", theta_start
+        ik = face_ik(robot, face_pair, robot.rest if theta_start is None else theta_start, inset,
+                     max_iter=self.options.ik_iterations)
+        yield "ik", ik.theta
+        yield "rest", robot.rest
+
+    def _assemble(self, box: Box, mu: float, a: float, attempt: _Attempt | None, success: bool, reason: str,
+                  candidates: tuple[Candidate, ...], solves: int, iterations: int, elapsed: float) -> GraspPlan:
+        robot = self.robot
+        mounts = {arm: PalmMountInfo(robot.palm_parent_frames[arm], robot.T_parent_palm[arm].copy())
+                  for arm in robot.arms}
+        names = dof_names(robot)
+        arm_joints = {arm: tuple(names[i] for i in robot.arm_joint_indices[arm]) for arm in robot.arms}
+        common = dict(robot=robot.setup.name, box=box, mu=mu, palm_radius=a, palm_mounts=mounts,
+                      arm_joints=arm_joints, candidates=candidates, time_s=elapsed)
+        if attempt is None:
+            return GraspPlan(success=False, reason=reason, faces={}, margin=None, margin_bound=None,
+                             required_friction=None, q={}, joint_targets={}, palm_poses={}, solver=None,
+                             verification=None, **common)
+        sol, report = attempt.solution, attempt.report
+        poses = report.palm_poses
+        first, second = robot.arms
+        solver = SolverReport(status=sol.status, converged=sol.converged, iterations=sol.iterations,
+                              time_s=sol.time_s, seed=attempt.seed, margin_lower_bound=sol.margin_lower_bound,
+                              max_violation=sol.max_violation, total_iterations=iterations, total_solves=solves)
+        return GraspPlan(
+            success=success, reason=reason, faces=dict(attempt.candidate.faces), margin=report.margin,
+            margin_bound=attempt.candidate.bound_m,
+            required_friction=float(required_friction(poses[first], poses[second], a)),
+            q=robot.split(sol.theta),
+            joint_targets={name: float(v) for name, v in zip(names, sol.theta, strict=True)},
+            palm_poses=poses, solver=solver, verification=report, **common)
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    candidate: Candidate
+    seed: str
+    solution: Any
+    report: VerificationReport
+
+    @property
+    def margin(self) -> float:
+        return self.report.margin
+
+    def describe_failure(self) -> str:
+        failed = self.report.failures
+        if not self.solution.converged:
+            return (f"IPOPT {self.solution.status} after {self.solution.iterations} iterations "
+                    f"(best seed: {self.seed})")
+        return "converged but failed verification: " + ", ".join(
+            f"{c.name} ({c.detail}: {c.value if isinstance(c.value, str) else f'{c.value:.3g}'})"
+            for c in failed)
+
+
+def _forced_faces(faces: Sequence[str] | Mapping[str, str] | None, arms: tuple[str, str]) -> dict[str, str] | None:
+    if faces is None:
+        return None
+    if isinstance(faces, Mapping):
+        if set(faces) != set(arms):
+            raise InputError("faces", f"a mapping must name exactly the arms {list(arms)}, got {sorted(faces)}")
+        chosen = {arm: faces[arm] for arm in arms}
+    else:
+        values = list(faces) if not isinstance(faces, str) else [faces]
+        if len(values) != 2:
+            raise InputError("faces", f"expected two faces (one per arm, order {list(arms)}), got {faces!r}")
+        chosen = dict(zip(arms, values, strict=True))
+    for name in chosen.values():
+        if name not in FACE_NAMES:
+            raise InputError("faces", f"unknown face {name!r}; valid faces: {', '.join(FACE_NAMES)}")
+    first, second = (chosen[arm] for arm in arms)
+    if first[1] != second[1] or first[0] == second[0]:
+        raise InputError("faces", f"the two faces must be opposite (e.g. '+y' and '-y'), got {first!r} and {second!r}")
+    return chosen
+
+
+def _faces_label(faces: dict[str, str]) -> str:
+    return ", ".join(f"{arm} on {face}" for arm, face in faces.items())
+
+
+def _replace(candidate: Candidate, **changes: Any) -> Candidate:
+    values = dict(candidate.__dict__)
+    values.update(changes)
+    return Candidate(**values)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value

@@ -1,0 +1,161 @@
+"""Grasp problems: a box, a friction coefficient, a palm radius and a robot, as small files.
+
+The built-in problems live in ``problems/*.toml`` (see :func:`planner.data.data_dir`) and
+are shared by the CLI, the examples, the tests and the benchmarks. Format::
+
+    description = "A 30 x 40 x 30 cm carton in front of Baxter"
+    robot = "baxter"            # a built-in setup name or a path to a setup file
+    mu = 0.5                    # friction coefficient [1], > 0
+    palm_radius_m = 0.06        # [m], > 0
+    faces = ["+y", "-y"]        # optional: force the face of each arm (robot's arm order)
+
+    [box]
+    size_m = [0.30, 0.40, 0.30]   # edge lengths along the box's own axes [m]
+    position_m = [0.75, 0.0, 0.10]  # box centre in the robot setup's world frame [m]
+    rpy_rad = [0.0, 0.0, 0.3]       # optional, URDF roll-pitch-yaw [rad]
+
+    [expect]                    # optional: what the tests assert about this problem
+    success = true
+    reason_contains = "too narrow"   # for problems that must fail, a phrase of the reason
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .box import FACE_NAMES, Box
+from .data import data_dir
+from .exceptions import InputError
+from .transforms import pose_from_xyz_rpy
+from .validation import as_positive
+
+DEFAULT_PROBLEM = "baxter_carton"
+"""The problem ``palmgrasp plan`` solves when given none."""
+
+_TOP_KEYS = {"description", "robot", "mu", "palm_radius_m", "faces", "box", "expect"}
+_BOX_KEYS = {"size_m", "position_m", "rpy_rad"}
+_EXPECT_KEYS = {"success", "reason_contains"}
+
+
+@dataclass(frozen=True)
+class GraspProblem:
+    """One grasp problem.
+
+    Attributes:
+        name: The file's stem (``"baxter_carton"``).
+        description: One line for people.
+        robot: Robot setup name or path.
+        box: The object's bounding box in the setup's world frame.
+        mu: Friction coefficient.
+        palm_radius: Palm radius [m].
+        faces: Forced face of each arm (robot's arm order), or None to search all pairs.
+        expect: What the tests assert (``success``, ``reason_contains``); may be empty.
+        path: The file it was read from.
+    """
+
+    name: str
+    description: str
+    robot: str
+    box: Box
+    mu: float
+    palm_radius: float
+    faces: tuple[str, str] | None = None
+    expect: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
+
+
+def available_problems() -> tuple[str, ...]:
+    """Names of the built-in problems, sorted."""
+    return tuple(sorted(p.stem for p in data_dir("problems").glob("*.toml")))
+
+
+def problem_path(name_or_path: str | os.PathLike) -> Path:
+    """The file of a built-in problem name, or ``name_or_path`` itself if it is a file.
+
+    Raises:
+        InputError: If it is neither (the message lists the built-in problems).
+    """
+    text = os.fspath(name_or_path)
+    candidate = Path(text)
+    if candidate.suffix == ".toml" or os.sep in text:
+        if not candidate.is_file():
+            raise InputError("problem", f"no such problem file: {candidate}")
+        return candidate
+    builtin = data_dir("problems") / f"{text}.toml"
+    if not builtin.is_file():
+        raise InputError("problem", f"unknown problem {text!r}; built-in problems: "
+                                    f"{', '.join(available_problems())} (or give a path to a .toml file)")
+    return builtin
+
+
+def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
+    """Read a problem file (see the module docstring for the format).
+
+    Raises:
+        InputError: If the file is missing, is not valid TOML, or a key is missing,
+            unknown or out of range (the message names the file and the key).
+    """
+    path = problem_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(str(path), f"not valid TOML: {e}") from e
+
+    def bad(key: str, message: str) -> InputError:
+        return InputError(f"{path}: {key}", message)
+
+    unknown = set(data) - _TOP_KEYS
+    if unknown:
+        raise bad(sorted(unknown)[0], f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
+    for key in ("robot", "mu", "palm_radius_m", "box"):
+        if key not in data:
+            raise bad(key, "missing")
+    box_table = data["box"]
+    if not isinstance(box_table, dict):
+        raise bad("box", "must be a table with size_m, position_m and optionally rpy_rad")
+    unknown = set(box_table) - _BOX_KEYS
+    if unknown:
+        raise bad(f"box.{sorted(unknown)[0]}", f"unknown key; valid keys: {', '.join(sorted(_BOX_KEYS))}")
+    for key in ("size_m", "position_m"):
+        if key not in box_table:
+            raise bad(f"box.{key}", "missing")
+    try:
+        pose = pose_from_xyz_rpy(_triple(box_table["position_m"], bad, "box.position_m"),
+                                 _triple(box_table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, "box.rpy_rad"))
+        box = Box(size=_triple(box_table["size_m"], bad, "box.size_m"), pose=pose)
+        mu = as_positive(data["mu"], "mu")
+        palm_radius = as_positive(data["palm_radius_m"], "palm_radius_m", unit="m")
+    except InputError as e:
+        if e.field.startswith(str(path)):
+            raise
+        raise bad(e.field, str(e).split(": ", 1)[-1]) from e
+    if not isinstance(data["robot"], str) or not data["robot"]:
+        raise bad("robot", f"must be a robot setup name or path, got {data['robot']!r}")
+    faces = data.get("faces")
+    if faces is not None:
+        if (not isinstance(faces, list) or len(faces) != 2 or any(f not in FACE_NAMES for f in faces)
+                or faces[0] == faces[1]):
+            raise bad("faces", f"must be two different faces of {', '.join(FACE_NAMES)}, got {faces!r}")
+        faces = (faces[0], faces[1])
+    expect = data.get("expect", {})
+    if not isinstance(expect, dict) or set(expect) - _EXPECT_KEYS:
+        raise bad("expect", f"must be a table with keys among {', '.join(sorted(_EXPECT_KEYS))}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise bad("description", "must be a string")
+    robot = data["robot"]
+    if not os.path.isabs(robot) and os.sep in robot:
+        robot = str((path.parent / robot).resolve())  # a setup path relative to the problem file
+    return GraspProblem(name=path.stem, description=description, robot=robot, box=box, mu=mu,
+                        palm_radius=palm_radius, faces=faces, expect=dict(expect), path=path)
+
+
+def _triple(value: object, bad, key: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != 3 or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+        raise bad(key, f"must be a list of three numbers, got {value!r}")
+    return [float(v) for v in value]

@@ -1,0 +1,200 @@
+"""Independent verification of a grasp posture: the post-step that decides ``success``.
+
+It starts from the joint angles alone and recomputes everything with pinocchio's
+numeric forward kinematics (not the NLP's CasADi expressions):
+
+- ``solver``: the optimizer reported convergence;
+- ``joint_limits``: every joint within its limits (tolerance 1e-6 rad);
+- per arm, ``contact_plane_<arm>`` (palm centre on its face plane, 1e-6 m),
+  ``normal_<arm>`` (palm normal along the face's inward normal, 1e-6 rad) and
+  ``inside_face_<arm>`` (palm centre at least the inset inside the face edges, 1e-6 m);
+- ``closure_margin``: the exact closure margin of the two palm poses is > 0
+  (:func:`planner.margin.closure_margin`);
+- ``paper_algorithm``: the corrected 3-D algorithm of the paper agrees
+  (:func:`planner.paper3d.check_fcgc`);
+- ``collision_box`` and ``collision_arms``: the robot's collision geometry is clear of
+  the box (palms excepted: their contact is the grasp) and the arms of each other
+  (:mod:`planner.collision`).
+
+A plan is a grasp only if every check passes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .box import Box, Face
+from .collision import CollisionChecker
+from .margin import closure_margin_details
+from .paper3d import check_fcgc
+
+if TYPE_CHECKING:
+    from .robot_model import RobotModel
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Tolerances of the verification.
+
+    Attributes:
+        joint_limit_rad: Accepted excursion beyond a joint limit [rad or m].
+        contact_m: Accepted distance of a palm centre from its face plane, and beyond the
+            inset face boundary [m].
+        normal_rad: Accepted angle between a palm normal and its face's inward normal [rad].
+    """
+
+    joint_limit_rad: float = 1e-6
+    contact_m: float = 1e-6
+    normal_rad: float = 1e-6
+
+
+@dataclass(frozen=True)
+class Check:
+    """One verification check.
+
+    Attributes:
+        name: Identifier, e.g. ``"contact_plane_left"``.
+        value: The measured value (a number, or a status string).
+        tolerance: The bound the value is compared with (None for non-numeric checks).
+        passed: Whether the check passed.
+        detail: A human-readable explanation.
+    """
+
+    name: str
+    value: float | str
+    tolerance: float | None
+    passed: bool
+    detail: str = ""
+
+    def to_dict(self) -> dict:
+        """Plain JSON types (non-finite numbers become None)."""
+        return {"name": self.name, "value": _json_number(self.value), "tolerance": self.tolerance,
+                "passed": self.passed, "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """All checks of one posture, and the quantities recomputed for it.
+
+    Attributes:
+        checks: Every check, in a fixed order.
+        palm_poses: World pose of each palm from pinocchio's forward kinematics.
+        margin: Exact closure margin [m] of those palm poses.
+        critical_point: World position of the rim point that sets the margin.
+    """
+
+    checks: tuple[Check, ...]
+    palm_poses: dict[str, np.ndarray]
+    margin: float
+    critical_point: np.ndarray
+
+    @property
+    def passed(self) -> bool:
+        """Every check passed."""
+        return all(c.passed for c in self.checks)
+
+    @property
+    def failures(self) -> tuple[Check, ...]:
+        """The checks that failed."""
+        return tuple(c for c in self.checks if not c.passed)
+
+    def check(self, name: str) -> Check:
+        """The check called ``name`` (KeyError if there is none)."""
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def to_dict(self) -> dict:
+        """Plain JSON types."""
+        return {"passed": self.passed, "checks": [c.to_dict() for c in self.checks]}
+
+
+def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str, Face], mu: float,
+                 palm_radius: float, inset: float, solver_status: str, solver_converged: bool,
+                 collisions: CollisionChecker, tolerances: Tolerances | None = None) -> VerificationReport:
+    """Verify the posture ``theta`` as a grasp of ``box`` with the palms on ``faces``.
+
+    Args:
+        robot: The robot model.
+        theta: Joint vector of both arms.
+        box: The object's bounding box.
+        faces: The face each arm's palm must lie on.
+        mu: Friction coefficient.
+        palm_radius: Palm radius [m].
+        inset: Distance [m] the palm centre must keep from the face edges.
+        solver_status: The optimizer's status, reported in the ``solver`` check.
+        solver_converged: Whether that status counts as converged.
+        collisions: The collision checker of ``robot``.
+        tolerances: Check tolerances (defaults: :class:`Tolerances`).
+    """
+    tol = tolerances or Tolerances()
+    theta = np.asarray(theta, dtype=float)
+    checks = [Check("solver", solver_status, None, bool(solver_converged),
+                    "IPOPT converged" if solver_converged else "IPOPT did not converge")]
+
+    excess = np.maximum(robot.lower - theta, theta - robot.upper)
+    worst = int(np.argmax(excess))
+    checks.append(Check("joint_limits", float(excess[worst]), tol.joint_limit_rad,
+                        bool(excess[worst] <= tol.joint_limit_rad),
+                        f"largest excursion beyond a limit, at joint {dof_names(robot)[worst]}"))
+
+    poses = robot.palm_poses(theta)
+    for arm in robot.arms:
+        T, F = poses[arm], faces[arm].T_world_face
+        d = T[:3, 3] - F[:3, 3]
+        plane = abs(float(F[:3, 2] @ d))
+        checks.append(Check(f"contact_plane_{arm}", plane, tol.contact_m, plane <= tol.contact_m,
+                            f"distance of the {arm} palm centre from face {faces[arm].name}'s plane [m]"))
+        cosine = float(np.clip(F[:3, 2] @ T[:3, 2], -1.0, 1.0))
+        angle = float(np.arctan2(np.linalg.norm(np.cross(F[:3, 2], T[:3, 2])), cosine))
+        checks.append(Check(f"normal_{arm}", angle, tol.normal_rad, angle <= tol.normal_rad,
+                            f"angle between the {arm} palm normal and the face's inward normal [rad]"))
+        ex, ey = faces[arm].half_extents
+        outside = max(abs(float(F[:3, 0] @ d)) - (ex - inset), abs(float(F[:3, 1] @ d)) - (ey - inset))
+        checks.append(Check(f"inside_face_{arm}", outside, tol.contact_m, outside <= tol.contact_m,
+                            f"how far the {arm} palm centre is beyond the face edge inset by {inset:.4g} m "
+                            "(negative: inside) [m]"))
+
+    first, second = robot.arms
+    details = closure_margin_details(poses[first], poses[second], palm_radius, mu)
+    checks.append(Check("closure_margin", details.margin, 0.0, details.margin > 0.0,
+                        "exact closure margin [m]; > 0 is a force-closure grasp configuration"))
+    paper = check_fcgc(poses[first], poses[second], palm_radius, mu)
+    checks.append(Check("paper_algorithm", "FCGC" if paper.is_fcgc else f"not FCGC (step {paper.failed_step})",
+                        None, bool(paper.is_fcgc), "the paper's corrected 3-D algorithm (section 5.2.3)"))
+
+    report = collisions.check(theta, box, poses, palm_radius)
+    checks.append(Check("collision_box", float(len(report.box_contacts)), 0.0, not report.box_contacts,
+                        "robot geometries intersecting the box: " + (", ".join(report.box_contacts) or "none")))
+    checks.append(Check("collision_arms", float(len(report.arm_contacts)), 0.0, not report.arm_contacts,
+                        "geometry pairs of the two arms that intersect: "
+                        + (", ".join(f"{a}/{b}" for a, b in report.arm_contacts) or "none")))
+
+    return VerificationReport(
+        checks=tuple(checks),
+        palm_poses=poses,
+        margin=float(details.margin),
+        critical_point=np.asarray(details.critical_point, dtype=float),
+    )
+
+
+def dof_names(robot: RobotModel) -> tuple[str, ...]:
+    """Name of the joint behind each entry of the joint vector (one per degree of freedom)."""
+    model = robot.model
+    names = [""] * model.nv
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        for k in range(joint.nv):
+            names[joint.idx_v + k] = model.names[jid]
+    return tuple(names)
+
+
+def _json_number(value: float | str) -> float | str | None:
+    if isinstance(value, str):
+        return value
+    return float(value) if math.isfinite(value) else None
