@@ -59,6 +59,50 @@ def baxter_setup() -> dict[str, Any]:
     }
 
 
+def link_xml(name: str, box: bool = True) -> str:
+    """A URDF <link>, with a small box collision unless ``box`` is False."""
+    geometry = '<collision><geometry><box size="0.05 0.05 0.05"/></geometry></collision>' if box else ""
+    return f'<link name="{name}">{geometry}</link>'
+
+
+def joint_xml(name, jtype, parent, child, xyz="0 0 0.1", axis="0 0 1", limit=(-2.0, 2.0)) -> str:
+    """A URDF <joint> (origin rpy 0.1 0.2 0.3 so that no placement is trivial)."""
+    lim = f'<limit lower="{limit[0]}" upper="{limit[1]}" effort="1" velocity="1"/>' if limit else ""
+    return (f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{xyz}" rpy="0.1 0.2 0.3"/><axis xyz="{axis}"/>{lim}</joint>')
+
+
+def two_arm_urdf(tmp_path: Path, extra: str = "", first_type: str = "continuous") -> Path:
+    """A torso with two 3-joint arms (continuous + revolute + prismatic) and a locked waist."""
+    parts = [link_xml("torso"), link_xml("chest"),
+             joint_xml("waist", "revolute", "torso", "chest", limit=(-1.0, 1.0))]
+    for side, y in (("a", 0.3), ("b", -0.3)):
+        parts += [
+            link_xml(f"{side}1"), link_xml(f"{side}2"), link_xml(f"{side}3"),
+            link_xml(f"{side}_tool", box=False), link_xml(f"{side}_gripper"),
+            joint_xml(f"{side}_j1", first_type, "chest", f"{side}1", xyz=f"0 {y} 0.5", axis="1 0 0",
+                      limit=None if first_type == "continuous" else (-2.0, 2.0)),
+            joint_xml(f"{side}_j2", "revolute", f"{side}1", f"{side}2", axis="0.6 0 0.8"),
+            joint_xml(f"{side}_j3", "prismatic", f"{side}2", f"{side}3", axis="0 0 1", limit=(0.0, 0.2)),
+            joint_xml(f"{side}_toolj", "fixed", f"{side}3", f"{side}_tool"),
+            joint_xml(f"{side}_gripj", "fixed", f"{side}_tool", f"{side}_gripper"),
+        ]
+    path = tmp_path / "robot.urdf"
+    path.write_text('<robot name="twoarm">' + "".join(parts) + extra + "</robot>")
+    return path
+
+
+def two_arm_setup(urdf: Path) -> dict:
+    """A one-URDF setup of :func:`two_arm_urdf`: arms "left" (a_*) and "right" (b_*), waist locked at 0.4."""
+    def arm(side: str) -> dict:
+        return {"joints": [f"{side}_j1", f"{side}_j2", f"{side}_j3"], "rest": [0.5, -0.2, 0.1],
+                "palm": {"parent": f"{side}_tool", "mount": {"xyz": [0, 0, 0.01], "rpy": [0.1, 0, 0]},
+                         "replaces": [f"{side}_gripper"]}}
+    return {"description": "two 3-joint arms", "urdf": {"source": "file", "path": str(urdf)},
+            "locked": {"waist": 0.4}, "palm": {"radius_m": 0.04, "thickness_m": 0.01},
+            "arms": {"left": arm("a"), "right": arm("b")}}
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"

@@ -17,7 +17,18 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
-from setup_files import PANDA_URDF, UR5_JOINTS, UR5_URDF, baxter_setup, ur5_setup, write_setup
+from setup_files import (
+    PANDA_URDF,
+    UR5_JOINTS,
+    UR5_URDF,
+    baxter_setup,
+    joint_xml,
+    link_xml,
+    two_arm_setup,
+    two_arm_urdf,
+    ur5_setup,
+    write_setup,
+)
 
 from planner.exceptions import InputError, RobotError
 from planner.robot_model import clear_cache, load_robot, palm_frame_name
@@ -333,45 +344,6 @@ def test_split_and_palm_poses_reject_a_wrong_length():
 # A user's own robot: own URDF files, continuous and prismatic joints, overrides
 
 
-def _link(name: str, box: bool = True) -> str:
-    geometry = '<collision><geometry><box size="0.05 0.05 0.05"/></geometry></collision>' if box else ""
-    return f'<link name="{name}">{geometry}</link>'
-
-
-def _joint(name, jtype, parent, child, xyz="0 0 0.1", axis="0 0 1", limit=(-2.0, 2.0)) -> str:
-    lim = f'<limit lower="{limit[0]}" upper="{limit[1]}" effort="1" velocity="1"/>' if limit else ""
-    return (f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{xyz}" rpy="0.1 0.2 0.3"/><axis xyz="{axis}"/>{lim}</joint>')
-
-
-def two_arm_urdf(tmp_path: Path, extra: str = "", first_type: str = "continuous") -> Path:
-    """A torso with two 3-joint arms (continuous + revolute + prismatic) and a locked waist."""
-    parts = [_link("torso"), _link("chest"),
-             _joint("waist", "revolute", "torso", "chest", limit=(-1.0, 1.0))]
-    for side, y in (("a", 0.3), ("b", -0.3)):
-        parts += [_link(f"{side}1"), _link(f"{side}2"), _link(f"{side}3"), _link(f"{side}_tool", box=False),
-                  _link(f"{side}_gripper"),
-                  _joint(f"{side}_j1", first_type, "chest", f"{side}1", xyz=f"0 {y} 0.5", axis="1 0 0",
-                         limit=None if first_type == "continuous" else (-2.0, 2.0)),
-                  _joint(f"{side}_j2", "revolute", f"{side}1", f"{side}2", axis="0.6 0 0.8"),
-                  _joint(f"{side}_j3", "prismatic", f"{side}2", f"{side}3", axis="0 0 1", limit=(0.0, 0.2)),
-                  _joint(f"{side}_toolj", "fixed", f"{side}3", f"{side}_tool"),
-                  _joint(f"{side}_gripj", "fixed", f"{side}_tool", f"{side}_gripper")]
-    path = tmp_path / "robot.urdf"
-    path.write_text('<robot name="twoarm">' + "".join(parts) + extra + "</robot>")
-    return path
-
-
-def two_arm_setup(urdf: Path) -> dict:
-    def arm(side: str) -> dict:
-        return {"joints": [f"{side}_j1", f"{side}_j2", f"{side}_j3"], "rest": [0.5, -0.2, 0.1],
-                "palm": {"parent": f"{side}_tool", "mount": {"xyz": [0, 0, 0.01], "rpy": [0.1, 0, 0]},
-                         "replaces": [f"{side}_gripper"]}}
-    return {"description": "two 3-joint arms", "urdf": {"source": "file", "path": str(urdf)},
-            "locked": {"waist": 0.4}, "palm": {"radius_m": 0.04, "thickness_m": 0.01},
-            "arms": {"left": arm("a"), "right": arm("b")}}
-
-
 def test_user_robot_with_continuous_and_prismatic_joints(tmp_path):
     urdf = two_arm_urdf(tmp_path)
     cfg = two_arm_setup(urdf)
@@ -481,7 +453,7 @@ def test_unsupported_arm_joint_type_is_refused_with_name_and_type(tmp_path):
 
 
 def test_multi_dof_joint_cannot_be_locked(tmp_path):
-    extra = _link("cam") + _joint("camj", "planar", "torso", "cam", limit=None)
+    extra = link_xml("cam") + joint_xml("camj", "planar", "torso", "cam", limit=None)
     cfg = two_arm_setup(two_arm_urdf(tmp_path, extra=extra))
     cfg["locked"]["camj"] = 0.0
     raises(tmp_path, cfg, "locked.camj: joint 'camj' of robot.urdf has type JointModelPlanar with 3 degrees of "
@@ -489,7 +461,7 @@ def test_multi_dof_joint_cannot_be_locked(tmp_path):
 
 
 def test_continuous_joint_can_be_locked(tmp_path):
-    extra = _link("cam") + _joint("camj", "continuous", "torso", "cam", limit=None)
+    extra = link_xml("cam") + joint_xml("camj", "continuous", "torso", "cam", limit=None)
     cfg = two_arm_setup(two_arm_urdf(tmp_path, extra=extra))
     cfg["locked"]["camj"] = 0.7
     robot = load_user(tmp_path, cfg)
@@ -551,7 +523,7 @@ def test_arm_joint_that_does_not_move_the_palm(tmp_path):
 
 
 def test_palm_frame_name_already_taken(tmp_path):
-    extra = _link("left_palm") + _joint("lpj", "fixed", "torso", "left_palm", limit=None)
+    extra = link_xml("left_palm") + joint_xml("lpj", "fixed", "torso", "left_palm", limit=None)
     cfg = two_arm_setup(two_arm_urdf(tmp_path, extra=extra))
     raises(tmp_path, cfg, "arms.left: the model already has a frame 'left_palm'; rename the arm")
 
