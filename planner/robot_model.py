@@ -249,7 +249,7 @@ def _package_dirs(urdf: UrdfSource) -> list[str]:
     return [str(d) for d in dirs]
 
 
-def _parse(setup: RobotSetup, copy: _Copy, visuals: bool) -> None:
+def _parse(setup: RobotSetup, copy: _Copy, visuals: bool, loader: coal.CachedMeshLoader) -> None:
     where = f"{setup.file}: URDF {copy.urdf.file}"
     try:
         copy.model = pin.buildModelFromUrdf(str(copy.urdf.file))
@@ -261,7 +261,8 @@ def _parse(setup: RobotSetup, copy: _Copy, visuals: bool) -> None:
         kinds.append(("visual", pin.GeometryType.VISUAL))
     for attr, kind in kinds:
         try:
-            geom = pin.buildGeomFromUrdf(copy.model, str(copy.urdf.file), kind, package_dirs=dirs)
+            geom = pin.buildGeomFromUrdf(copy.model, str(copy.urdf.file), kind, package_dirs=dirs,
+                                         mesh_loader=loader)
         except (ValueError, RuntimeError) as e:
             raise RobotError(f"{where}: cannot load its {attr} geometry ({e}); searched package dirs: "
                              f"{', '.join(dirs)} (add folders with urdf.package_dirs)") from e
@@ -481,8 +482,9 @@ def _palm_geometry(setup: RobotSetup, model: pin.Model, geom: pin.GeometryModel,
 
 def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
     copies = _copies(setup)
+    loader = coal.CachedMeshLoader()  # two copies of one URDF read each mesh file once
     for c in copies:
-        _parse(setup, c, visuals)
+        _parse(setup, c, visuals, loader)
         _check_names(setup, c)
         _prefix(c)
     _check_unique(setup, copies)
