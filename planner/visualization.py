@@ -131,7 +131,8 @@ class GraspDrawing:
         critical_point: World position [m] of the rim point that sets the margin.
         critical_palm: Name of the palm that rim point belongs to.
         colours: Scene path -> colour (0xRRGGBB) of the cones.
-        label: The verdict text shown in the scene.
+        label: The verdict: ``"FCGC  margin <m> mm"`` or ``"NOT A GRASP: <full reason>"``
+            (the scene shows the headline and the reason's first clause).
         paths: Role -> scene path of every node drawn.
     """
 
@@ -369,11 +370,23 @@ def _sprite(material: dict, texture: dict | None, scale: tuple[float, float], re
     return Sprite(SpriteGeometry(), SpriteMaterial())
 
 
-def draw_label(vis: Any, text: str, position: object, *, colour: int, width_m: float = 0.5) -> str:
-    """Draw a camera-facing text label centred at ``position`` [m] (path :data:`LABEL_PATH`).
+def short_reason(reason: str, limit: int = 48) -> str:
+    """The first clause of a failure reason (up to the first ``": "`` or ``"; "``), at most
+    ``limit`` characters: what fits on the scene's label (the full text stays in the plan)."""
+    head = reason.strip()
+    for sep in (": ", "; "):
+        head = head.split(sep, 1)[0]
+    return head if len(head) <= limit else head[: limit - 3].rstrip() + "..."
 
-    The text (black, drawn by the page on a canvas with meshcat's ``_text`` texture; no
-    font or file is fetched) sits on a bar of ``colour`` (``LABEL_PATH/background``).
+
+def draw_label(vis: Any, text: str, position: object, *, colour: int, detail: str | None = None,
+               width_m: float = 0.5) -> str:
+    """Draw a camera-facing label centred at ``position`` [m] (path :data:`LABEL_PATH`).
+
+    ``text`` is the headline, ``detail`` (optional) a smaller second line
+    (``LABEL_PATH/detail``); both are black text drawn by the page on a canvas (meshcat's
+    ``_text`` texture; no font or file is fetched), shrunk to fit the width, on a bar of
+    ``colour`` (``LABEL_PATH/background``).
 
     Raises:
         InputError: Empty text, a bad position or width.
@@ -385,16 +398,27 @@ def draw_label(vis: Any, text: str, position: object, *, colour: int, width_m: f
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise InputError("position", f"expected a finite 3-vector [m], got {p.tolist()}")
     width_m = as_positive(width_m, "width_m", unit="m")
+
+    def lift(dz: float) -> np.ndarray:
+        T = np.eye(4)
+        T[2, 3] = dz * width_m
+        return T
+
     node = vis[LABEL_PATH]
-    text_json = {"type": "_text", "text": text, "font_size": 40, "font_face": "sans-serif"}
-    node.set_object(_sprite({"color": 0xFFFFFF}, text_json, (width_m, width_m), 3))
-    # The canvas text is 40 px high at most, its baseline at the canvas centre: the bar is
-    # 1/5 of the width high and raised by 11/256 of it to sit behind the glyphs.
+    node.set_object(_sprite({"color": 0xFFFFFF}, {"type": "_text", "text": text, "font_size": 40,
+                                                 "font_face": "sans-serif"}, (width_m, width_m), 3))
+    # Canvas text is drawn with its baseline at the canvas centre: the glyphs of a 40 px
+    # (24 px) line are centred about 11/256 (7/256) of the width above the sprite's centre.
+    rows = 0.2
+    if detail:
+        line = vis[f"{LABEL_PATH}/detail"]
+        line.set_object(_sprite({"color": 0xFFFFFF}, {"type": "_text", "text": detail, "font_size": 24,
+                                                     "font_face": "sans-serif"}, (width_m, width_m), 3))
+        line.set_transform(lift(-0.11))
+        rows = 0.3
     bar = vis[f"{LABEL_PATH}/background"]
-    bar.set_object(_sprite({"color": int(colour), "opacity": 0.75}, None, (1.02 * width_m, 0.2 * width_m), 2))
-    T_bar = np.eye(4)
-    T_bar[2, 3] = 11 / 256 * width_m
-    bar.set_transform(T_bar)
+    bar.set_object(_sprite({"color": int(colour), "opacity": 0.75}, None, (1.02 * width_m, rows * width_m), 2))
+    bar.set_transform(lift(11 / 256 - (0.06 if detail else 0.0)))
     T = np.eye(4)
     T[:3, 3] = p
     node.set_transform(T)
@@ -472,16 +496,19 @@ def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, 
     paths["critical"] = CRITICAL_PATH
     margin_mm = 1000.0 * details.margin
     if is_grasp:
-        text = f"FCGC  margin {margin_mm:.1f} mm"
+        headline = text = f"FCGC  margin {margin_mm:.1f} mm"
+        detail = None
     else:
         why = failed if failed is not None else f"margin {margin_mm:.1f} mm"
-        text = f"NOT A GRASP: {why}"
+        headline, text = "NOT A GRASP", f"NOT A GRASP: {why}"
+        detail = short_reason(why)
         vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))  # an empty, named node tests and users can find
         paths["not_a_grasp"] = NOT_A_GRASP_PATH
     if label:
         top = max(A[2, 3], B[2, 3]) + max(c.base_radius for c in cones.values()) + 0.05
         centre = 0.5 * (A[:3, 3] + B[:3, 3])
-        paths["label"] = draw_label(vis, text, [centre[0], centre[1], top], colour=GREEN if is_grasp else RED)
+        paths["label"] = draw_label(vis, headline, [centre[0], centre[1], top], detail=detail,
+                                    colour=GREEN if is_grasp else RED)
     return GraspDrawing(names=(n1, n2), palm_poses=poses, cones=cones, contains_other=contains,
                         margin=details.margin, fcgc=fcgc, is_grasp=is_grasp,
                         critical_point=np.array(details.critical_point), critical_palm=critical_palm,
@@ -696,7 +723,7 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
         else:  # refused or unsolved: nothing reached; show the box, the robot at rest, why
             vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))
             top = plan.box.pose[:3, 3] + [0.0, 0.0, 0.5 * max(plan.box.size) + 0.15]
-            draw_label(vis, f"NOT A GRASP: {failed}", top, colour=RED)
+            draw_label(vis, "NOT A GRASP", top, detail=short_reason(failed), colour=RED)
         robot = draw_robot(vis, robot_model, theta, meshes=meshes) if theta is not None else None
         _auto_camera(vis, np.array(pts))
     except BaseException:
@@ -883,6 +910,7 @@ __all__ = [
     "screenshot_html",
     "serve_until_interrupted",
     "set_camera",
+    "short_reason",
     "show_check",
     "show_plan",
     "view_check",

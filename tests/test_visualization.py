@@ -227,7 +227,9 @@ def test_failed_plan_is_red_and_marked(rec):
     assert "/meshcat/palmgrasp/not_a_grasp" in window.transforms()
     label = window.objects()["/meshcat/palmgrasp/label"]
     assert label["object"]["type"] == "Sprite"
-    assert label["textures"][0]["type"] == "_text" and label["textures"][0]["text"] == d.label
+    assert label["textures"][0]["type"] == "_text" and label["textures"][0]["text"] == "NOT A GRASP"
+    detail = window.objects()["/meshcat/palmgrasp/label/detail"]
+    assert detail["textures"][0]["text"] == "collision between left arm and box"
     assert window.objects()["/meshcat/palmgrasp/label/background"]["materials"][0]["color"] == viz.RED
 
 
@@ -484,7 +486,8 @@ def test_show_plan_refused_before_any_solve(rec):
     assert scene.drawing is None
     assert "/meshcat/palmgrasp/not_a_grasp" in window.transforms()
     label = window.objects()["/meshcat/palmgrasp/label"]
-    assert label["textures"][0]["text"] == "NOT A GRASP: too narrow: 0.1 m < 2a/mu"
+    assert label["textures"][0]["text"] == "NOT A GRASP"
+    assert window.objects()["/meshcat/palmgrasp/label/detail"]["textures"][0]["text"] == "too narrow"
     assert not any("/palms/" in p or "/cones/" in p for p in window.objects())
     with pytest.raises(InputError, match="successful plan"):
         viz.show_plan(FakePlan(box=plan.box, palm_poses={}), vis, meshes="none")
@@ -521,3 +524,11 @@ def test_cli_helpers_validate_before_starting_and_stop_after(tmp_path):
     assert n == (tmp_path / "c.html").stat().st_size and m == (tmp_path / "p.html").stat().st_size
     assert 800_000 < n < m < 1_200_000  # the viewer's JavaScript (~850 kB) and a light scene
     assert viz.HTML_MESHES == "collision" and viz.VIEW_MESHES == "visual"
+
+
+def test_short_reason():
+    assert viz.short_reason("no candidate passed verification: left on +y: IPOPT ...") == \
+        "no candidate passed verification"
+    assert viz.short_reason("a; b") == "a"
+    long = viz.short_reason("x" * 100, limit=20)
+    assert long == "x" * 17 + "..." and len(long) == 20
