@@ -525,10 +525,10 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
                 raise RobotError(f"{setup.file}: arms.{arm.name}.rest[{k}]: rest value {v!r} of joint {j!r} "
                                  f"is outside its limits [{lo:g}, {hi:g}]")
 
-    for a in (lower, upper, rest):
+    # The model is cached and shared: its arrays are read-only so that no caller edits them.
+    mounts = {arm.name: arm.palm.T_parent_palm for arm in setup.arms}
+    for a in (lower, upper, rest, *arm_joint_indices.values(), *mounts.values()):
         a.setflags(write=False)
-    for idx in arm_joint_indices.values():
-        idx.setflags(write=False)
     return RobotModel(
         setup=setup,
         model=model,
@@ -539,7 +539,7 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
         arm_joint_indices=arm_joint_indices,
         palm_frame_ids=palm_ids,
         palm_parent_frames=parents,
-        T_parent_palm={arm.name: arm.palm.T_parent_palm for arm in setup.arms},
+        T_parent_palm=mounts,
         lower=lower,
         upper=upper,
         rest=rest,

@@ -291,6 +291,13 @@ def test_visual_model_has_resolved_meshes_and_palm_disks():
         assert disk.overrideMaterial
 
 
+def test_shared_arrays_are_read_only():
+    robot = load_robot("dual_ur5")
+    for a in (robot.rest, robot.lower, robot.upper, robot.arm_joint_indices["left"], robot.T_parent_palm["left"]):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0
+
+
 def test_load_robot_caches_per_file_and_visuals(tmp_path):
     a = load_robot("baxter")
     assert load_robot("baxter") is a
