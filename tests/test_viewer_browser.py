@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import meshcat
@@ -99,7 +100,31 @@ def test_saved_page_opens_offline(page, tmp_path):
     assert not log.outside(allowed_hosts=()), log.outside(allowed_hosts=())
 
 
-def test_cli_view_stops_its_server_on_ctrl_c(page):
+def start_cli_view(args: list[str], timeout_s: float = 60.0):
+    """Run ``python -m planner ARGS`` and read its URL and server-PID lines."""
+    proc = subprocess.Popen([sys.executable, "-m", "planner", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    url = pid = None
+    deadline = time.monotonic() + timeout_s
+    while (url is None or pid is None) and time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        if m := re.search(r"meshcat viewer: (\S+)", line):
+            url = m.group(1)
+        if m := re.search(r"meshcat server pid: (\d+)", line):
+            pid = int(m.group(1))
+    return proc, url, pid
+
+
+def stop_cli_view(proc, pid: int) -> None:
+    """Ctrl-C (SIGINT) the CLI; it must exit 0 and take its server with it."""
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(15) == 0
+    assert pid_gone(pid)
+
+
+def test_cli_check_view_stops_its_server_on_ctrl_c(page):
     """`palmgrasp check ... --view`: URL and server PID printed, page served, SIGINT stops it."""
     from planner.viewer_server import free_port
 
@@ -108,21 +133,10 @@ def test_cli_view_stops_its_server_on_ctrl_c(page):
         pytest.skip("planner/commands/check.py has no --view yet")
     port = free_port()
     T1, T2 = facing_palms()
-    args = [sys.executable, "-m", "planner", "check", "--palm1", *map(str, T1.ravel()),
-            "--palm2", *map(str, T2.ravel()), "--mu", str(MU), "--palm-radius", str(A), "--view",
-            "--port", str(port)]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = ["check", "--palm1", *map(str, T1.ravel()), "--palm2", *map(str, T2.ravel()), "--mu", str(MU),
+            "--palm-radius", str(A), "--view", "--port", str(port)]
+    proc, url, pid = start_cli_view(args)
     try:
-        url = pid = None
-        deadline = time.monotonic() + 30
-        while (url is None or pid is None) and time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            if m := re.search(r"meshcat viewer: (\S+)", line):
-                url = m.group(1)
-            if m := re.search(r"meshcat server pid: (\d+)", line):
-                pid = int(m.group(1))
         alive = proc.poll() is None
         assert url == f"http://127.0.0.1:{port}/static/", url if alive else proc.stderr.read()
         assert pid is not None and not pid_gone(pid)
@@ -130,9 +144,25 @@ def test_cli_view_stops_its_server_on_ctrl_c(page):
         page.goto(url)
         read_scene(page, ["meshcat/palmgrasp/palms/palm1", "meshcat/palmgrasp/cones/palm2"])
         assert not log.outside()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(15) == 0
-        assert pid_gone(pid)
+        stop_cli_view(proc, pid)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+
+
+def test_cli_plan_view_stops_its_server_on_ctrl_c():
+    """`palmgrasp plan --view`: the page is served by the printed server; SIGINT stops it.
+    (No page load: the default view carries Baxter's 36 MB of Collada meshes.)"""
+    from planner.viewer_server import free_port
+
+    port = free_port()
+    proc, url, pid = start_cli_view(["plan", "--view", "--port", str(port)])
+    try:
+        alive = proc.poll() is None
+        assert url == f"http://127.0.0.1:{port}/static/", url if alive else proc.stderr.read()
+        assert 'src="main.min.js"' in urllib.request.urlopen(url, timeout=10).read().decode()
+        stop_cli_view(proc, pid)
     finally:
         if proc.poll() is None:
             proc.kill()
