@@ -24,6 +24,9 @@ _LAZY = {
     "NLPOptions": ".nlp",
     "Tolerances": ".verification",
     "VerificationReport": ".verification",
+    "show_plan": ".visualization",
+    "show_check": ".visualization",
+    "ViewerServer": ".viewer_server",
 }
 
 
@@ -67,4 +70,7 @@ __all__ = [
     "closure_margin_details",
     "load_robot",
     "required_friction",
+    "show_check",
+    "show_plan",
+    "ViewerServer",
 ]
