@@ -1,0 +1,266 @@
+"""``palmgrasp check``: is a pair of palm poses a force-closure grasp configuration?
+
+Reads two palm poses from a TOML or JSON file and/or options (without either, a built-in
+example), runs the paper's corrected 3-D algorithm (:func:`planner.check_fcgc`), and
+prints the verdict, the exact closure margin with the rim point that sets it, the
+required friction and the paper's parameters; ``--json`` prints the same as JSON.
+
+File format (TOML shown; JSON with the same keys works too)::
+
+    palm_radius = 0.1          # [m]
+    mu = 0.8                   # friction coefficient
+    grasp = "outside-in"       # or "inside-out" (rear cones)
+
+    [palm1]                    # pose of palm 1: centre [m], URDF roll-pitch-yaw [rad]
+    position = [0.0, -0.2, 1.0]
+    rpy = [-1.5707963267948966, 0.0, 0.0]
+
+    [palm2]                    # ... or a 4x4 homogeneous matrix (z = normal towards the object)
+    matrix = [[1, 0, 0, 0], [0, 0, 1, 0.2], [0, -1, 0, 1], [0, 0, 0, 1]]
+
+Options override the file: ``--palm1-xyz`` replaces palm 1's position, ``--palm1-rpy``
+its orientation (likewise for palm 2), ``--palm-radius``, ``--mu``, ``--grasp``.
+Exit status: 0 for a completed check whatever the verdict, 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HELP = "check whether two palm poses form a force-closure grasp configuration (FCGC)"
+
+EXAMPLE_TOML = """\
+# palmgrasp check: built-in example. Two palms of radius 0.1 m squeeze a 0.4 m wide box
+# from -y and +y; palm 2 is 3 cm off-centre and tilted by 0.1 rad.
+palm_radius = 0.1    # [m]
+mu = 0.8
+grasp = "outside-in"
+
+[palm1]
+position = [0.0, -0.2, 1.0]                # [m]
+rpy = [-1.5707963267948966, 0.0, 0.0]      # [rad], normal +y
+
+[palm2]
+position = [0.03, 0.2, 1.0]
+rpy = [1.5707963267948966, 0.0, 0.1]       # normal about -y, yawed 0.1 rad
+"""
+
+_TOP_KEYS = ("palm_radius", "mu", "grasp", "palm1", "palm2")
+_PALM_KEYS = ("position", "rpy", "matrix")
+
+
+@dataclass(frozen=True)
+class CheckInputs:
+    """What ``palmgrasp check`` checks.
+
+    Attributes:
+        T1: Pose of palm 1 (4x4) [m]. T2: Pose of palm 2 (4x4) [m].
+        palm_radius: [m]. mu: Friction coefficient. grasp: ``"outside-in"`` or ``"inside-out"``.
+        source: Where the poses came from (a file path or ``"built-in example"``).
+    """
+
+    T1: np.ndarray
+    T2: np.ndarray
+    palm_radius: float
+    mu: float
+    grasp: str
+    source: str
+
+
+@dataclass(frozen=True)
+class CheckOutcome:
+    """The check's results: the paper algorithm's report, the margin details, mu*."""
+
+    inputs: CheckInputs
+    report: Any            # planner.FcgcReport
+    details: Any           # planner.MarginDetails
+    required_friction: float
+
+    def to_dict(self) -> dict:
+        """Plain-JSON form (``required_friction`` is None when no friction suffices)."""
+        return {
+            "is_fcgc": self.report.is_fcgc,
+            "margin": self.report.margin,
+            "required_friction": None if math.isinf(self.required_friction) else self.required_friction,
+            "critical_palm": self.details.critical_palm,
+            "critical_point": [float(v) for v in self.details.critical_point],
+            "report": self.report.to_dict(),
+            "inputs": {"T1": self.inputs.T1.tolist(), "T2": self.inputs.T2.tolist(),
+                       "palm_radius": self.inputs.palm_radius, "mu": self.inputs.mu,
+                       "grasp": self.inputs.grasp, "source": self.inputs.source},
+        }
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``palmgrasp check``."""
+    parser.add_argument("file", nargs="?", help="TOML or JSON file with the two palm poses "
+                        "(default: a built-in example; --print-example shows the format)")
+    for i in (1, 2):
+        parser.add_argument(f"--palm{i}-xyz", nargs=3, metavar=("X", "Y", "Z"),
+                            help=f"position of palm {i}'s centre [m]")
+        parser.add_argument(f"--palm{i}-rpy", nargs=3, metavar=("R", "P", "Y"),
+                            help=f"orientation of palm {i}, URDF roll-pitch-yaw [rad] (z = palm normal)")
+    parser.add_argument("--palm-radius", metavar="A", help="palm radius [m]")
+    parser.add_argument("--mu", metavar="MU", help="friction coefficient")
+    parser.add_argument("--grasp", metavar="KIND", help="outside-in (default) or inside-out")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--print-example", action="store_true",
+                        help="print the built-in example file (the file format) and exit")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the inputs, check, print; 0 whatever the verdict."""
+    if args.print_example:
+        print(EXAMPLE_TOML, end="")
+        return 0
+    outcome = evaluate(build_inputs(args))
+    print(json.dumps(outcome.to_dict(), indent=2) if args.json else format_text(outcome))
+    return 0
+
+
+def _load_file(path_text: str) -> dict:
+    import tomllib
+
+    from ..exceptions import InputError
+
+    path = Path(path_text)
+    if not path.is_file():
+        raise InputError("file", f"no such file: {path}")
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(path.read_text())
+        elif path.suffix.lower() == ".toml":
+            data = tomllib.loads(path.read_text())
+        else:
+            raise InputError("file", f"expected a .toml or .json file, got {path.name!r}")
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise InputError("file", f"cannot parse {path}: {e}".replace("\n", " ")) from e
+    if not isinstance(data, dict):
+        raise InputError("file", f"{path}: expected a table/object at the top level")
+    return data
+
+
+def _vector3(value: object, field: str) -> np.ndarray:
+    from ..exceptions import InputError
+    from ..validation import as_finite
+
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise InputError(field, f"expected 3 numbers, got {value!r}")
+    return np.array([as_finite(v, field) for v in value])
+
+
+def _palm_pose(table: object, field: str) -> np.ndarray:
+    from ..exceptions import InputError
+    from ..transforms import as_transform, make_transform, rpy_to_matrix
+
+    if not isinstance(table, dict):
+        raise InputError(field, f"expected a table with 'position' (+ 'rpy') or 'matrix', got {table!r}")
+    unknown = sorted(set(table) - set(_PALM_KEYS))
+    if unknown:
+        raise InputError(field, f"unknown keys {unknown}; allowed: {list(_PALM_KEYS)}")
+    if "matrix" in table:
+        if "position" in table or "rpy" in table:
+            raise InputError(field, "give either 'matrix' or 'position'/'rpy', not both")
+        return as_transform(table["matrix"], f"{field}.matrix")
+    if "position" not in table:
+        raise InputError(field, "missing 'position' (or 'matrix')")
+    p = _vector3(table["position"], f"{field}.position")
+    rpy = _vector3(table.get("rpy", [0.0, 0.0, 0.0]), f"{field}.rpy")
+    return make_transform(rpy_to_matrix(*rpy), p)
+
+
+def build_inputs(args: argparse.Namespace) -> CheckInputs:
+    """Poses and parameters from the file (or the built-in example) and the options.
+
+    Raises:
+        InputError: Unreadable file, unknown or missing keys, bad numbers or poses.
+    """
+    import tomllib
+
+    from ..exceptions import InputError
+    from ..margin import as_grasp
+    from ..transforms import as_transform, rpy_to_matrix
+    from ..validation import as_positive
+
+    if args.file:
+        data, source = _load_file(args.file), str(args.file)
+    else:
+        data, source = tomllib.loads(EXAMPLE_TOML), "built-in example"
+    unknown = sorted(set(data) - set(_TOP_KEYS))
+    if unknown:
+        raise InputError("file", f"unknown keys {unknown}; allowed: {list(_TOP_KEYS)}")
+    poses = []
+    for i in (1, 2):
+        xyz, rpy = getattr(args, f"palm{i}_xyz"), getattr(args, f"palm{i}_rpy")
+        if f"palm{i}" in data:
+            T = _palm_pose(data[f"palm{i}"], f"palm{i}")
+        elif xyz is not None:
+            T = np.eye(4)
+        else:
+            raise InputError(f"palm{i}", f"missing: give [palm{i}] in the file or --palm{i}-xyz")
+        if xyz is not None:
+            T[:3, 3] = _vector3(list(xyz), f"--palm{i}-xyz")
+        if rpy is not None:
+            T[:3, :3] = rpy_to_matrix(*_vector3(list(rpy), f"--palm{i}-rpy"))
+        poses.append(as_transform(T, f"palm{i}"))
+    radius = args.palm_radius if args.palm_radius is not None else data.get("palm_radius")
+    mu = args.mu if args.mu is not None else data.get("mu")
+    if radius is None:
+        raise InputError("palm_radius", "missing: give palm_radius in the file or --palm-radius")
+    if mu is None:
+        raise InputError("mu", "missing: give mu in the file or --mu")
+    grasp = args.grasp if args.grasp is not None else data.get("grasp", "outside-in")
+    return CheckInputs(T1=poses[0], T2=poses[1], palm_radius=as_positive(radius, "palm_radius", unit="m"),
+                       mu=as_positive(mu, "mu"), grasp=as_grasp(grasp), source=source)
+
+
+def evaluate(inputs: CheckInputs) -> CheckOutcome:
+    """Run the paper's corrected algorithm, the exact margin and the required friction."""
+    from ..margin import closure_margin_details, required_friction
+    from ..paper3d import check_fcgc
+
+    kw = {"grasp": inputs.grasp}
+    return CheckOutcome(
+        inputs=inputs,
+        report=check_fcgc(inputs.T1, inputs.T2, inputs.palm_radius, inputs.mu, **kw),
+        details=closure_margin_details(inputs.T1, inputs.T2, inputs.palm_radius, inputs.mu, **kw),
+        required_friction=required_friction(inputs.T1, inputs.T2, inputs.palm_radius, **kw))
+
+
+_STEPS = {3: "step 3: inequalities 45 violated",
+          4: "step 4 (step 5 with the palms swapped): palm 1 is not inside palm 2's cone",
+          5: "step 5: palm 2 is not inside palm 1's cone"}
+
+
+def format_text(outcome: CheckOutcome) -> str:
+    """The human-readable summary printed by ``palmgrasp check``."""
+    rep, det, inp = outcome.report, outcome.details, outcome.inputs
+    p = det.critical_point
+    mu_star = outcome.required_friction
+    lines = [
+        f"palmgrasp check: {inp.source} (palm radius {inp.palm_radius:g} m, mu {inp.mu:g}, {inp.grasp})",
+        f"verdict: {'FCGC' if rep.is_fcgc else 'not an FCGC'} "
+        f"(paper's algorithm, section 5.2.3 as corrected; {_STEPS.get(rep.failed_step, 'all steps pass')})",
+        f"closure margin: {rep.margin:+.6g} m, set by palm {det.critical_palm}'s rim point at "
+        f"[{p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}] m",
+        "required friction: " + ("none suffices (a palm is not strictly in front of the other)"
+                                 if math.isinf(mu_star) else
+                                 f"mu* = {mu_star:.6g} (an FCGC for every mu above it)"),
+    ]
+    if rep.is_fcgc != (rep.margin > 0):
+        lines.append("note: the configuration is on the FCGC boundary (|margin| ~ 0); the paper's "
+                     "non-strict inequalities and the exact test differ there")
+    lines.append("paper parameters (eqs 40-44, 69-78):")
+    lines.append(f"  {'':18s}{'Z [m]':>10s}{'r [m]':>10s}{'alpha':>9s}{'beta':>9s}"
+                 f"{'conic dist':>12s}  inside")
+    for name, d in (("palm 2 in cone 1", rep.palm2_in_palm1), ("palm 1 in cone 2", rep.palm1_in_palm2)):
+        lines.append(f"  {name:18s}{d.Z:10.4f}{d.r:10.4f}{d.alpha:9.4f}{d.beta:9.4f}"
+                     f"{d.conic_distance:12.4f}  {'yes' if d.inside else 'no'}")
+    return "\n".join(lines)
