@@ -20,8 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"a built-in problem name or a .toml problem file (default: {DEFAULT_PROBLEM}); "
                              "--list shows the built-in ones")
     parser.add_argument("--list", action="store_true", help="list the built-in problems and exit")
-    parser.add_argument("--faces", nargs=2, metavar=("FACE1", "FACE2"),
-                        help="force the face of each arm, in the robot's arm order (e.g. +y -y)")
+    parser.add_argument("--faces", metavar="F1,F2",
+                        help="force the face of each arm, in the robot's arm order, e.g. --faces=+y,-y")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON (GraspPlan.to_dict())")
     parser.add_argument("--view", action="store_true",
                         help="show the plan in meshcat (served on 127.0.0.1) until Ctrl-C")
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:24s} {load_problem(name).description}")
         return 0
     problem = load_problem(args.problem)
-    faces = tuple(args.faces) if args.faces else problem.faces
+    faces = tuple(f.strip() for f in args.faces.split(",")) if args.faces else problem.faces
     if args.port is not None:
         from ..viewer_server import check_port
 

@@ -1,0 +1,223 @@
+"""Tests of planner.plan: verified plans on the built-in problems, failures, bad input.
+
+The planner's claims are re-checked independently: the palm poses are recomputed from
+the returned joint targets alone, with pinocchio models built here straight from the
+URDF files (not through planner.robot_model), the setup's base placements and the
+plan's palm mounts; then the exact closure margin is recomputed from them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner import (Box, InputError, RobotError, SolverError, VerificationError, available_problems,
+                     closure_margin, load_problem, plan_grasp)
+from planner.nlp import _CACHE, grasp_nlp
+from planner.plan import face_pair_bound
+from planner.robot_model import load_robot
+from planner.transforms import make_transform, rot_z
+
+PROBLEMS = available_problems()
+FEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success")]
+INFEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success") is False]
+
+
+@pytest.fixture(scope="module")
+def plans():
+    """One plan per built-in problem (planning is deterministic, so computed once)."""
+    out = {}
+    for name in PROBLEMS:
+        problem = load_problem(name)
+        out[name] = (problem, plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius,
+                                         faces=problem.faces))
+    return out
+
+
+def independent_palm_poses(robot_name: str, joint_targets: dict[str, float], palm_mounts) -> dict[str, np.ndarray]:
+    """Palm poses from the URDFs, the setup's base placements and the plan's outputs only."""
+    setup = load_robot(robot_name).setup
+    poses = {}
+    for arm in setup.arms:
+        model = pin.buildModelFromUrdf(str(arm.urdf.file))
+        data = model.createData()
+        q = pin.neutral(model)
+        for jid in range(1, model.njoints):
+            name = arm.prefix + model.names[jid]
+            if name in joint_targets:
+                joint = model.joints[jid]
+                assert joint.nq == 1, "the built-in setups' arm joints are 1-DOF revolute"
+                q[joint.idx_q] = joint_targets[name]
+        pin.framesForwardKinematics(model, data, q)
+        mount = palm_mounts[arm.name]
+        parent = mount.parent_frame[len(arm.prefix):]
+        T = arm.T_world_base @ data.oMf[model.getFrameId(parent)].homogeneous @ mount.T_parent_palm
+        poses[arm.name] = T
+    return poses
+
+
+@pytest.mark.parametrize("name", FEASIBLE)
+def test_feasible_problem_gives_a_verified_grasp(plans, name):
+    problem, plan = plans[name]
+    assert plan.success, plan.reason
+    assert plan.reason == ""
+    assert plan.verification is not None and plan.verification.passed
+    assert plan.solver is not None and plan.solver.converged
+    # Independent re-check from joint targets + mounts + URDF: poses to 1e-9 m, positive margin.
+    poses = independent_palm_poses(plan.robot, plan.joint_targets, plan.palm_mounts)
+    for arm, T in poses.items():
+        np.testing.assert_allclose(T, plan.palm_poses[arm], atol=1e-9, rtol=0)
+    first, second = poses
+    margin = closure_margin(poses[first], poses[second], problem.palm_radius, problem.mu)
+    assert margin > 0
+    assert margin == pytest.approx(plan.margin, abs=1e-9)
+    # Aligned palms are reachable on these problems: the margin is the face pair's bound (within 1 %).
+    assert plan.margin >= 0.99 * plan.margin_bound
+    width = plan.box.face(plan.faces[first]).width
+    assert plan.margin_bound == pytest.approx(face_pair_bound(width, problem.mu, problem.palm_radius))
+    # The palms are on opposite faces and the required friction is below the problem's.
+    assert plan.faces[first][1] == plan.faces[second][1] and plan.faces[first][0] != plan.faces[second][0]
+    assert plan.required_friction < problem.mu
+
+
+@pytest.mark.parametrize("name", INFEASIBLE)
+def test_infeasible_problem_fails_with_its_cause(plans, name):
+    problem, plan = plans[name]
+    assert not plan.success
+    assert problem.expect["reason_contains"] in plan.reason
+    with pytest.raises((SolverError, VerificationError)):
+        plan.raise_for_failure()
+
+
+def test_too_narrow_box_is_refused_before_any_solve(plans):
+    problem, plan = plans["baxter_too_narrow"]
+    assert plan.solver is None and plan.verification is None and plan.q == {} and plan.margin is None
+    assert all(c.outcome == "skipped" for c in plan.candidates) and len(plan.candidates) == 6
+    assert "2a/mu = 0.24 m" in plan.reason
+    t0 = time.perf_counter()
+    plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
+    assert time.perf_counter() - t0 < 0.5  # no NLP solve: a loose bound, not a benchmark
+    with pytest.raises(SolverError, match="too narrow"):
+        plan.raise_for_failure()
+
+
+def test_out_of_reach_names_the_solver_status(plans):
+    _, plan = plans["baxter_out_of_reach"]
+    assert plan.solver is not None and plan.solver.status in plan.reason
+    assert all(c.outcome == "failed" for c in plan.candidates if c.outcome != "skipped")
+    # What the solver reached is returned, not labelled a grasp.
+    assert plan.verification is not None and not plan.verification.passed
+    assert "NOT a grasp" in plan.summary()
+
+
+def test_stop_rule_and_candidate_order(plans):
+    _, plan = plans["baxter_carton"]
+    bounds = [c.bound_m for c in plan.candidates if c.outcome != "skipped"]
+    assert bounds == sorted(bounds, reverse=True)
+    assert plan.candidates[0].outcome == "verified"
+    assert all(c.outcome == "not needed" for c in plan.candidates[1:])
+    assert plan.solver.total_solves == 1
+
+
+def test_plan_is_deterministic_and_json(plans):
+    problem, plan = plans["baxter_rotated"]
+    again = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
+    assert again.joint_targets == plan.joint_targets  # bitwise
+    text = json.dumps(plan.to_dict(), allow_nan=False)
+    data = json.loads(text)
+    assert data["success"] is True and set(data["q"]) == {"left", "right"}
+    assert len(data["joint_targets"]) == 14
+    assert data["palm_mounts"]["left"]["parent_frame"] == "left_hand_link"
+    assert json.dumps(plans["baxter_too_narrow"][1].to_dict(), allow_nan=False)
+
+
+def test_nlp_is_built_once_and_reused_across_boxes():
+    robot = load_robot("baxter")
+    plan_grasp(Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1))), robot)
+    nlp = grasp_nlp(robot)
+    size = len(_CACHE)
+    plan = plan_grasp(Box((0.28, 0.38, 0.3), make_transform(rot_z(0.2), (0.72, 0.02, 0.12))), "baxter", mu=0.7,
+                      palm_radius=0.05)
+    assert plan.success
+    assert grasp_nlp(robot) is nlp and len(_CACHE) == size
+
+
+def test_forced_faces_and_start_posture():
+    robot = load_robot("baxter")
+    box = Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1)))
+    plan = plan_grasp(box, robot, faces={"left": "+y", "right": "-y"}, q_start=robot.split(robot.rest))
+    assert plan.success and plan.faces == {"left": "+y", "right": "-y"}
+    assert len(plan.candidates) == 1 and plan.solver.seed in ("start", "ik", "rest")
+    crossed = plan_grasp(box, robot, faces=("-y", "+y"))
+    assert crossed.faces == {"left": "-y", "right": "+y"}
+    assert [c.faces for c in crossed.candidates] == [{"left": "-y", "right": "+y"}]
+
+
+def test_random_boxes_for_baxter_are_verified_independently():
+    """>= 50 random boxes in front of Baxter (fixed seed): every success re-verified from the URDF."""
+    rng = np.random.default_rng(7)
+    robot = load_robot("baxter")
+    successes = 0
+    n = 50
+    for _ in range(n):
+        box, mu, a = random_reachable_box(rng)
+        plan = plan_grasp(box, robot, mu, a, faces=("+y", "-y"))
+        if not plan.success:
+            assert plan.reason
+            continue
+        successes += 1
+        poses = independent_palm_poses("baxter", plan.joint_targets, plan.palm_mounts)
+        for arm in poses:
+            np.testing.assert_allclose(poses[arm], plan.palm_poses[arm], atol=1e-9, rtol=0)
+        assert closure_margin(poses["left"], poses["right"], a, mu) > 0
+    assert successes / n >= 0.9, f"{successes}/{n} random Baxter boxes planned"
+
+
+def random_reachable_box(rng: np.random.Generator) -> tuple[Box, float, float]:
+    """A box in the region in front of Baxter where both palms reach the side faces."""
+    size = rng.uniform([0.22, 0.30, 0.22], [0.34, 0.44, 0.34])
+    pos = rng.uniform([0.66, -0.06, 0.02], [0.82, 0.06, 0.2])
+    box = Box(tuple(size), make_transform(rot_z(rng.uniform(-0.35, 0.35)), pos))
+    return box, float(rng.choice([0.5, 0.8, 1.0])), float(rng.uniform(0.04, 0.07))
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"mu": 0.0}, "mu"),
+    ({"mu": -1.0}, "mu"),
+    ({"mu": math.nan}, "mu"),
+    ({"palm_radius": 0.0}, "palm_radius"),
+    ({"palm_radius": math.inf}, "palm_radius"),
+    ({"face_inset_m": -0.01}, "face_inset_m"),
+    ({"faces": ("+y", "+x")}, "faces"),
+    ({"faces": ("+y", "+y")}, "faces"),
+    ({"faces": ("+y", "-q")}, "faces"),
+    ({"faces": ("+y",)}, "faces"),
+    ({"faces": {"left": "+y"}}, "faces"),
+    ({"q_start": {"left": [0.0] * 7}}, "q_by_arm"),
+    ({"q_start": {"left": [0.0] * 6, "right": [0.0] * 7}}, "q_by_arm['left']"),
+])
+def test_bad_input_is_a_typed_error_naming_the_field(kwargs, field):
+    box = Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1)))
+    with pytest.raises(InputError) as info:
+        plan_grasp(box, "baxter", **kwargs)
+    assert info.value.field.startswith(field)
+
+
+def test_bad_box_and_robot():
+    with pytest.raises(InputError, match="box"):
+        plan_grasp("not a box", "baxter")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match=r"size\[1\]"):
+        Box((0.3, 0.0, 0.3))
+    with pytest.raises(InputError, match=r"size\[2\]"):
+        Box((0.3, 0.4, math.nan))
+    bent = np.eye(4)
+    bent[0, 1] = 0.1
+    with pytest.raises(InputError, match="pose"):
+        Box((0.3, 0.4, 0.3), bent)
+    with pytest.raises(RobotError, match="baxter"):
+        plan_grasp(Box((0.3, 0.4, 0.3)), "no_such_robot")
