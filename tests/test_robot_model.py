@@ -573,3 +573,44 @@ def test_setup_errors_surface_through_load_robot(tmp_path):
     cfg["arms"]["left"]["rest"] = [0.0]
     raises(tmp_path, cfg, "arms.left.rest: expected 6 values")
     assert load_setup("baxter").name == "baxter"
+
+
+def _palm_ik(robot, arm: str, target: np.ndarray, theta0: np.ndarray, iterations: int = 300) -> tuple:
+    """Damped least-squares IK of one palm, clamped to the joint limits: (theta, error)."""
+    model, data = robot.model, robot.model.createData()
+    idx, fid = robot.arm_joint_indices[arm], robot.palm_frame_ids[arm]
+    goal = pin.SE3(target[:3, :3], target[:3, 3])
+    theta = np.array(theta0, dtype=float)
+    for _ in range(iterations):
+        q = robot.configuration(theta)
+        pin.framesForwardKinematics(model, data, q)
+        M = data.oMf[fid].actInv(goal)
+        err = pin.log6(M).vector
+        if np.linalg.norm(err) < 1e-10:
+            break
+        J = pin.Jlog6(M) @ pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL)[:, idx]
+        step = np.linalg.solve(J.T @ J + 1e-6 * np.eye(idx.size), J.T @ err)
+        theta[idx] = np.clip(theta[idx] + 0.5 * step, robot.lower[idx], robot.upper[idx])
+    return theta, float(np.linalg.norm(err))
+
+
+# Box centres [m] in each setup's world and widths [m] that the setups are placed for.
+REACH = {"baxter": [(0.65, 0.2), (0.75, 0.2)], "dual_ur5": [(0.5, 0.3), (0.6, 0.3)],
+         "dual_panda": [(0.5, 0.3), (0.7, 0.3)]}
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+@pytest.mark.parametrize("width", [0.2, 0.4])
+def test_a_box_in_front_is_reachable_by_both_palms(name, width):
+    """Both palms reach the side faces of a box in front, normals pointing into it, within the limits."""
+    robot = load_robot(name)
+    for x, z in REACH[name]:
+        for arm, side in (("left", 1.0), ("right", -1.0)):
+            normal = np.array([0.0, -side, 0.0])   # left palm pushes towards -y
+            up = np.array([0.0, 0.0, 1.0])
+            T = np.eye(4)
+            T[:3, :3] = np.column_stack([up, np.cross(normal, up), normal])
+            T[:3, 3] = [x, side * width / 2, z]
+            theta, err = _palm_ik(robot, arm, T, robot.rest)
+            assert err < 1e-8, (name, arm, x, z, width, err)
+            assert np.all(robot.lower <= theta) and np.all(theta <= robot.upper)
