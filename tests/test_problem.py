@@ -1,0 +1,285 @@
+"""Grasp problem files (planner/problem.py): the built-in problems and every load error.
+
+The built-in files are checked against what the issue asks of them (an easy problem per
+built-in robot, a rotated box, a too-narrow box); the box poses of written files against
+an independent roll-pitch-yaw construction (tolerance 1e-15). Every error must be an
+InputError whose message names the file and the offending key.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import planner
+from planner import InputError
+from planner.box import FACE_NAMES, FACE_PAIRS
+from planner.problem import DEFAULT_PROBLEM, GraspProblem, available_problems, load_problem, problem_path
+
+BASE = """\
+description = "a test problem"
+robot = "baxter"
+mu = 0.5
+palm_radius_m = 0.06
+
+[box]
+size_m = [0.30, 0.40, 0.30]
+position_m = [0.75, 0.0, 0.10]
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def rpy_reference(r: float, p: float, y: float) -> np.ndarray:
+    """URDF convention R = Rz(y) Ry(p) Rx(r), written out independently of planner.transforms."""
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+# --------------------------------------------------------------------------------------
+# Built-in problems
+
+
+def test_builtin_problems_exist_and_include_the_default():
+    names = available_problems()
+    assert names, "no built-in problems"
+    assert list(names) == sorted(names)
+    assert DEFAULT_PROBLEM in names
+
+
+@pytest.mark.parametrize("name", available_problems())
+def test_every_builtin_problem_loads_and_is_sane(name):
+    problem = load_problem(name)
+    assert isinstance(problem, GraspProblem)
+    assert problem.name == name
+    assert problem.path is not None and problem.path.is_file() and problem.path.stem == name
+    assert problem.robot in planner.available_robots() or Path(problem.robot).is_file()
+    assert problem.mu > 0.0 and math.isfinite(problem.mu)
+    assert problem.palm_radius > 0.0 and math.isfinite(problem.palm_radius)
+    assert all(s > 0.0 for s in problem.box.size)
+    assert isinstance(problem.description, str) and problem.description
+    assert isinstance(problem.expect.get("success"), bool), "every built-in problem says whether it must succeed"
+    if not problem.expect["success"]:
+        assert isinstance(problem.expect.get("reason_contains"), str) and problem.expect["reason_contains"]
+    if problem.faces is not None:
+        assert all(f in FACE_NAMES for f in problem.faces)
+    # Loading by path gives the same problem as loading by name.
+    again = load_problem(problem.path)
+    assert again.box.size == problem.box.size
+    np.testing.assert_array_equal(again.box.pose, problem.box.pose)
+
+
+def test_builtin_problems_cover_what_the_issue_asks_for():
+    """An expected success per built-in robot, a rotated box, a box narrower than 2a/mu on every pair."""
+    problems = [load_problem(n) for n in available_problems()]
+    succeeding = {p.robot for p in problems if p.expect["success"]}
+    assert set(planner.available_robots()) <= succeeding
+    assert any(not np.allclose(p.box.pose[:3, :3], np.eye(3)) for p in problems if p.expect["success"])
+    narrow = [p for p in problems if "narrow" in p.expect.get("reason_contains", "")]
+    assert narrow
+    for p in narrow:  # the paper's necessary condition w > 2a/mu fails on every pair (eq 45a)
+        assert all(p.box.face(f).width <= 2.0 * p.palm_radius / p.mu for f, _ in FACE_PAIRS)
+        assert p.expect["success"] is False
+
+
+def test_problem_path_of_a_builtin_name_and_of_a_file(tmp_path):
+    assert problem_path(DEFAULT_PROBLEM) == planner.data.data_dir("problems") / f"{DEFAULT_PROBLEM}.toml"
+    path = write(tmp_path, BASE)
+    assert problem_path(path) == path
+    assert problem_path(str(path)) == path
+
+
+# --------------------------------------------------------------------------------------
+# Problems written to files
+
+
+def test_a_written_problem_loads_with_every_key(tmp_path):
+    text = BASE.replace('robot = "baxter"', 'robot = "dual_ur5"\nfaces = ["-x", "+x"]') + (
+        'rpy_rad = [0.2, -0.1, 0.7]\n\n[expect]\nsuccess = false\nreason_contains = "narrow"\n')
+    problem = load_problem(write(tmp_path, text, "mine.toml"))
+    assert problem.name == "mine"
+    assert problem.description == "a test problem"
+    assert problem.robot == "dual_ur5"
+    assert problem.mu == 0.5 and problem.palm_radius == 0.06
+    assert problem.faces == ("-x", "+x")
+    assert problem.expect == {"success": False, "reason_contains": "narrow"}
+    assert problem.box.size == (0.30, 0.40, 0.30)
+    np.testing.assert_allclose(problem.box.pose[:3, :3], rpy_reference(0.2, -0.1, 0.7), atol=1e-15)
+    np.testing.assert_array_equal(problem.box.pose[:3, 3], [0.75, 0.0, 0.10])
+
+
+def test_optional_keys_default(tmp_path):
+    text = "\n".join(line for line in BASE.splitlines() if not line.startswith("description"))
+    problem = load_problem(write(tmp_path, text))
+    assert problem.description == ""
+    assert problem.faces is None
+    assert problem.expect == {}
+    np.testing.assert_array_equal(problem.box.pose[:3, :3], np.eye(3))
+
+
+def test_integer_values_are_accepted(tmp_path):
+    problem = load_problem(write(tmp_path, BASE.replace("mu = 0.5", "mu = 1").replace(
+        "position_m = [0.75, 0.0, 0.10]", "position_m = [1, 0, 0]")))
+    assert problem.mu == 1.0
+    np.testing.assert_array_equal(problem.box.pose[:3, 3], [1.0, 0.0, 0.0])
+
+
+def test_a_relative_robot_path_is_resolved_against_the_problem_file(tmp_path):
+    (tmp_path / "sub").mkdir()
+    path = write(tmp_path / "sub", BASE.replace('"baxter"', '"setups/two_arms.toml"'))
+    problem = load_problem(path)
+    assert Path(problem.robot) == (tmp_path / "sub" / "setups" / "two_arms.toml").resolve()
+
+
+# --------------------------------------------------------------------------------------
+# Errors: each an InputError naming the file and the key
+
+
+def assert_names(info: pytest.ExceptionInfo, path: Path, key: str) -> None:
+    message = str(info.value)
+    assert str(path) in message, message
+    assert key in message, message
+
+
+def test_unknown_name_lists_the_builtin_problems():
+    with pytest.raises(InputError, match=r"^problem: unknown problem 'no_such_problem'") as info:
+        load_problem("no_such_problem")
+    for name in available_problems():
+        assert name in str(info.value)
+
+
+@pytest.mark.parametrize("name", ["missing.toml", "dir/missing"])
+def test_missing_file(tmp_path, name):
+    path = tmp_path / name
+    with pytest.raises(InputError, match=r"^problem: no such problem file") as info:
+        load_problem(path)
+    assert str(path) in str(info.value)
+
+
+def test_invalid_toml_names_the_file(tmp_path):
+    path = write(tmp_path, BASE + "mu = \n")
+    with pytest.raises(InputError, match=r"not valid TOML") as info:
+        load_problem(path)
+    assert info.value.field == str(path)
+
+
+def test_duplicate_key_is_invalid_toml(tmp_path):
+    path = write(tmp_path, BASE + "[box]\nsize_m = [1, 1, 1]\n")
+    with pytest.raises(InputError, match=r"not valid TOML"):
+        load_problem(path)
+
+
+# (edit applied to BASE, key the message must name)
+ERRORS = [
+    (lambda t: t + "colour = 'red'\n", "box.colour"),
+    (lambda t: "colour = 'red'\n" + t, "colour"),
+    (lambda t: t.replace('robot = "baxter"\n', ""), "robot"),
+    (lambda t: t.replace("mu = 0.5\n", ""), "mu"),
+    (lambda t: t.replace("palm_radius_m = 0.06\n", ""), "palm_radius_m"),
+    (lambda t: t.split("[box]")[0], "box"),
+    (lambda t: t.split("[box]")[0] + "box = 3\n", "box"),
+    (lambda t: t.replace("size_m = [0.30, 0.40, 0.30]\n", ""), "box.size_m"),
+    (lambda t: t.replace("position_m = [0.75, 0.0, 0.10]\n", ""), "box.position_m"),
+    (lambda t: t.replace("[0.30, 0.40, 0.30]", "[0.30, 0.40]"), "box.size_m"),
+    (lambda t: t.replace("[0.30, 0.40, 0.30]", '"big"'), "box.size_m"),
+    (lambda t: t.replace("[0.75, 0.0, 0.10]", "[0.75, 0.0]"), "box.position_m"),
+    (lambda t: t.replace("[0.75, 0.0, 0.10]", "[0.75, true, 0.10]"), "box.position_m"),
+    (lambda t: t + "rpy_rad = [0.1, 0.2]\n", "box.rpy_rad"),
+    (lambda t: t + 'rpy_rad = ["a", 0.0, 0.0]\n', "box.rpy_rad"),
+    (lambda t: t + "rpy_rad = [true, 0.0, 0.0]\n", "box.rpy_rad"),
+    (lambda t: t + "rpy_rad = 0.3\n", "box.rpy_rad"),
+    (lambda t: t.replace("mu = 0.5", "mu = 0.0"), "mu"),
+    (lambda t: t.replace("mu = 0.5", "mu = -0.5"), "mu"),
+    (lambda t: t.replace("mu = 0.5", "mu = nan"), "mu"),
+    (lambda t: t.replace("mu = 0.5", 'mu = "high"'), "mu"),
+    (lambda t: t.replace("mu = 0.5", "mu = true"), "mu"),
+    (lambda t: t.replace("palm_radius_m = 0.06", "palm_radius_m = 0"), "palm_radius_m"),
+    (lambda t: t.replace("palm_radius_m = 0.06", "palm_radius_m = inf"), "palm_radius_m"),
+    (lambda t: t.replace('robot = "baxter"', "robot = 3"), "robot"),
+    (lambda t: t.replace('robot = "baxter"', 'robot = ""'), "robot"),
+    (lambda t: t.replace('description = "a test problem"', "description = 3"), "description"),
+    (lambda t: 'faces = ["+y", "+y"]\n' + t, "faces"),
+    (lambda t: 'faces = ["+y", "-q"]\n' + t, "faces"),
+    (lambda t: 'faces = ["+y"]\n' + t, "faces"),
+    (lambda t: 'faces = "+y"\n' + t, "faces"),
+    (lambda t: 'faces = ["+y", "-y", "+x"]\n' + t, "faces"),
+    (lambda t: t + "[expect]\nsucess = true\n", "expect"),
+    (lambda t: "expect = true\n" + t, "expect"),
+]
+
+
+@pytest.mark.parametrize(("edit", "key"), ERRORS, ids=[f"{k}-{i}" for i, (_, k) in enumerate(ERRORS)])
+def test_bad_file_raises_input_error_naming_file_and_key(tmp_path, edit, key):
+    path = write(tmp_path, edit(BASE))
+    with pytest.raises(InputError) as info:
+        load_problem(path)
+    assert_names(info, path, key)
+    assert info.value.field == f"{path}: {key}"
+
+
+@pytest.mark.parametrize(("value", "index"), [("[0.30, -0.40, 0.30]", 1), ("[0.0, 0.40, 0.30]", 0),
+                                              ("[0.30, 0.40, nan]", 2), ("[0.30, inf, 0.30]", 1)])
+def test_bad_box_size_is_refused_naming_the_file_and_the_entry(tmp_path, value, index):
+    path = write(tmp_path, BASE.replace("[0.30, 0.40, 0.30]", value))
+    with pytest.raises(InputError, match=rf"size\[{index}\]") as info:
+        load_problem(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.xfail(strict=True, reason="bug: a bad box size is reported as 'size[1]' (Box's field), not as the "
+                                       "file key 'box.size_m' (load_problem re-raises e.field as the key)")
+def test_bad_box_size_names_the_file_key(tmp_path):
+    path = write(tmp_path, BASE.replace("[0.30, 0.40, 0.30]", "[0.30, -0.40, 0.30]"))
+    with pytest.raises(InputError) as info:
+        load_problem(path)
+    assert info.value.field == f"{path}: box.size_m"
+
+
+@pytest.mark.xfail(strict=True, reason="bug: a non-finite box.rpy_rad or box.position_m entry is reported as "
+                                       "'pose' (Box's field), a key the file does not have")
+@pytest.mark.parametrize(("edit", "key"), [
+    (lambda t: t + "rpy_rad = [nan, 0.0, 0.0]\n", "box.rpy_rad"),
+    (lambda t: t.replace("[0.75, 0.0, 0.10]", "[inf, 0.0, 0.10]"), "box.position_m"),
+])
+def test_non_finite_pose_entries_name_the_file_key(tmp_path, edit, key):
+    path = write(tmp_path, edit(BASE))
+    with pytest.raises(InputError) as info:
+        load_problem(path)
+    assert_names(info, path, key)
+
+
+def test_non_finite_pose_entries_are_refused(tmp_path):
+    """What does hold today: the load fails with an InputError naming the file."""
+    for edit in (lambda t: t + "rpy_rad = [nan, 0.0, 0.0]\n", lambda t: t.replace("0.75", "inf")):
+        path = write(tmp_path, edit(BASE))
+        with pytest.raises(InputError, match=re.escape(str(path))):
+            load_problem(path)
+
+
+@pytest.mark.xfail(strict=True, reason="bug: expect values are not type-checked (success = \"yes\" loads), "
+                                       "although the tests branch on expect['success']")
+def test_non_bool_expect_success_is_refused(tmp_path):
+    path = write(tmp_path, BASE + '[expect]\nsuccess = "yes"\n')
+    with pytest.raises(InputError) as info:
+        load_problem(path)
+    assert_names(info, path, "expect")
+
+
+@pytest.mark.xfail(strict=True, reason="bug: faces that are not opposite (['+x', '+y']) load; plan_grasp refuses "
+                                       "them later with an InputError that does not name the file")
+def test_faces_must_be_opposite(tmp_path):
+    path = write(tmp_path, 'faces = ["+x", "+y"]\n' + BASE)
+    with pytest.raises(InputError) as info:
+        load_problem(path)
+    assert_names(info, path, "faces")
