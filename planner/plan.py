@@ -30,7 +30,7 @@ import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +61,10 @@ class PlannerOptions:
     tolerances: Tolerances = field(default_factory=Tolerances)
     stop_tolerance_m: float = 1e-6
     ik_iterations: int = 30
+
+    def key(self) -> tuple:
+        """Hashable identity, for caching built planners."""
+        return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations)
 
 
 @dataclass(frozen=True)
@@ -274,6 +278,9 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
                options: PlannerOptions | None = None) -> GraspPlan:
     """Find joint targets for both arms that hold ``box`` between the palms in an FCGC.
 
+    The robot's NLP and collision checker are built on the first call and reused (see
+    :func:`grasp_planner`); the box, mu and palm radius are NLP parameters.
+
     Args:
         box: The object's bounding box, in the robot setup's world frame.
         robot: A built-in setup name, a setup file path, or a loaded :class:`RobotModel`.
@@ -296,34 +303,53 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
         SolverError: The NLP could not be built or run at all (not a failed solve:
             that is a plan with ``success=False``).
     """
-    if not isinstance(box, Box):
-        raise InputError("box", f"expected a planner.Box, got {type(box).__name__}")
-    mu = as_positive(mu, "mu")
-    palm_radius = as_positive(palm_radius, "palm_radius", unit="m")
-    inset = palm_radius if face_inset_m is None else as_finite(face_inset_m, "face_inset_m")
-    if inset < 0.0:
-        raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
-    options = options or PlannerOptions()
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
-    forced = _forced_faces(faces, model.arms)
-    theta_start = None if q_start is None else model.joint_vector(dict(q_start))
-    return _Planner(model, options).plan(box, mu, palm_radius, inset, forced, theta_start)
+    return grasp_planner(model, options).plan(box, mu, palm_radius, faces=faces, q_start=q_start,
+                                              face_inset_m=face_inset_m)
 
 
-class _Planner:
-    """The search over candidates and seeds for one robot (its NLP and collision checker cached)."""
+_PLANNERS: dict[tuple, GraspPlanner] = {}
 
-    _checkers: ClassVar[dict[int, tuple[RobotModel, CollisionChecker]]] = {}
 
-    def __init__(self, robot: RobotModel, options: PlannerOptions) -> None:
+def grasp_planner(robot: RobotModel, options: PlannerOptions | None = None) -> GraspPlanner:
+    """The :class:`GraspPlanner` of ``robot`` and ``options``, built on first use and cached."""
+    options = options or PlannerOptions()
+    key = (id(robot), options.key())
+    planner = _PLANNERS.get(key)
+    if planner is None or planner.robot is not robot:
+        planner = GraspPlanner(robot, options)
+        _PLANNERS[key] = planner
+    return planner
+
+
+class GraspPlanner:
+    """Plans grasps for one robot: build once (NLP, collision checker), plan many boxes.
+
+    Args:
+        robot: The robot model.
+        options: Planner options (defaults: :class:`PlannerOptions`).
+    """
+
+    def __init__(self, robot: RobotModel, options: PlannerOptions | None = None) -> None:
         self.robot = robot
-        self.options = options
-        self.nlp = grasp_nlp(robot, options.nlp)
-        cached = self._checkers.get(id(robot))
-        if cached is None or cached[0] is not robot:
-            cached = (robot, CollisionChecker(robot, robot.setup.palm_thickness_m))
-            self._checkers[id(robot)] = cached
-        self.collisions = cached[1]
+        self.options = options or PlannerOptions()
+        self.nlp = grasp_nlp(robot, self.options.nlp)
+        self.collisions = CollisionChecker(robot, robot.setup.palm_thickness_m)
+
+    def plan(self, box: Box, mu: float = 0.5, palm_radius: float = 0.06, *,
+             faces: Sequence[str] | Mapping[str, str] | None = None, q_start: Mapping[str, Any] | None = None,
+             face_inset_m: float | None = None) -> GraspPlan:
+        """Plan a grasp of ``box``; the arguments are those of :func:`plan_grasp`."""
+        if not isinstance(box, Box):
+            raise InputError("box", f"expected a planner.Box, got {type(box).__name__}")
+        mu = as_positive(mu, "mu")
+        palm_radius = as_positive(palm_radius, "palm_radius", unit="m")
+        inset = palm_radius if face_inset_m is None else as_finite(face_inset_m, "face_inset_m")
+        if inset < 0.0:
+            raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
+        forced = _forced_faces(faces, self.robot.arms)
+        theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
+        return self._search(box, mu, palm_radius, inset, forced, theta_start)
 
     def candidates(self, box: Box, mu: float, a: float, inset: float,
                    forced: dict[str, str] | None) -> tuple[list[Candidate], list[Candidate]]:
@@ -360,8 +386,8 @@ class _Planner:
         to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
         return to_solve, skipped
 
-    def plan(self, box: Box, mu: float, a: float, inset: float, forced: dict[str, str] | None,
-             theta_start: np.ndarray | None) -> GraspPlan:
+    def _search(self, box: Box, mu: float, a: float, inset: float, forced: dict[str, str] | None,
+                theta_start: np.ndarray | None) -> GraspPlan:
         t0 = time.perf_counter()
         robot, opts = self.robot, self.options
         to_solve, skipped = self.candidates(box, mu, a, inset, forced)

@@ -66,7 +66,7 @@ def _palm_jacobians(robot: RobotModel) -> FramePoseEvaluator:
 
 def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray, inset: float, *,
             max_iter: int = 30, tolerance: float = 1e-10, damping: float = 1e-3,
-            max_step_rad: float = 1.0) -> IKResult:
+            max_step_rad: float = 1.0, relax: bool = True) -> IKResult:
     """Move both palms onto their faces, at the face centres if they can reach them.
 
     Args:
@@ -79,6 +79,8 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         tolerance: Convergence tolerance on the residual's parts [m] / [1].
         damping: Initial Levenberg-Marquardt damping ``lambda``.
         max_step_rad: Largest norm of one step [rad].
+        relax: Once the face centres prove out of reach, aim at the nearest point of
+            the inset face rectangles instead (False: keep aiming at the centres).
 
     Returns:
         The final joint vector and its errors.
@@ -132,7 +134,7 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         else:
             stalled += 1
             lam = min(lam * 10.0, 1e2)
-        if stalled >= 3 and not relaxed:
+        if relax and stalled >= 3 and not relaxed:
             relaxed = True  # the centres are out of reach: settle for anywhere on the faces
             r, J, pos_err, nrm_err = residual(theta)
             cost = float(r @ r)
