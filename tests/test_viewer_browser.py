@@ -10,6 +10,7 @@ objects were rendered, not just loaded). Servers are gone (PID) after each test.
 from __future__ import annotations
 
 import math
+import os
 import re
 import signal
 import subprocess
@@ -117,9 +118,9 @@ def start_cli_view(args: list[str], timeout_s: float = 60.0):
     return proc, url, pid
 
 
-def stop_cli_view(proc, pid: int) -> None:
-    """Ctrl-C (SIGINT) the CLI; it must exit 0 and take its server with it."""
-    proc.send_signal(signal.SIGINT)
+def stop_cli_view(proc, pid: int, sig: int = signal.SIGINT) -> None:
+    """Ctrl-C (SIGINT) or SIGTERM the CLI; it must exit 0 and take its server with it."""
+    proc.send_signal(sig)
     assert proc.wait(15) == 0
     assert pid_gone(pid)
 
@@ -151,9 +152,10 @@ def test_cli_check_view_stops_its_server_on_ctrl_c(page):
             proc.wait(5)
 
 
-def test_cli_plan_view_stops_its_server_on_ctrl_c():
-    """`palmgrasp plan --view`: the page is served by the printed server; SIGINT stops it.
-    (No page load: the default view carries Baxter's 36 MB of Collada meshes.)"""
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_cli_plan_view_stops_its_server(sig):
+    """`palmgrasp plan --view`: the page is served by the printed server; Ctrl-C (or
+    SIGTERM) stops it. (No page load: the default view carries Baxter's 36 MB of meshes.)"""
     from planner.viewer_server import free_port
 
     port = free_port()
@@ -162,11 +164,37 @@ def test_cli_plan_view_stops_its_server_on_ctrl_c():
         alive = proc.poll() is None
         assert url == f"http://127.0.0.1:{port}/static/", url if alive else proc.stderr.read()
         assert 'src="main.min.js"' in urllib.request.urlopen(url, timeout=10).read().decode()
-        stop_cli_view(proc, pid)
+        stop_cli_view(proc, pid, sig)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+
+
+def test_cli_view_port_in_use_is_a_one_line_error():
+    """A taken --port: exit status 2 and a message naming the port, no server left behind."""
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        before = set(os.listdir("/proc"))
+        proc = subprocess.run([sys.executable, "-m", "planner", "plan", "--view", "--port", str(port)],
+                              capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert f"port: port {port} on 127.0.0.1 is in use" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    new = {int(p) for p in set(os.listdir("/proc")) - before if p.isdigit()}
+    assert not [p for p in new if not pid_gone(p) and "meshcat" in _cmdline(p)]
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
 
 
 @pytest.mark.slow
