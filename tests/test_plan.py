@@ -18,6 +18,7 @@ import pytest
 
 from planner import (Box, InputError, RobotError, SolverError, VerificationError, available_problems,
                      closure_margin, load_problem, plan_grasp)
+from planner.benchmarks.planning import random_boxes
 from planner.nlp import _CACHE, grasp_nlp
 from planner.plan import face_pair_bound
 from planner.robot_model import load_robot
@@ -160,12 +161,10 @@ def test_forced_faces_and_start_posture():
 
 def test_random_boxes_for_baxter_are_verified_independently():
     """>= 50 random boxes in front of Baxter (fixed seed): every success re-verified from the URDF."""
-    rng = np.random.default_rng(7)
     robot = load_robot("baxter")
     successes = 0
     n = 50
-    for _ in range(n):
-        box, mu, a = random_reachable_box(rng)
+    for box, mu, a in random_boxes(n, seed=7):
         plan = plan_grasp(box, robot, mu, a, faces=("+y", "-y"))
         if not plan.success:
             assert plan.reason
@@ -176,14 +175,6 @@ def test_random_boxes_for_baxter_are_verified_independently():
             np.testing.assert_allclose(poses[arm], plan.palm_poses[arm], atol=1e-9, rtol=0)
         assert closure_margin(poses["left"], poses["right"], a, mu) > 0
     assert successes / n >= 0.9, f"{successes}/{n} random Baxter boxes planned"
-
-
-def random_reachable_box(rng: np.random.Generator) -> tuple[Box, float, float]:
-    """A box in the region in front of Baxter where both palms reach the side faces."""
-    size = rng.uniform([0.22, 0.30, 0.22], [0.34, 0.44, 0.34])
-    pos = rng.uniform([0.66, -0.06, 0.02], [0.82, 0.06, 0.2])
-    box = Box(tuple(size), make_transform(rot_z(rng.uniform(-0.35, 0.35)), pos))
-    return box, float(rng.choice([0.5, 0.8, 1.0])), float(rng.uniform(0.04, 0.07))
 
 
 @pytest.mark.parametrize(("kwargs", "field"), [

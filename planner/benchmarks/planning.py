@@ -1,0 +1,127 @@
+"""Planning benchmark: plan_grasp on the built-in problems, against the antipodal baseline.
+
+Run: ``python -m planner.benchmarks.planning`` (``--repeats N``, ``--random N``).
+
+Prints, per built-in problem, the median time of :func:`planner.plan_grasp` after the
+one-time build, its outcome and margin, and the same for the antipodal baseline
+(:func:`planner.baselines.antipodal_grasp`: palms at the face centres by IK, same
+verification) measured in the same process, with the time ratio planner / baseline.
+Then the one-time build cost (a fresh subprocess: import, ``load_robot``, NLP build,
+first plan) and the success rate of both methods on random boxes in front of Baxter
+(fixed seed; the boxes of ``tests/test_plan.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from ..baselines import antipodal_grasp
+from ..box import Box
+from ..plan import plan_grasp
+from ..problem import available_problems, load_problem
+from ..robot_model import load_robot
+from ..transforms import make_transform, rot_z
+
+_COLD = """
+import time, json
+t0 = time.perf_counter()
+from planner import plan_grasp
+from planner.problem import load_problem
+from planner.robot_model import load_robot
+from planner.plan import grasp_planner
+p = load_problem({name!r})
+t1 = time.perf_counter()
+robot = load_robot(p.robot)
+t2 = time.perf_counter()
+grasp_planner(robot)
+t3 = time.perf_counter()
+plan = plan_grasp(p.box, robot, p.mu, p.palm_radius)
+t4 = time.perf_counter()
+print(json.dumps({{"import": t1 - t0, "load_robot": t2 - t1, "build": t3 - t2, "first_plan": t4 - t3}}))
+"""
+
+
+def random_boxes(n: int, seed: int = 7) -> list[tuple[Box, float, float]]:
+    """Random boxes in front of Baxter where both palms can reach the side faces (fixed seed)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        size = rng.uniform([0.22, 0.30, 0.22], [0.34, 0.44, 0.34])
+        pos = rng.uniform([0.66, -0.06, 0.02], [0.82, 0.06, 0.2])
+        box = Box(tuple(size), make_transform(rot_z(rng.uniform(-0.35, 0.35)), pos))
+        out.append((box, float(rng.choice([0.5, 0.8, 1.0])), float(rng.uniform(0.04, 0.07))))
+    return out
+
+
+def cold_start(name: str) -> dict[str, float]:
+    """One-time costs [s] in a fresh interpreter."""
+    done = subprocess.run([sys.executable, "-c", _COLD.format(name=name)], capture_output=True, text=True,
+                          check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print its tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15, help="timed plans per problem (default 15)")
+    parser.add_argument("--random", type=int, default=50, help="random Baxter boxes (default 50)")
+    args = parser.parse_args(argv)
+
+    print(f"{'problem':22s} {'planner':>10s} {'margin':>8s} {'ok':>3s} | {'antipodal':>10s} {'margin':>8s} "
+          f"{'ok':>3s} | {'time ratio':>10s}")
+    for name in available_problems():
+        p = load_problem(name)
+        robot = load_robot(p.robot)
+        plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces)  # build + warm-up
+        base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
+        t_plan, t_base = [], []
+        for _ in range(args.repeats):  # interleaved, so load changes hit both alike
+            t0 = time.perf_counter()
+            plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces)
+            t_plan.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
+            t_base.append(time.perf_counter() - t0)
+        mp, mb = statistics.median(t_plan), statistics.median(t_base)
+        fmt = lambda m: "-" if m is None else f"{m:.4f}"  # noqa: E731
+        print(f"{name:22s} {1e3 * mp:8.1f}ms {fmt(plan.margin):>8s} {'yes' if plan.success else 'no':>3s} | "
+              f"{1e3 * mb:8.1f}ms {fmt(base.margin):>8s} {'yes' if base.success else 'no':>3s} | {mp / mb:10.2f}")
+
+    print("\none-time cost in a fresh process (baxter_carton) [s]:")
+    cold = cold_start("baxter_carton")
+    print("  " + ", ".join(f"{k} {v:.3f}" for k, v in cold.items()))
+
+    if args.random:
+        robot = load_robot("baxter")
+        ok_plan = ok_base = 0
+        t_plan, t_base, ratios = [], [], []
+        for box, mu, a in random_boxes(args.random):
+            t0 = time.perf_counter()
+            plan = plan_grasp(box, robot, mu, a)
+            t_plan.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            base = antipodal_grasp(box, robot, mu, a)
+            t_base.append(time.perf_counter() - t0)
+            ok_plan += plan.success
+            ok_base += base.success
+            if plan.success and base.success:
+                ratios.append(plan.margin / base.margin)
+        n = args.random
+        print(f"\n{n} random Baxter boxes (seed 7, all face pairs searched):")
+        print(f"  planner   {ok_plan}/{n} verified ({100 * ok_plan / n:.0f} %), median {1e3 * statistics.median(t_plan):.1f} ms")
+        print(f"  antipodal {ok_base}/{n} verified ({100 * ok_base / n:.0f} %), median {1e3 * statistics.median(t_base):.1f} ms")
+        if ratios:
+            print(f"  margin planner / antipodal where both verified: median {statistics.median(ratios):.4f}, "
+                  f"min {min(ratios):.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
