@@ -1,0 +1,315 @@
+"""The grasp NLP (planner/nlp.py) on Baxter, against independent references.
+
+- Closure constraints vs the exact closure margin (planner.margin, pinocchio palm poses):
+  the K-gon rim margins never exceed the exact margin (the circumscribed polygon contains
+  the disk and the point margin is concave), and fall short of it by at most
+  ``a (1/cos(pi/K) - 1)`` (the point margin is 1-Lipschitz) plus the |d_perp| smoothing
+  (eps = 1e-6 m).
+- The constraint vector against a numpy re-implementation on pinocchio's forward
+  kinematics (1e-12), and the solver's own Jacobian / objective gradient (the functions
+  IPOPT calls, ``nlp_jac_g`` and ``nlp_grad_f``) against central finite differences of
+  that reference (h = 1e-6 rad, tolerance 1e-7).
+- A solve on the default carton reaches the K-gon bound of aligned palms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner import InputError
+from planner.exceptions import SolverError
+from planner.margin import closure_margin
+from planner.nlp import SUCCESS_STATUSES, GraspNLP, NLPOptions, grasp_nlp
+from planner.problem import load_problem
+from planner.robot_model import load_robot
+from planner.seeds import face_ik
+
+MU, A = 0.5, 0.06
+PERP_EPS = 1e-6  # the NLP's smoothing of |d_perp| [m]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("baxter")
+
+
+@pytest.fixture(scope="module")
+def nlp(robot):
+    return grasp_nlp(robot)
+
+
+@pytest.fixture(scope="module")
+def carton():
+    """The default problem's box; Baxter's left arm (+y side) on +y, the right on -y."""
+    return load_problem("baxter_carton").box
+
+
+@pytest.fixture(scope="module")
+def faces(carton):
+    return carton.face("+y"), carton.face("-y")
+
+
+@pytest.fixture(scope="module")
+def solved(robot, nlp, faces):
+    seed = face_ik(robot, faces, robot.rest, A)
+    return nlp.solve(faces, MU, A, A, seed.theta, robot.rest)
+
+
+def rim_margins_reference(T_i: np.ndarray, T_j: np.ndarray, K: int) -> np.ndarray:
+    """Smoothed point margins of palm j's K-gon vertices in palm i's cone (numpy)."""
+    n = T_i[:3, 2]
+    apex = T_i[:3, 3] + (A / MU) * n
+    phi = 2.0 * math.pi * np.arange(K) / K
+    v = T_j[:3, 3] + (A / math.cos(math.pi / K)) * (np.cos(phi)[:, None] * T_j[:3, 0]
+                                                     + np.sin(phi)[:, None] * T_j[:3, 1])
+    d = v - apex
+    dn = d @ n
+    perp = np.sqrt(np.sum((d - dn[:, None] * n) ** 2, axis=1) + PERP_EPS**2)
+    return (MU * dn - perp) / math.sqrt(1.0 + MU**2)
+
+
+def g_reference(robot, faces, x: np.ndarray, K: int) -> np.ndarray:
+    """The constraint vector of planner.nlp's docstring, on pinocchio's palm poses."""
+    theta, s = x[:-1], x[-1]
+    poses = robot.palm_poses(theta)
+    palms = [poses[arm] for arm in robot.arms]
+    contact = []
+    for T, face in zip(palms, faces, strict=True):
+        F, o = face.T_world_face[:3, :3], face.T_world_face[:3, 3]
+        d, n = T[:3, 3] - o, T[:3, 2]
+        contact += [F[:, 2] @ d, F[:, 0] @ n, F[:, 1] @ n, F[:, 2] @ n, F[:, 0] @ d, F[:, 1] @ d]
+    closure = np.r_[rim_margins_reference(palms[0], palms[1], K), rim_margins_reference(palms[1], palms[0], K)]
+    return np.r_[contact, closure - s]
+
+
+def central_jacobian(fun, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    cols = []
+    for k in range(x.size):
+        e = np.zeros_like(x)
+        e[k] = h
+        cols.append((np.atleast_1d(fun(x + e)) - np.atleast_1d(fun(x - e))) / (2.0 * h))
+    return np.column_stack(cols)
+
+
+# --------------------------------------------------------------------------------------
+# (1) Closure constraints are conservative
+
+
+def check_closure_bounds(robot, nlp, p: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+    K = nlp.options.rim_points
+    slack = A * (1.0 / math.cos(math.pi / K) - 1.0)
+    exact_all = []
+    for theta in thetas:
+        rim = float(np.min(np.asarray(nlp._closure(theta, p))))
+        poses = robot.palm_poses(theta)
+        exact = closure_margin(poses[robot.arms[0]], poses[robot.arms[1]], A, MU)
+        # Never above the exact margin (1e-9: the exact margin's own accuracy is 1e-9 a).
+        assert rim <= exact + 1e-9, (theta, rim, exact)
+        # At most the polygon's overshoot below it (1e-6 covers the eps smoothing).
+        assert rim >= exact - slack - 1e-6, (theta, rim, exact)
+        exact_all.append(exact)
+    return np.array(exact_all)
+
+
+def test_closure_constraints_never_overestimate_the_exact_margin(robot, nlp, faces):
+    """200 joint vectors uniform within the limits (seed 11)."""
+    rng = np.random.default_rng(11)
+    p = GraspNLP.parameters(faces, MU, A, robot.rest)
+    thetas = rng.uniform(robot.lower, robot.upper, size=(200, robot.nv))
+    check_closure_bounds(robot, nlp, p, thetas)
+
+
+def test_closure_constraints_near_a_grasp(robot, nlp, faces, solved):
+    """100 postures around the solved grasp (seed 12): facing palms, margins of both signs."""
+    rng = np.random.default_rng(12)
+    p = GraspNLP.parameters(faces, MU, A, robot.rest)
+    thetas = np.clip(solved.theta + rng.normal(scale=0.08, size=(100, robot.nv)), robot.lower, robot.upper)
+    for theta in thetas:  # the palms face each other
+        poses = robot.palm_poses(theta)
+        L, R = poses[robot.arms[0]], poses[robot.arms[1]]
+        d = R[:3, 3] - L[:3, 3]
+        assert L[:3, 2] @ d > 0.0 and R[:3, 2] @ -d > 0.0
+    exact = check_closure_bounds(robot, nlp, p, thetas)
+    assert (exact > 0).sum() >= 10 and (exact < 0).sum() >= 10  # both sides of the FCGC boundary
+
+
+def test_closure_constraints_match_numpy_reference(robot, nlp, faces):
+    rng = np.random.default_rng(13)
+    p = GraspNLP.parameters(faces, MU, A, robot.rest)
+    K = nlp.options.rim_points
+    for theta in rng.uniform(robot.lower, robot.upper, size=(10, robot.nv)):
+        x = np.r_[theta, 0.0]
+        ref = g_reference(robot, faces, x, K)[12:]
+        np.testing.assert_allclose(np.asarray(nlp._closure(theta, p)).ravel(), ref, atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------
+# (2) Derivatives used by IPOPT vs finite differences
+
+
+def test_constraint_values_and_jacobian(robot, nlp, faces, solved):
+    """g and IPOPT's jac_g at 5 random points and at the solution vs numpy / central differences."""
+    rng = np.random.default_rng(21)
+    p = GraspNLP.parameters(faces, MU, A, robot.rest)
+    jac_g = nlp._solver.get_function("nlp_jac_g")
+    K = nlp.options.rim_points
+    points = [np.r_[th, rng.uniform(-0.1, 0.1)] for th in rng.uniform(robot.lower, robot.upper, size=(5, robot.nv))]
+    points.append(np.r_[solved.theta, solved.margin_lower_bound])
+    for x in points:
+        g, J = (np.asarray(v) for v in jac_g(x, p))
+        np.testing.assert_allclose(g.ravel(), g_reference(robot, faces, x, K), atol=1e-12)
+        J_fd = central_jacobian(lambda y: g_reference(robot, faces, y, K), x)
+        assert J.shape == J_fd.shape == (12 + 2 * K, robot.nv + 1)
+        # Central differences, h = 1e-6: truncation ~1e-12, round-off ~1e-10.
+        np.testing.assert_allclose(J, J_fd, atol=1e-7)
+        np.testing.assert_array_equal(J[12:, -1], -1.0)  # d(closure - s)/ds
+
+
+@pytest.mark.parametrize("w", [0.0, 0.05])
+def test_objective_gradient(robot, faces, w):
+    nlp = grasp_nlp(robot, NLPOptions(regularization=w))
+    rng = np.random.default_rng(22)
+    rest = rng.uniform(robot.lower, robot.upper)
+    p = GraspNLP.parameters(faces, MU, A, rest)
+    grad_f = nlp._solver.get_function("nlp_grad_f")
+
+    def f_ref(x):
+        return -x[-1] / A + w * np.sum((x[:-1] - rest) ** 2) / robot.nv
+
+    for _ in range(3):
+        x = np.r_[rng.uniform(robot.lower, robot.upper), rng.uniform(-0.1, 0.1)]
+        f, grad = (np.asarray(v).ravel() for v in grad_f(x, p))
+        assert f[0] == pytest.approx(f_ref(x), abs=1e-12)
+        np.testing.assert_allclose(grad, central_jacobian(f_ref, x).ravel(), atol=1e-7)
+        np.testing.assert_allclose(grad, np.r_[2.0 * w * (x[:-1] - rest) / robot.nv, -1.0 / A], atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------
+# (3) A solve reaches the aligned bound
+
+
+def kgon_aligned_bound(width: float, K: int) -> float:
+    """Margin of coaxial palms ``width`` apart with the rim on the circumscribed K-gon."""
+    return (MU * (width - A / MU) - A / math.cos(math.pi / K)) / math.sqrt(1.0 + MU**2)
+
+
+def check_solution(robot, nlp, faces, solution, inset: float) -> None:
+    K = nlp.options.rim_points
+    assert solution.converged and solution.status in SUCCESS_STATUSES, solution.status
+    assert np.all(solution.theta >= robot.lower) and np.all(solution.theta <= robot.upper)
+    assert solution.max_violation <= 1e-8
+    poses = robot.palm_poses(solution.theta)
+    for arm, face in zip(robot.arms, faces, strict=True):
+        T, F = poses[arm], face.T_world_face
+        d, n = T[:3, 3] - F[:3, 3], T[:3, 2]
+        assert abs(F[:3, 2] @ d) <= 1e-8            # palm centre on the face plane [m]
+        assert abs(F[:3, 0] @ n) <= 1e-8 and abs(F[:3, 1] @ n) <= 1e-8
+        assert F[:3, 2] @ n >= 1.0 - 1e-8            # palm normal = inward face normal
+        ex, ey = face.half_extents
+        assert abs(F[:3, 0] @ d) <= ex - inset + 1e-8 and abs(F[:3, 1] @ d) <= ey - inset + 1e-8
+    width = faces[0].width
+    assert solution.margin_lower_bound == pytest.approx(kgon_aligned_bound(width, K), abs=1e-6)
+    exact = closure_margin(poses[robot.arms[0]], poses[robot.arms[1]], A, MU)
+    assert solution.margin_lower_bound <= exact + 1e-9
+    assert exact == pytest.approx((MU * width - 2 * A) / math.sqrt(1 + MU**2), abs=1e-6)  # aligned palms
+
+
+def test_solve_reaches_the_kgon_aligned_bound(robot, nlp, faces, solved):
+    check_solution(robot, nlp, faces, solved, A)
+    assert solved.iterations >= 1 and solved.time_s > 0.0
+
+
+def test_another_box_reuses_the_same_nlp(robot, nlp, carton):
+    """A shifted, narrower box with the same NLP object: no rebuild, its own bound."""
+    from planner.box import Box
+
+    pose = carton.pose.copy()
+    pose[:3, 3] += [-0.05, 0.02, 0.08]
+    box = Box(size=(0.28, 0.34, 0.26), pose=pose)
+    faces = (box.face("+y"), box.face("-y"))
+    assert grasp_nlp(robot) is nlp
+    seed = face_ik(robot, faces, robot.rest, A)
+    check_solution(robot, nlp, faces, nlp.solve(faces, MU, A, A, seed.theta, robot.rest), A)
+
+
+def test_unreachable_box_returns_unconverged_without_raising(robot, nlp):
+    from planner.box import Box
+
+    box = load_problem("baxter_out_of_reach").box
+    assert isinstance(box, Box)
+    faces = (box.face("+y"), box.face("-y"))
+    solution = nlp.solve(faces, MU, A, A, robot.rest, robot.rest)
+    assert not solution.converged and solution.status not in SUCCESS_STATUSES
+    assert isinstance(solution.status, str) and solution.status
+
+
+def test_start_outside_the_limits_is_clipped(robot, nlp, faces, solved):
+    theta0 = solved.theta.copy()
+    theta0[0] = robot.upper[0] + 1.0
+    solution = nlp.solve(faces, MU, A, A, theta0, robot.rest)
+    assert np.all(solution.theta >= robot.lower) and np.all(solution.theta <= robot.upper)
+
+
+# --------------------------------------------------------------------------------------
+# (4) Option validation, (5) caching
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"rim_points": 5}, "rim_points"),
+    ({"rim_points": 0}, "rim_points"),
+    ({"rim_points": 16.0}, "rim_points"),
+    ({"regularization": -1e-3}, "regularization"),
+    ({"regularization": math.nan}, "regularization"),
+    ({"regularization": math.inf}, "regularization"),
+    ({"max_iter": 0}, "max_iter"),
+    ({"max_iter": 10.5}, "max_iter"),
+    ({"tol": 0.0}, "tol"),
+    ({"tol": math.nan}, "tol"),
+    ({"constr_viol_tol": -1e-9}, "constr_viol_tol"),
+])
+def test_bad_options_raise_input_error(kwargs, field):
+    with pytest.raises(InputError, match=rf"^{field}: ") as info:
+        NLPOptions(**kwargs)
+    assert info.value.field == field
+
+
+def test_unavailable_linear_solver_names_the_valid_ones():
+    with pytest.raises(InputError, match=r"^linear_solver: 'ma27'.*'mumps', 'spral'"):
+        NLPOptions(linear_solver="ma27")
+
+
+@pytest.mark.xfail(strict=True, reason="bug: NLPOptions calls math.isfinite on unchecked values, so a non-number "
+                                       "regularization/tol raises TypeError instead of InputError")
+def test_non_numeric_option_raises_input_error():
+    with pytest.raises(InputError, match=r"^regularization: "):
+        NLPOptions(regularization="small")
+
+
+def test_unknown_ipopt_option_is_a_solver_error_at_build(robot):
+    with pytest.raises(SolverError, match=r"(?s)could not build the IPOPT solver.*no_such_option"):
+        GraspNLP(robot, NLPOptions(ipopt={"no_such_option": 1}))
+
+
+def test_options_are_frozen_and_keyed():
+    extra = {"print_level": 0}
+    options = NLPOptions(ipopt=extra)
+    extra["print_level"] = 5  # copied: the caller's dict does not change the options
+    assert options.ipopt["print_level"] == 0
+    with pytest.raises(TypeError):
+        options.ipopt["print_level"] = 5  # type: ignore[index]
+    assert options.key() == NLPOptions(ipopt={"print_level": 0}).key()
+    assert options.key() != NLPOptions().key()
+    hash(options.key())
+
+
+def test_grasp_nlp_is_cached_per_robot_and_options(robot, nlp):
+    assert grasp_nlp(robot) is nlp
+    assert grasp_nlp(robot, NLPOptions()) is nlp
+    other = grasp_nlp(robot, NLPOptions(rim_points=8))
+    assert other is not nlp and other.options.rim_points == 8
+    assert grasp_nlp(robot, NLPOptions(rim_points=8)) is other
+    assert other._n_closure == 16 and nlp._n_closure == 32
+    assert nlp.build_time_s < 2.0  # the issue's one-time build target [s]
