@@ -16,8 +16,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import (Box, InputError, RobotError, SolverError, VerificationError, available_problems,
-                     closure_margin, load_problem, plan_grasp)
+from planner import (
+    Box,
+    InputError,
+    RobotError,
+    SolverError,
+    VerificationError,
+    available_problems,
+    closure_margin,
+    load_problem,
+    plan_grasp,
+)
 from planner.benchmarks.planning import random_boxes
 from planner.nlp import _CACHE, grasp_nlp
 from planner.plan import face_pair_bound

@@ -115,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
                 ratios.append(plan.margin / base.margin)
         n = args.random
         print(f"\n{n} random Baxter boxes (seed 7, all face pairs searched):")
-        print(f"  planner   {ok_plan}/{n} verified ({100 * ok_plan / n:.0f} %), median {1e3 * statistics.median(t_plan):.1f} ms")
-        print(f"  antipodal {ok_base}/{n} verified ({100 * ok_base / n:.0f} %), median {1e3 * statistics.median(t_base):.1f} ms")
+        for label, ok, times in (("planner  ", ok_plan, t_plan), ("antipodal", ok_base, t_base)):
+            print(f"  {label} {ok}/{n} verified ({100 * ok / n:.0f} %), median {1e3 * statistics.median(times):.1f} ms")
         if ratios:
             print(f"  margin planner / antipodal where both verified: median {statistics.median(ratios):.4f}, "
                   f"min {min(ratios):.4f}")
