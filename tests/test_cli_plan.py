@@ -73,7 +73,7 @@ def test_list(capsys):
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     status, out, err = run(capsys, *argv)
-    assert status == 2
+    assert status == 2 and out == ""
     assert message in err
     assert err.count("\n") == 1 and "Traceback" not in err
 
