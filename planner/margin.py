@@ -54,6 +54,8 @@ NEWTON_STEPS = 8
 _T = np.arange(RIM_SAMPLES) * (2.0 * math.pi / RIM_SAMPLES)
 _COS, _SIN = np.cos(_T), np.sin(_T)
 _CC, _SS, _CS = _COS * _COS, _SIN * _SIN, _COS * _SIN
+_G_BASIS = np.stack([np.ones_like(_T), _COS, _SIN])                    # g = (g0, g1, g2) @ this
+_H_BASIS = np.stack([np.ones_like(_T), _CC, _SS, 2 * _COS, 2 * _SIN, 2 * _CS])  # h = (hA..hF) @ this
 _PREV = np.roll(np.arange(RIM_SAMPLES), 1)
 _NEXT = np.roll(np.arange(RIM_SAMPLES), -1)
 
@@ -250,28 +252,32 @@ def _rim_min_newton(coefs: list[tuple[float, ...]], mu: float) -> list[tuple[flo
 
     The rim is sampled at :data:`RIM_SAMPLES` angles (vectorized); each discrete local
     minimum (the 4 lowest, as ``f`` has at most 4) is refined by Newton steps on
-    ``f'(t) = 0`` clipped to its two neighbouring cells, stopping when the step is below
-    1e-10 rad (at most :data:`NEWTON_STEPS`).
+    ``f'(t) = 0`` clipped to its two neighbouring cells, stopping after a step below
+    1e-7 rad (quadratic convergence) (at most :data:`NEWTON_STEPS`).
     Returns ``(margin, t)`` per rim.
     """
     C = np.array(coefs)
-    g0, g1, g2, hA, hB, hC, hD, hE, hF = (C[:, i:i + 1] for i in range(9))
-    c, s = _COS, _SIN
-    h = hA + hB * _CC + hC * _SS + 2.0 * (hD * c + hE * s + hF * _CS)
-    vals = mu * (g0 + g1 * c + g2 * s) - np.sqrt(np.maximum(h, 0.0))
+    # g and h at the samples as two small matrix products with precomputed trig bases.
+    h = C[:, 3:] @ _H_BASIS
+    vals = mu * (C[:, :3] @ _G_BASIS) - np.sqrt(np.maximum(h, 0.0))
     is_min = (vals <= vals[:, _PREV]) & (vals <= vals[:, _NEXT])
     scale = 1.0 / math.sqrt(1.0 + mu * mu)
     cell = 2.0 * math.pi / RIM_SAMPLES
     out = []
+    minima = is_min.tolist()
     for row, (cg0, cg1, cg2, a0, b0, c0, d0, e0, f0) in enumerate(coefs):
-        k_best = int(np.argmin(vals[row]))
-        best_v, best_t = float(vals[row, k_best]), k_best * cell
-        ks = np.flatnonzero(is_min[row])
-        if ks.size > 4:  # f has at most 4 local minima (f' = 0 has <= 8 roots); plateaus give more
-            ks = ks[np.argsort(vals[row, ks], kind="stable")[:4]]
-        for k in ks.tolist():
+        vrow = vals[row].tolist()
+        best_v = min(vrow)
+        best_t = vrow.index(best_v) * cell
+        ks = [k for k, m in enumerate(minima[row]) if m]
+        if len(ks) > 4:  # f has at most 4 local minima (f' = 0 has <= 8 roots); plateaus give more
+            ks = sorted(ks, key=vrow.__getitem__)[:4]
+        for k in ks:
             t0 = k * cell
-            t = t0
+            # Start from the vertex of the parabola through the three samples (error O(cell^3)).
+            vm, v0, vp = vrow[k - 1], vrow[k], vrow[(k + 1) % RIM_SAMPLES]
+            curv = vm - 2.0 * v0 + vp
+            t = t0 + (0.5 * cell * (vm - vp) / curv if curv > 0.0 else 0.0)
             for _ in range(NEWTON_STEPS):
                 ct, st = math.cos(t), math.sin(t)
                 hh = a0 + b0 * ct * ct + c0 * st * st + 2.0 * (d0 * ct + e0 * st + f0 * ct * st)
@@ -289,7 +295,7 @@ def _rim_min_newton(coefs: list[tuple[float, ...]], mu: float) -> list[tuple[flo
                 v = mu * (cg0 + cg1 * ct + cg2 * st) - math.sqrt(max(hh, 0.0))
                 if v < best_v:
                     best_v, best_t = v, t_new
-                if abs(t_new - t) < 1e-10:  # quadratic convergence: the value is exact to ~1e-20
+                if abs(t_new - t) < 1e-7:  # quadratic convergence: t is now good to ~1e-13 rad
                     break
                 t = t_new
         out.append((best_v * scale, best_t))
@@ -391,7 +397,11 @@ def closure_margin(T1: object, T2: object, palm_radius: float, mu: float, *,
     Raises:
         InputError: As :func:`closure_margin_details`.
     """
-    return closure_margin_details(T1, T2, palm_radius, mu, grasp=grasp).margin
+    A, B = effective_poses(T1, T2, grasp)
+    a = as_positive(palm_radius, "palm_radius", unit="m")
+    mu = as_positive(mu, "mu")
+    (m21, _), (m12, _) = _margins_pair(A, B, a, mu)
+    return min(m21, m12)
 
 
 def _front_clearance(A: np.ndarray, B: np.ndarray, a: float) -> float:
