@@ -24,11 +24,15 @@ The minimum over a rim is computed as the minimum of a smooth function of the ri
 ``t``: ``f(t) = mu g(t) - sqrt(h(t))`` with ``g`` a first-order and ``h`` a second-order
 trigonometric polynomial. ``f`` is non-smooth only where the rim crosses the cone axis,
 and there it has a local *maximum* (a ridge), so every minimum is at a smooth point.
-The rim is sampled at :data:`RIM_SAMPLES` angles, every sample is refined with
-:data:`NEWTON_STEPS` safeguarded Newton steps on ``f'(t) = 0`` (clipped to its sampling
-cell), and the smallest value seen is returned. Every value is that of a real rim point,
-so the result never under-estimates the minimum; the tests bound it from below with the
-circumscribed polygon of ERRATA and find it within 1e-9 a of the true minimum.
+The rim is sampled at :data:`RIM_SAMPLES` angles; each discrete local minimum of the
+samples (at most 4 are kept: ``f' = 0`` squared is a degree-8 polynomial in ``exp(i t)``,
+so ``f`` has at most 4 local minima) is refined by safeguarded Newton steps on
+``f'(t) = 0``, clipped to its two neighbouring cells, and the smallest value seen is
+returned. Every value is that of a real rim point, so the result never under-estimates
+the minimum; the tests bound it from below with the circumscribed polygon of ERRATA and
+find it within 1e-9 a of the true minimum (measured: 3.9e-10 a, the 100 000-point
+sampling's own resolution). Single calls use a scalar Python refinement
+(:func:`_rim_min_newton`), stacks of poses the vectorized twin (:func:`rim_min_batch`).
 """
 
 from __future__ import annotations
@@ -163,7 +167,9 @@ def rim_min_batch(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: floa
     """Minimum of the point margin over rims ``centre + radius (cos t u + sin t v)``.
 
     All array arguments have shape (B, 3) (``u``, ``v`` orthonormal, ``axis`` unit);
-    ``radius`` and ``mu`` are scalars or shape (B,).
+    ``radius`` and ``mu`` are scalars or shape (B,). Vectorized twin of
+    :func:`_rim_min_newton` (same sampling, the 4 lowest local minima, at most
+    :data:`NEWTON_STEPS` Newton steps each, without the early stop).
 
     Returns:
         ``(margin, t)``: the smallest margin [m] per row, shape (B,), and the rim angle
