@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from .box import FACE_NAMES, FACE_PAIRS, Box, Face
 from .collision import CollisionChecker
@@ -272,6 +273,27 @@ def face_pair_bound(width_m: float, mu: float, palm_radius: float) -> float:
     return (mu * width_m - 2.0 * palm_radius) / math.sqrt(1.0 + mu * mu)
 
 
+def reach_sphere(robot: RobotModel, arm: str) -> tuple[np.ndarray, float]:
+    """A sphere that contains every position of ``arm``'s palm centre: ``(centre, radius [m])``.
+
+    The centre is the origin of the arm's first joint (fixed: only joints before it move
+    it, and they are not arm joints); the radius is the sum of the distances between
+    consecutive joint origins and from the last one to the palm (triangle inequality).
+    Infinite if the arm has a prismatic joint (its link lengths change).
+    """
+    model = robot.model
+    dofs = {int(i) for i in robot.arm_joint_indices[arm]}
+    joints = sorted(j for j in range(1, model.njoints) if model.joints[j].idx_v in dofs)
+    data = model.createData()
+    pin.forwardKinematics(model, data, robot.configuration(robot.rest))
+    centre = data.oMi[joints[0]].translation.copy()
+    if any(model.joints[j].shortname().startswith("JointModelP") for j in joints):  # PX/PY/PZ/PrismaticUnaligned
+        return centre, math.inf
+    radius = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in joints[1:])
+    radius += float(np.linalg.norm(model.frames[robot.palm_frame_ids[arm]].placement.translation))
+    return centre, radius
+
+
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
                palm_radius: float = 0.06, *, faces: Sequence[str] | Mapping[str, str] | None = None,
                q_start: Mapping[str, Any] | None = None, face_inset_m: float | None = None,
@@ -335,6 +357,7 @@ class GraspPlanner:
         self.options = options or PlannerOptions()
         self.nlp = grasp_nlp(robot, self.options.nlp)
         self.collisions = CollisionChecker(robot, robot.setup.palm_thickness_m)
+        self.reach = {arm: reach_sphere(robot, arm) for arm in robot.arms}
 
     def plan(self, box: Box, mu: float = 0.5, palm_radius: float = 0.06, *,
              faces: Sequence[str] | Mapping[str, str] | None = None, q_start: Mapping[str, Any] | None = None,
@@ -375,9 +398,10 @@ class GraspPlanner:
                                   f"centre {inset:.4g} m inside its edges")
                         break
             for assignment in assignments:
+                why = reason or self._out_of_reach(dict(zip(arms, assignment, strict=True)), face, inset)
                 candidate = Candidate(faces=dict(zip(arms, assignment, strict=True)), width_m=width,
-                                      bound_m=bound, outcome="skipped" if reason else "pending", reason=reason)
-                (skipped if reason else to_solve).append(candidate)
+                                      bound_m=bound, outcome="skipped" if why else "pending", reason=why)
+                (skipped if why else to_solve).append(candidate)
 
         def reach(candidate: Candidate) -> float:
             return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3]
@@ -385,6 +409,20 @@ class GraspPlanner:
 
         to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
         return to_solve, skipped
+
+    def _out_of_reach(self, faces: dict[str, str], face: dict[str, Face], inset: float) -> str:
+        """Why an arm provably cannot put its palm centre on its face ("" if it may)."""
+        for arm, name in faces.items():
+            shoulder, radius = self.reach[arm]
+            T = face[name].T_world_face
+            local = T[:3, :3].T @ (shoulder - T[:3, 3])
+            half = np.maximum(np.asarray(face[name].half_extents) - inset, 0.0)
+            nearest = np.r_[np.clip(local[:2], -half, half), 0.0]
+            distance = float(np.linalg.norm(local - nearest))
+            if distance > radius:
+                return (f"out of reach: face {name} is {distance:.3f} m from the {arm} arm's first joint, "
+                        f"beyond the {radius:.3f} m its palm centre can reach")
+        return ""
 
     def _search(self, box: Box, mu: float, a: float, inset: float, forced: dict[str, str] | None,
                 theta_start: np.ndarray | None) -> GraspPlan:
@@ -432,7 +470,7 @@ class GraspPlanner:
         if best is not None:
             reason = ""
         elif not to_solve:
-            reason = "no face pair can hold an FCGC: " + "; ".join(
+            reason = "no face pair can be grasped: " + "; ".join(
                 dict.fromkeys(c.reason for c in skipped))
         else:
             reason = "no candidate passed verification: " + "; ".join(

@@ -29,7 +29,7 @@ from planner import (
 )
 from planner.benchmarks.planning import random_boxes
 from planner.nlp import _CACHE, grasp_nlp
-from planner.plan import face_pair_bound
+from planner.plan import face_pair_bound, reach_sphere
 from planner.robot_model import load_robot
 from planner.transforms import make_transform, rot_z
 
@@ -116,8 +116,27 @@ def test_too_narrow_box_is_refused_before_any_solve(plans):
         plan.raise_for_failure()
 
 
-def test_out_of_reach_names_the_solver_status(plans):
+def test_far_box_is_refused_by_the_reach_spheres(plans):
     _, plan = plans["baxter_out_of_reach"]
+    assert plan.solver is None and all(c.outcome == "skipped" for c in plan.candidates)
+    assert "out of reach: face" in plan.reason and "1.276 m" in plan.reason
+
+
+@pytest.mark.parametrize("name", ["baxter", "dual_ur5", "dual_panda"])
+def test_reach_sphere_contains_every_palm_position(name):
+    robot = load_robot(name)
+    rng = np.random.default_rng(3)
+    lower, upper = np.maximum(robot.lower, -2 * np.pi), np.minimum(robot.upper, 2 * np.pi)
+    thetas = rng.uniform(lower, upper, size=(2000, robot.nv))
+    for arm in robot.arms:
+        centre, radius = reach_sphere(robot, arm)
+        farthest = max(np.linalg.norm(robot.palm_poses(t)[arm][:3, 3] - centre) for t in thetas)
+        assert farthest <= radius
+        assert farthest >= 0.7 * radius  # not vacuous: the bound is within 30 % of what the arm reaches
+
+
+def test_out_of_reach_names_the_solver_status(plans):
+    _, plan = plans["baxter_just_out_of_reach"]
     assert plan.solver is not None and plan.solver.status in plan.reason
     assert all(c.outcome == "failed" for c in plan.candidates if c.outcome != "skipped")
     # What the solver reached is returned, not labelled a grasp.
