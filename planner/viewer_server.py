@@ -281,6 +281,8 @@ def serve_until_interrupted(draw: Callable[[Any], object], *, port: int | None =
             announce(f"meshcat viewer: {server.web_url}")
             announce(f"meshcat server pid: {server.pid}")
             announce("serving until Ctrl-C")
+            with contextlib.suppress(Exception):
+                sys.stdout.flush()  # the URL must reach a pipe now, not when the buffer fills
             if ready is not None:
                 ready(server)
             while server.running:

@@ -17,13 +17,12 @@ import subprocess
 import sys
 import time
 import urllib.request
-from pathlib import Path
 
 import meshcat
 import numpy as np
 import pytest
 from browser import RequestLog, changed_pixels, read_scene, set_visible
-from test_visualization import MU, A, RecordingWindow, facing_palms, light_plan, pid_gone
+from test_visualization import MU, A, RecordingWindow, light_plan, pid_gone
 
 from planner import visualization as viz
 
@@ -103,8 +102,9 @@ def test_saved_page_opens_offline(page, tmp_path):
 
 def start_cli_view(args: list[str], timeout_s: float = 60.0):
     """Run ``python -m planner ARGS`` and read its URL and server-PID lines."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # the CLI must flush itself
     proc = subprocess.Popen([sys.executable, "-m", "planner", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, env=env)
     url = pid = None
     deadline = time.monotonic() + timeout_s
     while (url is None or pid is None) and time.monotonic() < deadline:
@@ -126,30 +126,45 @@ def stop_cli_view(proc, pid: int, sig: int = signal.SIGINT) -> None:
 
 
 def test_cli_check_view_stops_its_server_on_ctrl_c(page):
-    """`palmgrasp check ... --view`: URL and server PID printed, page served, SIGINT stops it."""
+    """`palmgrasp check --view` (its built-in example): URL and server PID printed, the
+    palms and cones at the example's poses in the page, SIGINT stops the server."""
     from planner.viewer_server import free_port
 
-    check = Path(__file__).parents[1] / "planner" / "commands" / "check.py"
-    if not check.exists() or "--view" not in check.read_text():
-        pytest.skip("planner/commands/check.py has no --view yet")
     port = free_port()
-    T1, T2 = facing_palms()
-    args = ["check", "--palm1", *map(str, T1.ravel()), "--palm2", *map(str, T2.ravel()), "--mu", str(MU),
-            "--palm-radius", str(A), "--view", "--port", str(port)]
-    proc, url, pid = start_cli_view(args)
+    proc, url, pid = start_cli_view(["check", "--view", "--port", str(port)])
     try:
         alive = proc.poll() is None
         assert url == f"http://127.0.0.1:{port}/static/", url if alive else proc.stderr.read()
         assert pid is not None and not pid_gone(pid)
         log = RequestLog(page)
         page.goto(url)
-        read_scene(page, ["meshcat/palmgrasp/palms/palm1", "meshcat/palmgrasp/cones/palm2"])
+        paths = [f"meshcat/palmgrasp/{kind}/{name}" for kind in ("palms", "cones") for name in ("palm1", "palm2")]
+        found = read_scene(page, paths)
+        # The example: radius 0.1 m, mu 0.8; palm 1 at (0, -0.2, 1) facing +y, palm 2 at (0.03, 0.2, 1).
+        np.testing.assert_allclose(found["meshcat/palmgrasp/palms/palm1"]["T"][:3, 3], [0, -0.2, 1], atol=POS_TOL)
+        np.testing.assert_allclose(found["meshcat/palmgrasp/palms/palm2"]["T"][:3, 3], [0.03, 0.2, 1], atol=POS_TOL)
+        np.testing.assert_allclose(found["meshcat/palmgrasp/cones/palm1"]["T"][:3, 3], [0, -0.2 + 0.1 / 0.8, 1],
+                                   atol=POS_TOL)
+        assert_rendered(page)
         assert not log.outside()
         stop_cli_view(proc, pid)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+
+
+def test_cli_check_html(page, tmp_path):
+    html = tmp_path / "check.html"
+    out = subprocess.run([sys.executable, "-m", "planner", "check", "--html", str(html)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert f"wrote {html}" in out.stdout
+    log = RequestLog(page)
+    page.goto(html.as_uri())
+    found = read_scene(page, ["meshcat/palmgrasp/palms/palm2", "meshcat/palmgrasp/cones/palm2"])
+    np.testing.assert_allclose(found["meshcat/palmgrasp/palms/palm2"]["T"][:3, 3], [0.03, 0.2, 1], atol=POS_TOL)
+    assert not log.outside(allowed_hosts=())
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

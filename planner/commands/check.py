@@ -20,6 +20,9 @@ File format (TOML shown; JSON with the same keys works too)::
 
 Options override the file: ``--palm1-xyz`` replaces palm 1's position, ``--palm1-rpy``
 its orientation (likewise for palm 2), ``--palm-radius``, ``--mu``, ``--grasp``.
+``--view`` shows the two palms and their friction cones in meshcat (a local server on
+127.0.0.1, ``--port`` or a free one) until Ctrl-C; ``--html FILE`` writes the scene as a
+self-contained page (:mod:`planner.visualization`).
 Exit status: 0 for a completed check whatever the verdict, 2 for bad input.
 """
 
@@ -113,6 +116,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--print-example", action="store_true",
                         help="print the built-in example file (the file format) and exit")
+    parser.add_argument("--view", action="store_true",
+                        help="show the palms and their friction cones in meshcat until Ctrl-C")
+    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--html", metavar="FILE", help="write the scene as a self-contained HTML page")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -120,8 +127,28 @@ def run(args: argparse.Namespace) -> int:
     if args.print_example:
         print(EXAMPLE_TOML, end="")
         return 0
-    outcome = evaluate(build_inputs(args))
+    if args.port is not None:
+        from ..viewer_server import check_port
+
+        check_port(args.port)  # bad input fails before anything runs
+    inputs = build_inputs(args)
+    outcome = evaluate(inputs)
     print(json.dumps(outcome.to_dict(), indent=2) if args.json else format_text(outcome))
+    scene = (inputs.T1, inputs.T2, inputs.palm_radius, inputs.mu)
+    if args.html:
+        from ..visualization import save_check_html
+
+        size = save_check_html(*scene, args.html, grasp=inputs.grasp)
+        if not args.json:
+            print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
+    if args.view:
+        import sys
+
+        from ..visualization import view_check
+
+        announce = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else \
+            (lambda line: print(line, flush=True))
+        view_check(*scene, grasp=inputs.grasp, port=args.port, announce=announce)
     return 0
 
 
