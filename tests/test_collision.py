@@ -1,0 +1,228 @@
+"""The collision check (planner/collision.py) on Baxter, against brute-force coal queries.
+
+The reference places every collision geometry itself (pinocchio joint placements
+``oMi[parentJoint] * placement``, not ``updateGeometryPlacements``) and asks
+``coal.collide`` about every geometry against the box and every pair of one left and
+one right geometry (palm disks at the plan's radius, contact face at the palm frame's
+z = 0 plane). ``coal.distance`` on the primitive shapes confirms the verdicts where the
+shapes are clearly apart or clearly overlapping (|distance| > 1e-6 m).
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner.box import Box
+from planner.collision import CollisionChecker, CollisionReport
+from planner.plan import plan_grasp
+from planner.problem import load_problem
+from planner.robot_model import load_robot
+
+A = 0.06  # palm radius [m]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("baxter")
+
+
+@pytest.fixture(scope="module")
+def checker(robot):
+    return CollisionChecker(robot, robot.setup.palm_thickness_m)
+
+
+@pytest.fixture(scope="module")
+def carton_plan(robot):
+    problem = load_problem("baxter_carton")
+    plan = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius)
+    assert plan.success
+    return plan
+
+
+class Reference:
+    """Brute-force collision queries for one robot."""
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.data = robot.model.createData()
+        self.objects = list(robot.collision_model.geometryObjects)
+        self.palms = {f"{arm}_palm" for arm in robot.arms}
+        self.arm_of = {}
+        for arm in robot.arms:
+            for obj in self.objects:
+                if obj.name.startswith(arm + "_") and obj.parentJoint != 0:
+                    self.arm_of[obj.name] = arm
+
+    def placements(self, theta) -> dict[str, np.ndarray]:
+        pin.forwardKinematics(self.robot.model, self.data, self.robot.configuration(theta))
+        return {o.name: (self.data.oMi[o.parentJoint] * o.placement).homogeneous for o in self.objects}
+
+    @staticmethod
+    def collide(g1, T1, g2, T2) -> bool:
+        tf1 = coal.Transform3s(T1[:3, :3], T1[:3, 3])
+        tf2 = coal.Transform3s(T2[:3, :3], T2[:3, 3])
+        return coal.collide(g1, tf1, g2, tf2, coal.CollisionRequest(), coal.CollisionResult()) > 0
+
+    @staticmethod
+    def distance(g1, T1, g2, T2) -> float:
+        tf1 = coal.Transform3s(T1[:3, :3], T1[:3, 3])
+        tf2 = coal.Transform3s(T2[:3, :3], T2[:3, 3])
+        result = coal.DistanceResult()
+        return coal.distance(g1, tf1, g2, tf2, coal.DistanceRequest(), result)
+
+    def disk(self, T_palm: np.ndarray, radius: float):
+        t = self.robot.setup.palm_thickness_m
+        offset = np.eye(4)
+        offset[2, 3] = -0.5 * t  # body behind the contact face z = 0
+        return coal.Cylinder(radius, t), T_palm @ offset
+
+    def box_contacts(self, theta, box: Box) -> set[str]:
+        where = self.placements(theta)
+        shape = coal.Box(*box.size)
+        hits = set()
+        for o in self.objects:
+            if o.name in self.palms:
+                continue
+            hit = self.collide(o.geometry, where[o.name], shape, box.pose)
+            if isinstance(o.geometry, coal.ShapeBase):
+                d = self.distance(o.geometry, where[o.name], shape, box.pose)
+                if abs(d) > 1e-6:
+                    assert hit == (d < 0), (o.name, d)
+            if hit:
+                hits.add(o.name)
+        return hits
+
+    def arm_contacts(self, theta, palm_poses, radius: float) -> set[tuple[str, str]]:
+        where = self.placements(theta)
+        parts = {arm: [] for arm in self.robot.arms}
+        for o in self.objects:
+            arm = self.arm_of.get(o.name)
+            if arm is not None and o.name not in self.palms:
+                parts[arm].append((o.name, o.geometry, where[o.name]))
+        for arm in self.robot.arms:
+            parts[arm].append((f"{arm}_palm", *self.disk(palm_poses[arm], radius)))
+        first, second = self.robot.arms
+        return {(n1, n2) for n1, g1, T1 in parts[first] for n2, g2, T2 in parts[second] if self.collide(g1, T1, g2, T2)}
+
+
+@pytest.fixture(scope="module")
+def reference(robot):
+    return Reference(robot)
+
+
+def test_reference_sees_every_arm_geometry(robot, reference):
+    """The reference's arm split covers the arm links (a sanity check of the test itself)."""
+    for arm in robot.arms:
+        names = {n for n, a in reference.arm_of.items() if a == arm}
+        assert {f"{arm}_lower_forearm_0", f"{arm}_wrist_0", f"{arm}_upper_shoulder_0", f"{arm}_palm"} <= names
+
+
+def test_agrees_with_brute_force_on_random_postures_and_boxes(robot, checker, reference):
+    """60 random postures (seed 31), each with a random box near a random arm link or the carton."""
+    rng = np.random.default_rng(31)
+    carton = load_problem("baxter_carton").box
+    seen_box = seen_arm = 0
+    for k in range(60):
+        theta = rng.uniform(robot.lower, robot.upper)
+        if k % 3 == 0:
+            box = carton
+        else:
+            where = reference.placements(theta)
+            name = rng.choice(sorted(reference.arm_of))
+            centre = where[name][:3, 3] + rng.normal(scale=0.08, size=3)
+            q = rng.normal(size=4)
+            R = pin.Quaternion(*(q / np.linalg.norm(q))).matrix()
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = R, centre
+            box = Box(size=tuple(rng.uniform(0.03, 0.3, size=3)), pose=pose)
+        poses = robot.palm_poses(theta)
+        report = checker.check(theta, box, poses, A)
+        assert isinstance(report, CollisionReport)
+        assert set(report.box_contacts) == reference.box_contacts(theta, box)
+        assert len(set(report.box_contacts)) == len(report.box_contacts)
+        assert set(report.arm_contacts) == reference.arm_contacts(theta, poses, A)
+        assert report.collision_free == (not report.box_contacts and not report.arm_contacts)
+        seen_box += bool(report.box_contacts)
+        seen_arm += bool(report.arm_contacts)
+    assert 10 <= seen_box <= 50 and seen_arm >= 1  # both verdicts occur (39 and 3 of 60 with this seed)
+
+
+def test_box_around_a_forearm_collides_and_far_box_does_not(robot, checker, reference):
+    theta = robot.rest
+    where = reference.placements(theta)
+    poses = robot.palm_poses(theta)
+    pose = np.eye(4)
+    pose[:3, 3] = where["left_lower_forearm_0"][:3, 3]
+    report = checker.check(theta, Box(size=(0.04, 0.04, 0.04), pose=pose), poses, A)
+    assert "left_lower_forearm_0" in report.box_contacts
+    assert not any(n.startswith("right_") for n in report.box_contacts)
+    assert not report.collision_free
+    far = np.eye(4)
+    far[:3, 3] = [10.0, 0.0, 0.0]
+    report = checker.check(theta, Box(size=(0.3, 0.4, 0.3), pose=far), poses, A)
+    assert report.box_contacts == ()
+    assert report.arm_contacts == ()  # the rest posture's arms are apart
+    assert report.collision_free
+
+
+def crossing_posture(robot, reference) -> tuple[np.ndarray, tuple[str, str]]:
+    """A posture (seed 32 search) where a left and a right link overlap, and that pair (by coal.distance < 0)."""
+    rng = np.random.default_rng(32)
+    for _ in range(2000):
+        theta = rng.uniform(robot.lower, robot.upper)
+        where = reference.placements(theta)
+        objs = {o.name: o for o in reference.objects}
+        for n1, arm1 in reference.arm_of.items():
+            if arm1 != robot.arms[0] or n1.endswith("_palm"):
+                continue
+            for n2, arm2 in reference.arm_of.items():
+                if arm2 != robot.arms[1] or n2.endswith("_palm"):
+                    continue
+                d = reference.distance(objs[n1].geometry, where[n1], objs[n2].geometry, where[n2])
+                if d < -1e-3:  # clearly interpenetrating [m]
+                    return theta, (n1, n2)
+    raise AssertionError("no crossing posture found")
+
+
+def test_arms_forced_into_each_other_report_an_arm_contact(robot, checker, reference):
+    theta, pair = crossing_posture(robot, reference)
+    far = np.eye(4)
+    far[:3, 3] = [10.0, 0.0, 0.0]
+    report = checker.check(theta, Box(size=(0.1, 0.1, 0.1), pose=far), robot.palm_poses(theta), A)
+    assert pair in report.arm_contacts
+    assert not report.collision_free
+    assert report.box_contacts == ()
+
+
+def test_palm_disks_use_the_plans_radius(robot, checker, carton_plan):
+    """Coplanar palms 0.1 m apart: overlapping disks at radius 0.06 m, apart at 0.04 m."""
+    theta = robot.joint_vector(carton_plan.q)
+    left = carton_plan.palm_poses["left"]
+    right = left.copy()
+    right[:3, 3] += 0.1 * left[:3, 0]
+    poses = {"left": left, "right": right}
+    far = Box(size=(0.1, 0.1, 0.1), pose=np.r_[np.c_[np.eye(3), [10.0, 0.0, 0.0]], [[0.0, 0.0, 0.0, 1.0]]])
+    assert ("left_palm", "right_palm") in checker.check(theta, far, poses, 0.06).arm_contacts
+    assert ("left_palm", "right_palm") not in checker.check(theta, far, poses, 0.04).arm_contacts
+
+
+def test_palms_on_their_faces_are_not_box_contacts(robot, checker, reference, carton_plan):
+    box = carton_plan.box
+    theta = robot.joint_vector(carton_plan.q)
+    report = checker.check(theta, box, carton_plan.palm_poses, A)
+    assert report.collision_free
+    assert not any(n.endswith("_palm") for n in report.box_contacts)
+    for arm in robot.arms:
+        # The palm disk does touch the box (it rests on the face) ...
+        disk, T = reference.disk(carton_plan.palm_poses[arm], A)
+        assert abs(reference.distance(disk, T, coal.Box(*box.size), box.pose)) <= 1e-6
+        # ... and pushed 1 mm into it, coal sees the overlap, which the checker ignores by design.
+        pushed = dict(carton_plan.palm_poses)
+        pushed[arm] = pushed[arm].copy()
+        pushed[arm][:3, 3] += 1e-3 * pushed[arm][:3, 2]
+        disk, T = reference.disk(pushed[arm], A)
+        assert reference.collide(disk, T, coal.Box(*box.size), box.pose)
+        assert checker.check(theta, box, pushed, A).box_contacts == ()
