@@ -126,10 +126,8 @@ def algorithm_2d_arrays(x: object, y: object, beta: object, a: object, mu: objec
         alpha1 = np.arcsin(b * np.sin(theta) / np.hypot(a - x, y))
         beta_min = alpha1 - theta + rho1
         alpha2 = np.arcsin(b * np.sin(theta) / np.hypot(a + x, y))
-        if as_printed:
-            beta_max = alpha2 - theta + np.arctan2(-a + x, y)
-        else:
-            beta_max = theta - alpha2 + np.arctan2(-a - x, y)
+        beta_max = (alpha2 - theta + np.arctan2(-a + x, y) if as_printed   # eqs 29-30 as printed
+                    else theta - alpha2 + np.arctan2(-a - x, y))          # corrected
         ok4 = (beta_min <= beta) & (beta <= beta_max)
         d = a * (np.cos(beta) / mu + np.sin(np.abs(beta)))
         x_max = mu * (y - b - d)
