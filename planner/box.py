@@ -62,11 +62,11 @@ class Box:
 
     def __post_init__(self) -> None:
         try:
-            values = [float(v) for v in np.asarray(self.size, dtype=float).reshape(-1)]
+            values = list(np.asarray(self.size, dtype=object).reshape(-1))
         except (TypeError, ValueError) as e:
             raise InputError("size", f"expected three lengths in metres, got {self.size!r}") from e
-        if len(values) != 3:
-            raise InputError("size", f"expected three lengths (sx, sy, sz) in metres, got {len(values)} values")
+        if isinstance(self.size, str) or len(values) != 3:
+            raise InputError("size", f"expected three lengths (sx, sy, sz) in metres, got {self.size!r}")
         sizes = tuple(as_positive(v, f"size[{i}]", unit="m") for i, v in enumerate(values))
         object.__setattr__(self, "size", sizes)
         pose = as_transform(self.pose, "pose")

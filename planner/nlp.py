@@ -51,6 +51,7 @@ import numpy as np
 from .box import Face
 from .exceptions import InputError, SolverError
 from .kinematics import frame_pose_expressions
+from .validation import as_finite, as_positive
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel
@@ -88,14 +89,12 @@ class NLPOptions:
     def __post_init__(self) -> None:
         if not isinstance(self.rim_points, int) or self.rim_points < 6:
             raise InputError("rim_points", f"must be an integer >= 6, got {self.rim_points!r}")
-        if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
-            raise InputError("regularization", f"must be finite and >= 0, got {self.regularization!r}")
+        if as_finite(self.regularization, "regularization") < 0.0:
+            raise InputError("regularization", f"must be >= 0, got {self.regularization!r}")
         if not isinstance(self.max_iter, int) or self.max_iter < 1:
             raise InputError("max_iter", f"must be an integer >= 1, got {self.max_iter!r}")
         for name in ("tol", "constr_viol_tol"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(name, f"must be finite and > 0, got {value!r}")
+            as_positive(getattr(self, name), name)
         if self.linear_solver not in ("mumps", "spral"):
             raise InputError("linear_solver", f"{self.linear_solver!r} is not in this IPOPT build; "
                                               "available: 'mumps', 'spral'")

@@ -21,6 +21,7 @@ are shared by the CLI, the examples, the tests and the benchmarks. Format::
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -31,7 +32,6 @@ from .box import FACE_NAMES, Box
 from .data import data_dir
 from .exceptions import InputError
 from .transforms import pose_from_xyz_rpy
-from .validation import as_positive
 
 DEFAULT_PROBLEM = "baxter_carton"
 """The problem ``palmgrasp plan`` solves when given none."""
@@ -123,27 +123,33 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
     for key in ("size_m", "position_m"):
         if key not in box_table:
             raise bad(f"box.{key}", "missing")
-    try:
-        pose = pose_from_xyz_rpy(_triple(box_table["position_m"], bad, "box.position_m"),
-                                 _triple(box_table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, "box.rpy_rad"))
-        box = Box(size=_triple(box_table["size_m"], bad, "box.size_m"), pose=pose)
-        mu = as_positive(data["mu"], "mu")
-        palm_radius = as_positive(data["palm_radius_m"], "palm_radius_m", unit="m")
-    except InputError as e:
-        if e.field.startswith(str(path)):
-            raise
-        raise bad(e.field, str(e).split(": ", 1)[-1]) from e
+    pose = pose_from_xyz_rpy(_triple(box_table["position_m"], bad, "box.position_m", "position"),
+                             _triple(box_table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, "box.rpy_rad", "rpy"))
+    size = _triple(box_table["size_m"], bad, "box.size_m", "size")
+    for i, v in enumerate(size):
+        if v <= 0.0:
+            raise bad("box.size_m", f"size[{i}] must be > 0 m, got {v!r}")
+    box = Box(size=size, pose=pose)
+    mu, palm_radius = data["mu"], data["palm_radius_m"]
+    for key, value in (("mu", mu), ("palm_radius_m", palm_radius)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
+            raise bad(key, f"must be a number > 0, got {value!r}")
     if not isinstance(data["robot"], str) or not data["robot"]:
         raise bad("robot", f"must be a robot setup name or path, got {data['robot']!r}")
     faces = data.get("faces")
     if faces is not None:
         if (not isinstance(faces, list) or len(faces) != 2 or any(f not in FACE_NAMES for f in faces)
-                or faces[0] == faces[1]):
-            raise bad("faces", f"must be two different faces of {', '.join(FACE_NAMES)}, got {faces!r}")
+                or faces[0][1] != faces[1][1] or faces[0] == faces[1]):
+            raise bad("faces", f"must be two opposite faces of {', '.join(FACE_NAMES)} (e.g. [\"+y\", \"-y\"]), "
+                               f"got {faces!r}")
         faces = (faces[0], faces[1])
     expect = data.get("expect", {})
     if not isinstance(expect, dict) or set(expect) - _EXPECT_KEYS:
         raise bad("expect", f"must be a table with keys among {', '.join(sorted(_EXPECT_KEYS))}")
+    if not isinstance(expect.get("success", False), bool):
+        raise bad("expect.success", f"must be true or false, got {expect['success']!r}")
+    if not isinstance(expect.get("reason_contains", ""), str):
+        raise bad("expect.reason_contains", f"must be a string, got {expect['reason_contains']!r}")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise bad("description", "must be a string")
@@ -154,8 +160,10 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
                         palm_radius=palm_radius, faces=faces, expect=dict(expect), path=path)
 
 
-def _triple(value: object, bad, key: str) -> list[float]:
-    if not isinstance(value, list) or len(value) != 3 or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+def _triple(value: object, bad, key: str, label: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != 3:
         raise bad(key, f"must be a list of three numbers, got {value!r}")
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise bad(key, f"{label}[{i}] must be a finite number, got {v!r}")
     return [float(v) for v in value]
