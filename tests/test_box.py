@@ -148,7 +148,7 @@ def test_box_is_frozen_and_its_pose_read_only():
     ((0.1, 0.2), "size"),
     ((0.1, 0.2, 0.3, 0.4), "size"),
     ("abc", "size"),
-    ((0.1, None, 0.3), "size[1]"),  # numpy turns None into NaN
+    ((0.1, None, 0.3), "size[1]"),
 ])
 def test_bad_sizes_raise_input_error_naming_the_field(size, field):
     with pytest.raises(InputError, match=r"^" + field.replace("[", r"\[").replace("]", r"\]") + ": ") as info:
@@ -156,11 +156,9 @@ def test_bad_sizes_raise_input_error_naming_the_field(size, field):
     assert info.value.field == field
 
 
-@pytest.mark.xfail(strict=True, reason="bug: Box converts the sizes with np.asarray(dtype=float) before "
-                   "as_positive, so a bool size (True) becomes 1.0 m silently, unlike as_finite's scalar rule")
 def test_bool_size_is_rejected():
-    # A bool is not a length (as_finite refuses bools); numpy turns True into 1.0.
-    with pytest.raises(InputError, match=r"size"):
+    # A bool is not a length (as_finite refuses bools); numpy would turn True into 1.0.
+    with pytest.raises(InputError, match=r"^size\[1\]: "):
         Box(size=(0.1, True, 0.3))
 
 

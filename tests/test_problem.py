@@ -9,7 +9,6 @@ InputError whose message names the file and the offending key.
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -142,6 +141,14 @@ def test_a_relative_robot_path_is_resolved_against_the_problem_file(tmp_path):
     assert Path(problem.robot) == (tmp_path / "sub" / "setups" / "two_arms.toml").resolve()
 
 
+@pytest.mark.xfail(strict=True, reason="bug: a robot given as 'setup.toml' (no separator) is not resolved against "
+                                       "the problem file (problem.py only checks os.sep), while resolve_setup_file "
+                                       "treats any '.toml' string as a path, so it is read relative to the CWD")
+def test_a_bare_toml_robot_file_is_resolved_against_the_problem_file(tmp_path):
+    path = write(tmp_path, BASE.replace('"baxter"', '"two_arms.toml"'))
+    assert Path(load_problem(path).robot) == (tmp_path / "two_arms.toml").resolve()
+
+
 # --------------------------------------------------------------------------------------
 # Errors: each an InputError naming the file and the key
 
@@ -237,8 +244,6 @@ def test_bad_box_size_is_refused_naming_the_file_and_the_entry(tmp_path, value, 
     assert str(path) in str(info.value)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a bad box size is reported as 'size[1]' (Box's field), not as the "
-                                       "file key 'box.size_m' (load_problem re-raises e.field as the key)")
 def test_bad_box_size_names_the_file_key(tmp_path):
     path = write(tmp_path, BASE.replace("[0.30, 0.40, 0.30]", "[0.30, -0.40, 0.30]"))
     with pytest.raises(InputError) as info:
@@ -246,11 +251,10 @@ def test_bad_box_size_names_the_file_key(tmp_path):
     assert info.value.field == f"{path}: box.size_m"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a non-finite box.rpy_rad or box.position_m entry is reported as "
-                                       "'pose' (Box's field), a key the file does not have")
 @pytest.mark.parametrize(("edit", "key"), [
     (lambda t: t + "rpy_rad = [nan, 0.0, 0.0]\n", "box.rpy_rad"),
     (lambda t: t.replace("[0.75, 0.0, 0.10]", "[inf, 0.0, 0.10]"), "box.position_m"),
+    (lambda t: t.replace("[0.30, 0.40, 0.30]", "[0.30, 0.40, nan]"), "box.size_m"),
 ])
 def test_non_finite_pose_entries_name_the_file_key(tmp_path, edit, key):
     path = write(tmp_path, edit(BASE))
@@ -259,25 +263,15 @@ def test_non_finite_pose_entries_name_the_file_key(tmp_path, edit, key):
     assert_names(info, path, key)
 
 
-def test_non_finite_pose_entries_are_refused(tmp_path):
-    """What does hold today: the load fails with an InputError naming the file."""
-    for edit in (lambda t: t + "rpy_rad = [nan, 0.0, 0.0]\n", lambda t: t.replace("0.75", "inf")):
-        path = write(tmp_path, edit(BASE))
-        with pytest.raises(InputError, match=re.escape(str(path))):
-            load_problem(path)
-
-
-@pytest.mark.xfail(strict=True, reason="bug: expect values are not type-checked (success = \"yes\" loads), "
-                                       "although the tests branch on expect['success']")
-def test_non_bool_expect_success_is_refused(tmp_path):
-    path = write(tmp_path, BASE + '[expect]\nsuccess = "yes"\n')
+@pytest.mark.parametrize(("table", "key"), [('success = "yes"', "expect.success"),
+                                            ("reason_contains = 3", "expect.reason_contains")])
+def test_badly_typed_expect_values_are_refused(tmp_path, table, key):
+    path = write(tmp_path, BASE + f"[expect]\n{table}\n")
     with pytest.raises(InputError) as info:
         load_problem(path)
-    assert_names(info, path, "expect")
+    assert info.value.field == f"{path}: {key}"
 
 
-@pytest.mark.xfail(strict=True, reason="bug: faces that are not opposite (['+x', '+y']) load; plan_grasp refuses "
-                                       "them later with an InputError that does not name the file")
 def test_faces_must_be_opposite(tmp_path):
     path = write(tmp_path, 'faces = ["+x", "+y"]\n' + BASE)
     with pytest.raises(InputError) as info:
