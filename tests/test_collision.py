@@ -120,12 +120,12 @@ def test_reference_sees_every_arm_geometry(robot, reference):
         assert {f"{arm}_lower_forearm_0", f"{arm}_wrist_0", f"{arm}_upper_shoulder_0", f"{arm}_palm"} <= names
 
 
-def test_agrees_with_brute_force_on_random_postures_and_boxes(robot, checker, reference):
-    """60 random postures (seed 31), each with a random box near a random arm link or the carton."""
-    rng = np.random.default_rng(31)
-    carton = load_problem("baxter_carton").box
+def agreement_counts(robot, reference, carton: Box, n: int, seed: int) -> tuple[int, int]:
+    """Check ``n`` random postures, each with a random box near a random arm link or ``carton``."""
+    checker = CollisionChecker(robot, robot.setup.palm_thickness_m)
+    rng = np.random.default_rng(seed)
     seen_box = seen_arm = 0
-    for k in range(60):
+    for k in range(n):
         theta = rng.uniform(robot.lower, robot.upper)
         if k % 3 == 0:
             box = carton
@@ -134,9 +134,8 @@ def test_agrees_with_brute_force_on_random_postures_and_boxes(robot, checker, re
             name = rng.choice(sorted(reference.arm_of))
             centre = where[name][:3, 3] + rng.normal(scale=0.08, size=3)
             q = rng.normal(size=4)
-            R = pin.Quaternion(*(q / np.linalg.norm(q))).matrix()
             pose = np.eye(4)
-            pose[:3, :3], pose[:3, 3] = R, centre
+            pose[:3, :3], pose[:3, 3] = pin.Quaternion(*(q / np.linalg.norm(q))).matrix(), centre
             box = Box(size=tuple(rng.uniform(0.03, 0.3, size=3)), pose=pose)
         poses = robot.palm_poses(theta)
         report = checker.check(theta, box, poses, A)
@@ -147,7 +146,21 @@ def test_agrees_with_brute_force_on_random_postures_and_boxes(robot, checker, re
         assert report.collision_free == (not report.box_contacts and not report.arm_contacts)
         seen_box += bool(report.box_contacts)
         seen_arm += bool(report.arm_contacts)
+    return seen_box, seen_arm
+
+
+def test_agrees_with_brute_force_on_random_postures_and_boxes(robot, reference):
+    """60 random Baxter postures (seed 31)."""
+    seen_box, seen_arm = agreement_counts(robot, reference, load_problem("baxter_carton").box, 60, 31)
     assert 10 <= seen_box <= 50 and seen_arm >= 1  # both verdicts occur (39 and 3 of 60 with this seed)
+
+
+@pytest.mark.parametrize(("name", "problem"), [("dual_ur5", "dual_ur5_box"), ("dual_panda", "dual_panda_box")])
+def test_agrees_with_brute_force_on_two_copy_setups(name, problem):
+    """20 random postures (seed 33) of the two-copy setups (mesh geometry, prefixed names)."""
+    other = load_robot(name)
+    seen_box, _ = agreement_counts(other, Reference(other), load_problem(problem).box, 20, 33)
+    assert 3 <= seen_box <= 18
 
 
 def test_box_around_a_forearm_collides_and_far_box_does_not(robot, checker, reference):
