@@ -50,7 +50,7 @@ from .exceptions import InputError
 from .margin import GRASPS, as_grasp, closure_margin_details
 from .transforms import as_transform
 from .validation import as_positive
-from .viewer_server import ViewerError, ViewerServer, serve_until_interrupted
+from .viewer_server import AIM_SCRIPT, ViewerError, ViewerServer, serve_until_interrupted
 
 ROOT = "palmgrasp"
 """Top scene node of everything palmgrasp draws."""
@@ -566,17 +566,15 @@ def set_camera(vis: Any, position: object) -> None:
 
 
 def _auto_camera(vis: Any, points: np.ndarray) -> None:
-    """A camera that sees the points. meshcat 0.3.2's camera always looks at the world
-    origin, so the camera is put beyond the points' centre as seen from the origin (raised
-    and turned a little), which brings the centre near the middle of the view."""
+    """Put the camera in front of (+x), beside and above the points' centre, far enough to
+    see them all. Pages served by :class:`ViewerServer` or saved by :func:`save_html` then
+    aim it at the palms and the box (``AIM_SCRIPT``); other meshcat pages look at the world
+    origin from there."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     centre = pts.mean(axis=0)
     radius = max(float(np.max(np.linalg.norm(pts - centre, axis=1))), 0.3)
-    if np.linalg.norm(centre) > 0.2:
-        w = centre / np.linalg.norm(centre) + np.array([0.0, 0.35, 0.5])
-    else:
-        w = np.array([1.0, 0.5, 0.7])
-    set_camera(vis, centre + 2.8 * radius * w / np.linalg.norm(w))
+    w = np.array([1.0, 0.5, 0.6])
+    set_camera(vis, centre + 3.0 * radius * w / np.linalg.norm(w))
 
 
 @dataclass(frozen=True)
@@ -737,7 +735,8 @@ def save_html(vis: Any, path: str | Path) -> int:
     """Write the visualizer's scene as a self-contained HTML page (meshcat's ``static_html``).
 
     The page embeds the viewer's JavaScript and every drawing command; it opens from disk
-    with no server and no network.
+    with no server and no network. :data:`planner.viewer_server.AIM_SCRIPT` is appended
+    (it aims the camera at the palms and the box once they have loaded).
 
     Returns:
         The page size [bytes].
@@ -749,7 +748,9 @@ def save_html(vis: Any, path: str | Path) -> int:
     path = Path(path)
     if not path.parent.is_dir():
         raise InputError("path", f"folder {str(path.parent)!r} does not exist")
-    data = vis.static_html().encode("utf-8")
+    html = vis.static_html()
+    html = html.replace("</body>", AIM_SCRIPT + "</body>", 1) if "</body>" in html else html + AIM_SCRIPT
+    data = html.encode("utf-8")
     path.write_bytes(data)
     return len(data)
 

@@ -59,6 +59,16 @@ def check_scene(found: dict, plan, drawing) -> None:
         assert cone["colour"] == (viz.GREEN if drawing.is_grasp else viz.RED)
 
 
+def assert_aimed(page, plan, timeout_s: float = 10.0) -> None:
+    """The page's camera aims at the mean of the palm and box positions (AIM_SCRIPT)."""
+    page.wait_for_function("() => window.palmgrasp_aimed !== undefined", timeout=timeout_s * 1000)
+    x, y, z = page.evaluate("() => window.palmgrasp_aimed")  # three.js y-up world
+    pts = [plan.box.pose[:3, 3], *(T[:3, 3] for T in plan.palm_poses.values())]
+    np.testing.assert_allclose([x, -z, y], np.mean(pts, axis=0), atol=POS_TOL)
+    target = page.evaluate("() => window.viewer.controls.target.toArray()")
+    np.testing.assert_allclose(target, [x, y, z], atol=1e-9)
+
+
 def assert_rendered(page) -> None:
     shot = page.screenshot()
     set_visible(page, "meshcat/palmgrasp", False)
@@ -75,6 +85,7 @@ def test_live_view(page):
         page.goto(scene.web_url)
         found = read_scene(page, scene_paths())
         check_scene(found, plan, scene.drawing)
+        assert_aimed(page, plan)
         assert_rendered(page)
         assert log.urls and not log.outside(), log.outside()
         port = scene.server.web_url.split(":")[2].split("/")[0]
@@ -93,6 +104,7 @@ def test_saved_page_opens_offline(page, tmp_path):
     found = read_scene(page, [p for p in paths if not p.endswith("not_a_grasp")])
     drawing = viz.show_plan(plan, meshcat.Visualizer(window=RecordingWindow()), meshes="none").drawing
     check_scene(found, plan, drawing)
+    assert_aimed(page, plan)
     assert page.evaluate("() => !!window.viewer.scene_tree.children.meshcat.children.palmgrasp"
                          ".children.not_a_grasp")
     assert found["meshcat/palmgrasp/label"]["type"] == "Sprite"
