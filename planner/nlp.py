@@ -98,6 +98,8 @@ class NLPOptions:
         if self.linear_solver not in ("mumps", "spral"):
             raise InputError("linear_solver", f"{self.linear_solver!r} is not in this IPOPT build; "
                                               "available: 'mumps', 'spral'")
+        if not isinstance(self.ipopt, Mapping):
+            raise InputError("ipopt", f"expected a mapping of IPOPT option names to values, got {self.ipopt!r}")
         object.__setattr__(self, "ipopt", MappingProxyType(dict(self.ipopt)))
 
     def key(self) -> tuple:
@@ -222,6 +224,9 @@ class GraspNLP:
         lb, ub = [], []
         for face in faces:
             ex, ey = (h - inset for h in face.half_extents)
+            if min(ex, ey) < 0.0:
+                raise InputError("inset", f"{inset!r} m is more than face {face.name}'s half extents "
+                                          f"{face.half_extents} m: no palm centre fits")
             lb += [0.0, 0.0, 0.0, _SIGN_LOWER, -ex, -ey]
             ub += [0.0, 0.0, 0.0, np.inf, ex, ey]
         lb += [0.0] * self._n_closure
@@ -241,7 +246,10 @@ class GraspNLP:
             rest: Preferred posture (the regularization's target).
 
         Returns:
-            The solver's result, converged or not (never raises for a failed solve).
+            The solver's result, converged or not (a failed solve is a result, not an error).
+
+        Raises:
+            InputError: ``inset`` leaves no room for the palm centre on a face.
         """
         p = self.parameters(faces, mu, palm_radius, rest)
         lbg, ubg = self.bounds(faces, inset)

@@ -154,7 +154,7 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
     if not isinstance(description, str):
         raise bad("description", "must be a string")
     robot = data["robot"]
-    if not os.path.isabs(robot) and os.sep in robot:
+    if not os.path.isabs(robot) and (os.sep in robot or robot.endswith(".toml")):
         robot = str((path.parent / robot).resolve())  # a setup path relative to the problem file
     return GraspProblem(name=path.stem, description=description, robot=robot, box=box, mu=mu,
                         palm_radius=palm_radius, faces=faces, expect=dict(expect), path=path)

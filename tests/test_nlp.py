@@ -290,22 +290,14 @@ def test_non_numeric_option_raises_input_error(kwargs, field):
         NLPOptions(**kwargs)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: NLPOptions does dict(self.ipopt) unchecked, so a non-mapping ipopt "
-                                       "raises TypeError instead of InputError")
 def test_non_mapping_ipopt_options_raise_input_error():
     with pytest.raises(InputError, match=r"^ipopt: "):
         NLPOptions(ipopt=3)  # type: ignore[arg-type]
 
 
-@pytest.mark.xfail(strict=True, reason="bug: GraspNLP.solve with an inset larger than a face half extent passes "
-                                       "lbg > ubg to casadi, which raises a raw RuntimeError ('Ill-posed problem "
-                                       "detected'); the docstring promises it never raises for a failed solve")
-def test_inset_larger_than_the_face_is_not_a_casadi_error(robot, nlp, faces):
-    try:
-        solution = nlp.solve(faces, MU, A, 0.2, robot.rest, robot.rest)  # half extents are 0.15 m
-    except InputError:
-        return
-    assert not solution.converged
+def test_inset_larger_than_the_face_is_an_input_error(robot, nlp, faces):
+    with pytest.raises(InputError, match=r"^inset: 0.2 m is more than face \+y's half extents"):
+        nlp.solve(faces, MU, A, 0.2, robot.rest, robot.rest)  # half extents are 0.15 m
 
 
 def test_unknown_ipopt_option_is_a_solver_error_at_build(robot):

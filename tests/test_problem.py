@@ -141,9 +141,6 @@ def test_a_relative_robot_path_is_resolved_against_the_problem_file(tmp_path):
     assert Path(problem.robot) == (tmp_path / "sub" / "setups" / "two_arms.toml").resolve()
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a robot given as 'setup.toml' (no separator) is not resolved against "
-                                       "the problem file (problem.py only checks os.sep), while resolve_setup_file "
-                                       "treats any '.toml' string as a path, so it is read relative to the CWD")
 def test_a_bare_toml_robot_file_is_resolved_against_the_problem_file(tmp_path):
     path = write(tmp_path, BASE.replace('"baxter"', '"two_arms.toml"'))
     assert Path(load_problem(path).robot) == (tmp_path / "two_arms.toml").resolve()
