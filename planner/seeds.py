@@ -66,7 +66,8 @@ def _palm_jacobians(robot: RobotModel) -> FramePoseEvaluator:
 
 def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray, inset: float, *,
             max_iter: int = 30, tolerance: float = 1e-10, damping: float = 1e-3,
-            max_step_rad: float = 1.0, relax: bool = True) -> IKResult:
+            max_step_rad: float = 1.0, relax: bool = True,
+            offsets_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> IKResult:
     """Move both palms onto their faces, at the face centres if they can reach them.
 
     Args:
@@ -81,14 +82,17 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         max_step_rad: Largest norm of one step [rad].
         relax: Once the face centres prove out of reach, aim at the nearest point of
             the inset face rectangles instead (False: keep aiming at the centres).
+        offsets_m: Aim at these points instead of the face centres: per face, the
+            (x, y) offset [m] from the centre along the face frame's axes.
 
     Returns:
         The final joint vector and its errors.
     """
     evaluate = _palm_jacobians(robot)
     n = robot.nv
-    frames = [(f.T_world_face[:3, :3], f.T_world_face[:3, 3],
-               np.array(f.half_extents) - inset) for f in faces]
+    offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
+    frames = [(f.T_world_face[:3, :3], f.T_world_face[:3, 3], f.T_world_face[:3, :3] @ np.r_[offset, 0.0],
+               np.array(f.half_extents) - inset) for f, offset in zip(faces, offsets, strict=True)]
     theta = np.clip(np.asarray(theta_start, dtype=float).copy(), robot.lower, robot.upper)
     relaxed = False
 
@@ -97,10 +101,10 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         r = np.empty(12)
         J = np.empty((12, n))
         pos_err = nrm_err = 0.0
-        for k, (R, o, half) in enumerate(frames):
+        for k, (R, o, offset, half) in enumerate(frames):
             c, z, dc, dz = out[4 * k:4 * k + 4]
             c, z = c.ravel(), z.ravel()
-            target = o
+            target = o + offset
             if relaxed:  # the nearest point of the inset face rectangle
                 uv = np.clip((R.T @ (c - o))[:2], -np.maximum(half, 0.0), np.maximum(half, 0.0))
                 target = o + R[:, :2] @ uv

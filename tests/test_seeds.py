@@ -11,9 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from planner.box import Box
 from planner.problem import load_problem
 from planner.robot_model import load_robot
 from planner.seeds import IKResult, face_ik
+from planner.transforms import make_transform
 
 A = 0.06  # palm radius and inset [m] of the built-in Baxter problems
 
@@ -112,3 +114,17 @@ def test_deterministic_and_leaves_the_start_alone(robot):
         assert first.theta.tobytes() == second.theta.tobytes()  # bitwise
         assert (first.position_error_m, first.normal_error, first.iterations, first.converged, first.centred) == (
             second.position_error_m, second.normal_error, second.iterations, second.converged, second.centred)
+
+
+def test_offsets_move_the_targets_along_the_face_axes(robot):
+    """With in-face offsets the palm centres land on the shifted points (pinocchio re-measure, 1e-9 m)."""
+    box = Box((0.30, 0.40, 0.30), make_transform(None, (0.75, 0.0, 0.10)))
+    pair = (box.face("+y"), box.face("-y"))
+    offsets = ((0.03, -0.02), (-0.01, 0.04))
+    ik = face_ik(robot, pair, robot.rest, 0.06, max_iter=60, offsets_m=offsets)
+    assert ik.converged and ik.centred
+    poses = robot.palm_poses(ik.theta)
+    for arm, face, offset in zip(robot.arms, pair, offsets, strict=True):
+        T = face.T_world_face
+        expected = T[:3, 3] + T[:3, :3] @ np.r_[offset, 0.0]
+        np.testing.assert_allclose(poses[arm][:3, 3], expected, atol=1e-9, rtol=0)
