@@ -132,7 +132,7 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         r_new, J_new, p_new, n_new = residual(candidate)
         cost_new = float(r_new @ r_new)
         if cost_new < cost:
-            stalled = 0 if cost_new < 0.5 * cost else stalled + 1
+            stalled = 0 if cost_new < 0.9 * cost else stalled + 1  # progress of 10 % or more
             theta, r, J, pos_err, nrm_err, cost = candidate, r_new, J_new, p_new, n_new, cost_new
             lam = max(lam * 0.3, 1e-7)
         else:

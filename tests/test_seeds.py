@@ -120,7 +120,7 @@ def test_offsets_move_the_targets_along_the_face_axes(robot):
     """With in-face offsets the palm centres land on the shifted points (pinocchio re-measure, 1e-9 m)."""
     box = Box((0.30, 0.40, 0.30), make_transform(None, (0.75, 0.0, 0.10)))
     pair = (box.face("+y"), box.face("-y"))
-    offsets = ((0.03, -0.02), (-0.01, 0.04))
+    offsets = ((-0.02, 0.02), (-0.02, -0.02))  # reachable: the palms move towards the robot
     ik = face_ik(robot, pair, robot.rest, 0.06, max_iter=60, offsets_m=offsets)
     assert ik.converged and ik.centred
     poses = robot.palm_poses(ik.theta)
