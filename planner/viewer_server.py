@@ -48,7 +48,8 @@ raises instead of hanging the caller)."""
 
 AIM_SCRIPT = """<script>
 // palmgrasp: once the scene has loaded (its object count stable for 0.6 s), aim the orbit
-// controls at the palms and the box (meshcat 0.3.2 always targets the world origin).
+// controls at the palms, the box and the robot's base (meshcat 0.3.2 always targets the
+// world origin).
 (function () {
   let last = -1, stable = 0;
   const timer = setInterval(() => {
@@ -68,6 +69,7 @@ AIM_SCRIPT = """<script>
     const add = (n) => { if (n) { const e = n.object.matrixWorld.elements; pts.push([e[12], e[13], e[14]]); } };
     if (root.children.palms) Object.values(root.children.palms.children).forEach(add);
     add(root.children.box);
+    if (pts.length && root.children.robot) add(root.children.robot);  // its base: the world origin
     if (!pts.length) return;
     const c = [0, 1, 2].map((i) => pts.reduce((s, p) => s + p[i], 0) / pts.length);
     v.controls.target.set(c[0], c[1], c[2]);

@@ -565,7 +565,7 @@ def set_camera(vis: Any, position: object) -> None:
     camera.set_property("position", [float(p[0]), float(p[2]), float(-p[1])])
 
 
-def _auto_camera(vis: Any, points: np.ndarray) -> None:
+def _auto_camera(vis: Any, points: np.ndarray, distance_factor: float = 3.0) -> None:
     """Put the camera in front of (+x), beside and above the points' centre, far enough to
     see them all. Pages served by :class:`ViewerServer` or saved by :func:`save_html` then
     aim it at the palms and the box (``AIM_SCRIPT``); other meshcat pages look at the world
@@ -574,7 +574,7 @@ def _auto_camera(vis: Any, points: np.ndarray) -> None:
     centre = pts.mean(axis=0)
     radius = max(float(np.max(np.linalg.norm(pts - centre, axis=1))), 0.3)
     w = np.array([1.0, 0.5, 0.6])
-    set_camera(vis, centre + 3.0 * radius * w / np.linalg.norm(w))
+    set_camera(vis, centre + distance_factor * radius * w / np.linalg.norm(w))
 
 
 @dataclass(frozen=True)
@@ -723,7 +723,9 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
             top = plan.box.pose[:3, 3] + [0.0, 0.0, 0.5 * max(plan.box.size) + 0.15]
             draw_label(vis, "NOT A GRASP", top, detail=short_reason(failed), colour=RED)
         robot = draw_robot(vis, robot_model, theta, meshes=meshes) if theta is not None else None
-        _auto_camera(vis, np.array(pts))
+        if robot is not None:
+            pts.append(np.zeros(3))  # frame the robot's base too, not just the grasp
+        _auto_camera(vis, np.array(pts), 3.0 if robot is None else 2.3)
     except BaseException:
         if server is not None:
             server.stop()
