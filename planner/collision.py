@@ -6,7 +6,9 @@ Used by the verification post-step, on the robot's real collision geometry (pino
 - every robot geometry (arms, torso, base, ...) against the box, except the two palm
   disks, whose contact with their faces is the grasp itself;
 - every geometry of one arm (its palm disk included) against every geometry of the
-  other arm.
+  other arm;
+- every robot geometry, the palms included, against the obstacles: a table (the
+  half-space below its plane) and obstacle boxes.
 
 The palm disks are drawn at the plan's palm radius (the collision model's own disks
 have the setup's default radius), as ``coal.Cylinder`` whose contact face is the palm
@@ -24,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from .box import Box
+from .obstacles import Obstacles
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel
@@ -36,15 +39,17 @@ class CollisionReport:
     Attributes:
         box_contacts: Names of robot geometries that intersect the box.
         arm_contacts: Pairs of geometry names, one per arm, that intersect.
+        obstacle_contacts: Pairs (robot geometry, ``"table"`` or ``"obstacle <i>"``) that intersect.
     """
 
     box_contacts: tuple[str, ...]
     arm_contacts: tuple[tuple[str, str], ...]
+    obstacle_contacts: tuple[tuple[str, str], ...] = ()
 
     @property
     def collision_free(self) -> bool:
-        """No contact with the box and none between the arms."""
-        return not self.box_contacts and not self.arm_contacts
+        """No contact with the box, none between the arms, none with an obstacle or the table."""
+        return not self.box_contacts and not self.arm_contacts and not self.obstacle_contacts
 
 
 class CollisionChecker:
@@ -88,14 +93,16 @@ class CollisionChecker:
         return coal.collide(g1, tf1, g2, tf2, self._request, result) > 0
 
     def check(self, theta: np.ndarray, box: Box, palm_poses: dict[str, np.ndarray],
-              palm_radius: float) -> CollisionReport:
-        """Collisions of the posture ``theta`` with ``box`` and between the arms.
+              palm_radius: float, obstacles: Obstacles | None = None) -> CollisionReport:
+        """Collisions of the posture ``theta`` with ``box``, between the arms, and with obstacles.
 
         Args:
             theta: Joint vector of both arms.
             box: The object's bounding box.
             palm_poses: World pose of each palm at ``theta`` (from pinocchio).
             palm_radius: Palm radius [m] of the plan.
+            obstacles: A table (the half-space below it) and obstacle boxes, checked against
+                every robot geometry, the palms included.
         """
         robot = self.robot
         pin.updateGeometryPlacements(robot.model, self._data, self._geom_model, self._geom_data,
@@ -122,4 +129,16 @@ class CollisionChecker:
             for n2, g2, T2 in parts[second]
             if self._collide(g1, T1, g2, T2)
         )
-        return CollisionReport(box_contacts=box_contacts, arm_contacts=arm_contacts)
+        obstacle_contacts: list[tuple[str, str]] = []
+        if obstacles is not None:
+            shapes = [(f"obstacle {i}", coal.Box(*b.size), b.pose) for i, b in enumerate(obstacles.boxes)]
+            if obstacles.table_height_m is not None:  # the half-space z <= height
+                shapes.append(("table", coal.Halfspace(np.array([0.0, 0.0, 1.0]), obstacles.table_height_m),
+                               np.eye(4)))
+            robot_parts = [(objects[g].name, objects[g].geometry, placements[g]) for g in self._body]
+            robot_parts += [p for arm in robot.arms for p in parts[arm] if p[0] == f"{arm}_palm"]
+            robot_parts = list({p[0]: p for p in robot_parts}.values())
+            for label, shape, T in shapes:
+                obstacle_contacts += [(name, label) for name, g, Tg in robot_parts if self._collide(g, Tg, shape, T)]
+        return CollisionReport(box_contacts=box_contacts, arm_contacts=arm_contacts,
+                               obstacle_contacts=tuple(obstacle_contacts))

@@ -47,10 +47,14 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from .box import Face
+from .clearance import ClearanceOptions, clearance_expressions, clearance_layout
 from .exceptions import InputError, SolverError
 from .kinematics import frame_pose_expressions
+from .obstacles import Obstacles
+from .spheres import sphere_model
 from .validation import as_finite, as_positive
 
 if TYPE_CHECKING:
@@ -76,6 +80,9 @@ class NLPOptions:
         linear_solver: IPOPT linear solver; the casadi wheel has ``"mumps"`` and
             ``"spral"`` (HSL solvers are absent).
         ipopt: Further IPOPT options, passed as they are (e.g. ``{"print_level": 5}``).
+        clearance: Collision avoidance (:mod:`planner.clearance`): the arms' spheres keep
+            this clearance from the box, the obstacles, the table and each other. None
+            turns it off (the verification still checks collisions).
     """
 
     rim_points: int = 16
@@ -85,6 +92,7 @@ class NLPOptions:
     constr_viol_tol: float = 1e-9
     linear_solver: str = "mumps"
     ipopt: Mapping[str, object] = field(default_factory=dict)
+    clearance: ClearanceOptions | None = field(default_factory=ClearanceOptions)
 
     def __post_init__(self) -> None:
         if not isinstance(self.rim_points, int) or self.rim_points < 6:
@@ -101,11 +109,13 @@ class NLPOptions:
         if not isinstance(self.ipopt, Mapping):
             raise InputError("ipopt", f"expected a mapping of IPOPT option names to values, got {self.ipopt!r}")
         object.__setattr__(self, "ipopt", MappingProxyType(dict(self.ipopt)))
+        if self.clearance is not None and not isinstance(self.clearance, ClearanceOptions):
+            raise InputError("clearance", f"expected ClearanceOptions or None, got {self.clearance!r}")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built NLPs."""
         return (self.rim_points, self.regularization, self.max_iter, self.tol, self.constr_viol_tol,
-                self.linear_solver, tuple(sorted((k, repr(v)) for k, v in self.ipopt.items())))
+                self.linear_solver, tuple(sorted((k, repr(v)) for k, v in self.ipopt.items())), self.clearance)
 
 
 @dataclass(frozen=True)
@@ -121,6 +131,7 @@ class NLPSolution:
         iterations: IPOPT iterations.
         time_s: Wall time of the solve [s].
         max_violation: Largest constraint violation at the final point [m or rad].
+        clearance: How collision avoidance entered (set by the planner; ``""`` here).
     """
 
     theta: np.ndarray
@@ -130,6 +141,7 @@ class NLPSolution:
     iterations: int
     time_s: float
     max_violation: float
+    clearance: str = ""
 
 
 class GraspNLP:
@@ -138,10 +150,15 @@ class GraspNLP:
     Build it with :func:`grasp_nlp` (cached); call :meth:`solve` for each box.
     """
 
-    def __init__(self, robot: RobotModel, options: NLPOptions | None = None) -> None:
+    def __init__(self, robot: RobotModel, options: NLPOptions | None = None, *, table: bool = False,
+                 n_obstacles: int = 0) -> None:
         t0 = time.perf_counter()
         self.robot = robot
         self.options = options or NLPOptions()
+        self.table = bool(table)
+        self.n_obstacles = int(n_obstacles)
+        if self.options.clearance is None and (self.table or self.n_obstacles):
+            raise InputError("clearance", "obstacles and a table need collision avoidance (clearance is None)")
         K = self.options.rim_points
         n = robot.model.nv
         self.nv = n
@@ -154,7 +171,13 @@ class GraspNLP:
         rest = ca.SX.sym("rest", n)
         params = ca.vertcat(*face_p, mu, a, rest)
 
-        palms = frame_pose_expressions(robot.model, [robot.palm_frame_ids[arm] for arm in robot.arms], theta)
+        clearance = self.options.clearance
+        spheres = sphere_model(robot) if clearance is not None else None
+        sphere_joints = sorted({sp.joint for sp in spheres.spheres}) if spheres is not None else []
+        joint_frames = [robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT) for j in sphere_joints]
+        poses = frame_pose_expressions(robot.model, [robot.palm_frame_ids[arm] for arm in robot.arms] + joint_frames,
+                                       theta)
+        palms, joint_poses = poses[:2], dict(zip(sphere_joints, poses[2:], strict=True))
         contact, closure = [], []
         for T, fp in zip(palms, face_p, strict=True):
             F = ca.reshape(fp[:9], 3, 3)
@@ -183,10 +206,28 @@ class GraspNLP:
                 perp = ca.sqrt(ca.sumsqr(dv - dn * n_i) + _PERP_EPS_M**2)
                 closure.append((mu * dn - perp) * inv_sq)
         closure_expr = ca.vertcat(*closure)
-        g = ca.vertcat(*contact, closure_expr - s)
+        self._closure = ca.Function("rim_margins", [theta, params], [closure_expr])
+        rows = [*contact, closure_expr - s]
+        self.clearance_names: tuple[str, ...] = ()
+        if clearance is not None:
+            box_p = ca.SX.sym("box", 15)  # B (column-major, 9), centre (3), half sizes (3)
+            table_p = ca.SX.sym("table_height") if self.table else None
+            obstacle_p = [ca.SX.sym(f"obstacle_{k}", 15) for k in range(self.n_obstacles)]
+
+            def box_of(v: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+                return ca.reshape(v[:9], 3, 3), v[9:12], v[12:15]
+
+            layout = clearance_layout(robot, spheres, clearance)
+            named = clearance_expressions(spheres, layout, joint_poses, palms, box_of(box_p), table_p,
+                                          [box_of(v) for v in obstacle_p], a, robot.setup.palm_thickness_m,
+                                          clearance)
+            self.clearance_names = tuple(name for name, _ in named)
+            rows += [expr for _, expr in named]
+            params = ca.vertcat(params, box_p, *([table_p] if table_p is not None else []), *obstacle_p)
+            self._clearance = ca.Function("clearances", [theta, params], [ca.vertcat(*(e for _, e in named))])
+        g = ca.vertcat(*rows)
         objective = -s / a + self.options.regularization * ca.sumsqr(theta - rest) / n
 
-        self._closure = ca.Function("rim_margins", [theta, params], [closure_expr])
         ipopt = {
             "print_level": 0,
             "sb": "yes",
@@ -197,15 +238,28 @@ class GraspNLP:
             "linear_solver": self.options.linear_solver,
         }
         ipopt.update(self.options.ipopt)
+        solver_options: dict = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
+        x = ca.vertcat(theta, s)
+        if self.clearance_names:
+            # The clearance rows are aggregates over hundreds of sphere terms: their second
+            # derivatives would dominate the cost of a solve (measured: 2.7 ms of each Hessian
+            # evaluation on Baxter) while they are inactive at most solutions. IPOPT gets the
+            # Lagrangian Hessian without them: exact wherever their multipliers are 0, a
+            # Gauss-Newton-like approximation where one is active.
+            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+            n_grasp = len(contact) + len(closure)
+            lagrangian = lam_f * objective + ca.dot(lam_g[:n_grasp], g[:n_grasp])
+            hessian = ca.triu(ca.hessian(lagrangian, x)[0])
+            solver_options["hess_lag"] = ca.Function("nlp_hess_l", [x, params, lam_f, lam_g], [hessian],
+                                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
         try:
-            self._solver = ca.nlpsol(
-                "grasp", "ipopt", {"x": ca.vertcat(theta, s), "p": params, "f": objective, "g": g},
-                {"print_time": False, "error_on_fail": False, "ipopt": ipopt},
-            )
+            self._solver = ca.nlpsol("grasp", "ipopt", {"x": x, "p": params, "f": objective, "g": g},
+                                     solver_options)
         except RuntimeError as e:
             raise SolverError(f"could not build the IPOPT solver: {e}") from e
         self._n_contact = len(contact)
         self._n_closure = len(closure)
+        self._n_clearance = len(self.clearance_names)
         self.lbx = np.r_[robot.lower, -np.inf]
         self.ubx = np.r_[robot.upper, np.inf]
         self.build_time_s = time.perf_counter() - t0
@@ -219,6 +273,41 @@ class GraspNLP:
             face_values += [T[:3, :3].reshape(-1, order="F"), T[:3, 3]]
         return np.concatenate([*face_values, [mu, palm_radius], rest])
 
+    def environment_parameters(self, faces: tuple[Face, Face], obstacles: Obstacles | None) -> np.ndarray:
+        """Parameters of the collision-avoidance rows: the object box (rebuilt from the first
+        face: its frame, centre and half sizes), the table height and the obstacle boxes."""
+        if self.options.clearance is None:
+            return np.zeros(0)
+        obstacles = obstacles or Obstacles()
+        if (obstacles.table_height_m is not None) != self.table or len(obstacles.boxes) != self.n_obstacles:
+            raise InputError("obstacles", f"this NLP was built for table={self.table} and {self.n_obstacles} "
+                                          "obstacle boxes; use grasp_nlp(robot, options, obstacles)")
+        face = faces[0]
+        T = face.T_world_face
+        half = np.r_[face.half_extents, 0.5 * face.width]
+        values = [T[:3, :3].reshape(-1, order="F"), T[:3, 3] + half[2] * T[:3, 2], half]
+        if self.table:
+            values.append([obstacles.table_height_m])
+        for box in obstacles.boxes:
+            values += [box.pose[:3, :3].reshape(-1, order="F"), box.pose[:3, 3], box.half_size]
+        return np.concatenate(values)
+
+    def clearances(self, theta: np.ndarray, faces: tuple[Face, Face], mu: float, palm_radius: float,
+                   rest: np.ndarray, obstacles: Obstacles | None = None) -> dict[str, float]:
+        """Values of the clearance rows (:attr:`clearance_names`) at ``theta`` [m]."""
+        if not self.clearance_names:
+            return {}
+        p = np.r_[self.parameters(faces, mu, palm_radius, rest), self.environment_parameters(faces, obstacles)]
+        values = np.asarray(self._clearance(theta, p)).ravel()
+        return dict(zip(self.clearance_names, (float(v) for v in values), strict=True))
+
+    def clearance_satisfied(self, theta: np.ndarray, faces: tuple[Face, Face], mu: float, palm_radius: float,
+                            rest: np.ndarray, obstacles: Obstacles | None = None) -> bool:
+        """Every clearance row holds at ``theta`` (to 1e-9 m)."""
+        required = self.options.clearance.clearance_m if self.options.clearance is not None else 0.0
+        return all(v >= required - 1e-9 for v in self.clearances(theta, faces, mu, palm_radius, rest,
+                                                                   obstacles).values())
+
     def bounds(self, faces: tuple[Face, Face], inset: float) -> tuple[np.ndarray, np.ndarray]:
         """Constraint bounds ``(lbg, ubg)``; the face extents minus ``inset`` bound the centres."""
         lb, ub = [], []
@@ -231,10 +320,13 @@ class GraspNLP:
             ub += [0.0, 0.0, 0.0, np.inf, ex, ey]
         lb += [0.0] * self._n_closure
         ub += [np.inf] * self._n_closure
+        if self._n_clearance:
+            lb += [self.options.clearance.clearance_m] * self._n_clearance
+            ub += [np.inf] * self._n_clearance
         return np.asarray(lb), np.asarray(ub)
 
     def solve(self, faces: tuple[Face, Face], mu: float, palm_radius: float, inset: float,
-              theta0: np.ndarray, rest: np.ndarray) -> NLPSolution:
+              theta0: np.ndarray, rest: np.ndarray, obstacles: Obstacles | None = None) -> NLPSolution:
         """Maximize the closure margin with the palms on ``faces``, starting from ``theta0``.
 
         Args:
@@ -244,6 +336,7 @@ class GraspNLP:
             inset: Distance [m] the palm centre keeps from the face edges.
             theta0: Initial joint vector (clipped into the joint limits).
             rest: Preferred posture (the regularization's target).
+            obstacles: The table and obstacle boxes, matching the NLP's structure.
 
         Returns:
             The solver's result, converged or not (a failed solve is a result, not an error).
@@ -251,10 +344,11 @@ class GraspNLP:
         Raises:
             InputError: ``inset`` leaves no room for the palm centre on a face.
         """
-        p = self.parameters(faces, mu, palm_radius, rest)
+        base = self.parameters(faces, mu, palm_radius, rest)
+        p = np.r_[base, self.environment_parameters(faces, obstacles)]
         lbg, ubg = self.bounds(faces, inset)
         theta0 = np.clip(np.asarray(theta0, dtype=float), self.robot.lower, self.robot.upper)
-        s0 = float(np.min(np.asarray(self._closure(theta0, p)).ravel()))
+        s0 = float(np.min(np.asarray(self._closure(theta0, base)).ravel()))
         x0 = np.r_[theta0, s0]
         t0 = time.perf_counter()
         result = self._solver(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=lbg, ubg=ubg)
@@ -278,16 +372,20 @@ class GraspNLP:
 _CACHE: dict[tuple, GraspNLP] = {}
 
 
-def grasp_nlp(robot: RobotModel, options: NLPOptions | None = None) -> GraspNLP:
-    """The :class:`GraspNLP` for ``robot`` and ``options``, built on first use and cached.
+def grasp_nlp(robot: RobotModel, options: NLPOptions | None = None, obstacles: Obstacles | None = None) -> GraspNLP:
+    """The :class:`GraspNLP` for ``robot``, ``options`` and the *shape* of ``obstacles``, built once and cached.
 
-    The cache key holds the robot model object itself (models from
-    :func:`planner.robot_model.load_robot` are cached per process too).
+    The structure depends on whether there is a table and how many obstacle boxes there
+    are, not on where they are (those are parameters). The cache key holds the robot
+    model object itself (models from :func:`planner.robot_model.load_robot` are cached
+    per process too).
     """
     options = options or NLPOptions()
-    key = (id(robot), options.key())
+    obstacles = obstacles or Obstacles()
+    table, n_obstacles = obstacles.table_height_m is not None, len(obstacles.boxes)
+    key = (id(robot), options.key(), table, n_obstacles)
     nlp = _CACHE.get(key)
     if nlp is None or nlp.robot is not robot:
-        nlp = GraspNLP(robot, options)
+        nlp = GraspNLP(robot, options, table=table, n_obstacles=n_obstacles)
         _CACHE[key] = nlp
     return nlp

@@ -25,6 +25,7 @@ A plan that failed still carries what the solver reached and says why it failed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -39,7 +40,8 @@ from .box import FACE_NAMES, FACE_PAIRS, Box, Face
 from .collision import CollisionChecker
 from .exceptions import InputError, SolverError, VerificationError
 from .margin import required_friction
-from .nlp import NLPOptions, grasp_nlp
+from .nlp import GraspNLP, NLPOptions, NLPSolution, grasp_nlp
+from .obstacles import Obstacles
 from .robot_model import RobotModel, load_robot
 from .seeds import face_ik
 from .validation import as_finite, as_positive
@@ -80,6 +82,9 @@ class SolverReport:
         seed: Which starting point it came from (``"start"``, ``"ik"`` or ``"rest"``).
         margin_lower_bound: The NLP's margin variable [m] (a lower bound, polygon rim).
         max_violation: Largest constraint violation at the solver's point [m or rad].
+        clearance: Collision avoidance of this solve: ``"off"``, ``"inactive"`` (the optimum
+            without it already keeps every clearance), ``"enforced"`` (solved with the
+            clearance rows) or ``"not reached (relaxation failed)"``.
         total_iterations: IPOPT iterations over every solve of the plan.
         total_solves: Number of NLP solves of the plan.
     """
@@ -91,6 +96,7 @@ class SolverReport:
     seed: str
     margin_lower_bound: float
     max_violation: float
+    clearance: str
     total_iterations: int
     total_solves: int
 
@@ -148,6 +154,7 @@ class GraspPlan:
         box: The object's bounding box.
         mu: Friction coefficient.
         palm_radius: Palm radius [m].
+        obstacles: The table and obstacle boxes the arms had to avoid.
         faces: Face of each arm (``{"left": "+y", "right": "-y"}``); empty if nothing was solved.
         margin: Exact closure margin [m] of the verified palm poses (> 0 for a grasp);
             None if nothing was solved.
@@ -171,6 +178,7 @@ class GraspPlan:
     box: Box
     mu: float
     palm_radius: float
+    obstacles: Obstacles
     faces: dict[str, str]
     margin: float | None
     margin_bound: float | None
@@ -248,6 +256,7 @@ class GraspPlan:
             "box": self.box.to_dict(),
             "mu": self.mu,
             "palm_radius": self.palm_radius,
+            "obstacles": self.obstacles.to_dict(),
             "faces": dict(self.faces),
             "margin": _plain(self.margin),
             "margin_bound": _plain(self.margin_bound),
@@ -297,7 +306,7 @@ def reach_sphere(robot: RobotModel, arm: str) -> tuple[np.ndarray, float]:
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
                palm_radius: float = 0.06, *, faces: Sequence[str] | Mapping[str, str] | None = None,
                q_start: Mapping[str, Any] | None = None, face_inset_m: float | None = None,
-               options: PlannerOptions | None = None) -> GraspPlan:
+               obstacles: Obstacles | None = None, options: PlannerOptions | None = None) -> GraspPlan:
     """Find joint targets for both arms that hold ``box`` between the palms in an FCGC.
 
     The robot's NLP and collision checker are built on the first call and reused (see
@@ -314,7 +323,9 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
         q_start: Optional starting posture ``{arm: joint vector}``, tried first.
         face_inset_m: Distance [m] the palm centre keeps from the face edges; default
             the palm radius, i.e. the whole palm disk rests on the face.
-        options: Planner options (defaults: :class:`PlannerOptions`).
+        obstacles: A support table and obstacle boxes the arms must avoid.
+        options: Planner options (defaults: :class:`PlannerOptions`; collision avoidance
+            is on: see :class:`planner.clearance.ClearanceOptions`).
 
     Returns:
         The plan; check ``plan.success`` (or call ``plan.raise_for_failure()``).
@@ -327,7 +338,7 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
     """
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
     return grasp_planner(model, options).plan(box, mu, palm_radius, faces=faces, q_start=q_start,
-                                              face_inset_m=face_inset_m)
+                                              face_inset_m=face_inset_m, obstacles=obstacles)
 
 
 _PLANNERS: dict[tuple, GraspPlanner] = {}
@@ -356,12 +367,13 @@ class GraspPlanner:
         self.robot = robot
         self.options = options or PlannerOptions()
         self.nlp = grasp_nlp(robot, self.options.nlp)
+        self.free_nlp = grasp_nlp(robot, dataclasses.replace(self.options.nlp, clearance=None))
         self.collisions = CollisionChecker(robot, robot.setup.palm_thickness_m)
         self.reach = {arm: reach_sphere(robot, arm) for arm in robot.arms}
 
     def plan(self, box: Box, mu: float = 0.5, palm_radius: float = 0.06, *,
              faces: Sequence[str] | Mapping[str, str] | None = None, q_start: Mapping[str, Any] | None = None,
-             face_inset_m: float | None = None) -> GraspPlan:
+             face_inset_m: float | None = None, obstacles: Obstacles | None = None) -> GraspPlan:
         """Plan a grasp of ``box``; the arguments are those of :func:`plan_grasp`."""
         if not isinstance(box, Box):
             raise InputError("box", f"expected a planner.Box, got {type(box).__name__}")
@@ -372,7 +384,9 @@ class GraspPlanner:
             raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
         forced = _forced_faces(faces, self.robot.arms)
         theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
-        return self._search(box, mu, palm_radius, inset, forced, theta_start)
+        if obstacles is not None and not isinstance(obstacles, Obstacles):
+            raise InputError("obstacles", f"expected planner.Obstacles or None, got {type(obstacles).__name__}")
+        return self._search(box, mu, palm_radius, inset, forced, theta_start, obstacles or Obstacles())
 
     def candidates(self, box: Box, mu: float, a: float, inset: float,
                    forced: dict[str, str] | None) -> tuple[list[Candidate], list[Candidate]]:
@@ -425,9 +439,11 @@ class GraspPlanner:
         return ""
 
     def _search(self, box: Box, mu: float, a: float, inset: float, forced: dict[str, str] | None,
-                theta_start: np.ndarray | None) -> GraspPlan:
+                theta_start: np.ndarray | None, obstacles: Obstacles) -> GraspPlan:
         t0 = time.perf_counter()
         robot, opts = self.robot, self.options
+        nlp = self.nlp if not (obstacles.boxes or obstacles.table_height_m is not None) else grasp_nlp(
+            robot, opts.nlp, obstacles)  # one NLP per obstacle layout, built once
         to_solve, skipped = self.candidates(box, mu, a, inset, forced)
         done: list[Candidate] = []
         best: _Attempt | None = None          # best verified attempt
@@ -443,11 +459,11 @@ class GraspPlanner:
             face_pair = (faces[robot.arms[0]], faces[robot.arms[1]])
             attempts = []
             for seed_name, seed in self._seeds(face_pair, inset, theta_start):
-                solution = self.nlp.solve(face_pair, mu, a, inset, seed, robot.rest)
-                solves += 1
-                iterations += solution.iterations
+                solution, n_solves, n_iterations = self._solve(nlp, face_pair, mu, a, inset, seed, obstacles)
+                solves += n_solves
+                iterations += n_iterations
                 report = verify_grasp(robot, solution.theta, box, faces, mu, a, inset, solution.status,
-                                      solution.converged, self.collisions, opts.tolerances)
+                                      solution.converged, self.collisions, opts.tolerances, obstacles)
                 attempt = _Attempt(candidate, seed_name, solution, report)
                 attempts.append(attempt)
                 if report.passed:
@@ -477,8 +493,30 @@ class GraspPlanner:
                 f"{_faces_label(c.faces)}: {c.reason}" for c in candidates if c.outcome == "failed")
             if skipped:
                 reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
-        return self._assemble(box, mu, a, chosen, best is not None, reason, candidates, solves, iterations,
-                              time.perf_counter() - t0)
+        return self._assemble(box, mu, a, obstacles, chosen, best is not None, reason, candidates, solves,
+                              iterations, time.perf_counter() - t0)
+
+    def _solve(self, nlp: GraspNLP, face_pair: tuple[Face, Face], mu: float, a: float, inset: float,
+               seed: np.ndarray, obstacles: Obstacles) -> tuple[NLPSolution, int, int]:
+        """Solve with collision avoidance, lazily: returns (solution, solves, iterations).
+
+        The NLP without the clearance rows is solved first. If its optimum keeps every
+        clearance, it is feasible for the full NLP, whose feasible set is a subset, and so
+        optimal for it too: no second solve. Otherwise the full NLP is solved from it. A
+        relaxation that did not converge is returned as it is (the full NLP, with fewer
+        feasible points, starts from the same seed).
+        """
+        robot = self.robot
+        if nlp.options.clearance is None:
+            solution = nlp.solve(face_pair, mu, a, inset, seed, robot.rest, obstacles)
+            return _with_clearance(solution, "off"), 1, solution.iterations
+        relaxed = self.free_nlp.solve(face_pair, mu, a, inset, seed, robot.rest)
+        if not relaxed.converged:
+            return _with_clearance(relaxed, "not reached (relaxation failed)"), 1, relaxed.iterations
+        if nlp.clearance_satisfied(relaxed.theta, face_pair, mu, a, robot.rest, obstacles):
+            return _with_clearance(relaxed, "inactive"), 1, relaxed.iterations
+        full = nlp.solve(face_pair, mu, a, inset, relaxed.theta, robot.rest, obstacles)
+        return _with_clearance(full, "enforced"), 2, relaxed.iterations + full.iterations
 
     def _seeds(self, face_pair: tuple[Face, Face], inset: float, theta_start: np.ndarray | None):
         """Deterministic starting points: the user's, the face IK's, the rest posture."""
@@ -490,14 +528,15 @@ class GraspPlanner:
         yield "ik", ik.theta
         yield "rest", robot.rest
 
-    def _assemble(self, box: Box, mu: float, a: float, attempt: _Attempt | None, success: bool, reason: str,
+    def _assemble(self, box: Box, mu: float, a: float, obstacles: Obstacles, attempt: _Attempt | None,
+                  success: bool, reason: str,
                   candidates: tuple[Candidate, ...], solves: int, iterations: int, elapsed: float) -> GraspPlan:
         robot = self.robot
         mounts = {arm: PalmMountInfo(robot.palm_parent_frames[arm], robot.T_parent_palm[arm].copy())
                   for arm in robot.arms}
         names = dof_names(robot)
         arm_joints = {arm: tuple(names[i] for i in robot.arm_joint_indices[arm]) for arm in robot.arms}
-        common = dict(robot=robot.setup.name, box=box, mu=mu, palm_radius=a, palm_mounts=mounts,
+        common = dict(robot=robot.setup.name, box=box, mu=mu, palm_radius=a, obstacles=obstacles, palm_mounts=mounts,
                       arm_joints=arm_joints, candidates=candidates, time_s=elapsed)
         if attempt is None:
             return GraspPlan(success=False, reason=reason, faces={}, margin=None, margin_bound=None,
@@ -508,7 +547,8 @@ class GraspPlanner:
         first, second = robot.arms
         solver = SolverReport(status=sol.status, converged=sol.converged, iterations=sol.iterations,
                               time_s=sol.time_s, seed=attempt.seed, margin_lower_bound=sol.margin_lower_bound,
-                              max_violation=sol.max_violation, total_iterations=iterations, total_solves=solves)
+                              max_violation=sol.max_violation, clearance=sol.clearance,
+                              total_iterations=iterations, total_solves=solves)
         return GraspPlan(
             success=success, reason=reason, faces=dict(attempt.candidate.faces), margin=report.margin,
             margin_bound=attempt.candidate.bound_m,
@@ -537,6 +577,10 @@ class _Attempt:
         return "converged but failed verification: " + ", ".join(
             f"{c.name} ({c.detail}: {c.value if isinstance(c.value, str) else f'{c.value:.3g}'})"
             for c in failed)
+
+
+def _with_clearance(solution: NLPSolution, clearance: str) -> NLPSolution:
+    return dataclasses.replace(solution, clearance=clearance)
 
 
 def _forced_faces(faces: Sequence[str] | Mapping[str, str] | None, arms: tuple[str, str]) -> dict[str, str] | None:

@@ -14,7 +14,8 @@ numeric forward kinematics (not the NLP's CasADi expressions):
   (:func:`planner.paper3d.check_fcgc`);
 - ``collision_box`` and ``collision_arms``: the robot's collision geometry is clear of
   the box (palms excepted: their contact is the grasp) and the arms of each other
-  (:mod:`planner.collision`).
+  (:mod:`planner.collision`); ``collision_obstacles`` (when there are obstacles): clear
+  of the table and the obstacle boxes. These use the real meshes, not the NLP's spheres.
 
 A plan is a grasp only if every check passes.
 """
@@ -30,6 +31,7 @@ import numpy as np
 from .box import Box, Face
 from .collision import CollisionChecker
 from .margin import closure_margin_details
+from .obstacles import Obstacles
 from .paper3d import check_fcgc
 
 if TYPE_CHECKING:
@@ -116,7 +118,8 @@ class VerificationReport:
 
 def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str, Face], mu: float,
                  palm_radius: float, inset: float, solver_status: str, solver_converged: bool,
-                 collisions: CollisionChecker, tolerances: Tolerances | None = None) -> VerificationReport:
+                 collisions: CollisionChecker, tolerances: Tolerances | None = None,
+                 obstacles: Obstacles | None = None) -> VerificationReport:
     """Verify the posture ``theta`` as a grasp of ``box`` with the palms on ``faces``.
 
     Args:
@@ -131,6 +134,8 @@ def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str
         solver_converged: Whether that status counts as converged.
         collisions: The collision checker of ``robot``.
         tolerances: Check tolerances (defaults: :class:`Tolerances`).
+        obstacles: A table and obstacle boxes the robot must not touch (adds the
+            ``collision_obstacles`` check).
     """
     tol = tolerances or Tolerances()
     theta = np.asarray(theta, dtype=float)
@@ -168,12 +173,16 @@ def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str
     checks.append(Check("paper_algorithm", "FCGC" if paper.is_fcgc else f"not FCGC (step {paper.failed_step})",
                         None, bool(paper.is_fcgc), "the paper's corrected 3-D algorithm (section 5.2.3)"))
 
-    report = collisions.check(theta, box, poses, palm_radius)
+    report = collisions.check(theta, box, poses, palm_radius, obstacles)
     checks.append(Check("collision_box", float(len(report.box_contacts)), 0.0, not report.box_contacts,
                         "robot geometries intersecting the box: " + (", ".join(report.box_contacts) or "none")))
     checks.append(Check("collision_arms", float(len(report.arm_contacts)), 0.0, not report.arm_contacts,
                         "geometry pairs of the two arms that intersect: "
                         + (", ".join(f"{a}/{b}" for a, b in report.arm_contacts) or "none")))
+    if obstacles is not None and (obstacles.boxes or obstacles.table_height_m is not None):
+        checks.append(Check("collision_obstacles", float(len(report.obstacle_contacts)), 0.0,
+                            not report.obstacle_contacts, "robot geometries touching the table or an obstacle: "
+                            + (", ".join(f"{a}/{b}" for a, b in report.obstacle_contacts) or "none")))
 
     return VerificationReport(
         checks=tuple(checks),

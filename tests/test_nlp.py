@@ -36,9 +36,12 @@ def robot():
     return load_robot("baxter")
 
 
+GRASP_ONLY = NLPOptions(clearance=None)  # these tests are about the grasp rows; tests/test_clearance.py covers the rest
+
+
 @pytest.fixture(scope="module")
 def nlp(robot):
-    return grasp_nlp(robot)
+    return grasp_nlp(robot, GRASP_ONLY)
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +173,7 @@ def test_constraint_values_and_jacobian(robot, nlp, faces, solved):
 
 @pytest.mark.parametrize("w", [0.0, 0.05])
 def test_objective_gradient(robot, faces, w):
-    nlp = grasp_nlp(robot, NLPOptions(regularization=w))
+    nlp = grasp_nlp(robot, NLPOptions(regularization=w, clearance=None))
     rng = np.random.default_rng(22)
     rest = rng.uniform(robot.lower, robot.upper)
     p = GraspNLP.parameters(faces, MU, A, rest)
@@ -230,7 +233,7 @@ def test_another_box_reuses_the_same_nlp(robot, nlp, carton):
     pose[:3, 3] += [-0.05, 0.02, 0.08]
     box = Box(size=(0.28, 0.34, 0.26), pose=pose)
     faces = (box.face("+y"), box.face("-y"))
-    assert grasp_nlp(robot) is nlp
+    assert grasp_nlp(robot, GRASP_ONLY) is nlp
     seed = face_ik(robot, faces, robot.rest, A)
     check_solution(robot, nlp, faces, nlp.solve(faces, MU, A, A, seed.theta, robot.rest), A)
 
@@ -318,10 +321,11 @@ def test_options_are_frozen_and_keyed():
 
 
 def test_grasp_nlp_is_cached_per_robot_and_options(robot, nlp):
-    assert grasp_nlp(robot) is nlp
-    assert grasp_nlp(robot, NLPOptions()) is nlp
-    other = grasp_nlp(robot, NLPOptions(rim_points=8))
+    assert grasp_nlp(robot, GRASP_ONLY) is nlp
+    assert grasp_nlp(robot, NLPOptions(clearance=None)) is nlp
+    other = grasp_nlp(robot, NLPOptions(rim_points=8, clearance=None))
     assert other is not nlp and other.options.rim_points == 8
-    assert grasp_nlp(robot, NLPOptions(rim_points=8)) is other
+    assert grasp_nlp(robot, NLPOptions(rim_points=8, clearance=None)) is other
+    assert grasp_nlp(robot) is not nlp and grasp_nlp(robot) is grasp_nlp(robot, NLPOptions())
     assert other._n_closure == 16 and nlp._n_closure == 32
     assert nlp.build_time_s < 2.0  # the one-time build target [s]
