@@ -1,0 +1,353 @@
+"""The benchmark run: every method side by side, on the same problems, in one process.
+
+For each robot setup: the suite (:mod:`planner.benchmarks.suite`, or the stored subset
+in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), then
+
+1. ``planner``: :func:`planner.plan_grasp` with its defaults, timed after the one-time
+   build (the planner is built and warmed up on the first problem before timing);
+2. ``antipodal``: :func:`planner.baselines.antipodal_grasp`, interleaved with 1 so load
+   changes hit both alike;
+3. ``sampling_<X>x``: :func:`planner.baselines.sampling_grasp` with a time budget of X
+   times the planner's median time on this setup's problems, for each X of ``budgets``.
+
+Every success a method claims is re-verified by the independent audit
+(:mod:`planner.benchmarks.audit`); one that fails it is a false success. Run it as
+``palmgrasp bench`` (:mod:`planner.commands.bench`) or ``python -m planner.benchmarks.runner``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import statistics
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .audit import Auditor, joint_targets_of
+from .progress import Progress
+from .reference import Reference, ReferenceParams, planner_sources, references
+from .suite import BenchProblem, SuiteParams, generate_suite, load_subset
+
+DEFAULT_PROBLEMS = {"baxter": 300}
+"""Suite size per robot in full mode (others: ``DEFAULT_OTHER``)."""
+DEFAULT_OTHER = 200
+QUICK_REFERENCE = ReferenceParams(starts=0)
+"""Quick mode's cheap reference: the planner's defaults per forced face assignment."""
+
+TARGETS = {"success_rate": 0.99, "margin_ratio_median": 0.99, "time_median_s": 0.020, "false_successes": 0}
+"""Issue 6's targets for the planner (judged on Baxter; reported for every setup)."""
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What to run.
+
+    Attributes:
+        robots: Robot setup names.
+        problems: Problems per robot (None: the full-mode defaults, or the stored subset
+            in quick mode).
+        seed: Suite seed.
+        budgets: Time budgets of the sampling baseline, as multiples of the planner's
+            median time.
+        quick: Stored subset and cheap reference unless ``problems``/``reference`` say otherwise.
+        reference: Reference effort (None: :class:`ReferenceParams` defaults, or
+            :data:`QUICK_REFERENCE` in quick mode).
+        out: Output folder (JSON, markdown, PNGs, reference caches).
+        figures: Optional extra folder for the two PNGs (the README's).
+        progress: Draw progress bars on stderr.
+        suite: The suite's distribution.
+    """
+
+    robots: tuple[str, ...]
+    problems: int | None = None
+    seed: int = 0
+    budgets: tuple[float, ...] = (10.0, 100.0)
+    quick: bool = False
+    reference: ReferenceParams | None = None
+    out: Path = Path("bench-out")
+    figures: Path | None = None
+    progress: bool = True
+    suite: SuiteParams = field(default_factory=SuiteParams)
+
+    def reference_params(self) -> ReferenceParams:
+        """The reference effort in effect."""
+        if self.reference is not None:
+            return self.reference
+        return QUICK_REFERENCE if self.quick else ReferenceParams()
+
+
+def problems_for(config: BenchConfig, robot: str) -> list[BenchProblem]:
+    """The problems of ``robot`` for ``config``."""
+    if config.problems is None and config.quick:
+        return load_subset(robot)
+    n = config.problems if config.problems is not None else DEFAULT_PROBLEMS.get(robot, DEFAULT_OTHER)
+    return generate_suite(robot, n, config.seed, config.suite)
+
+
+def method_names(budgets: tuple[float, ...]) -> list[str]:
+    """Method labels in report order."""
+    return ["planner", "antipodal"] + [f"sampling_{_label(b)}x" for b in budgets]
+
+
+def run_bench(config: BenchConfig) -> dict:
+    """Run the benchmark; write ``bench.json``, ``bench.md`` and the PNGs to ``config.out``.
+
+    Returns:
+        The report (the content of ``bench.json``).
+    """
+    from ..baselines import antipodal_grasp, sampling_grasp
+    from ..plan import grasp_planner, plan_grasp
+    from ..robot_model import load_robot
+
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ref_params = config.reference_params()
+    t_start = time.perf_counter()
+    records: list[dict] = []
+    setups: dict[str, dict] = {}
+    with Progress(enabled=config.progress) as bar:
+        for robot_name in config.robots:
+            problems = problems_for(config, robot_name)
+            robot = load_robot(robot_name)
+            t0 = time.perf_counter()
+            grasp_planner(robot)  # the one-time build (or a cache hit if this process built it already)
+            build_s = time.perf_counter() - t0
+            refs = references(problems, robot_name, config.seed, config.suite.key(), ref_params, out, bar.update)
+            auditor = Auditor(robot.setup)
+            if problems:  # warm-up, untimed
+                plan_grasp(problems[0].box, robot, problems[0].mu, problems[0].palm_radius)
+            rows: dict[str, dict[str, dict]] = {p.id: {} for p in problems}
+            for i, p in enumerate(problems):
+                t0 = time.perf_counter()
+                plan = plan_grasp(p.box, robot, p.mu, p.palm_radius)
+                elapsed = time.perf_counter() - t0
+                rows[p.id]["planner"] = _record(auditor, p, plan.success, plan.margin, plan.faces,
+                                                plan.joint_targets, elapsed, plan.palm_mounts,
+                                                {"reason": plan.reason,
+                                                 "solves": plan.solver.total_solves if plan.solver else 0,
+                                                 "candidates": [c.to_dict() for c in plan.candidates]})
+                base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
+                rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
+                bar.update(i + 1, len(problems), f"planner+antipodal {robot_name}")
+            planner_median = statistics.median(r["planner"]["time_s"] for r in rows.values()) if rows else 0.0
+            budgets_s = {}
+            for k, factor in enumerate(config.budgets):
+                name = f"sampling_{_label(factor)}x"
+                budgets_s[name] = factor * planner_median
+                for i, p in enumerate(problems):
+                    index = int(p.id.rsplit("-", 1)[1])
+                    seed = int(np.random.SeedSequence((config.seed, index, k)).generate_state(1)[0])
+                    base = sampling_grasp(p.box, robot, p.mu, p.palm_radius, budget_s=max(budgets_s[name], 1e-4),
+                                          seed=seed)
+                    rows[p.id][name] = _baseline_record(auditor, robot, p, base)
+                    bar.update(i + 1, len(problems), f"{name} {robot_name}")
+            for p in problems:
+                ref = refs[p.id]
+                for method, row in rows[p.id].items():
+                    records.append({"problem": p.id, "robot": robot_name, "method": method,
+                                    "reference_feasible": ref.feasible, "reference_margin": ref.margin, **row})
+            setups[robot_name] = summarize_setup(robot_name, problems, refs, rows, method_names(config.budgets))
+            setups[robot_name].update(build_s=build_s, planner_median_time_s=planner_median,
+                                      sampling_budgets_s=budgets_s)
+    report = {
+        "config": {"robots": list(config.robots), "problems": config.problems, "seed": config.seed,
+                   "budgets": list(config.budgets), "quick": config.quick, "reference": asdict(ref_params),
+                   "suite": asdict(config.suite), "suite_key": config.suite.key()},
+        "environment": {"python": platform.python_version(), "machine": platform.machine(),
+                        "planner_sources": planner_sources()},
+        "targets": TARGETS,
+        "methods": method_names(config.budgets),
+        "setups": setups,
+        "problems": [p.to_dict() for r in config.robots for p in problems_for(config, r)],
+        "records": records,
+        "total_time_s": time.perf_counter() - t_start,
+    }
+    from .report import markdown_table, write_plots
+
+    (out / "bench.json").write_text(json.dumps(_plain(report), indent=1))
+    (out / "bench.md").write_text(markdown_table(report))
+    write_plots(report, out)
+    if config.figures is not None:
+        write_plots(report, Path(config.figures))
+    return report
+
+
+def _record(auditor: Auditor, p: BenchProblem, success: bool, margin, faces, joint_targets, time_s: float,
+            mounts=None, extra: dict | None = None) -> dict:
+    audit = None
+    if success:
+        audit = auditor.audit(joint_targets, faces, p.box, p.mu, p.palm_radius, margin, mounts)
+    return {"success": bool(success), "audit_passed": None if audit is None else audit.passed,
+            "false_success": bool(success and not audit.passed),
+            "audit_failures": [] if audit is None else list(audit.failures),
+            "margin": audit.margin if success and audit.passed else None,
+            "claimed_margin": margin, "faces": dict(faces), "time_s": time_s, **(extra or {})}
+
+
+def _baseline_record(auditor: Auditor, robot, p: BenchProblem, base) -> dict:
+    targets = {} if base.theta is None else joint_targets_of(robot, base.theta)
+    return _record(auditor, p, base.success, base.margin, base.faces, targets, base.time_s,
+                   extra={"attempts": base.attempts})
+
+
+def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Reference],
+                    rows: dict[str, dict[str, dict]], methods: list[str]) -> dict:
+    """Per-method statistics of one setup (see :mod:`planner.benchmarks.report` for their meaning)."""
+    feasible = [p.id for p in problems if refs[p.id].feasible]
+    out = {"n_problems": len(problems), "n_reference_feasible": len(feasible), "methods": {}}
+    for m in methods:
+        recs = {pid: rows[pid][m] for pid in rows}
+        ok = {pid for pid, r in recs.items() if r["success"] and r["audit_passed"]}
+        times = [r["time_s"] for r in recs.values()]
+        ratios = [recs[pid]["margin"] / refs[pid].margin for pid in feasible if pid in ok]
+        out["methods"][m] = {
+            "successes_on_feasible": len(ok & set(feasible)),
+            "success_rate": len(ok & set(feasible)) / len(feasible) if feasible else None,
+            "successes": len(ok),
+            "false_successes": sum(r["false_success"] for r in recs.values()),
+            "beyond_reference": len(ok - set(feasible)),
+            "time_median_s": _quantile(times, 0.5),
+            "time_p90_s": _quantile(times, 0.9),
+            "time_median_feasible_s": _quantile([recs[pid]["time_s"] for pid in feasible], 0.5),
+            "margin_ratio_median": _quantile(ratios, 0.5),
+            "margin_ratio_p10": _quantile(ratios, 0.1),
+            "margin_ratios": ratios,
+        }
+    planner = out["methods"]["planner"]
+    for m in methods[1:]:
+        stats = out["methods"][m]
+        both = [pid for pid in rows if rows[pid]["planner"]["margin"] is not None and rows[pid][m]["margin"] is not None
+                and rows[pid][m]["margin"] > 0]
+        stats["planner_time_ratio"] = (planner["time_median_s"] / stats["time_median_s"]
+                                       if stats["time_median_s"] else None)
+        stats["planner_margin_ratio_median"] = _quantile(
+            [rows[pid]["planner"]["margin"] / rows[pid][m]["margin"] for pid in both], 0.5)
+    out["targets"] = {
+        "success_rate": _meets(planner["success_rate"], TARGETS["success_rate"], ">="),
+        "more_than_antipodal": planner["successes_on_feasible"] > out["methods"]["antipodal"]["successes_on_feasible"],
+        "margin_ratio_median": _meets(planner["margin_ratio_median"], TARGETS["margin_ratio_median"], ">="),
+        "time_median_s": _meets(planner["time_median_s"], TARGETS["time_median_s"], "<="),
+        "false_successes": all(out["methods"][m]["false_successes"] == 0 for m in methods),
+    }
+    out["planner_misses"] = [
+        {"problem": pid, "reference_margin": refs[pid].margin, "reference_faces": refs[pid].faces,
+         "planner_reason": rows[pid]["planner"]["reason"], "planner_time_s": rows[pid]["planner"]["time_s"]}
+        for pid in feasible if not (rows[pid]["planner"]["success"] and rows[pid]["planner"]["audit_passed"])]
+    out["planner_below_reference"] = [
+        {"problem": pid, "ratio": rows[pid]["planner"]["margin"] / refs[pid].margin,
+         "planner_faces": rows[pid]["planner"]["faces"], "reference_faces": refs[pid].faces}
+        for pid in feasible if rows[pid]["planner"]["margin"] is not None
+        and rows[pid]["planner"]["margin"] < 0.99 * refs[pid].margin]
+    solves = [rows[pid]["planner"]["solves"] for pid in rows]
+    out["planner_solves"] = {"median": _quantile(solves, 0.5), "p90": _quantile(solves, 0.9),
+                             "max": max(solves, default=None)}
+    return out
+
+
+def _meets(value, target, op: str) -> bool | None:
+    if value is None:
+        return None
+    return bool(value >= target) if op == ">=" else bool(value <= target)
+
+
+def _quantile(values, q: float) -> float | None:
+    values = [float(v) for v in values]
+    return float(np.quantile(values, q)) if values else None
+
+
+def _label(factor: float) -> str:
+    return f"{factor:g}"
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``palmgrasp bench`` (and ``python -m planner.benchmarks.runner``)."""
+    parser.add_argument("--robot", action="append", metavar="NAME",
+                        help="robot setup to benchmark (repeatable; default: every built-in setup)")
+    parser.add_argument("--problems", type=int, metavar="N",
+                        help="problems per robot (default: 300 for baxter, 200 for the others; "
+                             "--quick: the stored subset problems/bench/)")
+    parser.add_argument("--budget", metavar="X[,Y]",
+                        help="sampling baseline budgets as multiples of the planner's median time "
+                             "(default 10,100; --quick: 10)")
+    parser.add_argument("--quick", action="store_true",
+                        help="day-to-day mode: the stored subset, a cheap reference, one budget (about a minute)")
+    parser.add_argument("--reference-starts", type=int, metavar="K",
+                        help="random starting postures per face assignment of the reference "
+                             f"(default {ReferenceParams().starts}; --quick: 0)")
+    parser.add_argument("--out", default="bench-out", metavar="DIR",
+                        help="output folder: bench.json, bench.md, PNGs, reference caches (default bench-out)")
+    parser.add_argument("--figures", metavar="DIR", help="also write the two PNGs into DIR (e.g. examples/images)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="suite seed (default 0)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+
+
+def config_from_args(args: argparse.Namespace) -> BenchConfig:
+    """A :class:`BenchConfig` from parsed options.
+
+    Raises:
+        InputError: An unknown robot, a negative problem count, a bad budget list or a
+            negative number of reference starts.
+    """
+    from ..exceptions import InputError
+    from ..robot_setup import available_robots
+
+    robots = tuple(args.robot) if args.robot else available_robots()
+    for name in robots:
+        if name not in available_robots():
+            raise InputError("robot", f"unknown robot {name!r}; built-in setups: {', '.join(available_robots())}")
+    if args.problems is not None and args.problems < 1:
+        raise InputError("problems", f"must be an integer >= 1, got {args.problems}")
+    if args.budget is None:
+        budgets = (10.0,) if args.quick else (10.0, 100.0)
+    else:
+        try:
+            budgets = tuple(float(v) for v in args.budget.split(","))
+        except ValueError:
+            budgets = ()
+        if not budgets or not all(math.isfinite(b) and b > 0 for b in budgets):
+            raise InputError("budget", f"expected positive multiples separated by commas (e.g. 10,100), "
+                                       f"got {args.budget!r}")
+    reference = None
+    if args.reference_starts is not None:
+        if args.reference_starts < 0:
+            raise InputError("reference-starts", f"must be >= 0, got {args.reference_starts}")
+        reference = ReferenceParams(starts=args.reference_starts)
+    return BenchConfig(robots=robots, problems=args.problems, seed=args.seed, budgets=budgets, quick=args.quick,
+                       reference=reference, out=Path(args.out),
+                       figures=None if args.figures is None else Path(args.figures),
+                       progress=not args.no_progress)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark from the command line; prints the table."""
+    from .report import text_table
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    config = config_from_args(parser.parse_args(argv))
+    report = run_bench(config)
+    print(text_table(report))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,289 @@
+"""Tests of the benchmark suite: generator, stored subset, audit, sampling baseline, a tiny run, the CLI.
+
+The audit is the benchmark's detector of false successes, so it is tested against
+tampered plans: a joint target moved by 0.01 rad, a claimed margin that is off, wrong or
+non-opposite faces, a joint beyond its URDF limit, a missing joint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import time
+
+import numpy as np
+import pytest
+
+from planner import InputError, available_robots, load_problem, plan_grasp
+from planner.baselines import antipodal_grasp, sampling_grasp
+from planner.benchmarks.audit import Auditor, joint_targets_of
+from planner.benchmarks.progress import Progress
+from planner.benchmarks.reference import ReferenceCache, ReferenceParams
+from planner.benchmarks.report import PLOTS, markdown_table, text_table
+from planner.benchmarks.runner import (
+    BenchConfig,
+    add_arguments,
+    config_from_args,
+    method_names,
+    problems_for,
+    run_bench,
+)
+from planner.benchmarks.suite import (
+    SuiteParams,
+    beyond_reach,
+    box_distance,
+    generate_suite,
+    load_subset,
+    problem_toml,
+    workspace,
+)
+from planner.cli import main
+from planner.robot_model import load_robot
+
+SUITES = {robot: generate_suite(robot, 300 if robot == "baxter" else 200, 0) for robot in available_robots()}
+
+
+# --------------------------------------------------------------------------------------
+# Generator
+
+
+def test_generator_is_deterministic_and_extends():
+    again = generate_suite("baxter", 300, 0)
+    assert [p.fingerprint() for p in again] == [p.fingerprint() for p in SUITES["baxter"]]
+    assert [p.fingerprint() for p in generate_suite("baxter", 20, 0)] == [p.fingerprint() for p in again[:20]]
+    other = generate_suite("baxter", 20, 1)
+    assert all(a.fingerprint() != b.fingerprint() for a, b in zip(other, again, strict=False))
+    assert SuiteParams().key() == SuiteParams().key() != SuiteParams(mus=(0.5,)).key()
+
+
+def test_full_mode_counts():
+    for robot in available_robots():
+        n = len(problems_for(BenchConfig(robots=(robot,)), robot))
+        assert n >= (300 if robot == "baxter" else 200)
+
+
+@pytest.mark.parametrize("robot", available_robots())
+def test_suite_variety(robot):
+    suite = SUITES[robot]
+    space = workspace(robot)
+    # Narrow axes (no FCGC on that pair, 2a/mu) and boxes without any narrow axis.
+    assert sum(p.narrow_axes > 0 for p in suite) >= 0.2 * len(suite)
+    assert sum(p.narrow_axes == 0 for p in suite) >= 0.2 * len(suite)
+    sizes = np.array([p.box.size for p in suite])
+    assert sizes.min() < 0.08 and sizes.max() > 0.5
+    # Positions: every "beyond" box is outside an arm's reach sphere; the others spread around.
+    beyond = [p for p in suite if p.position_class == "beyond"]
+    assert len(beyond) >= 0.05 * len(suite) and all(beyond_reach(p.box, space) for p in beyond)
+    assert sum(p.position_class == "far" for p in suite) >= 0.15 * len(suite)
+    centres = np.array([p.xyz_m for p in suite if p.position_class == "workspace"])
+    assert np.all(np.abs(centres - space.centre) <= np.array(SuiteParams().workspace_half_m) + 1e-3)
+    # Rotations: yaw-only and tilted ones, with a spread of angles.
+    rpys = np.array([p.rpy_rad for p in suite])
+    assert sum(p.rotation_class == "tilted" for p in suite) >= 0.15 * len(suite)
+    assert np.ptp(rpys[:, 2]) > 2.5 and np.abs(rpys[:, :2]).max() > 0.3
+    assert all(p.rpy_rad[:2] == (0.0, 0.0) for p in suite if p.rotation_class != "tilted")
+    assert {p.mu for p in suite} == set(SuiteParams().mus)
+    assert {p.palm_radius for p in suite} == set(SuiteParams().palm_radii_m)
+
+
+def test_box_distance():
+    box = SUITES["baxter"][1].box
+    assert box_distance(box, box.pose[:3, 3]) == 0.0
+    point = box.pose[:3, 3] + box.pose[:3, 0] * (box.half_size[0] + 0.1)
+    assert box_distance(box, point) == pytest.approx(0.1, abs=1e-12)
+
+
+def test_stored_subset_is_the_generators(tmp_path):
+    for robot in available_robots():
+        stored = load_subset(robot)
+        assert len(stored) >= 6
+        generated = generate_suite(robot, len(stored), 0)
+        assert [p.id for p in stored] == [p.id for p in generated]
+        assert [p.fingerprint() for p in stored] == [p.fingerprint() for p in generated]
+        assert [p.position_class for p in stored] == [p.position_class for p in generated]
+        assert [p.rotation_class for p in stored] == [p.rotation_class for p in generated]
+    # The text round-trips through the problem loader.
+    path = tmp_path / "p.toml"
+    path.write_text(problem_toml(SUITES["dual_ur5"][3], 0))
+    loaded = load_problem(path)
+    np.testing.assert_allclose(loaded.box.pose, SUITES["dual_ur5"][3].box.pose, atol=1e-15)
+
+
+# --------------------------------------------------------------------------------------
+# Audit
+
+
+@pytest.fixture(scope="module")
+def carton():
+    problem = load_problem("baxter_carton")
+    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
+    assert plan.success
+    return problem, plan, Auditor("baxter")
+
+
+def test_audit_accepts_a_verified_plan(carton):
+    problem, plan, auditor = carton
+    result = auditor.audit(plan.joint_targets, plan.faces, problem.box, problem.mu, problem.palm_radius,
+                           plan.margin, plan.palm_mounts)
+    assert result.passed, result.failures
+    for arm, T in result.palm_poses.items():
+        np.testing.assert_allclose(T, plan.palm_poses[arm], atol=1e-9, rtol=0)
+    assert result.margin == pytest.approx(plan.margin, abs=1e-9)
+
+
+def test_audit_catches_a_joint_moved_by_001_rad(carton):
+    problem, plan, auditor = carton
+    for arm, names in plan.arm_joints.items():
+        tampered = dict(plan.joint_targets)
+        tampered[names[1]] += 0.01
+        result = auditor.audit(tampered, plan.faces, problem.box, problem.mu, problem.palm_radius, plan.margin,
+                               plan.palm_mounts)
+        assert not result.passed
+        assert any(f.startswith(f"contact_plane:{arm}") for f in result.failures)
+        assert any(f.startswith(f"normal:{arm}") for f in result.failures)
+
+
+def test_audit_catches_other_tampering(carton):
+    problem, plan, auditor = carton
+    args = (problem.box, problem.mu, problem.palm_radius)
+
+    def failures(targets=None, faces=None, margin=plan.margin, mounts=plan.palm_mounts):
+        return auditor.audit(targets or plan.joint_targets, faces or plan.faces, *args, margin, mounts).failures
+
+    assert any(f.startswith("margin_agrees") for f in failures(margin=plan.margin + 1e-4))
+    assert any(f.startswith("margin_agrees") for f in failures(margin=None))
+    swapped = {arm: ("-" if f[0] == "+" else "+") + f[1] for arm, f in plan.faces.items()}
+    assert any(f.startswith("contact_plane") for f in failures(faces=swapped))
+    assert any(f.startswith("faces") for f in failures(faces={"left": "+y", "right": "+y"}))
+    beyond = dict(plan.joint_targets)
+    beyond["left_e1"] = 3.2  # Baxter's URDF limit is 2.618 rad
+    assert any(f.startswith("joint_limit:left_e1") for f in failures(targets=beyond))
+    missing = {k: v for k, v in plan.joint_targets.items() if k != "right_w2"}
+    assert "joint_missing:right_w2" in failures(targets=missing)
+    moved = {arm: type(m)(m.parent_frame, m.T_parent_palm + _shift(0.001))
+             for arm, m in plan.palm_mounts.items()}
+    assert "palm_mount:left" in failures(mounts=moved)
+
+
+def _shift(dz: float) -> np.ndarray:
+    T = np.zeros((4, 4))
+    T[2, 3] = dz
+    return T
+
+
+def test_joint_targets_of_names_the_baseline_vector(carton):
+    problem, _plan, auditor = carton
+    robot = load_robot("baxter")
+    base = antipodal_grasp(problem.box, robot, problem.mu, problem.palm_radius)
+    assert base.success
+    targets = joint_targets_of(robot, base.theta)
+    assert auditor.audit(targets, base.faces, problem.box, problem.mu, problem.palm_radius, base.margin).passed
+
+
+# --------------------------------------------------------------------------------------
+# Sampling baseline
+
+
+def test_sampling_respects_its_budget_and_stops_at_the_bound(carton):
+    problem, plan, _ = carton
+    robot = load_robot("baxter")
+    hard = SUITES["baxter"][4]  # in front but no verified IK posture on any pair
+    for budget in (0.05, 0.3):
+        t0 = time.perf_counter()
+        result = sampling_grasp(hard.box, robot, hard.mu, hard.palm_radius, budget_s=budget, seed=1)
+        elapsed = time.perf_counter() - t0
+        assert result.attempts > 1
+        per_attempt = elapsed / result.attempts
+        assert result.time_s <= budget + 3 * per_attempt + 0.02  # it stops after the sample that crosses it
+    easy = sampling_grasp(problem.box, robot, problem.mu, problem.palm_radius, budget_s=5.0)
+    assert easy.success and easy.attempts == 1 and easy.time_s < 1.0  # the centres reach the bound at once
+    assert easy.margin == pytest.approx(plan.margin_bound, abs=1e-6)
+    with pytest.raises(InputError, match="budget_s"):
+        sampling_grasp(problem.box, robot, problem.mu, problem.palm_radius, budget_s=0.0)
+
+
+# --------------------------------------------------------------------------------------
+# A tiny run
+
+
+def test_tiny_run_writes_every_field(tmp_path):
+    config = BenchConfig(robots=("baxter",), problems=3, budgets=(2.0,), reference=ReferenceParams(starts=0),
+                         out=tmp_path / "out", figures=tmp_path / "figs", progress=False)
+    report = run_bench(config)
+    data = json.loads((tmp_path / "out" / "bench.json").read_text())
+    assert data["methods"] == method_names((2.0,)) == ["planner", "antipodal", "sampling_2x"]
+    setup = data["setups"]["baxter"]
+    assert setup["n_problems"] == 3 and len(data["records"]) == 9 and len(data["problems"]) == 3
+    for m in data["methods"]:
+        stats = setup["methods"][m]
+        for key in ("success_rate", "successes_on_feasible", "false_successes", "beyond_reference", "time_median_s",
+                    "time_p90_s", "time_median_feasible_s", "margin_ratio_median", "margin_ratio_p10"):
+            assert key in stats
+        assert stats["false_successes"] == 0
+        if m != "planner":
+            assert "planner_time_ratio" in stats and "planner_margin_ratio_median" in stats
+    assert set(setup["targets"]) == {"success_rate", "more_than_antipodal", "margin_ratio_median",
+                                     "time_median_s", "false_successes"}
+    assert setup["sampling_budgets_s"]["sampling_2x"] == pytest.approx(2.0 * setup["planner_median_time_s"])
+    for key in ("problem", "method", "success", "audit_passed", "false_success", "margin", "time_s",
+                "reference_feasible", "reference_margin"):
+        assert all(key in r for r in data["records"])
+    assert setup["n_reference_feasible"] >= 1  # baxter-0001 is an easy carton
+    for folder in ("out", "figs"):
+        for name in PLOTS:
+            assert (tmp_path / folder / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = text_table(report)
+    assert "sampling_2x" in table and "planner" in table
+    assert markdown_table(report).startswith("| setup |")
+    # The references were cached: a second lookup finds every problem.
+    cache = ReferenceCache(tmp_path / "out", "baxter", 0, SuiteParams().key(), ReferenceParams(starts=0))
+    assert all(cache.get(p) is not None for p in generate_suite("baxter", 3, 0))
+
+
+# --------------------------------------------------------------------------------------
+# Options and the CLI
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_options():
+    config = config_from_args(_args("--quick"))
+    assert config.budgets == (10.0,) and config.reference_params() == ReferenceParams(starts=0)
+    assert len(problems_for(config, "baxter")) == len(load_subset("baxter"))
+    config = config_from_args(_args("--robot", "dual_ur5", "--problems", "5", "--budget", "3,30", "--seed", "2"))
+    assert config.robots == ("dual_ur5",) and config.budgets == (3.0, 30.0) and config.seed == 2
+    assert [p.id for p in problems_for(config, "dual_ur5")] == [f"dual_ur5-000{i}" for i in range(5)]
+    assert config_from_args(_args()).reference_params() == ReferenceParams()
+    with pytest.raises(InputError, match="robot"):
+        config_from_args(_args("--robot", "nope"))
+    with pytest.raises(InputError, match="problems"):
+        config_from_args(_args("--problems", "0"))
+    with pytest.raises(InputError, match="budget"):
+        config_from_args(_args("--budget", "ten"))
+    with pytest.raises(InputError, match="budget"):
+        config_from_args(_args("--budget", "-1"))
+    with pytest.raises(InputError, match="reference-starts"):
+        config_from_args(_args("--reference-starts", "-1"))
+
+
+def test_cli_bad_option_is_a_one_line_error(capsys):
+    assert main(["bench", "--robot", "nope"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "unknown robot 'nope'" in captured.err
+
+
+def test_progress_bar_writes_lines_to_a_log():
+    stream = io.StringIO()
+    with Progress(stream=stream, interval_s=0.0) as bar:
+        for i in range(3):
+            bar.update(i + 1, 3, "task")
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 3 and lines[-1].startswith("task") and "3/3" in lines[-1]
+    silent = io.StringIO()
+    Progress(stream=silent, enabled=False).update(1, 1, "task")
+    assert silent.getvalue() == ""
