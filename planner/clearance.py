@@ -11,7 +11,8 @@ contains its link's collision geometry). With ``c`` the required clearance [m]:
   from below by ``LSE_k(a) - log(6)/k <= max(a)`` (``k`` = :attr:`ClearanceOptions.sharpness`),
   which keeps the bound conservative and twice differentiable: a signed distance with
   a plain ``max`` or ``|.|`` is not, and IPOPT's Hessian would jump across box edges.
-- **table** (the plane ``z = height``): ``p_z - height - R >= c`` for every sphere, and for
+- **table** (the plane ``z = height``): ``p_z - height - R >= c`` for every sphere whose
+  height can change (not those on a vertical first joint, whose height is fixed), and for
   each palm disk (radius ``a``, normal ``n``, thickness ``t``) its lowest rim point
   ``c_z - a sqrt(1 - n_z^2)`` (front face) and the same for its back face ``c - t n``.
 - **the other arm and the same arm**: ``|p_i - p_j| - R_i - R_j >= c`` for every pair of
@@ -108,6 +109,7 @@ class ClearanceLayout:
     arm_pairs: tuple[tuple[int, int], ...]
     self_pairs: tuple[tuple[int, int], ...]
     palm_exempt: frozenset[int]
+    table_exempt: frozenset[int] = frozenset()
 
 
 def clearance_layout(robot: RobotModel, spheres: SphereModel, options: ClearanceOptions) -> ClearanceLayout:
@@ -157,7 +159,18 @@ def clearance_layout(robot: RobotModel, spheres: SphereModel, options: Clearance
             in_palm = [frame.placement.actInv(obj.placement.act(c))[2] for c in corners]
             if max(in_palm) <= 0.0:
                 exempt.add(i)
-    return ClearanceLayout(tuple(arm_pairs), tuple(self_pairs), frozenset(exempt))
+    # Spheres whose height no joint changes (on a first joint with a vertical axis, like the
+    # shoulders of all three built-in robots) keep their height above a table whatever the
+    # posture: the constraint would be a constant, violated where the covering spheres bulge
+    # below a link that sits on the mounting surface. The verification checks the real links.
+    heights = []
+    for delta in (0.0, 0.7, -1.3):
+        theta = robot.rest.copy()
+        theta[[int(robot.arm_joint_indices[arm][0]) for arm in robot.arms]] += delta
+        heights.append(spheres.world_centres(robot, theta)[:, 2])
+    table_exempt = {i for i in index if spheres.chain_index[spheres.spheres[i].joint] == 0
+                    and np.ptp([h[i] for h in heights]) < 1e-9}
+    return ClearanceLayout(tuple(arm_pairs), tuple(self_pairs), frozenset(exempt), frozenset(table_exempt))
 
 
 def _geometry_distances(robot: RobotModel, pairs: list[tuple[str, str]]) -> dict[tuple[str, str], float]:
@@ -209,7 +222,8 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
         terms = [box_distance_lower(c, Bo, oo, ho, k) - r for c, r in zip(centres, radii, strict=True)]
         out.append((f"clear_obstacle_{n}", softmin(ca.vertcat(*terms), k)))
     if table_height is not None:
-        terms = [c[2] - table_height - r for c, r in zip(centres, radii, strict=True)]
+        terms = [c[2] - table_height - r for i, (c, r) in enumerate(zip(centres, radii, strict=True))
+                 if i not in layout.table_exempt]
         for T in palms:
             c, n = T[:3, 3], T[:3, 2]
             rim = palm_radius * ca.sqrt(1.0 - n[2] ** 2 + 1e-12)

@@ -7,8 +7,9 @@ Used by the verification post-step, on the robot's real collision geometry (pino
   disks, whose contact with their faces is the grasp itself;
 - every geometry of one arm (its palm disk included) against every geometry of the
   other arm;
-- every robot geometry, the palms included, against the obstacles: a table (the
-  half-space below its plane) and obstacle boxes.
+- every arm geometry, the palms included, against the obstacles: a table (the
+  half-space below its plane) and obstacle boxes (the fixed base is not checked against
+  them: the robot stands where it stands).
 
 The palm disks are drawn at the plan's palm radius (the collision model's own disks
 have the setup's default radius), as ``coal.Cylinder`` whose contact face is the palm
@@ -85,6 +86,17 @@ class CollisionChecker:
                 self._by_arm[arm].append(gid)
         self._request = coal.CollisionRequest()
 
+    def fixed_contacts(self, box: Box) -> tuple[str, ...]:
+        """Names of the robot's fixed (non-arm) geometries that intersect ``box``: no posture helps."""
+        arm_gids = {g for gids in self._by_arm.values() for g in gids}
+        fixed = [g for g in self._body if g not in arm_gids]
+        pin.updateGeometryPlacements(self.robot.model, self._data, self._geom_model, self._geom_data,
+                                     self.robot.configuration(self.robot.rest))
+        objects = self._geom_model.geometryObjects
+        shape = coal.Box(*box.size)
+        return tuple(objects[g].name for g in fixed
+                     if self._collide(objects[g].geometry, self._geom_data.oMg[g].homogeneous, shape, box.pose))
+
     def _collide(self, g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry,
                  T2: np.ndarray) -> bool:
         result = coal.CollisionResult()
@@ -135,9 +147,9 @@ class CollisionChecker:
             if obstacles.table_height_m is not None:  # the half-space z <= height
                 shapes.append(("table", coal.Halfspace(np.array([0.0, 0.0, 1.0]), obstacles.table_height_m),
                                np.eye(4)))
-            robot_parts = [(objects[g].name, objects[g].geometry, placements[g]) for g in self._body]
-            robot_parts += [p for arm in robot.arms for p in parts[arm] if p[0] == f"{arm}_palm"]
-            robot_parts = list({p[0]: p for p in robot_parts}.values())
+            # The arms and palms only: the robot's fixed base stands where it stands (a table
+            # plane, being infinite, would otherwise cut through Baxter's pedestal).
+            robot_parts = [p for arm in robot.arms for p in parts[arm]]
             for label, shape, T in shapes:
                 obstacle_contacts += [(name, label) for name, g, Tg in robot_parts if self._collide(g, Tg, shape, T)]
         return CollisionReport(box_contacts=box_contacts, arm_contacts=arm_contacts,

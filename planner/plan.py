@@ -84,7 +84,9 @@ class SolverReport:
         max_violation: Largest constraint violation at the solver's point [m or rad].
         clearance: Collision avoidance of this solve: ``"off"``, ``"inactive"`` (the optimum
             without it already keeps every clearance), ``"enforced"`` (solved with the
-            clearance rows) or ``"not reached (relaxation failed)"``.
+            clearance rows), ``"not kept (...)"`` (the clearance NLP failed and the grasp
+            NLP's optimum was verified against the real meshes instead) or
+            ``"not reached (relaxation failed)"``.
         total_iterations: IPOPT iterations over every solve of the plan.
         total_solves: Number of NLP solves of the plan.
     """
@@ -395,13 +397,16 @@ class GraspPlanner:
         rest_palms = self.robot.palm_poses(self.robot.rest)
         face = {f.name: f for f in box.faces()}
         to_solve, skipped = [], []
+        inside_robot = self.collisions.fixed_contacts(box)
         pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
         for pair in pairs:
             width = face[pair[0]].width
             bound = face_pair_bound(width, mu, a)
             assignments = [pair, pair[::-1]] if forced is None else [pair]
             reason = ""
-            if width <= 2.0 * a / mu:
+            if inside_robot:
+                reason = f"the box intersects the robot's fixed body ({', '.join(inside_robot)})"
+            elif width <= 2.0 * a / mu:
                 reason = (f"too narrow: faces {pair[0]}/{pair[1]} are {width:.4g} m apart, no wider than "
                           f"2a/mu = {2.0 * a / mu:.4g} m, so no FCGC exists (paper eq 45a)")
             else:
@@ -459,14 +464,16 @@ class GraspPlanner:
             face_pair = (faces[robot.arms[0]], faces[robot.arms[1]])
             attempts = []
             for seed_name, seed in self._seeds(face_pair, inset, theta_start):
-                solution, n_solves, n_iterations = self._solve(nlp, face_pair, mu, a, inset, seed, obstacles)
+                solutions, n_solves, n_iterations = self._solve(nlp, face_pair, mu, a, inset, seed, obstacles)
                 solves += n_solves
                 iterations += n_iterations
-                report = verify_grasp(robot, solution.theta, box, faces, mu, a, inset, solution.status,
-                                      solution.converged, self.collisions, opts.tolerances, obstacles)
-                attempt = _Attempt(candidate, seed_name, solution, report)
-                attempts.append(attempt)
-                if report.passed:
+                for solution in solutions:
+                    report = verify_grasp(robot, solution.theta, box, faces, mu, a, inset, solution.status,
+                                          solution.converged, self.collisions, opts.tolerances, obstacles)
+                    attempts.append(_Attempt(candidate, seed_name, solution, report))
+                    if report.passed:
+                        break
+                if attempts[-1].report.passed:
                     break
             verified = [t for t in attempts if t.report.passed]
             if verified:
@@ -497,26 +504,32 @@ class GraspPlanner:
                               iterations, time.perf_counter() - t0)
 
     def _solve(self, nlp: GraspNLP, face_pair: tuple[Face, Face], mu: float, a: float, inset: float,
-               seed: np.ndarray, obstacles: Obstacles) -> tuple[NLPSolution, int, int]:
-        """Solve with collision avoidance, lazily: returns (solution, solves, iterations).
+               seed: np.ndarray, obstacles: Obstacles) -> tuple[list[NLPSolution], int, int]:
+        """Solve with collision avoidance, lazily: (solutions to verify in order, solves, iterations).
 
         The NLP without the clearance rows is solved first. If its optimum keeps every
         clearance, it is feasible for the full NLP, whose feasible set is a subset, and so
-        optimal for it too: no second solve. Otherwise the full NLP is solved from it. A
-        relaxation that did not converge is returned as it is (the full NLP, with fewer
-        feasible points, starts from the same seed).
+        optimal for it too: no second solve. Otherwise the full NLP is solved from it; if
+        that fails, the relaxed optimum is still offered to the verification, which checks
+        the real meshes (the spheres are conservative: a posture they reject may be free),
+        marked as not keeping the clearance. A relaxation that did not converge is
+        returned as it is.
         """
         robot = self.robot
         if nlp.options.clearance is None:
             solution = nlp.solve(face_pair, mu, a, inset, seed, robot.rest, obstacles)
-            return _with_clearance(solution, "off"), 1, solution.iterations
+            return [_with_clearance(solution, "off")], 1, solution.iterations
         relaxed = self.free_nlp.solve(face_pair, mu, a, inset, seed, robot.rest)
         if not relaxed.converged:
-            return _with_clearance(relaxed, "not reached (relaxation failed)"), 1, relaxed.iterations
+            return [_with_clearance(relaxed, "not reached (relaxation failed)")], 1, relaxed.iterations
         if nlp.clearance_satisfied(relaxed.theta, face_pair, mu, a, robot.rest, obstacles):
-            return _with_clearance(relaxed, "inactive"), 1, relaxed.iterations
+            return [_with_clearance(relaxed, "inactive")], 1, relaxed.iterations
         full = nlp.solve(face_pair, mu, a, inset, relaxed.theta, robot.rest, obstacles)
-        return _with_clearance(full, "enforced"), 2, relaxed.iterations + full.iterations
+        out = [_with_clearance(full, "enforced")]
+        if not full.converged:
+            out.append(_with_clearance(relaxed, f"not kept (the clearance NLP ended {full.status}; "
+                                                "the meshes decide)"))
+        return out, 2, relaxed.iterations + full.iterations
 
     def _seeds(self, face_pair: tuple[Face, Face], inset: float, theta_start: np.ndarray | None):
         """Deterministic starting points: the user's, the face IK's, the rest posture."""

@@ -14,6 +14,12 @@ are shared by the CLI, the examples, the tests and the benchmarks. Format::
     position_m = [0.75, 0.0, 0.10]  # box centre in the robot setup's world frame [m]
     rpy_rad = [0.0, 0.0, 0.3]       # optional, URDF roll-pitch-yaw [rad]
 
+    table_height_m = 0.0        # optional: a support plane z = height the robot stays above [m]
+    [[obstacles]]               # optional, repeatable: boxes the arms must avoid
+    size_m = [0.4, 0.1, 0.5]
+    position_m = [0.6, 0.5, 0.25]
+    rpy_rad = [0.0, 0.0, 0.0]
+
     [expect]                    # optional: what the tests assert about this problem
     success = true
     reason_contains = "too narrow"   # for problems that must fail, a phrase of the reason
@@ -31,12 +37,13 @@ from typing import Any
 from .box import FACE_NAMES, Box
 from .data import data_dir
 from .exceptions import InputError
+from .obstacles import Obstacles
 from .transforms import pose_from_xyz_rpy
 
 DEFAULT_PROBLEM = "baxter_carton"
 """The problem ``palmgrasp plan`` solves when given none."""
 
-_TOP_KEYS = {"description", "robot", "mu", "palm_radius_m", "faces", "box", "expect"}
+_TOP_KEYS = {"description", "robot", "mu", "palm_radius_m", "faces", "box", "table_height_m", "obstacles", "expect"}
 _BOX_KEYS = {"size_m", "position_m", "rpy_rad"}
 _EXPECT_KEYS = {"success", "reason_contains"}
 
@@ -53,6 +60,7 @@ class GraspProblem:
         mu: Friction coefficient.
         palm_radius: Palm radius [m].
         faces: Forced face of each arm (robot's arm order), or None to search all pairs.
+        obstacles: The support table and obstacle boxes.
         expect: What the tests assert (``success``, ``reason_contains``); may be empty.
         path: The file it was read from.
     """
@@ -64,6 +72,7 @@ class GraspProblem:
     mu: float
     palm_radius: float
     faces: tuple[str, str] | None = None
+    obstacles: Obstacles = field(default_factory=Obstacles)
     expect: dict[str, Any] = field(default_factory=dict)
     path: Path | None = None
 
@@ -114,22 +123,16 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
     for key in ("robot", "mu", "palm_radius_m", "box"):
         if key not in data:
             raise bad(key, "missing")
-    box_table = data["box"]
-    if not isinstance(box_table, dict):
-        raise bad("box", "must be a table with size_m, position_m and optionally rpy_rad")
-    unknown = set(box_table) - _BOX_KEYS
-    if unknown:
-        raise bad(f"box.{sorted(unknown)[0]}", f"unknown key; valid keys: {', '.join(sorted(_BOX_KEYS))}")
-    for key in ("size_m", "position_m"):
-        if key not in box_table:
-            raise bad(f"box.{key}", "missing")
-    pose = pose_from_xyz_rpy(_triple(box_table["position_m"], bad, "box.position_m", "position"),
-                             _triple(box_table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, "box.rpy_rad", "rpy"))
-    size = _triple(box_table["size_m"], bad, "box.size_m", "size")
-    for i, v in enumerate(size):
-        if v <= 0.0:
-            raise bad("box.size_m", f"size[{i}] must be > 0 m, got {v!r}")
-    box = Box(size=size, pose=pose)
+    box = _box(data["box"], bad, "box")
+    table = data.get("table_height_m")
+    if table is not None and (isinstance(table, bool) or not isinstance(table, int | float)
+                              or not math.isfinite(table)):
+        raise bad("table_height_m", f"must be a finite number [m], got {table!r}")
+    entries = data.get("obstacles", [])
+    if not isinstance(entries, list):
+        raise bad("obstacles", "must be an array of tables ([[obstacles]] with size_m, position_m, rpy_rad)")
+    obstacles = Obstacles(table_height_m=table,
+                          boxes=tuple(_box(e, bad, f"obstacles[{i}]") for i, e in enumerate(entries)))
     mu, palm_radius = data["mu"], data["palm_radius_m"]
     for key, value in (("mu", mu), ("palm_radius_m", palm_radius)):
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
@@ -157,7 +160,26 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
     if not os.path.isabs(robot) and (os.sep in robot or robot.endswith(".toml")):
         robot = str((path.parent / robot).resolve())  # a setup path relative to the problem file
     return GraspProblem(name=path.stem, description=description, robot=robot, box=box, mu=mu,
-                        palm_radius=palm_radius, faces=faces, expect=dict(expect), path=path)
+                        palm_radius=palm_radius, faces=faces, obstacles=obstacles, expect=dict(expect), path=path)
+
+
+def _box(table: object, bad, key: str) -> Box:
+    """A Box from a ``{size_m, position_m, rpy_rad}`` table of a problem file."""
+    if not isinstance(table, dict):
+        raise bad(key, "must be a table with size_m, position_m and optionally rpy_rad")
+    unknown = set(table) - _BOX_KEYS
+    if unknown:
+        raise bad(f"{key}.{sorted(unknown)[0]}", f"unknown key; valid keys: {', '.join(sorted(_BOX_KEYS))}")
+    for name in ("size_m", "position_m"):
+        if name not in table:
+            raise bad(f"{key}.{name}", "missing")
+    pose = pose_from_xyz_rpy(_triple(table["position_m"], bad, f"{key}.position_m", "position"),
+                             _triple(table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, f"{key}.rpy_rad", "rpy"))
+    size = _triple(table["size_m"], bad, f"{key}.size_m", "size")
+    for i, v in enumerate(size):
+        if v <= 0.0:
+            raise bad(f"{key}.size_m", f"size[{i}] must be > 0 m, got {v!r}")
+    return Box(size=size, pose=pose)
 
 
 def _triple(value: object, bad, key: str, label: str) -> list[float]:

@@ -45,7 +45,7 @@ def plans():
     for name in PROBLEMS:
         problem = load_problem(name)
         out[name] = (problem, plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius,
-                                         faces=problem.faces))
+                                         faces=problem.faces, obstacles=problem.obstacles))
     return out
 
 

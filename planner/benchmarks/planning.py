@@ -79,12 +79,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in available_problems():
         p = load_problem(name)
         robot = load_robot(p.robot)
-        plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces)  # build + warm-up
+        plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)  # warm-up
         base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
         t_plan, t_base = [], []
         for _ in range(args.repeats):  # interleaved, so load changes hit both alike
             t0 = time.perf_counter()
-            plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces)
+            plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)
             t_plan.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)

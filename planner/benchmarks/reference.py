@@ -12,7 +12,8 @@ is below the best verified margin so far are not tried.
 
 A problem is *reference-feasible* when the reference found a verified grasp. References
 are cached in a JSON file per robot, seed and parameters (:class:`ReferenceCache`), keyed
-by the problem's fingerprint, so reruns and longer suites with the same seed are cheap.
+by the problem's fingerprint, so reruns and longer suites with the same seed are cheap;
+an entry computed with other planner source files is recomputed.
 """
 
 from __future__ import annotations
@@ -114,13 +115,17 @@ def reference(problem: BenchProblem, robot, seed: int, params: ReferenceParams |
                      planner_sources())
 
 
+_PLANNER_FILES = ("plan.py", "nlp.py", "seeds.py", "verification.py", "collision.py", "clearance.py", "spheres.py",
+                  "obstacles.py", "margin.py", "paper3d.py", "kinematics.py", "robot_model.py", "box.py")
+
+
 def planner_sources() -> str:
-    """Short hash of the planner's source files (plan, NLP, seeds, verification, collision)."""
+    """Short hash of the planner's source files (a changed planner invalidates cached references)."""
     import planner
 
     root = Path(planner.__file__).parent
     digest = hashlib.sha256()
-    for name in ("plan.py", "nlp.py", "seeds.py", "verification.py", "collision.py", "margin.py"):
+    for name in _PLANNER_FILES:
         path = root / name
         digest.update(path.read_bytes() if path.is_file() else b"")
     return digest.hexdigest()[:12]
@@ -145,15 +150,21 @@ class ReferenceCache:
                 self.entries = json.loads(self.path.read_text()).get("entries", {})
             except (json.JSONDecodeError, AttributeError):
                 self.entries = {}  # a damaged cache is recomputed, not trusted
+        self.sources = planner_sources()
         self.meta = {"robot": robot, "seed": seed, "suite": suite_key, "params": asdict(params),
                      "version": VERSION}
 
     def get(self, problem: BenchProblem) -> Reference | None:
-        """The cached reference of ``problem``, if its fingerprint matches."""
+        """The cached reference of ``problem``, if its fingerprint matches and it was computed by this planner.
+
+        A reference computed with other planner sources (:func:`planner_sources`) is stale:
+        the NLP or the verification it relied on may have changed.
+        """
         entry = self.entries.get(problem.id)
         if entry is None or entry.get("fingerprint") != problem.fingerprint():
             return None
-        return Reference(**entry["reference"])
+        ref = Reference(**entry["reference"])
+        return ref if ref.planner_sources == self.sources else None
 
     def put(self, problem: BenchProblem, ref: Reference) -> None:
         """Store ``ref`` (call :meth:`save` to write the file)."""

@@ -67,10 +67,14 @@ def _footer(report: dict) -> list[str]:
         t = setup["targets"]
         marks = ", ".join(f"{k} {'met' if v else ('n/a' if v is None else 'MISSED')}" for k, v in t.items())
         budgets = ", ".join(f"{k} {1e3 * v:.0f} ms" for k, v in setup["sampling_budgets_s"].items())
+        budgets += (" (multiples of the planner's median on the reference-feasible problems, "
+                    f"{_ms(setup['budget_base_s'])})")
         lines.append(f"- {robot}: {setup['n_problems']} problems, {setup['n_reference_feasible']} reference-feasible;"
                      f" targets: {marks}; sampling budgets {budgets}; one-time build {setup['build_s']:.2f} s;"
                      f" planner solves per problem median {setup['planner_solves']['median']:g},"
                      f" p90 {setup['planner_solves']['p90']:g}")
+    if len(cfg["budgets"]) > 1:
+        lines.append("- the longer sampling budgets run on the reference-feasible problems only (their times too)")
     ref = cfg["reference"]
     lines.append(f"- suite seed {cfg['seed']} (params {cfg['suite_key']}), reference: plan_grasp per forced face "
                  f"assignment, defaults + {ref['starts']} random starts; total run {report['total_time_s']:.0f} s")

@@ -8,7 +8,12 @@ in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), th
 2. ``antipodal``: :func:`planner.baselines.antipodal_grasp`, interleaved with 1 so load
    changes hit both alike;
 3. ``sampling_<X>x``: :func:`planner.baselines.sampling_grasp` with a time budget of X
-   times the planner's median time on this setup's problems, for each X of ``budgets``.
+   times the planner's median time on this setup's reference-feasible problems (the
+   time it takes to find a grasp that exists; its time to give up on the others would
+   make the budget a measure of the hopeless problems), for each X of ``budgets``. The
+   first budget runs on every problem; the longer ones only on the reference-feasible
+   problems (the only ones where success and margin are judged; elsewhere the sampler
+   spends its whole budget by construction), which keeps a full run affordable.
 
 Every success a method claims is re-verified by the independent audit
 (:mod:`planner.benchmarks.audit`); one that fails it is a false success. Run it as
@@ -135,17 +140,23 @@ def run_bench(config: BenchConfig) -> dict:
                 rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
                 bar.update(i + 1, len(problems), f"planner+antipodal {robot_name}")
             planner_median = statistics.median(r["planner"]["time_s"] for r in rows.values()) if rows else 0.0
+            feasible = [p for p in problems if refs[p.id].feasible]
+            budget_base = (statistics.median(rows[p.id]["planner"]["time_s"] for p in feasible) if feasible
+                           else planner_median)
             budgets_s = {}
             for k, factor in enumerate(config.budgets):
                 name = f"sampling_{_label(factor)}x"
-                budgets_s[name] = factor * planner_median
-                for i, p in enumerate(problems):
+                budgets_s[name] = factor * budget_base
+                todo = problems if k == 0 else feasible
+                for p in problems:
+                    rows[p.id][name] = dict(_SKIPPED)
+                for i, p in enumerate(todo):
                     index = int(p.id.rsplit("-", 1)[1])
                     seed = int(np.random.SeedSequence((config.seed, index, k)).generate_state(1)[0])
                     base = sampling_grasp(p.box, robot, p.mu, p.palm_radius, budget_s=max(budgets_s[name], 1e-4),
                                           seed=seed)
                     rows[p.id][name] = _baseline_record(auditor, robot, p, base)
-                    bar.update(i + 1, len(problems), f"{name} {robot_name}")
+                    bar.update(i + 1, len(todo), f"{name} {robot_name}")
             for p in problems:
                 ref = refs[p.id]
                 for method, row in rows[p.id].items():
@@ -153,7 +164,7 @@ def run_bench(config: BenchConfig) -> dict:
                                     "reference_feasible": ref.feasible, "reference_margin": ref.margin, **row})
             setups[robot_name] = summarize_setup(robot_name, problems, refs, rows, method_names(config.budgets))
             setups[robot_name].update(build_s=build_s, planner_median_time_s=planner_median,
-                                      sampling_budgets_s=budgets_s)
+                                      budget_base_s=budget_base, sampling_budgets_s=budgets_s)
     report = {
         "config": {"robots": list(config.robots), "problems": config.problems, "seed": config.seed,
                    "budgets": list(config.budgets), "quick": config.quick, "reference": asdict(ref_params),
@@ -175,6 +186,11 @@ def run_bench(config: BenchConfig) -> dict:
     if config.figures is not None:
         write_plots(report, Path(config.figures))
     return report
+
+
+_SKIPPED = {"success": False, "audit_passed": None, "false_success": False, "audit_failures": [], "margin": None,
+            "claimed_margin": None, "faces": {}, "time_s": None, "skipped": "not run: reference-infeasible problem"}
+"""The record of a longer sampling budget on a problem it is not run on."""
 
 
 def _record(auditor: Auditor, p: BenchProblem, success: bool, margin, faces, joint_targets, time_s: float,
@@ -203,7 +219,7 @@ def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Re
     for m in methods:
         recs = {pid: rows[pid][m] for pid in rows}
         ok = {pid for pid, r in recs.items() if r["success"] and r["audit_passed"]}
-        times = [r["time_s"] for r in recs.values()]
+        times = [r["time_s"] for r in recs.values() if r["time_s"] is not None]
         ratios = [recs[pid]["margin"] / refs[pid].margin for pid in feasible if pid in ok]
         out["methods"][m] = {
             "successes_on_feasible": len(ok & set(feasible)),

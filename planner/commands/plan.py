@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
         from ..viewer_server import check_port
 
         check_port(args.port)  # bad input fails before planning
-    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius, faces=faces)
+    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius, faces=faces,
+                      obstacles=problem.obstacles)
     if args.json:
         print(json.dumps(plan.to_dict(), indent=2))
     else:
