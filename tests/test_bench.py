@@ -208,13 +208,13 @@ def test_sampling_respects_its_budget_and_stops_at_the_bound(carton):
 
 
 def test_tiny_run_writes_every_field(tmp_path):
-    config = BenchConfig(robots=("baxter",), problems=3, budgets=(2.0,), reference=ReferenceParams(starts=0),
+    config = BenchConfig(robots=("baxter",), problems=3, budgets=(2.0, 3.0), reference=ReferenceParams(starts=0),
                          out=tmp_path / "out", figures=tmp_path / "figs", progress=False)
     report = run_bench(config)
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
-    assert data["methods"] == method_names((2.0,)) == ["planner", "antipodal", "sampling_2x"]
+    assert data["methods"] == method_names((2.0, 3.0)) == ["planner", "antipodal", "sampling_2x", "sampling_3x"]
     setup = data["setups"]["baxter"]
-    assert setup["n_problems"] == 3 and len(data["records"]) == 9 and len(data["problems"]) == 3
+    assert setup["n_problems"] == 3 and len(data["records"]) == 12 and len(data["problems"]) == 3
     for m in data["methods"]:
         stats = setup["methods"][m]
         for key in ("success_rate", "successes_on_feasible", "false_successes", "beyond_reference", "time_median_s",
@@ -225,7 +225,14 @@ def test_tiny_run_writes_every_field(tmp_path):
             assert "planner_time_ratio" in stats and "planner_margin_ratio_median" in stats
     assert set(setup["targets"]) == {"success_rate", "more_than_antipodal", "margin_ratio_median",
                                      "time_median_s", "false_successes"}
-    assert setup["sampling_budgets_s"]["sampling_2x"] == pytest.approx(2.0 * setup["planner_median_time_s"])
+    feasible = {r["problem"] for r in data["records"] if r["reference_feasible"]}
+    planner_times = [r["time_s"] for r in data["records"] if r["method"] == "planner" and r["problem"] in feasible]
+    assert setup["budget_base_s"] == pytest.approx(float(np.median(planner_times)))
+    assert setup["sampling_budgets_s"]["sampling_2x"] == pytest.approx(2.0 * setup["budget_base_s"])
+    # The longer budget runs on the reference-feasible problems only.
+    longer = [r for r in data["records"] if r["method"] == "sampling_3x"]
+    assert all((r["time_s"] is None) == (r["problem"] not in feasible) for r in longer)
+    assert all(r["time_s"] is not None for r in data["records"] if r["method"] == "sampling_2x")
     for key in ("problem", "method", "success", "audit_passed", "false_success", "margin", "time_s",
                 "reference_feasible", "reference_margin"):
         assert all(key in r for r in data["records"])
@@ -287,3 +294,24 @@ def test_progress_bar_writes_lines_to_a_log():
     silent = io.StringIO()
     Progress(stream=silent, enabled=False).update(1, 1, "task")
     assert silent.getvalue() == ""
+
+
+def test_reference_cache_round_trip_and_staleness(tmp_path):
+    from planner.benchmarks.reference import Reference, planner_sources
+
+    problem = SUITES["baxter"][1]
+    cache = ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=1))
+    fresh = Reference(True, 0.05, {"left": "+y", "right": "-y"}, 1, 0.1, planner_sources())
+    cache.put(problem, fresh)
+    cache.put(SUITES["baxter"][2], Reference(True, 0.05, {}, 1, 0.1, "another-planner"))
+    cache.save()
+    again = ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=1))
+    assert again.get(problem) == fresh
+    assert again.get(SUITES["baxter"][2]) is None  # computed by other planner sources: stale
+    assert again.get(SUITES["baxter"][3]) is None  # never computed
+    moved = SUITES["dual_ur5"][1]
+    again.entries[moved.id] = again.entries[problem.id]
+    assert again.get(moved) is None  # same id, other problem data
+    assert ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=2)).get(problem) is None
+    again.path.write_text("{not json")
+    assert ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=1)).entries == {}
