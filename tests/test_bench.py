@@ -266,6 +266,7 @@ def test_options():
     assert config.robots == ("dual_ur5",) and config.budgets == (3.0, 30.0) and config.seed == 2
     assert [p.id for p in problems_for(config, "dual_ur5")] == [f"dual_ur5-000{i}" for i in range(5)]
     assert config_from_args(_args()).reference_params() == ReferenceParams()
+    assert config_from_args(_args("--allow-stale-references")).allow_stale_references
     with pytest.raises(InputError, match="robot"):
         config_from_args(_args("--robot", "nope"))
     with pytest.raises(InputError, match="problems"):
@@ -308,6 +309,7 @@ def test_reference_cache_round_trip_and_staleness(tmp_path):
     again = ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=1))
     assert again.get(problem) == fresh
     assert again.get(SUITES["baxter"][2]) is None  # computed by other planner sources: stale
+    assert again.get(SUITES["baxter"][2], allow_stale=True).planner_sources == "another-planner"
     assert again.get(SUITES["baxter"][3]) is None  # never computed
     moved = SUITES["dual_ur5"][1]
     again.entries[moved.id] = again.entries[problem.id]

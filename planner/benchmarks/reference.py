@@ -18,6 +18,7 @@ an entry computed with other planner source files is recomputed.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import time
@@ -119,9 +120,15 @@ _PLANNER_FILES = ("plan.py", "nlp.py", "seeds.py", "verification.py", "collision
                   "obstacles.py", "margin.py", "paper3d.py", "kinematics.py", "robot_model.py", "box.py")
 
 
+@functools.cache
 def planner_sources() -> str:
-    """Short hash of the planner's source files (a changed planner invalidates cached references)."""
+    """Short hash of the planner's source files (a changed planner invalidates cached references).
+
+    Computed once per process, right after importing the planner's modules, so that it
+    describes the code that runs even if the files change later.
+    """
     import planner
+    from planner import plan  # noqa: F401 (imports the NLP, seeds, verification, collision modules)
 
     root = Path(planner.__file__).parent
     digest = hashlib.sha256()
@@ -154,17 +161,17 @@ class ReferenceCache:
         self.meta = {"robot": robot, "seed": seed, "suite": suite_key, "params": asdict(params),
                      "version": VERSION}
 
-    def get(self, problem: BenchProblem) -> Reference | None:
+    def get(self, problem: BenchProblem, *, allow_stale: bool = False) -> Reference | None:
         """The cached reference of ``problem``, if its fingerprint matches and it was computed by this planner.
 
         A reference computed with other planner sources (:func:`planner_sources`) is stale:
-        the NLP or the verification it relied on may have changed.
+        the NLP or the verification it relied on may have changed (``allow_stale`` accepts it).
         """
         entry = self.entries.get(problem.id)
         if entry is None or entry.get("fingerprint") != problem.fingerprint():
             return None
         ref = Reference(**entry["reference"])
-        return ref if ref.planner_sources == self.sources else None
+        return ref if allow_stale or ref.planner_sources == self.sources else None
 
     def put(self, problem: BenchProblem, ref: Reference) -> None:
         """Store ``ref`` (call :meth:`save` to write the file)."""
@@ -179,7 +186,8 @@ class ReferenceCache:
 
 
 def references(problems: list[BenchProblem], robot_name: str, seed: int, suite_key: str,
-               params: ReferenceParams, folder: Path, progress=None) -> dict[str, Reference]:
+               params: ReferenceParams, folder: Path, progress=None, allow_stale: bool = False
+               ) -> dict[str, Reference]:
     """The references of ``problems`` (all of one robot), from the cache or computed and cached.
 
     Args:
@@ -190,6 +198,7 @@ def references(problems: list[BenchProblem], robot_name: str, seed: int, suite_k
         params: Reference effort.
         folder: Output folder holding the cache.
         progress: Optional callable ``progress(done, total, label)``.
+        allow_stale: Use cached references computed with other planner sources.
     """
     from ..robot_model import load_robot
 
@@ -197,7 +206,7 @@ def references(problems: list[BenchProblem], robot_name: str, seed: int, suite_k
     robot = load_robot(robot_name)
     out, last_save = {}, time.perf_counter()
     for i, problem in enumerate(problems):
-        ref = cache.get(problem)
+        ref = cache.get(problem, allow_stale=allow_stale)
         if ref is None:
             ref = reference(problem, robot, seed, params)
             cache.put(problem, ref)

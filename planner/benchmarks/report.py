@@ -72,7 +72,9 @@ def _footer(report: dict) -> list[str]:
         lines.append(f"- {robot}: {setup['n_problems']} problems, {setup['n_reference_feasible']} reference-feasible;"
                      f" targets: {marks}; sampling budgets {budgets}; one-time build {setup['build_s']:.2f} s;"
                      f" planner solves per problem median {setup['planner_solves']['median']:g},"
-                     f" p90 {setup['planner_solves']['p90']:g}")
+                     f" p90 {setup['planner_solves']['p90']:g}"
+                     + (f"; {setup['stale_references']} references from other planner sources"
+                        if setup.get("stale_references") else ""))
     if len(cfg["budgets"]) > 1:
         lines.append("- the longer sampling budgets run on the reference-feasible problems only (their times too)")
     ref = cfg["reference"]

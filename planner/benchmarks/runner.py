@@ -66,6 +66,8 @@ class BenchConfig:
         figures: Optional extra folder for the two PNGs (the README's).
         progress: Draw progress bars on stderr.
         suite: The suite's distribution.
+        allow_stale_references: Use cached references computed with other planner
+            sources (the report counts them).
     """
 
     robots: tuple[str, ...]
@@ -78,6 +80,7 @@ class BenchConfig:
     figures: Path | None = None
     progress: bool = True
     suite: SuiteParams = field(default_factory=SuiteParams)
+    allow_stale_references: bool = False
 
     def reference_params(self) -> ReferenceParams:
         """The reference effort in effect."""
@@ -122,7 +125,8 @@ def run_bench(config: BenchConfig) -> dict:
             t0 = time.perf_counter()
             grasp_planner(robot)  # the one-time build (or a cache hit if this process built it already)
             build_s = time.perf_counter() - t0
-            refs = references(problems, robot_name, config.seed, config.suite.key(), ref_params, out, bar.update)
+            refs = references(problems, robot_name, config.seed, config.suite.key(), ref_params, out, bar.update,
+                              allow_stale=config.allow_stale_references)
             auditor = Auditor(robot.setup)
             if problems:  # warm-up, untimed
                 plan_grasp(problems[0].box, robot, problems[0].mu, problems[0].palm_radius)
@@ -164,7 +168,9 @@ def run_bench(config: BenchConfig) -> dict:
                                     "reference_feasible": ref.feasible, "reference_margin": ref.margin, **row})
             setups[robot_name] = summarize_setup(robot_name, problems, refs, rows, method_names(config.budgets))
             setups[robot_name].update(build_s=build_s, planner_median_time_s=planner_median,
-                                      budget_base_s=budget_base, sampling_budgets_s=budgets_s)
+                                      budget_base_s=budget_base, sampling_budgets_s=budgets_s,
+                                      stale_references=sum(r.planner_sources != planner_sources()
+                                                           for r in refs.values()))
     report = {
         "config": {"robots": list(config.robots), "problems": config.problems, "seed": config.seed,
                    "budgets": list(config.budgets), "quick": config.quick, "reference": asdict(ref_params),
@@ -314,6 +320,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figures", metavar="DIR", help="also write the two PNGs into DIR (e.g. examples/images)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="suite seed (default 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    parser.add_argument("--allow-stale-references", action="store_true",
+                        help="reuse cached references computed with other planner sources (counted in the report)")
 
 
 def config_from_args(args: argparse.Namespace) -> BenchConfig:
@@ -350,7 +358,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     return BenchConfig(robots=robots, problems=args.problems, seed=args.seed, budgets=budgets, quick=args.quick,
                        reference=reference, out=Path(args.out),
                        figures=None if args.figures is None else Path(args.figures),
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, allow_stale_references=args.allow_stale_references)
 
 
 def main(argv: list[str] | None = None) -> int:
