@@ -240,18 +240,6 @@ class GraspNLP:
         ipopt.update(self.options.ipopt)
         solver_options: dict = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         x = ca.vertcat(theta, s)
-        if self.clearance_names:
-            # The clearance rows are aggregates over hundreds of sphere terms: their second
-            # derivatives would dominate the cost of a solve (measured: 2.7 ms of each Hessian
-            # evaluation on Baxter) while they are inactive at most solutions. IPOPT gets the
-            # Lagrangian Hessian without them: exact wherever their multipliers are 0, a
-            # Gauss-Newton-like approximation where one is active.
-            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
-            n_grasp = len(contact) + len(closure)
-            lagrangian = lam_f * objective + ca.dot(lam_g[:n_grasp], g[:n_grasp])
-            hessian = ca.triu(ca.hessian(lagrangian, x)[0])
-            solver_options["hess_lag"] = ca.Function("nlp_hess_l", [x, params, lam_f, lam_g], [hessian],
-                                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
         try:
             self._solver = ca.nlpsol("grasp", "ipopt", {"x": x, "p": params, "f": objective, "g": g},
                                      solver_options)

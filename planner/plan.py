@@ -509,11 +509,11 @@ class GraspPlanner:
 
         The NLP without the clearance rows is solved first. If its optimum keeps every
         clearance, it is feasible for the full NLP, whose feasible set is a subset, and so
-        optimal for it too: no second solve. Otherwise the full NLP is solved from it; if
-        that fails, the relaxed optimum is still offered to the verification, which checks
-        the real meshes (the spheres are conservative: a posture they reject may be free),
-        marked as not keeping the clearance. A relaxation that did not converge is
-        returned as it is.
+        optimal for it too: no second solve. Otherwise the full NLP (exact Hessian) is
+        solved from it, and from the seed if that fails; if both fail, the relaxed optimum
+        is still offered to the verification, which checks the real meshes (the spheres are
+        conservative: a posture they reject may be free), marked as not keeping the
+        clearance. A relaxation that did not converge is returned as it is.
         """
         robot = self.robot
         if nlp.options.clearance is None:
@@ -525,11 +525,16 @@ class GraspPlanner:
         if nlp.clearance_satisfied(relaxed.theta, face_pair, mu, a, robot.rest, obstacles):
             return [_with_clearance(relaxed, "inactive")], 1, relaxed.iterations
         full = nlp.solve(face_pair, mu, a, inset, relaxed.theta, robot.rest, obstacles)
+        solves, iterations = 2, relaxed.iterations + full.iterations
+        if not full.converged:  # the relaxed optimum may sit inside an obstacle: start over from the seed
+            again = nlp.solve(face_pair, mu, a, inset, seed, robot.rest, obstacles)
+            solves, iterations = solves + 1, iterations + again.iterations
+            full = again if again.converged else full
         out = [_with_clearance(full, "enforced")]
         if not full.converged:
             out.append(_with_clearance(relaxed, f"not kept (the clearance NLP ended {full.status}; "
                                                 "the meshes decide)"))
-        return out, 2, relaxed.iterations + full.iterations
+        return out, solves, iterations
 
     def _seeds(self, face_pair: tuple[Face, Face], inset: float, theta_start: np.ndarray | None):
         """Deterministic starting points: the user's, the face IK's, the rest posture."""
