@@ -216,6 +216,10 @@ class GraspPlan:
         where = ", ".join(f"{v:.3f}" for v in self.box.pose[:3, 3])
         lines.append(f"robot {self.robot}, mu {self.mu:g}, palm radius {self.palm_radius:.3f} m, "
                      f"box {size} m at ({where}) m")
+        if self.obstacles.table_height_m is not None or self.obstacles.boxes:
+            table = "" if self.obstacles.table_height_m is None else f"table at z = {self.obstacles.table_height_m:g} m"
+            boxes = f"{len(self.obstacles.boxes)} obstacle box(es)" if self.obstacles.boxes else ""
+            lines.append("obstacles: " + ", ".join(t for t in (table, boxes) if t))
         if self.success:
             lines.append("VERIFIED GRASP: " + _faces_label(self.faces))
         else:
@@ -231,6 +235,7 @@ class GraspPlan:
             s = self.solver
             lines.append(f"  solver             IPOPT {s.status}, {s.iterations} iterations, {1e3 * s.time_s:.1f} ms "
                          f"(seed {s.seed}; {s.total_solves} solve(s), {s.total_iterations} iterations in all)")
+            lines.append(f"  collision avoidance {s.clearance}")
         lines.append(f"  planning time      {1e3 * self.time_s:.1f} ms")
         if self.joint_targets:
             lines.append("joint targets [rad]:")

@@ -472,5 +472,5 @@ def test_example_robot_data_without_its_robots_folder(monkeypatch, tmp_path):
             return tmp_path / path
 
     monkeypatch.setattr(importlib.metadata, "distribution", lambda name: FakeDistribution())
-    with pytest.raises(RobotError, match="its robots folder .* is missing"):
+    with pytest.raises(RobotError, match=r"its robots folder .* is missing"):
         example_robot_data_dir.__wrapped__()
