@@ -209,6 +209,7 @@ def test_sampling_respects_its_budget_and_stops_at_the_bound(carton):
 
 def test_tiny_run_writes_every_field(tmp_path):
     config = BenchConfig(robots=("baxter",), problems=3, budgets=(2.0, 3.0), reference=ReferenceParams(starts=0),
+                         budget_cap_s=5.0,
                          out=tmp_path / "out", figures=tmp_path / "figs", progress=False)
     report = run_bench(config)
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
@@ -228,7 +229,7 @@ def test_tiny_run_writes_every_field(tmp_path):
     feasible = {r["problem"] for r in data["records"] if r["reference_feasible"]}
     planner_times = [r["time_s"] for r in data["records"] if r["method"] == "planner" and r["problem"] in feasible]
     assert setup["budget_base_s"] == pytest.approx(float(np.median(planner_times)))
-    assert setup["sampling_budgets_s"]["sampling_2x"] == pytest.approx(2.0 * setup["budget_base_s"])
+    assert setup["sampling_budgets_s"]["sampling_2x"] == pytest.approx(min(2.0 * setup["budget_base_s"], 5.0))
     # The longer budget runs on the reference-feasible problems only.
     longer = [r for r in data["records"] if r["method"] == "sampling_3x"]
     assert all((r["time_s"] is None) == (r["problem"] not in feasible) for r in longer)
@@ -275,6 +276,9 @@ def test_options():
         config_from_args(_args("--budget", "ten"))
     with pytest.raises(InputError, match="budget"):
         config_from_args(_args("--budget", "-1"))
+    assert config_from_args(_args("--budget-cap", "1.5")).budget_cap_s == 1.5
+    with pytest.raises(InputError, match="budget-cap"):
+        config_from_args(_args("--budget-cap", "0"))
     with pytest.raises(InputError, match="reference-starts"):
         config_from_args(_args("--reference-starts", "-1"))
 

@@ -75,6 +75,8 @@ def _footer(report: dict) -> list[str]:
                      f" p90 {setup['planner_solves']['p90']:g}"
                      + (f"; {setup['stale_references']} references from other planner sources"
                         if setup.get("stale_references") else ""))
+    if cfg.get("budget_cap_s") is not None:
+        lines.append(f"- sampling budgets capped at {cfg['budget_cap_s']:g} s per problem")
     if len(cfg["budgets"]) > 1:
         lines.append("- the longer sampling budgets run on the reference-feasible problems only (their times too)")
     ref = cfg["reference"]

@@ -68,6 +68,8 @@ class BenchConfig:
         suite: The suite's distribution.
         allow_stale_references: Use cached references computed with other planner
             sources (the report counts them).
+        budget_cap_s: Largest sampling budget per problem [s] (None: no cap); the
+            budgets in effect are in the report.
     """
 
     robots: tuple[str, ...]
@@ -81,6 +83,7 @@ class BenchConfig:
     progress: bool = True
     suite: SuiteParams = field(default_factory=SuiteParams)
     allow_stale_references: bool = False
+    budget_cap_s: float | None = None
 
     def reference_params(self) -> ReferenceParams:
         """The reference effort in effect."""
@@ -151,6 +154,8 @@ def run_bench(config: BenchConfig) -> dict:
             for k, factor in enumerate(config.budgets):
                 name = f"sampling_{_label(factor)}x"
                 budgets_s[name] = factor * budget_base
+                if config.budget_cap_s is not None:
+                    budgets_s[name] = min(budgets_s[name], config.budget_cap_s)
                 todo = problems if k == 0 else feasible
                 for p in problems:
                     rows[p.id][name] = dict(_SKIPPED)
@@ -173,6 +178,7 @@ def run_bench(config: BenchConfig) -> dict:
                                                            for r in refs.values()))
     report = {
         "config": {"robots": list(config.robots), "problems": config.problems, "seed": config.seed,
+                   "budget_cap_s": config.budget_cap_s,
                    "budgets": list(config.budgets), "quick": config.quick, "reference": asdict(ref_params),
                    "suite": asdict(config.suite), "suite_key": config.suite.key()},
         "environment": {"python": platform.python_version(), "machine": platform.machine(),
@@ -310,6 +316,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--budget", metavar="X[,Y]",
                         help="sampling baseline budgets as multiples of the planner's median time "
                              "(default 10,100; --quick: 10)")
+    parser.add_argument("--budget-cap", type=float, metavar="SECONDS",
+                        help="largest sampling budget per problem [s] (default: no cap)")
     parser.add_argument("--quick", action="store_true",
                         help="day-to-day mode: the stored subset, a cheap reference, one budget (about a minute)")
     parser.add_argument("--reference-starts", type=int, metavar="K",
@@ -350,6 +358,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
         if not budgets or not all(math.isfinite(b) and b > 0 for b in budgets):
             raise InputError("budget", f"expected positive multiples separated by commas (e.g. 10,100), "
                                        f"got {args.budget!r}")
+    if args.budget_cap is not None and not (math.isfinite(args.budget_cap) and args.budget_cap > 0):
+        raise InputError("budget-cap", f"must be a positive number of seconds, got {args.budget_cap}")
     reference = None
     if args.reference_starts is not None:
         if args.reference_starts < 0:
@@ -358,7 +368,8 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     return BenchConfig(robots=robots, problems=args.problems, seed=args.seed, budgets=budgets, quick=args.quick,
                        reference=reference, out=Path(args.out),
                        figures=None if args.figures is None else Path(args.figures),
-                       progress=not args.no_progress, allow_stale_references=args.allow_stale_references)
+                       progress=not args.no_progress, allow_stale_references=args.allow_stale_references,
+                       budget_cap_s=args.budget_cap)
 
 
 def main(argv: list[str] | None = None) -> int:
