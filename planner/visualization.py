@@ -73,6 +73,9 @@ CRITICAL_COLOUR = 0xFFD700
 
 CONE_OPACITY = 0.35
 BOX_OPACITY = 0.4
+OBSTACLES_PATH = f"{ROOT}/obstacles"
+OBSTACLE_COLOUR = 0x808080
+TABLE_COLOUR = 0x8B5A2B
 PALM_THICKNESS = 0.004
 """Drawn thickness [m] of a palm disk; it lies behind the contact plane (z in [-t, 0])."""
 
@@ -245,11 +248,12 @@ def _intrinsic(geometry_cls, R: np.ndarray, p: np.ndarray):
     return type(geometry_cls.__name__, (geometry_cls,), {"intrinsic_transform": lambda self: M.T.copy()})
 
 
-def draw_box(vis: Any, box: Any, *, colour: int = BOX_COLOUR, opacity: float = BOX_OPACITY) -> str:
+def draw_box(vis: Any, box: Any, *, colour: int = BOX_COLOUR, opacity: float = BOX_OPACITY,
+             path: str = BOX_PATH) -> str:
     """Draw ``box`` (a :class:`planner.box.Box`) semi-transparent at its pose.
 
     Returns:
-        The scene path, :data:`BOX_PATH`.
+        The scene path (default :data:`BOX_PATH`).
 
     Raises:
         InputError: If ``vis`` or ``box`` is not what is expected.
@@ -259,10 +263,29 @@ def draw_box(vis: Any, box: Any, *, colour: int = BOX_COLOUR, opacity: float = B
     if not (hasattr(box, "size") and hasattr(box, "pose")):
         raise InputError("box", f"expected a planner.box.Box, got {type(box).__name__}")
     size = [as_positive(s, f"box.size[{i}]", unit="m") for i, s in enumerate(box.size)]
-    node = vis[BOX_PATH]
+    node = vis[path]
     node.set_object(g.Box(size), _material(colour, opacity))
     node.set_transform(as_transform(box.pose, "box.pose"))
-    return BOX_PATH
+    return path
+
+
+def draw_obstacles(vis: Any, obstacles: Any, *, table_size_m: float = 2.0) -> list[str]:
+    """Draw a plan's obstacles: each box grey at ``OBSTACLES_PATH/<i>``, the table as a
+    ``table_size_m`` square slab 1 cm thick whose top is the table plane, at ``OBSTACLES_PATH/table``.
+
+    Returns:
+        The scene paths drawn.
+    """
+    from .box import Box
+
+    paths = [draw_box(vis, box, colour=OBSTACLE_COLOUR, opacity=0.6, path=f"{OBSTACLES_PATH}/{i}")
+             for i, box in enumerate(getattr(obstacles, "boxes", ()))]
+    height = getattr(obstacles, "table_height_m", None)
+    if height is not None:
+        slab = Box((table_size_m, table_size_m, 0.01), pose=np.array(
+            [[1.0, 0, 0, 0.5], [0, 1.0, 0, 0], [0, 0, 1.0, height - 0.005], [0, 0, 0, 1.0]]))
+        paths.append(draw_box(vis, slab, colour=TABLE_COLOUR, opacity=0.5, path=f"{OBSTACLES_PATH}/table"))
+    return paths
 
 
 def draw_palm(vis: Any, name: str, T_world_palm: object, palm_radius: float, *,
@@ -712,6 +735,8 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
     try:
         vis[ROOT].delete()
         draw_box(vis, plan.box)
+        if getattr(plan, "obstacles", None) is not None:
+            draw_obstacles(vis, plan.obstacles)
         drawing = None
         pts = [plan.box.pose[:3, 3]]
         if poses:

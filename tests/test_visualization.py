@@ -544,3 +544,18 @@ def test_cli_check_view_and_html_errors(tmp_path, capsys):
     assert "path: folder" in capsys.readouterr().err
     assert main(["check", "--html", str(tmp_path / "c.html")]) == 0
     assert f"wrote {tmp_path / 'c.html'}" in capsys.readouterr().out
+
+
+def test_obstacles_and_table_are_drawn(rec):
+    from planner.obstacles import Obstacles
+
+    vis, window = rec
+    wall = Box(size=(0.1, 0.2, 0.3), pose=pose_from_xyz_rpy([0.5, 0.4, 0.3]))
+    paths = viz.draw_obstacles(vis, Obstacles(table_height_m=-0.1, boxes=(wall,)))
+    assert paths == [f"{viz.OBSTACLES_PATH}/0", f"{viz.OBSTACLES_PATH}/table"]
+    objects, transforms = window.objects(), window.transforms()
+    g = geometry(objects["/meshcat/palmgrasp/obstacles/0"])
+    assert (g["width"], g["height"], g["depth"]) == (0.1, 0.2, 0.3)
+    np.testing.assert_allclose(transforms["/meshcat/palmgrasp/obstacles/0"], wall.pose)
+    table = transforms["/meshcat/palmgrasp/obstacles/table"]
+    assert table[2, 3] + 0.005 == pytest.approx(-0.1)  # the slab's top face is the table plane
