@@ -90,8 +90,8 @@ def write_plots(report: dict, folder: Path) -> list[Path]:
 
     ``bench_success_time.png``: success rate on the reference-feasible problems and
     median time (p90 whisker, log scale) per method and setup. ``bench_margin.png``:
-    per setup, the cumulative distribution of the margin as a fraction of the reference
-    for each method.
+    per setup and method, the share of the reference-feasible problems on which the
+    method's verified margin is at least ``x`` times the reference margin, against ``x``.
     """
     import matplotlib
 
@@ -129,20 +129,22 @@ def write_plots(report: dict, folder: Path) -> list[Path]:
     plt.close(fig)
 
     fig, axes = plt.subplots(1, len(robots), figsize=(4.2 * max(len(robots), 1), 4), squeeze=False)
+    grid = np.linspace(0.0, 1.05, 422)
+    styles = ["-", "--", "-.", ":"]
     for ax, r in zip(axes[0], robots, strict=True):
-        for m in methods:
-            ratios = np.sort(report["setups"][r]["methods"][m]["margin_ratios"])
-            if ratios.size:
-                ax.step(ratios, np.arange(1, ratios.size + 1) / report["setups"][r]["n_reference_feasible"],
-                        where="post", label=f"{m} ({ratios.size})")
+        n = report["setups"][r]["n_reference_feasible"]
+        for k, m in enumerate(methods):
+            ratios = np.asarray(report["setups"][r]["methods"][m]["margin_ratios"])
+            share = [(ratios >= x - 1e-12).sum() / n if n else 0.0 for x in grid]
+            ax.plot(grid, share, color=f"C{k}", ls=styles[k % len(styles)], lw=1.6, label=m)
         ax.axvline(0.99, color="k", lw=0.8, ls="--")
-        ax.set_title(r)
-        ax.set_xlabel("margin / reference margin")
+        ax.set_title(f"{r} ({n} reference-feasible)")
+        ax.set_xlabel("x = margin / reference margin")
         ax.set_xlim(0, 1.05)
         ax.set_ylim(0, 1.02)
-        ax.legend(fontsize=7, loc="upper left")
-    axes[0][0].set_ylabel("fraction of reference-feasible problems")
-    fig.suptitle("margin against the reference (cumulative; a curve ends at the method's success rate)")
+        ax.legend(fontsize=7, loc="lower left")
+    axes[0][0].set_ylabel("share of problems with margin >= x * reference")
+    fig.suptitle("margin against the reference (at x = 0: the success rate; higher is better)")
     fig.tight_layout()
     fig.savefig(paths[1], dpi=110)
     plt.close(fig)
