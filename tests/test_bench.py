@@ -262,6 +262,7 @@ def _args(*argv: str) -> argparse.Namespace:
 def test_options():
     config = config_from_args(_args("--quick"))
     assert config.budgets == (10.0,) and config.reference_params() == ReferenceParams(starts=0)
+    assert config.budget_cap_s == 1.0 and config_from_args(_args()).budget_cap_s is None
     assert len(problems_for(config, "baxter")) == len(load_subset("baxter"))
     config = config_from_args(_args("--robot", "dual_ur5", "--problems", "5", "--budget", "3,30", "--seed", "2"))
     assert config.robots == ("dual_ur5",) and config.budgets == (3.0, 30.0) and config.seed == 2

@@ -317,9 +317,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sampling baseline budgets as multiples of the planner's median time "
                              "(default 10,100; --quick: 10)")
     parser.add_argument("--budget-cap", type=float, metavar="SECONDS",
-                        help="largest sampling budget per problem [s] (default: no cap)")
+                        help="largest sampling budget per problem [s] (default: no cap; --quick: 1)")
     parser.add_argument("--quick", action="store_true",
-                        help="day-to-day mode: the stored subset, a cheap reference, one budget (about a minute)")
+                        help="day-to-day mode: the stored subset, a cheap reference, one budget capped at 1 s "
+                             "(about a minute)")
     parser.add_argument("--reference-starts", type=int, metavar="K",
                         help="random starting postures per face assignment of the reference "
                              f"(default {ReferenceParams().starts}; --quick: 0)")
@@ -369,7 +370,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
                        reference=reference, out=Path(args.out),
                        figures=None if args.figures is None else Path(args.figures),
                        progress=not args.no_progress, allow_stale_references=args.allow_stale_references,
-                       budget_cap_s=args.budget_cap)
+                       budget_cap_s=args.budget_cap if args.budget_cap is not None else (1.0 if args.quick else None))
 
 
 def main(argv: list[str] | None = None) -> int:
