@@ -45,6 +45,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import InputError, RobotError
+from .validation import as_vector
 
 __all__ = [
     "FramePoseEvaluator",
@@ -206,16 +207,6 @@ def _configuration_joints(model: pin.Model) -> list[tuple[int, bool]]:
     return joints
 
 
-def _as_vector(value, length: int, field: str) -> np.ndarray:
-    try:
-        x = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as e:
-        raise InputError(field, f"expected {length} numbers, got {value!r}") from e
-    if x.size != length:
-        raise InputError(field, f"expected {length} values, got {x.size}")
-    if not np.all(np.isfinite(x)):
-        raise InputError(field, f"values must be finite, got {x.tolist()}")
-    return x
 
 
 def configuration_from_angles(model: pin.Model, theta) -> np.ndarray:
@@ -236,7 +227,7 @@ def configuration_from_angles(model: pin.Model, theta) -> np.ndarray:
         InputError: ``theta`` has the wrong length or non-finite values.
         RobotError: The model has a joint type this module does not support.
     """
-    theta = _as_vector(theta, model.nv, "theta")
+    theta = as_vector(theta, model.nv, "theta")
     q = np.empty(model.nq)
     for joint_id, unbounded in _configuration_joints(model):
         joint = model.joints[joint_id]
@@ -268,7 +259,7 @@ def angles_from_configuration(model: pin.Model, q) -> np.ndarray:
             joint's ``(cos, sin)`` pair is (0, 0).
         RobotError: The model has a joint type this module does not support.
     """
-    q = _as_vector(q, model.nq, "q")
+    q = as_vector(q, model.nq, "q")
     theta = np.empty(model.nv)
     for joint_id, unbounded in _configuration_joints(model):
         joint = model.joints[joint_id]

@@ -48,6 +48,7 @@ from .robot_setup import (
     load_setup,
     resolve_setup_file,
 )
+from .validation import as_vector
 
 __all__ = ["PALM_COLOR", "RobotModel", "clear_cache", "load_robot", "palm_frame_name"]
 
@@ -138,7 +139,7 @@ class RobotModel:
         theta = np.zeros(self.nv)
         for arm in self.arms:
             idx = self.arm_joint_indices[arm]
-            theta[idx] = _vector(q_by_arm[arm], idx.size, f"q_by_arm[{arm!r}]")
+            theta[idx] = as_vector(q_by_arm[arm], idx.size, f"q_by_arm[{arm!r}]")
         return theta
 
     def split(self, theta) -> dict[str, np.ndarray]:
@@ -147,7 +148,7 @@ class RobotModel:
         Raises:
             InputError: ``theta`` has the wrong length or non-finite values.
         """
-        theta = _vector(theta, self.nv, "theta")
+        theta = as_vector(theta, self.nv, "theta")
         return {arm: theta[self.arm_joint_indices[arm]].copy() for arm in self.arms}
 
     def palm_poses(self, theta) -> dict[str, np.ndarray]:
@@ -546,13 +547,3 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
     )
 
 
-def _vector(value, length: int, field: str) -> np.ndarray:
-    try:
-        x = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as e:
-        raise InputError(field, f"expected {length} numbers, got {value!r}") from e
-    if x.size != length:
-        raise InputError(field, f"expected {length} values, got {x.size}")
-    if not np.all(np.isfinite(x)):
-        raise InputError(field, f"values must be finite, got {x.tolist()}")
-    return x
