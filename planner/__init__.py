@@ -18,7 +18,7 @@ from .robot_setup import RobotSetup, available_robots
 _LAZY = {
     "RobotModel": ".robot_model",
     "load_robot": ".robot_model",
-    "GraspPlan": ".plan",
+    "GraspPlan": ".grasp_plan",
     "PlannerOptions": ".plan",
     "plan_grasp": ".plan",
     "GraspPlanner": ".plan",
