@@ -116,8 +116,8 @@ def reference(problem: BenchProblem, robot, seed: int, params: ReferenceParams |
                      planner_sources())
 
 
-_PLANNER_FILES = ("plan.py", "nlp.py", "seeds.py", "verification.py", "collision.py", "clearance.py", "spheres.py",
-                  "obstacles.py", "margin.py", "paper3d.py", "kinematics.py", "robot_model.py", "box.py")
+_PLANNER_FILES = ("plan.py", "grasp_plan.py", "nlp.py", "seeds.py", "verification.py", "collision.py", "clearance.py",
+                  "spheres.py", "obstacles.py", "margin.py", "paper3d.py", "kinematics.py", "robot_model.py", "box.py")
 
 
 @functools.cache
