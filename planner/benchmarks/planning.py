@@ -8,7 +8,9 @@ one-time build, its outcome and margin, and the same for the antipodal baseline
 verification) measured in the same process, with the time ratio planner / baseline.
 Then the one-time build cost (a fresh subprocess: import, ``load_robot``, NLP build,
 first plan) and the success rate of both methods on random boxes in front of Baxter
-(fixed seed; the boxes of ``tests/test_plan.py``).
+(fixed seed; the boxes of ``tests/test_plan.py``), and the cost of collision avoidance:
+each built-in problem planned with and without the clearance rows, with the collisions
+(real meshes) of the plan made without them.
 """
 
 from __future__ import annotations
@@ -24,10 +26,12 @@ import numpy as np
 
 from ..baselines import antipodal_grasp
 from ..box import Box
-from ..plan import plan_grasp
+from ..nlp import NLPOptions
+from ..plan import PlannerOptions, grasp_planner, plan_grasp
 from ..problem import available_problems, load_problem
 from ..robot_model import load_robot
 from ..transforms import make_transform, rot_z
+from ..verification import verify_grasp
 
 _COLD = """
 import time, json
@@ -120,7 +124,51 @@ def main(argv: list[str] | None = None) -> int:
         if ratios:
             print(f"  margin planner / antipodal where both verified: median {statistics.median(ratios):.4f}, "
                   f"min {min(ratios):.4f}")
+    collision_avoidance_cost(args.repeats)
     return 0
+
+
+_COLLISION_CHECKS = ("collision_box", "collision_arms", "collision_obstacles")
+
+
+def collision_avoidance_cost(repeats: int) -> None:
+    """The planner with and without its clearance rows, same process, on every built-in problem.
+
+    Per problem: median time of each, whether each is verified, and the collision checks that
+    fail (on the real meshes) for the plan of the grasp NLP alone.
+    """
+    off = PlannerOptions(nlp=NLPOptions(clearance=None))
+    print(f"\ncollision avoidance: planner with / without the clearance rows (medians of {repeats})")
+    print(f"{'problem':26s} {'with':>9s} {'ok':>3s} {'without':>9s} {'ok':>3s}  collisions of the plan without")
+    times_with, times_without = [], []
+    for name in available_problems():
+        p = load_problem(name)
+        robot = load_robot(p.robot)
+        rows = {}
+        for label, options in (("with", None), ("without", off)):
+            obstacles = p.obstacles if options is None else None  # the grasp NLP alone cannot take obstacles
+            plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=obstacles, options=options)
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=obstacles,
+                                  options=options)
+                times.append(time.perf_counter() - t0)
+            rows[label] = (statistics.median(times), plan)
+        (tw, pw), (to, po) = rows["with"], rows["without"]
+        times_with.append(tw)
+        times_without.append(to)
+        collided = "-"
+        if po.q:
+            faces = {arm: p.box.face(po.faces[arm]) for arm in robot.arms}
+            report = verify_grasp(robot, robot.joint_vector(po.q), p.box, faces, p.mu, p.palm_radius, p.palm_radius,
+                                  "n/a", True, grasp_planner(robot).collisions, obstacles=p.obstacles)
+            collided = ", ".join(c.name for c in report.failures if c.name in _COLLISION_CHECKS) or "none"
+        ok_without = po.success and collided == "none"  # verified, and clear of the obstacles it ignored
+        print(f"{name:26s} {1e3 * tw:7.1f}ms {'yes' if pw.success else 'no':>3s} {1e3 * to:7.1f}ms "
+              f"{'yes' if ok_without else 'no':>3s}  {collided}")
+    print(f"median over the problems: with {1e3 * statistics.median(times_with):.1f} ms, "
+          f"without {1e3 * statistics.median(times_without):.1f} ms")
 
 
 if __name__ == "__main__":
