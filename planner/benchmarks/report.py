@@ -104,7 +104,7 @@ def write_plots(report: dict, folder: Path) -> list[Path]:
     robots, methods = list(report["setups"]), report["methods"]
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(robots))
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5))
     for k, m in enumerate(methods):
         stats = [report["setups"][r]["methods"][m] for r in robots]
         rates = [100 * (s["success_rate"] or 0.0) for s in stats]
@@ -118,12 +118,13 @@ def write_plots(report: dict, folder: Path) -> list[Path]:
     ax1.set_ylabel("success on reference-feasible problems [%]")
     ax1.set_ylim(0, 105)
     ax1.axhline(99, color="k", lw=0.8, ls="--")
-    ax1.legend(fontsize=8, loc="lower left")
+    handles, labels = ax1.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(methods), fontsize=9)
     ax2.set_yscale("log")
     ax2.set_ylabel("time per problem [ms] (median, whisker to p90)")
     ax2.axhline(20, color="k", lw=0.8, ls="--")
     fig.suptitle("palmgrasp benchmark: success and time per method")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
     paths = [folder / PLOTS[0], folder / PLOTS[1]]
     fig.savefig(paths[0], dpi=110)
     plt.close(fig)
