@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .box import Box
+from .obstacles import Obstacles
 from .plan import grasp_planner
 from .robot_model import RobotModel
 from .seeds import face_ik
@@ -51,8 +52,9 @@ class BaselineResult:
 
 
 def antipodal_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, *,
-                    ik_iterations: int = 100) -> BaselineResult:
-    """Palms at the face centres by inverse kinematics, verified; see the module docstring."""
+                    ik_iterations: int = 100, obstacles: Obstacles | None = None) -> BaselineResult:
+    """Palms at the face centres by inverse kinematics, verified (against ``obstacles`` too); see the module
+    docstring."""
     t0 = time.perf_counter()
     planner = grasp_planner(robot)  # the planner's candidate order and collision checker
     to_solve, _ = planner.candidates(box, mu, palm_radius, palm_radius, None)
@@ -65,7 +67,7 @@ def antipodal_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, 
         ik = face_ik(robot, pair, robot.rest, palm_radius, max_iter=ik_iterations, relax=False)
         report = verify_grasp(robot, ik.theta, box, faces, mu, palm_radius, palm_radius,
                               "IK converged" if ik.converged else "IK did not converge", ik.converged,
-                              planner.collisions)
+                              planner.collisions, obstacles=obstacles)
         last = (candidate.faces, ik.theta, report)
         if report.passed:
             break

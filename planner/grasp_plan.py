@@ -66,7 +66,8 @@ class Candidate:
         faces: Face of each arm, e.g. ``{"left": "+y", "right": "-y"}``.
         width_m: Distance between the two faces [m].
         bound_m: Best margin this pair admits (aligned palms) [m].
-        outcome: ``"verified"``, ``"failed"``, ``"skipped"`` or ``"not needed"``.
+        outcome: ``"verified"``, ``"failed"``, ``"skipped"``, ``"not needed"`` (a verified margin
+            reaches its bound) or ``"not tried"`` (see :attr:`PlannerOptions.defer_unreached`).
         reason: Why it was skipped or failed ("" when verified).
         margin: Exact margin of its best attempt [m], None if never solved.
     """

@@ -29,7 +29,7 @@ from planner import (
 )
 from planner.benchmarks.planning import random_boxes
 from planner.nlp import _CACHE, grasp_nlp
-from planner.plan import face_pair_bound, reach_sphere
+from planner.plan import PlannerOptions, face_pair_bound, reach_sphere
 from planner.robot_model import load_robot
 from planner.transforms import make_transform, rot_z
 
@@ -240,3 +240,17 @@ def test_bad_box_and_robot():
         Box((0.3, 0.4, 0.3), bent)
     with pytest.raises(RobotError, match="baxter"):
         plan_grasp(Box((0.3, 0.4, 0.3)), "no_such_robot")
+
+
+def test_deferred_candidates_are_reported_and_the_exhaustive_search_agrees():
+    """A box deeper and taller than wide: the higher-bound +-x/+-z pairs are out of the face IK's reach."""
+    box = Box((0.36, 0.32, 0.36), make_transform(None, (0.72, 0.0, 0.12)))
+    fast = plan_grasp(box, "baxter", 0.6, 0.05)
+    exhaustive = plan_grasp(box, "baxter", 0.6, 0.05, options=PlannerOptions(defer_unreached=False))
+    assert fast.success and exhaustive.success
+    assert fast.faces == exhaustive.faces and fast.margin == pytest.approx(exhaustive.margin, abs=1e-9)
+    not_tried = [c for c in fast.candidates if c.outcome == "not tried"]
+    assert not_tried and all(c.bound_m > fast.margin for c in not_tried)
+    assert "face IK" in not_tried[0].reason
+    assert not any(c.outcome == "not tried" for c in exhaustive.candidates)
+    assert fast.solver.total_solves < exhaustive.solver.total_solves

@@ -84,14 +84,14 @@ def main(argv: list[str] | None = None) -> int:
         p = load_problem(name)
         robot = load_robot(p.robot)
         plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)  # warm-up
-        base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
+        base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius, obstacles=p.obstacles)
         t_plan, t_base = [], []
         for _ in range(args.repeats):  # interleaved, so load changes hit both alike
             t0 = time.perf_counter()
             plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)
             t_plan.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
+            base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius, obstacles=p.obstacles)
             t_base.append(time.perf_counter() - t0)
         mp, mb = statistics.median(t_plan), statistics.median(t_base)
         fmt = lambda m: "-" if m is None else f"{m:.4f}"  # noqa: E731
