@@ -213,13 +213,15 @@ def test_tiny_run_writes_every_field(tmp_path):
                          out=tmp_path / "out", figures=tmp_path / "figs", progress=False)
     report = run_bench(config)
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
-    assert data["methods"] == method_names((2.0, 3.0)) == ["planner", "antipodal", "sampling_2x", "sampling_3x"]
+    assert data["methods"] == method_names((2.0, 3.0)) == ["planner", "planner_no_clearance", "antipodal",
+                                                            "sampling_2x", "sampling_3x"]
     setup = data["setups"]["baxter"]
-    assert setup["n_problems"] == 3 and len(data["records"]) == 12 and len(data["problems"]) == 3
+    assert setup["n_problems"] == 3 and len(data["records"]) == 15 and len(data["problems"]) == 3
     for m in data["methods"]:
         stats = setup["methods"][m]
-        for key in ("success_rate", "successes_on_feasible", "false_successes", "beyond_reference", "time_median_s",
-                    "time_p90_s", "time_median_feasible_s", "margin_ratio_median", "margin_ratio_p10"):
+        for key in ("success_rate", "successes_on_feasible", "false_successes", "collision_failures",
+                    "beyond_reference", "time_median_s", "time_p90_s", "time_median_feasible_s",
+                    "margin_ratio_median", "margin_ratio_p10"):
             assert key in stats
         assert stats["false_successes"] == 0
         if m != "planner":
@@ -322,3 +324,23 @@ def test_reference_cache_round_trip_and_staleness(tmp_path):
     assert ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=2)).get(problem) is None
     again.path.write_text("{not json")
     assert ReferenceCache(tmp_path, "baxter", 0, "k", ReferenceParams(starts=1)).entries == {}
+
+
+def test_collision_failures_count_the_real_mesh_checks():
+    from planner.benchmarks.runner import collided
+    from planner.nlp import NLPOptions
+    from planner.plan import PlannerOptions, grasp_planner, plan_grasp
+    from planner.problem import load_problem
+    from planner.robot_model import load_robot
+    from planner.verification import verify_grasp
+
+    assert not collided(None)
+    problem = load_problem("dual_ur5_crossed")  # the grasp NLP alone crosses the arms through the box
+    robot = load_robot(problem.robot)
+    free = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius,
+                      options=PlannerOptions(nlp=NLPOptions(clearance=None)))
+    faces = {arm: problem.box.face(free.faces[arm]) for arm in robot.arms}
+    report = verify_grasp(robot, robot.joint_vector(free.q), problem.box, faces, problem.mu, problem.palm_radius,
+                          problem.palm_radius, "n/a", True, grasp_planner(robot).collisions)
+    assert collided(report)
+    assert not collided(plan_grasp(problem.box, robot, problem.mu, problem.palm_radius).verification)

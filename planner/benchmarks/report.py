@@ -5,6 +5,8 @@ Columns, per setup and method:
 - ``success``: verified and audited successes on the reference-feasible problems, and
   their fraction;
 - ``false``: claimed successes that failed the independent audit (must be 0);
+- ``collisions``: problems where the method's final posture failed a collision check of
+  the verification (real meshes), over all the setup's problems;
 - ``beyond ref``: audited successes on problems where the reference found none;
 - ``t median`` / ``t p90``: wall time per problem over all the setup's problems [ms];
 - ``t median (ref-feasible)``: the median over the reference-feasible problems only;
@@ -32,7 +34,7 @@ def _rows(report: dict) -> list[list[str]]:
             rows.append([
                 robot, m,
                 f"{s['successes_on_feasible']}/{setup['n_reference_feasible']} ({rate})",
-                str(s["false_successes"]), str(s["beyond_reference"]),
+                str(s["false_successes"]), str(s.get("collision_failures", "-")), str(s["beyond_reference"]),
                 _ms(s["time_median_s"]), _ms(s["time_p90_s"]), _ms(s["time_median_feasible_s"]),
                 _num(s["margin_ratio_median"]), _num(s["margin_ratio_p10"]),
                 _num(s.get("planner_time_ratio"), "{:.2f}"), _num(s.get("planner_margin_ratio_median"), "{:.3f}"),
@@ -40,7 +42,7 @@ def _rows(report: dict) -> list[list[str]]:
     return rows
 
 
-HEADER = ["setup", "method", "success (ref-feasible)", "false", "beyond ref", "t median", "t p90",
+HEADER = ["setup", "method", "success (ref-feasible)", "false", "collisions", "beyond ref", "t median", "t p90",
           "t median (ref-feasible)", "margin/ref median", "margin/ref p10", "planner/this time", "planner/this margin"]
 
 

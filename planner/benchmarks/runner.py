@@ -4,7 +4,9 @@ For each robot setup: the suite (:mod:`planner.benchmarks.suite`, or the stored 
 in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), then
 
 1. ``planner``: :func:`planner.plan_grasp` with its defaults, timed after the one-time
-   build (the planner is built and warmed up on the first problem before timing);
+   build (the planner is built and warmed up on the first problem before timing), and
+   ``planner_no_clearance``: the same without its collision-avoidance rows (the cost and
+   the effect of collision avoidance, issue 7);
 2. ``antipodal``: :func:`planner.baselines.antipodal_grasp`, interleaved with 1 so load
    changes hit both alike;
 3. ``sampling_<X>x``: :func:`planner.baselines.sampling_grasp` with a time budget of X
@@ -16,7 +18,9 @@ in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), th
    spends its whole budget by construction), which keeps a full run affordable.
 
 Every success a method claims is re-verified by the independent audit
-(:mod:`planner.benchmarks.audit`); one that fails it is a false success. Run it as
+(:mod:`planner.benchmarks.audit`); one that fails it is a false success. A method's
+*collision failures* are the problems where the posture it ended with failed a collision
+check of the verification (real meshes: box, other arm). Run it as
 ``palmgrasp bench`` (:mod:`planner.commands.bench`) or ``python -m planner.benchmarks.runner``.
 """
 
@@ -102,7 +106,15 @@ def problems_for(config: BenchConfig, robot: str) -> list[BenchProblem]:
 
 def method_names(budgets: tuple[float, ...]) -> list[str]:
     """Method labels in report order."""
-    return ["planner", "antipodal"] + [f"sampling_{_label(b)}x" for b in budgets]
+    return ["planner", "planner_no_clearance", "antipodal"] + [f"sampling_{_label(b)}x" for b in budgets]
+
+
+_COLLISION_CHECKS = frozenset({"collision_box", "collision_arms", "collision_obstacles"})
+
+
+def collided(verification) -> bool:
+    """Whether a verification report (or None) failed one of its collision checks."""
+    return verification is not None and any(c.name in _COLLISION_CHECKS for c in verification.failures)
 
 
 def run_bench(config: BenchConfig) -> dict:
@@ -112,8 +124,11 @@ def run_bench(config: BenchConfig) -> dict:
         The report (the content of ``bench.json``).
     """
     from ..baselines import antipodal_grasp, sampling_grasp
-    from ..plan import grasp_planner, plan_grasp
+    from ..nlp import NLPOptions
+    from ..plan import PlannerOptions, grasp_planner, plan_grasp
     from ..robot_model import load_robot
+
+    no_clearance = PlannerOptions(nlp=NLPOptions(clearance=None))
 
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -133,6 +148,7 @@ def run_bench(config: BenchConfig) -> dict:
             auditor = Auditor(robot.setup)
             if problems:  # warm-up, untimed
                 plan_grasp(problems[0].box, robot, problems[0].mu, problems[0].palm_radius)
+                plan_grasp(problems[0].box, robot, problems[0].mu, problems[0].palm_radius, options=no_clearance)
             rows: dict[str, dict[str, dict]] = {p.id: {} for p in problems}
             for i, p in enumerate(problems):
                 t0 = time.perf_counter()
@@ -142,7 +158,14 @@ def run_bench(config: BenchConfig) -> dict:
                                                 plan.joint_targets, elapsed, plan.palm_mounts,
                                                 {"reason": plan.reason,
                                                  "solves": plan.solver.total_solves if plan.solver else 0,
+                                                 "collision_failure": collided(plan.verification),
                                                  "candidates": [c.to_dict() for c in plan.candidates]})
+                t0 = time.perf_counter()
+                free = plan_grasp(p.box, robot, p.mu, p.palm_radius, options=no_clearance)
+                elapsed = time.perf_counter() - t0
+                rows[p.id]["planner_no_clearance"] = _record(
+                    auditor, p, free.success, free.margin, free.faces, free.joint_targets, elapsed, free.palm_mounts,
+                    {"reason": free.reason, "collision_failure": collided(free.verification)})
                 base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
                 rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
                 bar.update(i + 1, len(problems), f"planner+antipodal {robot_name}")
@@ -220,7 +243,7 @@ def _record(auditor: Auditor, p: BenchProblem, success: bool, margin, faces, joi
 def _baseline_record(auditor: Auditor, robot, p: BenchProblem, base) -> dict:
     targets = {} if base.theta is None else joint_targets_of(robot, base.theta)
     return _record(auditor, p, base.success, base.margin, base.faces, targets, base.time_s,
-                   extra={"attempts": base.attempts})
+                   extra={"attempts": base.attempts, "collision_failure": collided(base.verification)})
 
 
 def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Reference],
@@ -238,6 +261,7 @@ def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Re
             "success_rate": len(ok & set(feasible)) / len(feasible) if feasible else None,
             "successes": len(ok),
             "false_successes": sum(r["false_success"] for r in recs.values()),
+            "collision_failures": sum(bool(r.get("collision_failure")) for r in recs.values()),
             "beyond_reference": len(ok - set(feasible)),
             "time_median_s": _quantile(times, 0.5),
             "time_p90_s": _quantile(times, 0.9),
