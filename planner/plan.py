@@ -254,39 +254,45 @@ class GraspPlanner:
             robot, opts.nlp, obstacles)  # one NLP per obstacle layout, built once
         to_solve, skipped = self.candidates(box, mu, a, inset, forced)
         start = robot.rest if theta_start is None else theta_start
-        ik = {id(c): face_ik(robot, self._face_pair(box, c), start, inset, max_iter=opts.ik_iterations)
-              for c in to_solve}
-        if opts.defer_unreached:  # a stable sort: bound order within each group
-            order = sorted(to_solve, key=lambda c: not ik[id(c)].converged)
-            reached = {id(c) for c in to_solve if ik[id(c)].converged}
-        else:
-            order, reached = to_solve, {id(c) for c in to_solve}
+        ik: dict[int, Any] = {}  # the face IK of a candidate, computed when the search gets to it
+
+        def ik_of(c: Candidate):
+            if id(c) not in ik:
+                ik[id(c)] = face_ik(robot, self._face_pair(box, c), start, inset, max_iter=opts.ik_iterations)
+            return ik[id(c)]
+
         done: list[Candidate] = []
         best: _Attempt | None = None          # best verified attempt
         fallback: _Attempt | None = None      # best unverified attempt, for a failed plan
         solves = iterations = 0
-        for index, candidate in enumerate(order):
-            if best is not None and id(candidate) not in reached:
-                done += [_replace(c, outcome="not tried",
-                                  reason="the face IK did not put the palms on these faces and a plan had verified")
-                         for c in order[index:] if c.bound_m > best.margin + opts.stop_tolerance_m]
-                done += [_replace(c, outcome="not needed",
-                                  reason=f"the verified margin {best.margin:.4g} m reaches this pair's bound")
-                         for c in order[index:] if c.bound_m <= best.margin + opts.stop_tolerance_m]
-                break
-            if best is not None and all(best.margin >= c.bound_m - opts.stop_tolerance_m for c in order[index:]):
-                done += [_replace(c, outcome="not needed",
-                                  reason=f"the verified margin {best.margin:.4g} m reaches this pair's bound")
-                         for c in order[index:]]
-                break
-            if best is not None and best.margin >= candidate.bound_m - opts.stop_tolerance_m:
-                done.append(_replace(candidate, outcome="not needed",
-                                     reason=f"the verified margin {best.margin:.4g} m reaches this pair's bound"))
-                continue
+        pending, deferred = list(to_solve), []  # pending in bound order; deferred: the IK did not reach them
+        while pending or deferred:
+            if pending:
+                candidate = pending.pop(0)
+                if best is not None and best.margin >= candidate.bound_m - opts.stop_tolerance_m:
+                    done += [_replace(c, outcome="not needed",  # the rest of pending has no higher bound
+                                      reason=f"the verified margin {best.margin:.4g} m reaches this pair's bound")
+                             for c in [candidate, *pending]]
+                    pending = []
+                    continue
+                if opts.defer_unreached and not ik_of(candidate).converged:
+                    deferred.append(candidate)
+                    continue
+            else:
+                candidate = deferred.pop(0)
+                if best is not None:  # tried only when nothing the IK reached verified
+                    untried = "the face IK did not put the palms on these faces and a plan had verified"
+                    enough = f"the verified margin {best.margin:.4g} m reaches this pair's bound"
+                    for c in [candidate, *deferred]:
+                        higher = c.bound_m > best.margin + opts.stop_tolerance_m
+                        done.append(_replace(c, outcome="not tried" if higher else "not needed",
+                                             reason=untried if higher else enough))
+                    deferred = []
+                    continue
             face_pair = self._face_pair(box, candidate)
             faces = dict(zip(robot.arms, face_pair, strict=True))
             attempts = []
-            for seed_name, seed in self._seeds(ik[id(candidate)].theta, theta_start):
+            for seed_name, seed in self._seeds(ik_of(candidate).theta, theta_start):
                 solutions, n_solves, n_iterations = self._solve(nlp, face_pair, mu, a, inset, seed, obstacles)
                 solves += n_solves
                 iterations += n_iterations
