@@ -115,8 +115,6 @@ class ClearanceLayout:
 def clearance_layout(robot: RobotModel, spheres: SphereModel, options: ClearanceOptions) -> ClearanceLayout:
     """Sphere pairs to keep apart and the spheres exempt from the object box, for ``robot``."""
     model = robot.model
-    data = model.createData()
-    pin.forwardKinematics(model, data, robot.configuration(robot.rest))
     centres = spheres.world_centres(robot, robot.rest)
     radii = np.array([s.radius for s in spheres.spheres])
     first, second = robot.arms

@@ -104,6 +104,11 @@ class VerificationReport:
         """The checks that failed."""
         return tuple(c for c in self.checks if not c.passed)
 
+    @property
+    def collisions(self) -> tuple[str, ...]:
+        """Names of the failed collision checks (real meshes: box, other arm, obstacles)."""
+        return tuple(c.name for c in self.failures if c.name.startswith("collision_"))
+
     def check(self, name: str) -> Check:
         """The check called ``name`` (KeyError if there is none)."""
         for c in self.checks:

@@ -133,7 +133,7 @@ def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     report = verify_grasp(robot, robot.joint_vector(free.q), problem.box, faces, problem.mu, problem.palm_radius,
                           problem.palm_radius, "n/a", True, grasp_planner(robot).collisions,
                           obstacles=problem.obstacles)
-    collided = {c.name for c in report.failures} & {"collision_box", "collision_arms", "collision_obstacles"}
+    collided = set(report.collisions)
     assert collided, f"{name}: the unconstrained grasp should collide"
     plan = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius, obstacles=problem.obstacles)
     assert plan.success, plan.reason

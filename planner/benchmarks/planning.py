@@ -128,9 +128,6 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-_COLLISION_CHECKS = ("collision_box", "collision_arms", "collision_obstacles")
-
-
 def collision_avoidance_cost(repeats: int) -> None:
     """The planner with and without its clearance rows, same process, on every built-in problem.
 
@@ -163,7 +160,7 @@ def collision_avoidance_cost(repeats: int) -> None:
             faces = {arm: p.box.face(po.faces[arm]) for arm in robot.arms}
             report = verify_grasp(robot, robot.joint_vector(po.q), p.box, faces, p.mu, p.palm_radius, p.palm_radius,
                                   "n/a", True, grasp_planner(robot).collisions, obstacles=p.obstacles)
-            collided = ", ".join(c.name for c in report.failures if c.name in _COLLISION_CHECKS) or "none"
+            collided = ", ".join(report.collisions) or "none"
         ok_without = po.success and collided == "none"  # verified, and clear of the obstacles it ignored
         print(f"{name:26s} {1e3 * tw:7.1f}ms {'yes' if pw.success else 'no':>3s} {1e3 * to:7.1f}ms "
               f"{'yes' if ok_without else 'no':>3s}  {collided}")

@@ -109,12 +109,9 @@ def method_names(budgets: tuple[float, ...]) -> list[str]:
     return ["planner", "planner_no_clearance", "antipodal"] + [f"sampling_{_label(b)}x" for b in budgets]
 
 
-_COLLISION_CHECKS = frozenset({"collision_box", "collision_arms", "collision_obstacles"})
-
-
 def collided(verification) -> bool:
     """Whether a verification report (or None) failed one of its collision checks."""
-    return verification is not None and any(c.name in _COLLISION_CHECKS for c in verification.failures)
+    return verification is not None and bool(verification.collisions)
 
 
 def run_bench(config: BenchConfig) -> dict:
