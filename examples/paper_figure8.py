@@ -25,7 +25,7 @@ HEIGHTS = (2.25, 2.5, 3.0, 4.0, 5.0, 7.0, 10.0)  # y values [length], y >= 2b = 
 
 def slack(x: np.ndarray, y: float, beta: np.ndarray) -> np.ndarray:
     """Smallest slack of the corrected algorithm's inequalities (> 0 exactly where it accepts)."""
-    from planner.paper2d import algorithm_2d_arrays
+    from planner.geometry.paper2d import algorithm_2d_arrays
 
     r = algorithm_2d_arrays(x, y, beta, A, MU)
     theta = math.atan(MU)

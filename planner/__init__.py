@@ -7,9 +7,9 @@ matrices (see :mod:`planner.transforms`).
 
 from .box import Box
 from .exceptions import InputError, PlannerError, RobotError, SolverError, VerificationError
-from .margin import MarginDetails, closure_margin, closure_margin_details, required_friction
-from .paper2d import Fcgc2dReport, check_fcgc_2d
-from .paper3d import DirectionParameters, FcgcReport, check_fcgc
+from .geometry.margin import MarginDetails, closure_margin, closure_margin_details, required_friction
+from .geometry.paper2d import Fcgc2dReport, check_fcgc_2d
+from .geometry.paper3d import DirectionParameters, FcgcReport, check_fcgc
 from .problem import GraspProblem, available_problems, load_problem
 from .robot_setup import RobotSetup, available_robots
 

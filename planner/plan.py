@@ -39,8 +39,8 @@ import pinocchio as pin
 from .box import FACE_NAMES, FACE_PAIRS, Box, Face
 from .collision import CollisionChecker
 from .exceptions import InputError
+from .geometry.margin import required_friction
 from .grasp_plan import Candidate, GraspPlan, PalmMountInfo, SolverReport, faces_label
-from .margin import required_friction
 from .nlp import GraspNLP, NLPOptions, NLPSolution, grasp_nlp
 from .obstacles import Obstacles
 from .robot_model import RobotModel, load_robot

@@ -9,9 +9,9 @@ numeric forward kinematics (not the NLP's CasADi expressions):
   ``normal_<arm>`` (palm normal along the face's inward normal, 1e-6 rad) and
   ``inside_face_<arm>`` (palm centre at least the inset inside the face edges, 1e-6 m);
 - ``closure_margin``: the exact closure margin of the two palm poses is > 0
-  (:func:`planner.margin.closure_margin`);
+  (:func:`planner.geometry.margin.closure_margin`);
 - ``paper_algorithm``: the corrected 3-D algorithm of the paper agrees
-  (:func:`planner.paper3d.check_fcgc`);
+  (:func:`planner.geometry.paper3d.check_fcgc`);
 - ``collision_box`` and ``collision_arms``: the robot's collision geometry is clear of
   the box (palms excepted: their contact is the grasp) and the arms of each other
   (:mod:`planner.collision`); ``collision_obstacles`` (when there are obstacles): clear
@@ -30,9 +30,9 @@ import numpy as np
 
 from .box import Box, Face
 from .collision import CollisionChecker
-from .margin import closure_margin_details
+from .geometry.margin import closure_margin_details
+from .geometry.paper3d import check_fcgc
 from .obstacles import Obstacles
-from .paper3d import check_fcgc
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel

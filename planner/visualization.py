@@ -11,7 +11,7 @@ geometry"; paper eqs 8 and 24a) is drawn from its focal point
 pass the other palm. The configuration is a force-closure grasp configuration (FCGC)
 exactly when each palm lies inside the other palm's cone; a cone is drawn green when it
 contains the other palm's whole rim and red when it does not. The rim point that sets the
-closure margin (:func:`planner.margin.closure_margin_details`) is marked with a small
+closure margin (:func:`planner.geometry.margin.closure_margin_details`) is marked with a small
 sphere, and a text label states the verdict. A failed plan is still drawn (what the
 solver reached) with red cones and the label "NOT A GRASP".
 
@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import InputError
-from .margin import GRASPS, as_grasp, closure_margin_details
+from .geometry.margin import GRASPS, as_grasp, closure_margin_details
 from .transforms import as_transform
 from .validation import as_positive
 from .viewer_server import AIM_SCRIPT, ViewerError, ViewerServer, serve_until_interrupted
@@ -463,7 +463,7 @@ def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, 
     """Draw two palms, their friction cones, the critical rim point and the verdict.
 
     Cone ``i`` is green when it contains palm ``j``'s whole rim (directional margin > 0
-    from :func:`planner.margin.closure_margin_details`) and red when it does not; both
+    from :func:`planner.geometry.margin.closure_margin_details`) and red when it does not; both
     are red when ``failed`` is given. The rim point that sets the closure margin is a
     gold sphere at :data:`CRITICAL_PATH`.
 

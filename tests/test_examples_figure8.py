@@ -31,7 +31,7 @@ def test_writes_a_png(tmp_path, capsys):
 
 def test_slack_sign_is_the_algorithm_verdict():
     """The plotted zero level is the boundary of what the corrected algorithm accepts."""
-    from planner.paper2d import algorithm_2d_arrays
+    from planner.geometry.paper2d import algorithm_2d_arrays
 
     ex = load_example()
     rng = np.random.default_rng(81)

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner import InputError, closure_margin, closure_margin_details, required_friction
-from planner.margin import closure_margin_batch, point_margin
+from planner.geometry.margin import closure_margin_batch, point_margin
 from planner.transforms import make_transform, rot_x, rpy_to_matrix
 
 K_BRUTE = 100_000

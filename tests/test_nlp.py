@@ -1,6 +1,6 @@
 """The grasp NLP (planner/nlp.py) on Baxter, against independent references.
 
-- Closure constraints vs the exact closure margin (planner.margin, pinocchio palm poses):
+- Closure constraints vs the exact closure margin (planner.geometry.margin, pinocchio palm poses):
   the K-gon rim margins never exceed the exact margin (the circumscribed polygon contains
   the disk and the point margin is concave), and fall short of it by at most
   ``a (1/cos(pi/K) - 1)`` (the point margin is 1-Lipschitz) plus the |d_perp| smoothing
@@ -21,7 +21,7 @@ import pytest
 
 from planner import InputError
 from planner.exceptions import SolverError
-from planner.margin import closure_margin
+from planner.geometry.margin import closure_margin
 from planner.nlp import SUCCESS_STATUSES, GraspNLP, NLPOptions, grasp_nlp
 from planner.problem import load_problem
 from planner.robot_model import load_robot

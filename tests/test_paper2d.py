@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from planner import InputError, check_fcgc_2d
-from planner.margin import point_margin
-from planner.paper2d import algorithm_2d_arrays, margin_2d_arrays
+from planner.geometry.margin import point_margin
+from planner.geometry.paper2d import algorithm_2d_arrays, margin_2d_arrays
 
 A = 1.0
 

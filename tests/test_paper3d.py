@@ -16,9 +16,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner import InputError, check_fcgc, closure_margin
-from planner.margin import closure_margin_batch
-from planner.paper2d import algorithm_2d_arrays, margin_2d_arrays
-from planner.paper3d import algorithm_arrays
+from planner.geometry.margin import closure_margin_batch
+from planner.geometry.paper2d import algorithm_2d_arrays, margin_2d_arrays
+from planner.geometry.paper3d import algorithm_arrays
 from planner.transforms import make_transform, rot_x, rpy_to_matrix
 
 A = 0.3

@@ -16,7 +16,7 @@ import pytest
 
 from planner.box import Box
 from planner.collision import CollisionChecker
-from planner.margin import closure_margin, required_friction
+from planner.geometry.margin import closure_margin, required_friction
 from planner.plan import plan_grasp
 from planner.problem import load_problem
 from planner.robot_model import load_robot

@@ -64,7 +64,7 @@ def facing_palms(gap: float = 0.4, offset: float = 0.0, tilt: float = 0.0):
 
 
 def my_point_margin(p, apex, axis, mu):
-    """ERRATA's signed point margin, written out here independently of planner.margin."""
+    """ERRATA's signed point margin, written out here independently of planner.geometry.margin."""
     d = np.asarray(p) - apex
     dn = d @ axis
     return (mu * dn - np.linalg.norm(d - dn * axis)) / math.sqrt(1 + mu * mu)

@@ -15,7 +15,7 @@ or the planner's box faces, from the plan's outputs and the setup file's data on
   (``normal_tol_rad``), the centre is at least the inset (the palm radius) inside the
   face edges (``contact_tol_m``); the two faces are opposite;
 - ``margin``: the exact closure margin of the audited palm poses
-  (:func:`planner.margin.closure_margin`) is > 0, and matches the claimed one to
+  (:func:`planner.geometry.margin.closure_margin`) is > 0, and matches the claimed one to
   ``margin_tol_m``.
 
 Collision freedom is not re-audited (the planner's verification checks it with coal).
@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..box import Box
-from ..margin import closure_margin
+from ..geometry.margin import closure_margin
 from ..robot_setup import RobotSetup, load_setup
 
 

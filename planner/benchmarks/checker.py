@@ -7,7 +7,7 @@ prints the median time per call [us] of:
 - :func:`planner.closure_margin` (validated, exact to 1e-9 a);
 - :func:`planner.check_fcgc` (the corrected paper algorithm plus the exact margin);
 - :func:`planner.required_friction` (bracket + bisection to relative 1e-9);
-- :func:`planner.margin.closure_margin_batch` per configuration (vectorized, no validation);
+- :func:`planner.geometry.margin.closure_margin_batch` per configuration (vectorized, no validation);
 - baseline 1: dense rim sampling at 100 000 points per rim with numpy (what "exact by
   sampling" would cost; still only accurate to ~5e-10 a);
 - baseline 2: a naive Python loop over 1 000 rim points per rim (accurate to ~5e-6 a);
@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from planner import check_fcgc, closure_margin, required_friction
-from planner.margin import closure_margin_batch, point_margin
+from planner.geometry.margin import closure_margin_batch, point_margin
 
 A = 0.1    # palm radius [m]
 MU = 0.8   # friction coefficient

@@ -212,7 +212,7 @@ def build_inputs(args: argparse.Namespace) -> CheckInputs:
     import tomllib
 
     from ..exceptions import InputError
-    from ..margin import as_grasp
+    from ..geometry.margin import as_grasp
     from ..transforms import as_transform, rpy_to_matrix
     from ..validation import as_positive
 
@@ -250,8 +250,8 @@ def build_inputs(args: argparse.Namespace) -> CheckInputs:
 
 def evaluate(inputs: CheckInputs) -> CheckOutcome:
     """Run the paper's corrected algorithm, the exact margin and the required friction."""
-    from ..margin import closure_margin_details, required_friction
-    from ..paper3d import check_fcgc
+    from ..geometry.margin import closure_margin_details, required_friction
+    from ..geometry.paper3d import check_fcgc
 
     kw = {"grasp": inputs.grasp}
     return CheckOutcome(

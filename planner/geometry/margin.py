@@ -42,9 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import InputError
-from .transforms import as_transform
-from .validation import as_positive
+from ..exceptions import InputError
+from ..transforms import as_transform
+from ..validation import as_positive
 
 GRASPS = ("outside-in", "inside-out")
 """Accepted values of the ``grasp`` keyword (Theorem 4.1: front cones / rear cones)."""

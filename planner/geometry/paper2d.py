@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .validation import as_finite, as_positive
+from ..validation import as_finite, as_positive
 
 
 @dataclass(frozen=True)

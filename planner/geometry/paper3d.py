@@ -42,8 +42,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..validation import as_positive
 from .margin import _margins_pair, effective_poses
-from .validation import as_positive
 
 
 @dataclass(frozen=True)
