@@ -29,11 +29,11 @@ def draw_check(vis) -> None:
 
 
 def draw_plan(problem: str | None, meshes: str):
-    from planner.plan import plan_grasp
+    from planner.plan import GraspPlanner
     from planner.problem import DEFAULT_PROBLEM, load_problem
 
     prob = load_problem(problem or DEFAULT_PROBLEM)
-    plan = plan_grasp(prob.box, robot=prob.robot, mu=prob.mu, palm_radius=prob.palm_radius, faces=prob.faces)
+    plan = GraspPlanner(prob.robot).plan(prob)
     margin = "none" if plan.margin is None else f"{1000 * plan.margin:.1f} mm"
     print(f"plan {prob.name}: success={plan.success} margin={margin} faces={plan.faces} {plan.reason}")
     return lambda vis: viz.show_plan(plan, vis, meshes=meshes)

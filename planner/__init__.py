@@ -10,6 +10,7 @@ from .exceptions import InputError, PlannerError, RobotError, SolverError, Verif
 from .geometry.margin import MarginDetails, closure_margin, closure_margin_details, required_friction
 from .geometry.paper2d import Fcgc2dReport, check_fcgc_2d
 from .geometry.paper3d import DirectionParameters, FcgcReport, check_fcgc
+from .obstacles import Obstacles
 from .problem import GraspProblem, available_problems, load_problem
 from .robot_setup import RobotSetup, available_robots
 
@@ -19,10 +20,13 @@ _LAZY = {
     "RobotModel": ".robot_model",
     "load_robot": ".robot_model",
     "GraspPlan": ".grasp_plan",
+    "PlanStatus": ".grasp_plan",
+    "Candidate": ".candidates",
+    "CandidateOutcome": ".candidates",
+    "ClearanceUse": ".lazy_clearance",
     "PlannerOptions": ".plan",
     "plan_grasp": ".plan",
     "GraspPlanner": ".plan",
-    "grasp_planner": ".plan",
     "NLPOptions": ".nlp",
     "Tolerances": ".verification",
     "VerificationReport": ".verification",
@@ -44,6 +48,9 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box",
+    "Candidate",
+    "CandidateOutcome",
+    "ClearanceUse",
     "DirectionParameters",
     "Fcgc2dReport",
     "FcgcReport",
@@ -53,6 +60,8 @@ __all__ = [
     "InputError",
     "MarginDetails",
     "NLPOptions",
+    "Obstacles",
+    "PlanStatus",
     "PlannerError",
     "PlannerOptions",
     "RobotError",
@@ -70,7 +79,6 @@ __all__ = [
     "check_fcgc_2d",
     "closure_margin",
     "closure_margin_details",
-    "grasp_planner",
     "load_problem",
     "load_robot",
     "plan_grasp",

@@ -14,14 +14,15 @@ same verification, keeping the best verified margin until a time budget runs out
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from .box import Box
-from .obstacles import Obstacles
-from .plan import grasp_planner
+from .candidates import face_candidates
+from .collision import CollisionChecker
+from .problem import GraspProblem
 from .robot_model import RobotModel
 from .seeds import face_ik
 from .validation import as_positive
@@ -51,23 +52,27 @@ class BaselineResult:
     attempts: int = 1
 
 
-def antipodal_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, *,
-                    ik_iterations: int = 100, obstacles: Obstacles | None = None) -> BaselineResult:
-    """Palms at the face centres by inverse kinematics, verified (against ``obstacles`` too); see the module
-    docstring."""
+def antipodal_grasp(robot: RobotModel, problem: GraspProblem, *, ik_iterations: int = 100,
+                    collisions: CollisionChecker | None = None) -> BaselineResult:
+    """Palms at the face centres by inverse kinematics, verified like the planner's plans; see the module docstring.
+
+    Args:
+        robot: The robot model.
+        problem: The problem (its forced faces are not used: every candidate is tried).
+        ik_iterations: Iteration limit of each inverse kinematics solve.
+        collisions: The robot's collision checker (built here when None).
+    """
     t0 = time.perf_counter()
-    planner = grasp_planner(robot)  # the planner's candidate order and collision checker
-    to_solve, _ = planner.candidates(box, mu, palm_radius, palm_radius, None)
+    collisions = collisions or CollisionChecker(robot)
+    to_solve, _ = face_candidates(robot, dataclasses.replace(problem, faces=None))  # the planner's order
     last = None
     attempts = 0
     for candidate in to_solve:
         attempts += 1
-        faces = {arm: box.face(candidate.faces[arm]) for arm in robot.arms}
-        pair = (faces[robot.arms[0]], faces[robot.arms[1]])
-        ik = face_ik(robot, pair, robot.rest, palm_radius, max_iter=ik_iterations, relax=False)
-        report = verify_grasp(robot, ik.theta, box, faces, mu, palm_radius, palm_radius,
-                              "IK converged" if ik.converged else "IK did not converge", ik.converged,
-                              planner.collisions, obstacles=obstacles)
+        pair = tuple(problem.box.face(candidate.faces[arm]) for arm in robot.arms)
+        ik = face_ik(robot, pair, robot.rest, problem.inset_m, max_iter=ik_iterations, relax=False)
+        report = verify_grasp(robot, problem, candidate.faces, ik.theta,
+                              "IK converged" if ik.converged else "IK did not converge", ik.converged, collisions)
         last = (candidate.faces, ik.theta, report)
         if report.passed:
             break
@@ -78,9 +83,9 @@ def antipodal_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, 
                           attempts)
 
 
-def sampling_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, *, budget_s: float,
-                   seed: int = 0, ik_iterations: int = 100, start_spread_rad: float = 0.3,
-                   stop_tolerance_m: float = 1e-6) -> BaselineResult:
+def sampling_grasp(robot: RobotModel, problem: GraspProblem, *, budget_s: float, seed: int = 0,
+                   ik_iterations: int = 100, start_spread_rad: float = 0.3, stop_tolerance_m: float = 1e-6,
+                   collisions: CollisionChecker | None = None) -> BaselineResult:
     """Random palm placements on the faces by inverse kinematics, best verified margin within a budget.
 
     Sample ``k`` takes the face pair ``k mod n`` of the planner's candidates (best bound
@@ -95,23 +100,23 @@ def sampling_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, *
     bound (nothing can beat it).
 
     Args:
-        box: The object's bounding box.
         robot: The robot model.
-        mu: Friction coefficient.
-        palm_radius: Palm radius [m] (also the inset of the palm centre from the face edges).
+        problem: The problem (its forced faces are not used; the points are drawn inside its
+            faces inset by the problem's inset).
         budget_s: Time budget [s] (> 0); at least one sample is always tried.
         seed: Seed of the random placements.
         ik_iterations: Iteration limit of each inverse kinematics solve.
         start_spread_rad: Standard deviation of the noise on the start posture [rad].
         stop_tolerance_m: A verified margin this close to the best bound ends the search [m].
+        collisions: The robot's collision checker (built here when None).
 
     Raises:
         InputError: ``budget_s`` is not a positive number.
     """
     budget_s = as_positive(budget_s, "budget_s", unit="s")
     t0 = time.perf_counter()
-    planner = grasp_planner(robot)
-    to_solve, _ = planner.candidates(box, mu, palm_radius, palm_radius, None)
+    collisions = collisions or CollisionChecker(robot)
+    to_solve, _ = face_candidates(robot, dataclasses.replace(problem, faces=None))
     if not to_solve:
         return BaselineResult(False, None, {}, None, None, time.perf_counter() - t0, 0)
     rng = np.random.default_rng(seed)
@@ -121,22 +126,20 @@ def sampling_grasp(box: Box, robot: RobotModel, mu: float, palm_radius: float, *
     while attempts == 0 or time.perf_counter() - t0 < budget_s:
         candidate = to_solve[attempts % len(to_solve)]
         first_round = attempts < len(to_solve)
-        faces = {arm: box.face(candidate.faces[arm]) for arm in robot.arms}
-        pair = (faces[robot.arms[0]], faces[robot.arms[1]])
+        pair = tuple(problem.box.face(candidate.faces[arm]) for arm in robot.arms)
         if first_round:
             offsets, start = ((0.0, 0.0), (0.0, 0.0)), robot.rest
         else:
             offsets = tuple(tuple(float(rng.uniform(-h, h)) for h in np.maximum(np.array(f.half_extents)
-                                                                                - palm_radius, 0.0))
+                                                                                - problem.inset_m, 0.0))
                             for f in pair)
             start = robot.rest + rng.normal(0.0, start_spread_rad, size=robot.nv)
-        ik = face_ik(robot, pair, start, palm_radius, max_iter=ik_iterations, relax=False, offsets_m=offsets)
+        ik = face_ik(robot, pair, start, problem.inset_m, max_iter=ik_iterations, relax=False, offsets_m=offsets)
         attempts += 1
         if not ik.converged:  # the verification would fail its contact checks: skip its cost
             last = last or (candidate.faces, ik.theta, None)
             continue
-        report = verify_grasp(robot, ik.theta, box, faces, mu, palm_radius, palm_radius, "IK converged", True,
-                              planner.collisions)
+        report = verify_grasp(robot, problem, candidate.faces, ik.theta, "IK converged", True, collisions)
         last = (candidate.faces, ik.theta, report)
         if report.passed and (best is None or report.margin > best[2].margin):
             best = last

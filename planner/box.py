@@ -44,7 +44,7 @@ class Face:
     width: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Box:
     """An object's bounding box.
 
@@ -72,6 +72,14 @@ class Box:
         pose = as_transform(self.pose, "pose")
         pose.setflags(write=False)
         object.__setattr__(self, "pose", pose)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Box):
+            return NotImplemented
+        return self.size == other.size and np.array_equal(self.pose, other.pose)
+
+    def __hash__(self) -> int:
+        return hash((self.size, self.pose.tobytes()))
 
     @property
     def half_size(self) -> np.ndarray:

@@ -33,6 +33,7 @@ collision meshes.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -143,7 +144,7 @@ def clearance_layout(robot: RobotModel, spheres: SphereModel, options: Clearance
     exempt = set()
     geometries = {obj.name: obj for obj in robot.collision_model.geometryObjects}
     for arm in robot.arms:
-        frame = model.frames[robot.palm_frame_ids[arm]]
+        frame = model.frames[robot.palms[arm].frame_id]
         for i, s in enumerate(spheres.spheres):
             if s.joint != frame.parentJoint:
                 continue
@@ -164,7 +165,7 @@ def clearance_layout(robot: RobotModel, spheres: SphereModel, options: Clearance
     heights = []
     for delta in (0.0, 0.7, -1.3):
         theta = robot.rest.copy()
-        theta[[int(robot.arm_joint_indices[arm][0]) for arm in robot.arms]] += delta
+        theta[[robot.model.joints[robot.arm_chain[arm][0]].idx_v for arm in robot.arms]] += delta
         heights.append(spheres.world_centres(robot, theta)[:, 2])
     table_exempt = {i for i in index if spheres.chain_index[spheres.spheres[i].joint] == 0
                     and np.ptp([h[i] for h in heights]) < 1e-9}
@@ -190,7 +191,7 @@ def _geometry_distances(robot: RobotModel, pairs: list[tuple[str, str]]) -> dict
 def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_poses: dict[int, ca.SX],
                           palms: list[ca.SX], box: tuple[ca.SX, ca.SX, ca.SX], table_height: ca.SX | None,
                           obstacles: list[tuple[ca.SX, ca.SX, ca.SX]], palm_radius: ca.SX,
-                          palm_thickness: float, options: ClearanceOptions) -> list[tuple[str, ca.SX]]:
+                          palm_thickness: Sequence[float], options: ClearanceOptions) -> list[tuple[str, ca.SX]]:
     """Named constraint expressions ``g >= clearance`` (one per family).
 
     Args:
@@ -202,7 +203,7 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
         table_height: SX parameter of the table plane height, or None without a table.
         obstacles: Further boxes ``(B, o, half)``.
         palm_radius: SX parameter ``a`` [m].
-        palm_thickness: Palm disk thickness [m].
+        palm_thickness: Thickness [m] of each palm disk (robot arm order).
         options: The clearance options.
     """
     k = options.sharpness
@@ -222,10 +223,10 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
     if table_height is not None:
         terms = [c[2] - table_height - r for i, (c, r) in enumerate(zip(centres, radii, strict=True))
                  if i not in layout.table_exempt]
-        for T in palms:
+        for T, thickness in zip(palms, palm_thickness, strict=True):
             c, n = T[:3, 3], T[:3, 2]
             rim = palm_radius * ca.sqrt(1.0 - n[2] ** 2 + 1e-12)
-            terms += [c[2] - rim - table_height, c[2] - palm_thickness * n[2] - rim - table_height]
+            terms += [c[2] - rim - table_height, c[2] - thickness * n[2] - rim - table_height]
         out.append(("clear_table", softmin(ca.vertcat(*terms), k)))
 
     def pair_terms(pairs):

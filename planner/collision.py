@@ -11,10 +11,10 @@ Used by the verification post-step, on the robot's real collision geometry (pino
   half-space below its plane) and obstacle boxes (the fixed base is not checked against
   them: the robot stands where it stands).
 
-The palm disks are drawn at the plan's palm radius (the collision model's own disks
-have the setup's default radius), as ``coal.Cylinder`` whose contact face is the palm
-frame's z = 0 plane and whose body lies behind it. Self-collision within one arm is not
-checked here.
+The palm disks are drawn at the problem's palm radius and each arm's own palm thickness
+(the collision model's own disks have the setup's radius), as ``coal.Cylinder`` whose
+contact face is the palm frame's z = 0 plane and whose body lies behind it.
+Self-collision within one arm is not checked here.
 """
 
 from __future__ import annotations
@@ -27,10 +27,24 @@ import numpy as np
 import pinocchio as pin
 
 from .box import Box
-from .obstacles import Obstacles
 
 if TYPE_CHECKING:
+    from .problem import GraspProblem
     from .robot_model import RobotModel
+
+
+def fixed_body_contacts(robot: RobotModel, box: Box) -> tuple[str, ...]:
+    """Names of the robot's fixed (non-arm) geometries that intersect ``box``: no posture helps."""
+    shape, request = coal.Box(*box.size), coal.CollisionRequest()
+    return tuple(name for name, geometry, T in robot.fixed_geometry
+                 if _collide(geometry, T, shape, box.pose, request))
+
+
+def _collide(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray,
+             request: coal.CollisionRequest) -> bool:
+    tf1 = coal.Transform3s(T1[:3, :3], T1[:3, 3])
+    tf2 = coal.Transform3s(T2[:3, :3], T2[:3, 3])
+    return coal.collide(g1, tf1, g2, tf2, request, coal.CollisionResult()) > 0
 
 
 @dataclass(frozen=True)
@@ -58,23 +72,16 @@ class CollisionChecker:
 
     Args:
         robot: The robot model (its ``collision_model`` holds a disk per palm, named
-            ``f"{arm}_palm"``).
-        palm_thickness_m: Thickness of the palm disks [m].
+            ``robot.palms[arm].frame``).
     """
 
-    def __init__(self, robot: RobotModel, palm_thickness_m: float) -> None:
+    def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
-        self.palm_thickness_m = palm_thickness_m
         self._geom_model = robot.collision_model
         self._geom_data = pin.GeometryData(self._geom_model)
         self._data = robot.model.createData()
-        joint_arm: dict[int, str] = {}
-        for arm in robot.arms:
-            arm_dofs = set(int(i) for i in robot.arm_joint_indices[arm])
-            for jid in range(1, robot.model.njoints):
-                if robot.model.joints[jid].idx_v in arm_dofs:
-                    joint_arm[jid] = arm
-        palm_names = {f"{arm}_palm" for arm in robot.arms}
+        joint_arm = {j: arm for arm in robot.arms for j in robot.arm_chain[arm]}
+        palm_names = {palm.frame for palm in robot.palms.values()}
         self._body: list[int] = []          # every non-palm geometry: checked against the box
         self._by_arm: dict[str, list[int]] = {arm: [] for arm in robot.arms}
         for gid, obj in enumerate(self._geom_model.geometryObjects):
@@ -86,37 +93,17 @@ class CollisionChecker:
                 self._by_arm[arm].append(gid)
         self._request = coal.CollisionRequest()
 
-    def fixed_contacts(self, box: Box) -> tuple[str, ...]:
-        """Names of the robot's fixed (non-arm) geometries that intersect ``box``: no posture helps."""
-        arm_gids = {g for gids in self._by_arm.values() for g in gids}
-        fixed = [g for g in self._body if g not in arm_gids]
-        pin.updateGeometryPlacements(self.robot.model, self._data, self._geom_model, self._geom_data,
-                                     self.robot.configuration(self.robot.rest))
-        objects = self._geom_model.geometryObjects
-        shape = coal.Box(*box.size)
-        return tuple(objects[g].name for g in fixed
-                     if self._collide(objects[g].geometry, self._geom_data.oMg[g].homogeneous, shape, box.pose))
-
-    def _collide(self, g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry,
-                 T2: np.ndarray) -> bool:
-        result = coal.CollisionResult()
-        tf1 = coal.Transform3s(T1[:3, :3], T1[:3, 3])
-        tf2 = coal.Transform3s(T2[:3, :3], T2[:3, 3])
-        return coal.collide(g1, tf1, g2, tf2, self._request, result) > 0
-
-    def check(self, theta: np.ndarray, box: Box, palm_poses: dict[str, np.ndarray],
-              palm_radius: float, obstacles: Obstacles | None = None) -> CollisionReport:
-        """Collisions of the posture ``theta`` with ``box``, between the arms, and with obstacles.
+    def check(self, theta: np.ndarray, problem: GraspProblem, palm_poses: dict[str, np.ndarray]) -> CollisionReport:
+        """Collisions of the posture ``theta`` with the problem's box, between the arms, and with its obstacles.
 
         Args:
             theta: Joint vector of both arms.
-            box: The object's bounding box.
+            problem: The box (every robot geometry but the palms is checked against it), the
+                palm radius, and the table (the half-space below it) and obstacle boxes (checked
+                against the arms, the palms included).
             palm_poses: World pose of each palm at ``theta`` (from pinocchio).
-            palm_radius: Palm radius [m] of the plan.
-            obstacles: A table (the half-space below it) and obstacle boxes, checked against
-                every robot geometry, the palms included.
         """
-        robot = self.robot
+        robot, box, obstacles = self.robot, problem.box, problem.obstacles
         pin.updateGeometryPlacements(robot.model, self._data, self._geom_model, self._geom_data,
                                      robot.configuration(theta))
         placements = {gid: self._geom_data.oMg[gid].homogeneous for gid in self._body}
@@ -124,25 +111,26 @@ class CollisionChecker:
         box_shape = coal.Box(*box.size)
         box_contacts = tuple(
             objects[gid].name for gid in self._body
-            if self._collide(objects[gid].geometry, placements[gid], box_shape, box.pose)
+            if _collide(objects[gid].geometry, placements[gid], box_shape, box.pose, self._request)
         )
-        # Palm disks at the plan's radius: contact face at z = 0, body behind it.
-        disk = coal.Cylinder(palm_radius, self.palm_thickness_m)
-        offset = np.eye(4)
-        offset[2, 3] = -0.5 * self.palm_thickness_m
         parts: dict[str, list[tuple[str, coal.CollisionGeometry, np.ndarray]]] = {}
         for arm in robot.arms:
+            # The palm disk at the problem's radius: contact face at z = 0, body behind it.
+            palm = robot.palms[arm]
+            offset = np.eye(4)
+            offset[2, 3] = -0.5 * palm.thickness_m
             parts[arm] = [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]]
-            parts[arm].append((f"{arm}_palm", disk, palm_poses[arm] @ offset))
+            parts[arm].append((palm.frame, coal.Cylinder(problem.palm_radius, palm.thickness_m),
+                               palm_poses[arm] @ offset))
         first, second = robot.arms
         arm_contacts = tuple(
             (n1, n2)
             for n1, g1, T1 in parts[first]
             for n2, g2, T2 in parts[second]
-            if self._collide(g1, T1, g2, T2)
+            if _collide(g1, T1, g2, T2, self._request)
         )
         obstacle_contacts: list[tuple[str, str]] = []
-        if obstacles is not None:
+        if obstacles.boxes or obstacles.table_height_m is not None:
             shapes = [(f"obstacle {i}", coal.Box(*b.size), b.pose) for i, b in enumerate(obstacles.boxes)]
             if obstacles.table_height_m is not None:  # the half-space z <= height
                 shapes.append(("table", coal.Halfspace(np.array([0.0, 0.0, 1.0]), obstacles.table_height_m),
@@ -151,6 +139,7 @@ class CollisionChecker:
             # plane, being infinite, would otherwise cut through Baxter's pedestal).
             robot_parts = [p for arm in robot.arms for p in parts[arm]]
             for label, shape, T in shapes:
-                obstacle_contacts += [(name, label) for name, g, Tg in robot_parts if self._collide(g, Tg, shape, T)]
+                obstacle_contacts += [(name, label) for name, g, Tg in robot_parts
+                                      if _collide(g, Tg, shape, T, self._request)]
         return CollisionReport(box_contacts=box_contacts, arm_contacts=arm_contacts,
                                obstacle_contacts=tuple(obstacle_contacts))

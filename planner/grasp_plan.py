@@ -9,16 +9,40 @@ for machines (plain JSON types), ``raise_for_failure()`` for scripts.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any
+from enum import StrEnum
 
 import numpy as np
 
-from .box import Box
+from .candidates import Candidate
 from .exceptions import SolverError, VerificationError
-from .obstacles import Obstacles
+from .jsonable import plain_json
+from .lazy_clearance import ClearanceUse
+from .problem import GraspProblem
 from .verification import VerificationReport
+
+
+class PlanStatus(StrEnum):
+    """The verdict of a plan."""
+
+    VERIFIED = "verified"
+    """A posture passed every verification check: the plan is a grasp."""
+    NO_CANDIDATE = "no candidate"
+    """Every face pair was proven hopeless before any solve (too narrow, out of reach, ...)."""
+    NOT_VERIFIED = "not verified"
+    """Face pairs were solved, and no posture passed verification."""
+
+    @property
+    def headline(self) -> str:
+        """The verdict in a few words, for people (the start of a failed plan's reason)."""
+        return _HEADLINES[self]
+
+
+_HEADLINES = {
+    PlanStatus.VERIFIED: "verified grasp",
+    PlanStatus.NO_CANDIDATE: "no face pair can be grasped",
+    PlanStatus.NOT_VERIFIED: "no candidate passed verification",
+}
 
 
 @dataclass(frozen=True)
@@ -33,11 +57,8 @@ class SolverReport:
         seed: Which starting point it came from (``"start"``, ``"ik"`` or ``"rest"``).
         margin_lower_bound: The NLP's margin variable [m] (a lower bound, polygon rim).
         max_violation: Largest constraint violation at the solver's point [m or rad].
-        clearance: Collision avoidance of this solve: ``"off"``, ``"inactive"`` (the optimum
-            without it already keeps every clearance), ``"enforced"`` (solved with the
-            clearance rows), ``"not kept (...)"`` (the clearance NLP failed and the grasp
-            NLP's optimum was verified against the real meshes instead) or
-            ``"not reached (relaxation failed)"``.
+        clearance: How collision avoidance entered this solve (:class:`ClearanceUse`).
+        clearance_detail: Why the clearance was not kept or not reached ("" otherwise).
         total_iterations: IPOPT iterations over every solve of the plan.
         total_solves: Number of NLP solves of the plan.
     """
@@ -49,35 +70,10 @@ class SolverReport:
     seed: str
     margin_lower_bound: float
     max_violation: float
-    clearance: str
+    clearance: ClearanceUse
+    clearance_detail: str
     total_iterations: int
     total_solves: int
-
-    def to_dict(self) -> dict:
-        """Plain JSON types."""
-        return {k: plain_json(v) for k, v in self.__dict__.items()}
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """One assignment of the arms to a pair of opposite faces, and what became of it.
-
-    Attributes:
-        faces: Face of each arm, e.g. ``{"left": "+y", "right": "-y"}``.
-        width_m: Distance between the two faces [m].
-        bound_m: Best margin this pair admits (aligned palms) [m].
-        outcome: ``"verified"``, ``"failed"``, ``"skipped"``, ``"not needed"`` (a verified margin
-            reaches its bound) or ``"not tried"`` (see :attr:`PlannerOptions.defer_unreached`).
-        reason: Why it was skipped or failed ("" when verified).
-        margin: Exact margin of its best attempt [m], None if never solved.
-    """
-
-    faces: dict[str, str]
-    width_m: float
-    bound_m: float
-    outcome: str
-    reason: str = ""
-    margin: float | None = None
 
     def to_dict(self) -> dict:
         """Plain JSON types."""
@@ -103,12 +99,11 @@ class GraspPlan:
 
     Attributes:
         success: True only if the posture passed every verification check.
+        status: The verdict (:class:`PlanStatus`).
         reason: Why there is no verified grasp ("" on success).
-        robot: Robot setup name.
-        box: The object's bounding box.
-        mu: Friction coefficient.
-        palm_radius: Palm radius [m].
-        obstacles: The table and obstacle boxes the arms had to avoid.
+        problem: The problem it was made from.
+        robot: Where its robot came from: a built-in setup name or a setup file's path
+            (``load_robot(plan.robot)`` rebuilds it).
         faces: Face of each arm (``{"left": "+y", "right": "-y"}``); empty if nothing was solved.
         margin: Exact closure margin [m] of the verified palm poses (> 0 for a grasp);
             None if nothing was solved.
@@ -127,12 +122,10 @@ class GraspPlan:
     """
 
     success: bool
+    status: PlanStatus
     reason: str
+    problem: GraspProblem
     robot: str
-    box: Box
-    mu: float
-    palm_radius: float
-    obstacles: Obstacles
     faces: dict[str, str]
     margin: float | None
     margin_bound: float | None
@@ -164,13 +157,15 @@ class GraspPlan:
     def summary(self) -> str:
         """A readable multi-line report: verdict, faces, margin, joint targets, checks."""
         lines = []
-        size = " x ".join(f"{s:.3f}" for s in self.box.size)
-        where = ", ".join(f"{v:.3f}" for v in self.box.pose[:3, 3])
-        lines.append(f"robot {self.robot}, mu {self.mu:g}, palm radius {self.palm_radius:.3f} m, "
+        p = self.problem
+        size = " x ".join(f"{s:.3f}" for s in p.box.size)
+        where = ", ".join(f"{v:.3f}" for v in p.box.pose[:3, 3])
+        lines.append(f"robot {self.robot}, mu {p.mu:g}, palm radius {p.palm_radius:.3f} m, "
                      f"box {size} m at ({where}) m")
-        if self.obstacles.table_height_m is not None or self.obstacles.boxes:
-            table = "" if self.obstacles.table_height_m is None else f"table at z = {self.obstacles.table_height_m:g} m"
-            boxes = f"{len(self.obstacles.boxes)} obstacle box(es)" if self.obstacles.boxes else ""
+        obstacles = p.obstacles
+        if obstacles.table_height_m is not None or obstacles.boxes:
+            table = "" if obstacles.table_height_m is None else f"table at z = {obstacles.table_height_m:g} m"
+            boxes = f"{len(obstacles.boxes)} obstacle box(es)" if obstacles.boxes else ""
             lines.append("obstacles: " + ", ".join(t for t in (table, boxes) if t))
         if self.success:
             lines.append("VERIFIED GRASP: " + faces_label(self.faces))
@@ -187,7 +182,8 @@ class GraspPlan:
             s = self.solver
             lines.append(f"  solver             IPOPT {s.status}, {s.iterations} iterations, {1e3 * s.time_s:.1f} ms "
                          f"(seed {s.seed}; {s.total_solves} solve(s), {s.total_iterations} iterations in all)")
-            lines.append(f"  collision avoidance {s.clearance}")
+            detail = f" ({s.clearance_detail})" if s.clearance_detail else ""
+            lines.append(f"  collision avoidance {s.clearance}{detail}")
         lines.append(f"  planning time      {1e3 * self.time_s:.1f} ms")
         if self.joint_targets:
             lines.append("joint targets [rad]:")
@@ -210,12 +206,10 @@ class GraspPlan:
         """Plain JSON types (lists, floats, strings; non-finite numbers become None)."""
         return {
             "success": self.success,
+            "status": str(self.status),
             "reason": self.reason,
             "robot": self.robot,
-            "box": self.box.to_dict(),
-            "mu": self.mu,
-            "palm_radius": self.palm_radius,
-            "obstacles": self.obstacles.to_dict(),
+            "problem": self.problem.to_dict(),
             "faces": dict(self.faces),
             "margin": plain_json(self.margin),
             "margin_bound": plain_json(self.margin_bound),
@@ -235,11 +229,3 @@ class GraspPlan:
 
 def faces_label(faces: dict[str, str]) -> str:
     return ", ".join(f"{arm} on {face}" for arm, face in faces.items())
-
-
-def plain_json(value: Any) -> Any:
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value

@@ -1,8 +1,9 @@
 """The grasp NLP: joint angles of both arms that put the palms on two box faces in an FCGC.
 
-Built once per robot model and structural options (:func:`grasp_nlp` caches it); the
-box faces, the friction coefficient, the palm radius and the preferred posture are NLP
-*parameters*, so solving for another box costs no rebuild.
+Built once per robot model, structural options and obstacle layout (the planner holds
+its NLPs, :class:`planner.plan.GraspPlanner`); the box faces, the friction coefficient,
+the palm radius, the obstacles' poses and the preferred posture are NLP *parameters*,
+so solving for another problem costs no rebuild.
 
 Decision variables ``x = (theta, s)``: the joint vector of both arms (one coordinate
 per DOF, see :mod:`planner.kinematics`) and the closure margin ``s`` [m]. For palm ``i``
@@ -54,10 +55,10 @@ from .clearance import ClearanceOptions, clearance_expressions, clearance_layout
 from .exceptions import InputError, SolverError
 from .kinematics import frame_pose_expressions
 from .obstacles import Obstacles
-from .spheres import sphere_model
 from .validation import as_finite, as_positive
 
 if TYPE_CHECKING:
+    from .problem import GraspProblem
     from .robot_model import RobotModel
 
 _PERP_EPS_M = 1e-6
@@ -131,7 +132,6 @@ class NLPSolution:
         iterations: IPOPT iterations.
         time_s: Wall time of the solve [s].
         max_violation: Largest constraint violation at the final point [m or rad].
-        clearance: How collision avoidance entered (set by the planner; ``""`` here).
     """
 
     theta: np.ndarray
@@ -141,13 +141,13 @@ class NLPSolution:
     iterations: int
     time_s: float
     max_violation: float
-    clearance: str = ""
 
 
 class GraspNLP:
     """The grasp NLP for one robot model (see the module docstring for the math).
 
-    Build it with :func:`grasp_nlp` (cached); call :meth:`solve` for each box.
+    Build it once (its structure depends on the robot, ``options`` and the obstacle layout's
+    *shape*: :func:`obstacle_layout`); call :meth:`solve` for each problem.
     """
 
     def __init__(self, robot: RobotModel, options: NLPOptions | None = None, *, table: bool = False,
@@ -172,10 +172,10 @@ class GraspNLP:
         params = ca.vertcat(*face_p, mu, a, rest)
 
         clearance = self.options.clearance
-        spheres = sphere_model(robot) if clearance is not None else None
+        spheres = robot.spheres if clearance is not None else None
         sphere_joints = sorted({sp.joint for sp in spheres.spheres}) if spheres is not None else []
         joint_frames = [robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT) for j in sphere_joints]
-        poses = frame_pose_expressions(robot.model, [robot.palm_frame_ids[arm] for arm in robot.arms] + joint_frames,
+        poses = frame_pose_expressions(robot.model, [robot.palms[arm].frame_id for arm in robot.arms] + joint_frames,
                                        theta)
         palms, joint_poses = poses[:2], dict(zip(sphere_joints, poses[2:], strict=True))
         contact, closure = [], []
@@ -219,8 +219,8 @@ class GraspNLP:
 
             layout = clearance_layout(robot, spheres, clearance)
             named = clearance_expressions(spheres, layout, joint_poses, palms, box_of(box_p), table_p,
-                                          [box_of(v) for v in obstacle_p], a, robot.setup.palm_thickness_m,
-                                          clearance)
+                                          [box_of(v) for v in obstacle_p], a,
+                                          [robot.palms[arm].thickness_m for arm in robot.arms], clearance)
             self.clearance_names = tuple(name for name, _ in named)
             rows += [expr for _, expr in named]
             params = ca.vertcat(params, box_p, *([table_p] if table_p is not None else []), *obstacle_p)
@@ -261,15 +261,14 @@ class GraspNLP:
             face_values += [T[:3, :3].reshape(-1, order="F"), T[:3, 3]]
         return np.concatenate([*face_values, [mu, palm_radius], rest])
 
-    def environment_parameters(self, faces: tuple[Face, Face], obstacles: Obstacles | None) -> np.ndarray:
+    def environment_parameters(self, faces: tuple[Face, Face], obstacles: Obstacles) -> np.ndarray:
         """Parameters of the collision-avoidance rows: the object box (rebuilt from the first
         face: its frame, centre and half sizes), the table height and the obstacle boxes."""
         if self.options.clearance is None:
             return np.zeros(0)
-        obstacles = obstacles or Obstacles()
-        if (obstacles.table_height_m is not None) != self.table or len(obstacles.boxes) != self.n_obstacles:
+        if obstacle_layout(obstacles) != (self.table, self.n_obstacles):
             raise InputError("obstacles", f"this NLP was built for table={self.table} and {self.n_obstacles} "
-                                          "obstacle boxes; use grasp_nlp(robot, options, obstacles)")
+                                          "obstacle boxes; build one for this layout (obstacle_layout)")
         face = faces[0]
         T = face.T_world_face
         half = np.r_[face.half_extents, 0.5 * face.width]
@@ -280,21 +279,22 @@ class GraspNLP:
             values += [box.pose[:3, :3].reshape(-1, order="F"), box.pose[:3, 3], box.half_size]
         return np.concatenate(values)
 
-    def clearances(self, theta: np.ndarray, faces: tuple[Face, Face], mu: float, palm_radius: float,
-                   rest: np.ndarray, obstacles: Obstacles | None = None) -> dict[str, float]:
+    def parameter_vector(self, problem: GraspProblem, faces: tuple[Face, Face]) -> np.ndarray:
+        """Every NLP parameter for ``problem`` with the palms on ``faces`` (the rest posture preferred)."""
+        return np.r_[self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest),
+                     self.environment_parameters(faces, problem.obstacles)]
+
+    def clearances(self, theta: np.ndarray, problem: GraspProblem, faces: tuple[Face, Face]) -> dict[str, float]:
         """Values of the clearance rows (:attr:`clearance_names`) at ``theta`` [m]."""
         if not self.clearance_names:
             return {}
-        p = np.r_[self.parameters(faces, mu, palm_radius, rest), self.environment_parameters(faces, obstacles)]
-        values = np.asarray(self._clearance(theta, p)).ravel()
+        values = np.asarray(self._clearance(theta, self.parameter_vector(problem, faces))).ravel()
         return dict(zip(self.clearance_names, (float(v) for v in values), strict=True))
 
-    def clearance_satisfied(self, theta: np.ndarray, faces: tuple[Face, Face], mu: float, palm_radius: float,
-                            rest: np.ndarray, obstacles: Obstacles | None = None) -> bool:
+    def clearance_satisfied(self, theta: np.ndarray, problem: GraspProblem, faces: tuple[Face, Face]) -> bool:
         """Every clearance row holds at ``theta`` (to 1e-9 m)."""
         required = self.options.clearance.clearance_m if self.options.clearance is not None else 0.0
-        return all(v >= required - 1e-9 for v in self.clearances(theta, faces, mu, palm_radius, rest,
-                                                                   obstacles).values())
+        return all(v >= required - 1e-9 for v in self.clearances(theta, problem, faces).values())
 
     def bounds(self, faces: tuple[Face, Face], inset: float) -> tuple[np.ndarray, np.ndarray]:
         """Constraint bounds ``(lbg, ubg)``; the face extents minus ``inset`` bound the centres."""
@@ -313,28 +313,24 @@ class GraspNLP:
             ub += [np.inf] * self._n_clearance
         return np.asarray(lb), np.asarray(ub)
 
-    def solve(self, faces: tuple[Face, Face], mu: float, palm_radius: float, inset: float,
-              theta0: np.ndarray, rest: np.ndarray, obstacles: Obstacles | None = None) -> NLPSolution:
-        """Maximize the closure margin with the palms on ``faces``, starting from ``theta0``.
+    def solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray) -> NLPSolution:
+        """Maximize the closure margin of ``problem`` with the palms on ``faces``, starting from ``theta0``.
 
         Args:
-            faces: The faces of the first and second arm (``robot.arms`` order).
-            mu: Friction coefficient (> 0).
-            palm_radius: Palm radius ``a`` [m].
-            inset: Distance [m] the palm centre keeps from the face edges.
+            problem: The problem (mu, palm radius, face inset, obstacles matching the NLP's layout).
+            faces: The faces of the first and second arm (``robot.arms`` order), of ``problem.box``.
             theta0: Initial joint vector (clipped into the joint limits).
-            rest: Preferred posture (the regularization's target).
-            obstacles: The table and obstacle boxes, matching the NLP's structure.
 
         Returns:
             The solver's result, converged or not (a failed solve is a result, not an error).
 
         Raises:
-            InputError: ``inset`` leaves no room for the palm centre on a face.
+            InputError: The inset leaves no room for the palm centre on a face, or the
+                obstacles do not match the NLP's layout.
         """
-        base = self.parameters(faces, mu, palm_radius, rest)
-        p = np.r_[base, self.environment_parameters(faces, obstacles)]
-        lbg, ubg = self.bounds(faces, inset)
+        base = self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest)
+        p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
+        lbg, ubg = self.bounds(faces, problem.inset_m)
         theta0 = np.clip(np.asarray(theta0, dtype=float), self.robot.lower, self.robot.upper)
         s0 = float(np.min(np.asarray(self._closure(theta0, base)).ravel()))
         x0 = np.r_[theta0, s0]
@@ -357,23 +353,6 @@ class GraspNLP:
         )
 
 
-_CACHE: dict[tuple, GraspNLP] = {}
-
-
-def grasp_nlp(robot: RobotModel, options: NLPOptions | None = None, obstacles: Obstacles | None = None) -> GraspNLP:
-    """The :class:`GraspNLP` for ``robot``, ``options`` and the *shape* of ``obstacles``, built once and cached.
-
-    The structure depends on whether there is a table and how many obstacle boxes there
-    are, not on where they are (those are parameters). The cache key holds the robot
-    model object itself (models from :func:`planner.robot_model.load_robot` are cached
-    per process too).
-    """
-    options = options or NLPOptions()
-    obstacles = obstacles or Obstacles()
-    table, n_obstacles = obstacles.table_height_m is not None, len(obstacles.boxes)
-    key = (id(robot), options.key(), table, n_obstacles)
-    nlp = _CACHE.get(key)
-    if nlp is None or nlp.robot is not robot:
-        nlp = GraspNLP(robot, options, table=table, n_obstacles=n_obstacles)
-        _CACHE[key] = nlp
-    return nlp
+def obstacle_layout(obstacles: Obstacles) -> tuple[bool, int]:
+    """The *shape* of an obstacle set that an NLP's structure depends on: ``(has a table, number of boxes)``."""
+    return obstacles.table_height_m is not None, len(obstacles.boxes)

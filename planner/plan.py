@@ -1,57 +1,59 @@
-"""Plan a two-palm grasp: bounding box in, verified joint targets for both arms out.
+"""Plan a two-palm grasp: a problem in, verified joint targets for both arms out.
 
-:func:`plan_grasp` tries the box's face pairs as candidates, best first:
+:class:`GraspPlanner` is the handle a user holds: built once per robot (its NLPs and its
+collision checker), it plans many problems. For one problem:
 
-1. A pair of opposite faces ``w`` apart admits an FCGC only if ``w > 2a/mu`` (the
-   paper's necessary condition, eq 45a); narrower pairs are skipped with that reason
-   before any solve, as are faces too small to keep the palm centre ``inset`` inside
-   their edges.
-2. For fixed parallel palm planes ``w`` apart, the exact closure margin is
-   ``(mu (w - a/mu) - a - |delta|) / sqrt(1 + mu^2)``, where ``delta`` is the lateral
-   offset of the palm centres, so the best a pair can reach is the aligned value
-   ``(mu w - 2a) / sqrt(1 + mu^2)`` (its *bound*). Candidates (each pair with both
-   assignments of arms to faces) are ordered by bound, and the search stops as soon as
-   a verified plan reaches the bound of every remaining candidate (within
-   ``stop_tolerance_m``).
-3. Each candidate is solved by the grasp NLP (:mod:`planner.nlp`) from deterministic
-   seeds: the user's start posture if given, an inverse kinematics of both palms onto
-   the face centres (:mod:`planner.seeds`), and the rest posture. Every solver result is
-   checked by the independent verification (:mod:`planner.verification`); the first
-   verified result of a candidate ends its seeds.
+1. The candidates (:mod:`planner.candidates`): each assignment of the arms to a pair of
+   opposite faces, the hopeless ones skipped with their reason before any solve, the
+   others in order of their *bound* (the best margin the pair admits).
+2. Each candidate is solved by the grasp NLP (:mod:`planner.nlp`, with collision
+   avoidance used lazily: :mod:`planner.lazy_clearance`) from deterministic seeds: the
+   user's start posture if given, an inverse kinematics of both palms onto the face
+   centres (:mod:`planner.seeds`), and the rest posture. Every solver result is checked
+   by the independent verification (:mod:`planner.verification`); the first verified
+   result of a candidate ends its seeds.
+3. The search stops as soon as a verified plan reaches the bound of every remaining
+   candidate (within ``stop_tolerance_m``). With ``defer_unreached`` the candidates whose
+   face IK does not reach their faces are solved only if no other candidate verified.
 
-The result is a :class:`GraspPlan`; ``success`` is True only when verification passed.
-A plan that failed still carries what the solver reached and says why it failed.
+The result is a :class:`~planner.grasp_plan.GraspPlan`; ``success`` is True only when
+verification passed. A plan that failed still carries what the solver reached and says
+why it failed. :func:`plan_grasp` is the friendly entry point: it builds the problem and
+takes the planner from a small bounded cache.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
+import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections import OrderedDict
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from .box import FACE_NAMES, FACE_PAIRS, Box, Face
+from .box import Box, Face
+from .candidates import Candidate, CandidateOutcome, face_candidates
 from .collision import CollisionChecker
 from .exceptions import InputError
 from .geometry.margin import required_friction
-from .grasp_plan import Candidate, GraspPlan, PalmMountInfo, SolverReport, faces_label
-from .nlp import GraspNLP, NLPOptions, NLPSolution, grasp_nlp
+from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, faces_label
+from .lazy_clearance import Solved, solve_lazily
+from .nlp import GraspNLP, NLPOptions, obstacle_layout
 from .obstacles import Obstacles
+from .problem import GraspProblem
 from .robot_model import RobotModel, load_robot
+from .robot_setup import resolve_setup_file
 from .seeds import face_ik
-from .validation import as_finite, as_positive
-from .verification import Tolerances, VerificationReport, dof_names, verify_grasp
+from .verification import Tolerances, VerificationReport, verify_grasp
 
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Options of :func:`plan_grasp`.
+    """Options of :class:`GraspPlanner`.
 
     Attributes:
         nlp: Options of the grasp NLP (rim polygon, IPOPT settings).
@@ -79,43 +81,16 @@ class PlannerOptions:
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.defer_unreached)
 
 
-def face_pair_bound(width_m: float, mu: float, palm_radius: float) -> float:
-    """Best exact closure margin [m] of two palms on parallel faces ``width_m`` apart.
-
-    Reached by coaxial palms: ``(mu w - 2a) / sqrt(1 + mu^2)`` (> 0 iff ``w > 2a/mu``).
-    """
-    return (mu * width_m - 2.0 * palm_radius) / math.sqrt(1.0 + mu * mu)
-
-
-def reach_sphere(robot: RobotModel, arm: str) -> tuple[np.ndarray, float]:
-    """A sphere that contains every position of ``arm``'s palm centre: ``(centre, radius [m])``.
-
-    The centre is the origin of the arm's first joint (fixed: only joints before it move
-    it, and they are not arm joints); the radius is the sum of the distances between
-    consecutive joint origins and from the last one to the palm (triangle inequality).
-    Infinite if the arm has a prismatic joint (its link lengths change).
-    """
-    model = robot.model
-    dofs = {int(i) for i in robot.arm_joint_indices[arm]}
-    joints = sorted(j for j in range(1, model.njoints) if model.joints[j].idx_v in dofs)
-    data = model.createData()
-    pin.forwardKinematics(model, data, robot.configuration(robot.rest))
-    centre = data.oMi[joints[0]].translation.copy()
-    if any(model.joints[j].shortname().startswith("JointModelP") for j in joints):  # PX/PY/PZ/PrismaticUnaligned
-        return centre, math.inf
-    radius = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in joints[1:])
-    radius += float(np.linalg.norm(model.frames[robot.palm_frame_ids[arm]].placement.translation))
-    return centre, radius
-
-
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
                palm_radius: float = 0.06, *, faces: Sequence[str] | Mapping[str, str] | None = None,
                q_start: Mapping[str, Any] | None = None, face_inset_m: float | None = None,
                obstacles: Obstacles | None = None, options: PlannerOptions | None = None) -> GraspPlan:
     """Find joint targets for both arms that hold ``box`` between the palms in an FCGC.
 
-    The robot's NLP and collision checker are built on the first call and reused (see
-    :func:`grasp_planner`); the box, mu and palm radius are NLP parameters.
+    Builds the :class:`~planner.problem.GraspProblem` and plans it with the robot's
+    :class:`GraspPlanner`, built on the first call and kept in a small cache (the last
+    :data:`CACHED_PLANNERS` robot/options pairs); hold a :class:`GraspPlanner` yourself to
+    plan many problems without it.
 
     Args:
         box: The object's bounding box, in the robot setup's world frame.
@@ -141,317 +116,269 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
         SolverError: The NLP could not be built or run at all (not a failed solve:
             that is a plan with ``success=False``).
     """
+    planner = _cached_planner(robot, options)
+    problem = GraspProblem(box=box, mu=mu, palm_radius=palm_radius, face_inset_m=face_inset_m,
+                           obstacles=obstacles, faces=faces)
+    return planner.plan(problem, q_start=q_start)
+
+
+CACHED_PLANNERS = 4
+"""How many built planners (robot and options) :func:`plan_grasp` keeps, least recently used first out."""
+
+_PLANNERS: OrderedDict[tuple, GraspPlanner] = OrderedDict()
+_PLANNERS_LOCK = threading.Lock()
+
+
+def _cached_planner(robot: str | os.PathLike | RobotModel, options: PlannerOptions | None) -> GraspPlanner:
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
-    return grasp_planner(model, options).plan(box, mu, palm_radius, faces=faces, q_start=q_start,
-                                              face_inset_m=face_inset_m, obstacles=obstacles)
-
-
-_PLANNERS: dict[tuple, GraspPlanner] = {}
-
-
-def grasp_planner(robot: RobotModel, options: PlannerOptions | None = None) -> GraspPlanner:
-    """The :class:`GraspPlanner` of ``robot`` and ``options``, built on first use and cached."""
     options = options or PlannerOptions()
-    key = (id(robot), options.key())
-    planner = _PLANNERS.get(key)
-    if planner is None or planner.robot is not robot:
-        planner = GraspPlanner(robot, options)
+    key = (model, options.key())  # the cache holds the model, so its identity cannot be reused
+    with _PLANNERS_LOCK:
+        planner = _PLANNERS.get(key)
+        if planner is not None:
+            _PLANNERS.move_to_end(key)
+            return planner
+    planner = GraspPlanner(model, options)
+    with _PLANNERS_LOCK:
         _PLANNERS[key] = planner
+        while len(_PLANNERS) > CACHED_PLANNERS:
+            _PLANNERS.popitem(last=False)
     return planner
 
 
+OBSTACLE_LAYOUTS = 8
+"""How many obstacle layouts (table or not, number of boxes) a planner keeps an NLP for."""
+
+
 class GraspPlanner:
-    """Plans grasps for one robot: build once (NLP, collision checker), plan many boxes.
+    """Plans grasps for one robot: build once (NLPs, collision checker), plan many problems.
 
     Args:
-        robot: The robot model.
+        robot: A built-in setup name, a setup file path, or a loaded :class:`RobotModel`.
         options: Planner options (defaults: :class:`PlannerOptions`).
+
+    Raises:
+        RobotError: Unknown or malformed robot setup.
+        SolverError: The NLP could not be built.
     """
 
-    def __init__(self, robot: RobotModel, options: PlannerOptions | None = None) -> None:
-        self.robot = robot
+    def __init__(self, robot: str | os.PathLike | RobotModel, options: PlannerOptions | None = None) -> None:
+        self.robot = robot if isinstance(robot, RobotModel) else load_robot(robot)
         self.options = options or PlannerOptions()
-        self.nlp = grasp_nlp(robot, self.options.nlp)
-        self.free_nlp = grasp_nlp(robot, dataclasses.replace(self.options.nlp, clearance=None))
-        self.collisions = CollisionChecker(robot, robot.setup.palm_thickness_m)
-        self.reach = {arm: reach_sphere(robot, arm) for arm in robot.arms}
+        self.collisions = CollisionChecker(self.robot)
+        nlp = GraspNLP(self.robot, self.options.nlp)
+        self._relaxation = nlp if self.options.nlp.clearance is None else GraspNLP(
+            self.robot, dataclasses.replace(self.options.nlp, clearance=None))
+        self._nlps: OrderedDict[tuple[bool, int], GraspNLP] = OrderedDict({obstacle_layout(Obstacles()): nlp})
 
-    def plan(self, box: Box, mu: float = 0.5, palm_radius: float = 0.06, *,
-             faces: Sequence[str] | Mapping[str, str] | None = None, q_start: Mapping[str, Any] | None = None,
-             face_inset_m: float | None = None, obstacles: Obstacles | None = None) -> GraspPlan:
-        """Plan a grasp of ``box``; the arguments are those of :func:`plan_grasp`."""
-        if not isinstance(box, Box):
-            raise InputError("box", f"expected a planner.Box, got {type(box).__name__}")
-        mu = as_positive(mu, "mu")
-        palm_radius = as_positive(palm_radius, "palm_radius", unit="m")
-        inset = palm_radius if face_inset_m is None else as_finite(face_inset_m, "face_inset_m")
-        if inset < 0.0:
-            raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
-        forced = _forced_faces(faces, self.robot.arms)
+    def nlp(self, obstacles: Obstacles) -> GraspNLP:
+        """The grasp NLP (with the planner's clearance options) for the layout of ``obstacles``,
+        built on first use; the last :data:`OBSTACLE_LAYOUTS` layouts are kept."""
+        layout = obstacle_layout(obstacles)
+        nlp = self._nlps.get(layout)
+        if nlp is None:
+            nlp = GraspNLP(self.robot, self.options.nlp, table=layout[0], n_obstacles=layout[1])
+            self._nlps[layout] = nlp
+            while len(self._nlps) > OBSTACLE_LAYOUTS:
+                self._nlps.popitem(last=False)
+        self._nlps.move_to_end(layout)
+        return nlp
+
+    def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None) -> GraspPlan:
+        """Plan a grasp for ``problem``.
+
+        Args:
+            problem: The problem; if it names a robot, it must be this planner's.
+            q_start: Optional starting posture ``{arm: joint vector}`` (setup joint order), tried first.
+
+        Raises:
+            InputError: ``problem`` is not a :class:`GraspProblem`, is meant for another
+                robot, forces faces on arms this robot does not have, or ``q_start`` is malformed.
+        """
+        if not isinstance(problem, GraspProblem):
+            raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
+        if problem.robot is not None and resolve_setup_file(problem.robot) != self.robot.setup.file:
+            raise InputError("robot", f"the problem is meant for robot {problem.robot!r}; this planner plans for "
+                                      f"{self.robot.source!r}")
+        problem.forced_faces(self.robot.arms)
         theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
-        if obstacles is not None and not isinstance(obstacles, Obstacles):
-            raise InputError("obstacles", f"expected planner.Obstacles or None, got {type(obstacles).__name__}")
-        return self._search(box, mu, palm_radius, inset, forced, theta_start, obstacles or Obstacles())
+        return self._search(problem, theta_start)
 
-    def candidates(self, box: Box, mu: float, a: float, inset: float,
-                   forced: dict[str, str] | None) -> tuple[list[Candidate], list[Candidate]]:
-        """Candidates to solve (best bound first) and those skipped, with reasons."""
-        arms = self.robot.arms
-        rest_palms = self.robot.palm_poses(self.robot.rest)
-        face = {f.name: f for f in box.faces()}
-        to_solve, skipped = [], []
-        inside_robot = self.collisions.fixed_contacts(box)
-        pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
-        for pair in pairs:
-            width = face[pair[0]].width
-            bound = face_pair_bound(width, mu, a)
-            assignments = [pair, pair[::-1]] if forced is None else [pair]
-            reason = ""
-            if inside_robot:
-                reason = f"the box intersects the robot's fixed body ({', '.join(inside_robot)})"
-            elif width <= 2.0 * a / mu:
-                reason = (f"too narrow: faces {pair[0]}/{pair[1]} are {width:.4g} m apart, no wider than "
-                          f"2a/mu = {2.0 * a / mu:.4g} m, so no FCGC exists (paper eq 45a)")
-            else:
-                for name in pair:
-                    ex, ey = face[name].half_extents
-                    if min(ex, ey) <= inset:
-                        reason = (f"face {name} is {2 * ex:.4g} x {2 * ey:.4g} m: too small to keep the palm "
-                                  f"centre {inset:.4g} m inside its edges")
-                        break
-            for assignment in assignments:
-                why = reason or self._out_of_reach(dict(zip(arms, assignment, strict=True)), face, inset)
-                candidate = Candidate(faces=dict(zip(arms, assignment, strict=True)), width_m=width,
-                                      bound_m=bound, outcome="skipped" if why else "pending", reason=why)
-                (skipped if why else to_solve).append(candidate)
-
-        def reach(candidate: Candidate) -> float:
-            return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3]
-                                            - rest_palms[arm][:3, 3])) for arm in arms)
-
-        to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
-        return to_solve, skipped
-
-    def _out_of_reach(self, faces: dict[str, str], face: dict[str, Face], inset: float) -> str:
-        """Why an arm provably cannot put its palm centre on its face ("" if it may)."""
-        for arm, name in faces.items():
-            shoulder, radius = self.reach[arm]
-            T = face[name].T_world_face
-            local = T[:3, :3].T @ (shoulder - T[:3, 3])
-            half = np.maximum(np.asarray(face[name].half_extents) - inset, 0.0)
-            nearest = np.r_[np.clip(local[:2], -half, half), 0.0]
-            distance = float(np.linalg.norm(local - nearest))
-            if distance > radius:
-                return (f"out of reach: face {name} is {distance:.3f} m from the {arm} arm's first joint, "
-                        f"beyond the {radius:.3f} m its palm centre can reach")
-        return ""
-
-    def _search(self, box: Box, mu: float, a: float, inset: float, forced: dict[str, str] | None,
-                theta_start: np.ndarray | None, obstacles: Obstacles) -> GraspPlan:
+    def _search(self, problem: GraspProblem, theta_start: np.ndarray | None) -> GraspPlan:
         t0 = time.perf_counter()
         robot, opts = self.robot, self.options
-        nlp = self.nlp if not (obstacles.boxes or obstacles.table_height_m is not None) else grasp_nlp(
-            robot, opts.nlp, obstacles)  # one NLP per obstacle layout, built once
-        to_solve, skipped = self.candidates(box, mu, a, inset, forced)
+        self.nlp(problem.obstacles)  # built (or refused: obstacles need clearance rows) before any candidate
+        to_solve, skipped = face_candidates(robot, problem)
         start = robot.rest if theta_start is None else theta_start
-        ik: dict[int, Any] = {}  # the face IK of a candidate, computed when the search gets to it
+        ik: dict[int, Any] = {}  # a candidate's face IK, computed when the search reaches it
 
-        def ik_of(c: Candidate):
-            if id(c) not in ik:
-                ik[id(c)] = face_ik(robot, self._face_pair(box, c), start, inset, max_iter=opts.ik_iterations)
-            return ik[id(c)]
+        def ik_of(k: int):
+            if k not in ik:
+                ik[k] = face_ik(robot, self._face_pair(problem, to_solve[k]), start, problem.inset_m,
+                                max_iter=opts.ik_iterations)
+            return ik[k]
 
-        done: list[Candidate] = []
-        best: _Attempt | None = None          # best verified attempt
-        fallback: _Attempt | None = None      # best unverified attempt, for a failed plan
-        solves = iterations = 0
-        pending, deferred = list(to_solve), []  # pending in bound order; deferred: the IK did not reach them
-        while pending or deferred:
-            if pending:
-                candidate = pending.pop(0)
-                if best is not None and best.margin >= candidate.bound_m - opts.stop_tolerance_m:
-                    done += [_replace(c, outcome="not needed",  # the rest of pending has no higher bound
-                                      reason=f"the verified margin {best.margin:.4g} m reaches this pair's bound")
-                             for c in [candidate, *pending]]
-                    pending = []
-                    continue
-                if opts.defer_unreached and not ik_of(candidate).converged:
-                    deferred.append(candidate)
-                    continue
-            else:
-                candidate = deferred.pop(0)
-                if best is not None:  # tried only when nothing the IK reached verified
-                    untried = "the face IK did not put the palms on these faces and a plan had verified"
-                    enough = f"the verified margin {best.margin:.4g} m reaches this pair's bound"
-                    for c in [candidate, *deferred]:
-                        higher = c.bound_m > best.margin + opts.stop_tolerance_m
-                        done.append(_replace(c, outcome="not tried" if higher else "not needed",
-                                             reason=untried if higher else enough))
-                    deferred = []
-                    continue
-            face_pair = self._face_pair(box, candidate)
-            faces = dict(zip(robot.arms, face_pair, strict=True))
-            attempts = []
-            for seed_name, seed in self._seeds(ik_of(candidate).theta, theta_start):
-                solutions, n_solves, n_iterations = self._solve(nlp, face_pair, mu, a, inset, seed, obstacles)
-                solves += n_solves
-                iterations += n_iterations
-                for solution in solutions:
-                    report = verify_grasp(robot, solution.theta, box, faces, mu, a, inset, solution.status,
-                                          solution.converged, self.collisions, opts.tolerances, obstacles)
-                    attempts.append(_Attempt(candidate, seed_name, solution, report))
-                    if report.passed:
-                        break
-                if attempts[-1].report.passed:
-                    break
-            verified = [t for t in attempts if t.report.passed]
-            if verified:
-                top = max(verified, key=lambda t: t.margin)
-                done.append(_replace(candidate, outcome="verified", margin=top.margin))
-                if best is None or top.margin > best.margin:
-                    best = top
-            else:
-                top = max(attempts, key=lambda t: (t.solution.converged, -len(t.report.failures), t.margin))
-                done.append(_replace(candidate, outcome="failed", reason=top.describe_failure(),
-                                     margin=top.margin))
-                if fallback is None or (top.solution.converged, -len(top.report.failures), top.margin) > (
-                        fallback.solution.converged, -len(fallback.report.failures), fallback.margin):
-                    fallback = top
-        candidates = tuple(done + skipped)
-        chosen = best or fallback
-        if best is not None:
-            reason = ""
-        elif not to_solve:
-            reason = "no face pair can be grasped: " + "; ".join(
-                dict.fromkeys(c.reason for c in skipped))
-        else:
-            reason = "no candidate passed verification: " + "; ".join(
-                f"{faces_label(c.faces)}: {c.reason}" for c in candidates if c.outcome == "failed")
-            if skipped:
-                reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
-        return self._assemble(box, mu, a, obstacles, chosen, best is not None, reason, candidates, solves,
-                              iterations, time.perf_counter() - t0)
+        search = _Search(opts.stop_tolerance_m)
+        unreached = []
+        for k, candidate in enumerate(to_solve):  # best bound first
+            if search.reaches(candidate):  # so does it for the rest: none has a higher bound
+                search.leave_out(to_solve[k:], CandidateOutcome.NOT_NEEDED)
+                break
+            if opts.defer_unreached and not ik_of(k).converged:
+                unreached.append(k)
+                continue
+            search.record(candidate, self._attempts(problem, candidate, ik_of(k).theta, theta_start))
+        for n, k in enumerate(unreached):  # only while nothing the face IK reached has verified
+            if search.best is not None:
+                search.leave_out([to_solve[j] for j in unreached[n:]], CandidateOutcome.NOT_TRIED)
+                break
+            search.record(to_solve[k], self._attempts(problem, to_solve[k], ik_of(k).theta, theta_start))
+        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0)
 
-    def _solve(self, nlp: GraspNLP, face_pair: tuple[Face, Face], mu: float, a: float, inset: float,
-               seed: np.ndarray, obstacles: Obstacles) -> tuple[list[NLPSolution], int, int]:
-        """Solve with collision avoidance, lazily: (solutions to verify in order, solves, iterations).
+    def _attempts(self, problem: GraspProblem, candidate: Candidate, ik_theta: np.ndarray,
+                  theta_start: np.ndarray | None) -> _Solves:
+        """Solve and verify one candidate from each seed in turn, until a posture verifies."""
+        face_pair = self._face_pair(problem, candidate)
+        nlp = self.nlp(problem.obstacles)
+        out = _Solves()
+        for seed_name, seed in self._seeds(ik_theta, theta_start):
+            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed)
+            out.solves += lazy.solves
+            out.iterations += lazy.iterations
+            for solved in lazy.solved:
+                sol = solved.solution
+                report = verify_grasp(self.robot, problem, candidate.faces, sol.theta, sol.status, sol.converged,
+                                      self.collisions, self.options.tolerances)
+                out.attempts.append(_Attempt(candidate, seed_name, solved, report))
+                if report.passed:
+                    return out
+        return out
 
-        The NLP without the clearance rows is solved first. If its optimum keeps every
-        clearance, it is feasible for the full NLP, whose feasible set is a subset, and so
-        optimal for it too: no second solve. Otherwise the full NLP (exact Hessian) is
-        solved from it, and from the seed if that fails; if both fail, the relaxed optimum
-        is still offered to the verification, which checks the real meshes (the spheres are
-        conservative: a posture they reject may be free), marked as not keeping the
-        clearance. A relaxation that did not converge is returned as it is.
-        """
-        robot = self.robot
-        if nlp.options.clearance is None:
-            solution = nlp.solve(face_pair, mu, a, inset, seed, robot.rest, obstacles)
-            return [_with_clearance(solution, "off")], 1, solution.iterations
-        relaxed = self.free_nlp.solve(face_pair, mu, a, inset, seed, robot.rest)
-        if not relaxed.converged:
-            return [_with_clearance(relaxed, "not reached (relaxation failed)")], 1, relaxed.iterations
-        if nlp.clearance_satisfied(relaxed.theta, face_pair, mu, a, robot.rest, obstacles):
-            return [_with_clearance(relaxed, "inactive")], 1, relaxed.iterations
-        full = nlp.solve(face_pair, mu, a, inset, relaxed.theta, robot.rest, obstacles)
-        solves, iterations = 2, relaxed.iterations + full.iterations
-        if not full.converged:  # the relaxed optimum may sit inside an obstacle: start over from the seed
-            again = nlp.solve(face_pair, mu, a, inset, seed, robot.rest, obstacles)
-            solves, iterations = solves + 1, iterations + again.iterations
-            full = again if again.converged else full
-        out = [_with_clearance(full, "enforced")]
-        if not full.converged:
-            out.append(_with_clearance(relaxed, f"not kept (the clearance NLP ended {full.status}; "
-                                                "the meshes decide)"))
-        return out, solves, iterations
+    def _face_pair(self, problem: GraspProblem, candidate: Candidate) -> tuple[Face, Face]:
+        return tuple(problem.box.face(candidate.faces[arm]) for arm in self.robot.arms)
 
-    def _face_pair(self, box: Box, candidate: Candidate) -> tuple[Face, Face]:
-        return tuple(box.face(candidate.faces[arm]) for arm in self.robot.arms)
-
-    def _seeds(self, ik_theta: np.ndarray, theta_start: np.ndarray | None):
+    def _seeds(self, ik_theta: np.ndarray, theta_start: np.ndarray | None) -> Iterator[tuple[str, np.ndarray]]:
         """Deterministic starting points: the user's, the face IK's (from the user's or the rest posture), the rest."""
         if theta_start is not None:
             yield "start", theta_start
         yield "ik", ik_theta
         yield "rest", self.robot.rest
 
-    def _assemble(self, box: Box, mu: float, a: float, obstacles: Obstacles, attempt: _Attempt | None,
-                  success: bool, reason: str,
-                  candidates: tuple[Candidate, ...], solves: int, iterations: int, elapsed: float) -> GraspPlan:
+    def _assemble(self, problem: GraspProblem, search: _Search, to_solve: list[Candidate],
+                  skipped: list[Candidate], elapsed: float) -> GraspPlan:
         robot = self.robot
-        mounts = {arm: PalmMountInfo(robot.palm_parent_frames[arm], robot.T_parent_palm[arm].copy())
-                  for arm in robot.arms}
-        names = dof_names(robot)
-        arm_joints = {arm: tuple(names[i] for i in robot.arm_joint_indices[arm]) for arm in robot.arms}
-        common = dict(robot=robot.setup.name, box=box, mu=mu, palm_radius=a, obstacles=obstacles, palm_mounts=mounts,
-                      arm_joints=arm_joints, candidates=candidates, time_s=elapsed)
+        candidates = tuple(search.done + skipped)
+        if search.best is not None:
+            status, reason = PlanStatus.VERIFIED, ""
+        elif not to_solve:
+            status = PlanStatus.NO_CANDIDATE
+            reason = f"{status.headline}: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
+        else:
+            status = PlanStatus.NOT_VERIFIED
+            reason = f"{status.headline}: " + "; ".join(
+                f"{faces_label(c.faces)}: {c.reason}" for c in candidates if c.outcome is CandidateOutcome.FAILED)
+            if skipped:
+                reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
+        mounts = {arm: PalmMountInfo(palm.parent_frame, palm.T_parent_palm.copy()) for arm, palm in robot.palms.items()}
+        common = dict(status=status, reason=reason, problem=problem, robot=robot.source, palm_mounts=mounts,
+                      arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed)
+        attempt = search.best or search.fallback
         if attempt is None:
-            return GraspPlan(success=False, reason=reason, faces={}, margin=None, margin_bound=None,
-                             required_friction=None, q={}, joint_targets={}, palm_poses={}, solver=None,
-                             verification=None, **common)
-        sol, report = attempt.solution, attempt.report
+            return GraspPlan(success=False, faces={}, margin=None, margin_bound=None, required_friction=None, q={},
+                             joint_targets={}, palm_poses={}, solver=None, verification=None, **common)
+        sol, report = attempt.solved.solution, attempt.report
         poses = report.palm_poses
         first, second = robot.arms
         solver = SolverReport(status=sol.status, converged=sol.converged, iterations=sol.iterations,
                               time_s=sol.time_s, seed=attempt.seed, margin_lower_bound=sol.margin_lower_bound,
-                              max_violation=sol.max_violation, clearance=sol.clearance,
-                              total_iterations=iterations, total_solves=solves)
+                              max_violation=sol.max_violation, clearance=attempt.solved.clearance,
+                              clearance_detail=attempt.solved.detail, total_iterations=search.iterations,
+                              total_solves=search.solves)
         return GraspPlan(
-            success=success, reason=reason, faces=dict(attempt.candidate.faces), margin=report.margin,
+            success=search.best is not None, faces=dict(attempt.candidate.faces), margin=report.margin,
             margin_bound=attempt.candidate.bound_m,
-            required_friction=float(required_friction(poses[first], poses[second], a)),
+            required_friction=float(required_friction(poses[first], poses[second], problem.palm_radius)),
             q=robot.split(sol.theta),
-            joint_targets={name: float(v) for name, v in zip(names, sol.theta, strict=True)},
+            joint_targets={name: float(v) for name, v in zip(robot.joint_names, sol.theta, strict=True)},
             palm_poses=poses, solver=solver, verification=report, **common)
 
 
 @dataclass(frozen=True)
 class _Attempt:
+    """One verified (or not) solution of a candidate from one seed."""
+
     candidate: Candidate
     seed: str
-    solution: Any
+    solved: Solved
     report: VerificationReport
 
     @property
     def margin(self) -> float:
         return self.report.margin
 
+    @property
+    def rank(self) -> tuple[bool, int, float]:
+        """Which unverified attempt is the best to show: converged, fewest failed checks, largest margin."""
+        return self.solved.solution.converged, -len(self.report.failures), self.margin
+
     def describe_failure(self) -> str:
-        failed = self.report.failures
-        if not self.solution.converged:
-            return (f"IPOPT {self.solution.status} after {self.solution.iterations} iterations "
-                    f"(best seed: {self.seed})")
+        sol = self.solved.solution
+        if not sol.converged:
+            return f"IPOPT {sol.status} after {sol.iterations} iterations (best seed: {self.seed})"
         return "converged but failed verification: " + ", ".join(
             f"{c.name} ({c.detail}: {c.value if isinstance(c.value, str) else f'{c.value:.3g}'})"
-            for c in failed)
+            for c in self.report.failures)
 
 
-def _with_clearance(solution: NLPSolution, clearance: str) -> NLPSolution:
-    return dataclasses.replace(solution, clearance=clearance)
+@dataclass
+class _Solves:
+    """A candidate's attempts, in order, and the NLP solves and IPOPT iterations they took."""
+
+    attempts: list[_Attempt] = field(default_factory=list)
+    solves: int = 0
+    iterations: int = 0
 
 
-def _forced_faces(faces: Sequence[str] | Mapping[str, str] | None, arms: tuple[str, str]) -> dict[str, str] | None:
-    if faces is None:
-        return None
-    if isinstance(faces, Mapping):
-        if set(faces) != set(arms):
-            raise InputError("faces", f"a mapping must name exactly the arms {list(arms)}, got {sorted(faces)}")
-        chosen = {arm: faces[arm] for arm in arms}
-    else:
-        values = list(faces) if not isinstance(faces, str) else [faces]
-        if len(values) != 2:
-            raise InputError("faces", f"expected two faces (one per arm, order {list(arms)}), got {faces!r}")
-        chosen = dict(zip(arms, values, strict=True))
-    for name in chosen.values():
-        if name not in FACE_NAMES:
-            raise InputError("faces", f"unknown face {name!r}; valid faces: {', '.join(FACE_NAMES)}")
-    first, second = (chosen[arm] for arm in arms)
-    if first[1] != second[1] or first[0] == second[0]:
-        raise InputError("faces", f"the two faces must be opposite (e.g. '+y' and '-y'), got {first!r} and {second!r}")
-    return chosen
+class _Search:
+    """The state of one search: the candidates decided so far, the best verified attempt and
+    the best unverified one (shown when nothing verifies)."""
 
+    def __init__(self, stop_tolerance_m: float) -> None:
+        self.stop_tolerance_m = stop_tolerance_m
+        self.done: list[Candidate] = []
+        self.best: _Attempt | None = None
+        self.fallback: _Attempt | None = None
+        self.solves = self.iterations = 0
 
-def _replace(candidate: Candidate, **changes: Any) -> Candidate:
-    values = dict(candidate.__dict__)
-    values.update(changes)
-    return Candidate(**values)
+    def reaches(self, candidate: Candidate) -> bool:
+        """A verified margin reaches the candidate's bound: solving it cannot do better."""
+        return self.best is not None and self.best.margin >= candidate.bound_m - self.stop_tolerance_m
+
+    def record(self, candidate: Candidate, solves: _Solves) -> None:
+        """The candidate was solved: keep its outcome, and its attempt if it is the best so far."""
+        self.solves += solves.solves
+        self.iterations += solves.iterations
+        attempts = solves.attempts
+        verified = [t for t in attempts if t.report.passed]
+        if verified:
+            top = max(verified, key=lambda t: t.margin)
+            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.VERIFIED, margin=top.margin))
+            if self.best is None or top.margin > self.best.margin:
+                self.best = top
+            return
+        top = max(attempts, key=lambda t: t.rank)
+        self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED,
+                                             reason=top.describe_failure(), margin=top.margin))
+        if self.fallback is None or top.rank > self.fallback.rank:
+            self.fallback = top
+
+    def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome) -> None:
+        """Candidates the search does not solve: not needed (a verified margin reaches their bound), or
+        not tried (higher bound, but the face IK did not reach them and a plan had verified)."""
+        margin = self.best.margin
+        enough = f"the verified margin {margin:.4g} m reaches this pair's bound"
+        untried = "the face IK did not put the palms on these faces and a plan had verified"
+        for c in candidates:
+            higher = outcome is CandidateOutcome.NOT_TRIED and c.bound_m > margin + self.stop_tolerance_m
+            self.done.append(dataclasses.replace(c, outcome=outcome if higher else CandidateOutcome.NOT_NEEDED,
+                                                 reason=untried if higher else enough))

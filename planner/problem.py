@@ -1,80 +1,313 @@
-"""Grasp problems: a box, a friction coefficient, a palm radius and a robot, as small files.
+"""The grasp problem: one frozen, self-validating object that every stage of the pipeline takes.
 
-The built-in problems live in ``problems/*.toml`` (see :func:`planner.data.data_dir`) and
-are shared by the CLI, the examples, the tests and the benchmarks. Format::
+A :class:`GraspProblem` holds everything a plan is made from besides the robot's posture:
+the box, the friction coefficient, the palm radius, how far the palm centres keep inside
+the face edges, the obstacles, forced faces, the robot it is meant for, and what it is
+called. It validates itself once, when it is made; the planner, the NLP, the
+verification, the baselines, the benchmark and the viewer read it whole.
+
+Problems are also small files, TOML or JSON with the same keys; the built-in ones live in
+``problems/*.toml`` (see :func:`planner.data.data_dir`) and are shared by the CLI, the
+examples, the tests and the benchmarks. Format::
 
     description = "A 30 x 40 x 30 cm carton in front of Baxter"
-    robot = "baxter"            # a built-in setup name or a path to a setup file
+    robot = "baxter"            # optional: a built-in setup name or a path to a setup file
     mu = 0.5                    # friction coefficient [1], > 0
     palm_radius_m = 0.06        # [m], > 0
-    faces = ["+y", "-y"]        # optional: force the face of each arm (robot's arm order)
+    face_inset_m = 0.06         # optional [m], >= 0: palm centre inside the face edges (default: the radius)
+    faces = ["+y", "-y"]        # optional: force the face of each arm (robot's arm order),
+                                # or a table {left = "+y", right = "-y"}
 
     [box]
     size_m = [0.30, 0.40, 0.30]   # edge lengths along the box's own axes [m]
     position_m = [0.75, 0.0, 0.10]  # box centre in the robot setup's world frame [m]
     rpy_rad = [0.0, 0.0, 0.3]       # optional, URDF roll-pitch-yaw [rad]
+    # or, instead of position_m and rpy_rad: pose = 4 rows of the 4x4 T_world_box
 
     table_height_m = 0.0        # optional: a support plane z = height the robot stays above [m]
     [[obstacles]]               # optional, repeatable: boxes the arms must avoid
     size_m = [0.4, 0.1, 0.5]
     position_m = [0.6, 0.5, 0.25]
-    rpy_rad = [0.0, 0.0, 0.0]
+
+    [labels]                    # optional: free-form strings (the benchmark's classes); unused by the planner
+    position_class = "far"
 
     [expect]                    # optional: what the tests assert about this problem
     success = true
     reason_contains = "too narrow"   # for problems that must fail, a phrase of the reason
+
+``name`` (optional key) defaults to the file's stem.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
+
+import numpy as np
 
 from .box import FACE_NAMES, Box
 from .data import data_dir
 from .exceptions import InputError
 from .obstacles import Obstacles
-from .transforms import pose_from_xyz_rpy
+from .transforms import matrix_to_rpy, pose_from_xyz_rpy
+from .validation import as_finite, as_positive
 
 DEFAULT_PROBLEM = "baxter_carton"
 """The problem ``palmgrasp plan`` solves when given none."""
 
-_TOP_KEYS = {"description", "robot", "mu", "palm_radius_m", "faces", "box", "table_height_m", "obstacles", "expect"}
-_BOX_KEYS = {"size_m", "position_m", "rpy_rad"}
+_TOP_KEYS = {"name", "description", "robot", "mu", "palm_radius_m", "face_inset_m", "faces", "box",
+             "table_height_m", "obstacles", "labels", "expect"}
+_BOX_KEYS = {"size_m", "position_m", "rpy_rad", "pose"}
 _EXPECT_KEYS = {"success", "reason_contains"}
 
 
 @dataclass(frozen=True)
 class GraspProblem:
-    """One grasp problem.
+    """One grasp problem: what to hold and under which conditions (the robot's posture aside).
+
+    Construct it in code with the three required fields (every other one has a default)::
+
+        GraspProblem(box=Box((0.3, 0.4, 0.3), T_world_box), mu=0.5, palm_radius=0.06)
 
     Attributes:
-        name: The file's stem (``"baxter_carton"``).
+        box: The object's bounding box in the robot setup's world frame.
+        mu: Friction coefficient between palm and object [1], > 0.
+        palm_radius: Palm radius ``a`` [m], > 0.
+        face_inset_m: Distance [m] the palm centre keeps from the face edges, >= 0;
+            None: the palm radius (the whole palm disk rests on the face). See :attr:`inset_m`.
+        obstacles: The support table and obstacle boxes the arms must avoid.
+        faces: Forced face of each arm: a pair in the robot's arm order (``("+y", "-y")``)
+            or a mapping ``{arm: face}``; the two faces are opposite. None: search every pair.
+        robot: The robot setup it is meant for (a built-in name or a setup file path), or
+            None for any robot.
+        name: Short identifier (a problem file's stem).
         description: One line for people.
-        robot: Robot setup name or path.
-        box: The object's bounding box in the setup's world frame.
-        mu: Friction coefficient.
-        palm_radius: Palm radius [m].
-        faces: Forced face of each arm (robot's arm order), or None to search all pairs.
-        obstacles: The support table and obstacle boxes.
-        expect: What the tests assert (``success``, ``reason_contains``); may be empty.
-        path: The file it was read from.
+        source_file: The file it was read from, if any.
+        labels: Free-form strings about the problem (the benchmark's position and rotation
+            classes); the planner does not read them.
+        expect: What the tests assert about it (``success``, ``reason_contains``).
+
+    Raises:
+        InputError: A field is of the wrong type or out of range (the message names it).
     """
 
-    name: str
-    description: str
-    robot: str
     box: Box
     mu: float
     palm_radius: float
-    faces: tuple[str, str] | None = None
+    face_inset_m: float | None = None
     obstacles: Obstacles = field(default_factory=Obstacles)
-    expect: dict[str, Any] = field(default_factory=dict)
-    path: Path | None = None
+    faces: tuple[str, str] | Mapping[str, str] | None = None
+    robot: str | None = None
+    name: str = ""
+    description: str = ""
+    source_file: Path | None = None
+    labels: Mapping[str, str] = field(default_factory=dict)
+    expect: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.box, Box):
+            raise InputError("box", f"expected a planner.Box, got {type(self.box).__name__}")
+        _set(self, "mu", as_positive(self.mu, "mu"))
+        _set(self, "palm_radius", as_positive(self.palm_radius, "palm_radius", unit="m"))
+        if self.face_inset_m is not None:
+            inset = as_finite(self.face_inset_m, "face_inset_m")
+            if inset < 0.0:
+                raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
+            _set(self, "face_inset_m", inset)
+        if self.obstacles is None:
+            _set(self, "obstacles", Obstacles())
+        elif not isinstance(self.obstacles, Obstacles):
+            raise InputError("obstacles", f"expected planner.Obstacles or None, got {type(self.obstacles).__name__}")
+        _set(self, "faces", _faces(self.faces))
+        if self.robot is not None:
+            if not isinstance(self.robot, str | os.PathLike) or not os.fspath(self.robot):
+                raise InputError("robot", f"expected a robot setup name or path, got {self.robot!r}")
+            _set(self, "robot", os.fspath(self.robot))
+        for key in ("name", "description"):
+            if not isinstance(getattr(self, key), str):
+                raise InputError(key, f"expected a string, got {getattr(self, key)!r}")
+        if self.source_file is not None:
+            _set(self, "source_file", Path(self.source_file))
+        for key in ("labels", "expect"):
+            value = getattr(self, key)
+            if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+                raise InputError(key, f"expected a mapping with string keys, got {value!r}")
+            _set(self, key, MappingProxyType(dict(value)))
+        if not all(isinstance(v, str) for v in self.labels.values()):
+            raise InputError("labels", f"values must be strings, got {dict(self.labels)!r}")
+
+    @property
+    def inset_m(self) -> float:
+        """The inset in effect [m]: :attr:`face_inset_m`, or the palm radius when that is None."""
+        return self.palm_radius if self.face_inset_m is None else self.face_inset_m
+
+    def forced_faces(self, arms: tuple[str, str]) -> dict[str, str] | None:
+        """The forced face of each of ``arms`` (a robot's arm order), or None to search every pair.
+
+        Raises:
+            InputError: ``faces`` is a mapping that does not name exactly these arms.
+        """
+        if self.faces is None:
+            return None
+        if isinstance(self.faces, Mapping):
+            if set(self.faces) != set(arms):
+                raise InputError("faces", f"a mapping must name exactly the arms {list(arms)}, "
+                                          f"got {sorted(self.faces)}")
+            return {arm: self.faces[arm] for arm in arms}
+        return dict(zip(arms, self.faces, strict=True))
+
+    # ----------------------------------------------------------------------------------
+    # Files
+
+    def to_dict(self) -> dict[str, Any]:
+        """The problem in the file format's keys (plain JSON types); :meth:`from_dict` reads it back.
+
+        The box pose is written as ``position_m`` and the shortest ``rpy_rad`` that rebuilds
+        it exactly, or as the 4x4 ``pose`` when no roll-pitch-yaw does.
+        """
+        out: dict[str, Any] = {}
+        if self.name:
+            out["name"] = self.name
+        if self.description:
+            out["description"] = self.description
+        if self.robot is not None:
+            out["robot"] = self.robot
+        out["mu"] = self.mu
+        out["palm_radius_m"] = self.palm_radius
+        if self.face_inset_m is not None:
+            out["face_inset_m"] = self.face_inset_m
+        if self.faces is not None:
+            out["faces"] = dict(self.faces) if isinstance(self.faces, Mapping) else list(self.faces)
+        out["box"] = _box_dict(self.box)
+        if self.obstacles.table_height_m is not None:
+            out["table_height_m"] = self.obstacles.table_height_m
+        if self.obstacles.boxes:
+            out["obstacles"] = [_box_dict(b) for b in self.obstacles.boxes]
+        if self.labels:
+            out["labels"] = dict(self.labels)
+        if self.expect:
+            out["expect"] = dict(self.expect)
+        return out
+
+    def to_json(self) -> str:
+        """The problem as a JSON document (:meth:`to_dict`)."""
+        return json.dumps(self.to_dict(), indent=2) + "\n"
+
+    def to_toml(self) -> str:
+        """The problem as a TOML document in the format of the module docstring."""
+        data = self.to_dict()
+        tables = {k: data.pop(k) for k in ("box", "labels", "expect") if k in data}
+        obstacles = data.pop("obstacles", [])
+        lines = [f"{k} = {_toml_value(v)}" for k, v in data.items()]
+        for key, table in tables.items():
+            lines += ["", f"[{key}]", *(f"{k} = {_toml_value(v)}" for k, v in table.items())]
+        for entry in obstacles:
+            lines += ["", "[[obstacles]]", *(f"{k} = {_toml_value(v)}" for k, v in entry.items())]
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, where: str = "problem", source_file: Path | None = None,
+                  name: str = "") -> GraspProblem:
+        """Read a problem from the file format's keys (a parsed TOML or JSON document).
+
+        Args:
+            data: The document.
+            where: What to call it in error messages (a file path).
+            source_file: The file it came from; a relative ``robot`` path is taken relative
+                to its folder.
+            name: The name when the document has no ``name`` key.
+
+        Raises:
+            InputError: A key is missing, unknown or out of range (the message names
+                ``where`` and the key).
+        """
+        return _read(data, where, source_file, name)
+
+    @classmethod
+    def from_toml(cls, text: str, *, where: str = "problem", source_file: Path | None = None,
+                  name: str = "") -> GraspProblem:
+        """Read a problem from TOML text (see :meth:`from_dict`)."""
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise InputError(where, f"not valid TOML: {e}") from e
+        return cls.from_dict(data, where=where, source_file=source_file, name=name)
+
+    @classmethod
+    def from_json(cls, text: str, *, where: str = "problem", source_file: Path | None = None,
+                  name: str = "") -> GraspProblem:
+        """Read a problem from JSON text (see :meth:`from_dict`)."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise InputError(where, f"not valid JSON: {e}") from e
+        if not isinstance(data, dict):
+            raise InputError(where, f"expected a JSON object, got {type(data).__name__}")
+        return cls.from_dict(data, where=where, source_file=source_file, name=name)
+
+
+def _set(problem: GraspProblem, key: str, value: object) -> None:
+    object.__setattr__(problem, key, value)
+
+
+def _faces(faces: object) -> tuple[str, str] | Mapping[str, str] | None:
+    """Validated forced faces: None, an ordered pair, or a read-only mapping ``{arm: face}``."""
+    if faces is None:
+        return None
+    if isinstance(faces, Mapping):
+        values = list(faces.values())
+        if len(values) != 2:
+            raise InputError("faces", f"a mapping must name exactly two arms, got {sorted(faces)}")
+    else:
+        values = list(faces) if not isinstance(faces, str) else [faces]
+        if len(values) != 2:
+            raise InputError("faces", f"expected two faces (one per arm, in the robot's arm order), got {faces!r}")
+    for name in values:
+        if name not in FACE_NAMES:
+            raise InputError("faces", f"unknown face {name!r}; valid faces: {', '.join(FACE_NAMES)}")
+    first, second = values
+    if first[1] != second[1] or first[0] == second[0]:
+        raise InputError("faces", f"the two faces must be opposite (e.g. '+y' and '-y'), got {first!r} and {second!r}")
+    return MappingProxyType(dict(faces)) if isinstance(faces, Mapping) else (first, second)
+
+
+def _box_dict(box: Box) -> dict[str, Any]:
+    out: dict[str, Any] = {"size_m": list(box.size)}
+    xyz = [float(v) for v in box.pose[:3, 3]]
+    rpy = matrix_to_rpy(box.pose[:3, :3])
+    for digits in range(1, 18):  # the shortest roll-pitch-yaw that gives back the same matrix
+        short = [round(v, digits) + 0.0 for v in rpy]
+        if np.array_equal(pose_from_xyz_rpy(xyz, short), box.pose):
+            out["position_m"] = xyz
+            if any(short):
+                out["rpy_rad"] = short
+            return out
+    out["pose"] = box.pose.tolist()
+    return out
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(float(value))
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string is a JSON string
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+
+
+# --------------------------------------------------------------------------------------
+# Reading
 
 
 def available_problems() -> tuple[str, ...]:
@@ -90,7 +323,7 @@ def problem_path(name_or_path: str | os.PathLike) -> Path:
     """
     text = os.fspath(name_or_path)
     candidate = Path(text)
-    if candidate.suffix == ".toml" or os.sep in text:
+    if candidate.suffix in (".toml", ".json") or os.sep in text:
         if not candidate.is_file():
             raise InputError("problem", f"no such problem file: {candidate}")
         return candidate
@@ -102,25 +335,25 @@ def problem_path(name_or_path: str | os.PathLike) -> Path:
 
 
 def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
-    """Read a problem file (see the module docstring for the format).
+    """Read a built-in problem or a problem file (TOML, or JSON for a ``.json`` file).
 
     Raises:
-        InputError: If the file is missing, is not valid TOML, or a key is missing,
+        InputError: If the file is missing, is not valid TOML/JSON, or a key is missing,
             unknown or out of range (the message names the file and the key).
     """
     path = problem_path(name_or_path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(str(path), f"not valid TOML: {e}") from e
+    read = GraspProblem.from_json if path.suffix == ".json" else GraspProblem.from_toml
+    return read(path.read_text(), where=str(path), source_file=path, name=path.stem)
 
+
+def _read(data: Mapping[str, Any], where: str, source_file: Path | None, name: str) -> GraspProblem:
     def bad(key: str, message: str) -> InputError:
-        return InputError(f"{path}: {key}", message)
+        return InputError(f"{where}: {key}", message)
 
     unknown = set(data) - _TOP_KEYS
     if unknown:
         raise bad(sorted(unknown)[0], f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("robot", "mu", "palm_radius_m", "box"):
+    for key in ("mu", "palm_radius_m", "box"):
         if key not in data:
             raise bad(key, "missing")
     box = _box(data["box"], bad, "box")
@@ -133,19 +366,40 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
         raise bad("obstacles", "must be an array of tables ([[obstacles]] with size_m, position_m, rpy_rad)")
     obstacles = Obstacles(table_height_m=table,
                           boxes=tuple(_box(e, bad, f"obstacles[{i}]") for i, e in enumerate(entries)))
-    mu, palm_radius = data["mu"], data["palm_radius_m"]
-    for key, value in (("mu", mu), ("palm_radius_m", palm_radius)):
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
-            raise bad(key, f"must be a number > 0, got {value!r}")
-    if not isinstance(data["robot"], str) or not data["robot"]:
-        raise bad("robot", f"must be a robot setup name or path, got {data['robot']!r}")
+    numbers = {}
+    for key in ("mu", "palm_radius_m", "face_inset_m"):
+        value = data.get(key)
+        if value is None and key == "face_inset_m":
+            continue
+        minimum = "0" if key == "face_inset_m" else None
+        if (isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
+                or (value < 0 if minimum else value <= 0)):
+            raise bad(key, f"must be a number {'>= 0' if minimum else '> 0'}, got {value!r}")
+        numbers[key] = value
+    robot = data.get("robot")
+    if robot is not None:
+        if not isinstance(robot, str) or not robot:
+            raise bad("robot", f"must be a robot setup name or path, got {robot!r}")
+        if source_file is not None and not os.path.isabs(robot) and (os.sep in robot or robot.endswith(".toml")):
+            robot = str((source_file.parent / robot).resolve())  # a setup path relative to the problem file
     faces = data.get("faces")
     if faces is not None:
-        if (not isinstance(faces, list) or len(faces) != 2 or any(f not in FACE_NAMES for f in faces)
-                or faces[0][1] != faces[1][1] or faces[0] == faces[1]):
-            raise bad("faces", f"must be two opposite faces of {', '.join(FACE_NAMES)} (e.g. [\"+y\", \"-y\"]), "
-                               f"got {faces!r}")
-        faces = (faces[0], faces[1])
+        try:
+            if not isinstance(faces, list | dict):
+                raise InputError("faces", "not a list or a table")
+            faces = _faces(faces)
+        except InputError as e:
+            raise bad("faces", f"must be two opposite faces of {', '.join(FACE_NAMES)} (e.g. [\"+y\", \"-y\"] or "
+                               f"{{left = \"+y\", right = \"-y\"}}), got {faces!r}") from e
+    texts = {}
+    for key in ("name", "description"):
+        value = data.get(key, name if key == "name" else "")
+        if not isinstance(value, str):
+            raise bad(key, "must be a string")
+        texts[key] = value
+    labels = data.get("labels", {})
+    if not isinstance(labels, dict) or not all(isinstance(v, str) for v in labels.values()):
+        raise bad("labels", f"must be a table of strings, got {labels!r}")
     expect = data.get("expect", {})
     if not isinstance(expect, dict) or set(expect) - _EXPECT_KEYS:
         raise bad("expect", f"must be a table with keys among {', '.join(sorted(_EXPECT_KEYS))}")
@@ -153,28 +407,35 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
         raise bad("expect.success", f"must be true or false, got {expect['success']!r}")
     if not isinstance(expect.get("reason_contains", ""), str):
         raise bad("expect.reason_contains", f"must be a string, got {expect['reason_contains']!r}")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise bad("description", "must be a string")
-    robot = data["robot"]
-    if not os.path.isabs(robot) and (os.sep in robot or robot.endswith(".toml")):
-        robot = str((path.parent / robot).resolve())  # a setup path relative to the problem file
-    return GraspProblem(name=path.stem, description=description, robot=robot, box=box, mu=mu,
-                        palm_radius=palm_radius, faces=faces, obstacles=obstacles, expect=dict(expect), path=path)
+    return GraspProblem(box=box, mu=numbers["mu"], palm_radius=numbers["palm_radius_m"],
+                        face_inset_m=numbers.get("face_inset_m"), obstacles=obstacles, faces=faces, robot=robot,
+                        name=texts["name"], description=texts["description"], source_file=source_file,
+                        labels=labels, expect=expect)
 
 
 def _box(table: object, bad, key: str) -> Box:
-    """A Box from a ``{size_m, position_m, rpy_rad}`` table of a problem file."""
+    """A Box from a ``{size_m, position_m, rpy_rad}`` or ``{size_m, pose}`` table of a problem file."""
     if not isinstance(table, dict):
         raise bad(key, "must be a table with size_m, position_m and optionally rpy_rad")
     unknown = set(table) - _BOX_KEYS
     if unknown:
         raise bad(f"{key}.{sorted(unknown)[0]}", f"unknown key; valid keys: {', '.join(sorted(_BOX_KEYS))}")
-    for name in ("size_m", "position_m"):
+    if "pose" in table:
+        if "position_m" in table or "rpy_rad" in table:
+            raise bad(f"{key}.pose", "give either pose or position_m (and rpy_rad), not both")
+        try:
+            pose = Box((1.0, 1.0, 1.0), table["pose"]).pose
+        except InputError as e:
+            raise bad(f"{key}.pose", e.message) from e
+        needed = ("size_m",)
+    else:
+        needed = ("size_m", "position_m")
+    for name in needed:
         if name not in table:
             raise bad(f"{key}.{name}", "missing")
-    pose = pose_from_xyz_rpy(_triple(table["position_m"], bad, f"{key}.position_m", "position"),
-                             _triple(table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, f"{key}.rpy_rad", "rpy"))
+    if "pose" not in table:
+        pose = pose_from_xyz_rpy(_triple(table["position_m"], bad, f"{key}.position_m", "position"),
+                                 _triple(table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, f"{key}.rpy_rad", "rpy"))
     size = _triple(table["size_m"], bad, f"{key}.size_m", "size")
     for i, v in enumerate(size):
         if v <= 0.0:

@@ -38,6 +38,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from .data import data_dir
 from .exceptions import InputError, RobotError
 from .kinematics import build_frame_kinematics, configuration_from_angles, supported_joint_types
 from .robot_setup import (
@@ -50,7 +51,7 @@ from .robot_setup import (
 )
 from .validation import as_vector
 
-__all__ = ["PALM_COLOR", "RobotModel", "clear_cache", "load_robot", "palm_frame_name"]
+__all__ = ["PALM_COLOR", "Palm", "RobotModel", "clear_cache", "load_robot", "palm_frame_name"]
 
 PALM_COLOR = np.array([0.85, 0.55, 0.2, 1.0])
 """RGBA colour of the palm disks in the visual model."""
@@ -66,6 +67,32 @@ _CACHE_LOCK = threading.Lock()
 def palm_frame_name(arm: str) -> str:
     """Name of the palm frame (and palm geometry) of ``arm``: ``"<arm>_palm"``."""
     return f"{arm}_palm"
+
+
+@dataclass(frozen=True)
+class Palm:
+    """One arm's palm as the model holds it: where it is mounted and its disk.
+
+    Attributes:
+        arm: The arm's name.
+        frame: Name of the palm frame (and of its collision geometry), ``"<arm>_palm"``.
+        frame_id: Pinocchio frame id of the palm frame.
+        joint_id: Pinocchio id of the joint that moves it (the arm's last joint).
+        parent_frame: Model frame (URDF link, prefixed in two-copy setups) it is mounted on.
+        T_parent_palm: Mount transform (4, 4), read-only.
+        radius_m: Radius of the palm disk [m] (the setup's, per arm).
+        thickness_m: Thickness of the palm disk [m]; its body lies behind the contact face,
+            ``z`` in ``[-thickness_m, 0]`` of the palm frame.
+    """
+
+    arm: str
+    frame: str
+    frame_id: int
+    joint_id: int
+    parent_frame: str
+    T_parent_palm: np.ndarray
+    radius_m: float
+    thickness_m: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,9 +112,10 @@ class RobotModel:
         joint_names: Names of ``model.joints[1:]`` (the URDF's, prefixed in two-copy setups).
         arm_joint_indices: Per arm, the indices in the joint vector of the arm's joints,
             in the order of the setup's ``joints`` list.
-        palm_frame_ids: Per arm, the pinocchio frame id of the palm frame.
-        palm_parent_frames: Per arm, the model frame (URDF link, prefixed) carrying the palm.
-        T_parent_palm: Per arm, the mount transform (4, 4).
+        arm_joints: Per arm, the names of its joints in that same order (the order of
+            ``GraspPlan.q[arm]``).
+        arm_chain: Per arm, the pinocchio ids of its joints from the base to the palm.
+        palms: Per arm, its :class:`Palm` (frame, mount, disk radius and thickness).
         lower: (nv,) lower joint limits [rad] / [m]; -inf for continuous joints.
         upper: (nv,) upper joint limits [rad] / [m]; +inf for continuous joints.
         rest: (nv,) rest posture [rad] / [m].
@@ -100,9 +128,9 @@ class RobotModel:
     arms: tuple[str, str]
     joint_names: tuple[str, ...]
     arm_joint_indices: dict[str, np.ndarray]
-    palm_frame_ids: dict[str, int]
-    palm_parent_frames: dict[str, str]
-    T_parent_palm: dict[str, np.ndarray]
+    arm_joints: dict[str, tuple[str, ...]]
+    arm_chain: dict[str, tuple[int, ...]]
+    palms: dict[str, Palm]
     lower: np.ndarray
     upper: np.ndarray
     rest: np.ndarray
@@ -159,7 +187,15 @@ class RobotModel:
         """
         q = self.configuration(theta)
         pin.framesForwardKinematics(self.model, self._data, q)
-        return {arm: self._data.oMf[self.palm_frame_ids[arm]].homogeneous.copy() for arm in self.arms}
+        return {arm: self._data.oMf[self.palms[arm].frame_id].homogeneous.copy() for arm in self.arms}
+
+    @property
+    def source(self) -> str:
+        """Where the robot comes from: a built-in setup's name, or the absolute path of its setup
+        file; :func:`load_robot` of it rebuilds this robot (what a plan records)."""
+        builtin = data_dir("robots") / f"{self.setup.name}.toml"
+        return self.setup.name if builtin.is_file() and builtin.resolve() == self.setup.file.resolve() \
+            else str(self.setup.file)
 
     @functools.cached_property
     def _data(self) -> pin.Data:
@@ -173,8 +209,42 @@ class RobotModel:
         Built on first use (milliseconds) by :func:`planner.kinematics.build_frame_kinematics`
         and kept; outputs are 4x4 in the order of :attr:`arms`.
         """
-        return build_frame_kinematics(self.model, [self.palm_frame_ids[a] for a in self.arms],
+        return build_frame_kinematics(self.model, [self.palms[a].frame_id for a in self.arms],
                                       name=f"{self.setup.name}_palm_kinematics")
+
+    @functools.cached_property
+    def spheres(self):
+        """The conservative sphere model of the arms (:func:`planner.spheres.sphere_model`), built once."""
+        from .spheres import sphere_model
+
+        return sphere_model(self)
+
+    @functools.cached_property
+    def palm_ik_terms(self):
+        """Numeric evaluator ``theta -> (c, z, dc/dtheta, dz/dtheta)`` of both palms (arm order),
+        the terms of the face inverse kinematics (:mod:`planner.seeds`), built once."""
+        from .seeds import palm_ik_terms
+
+        return palm_ik_terms(self)
+
+    @functools.cached_property
+    def reach_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
+        """Per arm, a sphere ``(centre, radius [m])`` holding every position of its palm centre
+        (:func:`planner.candidates.reach_sphere`)."""
+        from .candidates import reach_sphere
+
+        return {arm: reach_sphere(self, arm) for arm in self.arms}
+
+    @functools.cached_property
+    def fixed_geometry(self) -> tuple[tuple[str, object, np.ndarray], ...]:
+        """The collision geometry that no arm joint moves (torso, pedestal, ...), as
+        ``(name, coal geometry, T_world_geometry)``; its placement is the same in every posture."""
+        data, gdata = self.model.createData(), pin.GeometryData(self.collision_model)
+        pin.updateGeometryPlacements(self.model, data, self.collision_model, gdata, self.configuration(self.rest))
+        moving = {j for chain in self.arm_chain.values() for j in chain}
+        return tuple((obj.name, obj.geometry, gdata.oMg[g].homogeneous.copy())
+                     for g, obj in enumerate(self.collision_model.geometryObjects)
+                     if int(obj.parentJoint) not in moving)
 
 
 def clear_cache() -> None:
@@ -530,6 +600,12 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
     mounts = {arm.name: arm.palm.T_parent_palm for arm in setup.arms}
     for a in (lower, upper, rest, *arm_joint_indices.values(), *mounts.values()):
         a.setflags(write=False)
+    palms = {arm.name: Palm(arm=arm.name, frame=palm_frame_name(arm.name), frame_id=palm_ids[arm.name],
+                            joint_id=int(model.frames[palm_ids[arm.name]].parentJoint),
+                            parent_frame=parents[arm.name], T_parent_palm=mounts[arm.name],
+                            radius_m=arm.palm.radius_m, thickness_m=arm.palm.thickness_m)
+             for arm in setup.arms}
+    chain = {arm.name: tuple(sorted(model.getJointId(n) for n in arm.model_joint_names)) for arm in setup.arms}
     return RobotModel(
         setup=setup,
         model=model,
@@ -538,9 +614,9 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
         arms=setup.arm_names,
         joint_names=joint_names,
         arm_joint_indices=arm_joint_indices,
-        palm_frame_ids=palm_ids,
-        palm_parent_frames=parents,
-        T_parent_palm=mounts,
+        arm_joints={arm.name: arm.model_joint_names for arm in setup.arms},
+        arm_chain=chain,
+        palms=palms,
         lower=lower,
         upper=upper,
         rest=rest,

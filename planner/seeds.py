@@ -17,7 +17,6 @@ feasible for the NLP. It is a seed, not a plan: the NLP and the verification dec
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -53,12 +52,12 @@ class IKResult:
     centred: bool
 
 
-@functools.cache
-def _palm_jacobians(robot: RobotModel) -> FramePoseEvaluator:
-    """Numeric evaluator of theta -> (c_0, z_0, dc_0, dz_0, c_1, z_1, dc_1, dz_1), built once per robot."""
+def palm_ik_terms(robot: RobotModel) -> FramePoseEvaluator:
+    """Numeric evaluator of theta -> (c_0, z_0, dc_0, dz_0, c_1, z_1, dc_1, dz_1) (read it as
+    ``robot.palm_ik_terms``: built once per model)."""
     theta = ca.SX.sym("theta", robot.nv)
     outputs = []
-    for T in frame_pose_expressions(robot.model, [robot.palm_frame_ids[a] for a in robot.arms], theta):
+    for T in frame_pose_expressions(robot.model, [robot.palms[a].frame_id for a in robot.arms], theta):
         c, z = T[:3, 3], T[:3, 2]
         outputs += [c, z, ca.jacobian(c, theta), ca.jacobian(z, theta)]
     return FramePoseEvaluator(ca.Function("palm_ik_terms", [theta], [ca.densify(o) for o in outputs]))
@@ -88,7 +87,7 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
     Returns:
         The final joint vector and its errors.
     """
-    evaluate = _palm_jacobians(robot)
+    evaluate = robot.palm_ik_terms
     n = robot.nv
     offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
     frames = [(f.T_world_face[:3, :3], f.T_world_face[:3, 3], f.T_world_face[:3, :3] @ np.r_[offset, 0.0],

@@ -20,7 +20,6 @@ sphere within about 12 % of the cross-section radius.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -145,9 +144,8 @@ def _cover_points_by_slabs(vertices: np.ndarray, triangles: np.ndarray | None) -
     return out
 
 
-@functools.cache
 def sphere_model(robot: RobotModel) -> SphereModel:
-    """The :class:`SphereModel` of ``robot``'s arms (computed once per robot model).
+    """The :class:`SphereModel` of ``robot``'s arms (read it as ``robot.spheres``: built once per model).
 
     Covers every collision geometry that moves with an arm joint except the palm disks:
     a disk of radius ``a`` would need spheres of radius about ``a`` bulging out of its
@@ -155,15 +153,12 @@ def sphere_model(robot: RobotModel) -> SphereModel:
     with the faces, and the table plane against their rim), and the verification checks
     them against the other arm and the obstacles with their real shape.
     """
-    model = robot.model
     joint_arm, chain_index = {}, {}
     for arm in robot.arms:
-        dofs = {int(i) for i in robot.arm_joint_indices[arm]}
-        joints = sorted(j for j in range(1, model.njoints) if model.joints[j].idx_v in dofs)
-        for k, j in enumerate(joints):
+        for k, j in enumerate(robot.arm_chain[arm]):
             joint_arm[j] = arm
             chain_index[j] = k
-    palms = {f"{arm}_palm" for arm in robot.arms}
+    palms = {palm.frame for palm in robot.palms.values()}
     spheres = []
     for obj in robot.collision_model.geometryObjects:
         arm = joint_arm.get(int(obj.parentJoint))

@@ -8,6 +8,8 @@ at the palm centre and its z axis along the palm normal, pointing towards the ob
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .exceptions import InputError
@@ -99,3 +101,11 @@ def pose_from_xyz_rpy(xyz: object, rpy: object = (0.0, 0.0, 0.0)) -> np.ndarray:
     """4x4 transform from a translation [m] and URDF roll-pitch-yaw angles [rad]."""
     r, p, y = (float(v) for v in rpy)
     return make_transform(rpy_to_matrix(r, p, y), xyz)
+
+
+def matrix_to_rpy(R: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw [rad] of a rotation matrix: the inverse of :func:`rpy_to_matrix`
+    (pitch in ``[-pi/2, pi/2]``; at pitch = +-pi/2 only roll +- yaw is defined)."""
+    R = np.asarray(R, dtype=float)[:3, :3]
+    pitch = math.asin(max(-1.0, min(1.0, float(-R[2, 0]))))
+    return math.atan2(float(R[2, 1]), float(R[2, 2])), pitch, math.atan2(float(R[1, 0]), float(R[0, 0]))

@@ -22,19 +22,19 @@ A plan is a grasp only if every check passes.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .box import Box, Face
 from .collision import CollisionChecker
 from .geometry.margin import closure_margin_details
 from .geometry.paper3d import check_fcgc
-from .obstacles import Obstacles
+from .jsonable import plain_json
 
 if TYPE_CHECKING:
+    from .problem import GraspProblem
     from .robot_model import RobotModel
 
 
@@ -74,7 +74,7 @@ class Check:
 
     def to_dict(self) -> dict:
         """Plain JSON types (non-finite numbers become None)."""
-        return {"name": self.name, "value": _json_number(self.value), "tolerance": self.tolerance,
+        return {"name": self.name, "value": plain_json(self.value), "tolerance": self.tolerance,
                 "passed": self.passed, "detail": self.detail}
 
 
@@ -121,28 +121,25 @@ class VerificationReport:
         return {"passed": self.passed, "checks": [c.to_dict() for c in self.checks]}
 
 
-def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str, Face], mu: float,
-                 palm_radius: float, inset: float, solver_status: str, solver_converged: bool,
-                 collisions: CollisionChecker, tolerances: Tolerances | None = None,
-                 obstacles: Obstacles | None = None) -> VerificationReport:
-    """Verify the posture ``theta`` as a grasp of ``box`` with the palms on ``faces``.
+def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, str], theta: np.ndarray,
+                 solver_status: str, solver_converged: bool, collisions: CollisionChecker,
+                 tolerances: Tolerances | None = None) -> VerificationReport:
+    """Verify the posture ``theta`` as a grasp of ``problem`` with the palms on ``faces``.
 
     Args:
         robot: The robot model.
+        problem: The problem: its box, mu, palm radius, face inset, and obstacles (a table
+            or obstacle boxes add the ``collision_obstacles`` check).
+        faces: The face each arm's palm must lie on (``{"left": "+y", "right": "-y"}``).
         theta: Joint vector of both arms.
-        box: The object's bounding box.
-        faces: The face each arm's palm must lie on.
-        mu: Friction coefficient.
-        palm_radius: Palm radius [m].
-        inset: Distance [m] the palm centre must keep from the face edges.
         solver_status: The optimizer's status, reported in the ``solver`` check.
         solver_converged: Whether that status counts as converged.
         collisions: The collision checker of ``robot``.
         tolerances: Check tolerances (defaults: :class:`Tolerances`).
-        obstacles: A table and obstacle boxes the robot must not touch (adds the
-            ``collision_obstacles`` check).
     """
     tol = tolerances or Tolerances()
+    inset, obstacles = problem.inset_m, problem.obstacles
+    faces = {arm: problem.box.face(faces[arm]) for arm in robot.arms}
     theta = np.asarray(theta, dtype=float)
     checks = [Check("solver", solver_status, None, bool(solver_converged),
                     "IPOPT converged" if solver_converged else "IPOPT did not converge")]
@@ -151,7 +148,7 @@ def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str
     worst = int(np.argmax(excess))
     checks.append(Check("joint_limits", float(excess[worst]), tol.joint_limit_rad,
                         bool(excess[worst] <= tol.joint_limit_rad),
-                        f"largest excursion beyond a limit, at joint {dof_names(robot)[worst]}"))
+                        f"largest excursion beyond a limit, at joint {robot.joint_names[worst]}"))
 
     poses = robot.palm_poses(theta)
     for arm in robot.arms:
@@ -171,20 +168,20 @@ def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str
                             "(negative: inside) [m]"))
 
     first, second = robot.arms
-    details = closure_margin_details(poses[first], poses[second], palm_radius, mu)
+    details = closure_margin_details(poses[first], poses[second], problem.palm_radius, problem.mu)
     checks.append(Check("closure_margin", details.margin, 0.0, details.margin > 0.0,
                         "exact closure margin [m]; > 0 is a force-closure grasp configuration"))
-    paper = check_fcgc(poses[first], poses[second], palm_radius, mu)
+    paper = check_fcgc(poses[first], poses[second], problem.palm_radius, problem.mu)
     checks.append(Check("paper_algorithm", "FCGC" if paper.is_fcgc else f"not FCGC (step {paper.failed_step})",
                         None, bool(paper.is_fcgc), "the paper's corrected 3-D algorithm (section 5.2.3)"))
 
-    report = collisions.check(theta, box, poses, palm_radius, obstacles)
+    report = collisions.check(theta, problem, poses)
     checks.append(Check("collision_box", float(len(report.box_contacts)), 0.0, not report.box_contacts,
                         "robot geometries intersecting the box: " + (", ".join(report.box_contacts) or "none")))
     checks.append(Check("collision_arms", float(len(report.arm_contacts)), 0.0, not report.arm_contacts,
                         "geometry pairs of the two arms that intersect: "
                         + (", ".join(f"{a}/{b}" for a, b in report.arm_contacts) or "none")))
-    if obstacles is not None and (obstacles.boxes or obstacles.table_height_m is not None):
+    if obstacles.boxes or obstacles.table_height_m is not None:
         checks.append(Check("collision_obstacles", float(len(report.obstacle_contacts)), 0.0,
                             not report.obstacle_contacts, "robot geometries touching the table or an obstacle: "
                             + (", ".join(f"{a}/{b}" for a, b in report.obstacle_contacts) or "none")))
@@ -195,20 +192,3 @@ def verify_grasp(robot: RobotModel, theta: np.ndarray, box: Box, faces: dict[str
         margin=float(details.margin),
         critical_point=np.asarray(details.critical_point, dtype=float),
     )
-
-
-def dof_names(robot: RobotModel) -> tuple[str, ...]:
-    """Name of the joint behind each entry of the joint vector (one per degree of freedom)."""
-    model = robot.model
-    names = [""] * model.nv
-    for jid in range(1, model.njoints):
-        joint = model.joints[jid]
-        for k in range(joint.nv):
-            names[joint.idx_v + k] = model.names[jid]
-    return tuple(names)
-
-
-def _json_number(value: float | str) -> float | str | None:
-    if isinstance(value, str):
-        return value
-    return float(value) if math.isfinite(value) else None

@@ -714,7 +714,7 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
     if meshes not in MESHES:
         raise InputError("meshes", f"must be one of {list(MESHES)}, got {meshes!r}")
     poses = getattr(plan, "palm_poses", None)
-    if not isinstance(poses, Mapping) or len(poses) not in (0, 2) or not hasattr(plan, "box"):
+    if not isinstance(poses, Mapping) or len(poses) not in (0, 2) or not hasattr(plan, "problem"):
         raise InputError("plan", f"expected a GraspPlan (a box and two palm poses), "
                                  f"got {type(plan).__name__}")
     if not poses and plan.success:
@@ -734,18 +734,17 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
     vis, server = _open(vis, port)
     try:
         vis[ROOT].delete()
-        draw_box(vis, plan.box)
-        if getattr(plan, "obstacles", None) is not None:
-            draw_obstacles(vis, plan.obstacles)
+        draw_box(vis, plan.problem.box)
+        draw_obstacles(vis, plan.problem.obstacles)
         drawing = None
-        pts = [plan.box.pose[:3, 3]]
+        pts = [plan.problem.box.pose[:3, 3]]
         if poses:
-            drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], plan.palm_radius, plan.mu,
+            drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], plan.problem.palm_radius, plan.problem.mu,
                                  names=names, failed=failed)
             pts += [np.asarray(T)[:3, 3] for T in poses.values()]
         else:  # refused or unsolved: nothing reached; show the box, the robot at rest, why
             vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))
-            top = plan.box.pose[:3, 3] + [0.0, 0.0, 0.5 * max(plan.box.size) + 0.15]
+            top = plan.problem.box.pose[:3, 3] + [0.0, 0.0, 0.5 * max(plan.problem.box.size) + 0.15]
             draw_label(vis, "NOT A GRASP", top, detail=short_reason(failed), colour=RED)
         robot = draw_robot(vis, robot_model, theta, meshes=meshes) if theta is not None else None
         if robot is not None:

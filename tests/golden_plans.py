@@ -41,12 +41,17 @@ def record(plan) -> dict:
     }
 
 
-def plan_file(path: Path):
-    """Plan the problem in ``path`` with the planner's defaults."""
-    from planner import load_problem, plan_grasp
+_PLANNERS: dict = {}
 
-    p = load_problem(path)
-    return plan_grasp(p.box, p.robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)
+
+def plan_file(path: Path):
+    """Plan the problem in ``path`` with the planner's defaults (one planner per robot)."""
+    from planner import GraspPlanner, load_problem
+
+    problem = load_problem(path)
+    if problem.robot not in _PLANNERS:
+        _PLANNERS[problem.robot] = GraspPlanner(problem.robot)
+    return _PLANNERS[problem.robot].plan(problem)
 
 
 def main() -> int:

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from planner import InputError, available_robots, load_problem, plan_grasp
+from planner import GraspPlanner, InputError, available_robots, load_problem
 from planner.baselines import antipodal_grasp, sampling_grasp
 from planner.benchmarks.audit import Auditor, joint_targets_of
 from planner.benchmarks.progress import Progress
@@ -35,7 +35,6 @@ from planner.benchmarks.suite import (
     box_distance,
     generate_suite,
     load_subset,
-    problem_toml,
     workspace,
 )
 from planner.cli import main
@@ -70,11 +69,11 @@ def test_suite_variety(robot):
     # Narrow axes (no FCGC on that pair, 2a/mu) and boxes without any narrow axis.
     assert sum(p.narrow_axes > 0 for p in suite) >= 0.2 * len(suite)
     assert sum(p.narrow_axes == 0 for p in suite) >= 0.2 * len(suite)
-    sizes = np.array([p.box.size for p in suite])
+    sizes = np.array([p.problem.box.size for p in suite])
     assert sizes.min() < 0.08 and sizes.max() > 0.5
     # Positions: every "beyond" box is outside an arm's reach sphere; the others spread around.
     beyond = [p for p in suite if p.position_class == "beyond"]
-    assert len(beyond) >= 0.05 * len(suite) and all(beyond_reach(p.box, space) for p in beyond)
+    assert len(beyond) >= 0.05 * len(suite) and all(beyond_reach(p.problem.box, space) for p in beyond)
     assert sum(p.position_class == "far" for p in suite) >= 0.15 * len(suite)
     centres = np.array([p.xyz_m for p in suite if p.position_class == "workspace"])
     assert np.all(np.abs(centres - space.centre) <= np.array(SuiteParams().workspace_half_m) + 1e-3)
@@ -83,12 +82,12 @@ def test_suite_variety(robot):
     assert sum(p.rotation_class == "tilted" for p in suite) >= 0.15 * len(suite)
     assert np.ptp(rpys[:, 2]) > 2.5 and np.abs(rpys[:, :2]).max() > 0.3
     assert all(p.rpy_rad[:2] == (0.0, 0.0) for p in suite if p.rotation_class != "tilted")
-    assert {p.mu for p in suite} == set(SuiteParams().mus)
-    assert {p.palm_radius for p in suite} == set(SuiteParams().palm_radii_m)
+    assert {p.problem.mu for p in suite} == set(SuiteParams().mus)
+    assert {p.problem.palm_radius for p in suite} == set(SuiteParams().palm_radii_m)
 
 
 def test_box_distance():
-    box = SUITES["baxter"][1].box
+    box = SUITES["baxter"][1].problem.box
     assert box_distance(box, box.pose[:3, 3]) == 0.0
     point = box.pose[:3, 3] + box.pose[:3, 0] * (box.half_size[0] + 0.1)
     assert box_distance(box, point) == pytest.approx(0.1, abs=1e-12)
@@ -103,11 +102,12 @@ def test_stored_subset_is_the_generators(tmp_path):
         assert [p.fingerprint() for p in stored] == [p.fingerprint() for p in generated]
         assert [p.position_class for p in stored] == [p.position_class for p in generated]
         assert [p.rotation_class for p in stored] == [p.rotation_class for p in generated]
-    # The text round-trips through the problem loader.
+    # The problem round-trips through its file text, the box pose bit for bit.
     path = tmp_path / "p.toml"
-    path.write_text(problem_toml(SUITES["dual_ur5"][3], 0))
+    problem = SUITES["dual_ur5"][3].problem
+    path.write_text(problem.to_toml())
     loaded = load_problem(path)
-    np.testing.assert_allclose(loaded.box.pose, SUITES["dual_ur5"][3].box.pose, atol=1e-15)
+    assert loaded.box == problem.box and loaded.labels == problem.labels
 
 
 # --------------------------------------------------------------------------------------
@@ -117,15 +117,14 @@ def test_stored_subset_is_the_generators(tmp_path):
 @pytest.fixture(scope="module")
 def carton():
     problem = load_problem("baxter_carton")
-    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
+    plan = GraspPlanner(problem.robot).plan(problem)
     assert plan.success
     return problem, plan, Auditor("baxter")
 
 
 def test_audit_accepts_a_verified_plan(carton):
     problem, plan, auditor = carton
-    result = auditor.audit(plan.joint_targets, plan.faces, problem.box, problem.mu, problem.palm_radius,
-                           plan.margin, plan.palm_mounts)
+    result = auditor.audit(plan.joint_targets, plan.faces, problem, plan.margin, plan.palm_mounts)
     assert result.passed, result.failures
     for arm, T in result.palm_poses.items():
         np.testing.assert_allclose(T, plan.palm_poses[arm], atol=1e-9, rtol=0)
@@ -137,8 +136,7 @@ def test_audit_catches_a_joint_moved_by_001_rad(carton):
     for arm, names in plan.arm_joints.items():
         tampered = dict(plan.joint_targets)
         tampered[names[1]] += 0.01
-        result = auditor.audit(tampered, plan.faces, problem.box, problem.mu, problem.palm_radius, plan.margin,
-                               plan.palm_mounts)
+        result = auditor.audit(tampered, plan.faces, problem, plan.margin, plan.palm_mounts)
         assert not result.passed
         assert any(f.startswith(f"contact_plane:{arm}") for f in result.failures)
         assert any(f.startswith(f"normal:{arm}") for f in result.failures)
@@ -146,10 +144,8 @@ def test_audit_catches_a_joint_moved_by_001_rad(carton):
 
 def test_audit_catches_other_tampering(carton):
     problem, plan, auditor = carton
-    args = (problem.box, problem.mu, problem.palm_radius)
-
     def failures(targets=None, faces=None, margin=plan.margin, mounts=plan.palm_mounts):
-        return auditor.audit(targets or plan.joint_targets, faces or plan.faces, *args, margin, mounts).failures
+        return auditor.audit(targets or plan.joint_targets, faces or plan.faces, problem, margin, mounts).failures
 
     assert any(f.startswith("margin_agrees") for f in failures(margin=plan.margin + 1e-4))
     assert any(f.startswith("margin_agrees") for f in failures(margin=None))
@@ -175,10 +171,10 @@ def _shift(dz: float) -> np.ndarray:
 def test_joint_targets_of_names_the_baseline_vector(carton):
     problem, _plan, auditor = carton
     robot = load_robot("baxter")
-    base = antipodal_grasp(problem.box, robot, problem.mu, problem.palm_radius)
+    base = antipodal_grasp(robot, problem)
     assert base.success
     targets = joint_targets_of(robot, base.theta)
-    assert auditor.audit(targets, base.faces, problem.box, problem.mu, problem.palm_radius, base.margin).passed
+    assert auditor.audit(targets, base.faces, problem, base.margin).passed
 
 
 # --------------------------------------------------------------------------------------
@@ -191,16 +187,16 @@ def test_sampling_respects_its_budget_and_stops_at_the_bound(carton):
     hard = SUITES["baxter"][4]  # in front but no verified IK posture on any pair
     for budget in (0.05, 0.3):
         t0 = time.perf_counter()
-        result = sampling_grasp(hard.box, robot, hard.mu, hard.palm_radius, budget_s=budget, seed=1)
+        result = sampling_grasp(robot, hard.problem, budget_s=budget, seed=1)
         elapsed = time.perf_counter() - t0
         assert result.attempts > 1
         per_attempt = elapsed / result.attempts
         assert result.time_s <= budget + 3 * per_attempt + 0.02  # it stops after the sample that crosses it
-    easy = sampling_grasp(problem.box, robot, problem.mu, problem.palm_radius, budget_s=5.0)
+    easy = sampling_grasp(robot, problem, budget_s=5.0)
     assert easy.success and easy.attempts == 1 and easy.time_s < 1.0  # the centres reach the bound at once
     assert easy.margin == pytest.approx(plan.margin_bound, abs=1e-6)
     with pytest.raises(InputError, match="budget_s"):
-        sampling_grasp(problem.box, robot, problem.mu, problem.palm_radius, budget_s=0.0)
+        sampling_grasp(robot, problem, budget_s=0.0)
 
 
 # --------------------------------------------------------------------------------------
@@ -329,18 +325,15 @@ def test_reference_cache_round_trip_and_staleness(tmp_path):
 def test_collision_failures_count_the_real_mesh_checks():
     from planner.benchmarks.runner import collided
     from planner.nlp import NLPOptions
-    from planner.plan import PlannerOptions, grasp_planner, plan_grasp
+    from planner.plan import GraspPlanner, PlannerOptions
     from planner.problem import load_problem
-    from planner.robot_model import load_robot
     from planner.verification import verify_grasp
 
     assert not collided(None)
     problem = load_problem("dual_ur5_crossed")  # the grasp NLP alone crosses the arms through the box
-    robot = load_robot(problem.robot)
-    free = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius,
-                      options=PlannerOptions(nlp=NLPOptions(clearance=None)))
-    faces = {arm: problem.box.face(free.faces[arm]) for arm in robot.arms}
-    report = verify_grasp(robot, robot.joint_vector(free.q), problem.box, faces, problem.mu, problem.palm_radius,
-                          problem.palm_radius, "n/a", True, grasp_planner(robot).collisions)
+    planner = GraspPlanner(problem.robot)
+    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(problem)
+    report = verify_grasp(planner.robot, problem, free.faces, planner.robot.joint_vector(free.q), "n/a", True,
+                          planner.collisions)
     assert collided(report)
-    assert not collided(plan_grasp(problem.box, robot, problem.mu, problem.palm_radius).verification)
+    assert not collided(planner.plan(problem).verification)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import casadi as ca
@@ -10,14 +11,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import Box, InputError, plan_grasp
+from planner import Box, ClearanceUse, GraspProblem, InputError, plan_grasp
 from planner.clearance import ClearanceOptions, box_distance_lower_numeric, clearance_layout, softmin
-from planner.nlp import NLPOptions, grasp_nlp
+from planner.nlp import GraspNLP, NLPOptions
 from planner.obstacles import Obstacles
-from planner.plan import PlannerOptions, grasp_planner
+from planner.plan import GraspPlanner, PlannerOptions
 from planner.problem import load_problem
 from planner.robot_model import load_robot
-from planner.spheres import sphere_model
 from planner.transforms import make_transform, rot_z
 from planner.verification import verify_grasp
 
@@ -58,7 +58,7 @@ def baxter_scene():
     robot = load_robot("baxter")
     box = Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1)))
     obstacles = Obstacles(table_height_m=-0.4, boxes=(Box((0.1, 0.1, 0.1), make_transform(None, (0.47, 0.42, 0.34))),))
-    return robot, box, obstacles, grasp_nlp(robot, obstacles=obstacles)
+    return robot, box, obstacles, GraspNLP(robot, table=True, n_obstacles=1)
 
 
 def coal_distance(g1, M1: pin.SE3, g2, T2: np.ndarray | pin.SE3) -> float:
@@ -71,7 +71,7 @@ def test_clearance_rows_never_exceed_coal_distances(baxter_scene):
     """At random postures each row is <= the true (coal) distance of the geometry it guards, when separated."""
     robot, box, obstacles, nlp = baxter_scene
     faces = (box.face("+y"), box.face("-y"))
-    spheres = sphere_model(robot)
+    spheres = robot.spheres
     layout = clearance_layout(robot, spheres, ClearanceOptions())
     gm = robot.collision_model
     gd, data = pin.GeometryData(gm), robot.model.createData()
@@ -85,7 +85,7 @@ def test_clearance_rows_never_exceed_coal_distances(baxter_scene):
     checked = 0
     for _ in range(40):
         theta = rng.uniform(robot.lower, robot.upper)
-        rows = nlp.clearances(theta, faces, 0.5, 0.06, robot.rest, obstacles)
+        rows = nlp.clearances(theta, GraspProblem(box=box, mu=0.5, palm_radius=0.06, obstacles=obstacles), faces)
         pin.updateGeometryPlacements(robot.model, data, gm, gd, robot.configuration(theta))
 
         def geom(name):
@@ -108,7 +108,7 @@ def test_clearance_rows_are_smooth_enough_for_ipopt(baxter_scene):
     """IPOPT's constraint Jacobian of the clearance rows vs central finite differences at random points."""
     robot, box, obstacles, nlp = baxter_scene
     faces = (box.face("+y"), box.face("-y"))
-    p = np.r_[nlp.parameters(faces, 0.5, 0.06, robot.rest), nlp.environment_parameters(faces, obstacles)]
+    p = nlp.parameter_vector(GraspProblem(box=box, mu=0.5, palm_radius=0.06, obstacles=obstacles), faces)
     jac_g = nlp._solver.get_function("nlp_jac_g")
     n_rows = len(nlp.clearance_names)
     rng = np.random.default_rng(4)
@@ -125,20 +125,18 @@ def test_clearance_rows_are_smooth_enough_for_ipopt(baxter_scene):
 def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     """The grasp NLP alone collides (real meshes); with collision avoidance the plan is verified and different."""
     problem = load_problem(name)
-    robot = load_robot(problem.robot)
-    free = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius,
-                      options=PlannerOptions(nlp=NLPOptions(clearance=None)))
+    planner = GraspPlanner(problem.robot)
+    robot = planner.robot
+    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(
+        dataclasses.replace(problem, obstacles=None))
     assert free.q, "the unconstrained planner reached a posture"
-    faces = {arm: problem.box.face(free.faces[arm]) for arm in robot.arms}
-    report = verify_grasp(robot, robot.joint_vector(free.q), problem.box, faces, problem.mu, problem.palm_radius,
-                          problem.palm_radius, "n/a", True, grasp_planner(robot).collisions,
-                          obstacles=problem.obstacles)
+    report = verify_grasp(robot, problem, free.faces, robot.joint_vector(free.q), "n/a", True, planner.collisions)
     collided = set(report.collisions)
     assert collided, f"{name}: the unconstrained grasp should collide"
-    plan = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius, obstacles=problem.obstacles)
+    plan = planner.plan(problem)
     assert plan.success, plan.reason
     assert all(plan.verification.check(c).passed for c in collided)
-    assert plan.solver.clearance == "enforced"
+    assert plan.solver.clearance is ClearanceUse.ENFORCED
     assert plan.joint_targets != free.joint_targets
 
 
@@ -162,4 +160,8 @@ def test_bad_obstacles():
     with pytest.raises(InputError, match="obstacles"):
         plan_grasp(Box((0.3, 0.4, 0.3)), "baxter", obstacles="table")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="clearance"):
-        grasp_nlp(load_robot("baxter"), NLPOptions(clearance=None), Obstacles(table_height_m=0.0))
+        GraspNLP(load_robot("baxter"), NLPOptions(clearance=None), table=True)
+    with pytest.raises(InputError, match="clearance"):  # the planner refuses before any candidate
+        GraspPlanner("baxter", PlannerOptions(nlp=NLPOptions(clearance=None))).plan(
+            GraspProblem(box=Box((0.3, 0.4, 0.3)), mu=0.5, palm_radius=0.06,
+                         obstacles=Obstacles(table_height_m=0.0)))

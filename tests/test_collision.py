@@ -17,9 +17,12 @@ import pytest
 
 from planner.box import Box
 from planner.collision import CollisionChecker, CollisionReport
+from planner.data import data_dir
+from planner.obstacles import Obstacles
 from planner.plan import plan_grasp
-from planner.problem import load_problem
+from planner.problem import GraspProblem, load_problem
 from planner.robot_model import load_robot
+from planner.transforms import make_transform
 
 A = 0.06  # palm radius [m]
 
@@ -31,7 +34,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def checker(robot):
-    return CollisionChecker(robot, robot.setup.palm_thickness_m)
+    return CollisionChecker(robot)
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +43,11 @@ def carton_plan(robot):
     plan = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius)
     assert plan.success
     return plan
+
+
+def problem_of(box: Box, palm_radius: float = A) -> GraspProblem:
+    """A problem holding ``box`` (the checker reads its box, palm radius and obstacles)."""
+    return GraspProblem(box=box, mu=0.5, palm_radius=palm_radius)
 
 
 class Reference:
@@ -122,7 +130,7 @@ def test_reference_sees_every_arm_geometry(robot, reference):
 
 def agreement_counts(robot, reference, carton: Box, n: int, seed: int) -> tuple[int, int]:
     """Check ``n`` random postures, each with a random box near a random arm link or ``carton``."""
-    checker = CollisionChecker(robot, robot.setup.palm_thickness_m)
+    checker = CollisionChecker(robot)
     rng = np.random.default_rng(seed)
     seen_box = seen_arm = 0
     for k in range(n):
@@ -138,7 +146,7 @@ def agreement_counts(robot, reference, carton: Box, n: int, seed: int) -> tuple[
             pose[:3, :3], pose[:3, 3] = pin.Quaternion(*(q / np.linalg.norm(q))).matrix(), centre
             box = Box(size=tuple(rng.uniform(0.03, 0.3, size=3)), pose=pose)
         poses = robot.palm_poses(theta)
-        report = checker.check(theta, box, poses, A)
+        report = checker.check(theta, problem_of(box, A), poses)
         assert isinstance(report, CollisionReport)
         assert set(report.box_contacts) == reference.box_contacts(theta, box)
         assert len(set(report.box_contacts)) == len(report.box_contacts)
@@ -169,13 +177,13 @@ def test_box_around_a_forearm_collides_and_far_box_does_not(robot, checker, refe
     poses = robot.palm_poses(theta)
     pose = np.eye(4)
     pose[:3, 3] = where["left_lower_forearm_0"][:3, 3]
-    report = checker.check(theta, Box(size=(0.04, 0.04, 0.04), pose=pose), poses, A)
+    report = checker.check(theta, problem_of(Box(size=(0.04, 0.04, 0.04), pose=pose), A), poses)
     assert "left_lower_forearm_0" in report.box_contacts
     assert not any(n.startswith("right_") for n in report.box_contacts)
     assert not report.collision_free
     far = np.eye(4)
     far[:3, 3] = [10.0, 0.0, 0.0]
-    report = checker.check(theta, Box(size=(0.3, 0.4, 0.3), pose=far), poses, A)
+    report = checker.check(theta, problem_of(Box(size=(0.3, 0.4, 0.3), pose=far), A), poses)
     assert report.box_contacts == ()
     assert report.arm_contacts == ()  # the rest posture's arms are apart
     assert report.collision_free
@@ -204,7 +212,7 @@ def test_arms_forced_into_each_other_report_an_arm_contact(robot, checker, refer
     theta, pair = crossing_posture(robot, reference)
     far = np.eye(4)
     far[:3, 3] = [10.0, 0.0, 0.0]
-    report = checker.check(theta, Box(size=(0.1, 0.1, 0.1), pose=far), robot.palm_poses(theta), A)
+    report = checker.check(theta, problem_of(Box(size=(0.1, 0.1, 0.1), pose=far), A), robot.palm_poses(theta))
     assert pair in report.arm_contacts
     assert not report.collision_free
     assert report.box_contacts == ()
@@ -218,14 +226,14 @@ def test_palm_disks_use_the_plans_radius(robot, checker, carton_plan):
     right[:3, 3] += 0.1 * left[:3, 0]
     poses = {"left": left, "right": right}
     far = Box(size=(0.1, 0.1, 0.1), pose=np.r_[np.c_[np.eye(3), [10.0, 0.0, 0.0]], [[0.0, 0.0, 0.0, 1.0]]])
-    assert ("left_palm", "right_palm") in checker.check(theta, far, poses, 0.06).arm_contacts
-    assert ("left_palm", "right_palm") not in checker.check(theta, far, poses, 0.04).arm_contacts
+    assert ("left_palm", "right_palm") in checker.check(theta, problem_of(far, 0.06), poses).arm_contacts
+    assert ("left_palm", "right_palm") not in checker.check(theta, problem_of(far, 0.04), poses).arm_contacts
 
 
 def test_palms_on_their_faces_are_not_box_contacts(robot, checker, reference, carton_plan):
-    box = carton_plan.box
+    box = carton_plan.problem.box
     theta = robot.joint_vector(carton_plan.q)
-    report = checker.check(theta, box, carton_plan.palm_poses, A)
+    report = checker.check(theta, problem_of(box, A), carton_plan.palm_poses)
     assert report.collision_free
     assert not any(n.endswith("_palm") for n in report.box_contacts)
     for arm in robot.arms:
@@ -238,4 +246,27 @@ def test_palms_on_their_faces_are_not_box_contacts(robot, checker, reference, ca
         pushed[arm][:3, 3] += 1e-3 * pushed[arm][:3, 2]
         disk, T = reference.disk(pushed[arm], A)
         assert reference.collide(disk, T, coal.Box(*box.size), box.pose)
-        assert checker.check(theta, box, pushed, A).box_contacts == ()
+        assert checker.check(theta, problem_of(box, A), pushed).box_contacts == ()
+
+
+def test_each_palm_disk_has_its_own_arms_thickness(tmp_path):
+    """A setup whose right palm is 3 cm thick (the default 2 cm): a block 2.5 cm behind each palm's contact
+    face touches the right palm's disk only."""
+    text = (data_dir("robots") / "baxter.toml").read_text()
+    text = text.replace('parent = "right_hand_link"', 'parent = "right_hand_link"\nthickness_m = 0.03')
+    path = tmp_path / "thick_right.toml"
+    path.write_text(text)
+    robot = load_robot(path)
+    assert (robot.palms["left"].thickness_m, robot.palms["right"].thickness_m) == (0.02, 0.03)
+    checker = CollisionChecker(robot)
+    theta = robot.rest
+    poses = robot.palm_poses(theta)
+    blocks = []
+    for arm in robot.arms:
+        behind = poses[arm] @ make_transform(None, (0.0, 0.0, -0.025 - 0.005))  # its near side 2.5 cm behind
+        blocks.append(Box(size=(0.02, 0.02, 0.01), pose=behind))
+    far = Box(size=(0.1, 0.1, 0.1), pose=make_transform(None, (10.0, 0.0, 0.0)))
+    problem = GraspProblem(box=far, mu=0.5, palm_radius=A, obstacles=Obstacles(boxes=tuple(blocks)))
+    contacts = set(checker.check(theta, problem, poses).obstacle_contacts)
+    assert ("right_palm", "obstacle 1") in contacts
+    assert ("left_palm", "obstacle 0") not in contacts

@@ -22,8 +22,8 @@ import pytest
 from planner import InputError
 from planner.exceptions import SolverError
 from planner.geometry.margin import closure_margin
-from planner.nlp import SUCCESS_STATUSES, GraspNLP, NLPOptions, grasp_nlp
-from planner.problem import load_problem
+from planner.nlp import SUCCESS_STATUSES, GraspNLP, NLPOptions
+from planner.problem import GraspProblem, load_problem
 from planner.robot_model import load_robot
 from planner.seeds import face_ik
 
@@ -41,7 +41,7 @@ GRASP_ONLY = NLPOptions(clearance=None)  # these tests are about the grasp rows;
 
 @pytest.fixture(scope="module")
 def nlp(robot):
-    return grasp_nlp(robot, GRASP_ONLY)
+    return GraspNLP(robot, GRASP_ONLY)
 
 
 @pytest.fixture(scope="module")
@@ -56,9 +56,14 @@ def faces(carton):
 
 
 @pytest.fixture(scope="module")
-def solved(robot, nlp, faces):
+def solved(robot, nlp, carton, faces):
     seed = face_ik(robot, faces, robot.rest, A)
-    return nlp.solve(faces, MU, A, A, seed.theta, robot.rest)
+    return nlp.solve(problem_of(carton), faces, seed.theta)
+
+
+def problem_of(box, inset: float | None = None) -> GraspProblem:
+    """The test problem of ``box`` (mu, palm radius A, the inset: A unless given)."""
+    return GraspProblem(box=box, mu=MU, palm_radius=A, face_inset_m=inset)
 
 
 def rim_margins_reference(T_i: np.ndarray, T_j: np.ndarray, K: int) -> np.ndarray:
@@ -173,7 +178,7 @@ def test_constraint_values_and_jacobian(robot, nlp, faces, solved):
 
 @pytest.mark.parametrize("w", [0.0, 0.05])
 def test_objective_gradient(robot, faces, w):
-    nlp = grasp_nlp(robot, NLPOptions(regularization=w, clearance=None))
+    nlp = GraspNLP(robot, NLPOptions(regularization=w, clearance=None))
     rng = np.random.default_rng(22)
     rest = rng.uniform(robot.lower, robot.upper)
     p = GraspNLP.parameters(faces, MU, A, rest)
@@ -233,9 +238,8 @@ def test_another_box_reuses_the_same_nlp(robot, nlp, carton):
     pose[:3, 3] += [-0.05, 0.02, 0.08]
     box = Box(size=(0.28, 0.34, 0.26), pose=pose)
     faces = (box.face("+y"), box.face("-y"))
-    assert grasp_nlp(robot, GRASP_ONLY) is nlp
     seed = face_ik(robot, faces, robot.rest, A)
-    check_solution(robot, nlp, faces, nlp.solve(faces, MU, A, A, seed.theta, robot.rest), A)
+    check_solution(robot, nlp, faces, nlp.solve(problem_of(box), faces, seed.theta), A)
 
 
 def test_unreachable_box_returns_unconverged_without_raising(robot, nlp):
@@ -244,15 +248,15 @@ def test_unreachable_box_returns_unconverged_without_raising(robot, nlp):
     box = load_problem("baxter_out_of_reach").box
     assert isinstance(box, Box)
     faces = (box.face("+y"), box.face("-y"))
-    solution = nlp.solve(faces, MU, A, A, robot.rest, robot.rest)
+    solution = nlp.solve(problem_of(box), faces, robot.rest)
     assert not solution.converged and solution.status not in SUCCESS_STATUSES
     assert isinstance(solution.status, str) and solution.status
 
 
-def test_start_outside_the_limits_is_clipped(robot, nlp, faces, solved):
+def test_start_outside_the_limits_is_clipped(robot, nlp, carton, faces, solved):
     theta0 = solved.theta.copy()
     theta0[0] = robot.upper[0] + 1.0
-    solution = nlp.solve(faces, MU, A, A, theta0, robot.rest)
+    solution = nlp.solve(problem_of(carton), faces, theta0)
     assert np.all(solution.theta >= robot.lower) and np.all(solution.theta <= robot.upper)
 
 
@@ -298,9 +302,9 @@ def test_non_mapping_ipopt_options_raise_input_error():
         NLPOptions(ipopt=3)  # type: ignore[arg-type]
 
 
-def test_inset_larger_than_the_face_is_an_input_error(robot, nlp, faces):
+def test_inset_larger_than_the_face_is_an_input_error(robot, nlp, carton, faces):
     with pytest.raises(InputError, match=r"^inset: 0.2 m is more than face \+y's half extents"):
-        nlp.solve(faces, MU, A, 0.2, robot.rest, robot.rest)  # half extents are 0.15 m
+        nlp.solve(problem_of(carton, inset=0.2), faces, robot.rest)  # half extents are 0.15 m
 
 
 def test_unknown_ipopt_option_is_a_solver_error_at_build(robot):
@@ -320,12 +324,8 @@ def test_options_are_frozen_and_keyed():
     hash(options.key())
 
 
-def test_grasp_nlp_is_cached_per_robot_and_options(robot, nlp):
-    assert grasp_nlp(robot, GRASP_ONLY) is nlp
-    assert grasp_nlp(robot, NLPOptions(clearance=None)) is nlp
-    other = grasp_nlp(robot, NLPOptions(rim_points=8, clearance=None))
-    assert other is not nlp and other.options.rim_points == 8
-    assert grasp_nlp(robot, NLPOptions(rim_points=8, clearance=None)) is other
-    assert grasp_nlp(robot) is not nlp and grasp_nlp(robot) is grasp_nlp(robot, NLPOptions())
+def test_nlp_structure_follows_its_options(robot, nlp):
+    other = GraspNLP(robot, NLPOptions(rim_points=8, clearance=None))
+    assert other.options.rim_points == 8
     assert other._n_closure == 16 and nlp._n_closure == 32
     assert nlp.build_time_s < 2.0  # the issue's one-time build target [s]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -18,7 +17,10 @@ import pytest
 
 from planner import (
     Box,
+    GraspProblem,
     InputError,
+    Obstacles,
+    PlanStatus,
     RobotError,
     SolverError,
     VerificationError,
@@ -28,8 +30,8 @@ from planner import (
     plan_grasp,
 )
 from planner.benchmarks.planning import random_boxes
-from planner.nlp import _CACHE, grasp_nlp
-from planner.plan import PlannerOptions, face_pair_bound, reach_sphere
+from planner.candidates import CandidateOutcome, face_pair_bound, reach_sphere
+from planner.plan import _PLANNERS, CACHED_PLANNERS, OBSTACLE_LAYOUTS, GraspPlanner, PlannerOptions
 from planner.robot_model import load_robot
 from planner.transforms import make_transform, rot_z
 
@@ -40,12 +42,13 @@ INFEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success") is Fa
 
 @pytest.fixture(scope="module")
 def plans():
-    """One plan per built-in problem (planning is deterministic, so computed once)."""
-    out = {}
+    """One plan per built-in problem (planning is deterministic, so computed once), one planner per robot."""
+    out, planners = {}, {}
     for name in PROBLEMS:
         problem = load_problem(name)
-        out[name] = (problem, plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius,
-                                         faces=problem.faces, obstacles=problem.obstacles))
+        if problem.robot not in planners:
+            planners[problem.robot] = GraspPlanner(problem.robot)
+        out[name] = (problem, planners[problem.robot].plan(problem))
     return out
 
 
@@ -88,7 +91,7 @@ def test_feasible_problem_gives_a_verified_grasp(plans, name):
     assert margin == pytest.approx(plan.margin, abs=1e-9)
     # Aligned palms are reachable on these problems: the margin is the face pair's bound (within 1 %).
     assert plan.margin >= 0.99 * plan.margin_bound
-    width = plan.box.face(plan.faces[first]).width
+    width = problem.box.face(plan.faces[first]).width
     assert plan.margin_bound == pytest.approx(face_pair_bound(width, problem.mu, problem.palm_radius))
     # The palms are on opposite faces and the required friction is below the problem's.
     assert plan.faces[first][1] == plan.faces[second][1] and plan.faces[first][0] != plan.faces[second][0]
@@ -105,13 +108,11 @@ def test_infeasible_problem_fails_with_its_cause(plans, name):
 
 
 def test_too_narrow_box_is_refused_before_any_solve(plans):
-    problem, plan = plans["baxter_too_narrow"]
+    _, plan = plans["baxter_too_narrow"]
     assert plan.solver is None and plan.verification is None and plan.q == {} and plan.margin is None
-    assert all(c.outcome == "skipped" for c in plan.candidates) and len(plan.candidates) == 6
+    assert all(c.outcome is CandidateOutcome.SKIPPED for c in plan.candidates) and len(plan.candidates) == 6
+    assert plan.status is PlanStatus.NO_CANDIDATE
     assert "2a/mu = 0.24 m" in plan.reason
-    t0 = time.perf_counter()
-    plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
-    assert time.perf_counter() - t0 < 0.5  # no NLP solve: a loose bound, not a benchmark
     with pytest.raises(SolverError, match="too narrow"):
         plan.raise_for_failure()
 
@@ -138,7 +139,9 @@ def test_reach_sphere_contains_every_palm_position(name):
 def test_out_of_reach_names_the_solver_status(plans):
     _, plan = plans["baxter_just_out_of_reach"]
     assert plan.solver is not None and plan.solver.status in plan.reason
-    assert all(c.outcome == "failed" for c in plan.candidates if c.outcome != "skipped")
+    assert all(c.outcome is CandidateOutcome.FAILED for c in plan.candidates
+               if c.outcome is not CandidateOutcome.SKIPPED)
+    assert plan.status is PlanStatus.NOT_VERIFIED
     # What the solver reached is returned, not labelled a grasp.
     assert plan.verification is not None and not plan.verification.passed
     assert "NOT a grasp" in plan.summary()
@@ -148,32 +151,61 @@ def test_stop_rule_and_candidate_order(plans):
     _, plan = plans["baxter_carton"]
     bounds = [c.bound_m for c in plan.candidates if c.outcome != "skipped"]
     assert bounds == sorted(bounds, reverse=True)
-    assert plan.candidates[0].outcome == "verified"
-    assert all(c.outcome == "not needed" for c in plan.candidates[1:])
+    assert plan.candidates[0].outcome is CandidateOutcome.VERIFIED and plan.status is PlanStatus.VERIFIED
+    assert all(c.outcome is CandidateOutcome.NOT_NEEDED for c in plan.candidates[1:])
     assert plan.solver.total_solves == 1
 
 
 def test_plan_is_deterministic_and_json(plans):
     problem, plan = plans["baxter_rotated"]
     again = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
-    assert again.joint_targets == plan.joint_targets  # bitwise
+    assert again.joint_targets == plan.joint_targets  # bitwise, and the same through either entry point
     text = json.dumps(plan.to_dict(), allow_nan=False)
     data = json.loads(text)
-    assert data["success"] is True and set(data["q"]) == {"left", "right"}
+    assert data["success"] is True and set(data["q"]) == {"left", "right"} and data["status"] == "verified"
+    assert GraspProblem.from_dict(data["problem"], source_file=problem.source_file) == problem
     assert len(data["joint_targets"]) == 14
     assert data["palm_mounts"]["left"]["parent_frame"] == "left_hand_link"
     assert json.dumps(plans["baxter_too_narrow"][1].to_dict(), allow_nan=False)
 
 
 def test_nlp_is_built_once_and_reused_across_boxes():
+    planner = GraspPlanner("baxter")
+    nlp = planner.nlp(Obstacles())
+    for box, mu, a in [(Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1))), 0.5, 0.06),
+                       (Box((0.28, 0.38, 0.3), make_transform(rot_z(0.2), (0.72, 0.02, 0.12))), 0.7, 0.05)]:
+        assert planner.plan(GraspProblem(box=box, mu=mu, palm_radius=a)).success
+        assert planner.nlp(Obstacles()) is nlp
+
+
+def test_obstacle_layouts_share_an_nlp_and_are_bounded():
+    planner = GraspPlanner("baxter")
+    block = Box((0.1, 0.1, 0.1), make_transform(None, (0.4, 0.6, 0.3)))
+    table = planner.nlp(Obstacles(table_height_m=0.0))
+    assert planner.nlp(Obstacles(table_height_m=-0.3)) is table  # the height is a parameter
+    assert planner.nlp(Obstacles(boxes=(block,))) is not table
+    for n in range(OBSTACLE_LAYOUTS + 2):
+        planner.nlp(Obstacles(boxes=(block,) * n))
+    assert len(planner._nlps) == OBSTACLE_LAYOUTS
+
+
+def test_plan_grasp_keeps_a_bounded_cache_of_planners():
+    box = Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1)))
+    first = plan_grasp(box, "baxter")
     robot = load_robot("baxter")
-    plan_grasp(Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1))), robot)
-    nlp = grasp_nlp(robot)
-    size = len(_CACHE)
-    plan = plan_grasp(Box((0.28, 0.38, 0.3), make_transform(rot_z(0.2), (0.72, 0.02, 0.12))), "baxter", mu=0.7,
-                      palm_radius=0.05)
-    assert plan.success
-    assert grasp_nlp(robot) is nlp and len(_CACHE) == size
+    assert any(planner.robot is robot for planner in _PLANNERS.values())
+    for k in range(CACHED_PLANNERS + 1):
+        plan_grasp(box, robot, options=PlannerOptions(ik_iterations=10 + k))
+    assert len(_PLANNERS) == CACHED_PLANNERS
+    assert plan_grasp(box, "baxter").joint_targets == first.joint_targets  # rebuilt: the same plan
+
+
+def test_a_problem_for_another_robot_is_refused():
+    problem = load_problem("dual_ur5_box")
+    with pytest.raises(InputError, match=r"^robot: the problem is meant for robot 'dual_ur5'"):
+        GraspPlanner("baxter").plan(problem)
+    with pytest.raises(InputError, match=r"^problem: expected a planner\.GraspProblem"):
+        GraspPlanner("baxter").plan(problem.box)  # type: ignore[arg-type]
 
 
 def test_forced_faces_and_start_posture():

@@ -62,7 +62,7 @@ def test_every_builtin_problem_loads_and_is_sane(name):
     problem = load_problem(name)
     assert isinstance(problem, GraspProblem)
     assert problem.name == name
-    assert problem.path is not None and problem.path.is_file() and problem.path.stem == name
+    assert problem.source_file is not None and problem.source_file.is_file() and problem.source_file.stem == name
     assert problem.robot in planner.available_robots() or Path(problem.robot).is_file()
     assert problem.mu > 0.0 and math.isfinite(problem.mu)
     assert problem.palm_radius > 0.0 and math.isfinite(problem.palm_radius)
@@ -74,7 +74,7 @@ def test_every_builtin_problem_loads_and_is_sane(name):
     if problem.faces is not None:
         assert all(f in FACE_NAMES for f in problem.faces)
     # Loading by path gives the same problem as loading by name.
-    again = load_problem(problem.path)
+    again = load_problem(problem.source_file)
     assert again.box.size == problem.box.size
     np.testing.assert_array_equal(again.box.pose, problem.box.pose)
 
@@ -163,6 +163,11 @@ def test_unknown_name_lists_the_builtin_problems():
         assert name in str(info.value)
 
 
+def test_a_problem_file_without_a_robot_is_for_any_robot(tmp_path):
+    problem = load_problem(write(tmp_path, BASE.replace('robot = "baxter"\n', "")))
+    assert problem.robot is None and problem.mu == 0.5
+
+
 @pytest.mark.parametrize("name", ["missing.toml", "dir/missing"])
 def test_missing_file(tmp_path, name):
     path = tmp_path / name
@@ -188,7 +193,6 @@ def test_duplicate_key_is_invalid_toml(tmp_path):
 ERRORS = [
     (lambda t: t + "colour = 'red'\n", "box.colour"),
     (lambda t: "colour = 'red'\n" + t, "colour"),
-    (lambda t: t.replace('robot = "baxter"\n', ""), "robot"),
     (lambda t: t.replace("mu = 0.5\n", ""), "mu"),
     (lambda t: t.replace("palm_radius_m = 0.06\n", ""), "palm_radius_m"),
     (lambda t: t.split("[box]")[0], "box"),

@@ -139,8 +139,8 @@ def test_builtin_setup_loads_with_the_urdf_names(name):
             assert robot.lower[idx[k]] == pytest.approx(joints[j]["lower"], abs=1e-12)
             assert robot.upper[idx[k]] == pytest.approx(joints[j]["upper"], abs=1e-12)
             assert robot.rest[idx[k]] == arm.rest[k]
-        assert robot.palm_parent_frames[arm.name] == arm.prefix + arm.palm.parent
-        frame = robot.model.frames[robot.palm_frame_ids[arm.name]]
+        assert robot.palms[arm.name].parent_frame == arm.prefix + arm.palm.parent
+        frame = robot.model.frames[robot.palms[arm.name].frame_id]
         assert frame.name == f"{arm.name}_palm" and frame.type == pin.FrameType.OP_FRAME
     assert np.all(robot.lower <= robot.rest) and np.all(robot.rest <= robot.upper)
 
@@ -170,9 +170,9 @@ def test_palm_frame_is_its_parent_frame_composed_with_the_mount(name):
         pin.framesForwardKinematics(robot.model, data, robot.configuration(theta))
         poses = robot.palm_poses(theta)
         for arm in robot.arms:
-            parent = data.oMf[robot.model.getFrameId(robot.palm_parent_frames[arm])].homogeneous
-            np.testing.assert_allclose(poses[arm], parent @ robot.T_parent_palm[arm], atol=TOL, rtol=0)
-            np.testing.assert_allclose(poses[arm], data.oMf[robot.palm_frame_ids[arm]].homogeneous, atol=TOL)
+            parent = data.oMf[robot.model.getFrameId(robot.palms[arm].parent_frame)].homogeneous
+            np.testing.assert_allclose(poses[arm], parent @ robot.palms[arm].T_parent_palm, atol=TOL, rtol=0)
+            np.testing.assert_allclose(poses[arm], data.oMf[robot.palms[arm].frame_id].homogeneous, atol=TOL)
 
 
 @pytest.mark.parametrize("name", BUILT_IN)
@@ -219,7 +219,7 @@ def test_palm_disk_is_in_the_collision_model_and_the_replaced_links_are_not(name
         assert isinstance(disk.geometry, coal.Cylinder)
         assert disk.geometry.radius == arm.palm.radius_m
         assert disk.geometry.halfLength == pytest.approx(arm.palm.thickness_m / 2, abs=1e-15)
-        assert disk.parentFrame == robot.palm_frame_ids[arm.name]
+        assert disk.parentFrame == robot.palms[arm.name].frame_id
 
 
 def _inside(robot, arm: str, theta, p_palm) -> bool:
@@ -293,7 +293,7 @@ def test_visual_model_has_resolved_meshes_and_palm_disks():
 
 def test_shared_arrays_are_read_only():
     robot = load_robot("dual_ur5")
-    for a in (robot.rest, robot.lower, robot.upper, robot.arm_joint_indices["left"], robot.T_parent_palm["left"]):
+    for a in (robot.rest, robot.lower, robot.upper, robot.arm_joint_indices["left"], robot.palms["left"].T_parent_palm):
         with pytest.raises(ValueError, match="read-only"):
             a[0] = 1.0
 
@@ -578,7 +578,7 @@ def test_setup_errors_surface_through_load_robot(tmp_path):
 def _palm_ik(robot, arm: str, target: np.ndarray, theta0: np.ndarray, iterations: int = 300) -> tuple:
     """Damped least-squares IK of one palm, clamped to the joint limits: (theta, error)."""
     model, data = robot.model, robot.model.createData()
-    idx, fid = robot.arm_joint_indices[arm], robot.palm_frame_ids[arm]
+    idx, fid = robot.arm_joint_indices[arm], robot.palms[arm].frame_id
     goal = pin.SE3(target[:3, :3], target[:3, 3])
     theta = np.array(theta0, dtype=float)
     for _ in range(iterations):

@@ -17,10 +17,11 @@ import pytest
 from planner.box import Box
 from planner.collision import CollisionChecker
 from planner.geometry.margin import closure_margin, required_friction
+from planner.obstacles import Obstacles
 from planner.plan import plan_grasp
-from planner.problem import load_problem
+from planner.problem import GraspProblem, load_problem
 from planner.robot_model import load_robot
-from planner.verification import Check, Tolerances, VerificationReport, dof_names, verify_grasp
+from planner.verification import Check, Tolerances, VerificationReport, verify_grasp
 
 A = 0.06  # palm radius and inset [m]
 MU = 0.5
@@ -35,7 +36,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def checker(robot):
-    return CollisionChecker(robot, robot.setup.palm_thickness_m)
+    return CollisionChecker(robot)
 
 
 @pytest.fixture(scope="module")
@@ -52,11 +53,10 @@ def theta(robot, plan):
     return robot.joint_vector(plan.q)
 
 
-def verify(robot, checker, plan, theta, *, box=None, faces=None, mu=MU, status="Solve_Succeeded",
+def verify(robot, checker, plan, theta, *, box=None, mu=MU, obstacles=None, status="Solve_Succeeded",
            converged=True, tolerances=None) -> VerificationReport:
-    box = box or plan.box
-    faces = faces or {arm: box.face(plan.faces[arm]) for arm in robot.arms}
-    return verify_grasp(robot, theta, box, faces, mu, A, A, status, converged, checker, tolerances)
+    problem = GraspProblem(box=box or plan.problem.box, mu=mu, palm_radius=A, obstacles=obstacles)
+    return verify_grasp(robot, problem, plan.faces, theta, status, converged, checker, tolerances)
 
 
 def failed(report: VerificationReport) -> set[str]:
@@ -84,7 +84,7 @@ def test_the_plan_passes_every_check(robot, checker, plan, theta):
 
 @pytest.mark.parametrize("joint", ["left_s1", "left_e1", "left_w1", "right_s0", "right_e0", "right_w0"])
 def test_moving_one_joint_breaks_that_arms_contact(robot, checker, plan, theta, joint):
-    k = dof_names(robot).index(joint)
+    k = robot.joint_names.index(joint)
     arm = "left" if joint.startswith("left") else "right"
     moved = theta.copy()
     moved[k] += 1e-3  # [rad]
@@ -107,13 +107,13 @@ def test_moving_one_joint_breaks_that_arms_contact(robot, checker, plan, theta, 
 def test_spinning_the_palm_about_its_normal_keeps_the_grasp(robot, checker, plan, theta, joint):
     """The last wrist joint turns the palm about its own normal (Baxter's palm is on its axis)."""
     moved = theta.copy()
-    moved[dof_names(robot).index(joint)] += 0.3
+    moved[robot.joint_names.index(joint)] += 0.3
     assert verify(robot, checker, plan, moved).passed
 
 
 @pytest.mark.parametrize("joint", ["left_w2", "right_w2"])
 def test_a_joint_beyond_its_limit_fails_joint_limits(robot, checker, plan, theta, joint):
-    k = dof_names(robot).index(joint)
+    k = robot.joint_names.index(joint)
     beyond = theta.copy()
     beyond[k] = robot.upper[k] + 1e-4
     report = verify(robot, checker, plan, beyond)
@@ -134,8 +134,8 @@ def test_a_joint_beyond_its_limit_fails_joint_limits(robot, checker, plan, theta
 def test_palm_centre_outside_the_inset_face_fails_inside_face(robot, checker, plan, theta):
     """The palms' faces +y/-y span the box's x and z; shrink x so the half extent minus the inset is < 0."""
     assert set(plan.faces.values()) == {"+y", "-y"}
-    _, sy, sz = plan.box.size
-    small = Box(size=(2 * A - 0.01, sy, sz), pose=plan.box.pose)
+    _, sy, sz = plan.problem.box.size
+    small = Box(size=(2 * A - 0.01, sy, sz), pose=plan.problem.box.pose)
     report = verify(robot, checker, plan, theta, box=small)
     assert failed(report) == {"inside_face_left", "inside_face_right"}
     for arm in robot.arms:
@@ -143,15 +143,15 @@ def test_palm_centre_outside_the_inset_face_fails_inside_face(robot, checker, pl
         assert check.value >= 0.005 - 1e-4  # the centre is >= ~5 mm beyond the inset edge [m]
     # Sliding the box along x until the centres are 1e-5 m beyond the inset edge also fails them.
     poses = robot.palm_poses(theta)
-    face = plan.box.face("+y")
+    face = plan.problem.box.face("+y")
     F = face.T_world_face
-    x_axis = plan.box.pose[:3, 0]
+    x_axis = plan.problem.box.pose[:3, 0]
     k = int(np.argmax([abs(F[:3, 0] @ x_axis), abs(F[:3, 1] @ x_axis)]))  # the face axis along box x
     offset = float(F[:3, k] @ (poses["left"][:3, 3] - F[:3, 3]))
     shift = (face.half_extents[k] - A) - abs(offset) + 1e-5
-    moved = plan.box.pose.copy()
+    moved = plan.problem.box.pose.copy()
     moved[:3, 3] -= (1.0 if offset >= 0 else -1.0) * shift * F[:3, k]
-    report = verify(robot, checker, plan, theta, box=Box(size=plan.box.size, pose=moved))
+    report = verify(robot, checker, plan, theta, box=Box(size=plan.problem.box.size, pose=moved))
     assert "inside_face_left" in failed(report)
     assert report.check("inside_face_left").value == pytest.approx(1e-5, abs=1e-9)
     assert failed(report) <= {"inside_face_left", "inside_face_right"}
@@ -180,8 +180,8 @@ def test_unconverged_solver_fails_the_solver_check(robot, checker, plan, theta):
     assert not report.passed
 
 
-def test_a_box_around_a_forearm_fails_collision_box(robot, checker, plan, theta):
-    """Faces of the carton, but a second box around the left forearm: only the collision check fails."""
+def test_an_obstacle_around_a_forearm_fails_collision_obstacles(robot, checker, plan, theta):
+    """The carton, and an obstacle box around the left forearm: only the obstacle check fails."""
     placement = None
     import pinocchio as pin
 
@@ -193,22 +193,35 @@ def test_a_box_around_a_forearm_fails_collision_box(robot, checker, plan, theta)
     assert placement is not None
     pose = np.eye(4)
     pose[:3, 3] = placement[:3, 3]
-    faces = {arm: plan.box.face(plan.faces[arm]) for arm in robot.arms}
-    report = verify(robot, checker, plan, theta, box=Box(size=(0.05, 0.05, 0.05), pose=pose), faces=faces)
+    report = verify(robot, checker, plan, theta, obstacles=Obstacles(boxes=(Box(size=(0.05, 0.05, 0.05), pose=pose),)))
+    assert failed(report) == {"collision_obstacles"}
+    assert "left_lower_forearm_0/obstacle 0" in report.check("collision_obstacles").detail
+    assert report.check("collision_obstacles").value >= 1.0
+
+
+def test_a_box_reaching_back_to_the_forearms_fails_collision_box(robot, checker, plan, theta):
+    """The carton stretched 0.8 m back towards the robot (same +y/-y face planes, the palms still inside
+    their faces): it reaches the shoulders and the torso, and only the box collision check fails."""
+    box = plan.problem.box
+    sx, sy, sz = box.size
+    pose = box.pose.copy()
+    pose[:3, 3] -= 0.4 * box.pose[:3, 0]
+    report = verify(robot, checker, plan, theta, box=Box(size=(sx + 0.8, sy, sz), pose=pose))
     assert failed(report) == {"collision_box"}
-    assert "left_lower_forearm_0" in report.check("collision_box").detail
+    contacts = report.check("collision_box").detail
+    assert "left_upper_shoulder_0" in contacts and "torso_0" in contacts, contacts
     assert report.check("collision_box").value >= 1.0
 
 
-def test_dof_names_match_the_models_joints(robot):
-    names = dof_names(robot)
-    assert names == robot.joint_names == tuple(robot.model.names[1:])
+def test_joint_names_name_each_entry_of_the_joint_vector(robot):
+    names = robot.joint_names
+    assert names == tuple(robot.model.names[1:])
     assert len(names) == robot.nv
 
 
-def test_dof_names_of_a_two_copy_setup():
+def test_joint_names_of_a_two_copy_setup():
     ur5 = load_robot("dual_ur5")
-    names = dof_names(ur5)
+    names = ur5.joint_names
     assert len(names) == ur5.nv
     model = ur5.model
     for jid in range(1, model.njoints):

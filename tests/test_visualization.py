@@ -25,6 +25,7 @@ import zmq
 from planner import visualization as viz
 from planner.box import Box
 from planner.exceptions import InputError, RobotError
+from planner.problem import GraspProblem
 from planner.transforms import make_transform, pose_from_xyz_rpy, rot_x
 from planner.viewer_server import ViewerError, ViewerServer, check_port, free_port, serve_until_interrupted
 
@@ -268,6 +269,10 @@ class FakePlan:
     palm_radius: float = A
     q: dict = field(default_factory=dict)
     faces: dict = field(default_factory=lambda: {"left": "-y", "right": "+y"})
+
+    @property
+    def problem(self) -> GraspProblem:
+        return GraspProblem(box=self.box, mu=self.mu, palm_radius=self.palm_radius)
 
 
 def light_plan(success=True, reason=""):

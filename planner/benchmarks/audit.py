@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..box import Box
 from ..geometry.margin import closure_margin
+from ..problem import GraspProblem
 from ..robot_setup import RobotSetup, load_setup
 
 
@@ -127,24 +127,19 @@ class Auditor:
             poses[arm.name] = arm.T_world_base @ arm.data.oMf[arm.parent_frame].homogeneous @ arm.T_parent_palm
         return poses, failures
 
-    def audit(self, joint_targets: Mapping[str, float], faces: Mapping[str, str], box: Box, mu: float,
-              palm_radius: float, claimed_margin: float | None, palm_mounts: Mapping | None = None,
-              inset: float | None = None) -> AuditResult:
+    def audit(self, joint_targets: Mapping[str, float], faces: Mapping[str, str], problem: GraspProblem,
+              claimed_margin: float | None, palm_mounts: Mapping | None = None) -> AuditResult:
         """Audit one claimed grasp.
 
         Args:
             joint_targets: Joint name (URDF, with the setup's copy prefix) -> value [rad].
             faces: Arm name -> face name (``"+x"`` ... ``"-z"``).
-            box: The box.
-            mu: Friction coefficient.
-            palm_radius: Palm radius [m].
+            problem: The problem (box, mu, palm radius, face inset).
             claimed_margin: The margin the method reported [m].
             palm_mounts: The plan's palm mounts (``arm -> object with parent_frame and
                 T_parent_palm``), checked against the setup file; None to skip.
-            inset: Required distance of the palm centre from the face edges [m]
-                (default: the palm radius).
         """
-        inset = palm_radius if inset is None else inset
+        box, inset = problem.box, problem.inset_m
         poses, failures = self.palm_poses(joint_targets)
         if palm_mounts is not None:
             for arm in self.arms:
@@ -176,7 +171,7 @@ class Auditor:
                     if outside > self.contact_tol_m:
                         failures.append(f"inside_face:{arm.name}={outside:.3g}")
         first, second = (poses[arm.name] for arm in self.arms)
-        margin = float(closure_margin(first, second, palm_radius, mu))
+        margin = float(closure_margin(first, second, problem.palm_radius, problem.mu))
         if not margin > 0.0:
             failures.append(f"margin_positive={margin:.3g}")
         if claimed_margin is None or not abs(claimed_margin - margin) <= self.margin_tol_m:

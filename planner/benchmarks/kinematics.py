@@ -73,7 +73,7 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
 
     robot = load_robot(name, visuals=False)
     model = robot.model
-    fids = [robot.palm_frame_ids[arm] for arm in robot.arms]
+    fids = [robot.palms[arm].frame_id for arm in robot.arms]
     f0, f1 = fids
 
     build_s = statistics.median(

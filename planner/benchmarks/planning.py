@@ -16,6 +16,7 @@ each built-in problem planned with and without the clearance rows, with the coll
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import subprocess
@@ -27,8 +28,8 @@ import numpy as np
 from ..baselines import antipodal_grasp
 from ..box import Box
 from ..nlp import NLPOptions
-from ..plan import PlannerOptions, grasp_planner, plan_grasp
-from ..problem import available_problems, load_problem
+from ..plan import GraspPlanner, PlannerOptions
+from ..problem import GraspProblem, available_problems, load_problem
 from ..robot_model import load_robot
 from ..transforms import make_transform, rot_z
 from ..verification import verify_grasp
@@ -36,17 +37,14 @@ from ..verification import verify_grasp
 _COLD = """
 import time, json
 t0 = time.perf_counter()
-from planner import plan_grasp
-from planner.problem import load_problem
-from planner.robot_model import load_robot
-from planner.plan import grasp_planner
+from planner import GraspPlanner, load_problem, load_robot
 p = load_problem({name!r})
 t1 = time.perf_counter()
 robot = load_robot(p.robot)
 t2 = time.perf_counter()
-grasp_planner(robot)
+planner = GraspPlanner(robot)
 t3 = time.perf_counter()
-plan = plan_grasp(p.box, robot, p.mu, p.palm_radius)
+plan = planner.plan(p)
 t4 = time.perf_counter()
 print(json.dumps({{"import": t1 - t0, "load_robot": t2 - t1, "build": t3 - t2, "first_plan": t4 - t3}}))
 """
@@ -80,18 +78,21 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"{'problem':22s} {'planner':>10s} {'margin':>8s} {'ok':>3s} | {'antipodal':>10s} {'margin':>8s} "
           f"{'ok':>3s} | {'time ratio':>10s}")
+    planners: dict[str, GraspPlanner] = {}
     for name in available_problems():
         p = load_problem(name)
-        robot = load_robot(p.robot)
-        plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)  # warm-up
-        base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius, obstacles=p.obstacles)
+        if p.robot not in planners:
+            planners[p.robot] = GraspPlanner(p.robot)
+        planner = planners[p.robot]
+        plan = planner.plan(p)  # warm-up
+        base = antipodal_grasp(planner.robot, p, collisions=planner.collisions)
         t_plan, t_base = [], []
         for _ in range(args.repeats):  # interleaved, so load changes hit both alike
             t0 = time.perf_counter()
-            plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=p.obstacles)
+            plan = planner.plan(p)
             t_plan.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius, obstacles=p.obstacles)
+            base = antipodal_grasp(planner.robot, p, collisions=planner.collisions)
             t_base.append(time.perf_counter() - t0)
         mp, mb = statistics.median(t_plan), statistics.median(t_base)
         fmt = lambda m: "-" if m is None else f"{m:.4f}"  # noqa: E731
@@ -103,15 +104,16 @@ def main(argv: list[str] | None = None) -> int:
     print("  " + ", ".join(f"{k} {v:.3f}" for k, v in cold.items()))
 
     if args.random:
-        robot = load_robot("baxter")
+        planner = planners.get("baxter") or GraspPlanner("baxter")
         ok_plan = ok_base = 0
         t_plan, t_base, ratios = [], [], []
         for box, mu, a in random_boxes(args.random):
+            problem = GraspProblem(box=box, mu=mu, palm_radius=a)
             t0 = time.perf_counter()
-            plan = plan_grasp(box, robot, mu, a)
+            plan = planner.plan(problem)
             t_plan.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            base = antipodal_grasp(box, robot, mu, a)
+            base = antipodal_grasp(planner.robot, problem, collisions=planner.collisions)
             t_base.append(time.perf_counter() - t0)
             ok_plan += plan.success
             ok_base += base.success
@@ -138,18 +140,23 @@ def collision_avoidance_cost(repeats: int) -> None:
     print(f"\ncollision avoidance: planner with / without the clearance rows (medians of {repeats})")
     print(f"{'problem':26s} {'with':>9s} {'ok':>3s} {'without':>9s} {'ok':>3s}  collisions of the plan without")
     times_with, times_without = [], []
+    planners: dict[tuple[str, bool], GraspPlanner] = {}
     for name in available_problems():
         p = load_problem(name)
         robot = load_robot(p.robot)
         rows = {}
         for label, options in (("with", None), ("without", off)):
-            obstacles = p.obstacles if options is None else None  # the grasp NLP alone cannot take obstacles
-            plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=obstacles, options=options)
+            # The grasp NLP alone cannot take obstacles: plan without them, check the plan against them.
+            problem = p if options is None else dataclasses.replace(p, obstacles=None)
+            key = (p.robot, options is None)
+            if key not in planners:
+                planners[key] = GraspPlanner(robot, options)
+            planner = planners[key]
+            planner.plan(problem)
             times = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                plan = plan_grasp(p.box, robot, p.mu, p.palm_radius, faces=p.faces, obstacles=obstacles,
-                                  options=options)
+                plan = planner.plan(problem)
                 times.append(time.perf_counter() - t0)
             rows[label] = (statistics.median(times), plan)
         (tw, pw), (to, po) = rows["with"], rows["without"]
@@ -157,9 +164,8 @@ def collision_avoidance_cost(repeats: int) -> None:
         times_without.append(to)
         collided = "-"
         if po.q:
-            faces = {arm: p.box.face(po.faces[arm]) for arm in robot.arms}
-            report = verify_grasp(robot, robot.joint_vector(po.q), p.box, faces, p.mu, p.palm_radius, p.palm_radius,
-                                  "n/a", True, grasp_planner(robot).collisions, obstacles=p.obstacles)
+            report = verify_grasp(robot, p, po.faces, robot.joint_vector(po.q), "n/a", True,
+                                  planners[(p.robot, True)].collisions)
             collided = ", ".join(report.collisions) or "none"
         ok_without = po.success and collided == "none"  # verified, and clear of the obstacles it ignored
         print(f"{name:26s} {1e3 * tw:7.1f}ms {'yes' if pw.success else 'no':>3s} {1e3 * to:7.1f}ms "

@@ -18,6 +18,7 @@ an entry computed with other planner source files is recomputed.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -78,10 +79,11 @@ class Reference:
         return asdict(self)
 
 
-def reference(problem: BenchProblem, robot, seed: int, params: ReferenceParams | None = None) -> Reference:
-    """Run the reference search of ``problem`` on ``robot`` (a loaded RobotModel)."""
-    from ..plan import face_pair_bound, plan_grasp
+def reference(problem: BenchProblem, planner, seed: int, params: ReferenceParams | None = None) -> Reference:
+    """Run the reference search of ``problem`` with ``planner`` (a :class:`~planner.plan.GraspPlanner` of its robot)."""
+    from ..candidates import face_pair_bound
 
+    robot = planner.robot
     params = params or ReferenceParams()
     t0 = time.perf_counter()
     index = int(problem.id.rsplit("-", 1)[1])
@@ -93,7 +95,8 @@ def reference(problem: BenchProblem, robot, seed: int, params: ReferenceParams |
         theta = (robot.rest + rng.normal(0.0, params.spread_rad, robot.nv) if k % 2 == 0
                  else rng.uniform(lower, upper))
         starts.append(robot.split(np.clip(theta, lower, upper)))
-    box, mu, a = problem.box, problem.mu, problem.palm_radius
+    bench = problem.problem
+    box, mu, a = bench.box, bench.mu, bench.palm_radius
     assignments = []
     for pair in FACE_PAIRS:
         bound = face_pair_bound(box.size["xyz".index(pair[0][1])], mu, a)
@@ -104,7 +107,7 @@ def reference(problem: BenchProblem, robot, seed: int, params: ReferenceParams |
         if bound <= 0.0 or (best_margin is not None and best_margin >= bound - params.stop_tolerance_m):
             continue
         for q_start in [None, *starts]:
-            plan = plan_grasp(box, robot, mu, a, faces=pair, q_start=q_start)
+            plan = planner.plan(dataclasses.replace(bench, faces=pair), q_start=q_start)
             plans += 1
             if plan.solver is None:  # refused before solving (too small a face, out of reach): a proof
                 break
@@ -116,8 +119,9 @@ def reference(problem: BenchProblem, robot, seed: int, params: ReferenceParams |
                      planner_sources())
 
 
-_PLANNER_FILES = ("plan.py", "grasp_plan.py", "nlp.py", "seeds.py", "verification.py", "collision.py", "clearance.py",
-                  "spheres.py", "obstacles.py", "margin.py", "paper3d.py", "kinematics.py", "robot_model.py", "box.py")
+_PLANNER_FILES = ("plan.py", "candidates.py", "lazy_clearance.py", "grasp_plan.py", "problem.py", "nlp.py", "seeds.py",
+                  "verification.py", "collision.py", "clearance.py", "spheres.py", "obstacles.py",
+                  "geometry/margin.py", "geometry/paper3d.py", "kinematics.py", "robot_model.py", "box.py")
 
 
 @functools.cache
@@ -200,15 +204,16 @@ def references(problems: list[BenchProblem], robot_name: str, seed: int, suite_k
         progress: Optional callable ``progress(done, total, label)``.
         allow_stale: Use cached references computed with other planner sources.
     """
-    from ..robot_model import load_robot
+    from ..plan import GraspPlanner
 
     cache = ReferenceCache(folder, robot_name, seed, suite_key, params)
-    robot = load_robot(robot_name)
+    planner = None  # built only when a reference is not cached
     out, last_save = {}, time.perf_counter()
     for i, problem in enumerate(problems):
         ref = cache.get(problem, allow_stale=allow_stale)
         if ref is None:
-            ref = reference(problem, robot, seed, params)
+            planner = planner or GraspPlanner(robot_name)
+            ref = reference(problem, planner, seed, params)
             cache.put(problem, ref)
             if time.perf_counter() - last_save > 30.0:  # a killed run keeps most of its work
                 cache.save()

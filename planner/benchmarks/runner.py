@@ -121,11 +121,10 @@ def run_bench(config: BenchConfig) -> dict:
         The report (the content of ``bench.json``).
     """
     from ..baselines import antipodal_grasp, sampling_grasp
+    from ..collision import CollisionChecker
     from ..nlp import NLPOptions
-    from ..plan import PlannerOptions, grasp_planner, plan_grasp
+    from ..plan import GraspPlanner, PlannerOptions
     from ..robot_model import load_robot
-
-    no_clearance = PlannerOptions(nlp=NLPOptions(clearance=None))
 
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -138,18 +137,20 @@ def run_bench(config: BenchConfig) -> dict:
             problems = problems_for(config, robot_name)
             robot = load_robot(robot_name)
             t0 = time.perf_counter()
-            grasp_planner(robot)  # the one-time build (or a cache hit if this process built it already)
+            planner = GraspPlanner(robot)  # the one-time build
             build_s = time.perf_counter() - t0
+            free_planner = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None)))
+            collisions = CollisionChecker(robot)
             refs = references(problems, robot_name, config.seed, config.suite.key(), ref_params, out, bar.update,
                               allow_stale=config.allow_stale_references)
             auditor = Auditor(robot.setup)
             if problems:  # warm-up, untimed
-                plan_grasp(problems[0].box, robot, problems[0].mu, problems[0].palm_radius)
-                plan_grasp(problems[0].box, robot, problems[0].mu, problems[0].palm_radius, options=no_clearance)
+                planner.plan(problems[0].problem)
+                free_planner.plan(problems[0].problem)
             rows: dict[str, dict[str, dict]] = {p.id: {} for p in problems}
             for i, p in enumerate(problems):
                 t0 = time.perf_counter()
-                plan = plan_grasp(p.box, robot, p.mu, p.palm_radius)
+                plan = planner.plan(p.problem)
                 elapsed = time.perf_counter() - t0
                 rows[p.id]["planner"] = _record(auditor, p, plan.success, plan.margin, plan.faces,
                                                 plan.joint_targets, elapsed, plan.palm_mounts,
@@ -158,12 +159,12 @@ def run_bench(config: BenchConfig) -> dict:
                                                  "collision_failure": collided(plan.verification),
                                                  "candidates": [c.to_dict() for c in plan.candidates]})
                 t0 = time.perf_counter()
-                free = plan_grasp(p.box, robot, p.mu, p.palm_radius, options=no_clearance)
+                free = free_planner.plan(p.problem)
                 elapsed = time.perf_counter() - t0
                 rows[p.id]["planner_no_clearance"] = _record(
                     auditor, p, free.success, free.margin, free.faces, free.joint_targets, elapsed, free.palm_mounts,
                     {"reason": free.reason, "collision_failure": collided(free.verification)})
-                base = antipodal_grasp(p.box, robot, p.mu, p.palm_radius)
+                base = antipodal_grasp(robot, p.problem, collisions=collisions)
                 rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
                 bar.update(i + 1, len(problems), f"planner+antipodal {robot_name}")
             planner_median = statistics.median(r["planner"]["time_s"] for r in rows.values()) if rows else 0.0
@@ -182,8 +183,8 @@ def run_bench(config: BenchConfig) -> dict:
                 for i, p in enumerate(todo):
                     index = int(p.id.rsplit("-", 1)[1])
                     seed = int(np.random.SeedSequence((config.seed, index, k)).generate_state(1)[0])
-                    base = sampling_grasp(p.box, robot, p.mu, p.palm_radius, budget_s=max(budgets_s[name], 1e-4),
-                                          seed=seed)
+                    base = sampling_grasp(robot, p.problem, budget_s=max(budgets_s[name], 1e-4), seed=seed,
+                                          collisions=collisions)
                     rows[p.id][name] = _baseline_record(auditor, robot, p, base)
                     bar.update(i + 1, len(todo), f"{name} {robot_name}")
             for p in problems:
@@ -229,7 +230,7 @@ def _record(auditor: Auditor, p: BenchProblem, success: bool, margin, faces, joi
             mounts=None, extra: dict | None = None) -> dict:
     audit = None
     if success:
-        audit = auditor.audit(joint_targets, faces, p.box, p.mu, p.palm_radius, margin, mounts)
+        audit = auditor.audit(joint_targets, faces, p.problem, margin, mounts)
     return {"success": bool(success), "audit_passed": None if audit is None else audit.passed,
             "false_success": bool(success and not audit.passed),
             "audit_failures": [] if audit is None else list(audit.failures),

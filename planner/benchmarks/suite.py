@@ -21,6 +21,7 @@ the generator draws.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -31,9 +32,9 @@ import numpy as np
 
 from ..box import Box
 from ..data import data_dir
-from ..problem import load_problem
+from ..problem import GraspProblem, load_problem
 from ..robot_setup import available_robots
-from ..transforms import pose_from_xyz_rpy
+from ..transforms import matrix_to_rpy, pose_from_xyz_rpy
 
 SUBSET_FOLDER = "bench"
 """Sub-folder of the built-in problems that holds the stored quick subset."""
@@ -77,44 +78,65 @@ class SuiteParams:
 
 @dataclass(frozen=True)
 class BenchProblem:
-    """One generated problem.
+    """One generated problem: a :class:`~planner.problem.GraspProblem` and its place in the suite.
+
+    The problem's ``name`` is the id (``"<robot>-<index>"``, e.g. ``"baxter-0007"``), its
+    ``robot`` the built-in setup, and its ``labels`` the position class (``"workspace"``,
+    ``"far"`` or ``"beyond"``) and rotation class (``"none"``, ``"yaw"`` or ``"tilted"``).
 
     Attributes:
-        id: ``"<robot>-<index>"``, e.g. ``"baxter-0007"``.
-        robot: Built-in robot setup name.
-        box: The box, in the setup's world frame.
-        mu: Friction coefficient.
-        palm_radius: Palm radius [m].
-        position_class: ``"workspace"``, ``"far"`` or ``"beyond"``.
-        rotation_class: ``"none"``, ``"yaw"`` or ``"tilted"``.
-        xyz_m: Box centre [m].
-        rpy_rad: Box orientation, URDF roll-pitch-yaw [rad].
+        problem: The grasp problem.
     """
 
-    id: str
-    robot: str
-    box: Box
-    mu: float
-    palm_radius: float
-    position_class: str
-    rotation_class: str
-    xyz_m: tuple[float, float, float]
-    rpy_rad: tuple[float, float, float]
+    problem: GraspProblem
+
+    @property
+    def id(self) -> str:
+        """``"<robot>-<index>"``."""
+        return self.problem.name
+
+    @property
+    def robot(self) -> str:
+        """The built-in robot setup name."""
+        return self.problem.robot
+
+    @property
+    def position_class(self) -> str:
+        """``"workspace"``, ``"far"`` or ``"beyond"``."""
+        return self.problem.labels["position_class"]
+
+    @property
+    def rotation_class(self) -> str:
+        """``"none"``, ``"yaw"`` or ``"tilted"``."""
+        return self.problem.labels["rotation_class"]
+
+    @property
+    def xyz_m(self) -> tuple[float, float, float]:
+        """Box centre [m]."""
+        return tuple(float(v) for v in self.problem.box.pose[:3, 3])
+
+    @property
+    def rpy_rad(self) -> tuple[float, float, float]:
+        """Box orientation, URDF roll-pitch-yaw [rad]."""
+        return matrix_to_rpy(self.problem.box.pose)
 
     @property
     def narrow_axes(self) -> int:
         """How many box axes are no wider than ``2a/mu`` (those face pairs admit no FCGC)."""
-        return sum(s <= 2.0 * self.palm_radius / self.mu for s in self.box.size)
+        p = self.problem
+        return sum(s <= 2.0 * p.palm_radius / p.mu for s in p.box.size)
 
     def fingerprint(self) -> str:
         """Stable hash of the problem's data (size, pose, mu, palm radius, robot)."""
-        data = [self.robot, list(self.box.size), self.box.pose.round(12).tolist(), self.mu, self.palm_radius]
+        p = self.problem
+        data = [p.robot, list(p.box.size), p.box.pose.round(12).tolist(), p.mu, p.palm_radius]
         return hashlib.sha256(json.dumps(data).encode()).hexdigest()[:16]
 
     def to_dict(self) -> dict:
         """Plain JSON types."""
-        return {"id": self.id, "robot": self.robot, "size_m": list(self.box.size), "xyz_m": list(self.xyz_m),
-                "rpy_rad": list(self.rpy_rad), "mu": self.mu, "palm_radius_m": self.palm_radius,
+        p = self.problem
+        return {"id": self.id, "robot": self.robot, "size_m": list(p.box.size), "xyz_m": list(self.xyz_m),
+                "rpy_rad": list(self.rpy_rad), "mu": p.mu, "palm_radius_m": p.palm_radius,
                 "position_class": self.position_class, "rotation_class": self.rotation_class,
                 "narrow_axes": self.narrow_axes}
 
@@ -136,13 +158,12 @@ class Workspace:
 
 def workspace(robot_name: str) -> Workspace:
     """The shared workspace of ``robot_name``'s palms (rest palm poses and reach spheres)."""
-    from ..plan import reach_sphere
     from ..robot_model import load_robot
 
     robot = load_robot(robot_name)
     palms = robot.palm_poses(robot.rest)
     centre = 0.5 * (palms[robot.arms[0]][:3, 3] + palms[robot.arms[1]][:3, 3])
-    spheres = {arm: reach_sphere(robot, arm) for arm in robot.arms}
+    spheres = robot.reach_spheres
     return Workspace(centre=centre, shoulders={a: s[0] for a, s in spheres.items()},
                      reach_m={a: float(s[1]) for a, s in spheres.items()})
 
@@ -178,11 +199,12 @@ def generate_suite(robot_name: str, n: int, seed: int = 0, params: SuiteParams |
     out = []
     for i in range(n):
         rng = np.random.default_rng((seed, index, i))
-        out.append(_draw(rng, f"{robot_name}-{i:04d}", robot_name, params, space))
+        out.append(_draw(rng, f"{robot_name}-{i:04d}", robot_name, params, space, seed))
     return out
 
 
-def _draw(rng: np.random.Generator, pid: str, robot: str, p: SuiteParams, space: Workspace) -> BenchProblem:
+def _draw(rng: np.random.Generator, pid: str, robot: str, p: SuiteParams, space: Workspace,
+          seed: int) -> BenchProblem:
     lo, hi = np.log(p.size_range_m)
     scale = math.exp(rng.uniform(lo, hi))
     size = tuple(float(round(scale * f, 4)) for f in rng.uniform(*p.aspect_range, size=3))
@@ -210,8 +232,12 @@ def _draw(rng: np.random.Generator, pid: str, robot: str, p: SuiteParams, space:
     if position == "beyond":
         while not beyond_reach(_box(size, xyz, rpy), space):  # the rounding may have undone it
             xyz = tuple(float(round(v + 0.01 * d, 4)) for v, d in zip(xyz, direction, strict=True))
-    return BenchProblem(id=pid, robot=robot, box=_box(size, xyz, rpy), mu=mu, palm_radius=a,
-                        position_class=position, rotation_class=rotation, xyz_m=xyz, rpy_rad=rpy)
+    narrow = sum(v <= 2.0 * a / mu for v in size)
+    return BenchProblem(GraspProblem(
+        box=_box(size, xyz, rpy), mu=mu, palm_radius=a, robot=robot, name=pid,
+        description=f"benchmark suite seed {seed}, {pid}: {position} position, {rotation} rotation, "
+                    f"{narrow} narrow axes",
+        labels={"position_class": position, "rotation_class": rotation}))
 
 
 def _box(size, xyz, rpy) -> Box:
@@ -227,22 +253,6 @@ def subset_dir() -> Path:
     return data_dir("problems") / SUBSET_FOLDER
 
 
-def problem_toml(problem: BenchProblem, seed: int) -> str:
-    """The problem file text of ``problem`` (the format of :mod:`planner.problem`)."""
-    def vec(values) -> str:
-        return "[" + ", ".join(repr(float(v)) for v in values) + "]"
-
-    return (f'description = "benchmark suite seed {seed}, {problem.id}: {problem.position_class} position, '
-            f'{problem.rotation_class} rotation, {problem.narrow_axes} narrow axes"\n'
-            f'robot = "{problem.robot}"\n'
-            f"mu = {problem.mu!r}\n"
-            f"palm_radius_m = {problem.palm_radius!r}\n\n"
-            f"[box]\n"
-            f"size_m = {vec(problem.box.size)}\n"
-            f"position_m = {vec(problem.xyz_m)}\n"
-            f"rpy_rad = {vec(problem.rpy_rad)}\n")
-
-
 def write_subset(per_robot: int = 6, seed: int = 0, folder: Path | None = None) -> list[Path]:
     """Write the first ``per_robot`` problems of every built-in setup as files; returns their paths."""
     folder = folder or subset_dir()
@@ -251,33 +261,23 @@ def write_subset(per_robot: int = 6, seed: int = 0, folder: Path | None = None) 
     for robot in available_robots():
         for problem in generate_suite(robot, per_robot, seed):
             path = folder / f"{problem.id.replace('-', '_')}.toml"
-            path.write_text(problem_toml(problem, seed))
+            path.write_text(dataclasses.replace(problem.problem, name="").to_toml())
             paths.append(path)
     return paths
 
 
 def load_subset(robot: str | None = None, folder: Path | None = None) -> list[BenchProblem]:
-    """The stored subset (optionally one robot's), as :class:`BenchProblem` records.
-
-    The classes are re-derived from the description line written by :func:`problem_toml`.
-    """
+    """The stored subset (optionally one robot's), as :class:`BenchProblem` records (ids from the file names)."""
     folder = folder or subset_dir()
     out = []
     for path in sorted(folder.glob("*.toml")):
         p = load_problem(path)
-        if robot is not None and p.robot != robot:
-            continue
-        pid, rest = p.description.split(", ", 1)[1].split(": ", 1)
-        position, rotation = rest.split(" position, ")[0], rest.split(" position, ")[1].split(" rotation")[0]
-        rpy = _rpy(p.box.pose)
-        out.append(BenchProblem(id=pid, robot=p.robot, box=p.box, mu=p.mu, palm_radius=p.palm_radius,
-                                position_class=position, rotation_class=rotation,
-                                xyz_m=tuple(float(v) for v in p.box.pose[:3, 3]), rpy_rad=rpy))
+        if robot is None or p.robot == robot:
+            out.append(BenchProblem(dataclasses.replace(p, name=_id_of(path))))
     return out
 
 
-def _rpy(T: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw of a rotation (inverse of ``rpy_to_matrix`` away from pitch = +-pi/2)."""
-    R = T[:3, :3]
-    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    return (math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0]))
+def _id_of(path: Path) -> str:
+    """``baxter_0007.toml`` -> ``baxter-0007`` (the index is the part after the last underscore)."""
+    robot, index = path.stem.rsplit("_", 1)
+    return f"{robot}-{index}"

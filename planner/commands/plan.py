@@ -7,6 +7,7 @@ Exit status: 0 when a verified grasp was found, 1 when none was (the summary say
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 HELP = "plan a verified force-closure grasp for a problem (default: the built-in carton for Baxter)"
@@ -31,7 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Plan, print, optionally show; returns 0 for a verified grasp, 1 otherwise."""
-    from ..plan import plan_grasp
+    from ..exceptions import InputError
+    from ..plan import GraspPlanner
     from ..problem import available_problems, load_problem
 
     if args.list:
@@ -39,13 +41,15 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:24s} {load_problem(name).description}")
         return 0
     problem = load_problem(args.problem)
-    faces = tuple(f.strip() for f in args.faces.split(",")) if args.faces else problem.faces
+    if args.faces:
+        problem = dataclasses.replace(problem, faces=tuple(f.strip() for f in args.faces.split(",")))
+    if problem.robot is None:
+        raise InputError(f"{problem.source_file}: robot", "missing: name the robot setup the problem is for")
     if args.port is not None:
         from ..viewer_server import check_port
 
         check_port(args.port)  # bad input fails before planning
-    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius, faces=faces,
-                      obstacles=problem.obstacles)
+    plan = GraspPlanner(problem.robot).plan(problem)
     if args.json:
         print(json.dumps(plan.to_dict(), indent=2))
     else:

@@ -98,7 +98,7 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
                            "lower": _bound(robot.lower[i]), "upper": _bound(robot.upper[i]),
                            "rest": float(robot.rest[i]),
                            "overridden": arm_setup.joints[k] in arm_setup.limits})
-        xyz, rpy = _xyz_rpy(robot.T_parent_palm[arm])
+        xyz, rpy = _xyz_rpy(robot.palms[arm].T_parent_palm)
         T = poses[arm]
         arms.append({
             "name": arm,
@@ -109,8 +109,8 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
             "joints": joints,
             "locked": {arm_setup.model_name(j): v for j, v in arm_setup.locked.items()},
             "palm": {
-                "frame": robot.model.frames[robot.palm_frame_ids[arm]].name,
-                "parent": robot.palm_parent_frames[arm],
+                "frame": robot.palms[arm].frame,
+                "parent": robot.palms[arm].parent_frame,
                 "mount": {"xyz": xyz, "rpy": rpy},
                 "replaces": [arm_setup.model_name(link) for link in arm_setup.palm.replaces],
                 "radius_m": arm_setup.palm.radius_m,

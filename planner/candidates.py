@@ -1,0 +1,167 @@
+"""Face-pair candidates of a grasp problem: which assignments of arms to faces to solve, in which order.
+
+A candidate puts each arm's palm on one of two opposite faces of the box. Before any
+solve, from the problem and the robot model alone:
+
+1. A pair of opposite faces ``w`` apart admits an FCGC only if ``w > 2a/mu`` (the
+   paper's necessary condition, eq 45a); narrower pairs are skipped with that reason, as
+   are faces too small to keep the palm centre ``inset`` inside their edges, faces that
+   an arm's *reach sphere* (:func:`reach_sphere`, a proven bound on where its palm centre
+   can go) does not meet, and every pair of a box that intersects the robot's fixed body.
+2. For fixed parallel palm planes ``w`` apart, the exact closure margin is
+   ``(mu (w - a/mu) - a - |delta|) / sqrt(1 + mu^2)``, where ``delta`` is the lateral
+   offset of the palm centres, so the best a pair can reach is the aligned value
+   ``(mu w - 2a) / sqrt(1 + mu^2)`` (its *bound*, :func:`face_pair_bound`). The
+   candidates to solve are ordered by bound, best first (ties: the assignment whose
+   faces are nearer the palms at rest).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from .box import FACE_PAIRS, Face
+from .collision import fixed_body_contacts
+from .jsonable import plain_json
+
+if TYPE_CHECKING:
+    from .problem import GraspProblem
+    from .robot_model import RobotModel
+
+
+class CandidateOutcome(StrEnum):
+    """What became of a candidate."""
+
+    PENDING = "pending"
+    """Not decided yet (only while the search runs)."""
+    VERIFIED = "verified"
+    """Solved, and its best posture passed verification."""
+    FAILED = "failed"
+    """Solved from every seed, and no posture passed verification."""
+    SKIPPED = "skipped"
+    """Proven hopeless before any solve (too narrow, too small, out of reach, inside the robot)."""
+    NOT_NEEDED = "not needed"
+    """A verified margin already reaches its bound: it cannot do better."""
+    NOT_TRIED = "not tried"
+    """Its face IK did not reach the faces and a plan had verified (``PlannerOptions.defer_unreached``)."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One assignment of the arms to a pair of opposite faces, and what became of it.
+
+    Attributes:
+        faces: Face of each arm, e.g. ``{"left": "+y", "right": "-y"}``.
+        width_m: Distance between the two faces [m].
+        bound_m: Best margin this pair admits (aligned palms) [m].
+        outcome: What became of it.
+        reason: Why it was skipped, failed or left out ("" when verified or pending).
+        margin: Exact margin of its best attempt [m], None if never solved.
+    """
+
+    faces: dict[str, str]
+    width_m: float
+    bound_m: float
+    outcome: CandidateOutcome
+    reason: str = ""
+    margin: float | None = None
+
+    def to_dict(self) -> dict:
+        """Plain JSON types."""
+        return {k: plain_json(v) for k, v in self.__dict__.items()} | {"outcome": str(self.outcome)}
+
+
+def face_pair_bound(width_m: float, mu: float, palm_radius: float) -> float:
+    """Best exact closure margin [m] of two palms on parallel faces ``width_m`` apart.
+
+    Reached by coaxial palms: ``(mu w - 2a) / sqrt(1 + mu^2)`` (> 0 iff ``w > 2a/mu``).
+    """
+    return (mu * width_m - 2.0 * palm_radius) / math.sqrt(1.0 + mu * mu)
+
+
+def reach_sphere(robot: RobotModel, arm: str) -> tuple[np.ndarray, float]:
+    """A sphere that contains every position of ``arm``'s palm centre: ``(centre, radius [m])``.
+
+    The centre is the origin of the arm's first joint (fixed: only joints before it move
+    it, and they are not arm joints); the radius is the sum of the distances between
+    consecutive joint origins and from the last one to the palm (triangle inequality).
+    Infinite if the arm has a prismatic joint (its link lengths change). Read it as
+    ``robot.reach_spheres[arm]`` (computed once per model).
+    """
+    model = robot.model
+    joints = robot.arm_chain[arm]
+    data = model.createData()
+    pin.forwardKinematics(model, data, robot.configuration(robot.rest))
+    centre = data.oMi[joints[0]].translation.copy()
+    if any(model.joints[j].shortname().startswith("JointModelP") for j in joints):  # PX/PY/PZ/PrismaticUnaligned
+        return centre, math.inf
+    radius = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in joints[1:])
+    radius += float(np.linalg.norm(model.frames[robot.palms[arm].frame_id].placement.translation))
+    return centre, radius
+
+
+def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Candidate], list[Candidate]]:
+    """The candidates of ``problem`` for ``robot``: ``(to solve, best bound first; skipped, with reasons)``.
+
+    Raises:
+        InputError: The problem's forced faces name other arms than the robot's.
+    """
+    arms = robot.arms
+    forced = problem.forced_faces(arms)
+    mu, a, inset = problem.mu, problem.palm_radius, problem.inset_m
+    face = {f.name: f for f in problem.box.faces()}
+    inside_robot = fixed_body_contacts(robot, problem.box)
+    pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
+    to_solve, skipped = [], []
+    for pair in pairs:
+        width = face[pair[0]].width
+        bound = face_pair_bound(width, mu, a)
+        reason = ""
+        if inside_robot:
+            reason = f"the box intersects the robot's fixed body ({', '.join(inside_robot)})"
+        elif width <= 2.0 * a / mu:
+            reason = (f"too narrow: faces {pair[0]}/{pair[1]} are {width:.4g} m apart, no wider than "
+                      f"2a/mu = {2.0 * a / mu:.4g} m, so no FCGC exists (paper eq 45a)")
+        else:
+            for name in pair:
+                ex, ey = face[name].half_extents
+                if min(ex, ey) <= inset:
+                    reason = (f"face {name} is {2 * ex:.4g} x {2 * ey:.4g} m: too small to keep the palm "
+                              f"centre {inset:.4g} m inside its edges")
+                    break
+        for assignment in ([pair, pair[::-1]] if forced is None else [pair]):
+            faces = dict(zip(arms, assignment, strict=True))
+            why = reason or out_of_reach(robot, {arm: face[name] for arm, name in faces.items()}, inset)
+            candidate = Candidate(faces=faces, width_m=width, bound_m=bound,
+                                  outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
+            (skipped if why else to_solve).append(candidate)
+
+    rest_palms = robot.palm_poses(robot.rest)
+
+    def reach(candidate: Candidate) -> float:
+        return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3] - rest_palms[arm][:3, 3]))
+                   for arm in arms)
+
+    to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
+    return to_solve, skipped
+
+
+def out_of_reach(robot: RobotModel, faces: dict[str, Face], inset: float) -> str:
+    """Why an arm provably cannot put its palm centre on its face ("" if it may)."""
+    for arm, face in faces.items():
+        shoulder, radius = robot.reach_spheres[arm]
+        T = face.T_world_face
+        local = T[:3, :3].T @ (shoulder - T[:3, 3])
+        half = np.maximum(np.asarray(face.half_extents) - inset, 0.0)
+        nearest = np.r_[np.clip(local[:2], -half, half), 0.0]
+        distance = float(np.linalg.norm(local - nearest))
+        if distance > radius:
+            return (f"out of reach: face {face.name} is {distance:.3f} m from the {arm} arm's first joint, "
+                    f"beyond the {radius:.3f} m its palm centre can reach")
+    return ""
