@@ -27,11 +27,13 @@ class InputError(PlannerError, ValueError):
 
     Attributes:
         field: Name of the offending argument or file key (e.g. ``"palm_radius"``).
+        message: What is wrong with it; ``str(error)`` is ``f"{field}: {message}"``.
     """
 
     def __init__(self, field: str, message: str) -> None:
         super().__init__(f"{field}: {message}")
         self.field = field
+        self.message = message
 
 
 class RobotError(PlannerError):

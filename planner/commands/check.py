@@ -214,7 +214,7 @@ def build_inputs(args: argparse.Namespace) -> CheckInputs:
     from ..exceptions import InputError
     from ..geometry.margin import as_grasp
     from ..transforms import as_transform, rpy_to_matrix
-    from ..validation import as_positive
+    from ..validation import as_positive, parse_number
 
     if args.file:
         data, source = _load_file(args.file), str(args.file)
@@ -233,12 +233,12 @@ def build_inputs(args: argparse.Namespace) -> CheckInputs:
         else:
             raise InputError(f"palm{i}", f"missing: give [palm{i}] in the file or --palm{i}-xyz")
         if xyz is not None:
-            T[:3, 3] = _vector3(list(xyz), f"--palm{i}-xyz")
+            T[:3, 3] = [parse_number(v, f"--palm{i}-xyz") for v in xyz]
         if rpy is not None:
-            T[:3, :3] = rpy_to_matrix(*_vector3(list(rpy), f"--palm{i}-rpy"))
+            T[:3, :3] = rpy_to_matrix(*(parse_number(v, f"--palm{i}-rpy") for v in rpy))
         poses.append(as_transform(T, f"palm{i}"))
-    radius = args.palm_radius if args.palm_radius is not None else data.get("palm_radius")
-    mu = args.mu if args.mu is not None else data.get("mu")
+    radius = parse_number(args.palm_radius, "palm_radius") if args.palm_radius is not None else data.get("palm_radius")
+    mu = parse_number(args.mu, "mu") if args.mu is not None else data.get("mu")
     if radius is None:
         raise InputError("palm_radius", "missing: give palm_radius in the file or --palm-radius")
     if mu is None:
