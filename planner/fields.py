@@ -52,7 +52,8 @@ import numpy as np
 from .exceptions import InputError, PlannerError
 from .validation import as_integer, as_number, describe, short_repr
 
-__all__ = ["MAX_BYTES", "MAX_DEPTH", "REQUIRED", "Fields", "parse_document", "read_document"]
+__all__ = ["MAX_BYTES", "MAX_DEPTH", "REQUIRED", "Fields", "close_matches", "key_path", "make_error", "parse_document",
+           "read_document"]
 
 MAX_BYTES: Final = 1_000_000
 """Largest input file read [bytes] (the built-in files are a few kB)."""
@@ -479,8 +480,13 @@ class Fields:
         return tuple(entries._number(v, i, bounds) for i, v in enumerate(value))
 
 
-def _did_you_mean(word: str, choices: Sequence[str]) -> str:
-    """`` (did you mean 'x'?)`` for the closest of ``choices``, ignoring case; ``""`` if none is close."""
+def close_matches(word: str, choices: Sequence[str], n: int = 1) -> list[str]:
+    """The (at most ``n``) ``choices`` closest to ``word``, ignoring case (``"BAXTER"`` finds ``"baxter"``)."""
     lowered = {c.lower(): c for c in reversed(choices)}
-    close = difflib.get_close_matches(word.lower(), list(lowered), n=1)
-    return f" (did you mean {lowered[close[0]]!r}?)" if close else ""
+    return [lowered[c] for c in difflib.get_close_matches(word.lower(), list(lowered), n=n)]
+
+
+def _did_you_mean(word: str, choices: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices``; ``""`` if none is close."""
+    close = close_matches(word, choices)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -8,7 +8,8 @@ reads and checks everything that can be checked *without* the URDF (types, shape
 rigid transforms, names that contradict each other); :mod:`planner.robot_model` builds
 the pinocchio model and checks the names and limits against the URDF.
 
-File format (TOML; every key below is allowed, no other)::
+File format (TOML, or JSON with the same keys in a ``.json`` file; every key below is
+allowed, no other; the file is read by :func:`planner.fields.read_document`)::
 
     description = "..."                 # required, one line shown by `palmgrasp robots`
 
@@ -52,24 +53,22 @@ Angles are radians, lengths metres; ``rpy`` follows the URDF convention
 
 from __future__ import annotations
 
-import difflib
 import importlib.metadata
-import math
 import os
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
 
 import numpy as np
 
 from .data import data_dir
-from .exceptions import InputError, RobotError
+from .exceptions import RobotError
+from .fields import Fields, close_matches, key_path, read_document
 from .transforms import as_transform, pose_from_xyz_rpy
+from .validation import describe, short_repr
 
 __all__ = [
     "SOURCE_EXAMPLE_ROBOT_DATA",
@@ -223,7 +222,7 @@ class RobotSetup:
     """A validated two-arm robot setup (see the module docstring for the file format).
 
     Attributes:
-        name: Setup name: the file name without ``.toml``.
+        name: Setup name: the file name without its suffix.
         file: Absolute path of the setup file.
         description: One-line description.
         shared_urdf: True when one URDF holds both arms (no prefixes); False for one URDF
@@ -290,14 +289,14 @@ def _looks_like_path(name_or_path: str | os.PathLike) -> bool:
     if isinstance(name_or_path, os.PathLike):
         return True
     text = str(name_or_path)
-    return text.endswith(".toml") or "/" in text or os.sep in text
+    return text.endswith((".toml", ".json")) or "/" in text or os.sep in text
 
 
 def resolve_setup_file(name_or_path: str | os.PathLike) -> Path:
     """The absolute path of a built-in setup name or a setup file path.
 
-    A ``PathLike``, or a string containing a path separator or ending in ``.toml``, is a
-    path; any other string is the name of a built-in setup.
+    A ``PathLike``, or a string containing a path separator or ending in ``.toml`` or
+    ``.json``, is a path; any other string is the name of a built-in setup.
 
     Raises:
         RobotError: Unknown setup name (the message lists the available ones), or the
@@ -312,7 +311,7 @@ def resolve_setup_file(name_or_path: str | os.PathLike) -> Path:
         return path.resolve()
     available = available_robots()
     if name_or_path not in available:
-        close = difflib.get_close_matches(name_or_path, available, n=3)
+        close = close_matches(name_or_path, available, n=3)
         hint = f" (did you mean {', '.join(close)}?)" if close else ""
         raise RobotError(f"unknown robot setup {name_or_path!r}{hint}; available: {', '.join(available)} "
                          "(or give the path of a setup .toml file)")
@@ -331,18 +330,12 @@ def load_setup(name_or_path: str | os.PathLike) -> RobotSetup:
         by :func:`planner.robot_model.load_robot`.
 
     Raises:
-        RobotError: Unknown name, missing file, TOML syntax error, or any malformed key
-            (the message names the file and the key).
+        RobotError: Unknown name, missing or unreadable file, TOML syntax error, or any
+            malformed key (the message names the file and the key).
     """
     file = resolve_setup_file(name_or_path)
-    try:
-        with file.open("rb") as f:
-            raw = tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise RobotError(f"{file}: not valid TOML: {e}") from e
-    except OSError as e:
-        raise RobotError(f"{file}: cannot read: {e}") from e
-    return _Parser(file).setup(raw)
+    doc = read_document(file, what="robot setup", error=RobotError)
+    return _Parser(file).setup(Fields(doc, file, error=RobotError))
 
 
 # --------------------------------------------------------------------------------------
@@ -350,157 +343,87 @@ def load_setup(name_or_path: str | os.PathLike) -> RobotSetup:
 
 
 class _Parser:
-    """Validates the raw TOML dict of one file; errors name the file and the dotted key."""
+    """Builds a setup from the fields of one file (:mod:`planner.fields` names the file and key)."""
 
     def __init__(self, file: Path) -> None:
         self.file = file
 
-    def error(self, key: str, message: str) -> RobotError:
-        return RobotError(f"{self.file}: {key}: {message}")
-
-    # generic values -------------------------------------------------------------------
-
-    def table(self, value: Any, key: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
-        if not isinstance(value, dict):
-            raise self.error(key, f"expected a table, got {_describe(value)}")
-        for k in value:
-            if k not in allowed:
-                close = difflib.get_close_matches(k, allowed, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                raise self.error(f"{key}.{k}" if key else k,
-                                 f"unknown key{hint}; allowed keys here: {', '.join(allowed)}")
-        for k in required:
-            if k not in value:
-                raise self.error(f"{key}.{k}" if key else k, "missing (required)")
-        return value
-
-    def string(self, value: Any, key: str, *, allow_empty: bool = False) -> str:
-        if not isinstance(value, str):
-            raise self.error(key, f"expected a string, got {_describe(value)}")
-        if not allow_empty and not value.strip():
-            raise self.error(key, "must not be empty")
-        return value
-
-    def number(self, value: Any, key: str, *, allow_inf: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.error(key, f"expected a number, got {_describe(value)}")
-        x = float(value)
-        if math.isnan(x) or (math.isinf(x) and not allow_inf):
-            raise self.error(key, f"must be finite, got {x!r}")
-        return x
-
-    def positive(self, value: Any, key: str) -> float:
-        x = self.number(value, key)
-        if x <= 0.0:
-            raise self.error(key, f"must be > 0 m, got {x!r}")
-        return x
-
-    def numbers(self, value: Any, key: str, length: int | None = None, *,
-                what: str = "") -> tuple[float, ...]:
-        if not isinstance(value, list):
-            raise self.error(key, f"expected a list of numbers, got {_describe(value)}")
-        if length is not None and len(value) != length:
-            raise self.error(key, f"expected {length} values{what}, got {len(value)}")
-        return tuple(self.number(v, f"{key}[{i}]") for i, v in enumerate(value))
-
-    def names(self, value: Any, key: str, *, non_empty: bool) -> tuple[str, ...]:
-        if not isinstance(value, list):
-            raise self.error(key, f"expected a list of names, got {_describe(value)}")
-        if non_empty and not value:
-            raise self.error(key, "must list at least one name")
-        out = tuple(self.string(v, f"{key}[{i}]") for i, v in enumerate(value))
-        seen: set[str] = set()
-        for name in out:
-            if name in seen:
-                raise self.error(key, f"{name!r} is listed twice")
-            seen.add(name)
-        return out
-
-    def placement(self, value: Any, key: str) -> Placement:
-        value = self.table(value, key, _PLACEMENT_KEYS)
-        if "matrix" in value:
-            if "xyz" in value or "rpy" in value:
-                raise self.error(key, "give either matrix or xyz/rpy, not both")
-            rows = value["matrix"]
-            if not isinstance(rows, list) or len(rows) != 4:
-                raise self.error(f"{key}.matrix", f"expected 4 rows of 4 numbers, got {_describe(rows)}")
-            T = np.array([self.numbers(r, f"{key}.matrix[{i}]", 4) for i, r in enumerate(rows)])
-            try:
-                T = as_transform(T, f"{key}.matrix")
-            except InputError as e:
-                raise self.error(f"{key}.matrix", f"not a rigid transform: {str(e).split(': ', 1)[1]}") from e
-            return Placement.from_matrix(T)
-        xyz = self.numbers(value.get("xyz", [0.0, 0.0, 0.0]), f"{key}.xyz", 3, what=" (x, y, z [m])")
-        rpy = self.numbers(value.get("rpy", [0.0, 0.0, 0.0]), f"{key}.rpy", 3,
-                           what=" (roll, pitch, yaw [rad])")
+    def placement(self, fields: Fields) -> Placement:
+        fields.allowed(_PLACEMENT_KEYS)
+        if "matrix" in fields:
+            if "xyz" in fields or "rpy" in fields:
+                raise fields.error(None, "give either matrix or xyz/rpy, not both")
+            T = fields.matrix("matrix", 4, 4)
+            return Placement.from_matrix(fields.validate("matrix", as_transform, T, context="not a rigid transform"))
+        xyz = fields.vector("xyz", 3, (0.0, 0.0, 0.0), what=" (x, y, z [m])")
+        rpy = fields.vector("rpy", 3, (0.0, 0.0, 0.0), what=" (roll, pitch, yaw [rad])")
         return Placement.from_matrix(pose_from_xyz_rpy(xyz, rpy))
 
-    def joint_values(self, value: Any, key: str) -> dict[str, float]:
-        if not isinstance(value, dict):
-            raise self.error(key, f"expected a table joint = value, got {_describe(value)}")
-        return {self.string(k, key): self.number(v, f"{key}.{k}") for k, v in value.items()}
+    def joint_values(self, fields: Fields, key: str) -> dict[str, float]:
+        table = fields.table(key, {}, what=" joint = value")
+        for joint in table:
+            if not joint.strip():
+                raise table.error(joint, "a joint name must not be empty")
+        return {joint: table.number(joint) for joint in table}
+
+    def local_path(self, fields: Fields, key: str | tuple[str | int, ...], text: str) -> Path:
+        """``text`` as a path, ``~`` expanded, relative to the setup file's folder."""
+        try:
+            path = Path(text).expanduser()
+        except RuntimeError as e:  # "~someone" with no such user
+            raise fields.error(key, f"cannot expand {short_repr(text)}: {e}") from e
+        return path if path.is_absolute() else self.file.parent / path
 
     # structure ------------------------------------------------------------------------
 
-    def urdf(self, value: Any, key: str) -> UrdfSource:
-        value = self.table(value, key, _URDF_KEYS, required=("source", "path"))
-        source = self.string(value["source"], f"{key}.source")
-        if source not in _SOURCES:
-            choices = ", ".join(map(repr, _SOURCES))
-            raise self.error(f"{key}.source", f"must be one of {choices}, got {source!r}")
-        path = self.string(value["path"], f"{key}.path")
+    def urdf(self, fields: Fields) -> UrdfSource:
+        fields.allowed(_URDF_KEYS)
+        source = fields.choice("source", _SOURCES)
+        path = fields.string("path")
         if source == SOURCE_EXAMPLE_ROBOT_DATA:
             if Path(path).is_absolute():
-                raise self.error(f"{key}.path", f"must be relative to example-robot-data's robots folder, "
-                                                f"got the absolute path {path!r} (use source = \"file\")")
+                raise fields.error("path", f"must be relative to example-robot-data's robots folder, "
+                                           f"got the absolute path {short_repr(path)} (use source = \"file\")")
             root = example_robot_data_dir()
             file = root / path
             if not file.is_file():
-                raise self.error(f"{key}.path", f"URDF file not found: {file} "
-                                                f"(example-robot-data robots folder: {root})")
+                raise fields.error("path", f"URDF file not found: {file} (example-robot-data robots folder: {root})")
         else:
-            file = Path(path).expanduser()
-            if not file.is_absolute():
-                file = self.file.parent / file
+            file = self.local_path(fields, "path", path)
             if not file.is_file():
-                raise self.error(f"{key}.path", f"URDF file not found: {file}")
+                raise fields.error("path", f"URDF file not found: {file}")
         package_dirs = []
-        dirs = self.names(value.get("package_dirs", []), f"{key}.package_dirs", non_empty=False)
-        for i, d in enumerate(dirs):
-            folder = Path(d).expanduser()
-            folder = folder if folder.is_absolute() else self.file.parent / folder
+        for i, d in enumerate(fields.names("package_dirs", ())):
+            folder = self.local_path(fields, ("package_dirs", i), d)
             if not folder.is_dir():
-                raise self.error(f"{key}.package_dirs[{i}]", f"folder not found: {folder}")
+                raise fields.error(("package_dirs", i), f"folder not found: {folder}")
             package_dirs.append(folder.resolve())
         return UrdfSource(source, path, file.resolve(), tuple(package_dirs))
 
-    def setup(self, raw: dict) -> RobotSetup:
-        self.table(raw, "", _TOP_KEYS, required=("description", "palm", "arms"))
-        description = self.string(raw["description"], "description")
-        palm = self.table(raw["palm"], "palm", _PALM_DEFAULT_KEYS, required=_PALM_DEFAULT_KEYS)
-        radius = self.positive(palm["radius_m"], "palm.radius_m")
-        thickness = self.positive(palm["thickness_m"], "palm.thickness_m")
+    def setup(self, doc: Fields) -> RobotSetup:
+        doc.allowed(_TOP_KEYS)
+        description = doc.string("description")
+        palm = doc.table("palm").allowed(_PALM_DEFAULT_KEYS)
+        radius = palm.number("radius_m", positive=True, unit="m")
+        thickness = palm.number("thickness_m", positive=True, unit="m")
 
-        shared = "urdf" in raw
+        shared = "urdf" in doc
         if not shared:
             for k in ("base", "locked"):
-                if k in raw:
-                    raise self.error(k, "only allowed with a top-level urdf (a URDF shared by both arms); "
-                                        "with one URDF per arm put it in [arms.<name>]")
-        shared_urdf = self.urdf(raw["urdf"], "urdf") if shared else None
-        shared_base = self.placement(raw["base"], "base") if "base" in raw else Placement.identity()
-        shared_locked = self.joint_values(raw.get("locked", {}), "locked")
+                if k in doc:
+                    raise doc.error(k, "only allowed with a top-level urdf (a URDF shared by both arms); "
+                                       "with one URDF per arm put it in [arms.<name>]")
+        shared_urdf = self.urdf(doc.table("urdf")) if shared else None
+        shared_base = self.placement(doc.table("base")) if "base" in doc else Placement.identity()
+        shared_locked = self.joint_values(doc, "locked")
 
-        arms_raw = raw["arms"]
-        if not isinstance(arms_raw, dict):
-            raise self.error("arms", f"expected a table of arm tables, got {_describe(arms_raw)}")
-        if len(arms_raw) != 2:
-            raise self.error("arms", f"expected exactly 2 arms, got {len(arms_raw)} ({', '.join(arms_raw)})")
-        arms = tuple(
-            self.arm(name, value, shared_urdf, shared_base, radius, thickness)
-            for name, value in arms_raw.items()
-        )
-        self.cross_check(arms, shared, shared_locked)
+        arms_fields = doc.table("arms", what=" of arm tables")
+        if len(arms_fields) != 2:
+            names = ", ".join(key_path("", name) for name in arms_fields)
+            raise doc.error("arms", f"expected exactly 2 arms, got {len(arms_fields)} ({names})")
+        arms = tuple(self.arm(arms_fields, name, shared_urdf, shared_base, radius, thickness)
+                     for name in arms_fields)
+        self.cross_check(doc, arms, shared, shared_locked)
         return RobotSetup(
             name=self.file.stem,
             file=self.file,
@@ -512,99 +435,87 @@ class _Parser:
             arms=arms,  # type: ignore[arg-type]
         )
 
-    def arm(self, name: str, value: Any, shared_urdf: UrdfSource | None, shared_base: Placement,
+    def arm(self, arms: Fields, name: str, shared_urdf: UrdfSource | None, shared_base: Placement,
             radius: float, thickness: float) -> ArmSetup:
-        key = f"arms.{name}"
         if not _ARM_NAME.match(name):
-            raise self.error(key, "an arm name must start with a letter and contain only letters, digits "
-                                  "and '_' (it names the palm frame '<arm>_palm')")
-        value = self.table(value, key, _ARM_KEYS, required=("joints", "rest", "palm"))
+            raise arms.error(name, "an arm name must start with a letter and contain only letters, digits "
+                                   "and '_' (it names the palm frame '<arm>_palm')")
+        fields = arms.table(name).allowed(_ARM_KEYS)
         if shared_urdf is not None:
             for k in ("urdf", "prefix", "base"):
-                if k in value:
-                    raise self.error(f"{key}.{k}", "not allowed when the setup has a top-level urdf shared "
-                                                   "by both arms (remove it, or give every arm its own urdf)")
+                if k in fields:
+                    raise fields.error(k, "not allowed when the setup has a top-level urdf shared "
+                                          "by both arms (remove it, or give every arm its own urdf)")
             urdf, prefix, base = shared_urdf, "", shared_base
         else:
             for k in ("urdf", "prefix"):
-                if k not in value:
-                    raise self.error(f"{key}.{k}", "missing (required when the setup has no top-level urdf: "
-                                                   "each arm then has its own URDF copy and name prefix)")
-            urdf = self.urdf(value["urdf"], f"{key}.urdf")
-            prefix = self.string(value["prefix"], f"{key}.prefix", allow_empty=True)
-            base = self.placement(value["base"], f"{key}.base") if "base" in value else Placement.identity()
+                if k not in fields:
+                    raise fields.error(k, "missing (required when the setup has no top-level urdf: "
+                                          "each arm then has its own URDF copy and name prefix)")
+            urdf = self.urdf(fields.table("urdf"))
+            prefix = fields.string("prefix", allow_empty=True)
+            base = self.placement(fields.table("base")) if "base" in fields else Placement.identity()
 
-        joints = self.names(value["joints"], f"{key}.joints", non_empty=True)
-        rest = self.numbers(value["rest"], f"{key}.rest", len(joints),
-                            what=f" (one per joint of {key}.joints)")
-        locked = self.joint_values(value.get("locked", {}), f"{key}.locked")
+        joints = fields.names("joints", non_empty=True)
+        rest = fields.vector("rest", len(joints), what=f" (one per joint of {fields.path('joints')})")
+        locked = self.joint_values(fields, "locked")
         for j in locked:
             if j in joints:
-                raise self.error(f"{key}.locked.{j}", f"joint {j!r} is locked but is also an arm joint "
-                                                      f"({key}.joints); a joint is either moved or locked")
+                raise fields.error(("locked", j), f"joint {short_repr(j)} is locked but is also an arm joint "
+                                                  f"({fields.path('joints')}); a joint is either moved or locked")
 
-        limits_raw = value.get("limits", {})
-        if not isinstance(limits_raw, dict):
-            raise self.error(f"{key}.limits",
-                             f"expected a table joint = [lower, upper], got {_describe(limits_raw)}")
+        limits_fields = fields.table("limits", {}, what=" joint = [lower, upper]")
         limits: dict[str, tuple[float, float]] = {}
-        for j, bounds in limits_raw.items():
-            k = f"{key}.limits.{j}"
+        for j in limits_fields:
             if j not in joints:
-                raise self.error(k, f"{j!r} is not an arm joint; limits can be given for: "
-                                    f"{', '.join(joints)}")
+                raise limits_fields.error(j, f"{short_repr(j)} is not an arm joint; limits can be given for: "
+                                             f"{', '.join(joints)}")
+            bounds = limits_fields.raw(j)
             if not isinstance(bounds, list) or len(bounds) != 2:
-                raise self.error(k, f"expected [lower, upper], got {_describe(bounds)}")
-            lo = self.number(bounds[0], f"{k}[0]", allow_inf=True)
-            hi = self.number(bounds[1], f"{k}[1]", allow_inf=True)
+                raise limits_fields.error(j, f"expected [lower, upper], got {describe(bounds)}")
+            lo, hi = limits_fields.vector(j, 2, allow_inf=True)
             if not lo < hi:
-                raise self.error(k, f"lower must be < upper, got [{lo}, {hi}]")
+                raise limits_fields.error(j, f"lower must be < upper, got [{lo}, {hi}]")
             limits[j] = (lo, hi)
 
-        palm_raw = self.table(value["palm"], f"{key}.palm", _PALM_KEYS, required=("parent", "mount"))
+        palm_fields = fields.table("palm").allowed(_PALM_KEYS)
         palm = PalmMount(
-            parent=self.string(palm_raw["parent"], f"{key}.palm.parent"),
-            mount=self.placement(palm_raw["mount"], f"{key}.palm.mount"),
-            replaces=self.names(palm_raw.get("replaces", []), f"{key}.palm.replaces", non_empty=False),
-            radius_m=self.positive(palm_raw.get("radius_m", radius), f"{key}.palm.radius_m"),
-            thickness_m=self.positive(palm_raw.get("thickness_m", thickness), f"{key}.palm.thickness_m"),
+            parent=palm_fields.string("parent"),
+            mount=self.placement(palm_fields.table("mount")),
+            replaces=palm_fields.names("replaces", ()),
+            radius_m=palm_fields.number("radius_m", radius, positive=True, unit="m"),
+            thickness_m=palm_fields.number("thickness_m", thickness, positive=True, unit="m"),
         )
         return ArmSetup(
             name=name, urdf=urdf, prefix=prefix, base=base, joints=joints, rest=rest,
             locked=MappingProxyType(locked), limits=MappingProxyType(limits), palm=palm,
         )
 
-    def cross_check(self, arms: tuple[ArmSetup, ...], shared: bool, shared_locked: dict[str, float]) -> None:
+    def cross_check(self, doc: Fields, arms: tuple[ArmSetup, ...], shared: bool,
+                    shared_locked: dict[str, float]) -> None:
         a, b = arms
         if shared:
             common = [j for j in a.joints if j in b.joints]
             if common:
-                raise self.error(f"arms.{b.name}.joints",
-                                 f"joint(s) {', '.join(map(repr, common))} also belong to arm {a.name!r}")
+                raise doc.error(("arms", b.name, "joints"),
+                                f"joint(s) {', '.join(map(short_repr, common))} also belong to arm {a.name!r}")
             for arm, other in ((a, b), (b, a)):
                 for j in arm.locked:
                     if j in other.joints:
-                        raise self.error(f"arms.{arm.name}.locked.{j}",
-                                         f"joint {j!r} is locked but is an arm joint of arm {other.name!r}")
+                        raise doc.error(("arms", arm.name, "locked", j),
+                                        f"joint {short_repr(j)} is locked but is an arm joint of arm {other.name!r}")
                     if j in other.locked:
-                        raise self.error(f"arms.{arm.name}.locked.{j}",
-                                         f"joint {j!r} is also locked in arms.{other.name}.locked")
+                        raise doc.error(("arms", arm.name, "locked", j),
+                                        f"joint {short_repr(j)} is also locked in arms.{other.name}.locked")
             for j in shared_locked:
                 for arm in arms:
                     if j in arm.joints:
-                        raise self.error(f"locked.{j}", f"joint {j!r} is locked but is also an arm joint "
-                                                        f"of arm {arm.name!r}")
+                        raise doc.error(("locked", j), f"joint {short_repr(j)} is locked but is also an arm joint "
+                                                       f"of arm {arm.name!r}")
                     if j in arm.locked:
-                        raise self.error(f"locked.{j}",
-                                         f"joint {j!r} is also locked in arms.{arm.name}.locked")
+                        raise doc.error(("locked", j),
+                                        f"joint {short_repr(j)} is also locked in arms.{arm.name}.locked")
         elif a.prefix == b.prefix and a.urdf.file == b.urdf.file:
-            raise self.error(f"arms.{b.name}.prefix",
-                             f"both arms use {a.urdf.file.name} with the prefix {a.prefix!r}: two copies of "
-                             "one URDF need different prefixes so that their names stay distinct")
-
-
-def _describe(value: Any) -> str:
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{type(value).__name__} {text}"
+            raise doc.error(("arms", b.name, "prefix"),
+                            f"both arms use {a.urdf.file.name} with the prefix {short_repr(a.prefix)}: two copies "
+                            "of one URDF need different prefixes so that their names stay distinct")

@@ -6,6 +6,8 @@ test_robot_model.py. Malformed setups are written into ``tmp_path``.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import shutil
 import tomllib
@@ -167,6 +169,33 @@ def test_unknown_setup_name_lists_the_available_ones():
     assert "available: baxter, dual_panda, dual_ur5" in str(info.value)
 
 
+def test_setup_names_are_suggested_ignoring_case():
+    with pytest.raises(RobotError, match="did you mean baxter"):
+        load_setup("BAXTER")
+
+
+def test_a_setup_file_in_json_reads_like_toml(tmp_path):
+    path = tmp_path / "mysetup.json"
+    path.write_text(json.dumps(ur5_setup()))
+    from_toml = load_setup(write_setup(tmp_path, ur5_setup()))
+    assert dataclasses.replace(load_setup(path), file=from_toml.file) == from_toml
+    assert load_setup(str(path)).file == path.resolve()  # a .json string is a path, not a name
+
+
+@pytest.mark.parametrize(("name", "content", "fragment"), [
+    ("setup.cfg", b"description = 'x'\n", "expected a .toml or .json file, got 'setup.cfg'"),
+    ("mysetup.toml", b"description = 'caf\xe9'\n", "not valid UTF-8 at byte offset 18"),
+    ("mysetup.toml", b"description = 'x'\nn = " + str(10**400).encode() + b"\n", "n: integer too large"),
+    ("mysetup.toml", b"a = " + b"[" * 50 + b"]" * 50 + b"\n", "nested deeper than 32 levels"),
+])
+def test_a_setup_file_that_cannot_be_read_as_a_document(tmp_path, name, content, fragment):
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(RobotError) as info:
+        load_setup(path)
+    assert str(path.resolve()) in str(info.value) and fragment in str(info.value)
+
+
 def test_missing_setup_file(tmp_path):
     with pytest.raises(RobotError, match="robot setup file not found"):
         load_setup(tmp_path / "nothing.toml")
@@ -320,6 +349,23 @@ def test_example_robot_data_path_must_be_relative(tmp_path):
     cfg["urdf"]["path"] = str(BAXTER_URDF)
     raises(tmp_path, cfg, "urdf.path: must be relative to example-robot-data's robots folder",
            'use source = "file"')
+
+
+def test_home_folder_of_an_unknown_user(tmp_path):
+    cfg = ur5_setup()
+    cfg["arms"]["left"]["urdf"]["path"] = "~no_such_user_here/ur5.urdf"
+    raises(tmp_path, cfg, "arms.left.urdf.path: cannot expand '~no_such_user_here/ur5.urdf'")
+    cfg = ur5_setup()
+    cfg["arms"]["left"]["urdf"]["package_dirs"] = ["meshes", "~no_such_user_here"]
+    (tmp_path / "meshes").mkdir()
+    raises(tmp_path, cfg, "arms.left.urdf.package_dirs[1]: cannot expand")
+
+
+def test_keys_that_are_not_bare_are_quoted_on_one_line(tmp_path):
+    cfg = ur5_setup()
+    cfg["arms"]["left"]["locked"] = {"finger\njoint": "open"}
+    message = raises(tmp_path, cfg, 'arms.left.locked."finger\\njoint": expected a number, got str \'open\'')
+    assert "\n" not in message
 
 
 def test_missing_package_dir(tmp_path):
