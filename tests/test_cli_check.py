@@ -80,6 +80,9 @@ def test_no_friction_suffices(capsys):
     assert "none suffices" in capsys.readouterr().out
 
 
+PALMS = "[palm1]\nposition = [0, 0, 0]\n[palm2]\nposition = [0, 0, 1]\n"
+
+
 @pytest.mark.parametrize(("argv", "content", "needle"), [
     (["--mu", "-1"], None, "mu: must be > 0"),
     (["--mu", "abc"], None, "mu: expected a number"),
@@ -89,16 +92,29 @@ def test_no_friction_suffices(capsys):
     (["{file}"], "mu = 0.5\npalm_radius = 0.1\n[palm1]\nposition = [0, 0, 0]\n", "palm2: missing"),
     (["{file}"], "palm_radius = 0.1\n[palm1]\nposition = [0,0,0]\n[palm2]\nposition = [0,0,1]\n", "mu: missing"),
     (["{file}"], "mu = 1\n[palm1]\nposition = [0,0,0]\n[palm2]\nposition = [0,0,1]\n", "palm_radius: missing"),
-    (["{file}"], "mu = 1\npalm_radius = 0.1\ncolour = 3\n", "unknown keys ['colour']"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\ncolour = 3\n", "bad.toml: colour: unknown key; allowed keys here: "
+     "palm_radius, mu, grasp, palm1, palm2"),
     (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nposition = [0, 0]\n", "palm1.position: expected 3"),
     (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nmatrix = [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\n",
      "palm1.matrix: rotation part is not orthonormal"),
     (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nmatrix = [[1]]\nposition = [0,0,0]\n", "not both"),
     (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nrpy = [0,0,0]\n", "missing 'position'"),
-    (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nspin = 1\n", "unknown keys ['spin']"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nspin = 1\n", "bad.toml: palm1.spin: unknown key"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nrpi = [0, 0, 0]\n",
+     "palm1.rpi: unknown key (did you mean 'rpy'?)"),
+    (["{file}"], "mu = -1\npalm_radius = 0.1\n" + PALMS, "bad.toml: mu: must be > 0, got -1.0"),
+    (["{file}"], "mu = 1\npalm_radius = '0.1'\n" + PALMS, "bad.toml: palm_radius: expected a number, got str '0.1'"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\ngrasp = 'Inside-out'\n" + PALMS,
+     "bad.toml: grasp: must be one of 'outside-in', 'inside-out', got 'Inside-out' (did you mean 'inside-out'?)"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nposition = [0, true, 0]\n",
+     "bad.toml: palm1.position[1]: expected a number, got bool True"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\n[palm1]\nmatrix = [[1, 0, 0, 0]]\n",
+     "bad.toml: palm1.matrix: expected 4 rows of 4 numbers"),
+    (["{file}"], "mu = 1\npalm_radius = 0.1\nname = \"caf\udce9\"\n",
+     "bad.toml: not valid UTF-8 at byte offset 36 (invalid continuation byte)"),
     (["{file}"], "mu = 1\npalm_radius = 0.1\npalm1 = 3\n", "palm1: expected a table"),
-    (["{file}"], "mu = = 1\n", "cannot parse"),
-    (["/nonexistent/poses.toml"], None, "file: no such file"),
+    (["{file}"], "mu = = 1\n", "bad.toml: not valid TOML: Invalid value (at line 1, column 6)"),
+    (["/nonexistent/poses.toml"], None, "/nonexistent/poses.toml: no such file"),
     (["{yaml}"], "mu: 1\n", "expected a .toml or .json file"),
     (["{json}"], "[1, 2]", "expected a table/object"),
 ])
@@ -106,7 +122,7 @@ def test_bad_input_exits_2_with_one_line(capsys, tmp_path, argv, content, needle
     paths = {"{file}": tmp_path / "bad.toml", "{yaml}": tmp_path / "bad.yaml", "{json}": tmp_path / "bad.json"}
     for key, path in paths.items():
         if key in argv:
-            path.write_text(content)
+            path.write_text(content, errors="surrogateescape")  # \udce9 writes the byte 0xE9
             argv = [str(path) if a == key else a for a in argv]
     assert main(["check", *argv]) == 2
     err = capsys.readouterr().err

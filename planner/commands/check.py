@@ -32,10 +32,11 @@ import argparse
 import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ..fields import Fields, read_document
 
 HELP = "check whether two palm poses form a force-closure grasp configuration (FCGC)"
 
@@ -152,100 +153,64 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_file(path_text: str) -> dict:
-    import tomllib
-
-    from ..exceptions import InputError
-
-    path = Path(path_text)
-    if not path.is_file():
-        raise InputError("file", f"no such file: {path}")
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(path.read_text())
-        elif path.suffix.lower() == ".toml":
-            data = tomllib.loads(path.read_text())
-        else:
-            raise InputError("file", f"expected a .toml or .json file, got {path.name!r}")
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise InputError("file", f"cannot parse {path}: {e}".replace("\n", " ")) from e
-    if not isinstance(data, dict):
-        raise InputError("file", f"{path}: expected a table/object at the top level")
-    return data
-
-
-def _vector3(value: object, field: str) -> np.ndarray:
-    from ..exceptions import InputError
-    from ..validation import as_finite
-
-    if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise InputError(field, f"expected 3 numbers, got {value!r}")
-    return np.array([as_finite(v, field) for v in value])
-
-
-def _palm_pose(table: object, field: str) -> np.ndarray:
-    from ..exceptions import InputError
+def _palm_pose(table: Fields) -> np.ndarray:
+    """A palm pose from its table: ``position`` (+ ``rpy``) or ``matrix``."""
     from ..transforms import as_transform, make_transform, rpy_to_matrix
 
-    if not isinstance(table, dict):
-        raise InputError(field, f"expected a table with 'position' (+ 'rpy') or 'matrix', got {table!r}")
-    unknown = sorted(set(table) - set(_PALM_KEYS))
-    if unknown:
-        raise InputError(field, f"unknown keys {unknown}; allowed: {list(_PALM_KEYS)}")
+    table.allowed(_PALM_KEYS)
     if "matrix" in table:
         if "position" in table or "rpy" in table:
-            raise InputError(field, "give either 'matrix' or 'position'/'rpy', not both")
-        return as_transform(table["matrix"], f"{field}.matrix")
+            raise table.error(None, "give either 'matrix' or 'position'/'rpy', not both")
+        return table.validate("matrix", as_transform, table.matrix("matrix", 4, 4))
     if "position" not in table:
-        raise InputError(field, "missing 'position' (or 'matrix')")
-    p = _vector3(table["position"], f"{field}.position")
-    rpy = _vector3(table.get("rpy", [0.0, 0.0, 0.0]), f"{field}.rpy")
-    return make_transform(rpy_to_matrix(*rpy), p)
+        raise table.error(None, "missing 'position' (or 'matrix')")
+    rpy = table.vector("rpy", 3, (0.0, 0.0, 0.0), what=" (roll, pitch, yaw [rad])")
+    return make_transform(rpy_to_matrix(*rpy), table.vector("position", 3, what=" (x, y, z [m])"))
 
 
 def build_inputs(args: argparse.Namespace) -> CheckInputs:
     """Poses and parameters from the file (or the built-in example) and the options.
 
     Raises:
-        InputError: Unreadable file, unknown or missing keys, bad numbers or poses.
+        InputError: Unreadable file, unknown or missing keys, bad numbers or poses (an
+            error from the file names the file and the key, one from an option the option).
     """
     import tomllib
 
-    from ..exceptions import InputError
-    from ..geometry.margin import as_grasp
+    from ..geometry.margin import GRASPS, as_grasp
     from ..transforms import as_transform, rpy_to_matrix
-    from ..validation import as_positive, parse_number
+    from ..validation import parse_number
 
     if args.file:
-        data, source = _load_file(args.file), str(args.file)
+        data, source = read_document(args.file, what="pose file"), str(args.file)
     else:
         data, source = tomllib.loads(EXAMPLE_TOML), "built-in example"
-    unknown = sorted(set(data) - set(_TOP_KEYS))
-    if unknown:
-        raise InputError("file", f"unknown keys {unknown}; allowed: {list(_TOP_KEYS)}")
+    fields = Fields(data, source).allowed(_TOP_KEYS)
     poses = []
     for i in (1, 2):
-        xyz, rpy = getattr(args, f"palm{i}_xyz"), getattr(args, f"palm{i}_rpy")
-        if f"palm{i}" in data:
-            T = _palm_pose(data[f"palm{i}"], f"palm{i}")
+        key, xyz, rpy = f"palm{i}", getattr(args, f"palm{i}_xyz"), getattr(args, f"palm{i}_rpy")
+        if key in fields:
+            T = _palm_pose(fields.table(key, what=" with 'position' (+ 'rpy') or 'matrix'"))
         elif xyz is not None:
             T = np.eye(4)
         else:
-            raise InputError(f"palm{i}", f"missing: give [palm{i}] in the file or --palm{i}-xyz")
+            raise fields.error(key, f"missing: give [{key}] in the file or --{key}-xyz")
         if xyz is not None:
-            T[:3, 3] = [parse_number(v, f"--palm{i}-xyz") for v in xyz]
+            T[:3, 3] = [parse_number(v, f"--{key}-xyz") for v in xyz]
         if rpy is not None:
-            T[:3, :3] = rpy_to_matrix(*(parse_number(v, f"--palm{i}-rpy") for v in rpy))
-        poses.append(as_transform(T, f"palm{i}"))
-    radius = parse_number(args.palm_radius, "palm_radius") if args.palm_radius is not None else data.get("palm_radius")
-    mu = parse_number(args.mu, "mu") if args.mu is not None else data.get("mu")
+            T[:3, :3] = rpy_to_matrix(*(parse_number(v, f"--{key}-rpy") for v in rpy))
+        poses.append(as_transform(T, key))
+    if args.palm_radius is not None:
+        radius = parse_number(args.palm_radius, "palm_radius", positive=True, unit="m")
+    else:
+        radius = fields.number("palm_radius", None, positive=True, unit="m")
+    mu = parse_number(args.mu, "mu", positive=True) if args.mu is not None else fields.number("mu", None, positive=True)
     if radius is None:
-        raise InputError("palm_radius", "missing: give palm_radius in the file or --palm-radius")
+        raise fields.error("palm_radius", "missing: give palm_radius in the file or --palm-radius")
     if mu is None:
-        raise InputError("mu", "missing: give mu in the file or --mu")
-    grasp = args.grasp if args.grasp is not None else data.get("grasp", "outside-in")
-    return CheckInputs(T1=poses[0], T2=poses[1], palm_radius=as_positive(radius, "palm_radius", unit="m"),
-                       mu=as_positive(mu, "mu"), grasp=as_grasp(grasp), source=source)
+        raise fields.error("mu", "missing: give mu in the file or --mu")
+    grasp = as_grasp(args.grasp) if args.grasp is not None else fields.choice("grasp", GRASPS, "outside-in")
+    return CheckInputs(T1=poses[0], T2=poses[1], palm_radius=radius, mu=mu, grasp=grasp, source=source)
 
 
 def evaluate(inputs: CheckInputs) -> CheckOutcome:
