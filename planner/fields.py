@@ -204,19 +204,21 @@ def _one_line(e: Exception) -> str:
 
 def _check_tree(doc: dict[str, Any], where: str, error: type[PlannerError]) -> None:
     """Depth and integer range of every value, iteratively (no recursion on hostile input)."""
-    stack: list[tuple[Any, str, int]] = [(doc, "", 0)]
+    stack: list[tuple[Any, str, str | int | None, int]] = [(doc, "", None, 0)]  # value, parent path, key, depth
     while stack:
-        value, path, depth = stack.pop()
+        value, parent, key, depth = stack.pop()
         if isinstance(value, dict | list):
+            path = parent if key is None else key_path(parent, key)
             if depth >= MAX_DEPTH:
                 raise make_error(error, where, path, f"nested deeper than {MAX_DEPTH} levels")
             items = value.items() if isinstance(value, dict) else enumerate(value)
-            stack.extend((v, key_path(path, k), depth + 1) for k, v in items)
+            stack.extend((v, path, k, depth + 1) for k, v in items)
         elif isinstance(value, int) and not isinstance(value, bool):
             try:
                 float(value)
             except OverflowError as e:
-                raise make_error(error, where, path, f"integer too large for a float, got {describe(value)}") from e
+                raise make_error(error, where, key_path(parent, key),  # type: ignore[arg-type]
+                                 f"integer too large for a float, got {describe(value)}") from e
 
 
 # --------------------------------------------------------------------------------------
@@ -345,22 +347,30 @@ class Fields:
         return self.validate(key, lambda v, field: as_integer(v, field, minimum=minimum, maximum=maximum),
                              self._data[key])
 
-    def number(self, key: str, default: Any = REQUIRED, **bounds: Any) -> float:
-        """A real number as a float, strict (no bool, str, bytes, complex) and finite.
+    def number(self, key: str, default: Any = REQUIRED, *, positive: bool = False, nonnegative: bool = False,
+               within: tuple[float, float] | None = None, allow_inf: bool = False, unit: str = "") -> float:
+        """A real number as a float: strict (no bool, str, bytes, complex), finite, within the bounds.
 
         Args:
             key: The key.
             default: Returned as given when ``key`` is absent; required without it.
-            **bounds: The keywords of :func:`planner.validation.as_number`:
-                ``positive=True`` (> 0), ``nonnegative=True`` (>= 0), ``within=(lo, hi)``,
-                ``allow_inf=True``, ``unit="m"``.
+            positive: Require ``> 0``.
+            nonnegative: Require ``>= 0``.
+            within: Require ``lower <= value <= upper``.
+            allow_inf: Accept ``inf`` and ``-inf`` (never NaN).
+            unit: Named in a bound's message (``"must be > 0 m"``).
+
+        The checks are those of :func:`planner.validation.as_number`.
         """
         if key not in self._data:
             return self.raw(key, default)
+        bounds = {"positive": positive, "nonnegative": nonnegative, "within": within, "allow_inf": allow_inf,
+                  "unit": unit}
         return self._number(self._data[key], key, bounds)
 
     def vector(self, key: str, length: int | None = None, default: Any = REQUIRED, *, what: str = "",
-               **bounds: Any) -> tuple[float, ...]:
+               positive: bool = False, nonnegative: bool = False, within: tuple[float, float] | None = None,
+               allow_inf: bool = False, unit: str = "") -> tuple[float, ...]:
         """A list of numbers, each checked like :meth:`number` and named ``key[i]`` in errors.
 
         Args:
@@ -368,21 +378,23 @@ class Fields:
             length: The required number of entries (any number for None).
             default: Returned as given when ``key`` is absent; required without it.
             what: Said after the expected length (``" (x, y, z [m])"``).
-            **bounds: As for :meth:`number`, applied to every entry.
+            positive, nonnegative, within, allow_inf, unit: As for :meth:`number`, for every entry.
         """
         if key not in self._data:
             return self.raw(key, default)
+        bounds = {"positive": positive, "nonnegative": nonnegative, "within": within, "allow_inf": allow_inf,
+                  "unit": unit}
         return self._vector(self._data[key], key, length, what, bounds)
 
-    def matrix(self, key: str, rows: int, cols: int, default: Any = REQUIRED, **bounds: Any) -> np.ndarray:
-        """A list of ``rows`` lists of ``cols`` numbers as a new float array; rows are ``key[i]``."""
+    def matrix(self, key: str, rows: int, cols: int, default: Any = REQUIRED) -> np.ndarray:
+        """A list of ``rows`` lists of ``cols`` finite numbers as a new float array; rows are ``key[i]``."""
         if key not in self._data:
             return self.raw(key, default)
         value = self._data[key]
         if not isinstance(value, list | tuple) or len(value) != rows:
             raise self.error(key, f"expected {rows} rows of {cols} numbers, got {describe(value)}")
         entries = self._child(key)
-        return np.array([entries._vector(row, i, cols, "", bounds) for i, row in enumerate(value)], dtype=float)
+        return np.array([entries._vector(row, i, cols, "", {}) for i, row in enumerate(value)], dtype=float)
 
     def choice(self, key: str, choices: Sequence[str], default: Any = REQUIRED) -> str:
         """One of the strings ``choices`` (the error lists them, with a "did you mean")."""
@@ -468,7 +480,7 @@ class Fields:
         raise self.error(key, f"must be one of {', '.join(map(repr, choices))}, got {got}{hint}")
 
     def _number(self, value: Any, key: str | int, bounds: dict[str, Any]) -> float:
-        return self.validate(key, lambda v, field: as_number(v, field, **bounds), value)  # type: ignore[arg-type]
+        return self.validate(key, lambda v, field: as_number(v, field, **bounds), value)
 
     def _vector(self, value: Any, key: str | int, length: int | None, what: str,
                 bounds: dict[str, Any]) -> tuple[float, ...]:
