@@ -27,7 +27,7 @@ class InputError(PlannerError, ValueError):
 
     Attributes:
         field: Name of the offending argument or file key (e.g. ``"palm_radius"``).
-        message: What is wrong with it; ``str(error)`` is ``f"{field}: {message}"``.
+        message: What is wrong with it and what is allowed (the text after the field).
     """
 
     def __init__(self, field: str, message: str) -> None:
