@@ -14,7 +14,7 @@ HEAVY = ("casadi", "pinocchio", "coal", "meshcat")
 
 def test_geometry_imports_no_optimizer_robot_model_or_viewer():
     modules = [f"planner.geometry.{m.name}" for m in pkgutil.iter_modules(planner.geometry.__path__)]
-    assert len(modules) >= 3
+    assert {"planner.geometry.margin", "planner.geometry.cones"} <= set(modules) and len(modules) >= 4
     code = ("import importlib, json, sys\n"
             f"for m in {modules!r}: importlib.import_module(m)\n"
             f"print(json.dumps(sorted(h for h in {HEAVY!r} if h in sys.modules)))")

@@ -21,15 +21,13 @@ import meshcat
 import numpy as np
 import pytest
 import zmq
+from palm_scenes import MU, A, facing_palms, rim
 
 from planner import visualization as viz
 from planner.box import Box
 from planner.exceptions import InputError, RobotError
-from planner.transforms import make_transform, pose_from_xyz_rpy, rot_x
+from planner.transforms import make_transform, pose_from_xyz_rpy
 from planner.viewer_server import ViewerError, ViewerServer, check_port, free_port, serve_until_interrupted
-
-A = 0.05  # palm radius [m]
-MU = 0.5
 
 
 class RecordingWindow:
@@ -55,24 +53,11 @@ def rec():
     return meshcat.Visualizer(window=window), window
 
 
-def facing_palms(gap: float = 0.4, offset: float = 0.0, tilt: float = 0.0):
-    """Palm 1 at y = -gap/2 facing +y, palm 2 at y = +gap/2 facing -y (shifted by offset
-    along x, tilted by ``tilt`` about x)."""
-    T1 = make_transform(rot_x(-math.pi / 2), [0.0, -gap / 2, 0.5])
-    T2 = make_transform(rot_x(math.pi / 2) @ rot_x(tilt), [offset, gap / 2, 0.5])
-    return T1, T2
-
-
 def my_point_margin(p, apex, axis, mu):
     """ERRATA's signed point margin, written out here independently of planner.geometry.margin."""
     d = np.asarray(p) - apex
     dn = d @ axis
     return (mu * dn - np.linalg.norm(d - dn * axis)) / math.sqrt(1 + mu * mu)
-
-
-def rim(T, a, k=3600):
-    t = np.linspace(0, 2 * math.pi, k, endpoint=False)
-    return T[:3, 3] + a * (np.cos(t)[:, None] * T[:3, 0] + np.sin(t)[:, None] * T[:3, 1])
 
 
 def mesh_matrix(obj: dict) -> np.ndarray:
@@ -83,40 +68,7 @@ def geometry(obj: dict) -> dict:
     return obj["geometries"][0]
 
 
-# --- cone geometry ------------------------------------------------------------------------
-@pytest.mark.parametrize("grasp", ["outside-in", "inside-out"])
-def test_friction_cone_matches_errata(grasp):
-    rng = np.random.default_rng(5)
-    for _ in range(20):
-        T = pose_from_xyz_rpy(rng.uniform(-1, 1, 3), rng.uniform(-3, 3, 3))
-        Q = pose_from_xyz_rpy(rng.uniform(-1, 1, 3), rng.uniform(-3, 3, 3))
-        a, mu = rng.uniform(0.01, 0.2), rng.uniform(0.2, 2.0)
-        cone = viz.friction_cone(T, a, mu, reach=Q, grasp=grasp)
-        s = 1.0 if grasp == "outside-in" else -1.0
-        np.testing.assert_allclose(cone.apex, T[:3, 3] + s * (a / mu) * T[:3, 2], atol=1e-12)
-        np.testing.assert_allclose(cone.axis, s * T[:3, 2], atol=1e-12)
-        assert cone.half_angle == pytest.approx(math.atan(mu), abs=1e-15)
-        assert cone.base_radius == pytest.approx(cone.length * mu, rel=1e-12)
-        np.testing.assert_allclose(cone.T_world_cone[:3, 3], cone.apex, atol=1e-12)
-        np.testing.assert_allclose(cone.T_world_cone[:3, 2], cone.axis, atol=1e-12)
-        R = cone.T_world_cone[:3, :3]
-        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
-        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
-        # Long enough to pass the other palm: every rim point lies below the base, by >= a.
-        heights = (rim(Q, a) - cone.apex) @ cone.axis
-        assert cone.length >= heights.max() + a - 1e-9
-        assert cone.length >= a
-
-
-def test_friction_cone_reach_point_and_nothing():
-    T1, _ = facing_palms()
-    bare = viz.friction_cone(T1, A, MU)
-    assert bare.length == pytest.approx(A)
-    far = viz.friction_cone(T1, A, MU, reach=[0.0, 2.0, 0.5])
-    h = 2.0 - (-0.2 + A / MU)
-    assert far.length == pytest.approx(h + max(A, 0.1 * h))
-
-
+# --- cones as drawn ------------------------------------------------------------------------
 def test_drawn_cone_vertices_match_the_cone(rec):
     """The three.js cylinder (radiusTop 0) transformed by its node and intrinsic matrices
     has its tip at the apex and its base circle at apex + L n with radius L tan(theta)."""
@@ -335,8 +287,6 @@ def test_drawing_errors(rec):
         viz.draw_cone(vis, "c", [0, 0, 0], [0, 0, 1], math.pi / 2, 1.0, viz.GREEN)
     with pytest.raises(InputError, match="length"):
         viz.draw_cone(vis, "c", [0, 0, 0], [0, 0, 1], 0.4, -1.0, viz.GREEN)
-    with pytest.raises(InputError, match="reach"):
-        viz.friction_cone(T1, A, MU, reach=[1.0, 2.0])
     with pytest.raises(InputError, match="grasp"):
         viz.draw_grasp(vis, T1, T2, A, MU, grasp="sideways")
     with pytest.raises(InputError, match="mu"):
