@@ -36,7 +36,7 @@ def main() -> int:
         for arm, T in plan.palm_poses.items():
             print(f"  {arm}:\n{np.array2string(T, precision=4, suppress_small=True)}")
     if args.view:
-        from planner.visualization import view_plan
+        from planner.viz import view_plan
 
         view_plan(plan)
     return 0 if plan.success else 1

@@ -33,7 +33,7 @@ def main() -> int:
         failed = [c.name for c in plan.verification.checks if not c.passed]
         print("verification:", "all checks passed" if not failed else f"failed {failed}")
     if args.view:
-        from planner.visualization import view_plan
+        from planner.viz import view_plan
 
         view_plan(plan)
     return 0 if plan.success else 1

@@ -5,7 +5,7 @@
     python examples/screenshot_plan.py out.png --check                            # palms and cones only
 
 Plans the problem (``planner.plan``), writes the self-contained page of the scene
-(``planner.visualization.write_html``) to a temporary file, opens it in the system
+(``planner.viz.write_html``) to a temporary file, opens it in the system
 Chromium (``/usr/bin/chromium``, through playwright) and saves a PNG.
 """
 
@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from planner import visualization as viz
+from planner import viz
 from planner.transforms import make_transform, rot_x
 
 

@@ -26,9 +26,9 @@ _LAZY = {
     "NLPOptions": ".nlp",
     "Tolerances": ".verification",
     "VerificationReport": ".verification",
-    "show_plan": ".visualization",
-    "show_check": ".visualization",
-    "ViewerServer": ".viewer_server",
+    "show_plan": ".viz.scene",
+    "show_check": ".viz.scene",
+    "ViewerServer": ".viz.server",
 }
 
 

@@ -1,9 +1,11 @@
-"""Browser fixtures for the viewer tests (tests/test_viewer_browser.py); nothing else."""
+"""Fixtures of the viewer tests: a headless Chromium (tests/test_viewer_browser.py) and a
+recording meshcat visualizer (tests/test_viz_*.py)."""
 
 from __future__ import annotations
 
 import pytest
 from browser import CHROMIUM, FLAGS, VIEWPORT, require_browser
+from palm_scenes import RecordingWindow
 
 
 @pytest.fixture(scope="session")
@@ -30,3 +32,12 @@ def page(chromium_context):
         yield p
     finally:
         p.close()
+
+
+@pytest.fixture
+def rec():
+    """A ``meshcat.Visualizer`` on a :class:`RecordingWindow`, and that window (no server)."""
+    import meshcat
+
+    window = RecordingWindow()
+    return meshcat.Visualizer(window=window), window

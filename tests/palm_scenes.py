@@ -1,11 +1,18 @@
-"""Palm pairs shared by the cone tests and the viewer tests (no meshcat here)."""
+"""Palm pairs, light plans and a recording meshcat window, shared by the cone and viewer tests.
+
+Nothing here imports meshcat: :class:`RecordingWindow` only stands in for meshcat's
+window (the ``rec`` fixture in ``conftest.py`` wraps it in a real ``meshcat.Visualizer``).
+"""
 
 from __future__ import annotations
 
 import math
+import os
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.box import Box
 from planner.transforms import make_transform, rot_x
 
 A = 0.05  # palm radius [m]
@@ -24,3 +31,76 @@ def rim(T, a, k=3600):
     """``k`` points evenly spaced on the rim of the palm of radius ``a`` at pose ``T``."""
     t = np.linspace(0, 2 * math.pi, k, endpoint=False)
     return T[:3, 3] + a * (np.cos(t)[:, None] * T[:3, 0] + np.sin(t)[:, None] * T[:3, 1])
+
+
+def my_point_margin(p, apex, axis, mu):
+    """ERRATA's signed point margin, written out here independently of planner.geometry.margin."""
+    d = np.asarray(p) - apex
+    dn = d @ axis
+    return (mu * dn - np.linalg.norm(d - dn * axis)) / math.sqrt(1 + mu * mu)
+
+
+# --- what reaches the browser --------------------------------------------------------------
+class RecordingWindow:
+    """Stands in for meshcat's ViewerWindow: keeps the lowered commands by path."""
+
+    def __init__(self) -> None:
+        self.commands: list[dict] = []
+
+    def send(self, command) -> None:
+        self.commands.append(command.lower())
+
+    def objects(self) -> dict[str, dict]:
+        return {c["path"]: c["object"] for c in self.commands if c["type"] == "set_object"}
+
+    def transforms(self) -> dict[str, np.ndarray]:
+        return {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in self.commands
+                if c["type"] == "set_transform"}
+
+
+def mesh_matrix(obj: dict) -> np.ndarray:
+    return np.array(obj["object"]["matrix"]).reshape(4, 4).T
+
+
+def geometry(obj: dict) -> dict:
+    return obj["geometries"][0]
+
+
+def cone_colour(window, name):
+    return window.objects()[f"/meshcat/palmgrasp/cones/{name}"]["materials"][0]["color"]
+
+
+# --- plans -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FakePlan:
+    """The GraspPlan fields show_plan reads (the real class lives in planner.plan)."""
+
+    box: Box
+    palm_poses: dict
+    success: bool = True
+    reason: str = ""
+    robot: str = "baxter"
+    mu: float = MU
+    palm_radius: float = A
+    q: dict = field(default_factory=dict)
+    faces: dict = field(default_factory=lambda: {"left": "-y", "right": "+y"})
+
+
+def light_plan(success=True, reason=""):
+    T1, T2 = facing_palms()
+    box = Box(size=(0.2, 0.4, 0.2), pose=make_transform(None, [0.0, 0.0, 0.5]))
+    return FakePlan(box=box, palm_poses={"left": T1, "right": T2}, success=success, reason=reason)
+
+
+# --- server processes ------------------------------------------------------------------------
+def pid_gone(pid: int) -> bool:
+    """No process, or only a zombie we are not the parent of (reaped by init later)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True

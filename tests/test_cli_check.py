@@ -123,3 +123,12 @@ def test_installed_script():
     assert json.loads(proc.stdout)["is_fcgc"] is True
     bad = subprocess.run([*cmd[:-1], "--mu", "0"], capture_output=True, text=True, timeout=120, check=False)
     assert bad.returncode == 2 and "mu: must be > 0" in bad.stderr
+
+
+def test_cli_check_view_and_html_errors(tmp_path, capsys):
+    assert main(["check", "--view", "--port", "0"]) == 2
+    assert "port: expected an integer in 1..65535, got 0" in capsys.readouterr().err
+    assert main(["check", "--html", str(tmp_path / "missing" / "c.html")]) == 2
+    assert "path: folder" in capsys.readouterr().err
+    assert main(["check", "--html", str(tmp_path / "c.html")]) == 0
+    assert f"wrote {tmp_path / 'c.html'}" in capsys.readouterr().out

@@ -22,9 +22,9 @@ import meshcat
 import numpy as np
 import pytest
 from browser import RequestLog, changed_pixels, read_scene, set_visible
-from test_visualization import MU, A, RecordingWindow, light_plan, pid_gone
+from palm_scenes import MU, A, RecordingWindow, light_plan, pid_gone
 
-from planner import visualization as viz
+from planner import viz
 
 pytestmark = pytest.mark.browser
 
@@ -140,7 +140,7 @@ def stop_cli_view(proc, pid: int, sig: int = signal.SIGINT) -> None:
 def test_cli_check_view_stops_its_server_on_ctrl_c(page):
     """`palmgrasp check --view` (its built-in example): URL and server PID printed, the
     palms and cones at the example's poses in the page, SIGINT stops the server."""
-    from planner.viewer_server import free_port
+    from planner.viz.server import free_port
 
     port = free_port()
     proc, url, pid = start_cli_view(["check", "--view", "--port", str(port)])
@@ -183,7 +183,7 @@ def test_cli_check_html(page, tmp_path):
 def test_cli_plan_view_stops_its_server(sig):
     """`palmgrasp plan --view`: the page is served by the printed server; Ctrl-C (or
     SIGTERM) stops it. (No page load: the default view carries Baxter's 36 MB of meshes.)"""
-    from planner.viewer_server import free_port
+    from planner.viz.server import free_port
 
     port = free_port()
     proc, url, pid = start_cli_view(["plan", "--view", "--port", str(port)])
@@ -234,7 +234,7 @@ def test_baxter_meshes_at_rest(page):
         pytest.skip(f"baxter setup not loadable yet: {e}")
     theta = robot.rest
     poses = robot.palm_poses(theta)
-    from planner.viewer_server import ViewerServer
+    from planner.viz.server import ViewerServer
 
     with ViewerServer() as server:
         pid = server.pid

@@ -22,7 +22,7 @@ Options override the file: ``--palm1-xyz`` replaces palm 1's position, ``--palm1
 its orientation (likewise for palm 2), ``--palm-radius``, ``--mu``, ``--grasp``.
 ``--view`` shows the two palms and their friction cones in meshcat (a local server on
 127.0.0.1, ``--port`` or a free one) until Ctrl-C; ``--html FILE`` writes the scene as a
-self-contained page (:mod:`planner.visualization`).
+self-contained page (:mod:`planner.viz`).
 Exit status: 0 for a completed check whatever the verdict, 2 for bad input.
 """
 
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         print(EXAMPLE_TOML, end="")
         return 0
     if args.port is not None:
-        from ..viewer_server import check_port
+        from ..viz.server import check_port
 
         check_port(args.port)  # bad input fails before anything runs
     inputs = build_inputs(args)
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     print(json.dumps(outcome.to_dict(), indent=2) if args.json else format_text(outcome))
     scene = (inputs.T1, inputs.T2, inputs.palm_radius, inputs.mu)
     if args.html:
-        from ..visualization import save_check_html
+        from ..viz.scene import save_check_html
 
         size = save_check_html(*scene, args.html, grasp=inputs.grasp)
         if not args.json:
@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
     if args.view:
         import sys
 
-        from ..visualization import view_check
+        from ..viz.scene import view_check
 
         announce = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else \
             (lambda line: print(line, flush=True))

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     faces = tuple(f.strip() for f in args.faces.split(",")) if args.faces else problem.faces
     if args.port is not None:
-        from ..viewer_server import check_port
+        from ..viz.server import check_port
 
         check_port(args.port)  # bad input fails before planning
     plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius, faces=faces,
@@ -52,13 +52,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"problem {problem.name}: {problem.description}")
         print(plan.summary())
     if args.html:
-        from ..visualization import save_plan_html
+        from ..viz.scene import save_plan_html
 
         size = save_plan_html(plan, args.html)
         if not args.json:
             print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
     if args.view:
-        from ..visualization import view_plan
+        from ..viz.scene import view_plan
 
         view_plan(plan, port=args.port)
     return 0 if plan.success else 1

@@ -14,7 +14,7 @@ package's ``viewer/dist``) itself: a browser needs no network access. The page i
 meshcat's ``index.html`` with :data:`AIM_SCRIPT` appended (it aims the camera at the
 palms and the box once they have loaded).
 
-This is the only module besides :mod:`planner.visualization` that touches meshcat.
+This module and :mod:`planner.viz.primitives` are the only ones that import meshcat.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from .exceptions import InputError, PlannerError
+from ..exceptions import InputError, PlannerError
 
 HOST = "127.0.0.1"
 """The server binds to the loopback interface only."""
@@ -158,7 +158,7 @@ class ViewerServer:
     Use it as a context manager so the server is stopped on errors and on Ctrl-C::
 
         with ViewerServer() as server:
-            draw_box(server.visualizer, box)
+            draw_box(server.visualizer, box)  # planner.viz.draw_box
             print(server.web_url)
 
     Args:

@@ -1,0 +1,102 @@
+"""Tests of planner.viz.scene: plan and check scenes, the camera, the CLI's --view/--html helpers.
+
+Scenes are drawn into a recording window (the ``rec`` fixture) or into real, owned
+servers, whose processes must be gone (PID) afterwards."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from palm_scenes import MU, A, FakePlan, cone_colour, facing_palms, light_plan, pid_gone
+
+from planner import viz
+from planner.exceptions import InputError
+
+
+def test_set_camera_maps_z_up_to_threejs(rec):
+    vis, window = rec
+    viz.set_camera(vis, [1.0, 2.0, 3.0])
+    cmd = window.commands[-1]
+    assert cmd["path"] == "/Cameras/default/rotated/<object>" and cmd["property"] == "position"
+    assert cmd["value"] == [1.0, 3.0, -2.0]
+
+
+def test_show_plan_without_robot(rec):
+    vis, window = rec
+    scene = viz.show_plan(light_plan(), vis, meshes="none")
+    assert scene.server is None and scene.robot is None and scene.drawing.is_grasp
+    assert "/meshcat/palmgrasp/box" in window.objects()
+    assert window.commands[0] == {"type": "delete", "path": "/meshcat/palmgrasp"}
+    scene.stop()  # nothing to stop: it drew into the caller's visualizer
+
+
+def test_show_plan_failed(rec):
+    vis, window = rec
+    scene = viz.show_plan(light_plan(success=False, reason="IPOPT: Infeasible_Problem_Detected"), vis,
+                          meshes="none")
+    assert not scene.drawing.is_grasp
+    assert scene.drawing.label == "NOT A GRASP: IPOPT: Infeasible_Problem_Detected"
+    assert cone_colour(window, "left") == viz.RED
+
+
+def test_show_plan_refused_before_any_solve(rec):
+    """A plan with no palm poses (e.g. a box too narrow for the friction) still shows the
+    box and why it is not a grasp."""
+    vis, window = rec
+    plan = FakePlan(box=light_plan().box, palm_poses={}, success=False, reason="too narrow: 0.1 m < 2a/mu")
+    scene = viz.show_plan(plan, vis, meshes="none")
+    assert scene.drawing is None
+    assert "/meshcat/palmgrasp/not_a_grasp" in window.transforms()
+    label = window.objects()["/meshcat/palmgrasp/label"]
+    assert label["textures"][0]["text"] == "NOT A GRASP"
+    assert window.objects()["/meshcat/palmgrasp/label/detail"]["textures"][0]["text"] == "too narrow"
+    assert not any("/palms/" in p or "/cones/" in p for p in window.objects())
+    with pytest.raises(InputError, match="successful plan"):
+        viz.show_plan(FakePlan(box=plan.box, palm_poses={}), vis, meshes="none")
+
+
+def test_show_check_validates_before_starting_a_server():
+    T1, _ = facing_palms()
+    with pytest.raises(InputError, match="T2"):
+        viz.show_check(T1, np.zeros((4, 4)), A, MU)
+
+
+def test_show_check_opens_and_stops_its_own_server():
+    T1, T2 = facing_palms()
+    with viz.show_check(T1, T2, A, MU) as scene:
+        pid = scene.server.pid
+        assert scene.web_url == scene.server.web_url and scene.drawing.is_grasp
+    assert pid_gone(pid)
+
+
+def test_cli_helpers_validate_before_starting_and_stop_after(tmp_path):
+    T1, T2 = facing_palms()
+    with pytest.raises(InputError, match="mu"):
+        viz.view_check(T1, T2, A, 0.0)
+    with pytest.raises(InputError, match="T1"):
+        viz.save_check_html(np.eye(3), T2, A, MU, tmp_path / "c.html")
+    seen = {}
+
+    def ready(server):
+        seen["pid"] = server.pid
+        raise KeyboardInterrupt
+
+    assert viz.view_check(T1, T2, A, MU, announce=lambda line: None, ready=ready) == 0
+    assert pid_gone(seen["pid"])
+    assert viz.view_plan(light_plan(), meshes="none", announce=lambda line: None, ready=ready) == 0
+    assert pid_gone(seen["pid"])
+    n = viz.save_check_html(T1, T2, A, MU, tmp_path / "c.html")
+    m = viz.save_plan_html(light_plan(), tmp_path / "p.html", meshes="none")
+    assert n == (tmp_path / "c.html").stat().st_size and m == (tmp_path / "p.html").stat().st_size
+    assert 800_000 < n < m < 1_200_000  # the viewer's JavaScript (~850 kB) and a light scene
+    assert viz.HTML_MESHES == "collision" and viz.VIEW_MESHES == "visual"
+
+
+def test_scene_errors(rec):
+    vis, _ = rec
+    with pytest.raises(InputError, match="position"):
+        viz.set_camera(vis, [0, np.inf, 0])
+    with pytest.raises(InputError, match="meshes"):
+        viz.show_plan(light_plan(), vis, meshes="fancy")
+    with pytest.raises(InputError, match="plan"):
+        viz.show_plan(object(), vis, meshes="none")
