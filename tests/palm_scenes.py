@@ -6,13 +6,16 @@ window (the ``rec`` fixture in ``conftest.py`` wraps it in a real ``meshcat.Visu
 
 from __future__ import annotations
 
+import json
 import math
 import os
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from planner.box import Box
+from planner.geometry.margin import closure_margin_details
 from planner.transforms import make_transform, rot_x
 
 A = 0.05  # palm radius [m]
@@ -57,6 +60,15 @@ class RecordingWindow:
         return {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in self.commands
                 if c["type"] == "set_transform"}
 
+    def normalised(self) -> str:
+        """Every command as JSON, with the random uuids replaced by their order of appearance."""
+        ids: dict[str, str] = {}
+        text = json.dumps(self.commands, sort_keys=True, default=lambda o: o.tolist())
+        return _UUID.sub(lambda m: ids.setdefault(m.group(0), f"uuid{len(ids)}"), text)
+
+
+_UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+
 
 def mesh_matrix(obj: dict) -> np.ndarray:
     return np.array(obj["object"]["matrix"]).reshape(4, 4).T
@@ -72,8 +84,15 @@ def cone_colour(window, name):
 
 # --- plans -----------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class FakeVerification:
+    """The VerificationReport field show_plan reads."""
+
+    critical_point: np.ndarray
+
+
+@dataclass(frozen=True)
 class FakePlan:
-    """The GraspPlan fields show_plan reads (the real class lives in planner.plan)."""
+    """The GraspPlan fields show_plan reads (the real class lives in planner.grasp_plan)."""
 
     box: Box
     palm_poses: dict
@@ -84,12 +103,20 @@ class FakePlan:
     palm_radius: float = A
     q: dict = field(default_factory=dict)
     faces: dict = field(default_factory=lambda: {"left": "-y", "right": "+y"})
+    margin: float | None = None
+    verification: FakeVerification | None = None
 
 
-def light_plan(success=True, reason=""):
-    T1, T2 = facing_palms()
+def light_plan(success=True, reason="", palm_poses=None):
+    """Two facing palms about a light box; margin and critical point recorded as the planner's
+    verification records them (closure_margin_details of the poses in arm order)."""
+    if palm_poses is None:
+        T1, T2 = facing_palms()
+        palm_poses = {"left": T1, "right": T2}
     box = Box(size=(0.2, 0.4, 0.2), pose=make_transform(None, [0.0, 0.0, 0.5]))
-    return FakePlan(box=box, palm_poses={"left": T1, "right": T2}, success=success, reason=reason)
+    details = closure_margin_details(palm_poses["left"], palm_poses["right"], A, MU)
+    return FakePlan(box=box, palm_poses=palm_poses, success=success, reason=reason, margin=float(details.margin),
+                    verification=FakeVerification(np.asarray(details.critical_point, dtype=float)))
 
 
 # --- server processes ------------------------------------------------------------------------

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import math
 
+import meshcat
 import numpy as np
 import pytest
-from palm_scenes import MU, A, cone_colour, facing_palms, geometry, mesh_matrix, my_point_margin, rim
+from palm_scenes import MU, A, RecordingWindow, cone_colour, facing_palms, geometry, mesh_matrix, my_point_margin, rim
 
 from planner import viz
 from planner.exceptions import InputError
+from planner.geometry.margin import closure_margin_details
 
 
 def test_drawn_cone_vertices_match_the_cone(rec):
@@ -126,3 +128,43 @@ def test_draw_grasp_errors(rec):
         viz.draw_grasp(vis, T1, T2, A, MU, names=("left", "left"))
     with pytest.raises(InputError, match="names"):
         viz.draw_grasp(vis, T1, T2, A, MU, names=("left",))
+
+
+def test_a_verdict_of_the_poses_draws_what_draw_grasp_computes():
+    """Passing Verdict.of_details(closure_margin_details(...)) sends exactly the commands
+    draw_grasp sends when it computes the verdict itself (uuids aside)."""
+    T1, T2 = facing_palms(gap=0.5, tilt=0.9)
+    names = ("left", "right")
+    verdict = viz.Verdict.of_details(closure_margin_details(T1, T2, A, MU), names)
+    assert verdict.contains_other == {"left": True, "right": False} and verdict.critical_palm == "left"
+    sent = []
+    for given in (None, verdict):
+        window = RecordingWindow()
+        viz.draw_grasp(meshcat.Visualizer(window=window), T1, T2, A, MU, names=names, verdict=given)
+        sent.append(window.normalised())
+    assert sent[0] == sent[1]
+
+
+def test_recorded_verdict():
+    """A recorded margin > 0 means both cones hold the other palm; otherwise not recorded."""
+    ok = viz.Verdict.recorded(0.01, [0.0, 0.1, 0.2], ("a", "b"))
+    assert ok.contains_other == {"a": True, "b": True} and ok.critical_palm is None
+    np.testing.assert_array_equal(ok.critical_point, [0.0, 0.1, 0.2])
+    bad = viz.Verdict.recorded(0.0, [0.0, 0.1, 0.2], ("a", "b"))
+    assert bad.contains_other == {"a": None, "b": None}
+    with pytest.raises(InputError, match="margin"):
+        viz.Verdict.recorded(float("nan"), [0.0, 0.0, 0.0], ("a", "b"))
+    with pytest.raises(InputError, match="critical_point"):
+        viz.Verdict.recorded(0.01, [0.0, 0.0], ("a", "b"))
+
+
+def test_verdict_and_short_reason_given_by_the_caller(rec):
+    vis, window = rec
+    T1, T2 = facing_palms()
+    verdict = viz.Verdict.recorded(0.02, T1[:3, 3] + [A, 0.0, 0.0], ("left", "right"))
+    d = viz.draw_grasp(vis, T1, T2, A, MU, names=("left", "right"), failed="collision: left arm / box",
+                       failed_short="in collision", verdict=verdict)
+    assert d.label == "NOT A GRASP: collision: left arm / box" and d.margin == 0.02
+    assert window.objects()["/meshcat/palmgrasp/label/detail"]["textures"][0]["text"] == "in collision"
+    with pytest.raises(InputError, match="verdict"):
+        viz.draw_grasp(vis, T1, T2, A, MU, verdict=verdict)  # about left/right, drawn as palm1/palm2

@@ -100,3 +100,13 @@ def test_primitive_errors(rec):
         viz.draw_cone(vis, "c", [0, 0, 0], [0, 0, 1], math.pi / 2, 1.0, viz.GREEN)
     with pytest.raises(InputError, match="length"):
         viz.draw_cone(vis, "c", [0, 0, 0], [0, 0, 1], 0.4, -1.0, viz.GREEN)
+
+
+def test_draw_point_is_a_sphere_at_the_point(rec):
+    vis, window = rec
+    assert viz.draw_point(vis, viz.CRITICAL_PATH, [0.1, -0.2, 0.3], 0.01, 0xFFD700) == "palmgrasp/critical"
+    obj = window.objects()["/meshcat/palmgrasp/critical"]
+    assert geometry(obj)["type"] == "SphereGeometry" and geometry(obj)["radius"] == 0.01
+    assert obj["materials"][0]["color"] == 0xFFD700 and not obj["materials"][0]["transparent"]
+    T = window.transforms()["/meshcat/palmgrasp/critical"]
+    np.testing.assert_array_equal(T, pose_from_xyz_rpy([0.1, -0.2, 0.3]))

@@ -5,9 +5,11 @@ servers, whose processes must be gone (PID) afterwards."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
-from palm_scenes import MU, A, FakePlan, cone_colour, facing_palms, light_plan, pid_gone
+from palm_scenes import MU, A, FakePlan, FakeVerification, cone_colour, facing_palms, light_plan, pid_gone
 
 from planner import viz
 from planner.exceptions import InputError
@@ -53,6 +55,72 @@ def test_show_plan_refused_before_any_solve(rec):
     assert not any("/palms/" in p or "/cones/" in p for p in window.objects())
     with pytest.raises(InputError, match="successful plan"):
         viz.show_plan(FakePlan(box=plan.box, palm_poses={}), vis, meshes="none")
+
+
+def never_recompute(monkeypatch):
+    """Make the closure margin's computation fail if the viewer asks for it."""
+    def recomputed(*args, **kwargs):
+        raise AssertionError("the viewer recomputed the closure margin")
+
+    monkeypatch.setattr("planner.viz.grasp.closure_margin_details", recomputed)
+
+
+def test_show_plan_draws_the_plans_own_margin_and_critical_point(rec, monkeypatch):
+    """The verdict comes from the plan (margin, verification.critical_point, success),
+    not from the poses: values that no computation would give show up as they are."""
+    never_recompute(monkeypatch)
+    vis, window = rec
+    plan = dataclasses.replace(light_plan(), margin=0.0123,
+                               verification=FakeVerification(np.array([0.1, 0.2, 0.3])))
+    d = viz.show_plan(plan, vis, meshes="none").drawing
+    assert d.margin == 0.0123 and d.fcgc and d.is_grasp and d.label == "FCGC  margin 12.3 mm"
+    np.testing.assert_array_equal(d.critical_point, [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(window.transforms()["/meshcat/palmgrasp/critical"][:3, 3], [0.1, 0.2, 0.3])
+    assert cone_colour(window, "left") == viz.GREEN == cone_colour(window, "right")
+    # A positive closure margin means both cones hold the other palm; which palm the point
+    # lies on the plan does not record.
+    assert d.contains_other == {"left": True, "right": True} and d.critical_palm is None
+
+
+def test_show_plan_failed_without_closure(rec, monkeypatch):
+    """A failed plan whose margin is not positive: red cones, its reason on the label, and
+    no claim about which cone fails (the plan records only the closure margin)."""
+    never_recompute(monkeypatch)
+    vis, window = rec
+    plan = dataclasses.replace(light_plan(success=False, reason="margin not positive: -4 mm"), margin=-0.004)
+    d = viz.show_plan(plan, vis, meshes="none").drawing
+    assert not d.fcgc and not d.is_grasp and d.label == "NOT A GRASP: margin not positive: -4 mm"
+    assert d.contains_other == {"left": None, "right": None} and d.critical_palm is None
+    assert cone_colour(window, "left") == viz.RED == cone_colour(window, "right")
+    assert window.objects()["/meshcat/palmgrasp/label/detail"]["textures"][0]["text"] == "margin not positive"
+
+
+def test_show_plan_of_a_real_plan_reads_its_verification(rec, monkeypatch):
+    """A GraspPlan from the planner carries what the viewer draws: its verified margin
+    and critical point (bit for bit), drawn without the margin being computed again."""
+    from planner.plan import plan_grasp
+    from planner.problem import load_problem
+
+    problem = load_problem("baxter_carton")
+    plan = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius, faces=problem.faces,
+                      obstacles=problem.obstacles)
+    assert plan.success
+    never_recompute(monkeypatch)
+    vis, window = rec
+    d = viz.show_plan(plan, vis, meshes="none").drawing
+    assert d.margin == plan.margin == plan.verification.margin and d.is_grasp
+    np.testing.assert_array_equal(d.critical_point, plan.verification.critical_point)
+    np.testing.assert_array_equal(window.transforms()["/meshcat/palmgrasp/critical"][:3, 3],
+                                  plan.verification.critical_point)
+    assert d.label == f"FCGC  margin {1000 * plan.margin:.1f} mm"
+
+
+def test_show_plan_needs_the_verified_margin(rec):
+    vis, window = rec
+    for missing in ({"margin": None}, {"verification": None}):
+        with pytest.raises(InputError, match="plan: a plan with palm poses must hold its verified margin"):
+            viz.show_plan(dataclasses.replace(light_plan(), **missing), vis, meshes="none")
+    assert window.commands == []  # refused before anything was drawn
 
 
 def test_show_check_validates_before_starting_a_server():

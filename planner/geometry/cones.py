@@ -105,4 +105,3 @@ def friction_cone(T_world_palm: object, palm_radius: float, mu: float, *, reach:
     T_cone[:3, 3] = apex
     return FrictionCone(apex=apex, axis=n, half_angle=math.atan(mu), length=length,
                         base_radius=length * mu, T_world_cone=T_cone)
-

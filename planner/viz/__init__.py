@@ -17,7 +17,7 @@ geometry it draws is numpy-only and lives in :mod:`planner.geometry.cones`.
 """
 
 from .export import CHROMIUM, save_html, screenshot_html, write_html
-from .grasp import GraspDrawing, draw_grasp
+from .grasp import GraspDrawing, Verdict, draw_grasp
 from .label import draw_label, short_reason
 from .paths import (
     BOX_PATH,
@@ -75,6 +75,7 @@ __all__ = [
     "VIEW_MESHES",
     "GraspDrawing",
     "Scene",
+    "Verdict",
     "ViewerError",
     "ViewerServer",
     "check_port",

@@ -131,4 +131,3 @@ def screenshot_html(html_path: str | Path, png_path: str | Path, *, width: int =
         finally:
             context.close()
     return last
-

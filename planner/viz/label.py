@@ -70,5 +70,3 @@ def draw_label(vis: Any, text: str, position: object, *, colour: int, detail: st
     T[:3, 3] = p
     node.set_transform(T)
     return LABEL_PATH
-
-

@@ -285,5 +285,3 @@ def draw_robot(vis: Any, robot_model: Any, theta: object, *, meshes: str = "visu
     viz.loadViewerModel(rootNodeName=ROBOT_PATH)
     viz.display(q)
     return viz
-
-

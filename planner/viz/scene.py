@@ -23,7 +23,7 @@ from ..geometry.margin import as_grasp
 from ..transforms import as_transform
 from ..validation import as_positive
 from .export import save_html, write_html
-from .grasp import GraspDrawing, draw_grasp
+from .grasp import GraspDrawing, Verdict, draw_grasp
 from .label import draw_label, short_reason
 from .paths import NOT_A_GRASP_PATH, ROOT
 from .primitives import MESHES, RED, check_vis, draw_box, draw_obstacles, draw_robot
@@ -37,6 +37,7 @@ HTML_MESHES = "collision"
 """Default robot geometry of a saved page: Baxter's page is 1.9 MB with the collision
 geometry and 36 MB with the visual meshes (a scene without a robot: 0.87 MB, nearly all of
 it the viewer's JavaScript)."""
+
 
 def set_camera(vis: Any, position: object) -> None:
     """Put the viewer's camera at ``position`` [m] (world frame, z up), looking at the
@@ -154,16 +155,18 @@ def show_check(T1: object, T2: object, palm_radius: float, mu: float, vis: Any =
 
 def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: str = "visual",
               port: int | None = None) -> Scene:
-    """Show a :class:`planner.plan.GraspPlan`: robot at the planned angles, box, palms, cones.
+    """Show a :class:`planner.grasp_plan.GraspPlan`: robot at the planned angles, box, palms, cones.
 
-    A plan with ``success=False`` is still drawn (the configuration the solver reached)
-    with red cones, the label "NOT A GRASP: <reason>" and the node
-    :data:`planner.viz.paths.NOT_A_GRASP_PATH`; one refused before any solve (no palm poses) shows the box,
-    the robot at its rest posture and that label.
+    The verdict drawn is the plan's own: its verified margin (``plan.margin``), the rim
+    point that sets it (``plan.verification.critical_point``) and ``plan.success``;
+    nothing is computed again. A plan with ``success=False`` is still drawn (the
+    configuration the solver reached) with red cones, the label "NOT A GRASP: <reason>"
+    and the node :data:`planner.viz.paths.NOT_A_GRASP_PATH`; one refused before any solve
+    (no palm poses) shows the box, the robot at its rest posture and that label.
 
     Args:
         plan: The plan (``robot``, ``box``, ``mu``, ``palm_radius``, ``faces``, ``q``,
-            ``palm_poses``, ``success``, ``reason``).
+            ``palm_poses``, ``success``, ``reason``, ``margin``, ``verification``).
         vis: A ``meshcat.Visualizer`` to draw into; None starts an owned server.
         robot_model: The loaded robot (``load_robot(plan.robot, visuals=True)`` when None
             and ``meshes != "none"``).
@@ -174,7 +177,8 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
         :class:`Scene` (``scene.robot`` is pinocchio's visualizer of the robot).
 
     Raises:
-        InputError: A plan without two palm poses, unknown ``meshes``, bad port.
+        InputError: A plan without two palm poses, or with palm poses but no verified
+            margin and critical point; unknown ``meshes``, bad port.
         RobotError: Unknown robot or missing meshes.
         ViewerError: If a new server does not start.
     """
@@ -188,16 +192,15 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
         raise InputError("plan", "a successful plan must have two palm poses")
     names = tuple(poses)
     if robot_model is None and meshes != "none":
-        from ..robot_model import load_robot
-
-        robot_model = load_robot(plan.robot, visuals=True)
+        robot_model = _plan_robot(plan)
     if robot_model is not None and poses and set(robot_model.arms) == set(names):
         names = tuple(robot_model.arms)  # palm 1 = the robot's first arm
+    verdict = _plan_verdict(plan, names) if poses else None
     theta = None
     if robot_model is not None and meshes != "none":
         q = getattr(plan, "q", None)
         theta = robot_model.joint_vector(dict(q)) if q else np.array(robot_model.rest)
-    failed = None if plan.success else (plan.reason or "verification failed")
+    failed, failed_short = _plan_failure(plan)
     vis, server = _open(vis, port)
     try:
         vis[ROOT].delete()
@@ -208,12 +211,12 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
         pts = [plan.box.pose[:3, 3]]
         if poses:
             drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], plan.palm_radius, plan.mu,
-                                 names=names, failed=failed)
+                                 names=names, failed=failed, failed_short=failed_short, verdict=verdict)
             pts += [np.asarray(T)[:3, 3] for T in poses.values()]
         else:  # refused or unsolved: nothing reached; show the box, the robot at rest, why
             vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))
             top = plan.box.pose[:3, 3] + [0.0, 0.0, 0.5 * max(plan.box.size) + 0.15]
-            draw_label(vis, "NOT A GRASP", top, detail=short_reason(failed), colour=RED)
+            draw_label(vis, "NOT A GRASP", top, detail=failed_short, colour=RED)
         robot = draw_robot(vis, robot_model, theta, meshes=meshes) if theta is not None else None
         if robot is not None:
             pts.append(np.zeros(3))  # frame the robot's base too, not just the grasp
@@ -224,6 +227,35 @@ def show_plan(plan: Any, vis: Any = None, *, robot_model: Any = None, meshes: st
         raise
     return Scene(visualizer=vis, drawing=drawing, server=server, robot=robot)
 
+
+# What the viewer reads from a plan besides its poses. The plan records its robot by setup
+# name and its failure as prose; when it records more, these are the lines to change.
+def _plan_robot(plan: Any) -> Any:
+    """The plan's robot with its meshes, loaded again from the setup name the plan records."""
+    from ..robot_model import load_robot
+
+    return load_robot(plan.robot, visuals=True)
+
+
+def _plan_failure(plan: Any) -> tuple[str | None, str | None]:
+    """Why the plan is not a grasp, in full and as the label's short line; (None, None) for a grasp."""
+    if plan.success:
+        return None, None
+    reason = plan.reason or "verification failed"
+    return reason, short_reason(reason)
+
+
+def _plan_verdict(plan: Any, names: tuple[str, str]) -> Verdict:
+    """The plan's verified margin and the rim point that sets it, as the plan holds them.
+
+    Raises:
+        InputError: If the plan holds no margin or no verification.
+    """
+    verification = getattr(plan, "verification", None)
+    if getattr(plan, "margin", None) is None or verification is None:
+        raise InputError("plan", "a plan with palm poses must hold its verified margin and critical point "
+                                 "(margin, verification)")
+    return Verdict.recorded(plan.margin, verification.critical_point, names)
 
 
 def view_plan(plan: Any, *, port: int | None = None, meshes: str = VIEW_MESHES, robot_model: Any = None,
@@ -255,5 +287,3 @@ def save_check_html(T1: object, T2: object, palm_radius: float, mu: float, path:
     """``palmgrasp check --html FILE``: write the page of two palms and their cones; returns its size."""
     A, B, a, mu = _check_pair(T1, T2, palm_radius, mu, grasp)
     return write_html(lambda vis: show_check(A, B, a, mu, vis, grasp=grasp), path)
-
-
