@@ -42,9 +42,8 @@ examples, the tests and the benchmarks. Format::
 from __future__ import annotations
 
 import json
-import math
 import os
-import tomllib
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,17 +55,18 @@ import numpy as np
 from .box import FACE_NAMES, Box
 from .data import data_dir
 from .exceptions import InputError
+from .fields import Fields, parse_document, read_document
 from .obstacles import Obstacles
-from .transforms import matrix_to_rpy, pose_from_xyz_rpy
+from .transforms import as_transform, matrix_to_rpy, pose_from_xyz_rpy
 from .validation import as_finite, as_positive
 
 DEFAULT_PROBLEM = "baxter_carton"
 """The problem ``palmgrasp plan`` solves when given none."""
 
-_TOP_KEYS = {"name", "description", "robot", "mu", "palm_radius_m", "face_inset_m", "faces", "box",
-             "table_height_m", "obstacles", "labels", "expect"}
-_BOX_KEYS = {"size_m", "position_m", "rpy_rad", "pose"}
-_EXPECT_KEYS = {"success", "reason_contains"}
+_TOP_KEYS = ("name", "description", "robot", "mu", "palm_radius_m", "face_inset_m", "faces", "box",
+             "table_height_m", "obstacles", "labels", "expect")
+_BOX_KEYS = ("size_m", "position_m", "rpy_rad", "pose")
+_EXPECT_KEYS = ("success", "reason_contains")
 
 
 @dataclass(frozen=True)
@@ -208,7 +208,7 @@ class GraspProblem:
         obstacles = data.pop("obstacles", [])
         lines = [f"{k} = {_toml_value(v)}" for k, v in data.items()]
         for key, table in tables.items():
-            lines += ["", f"[{key}]", *(f"{k} = {_toml_value(v)}" for k, v in table.items())]
+            lines += ["", f"[{key}]", *(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items())]
         for entry in obstacles:
             lines += ["", "[[obstacles]]", *(f"{k} = {_toml_value(v)}" for k, v in entry.items())]
         return "\n".join(lines) + "\n"
@@ -235,23 +235,15 @@ class GraspProblem:
     def from_toml(cls, text: str, *, where: str = "problem", source_file: Path | None = None,
                   name: str = "") -> GraspProblem:
         """Read a problem from TOML text (see :meth:`from_dict`)."""
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise InputError(where, f"not valid TOML: {e}") from e
-        return cls.from_dict(data, where=where, source_file=source_file, name=name)
+        return cls.from_dict(parse_document(text, where, kind="TOML"), where=where, source_file=source_file,
+                             name=name)
 
     @classmethod
     def from_json(cls, text: str, *, where: str = "problem", source_file: Path | None = None,
                   name: str = "") -> GraspProblem:
         """Read a problem from JSON text (see :meth:`from_dict`)."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise InputError(where, f"not valid JSON: {e}") from e
-        if not isinstance(data, dict):
-            raise InputError(where, f"expected a JSON object, got {type(data).__name__}")
-        return cls.from_dict(data, where=where, source_file=source_file, name=name)
+        return cls.from_dict(parse_document(text, where, kind="JSON"), where=where, source_file=source_file,
+                             name=name)
 
 
 def _set(problem: GraspProblem, key: str, value: object) -> None:
@@ -294,15 +286,23 @@ def _box_dict(box: Box) -> dict[str, Any]:
     return out
 
 
+def _toml_key(key: str) -> str:
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml_value(key)
+
+
+_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
 def _toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int | float):
         return repr(float(value))
-    if isinstance(value, str):
-        return json.dumps(value)  # a TOML basic string is a JSON string
+    if isinstance(value, str):  # a TOML basic string: escape quotes, backslashes and control characters
+        return '"' + "".join(_TOML_ESCAPES.get(c, f"\\u{ord(c):04X}") if c in '"\\' or c < " " or c == "\x7f"
+                             else c for c in value) + '"'
     if isinstance(value, Mapping):
-        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + " }"
     return "[" + ", ".join(_toml_value(v) for v in value) + "]"
 
 
@@ -342,111 +342,47 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
             unknown or out of range (the message names the file and the key).
     """
     path = problem_path(name_or_path)
-    read = GraspProblem.from_json if path.suffix == ".json" else GraspProblem.from_toml
-    return read(path.read_text(), where=str(path), source_file=path, name=path.stem)
+    data = read_document(path, what="problem file")
+    return GraspProblem.from_dict(data, where=str(path), source_file=path, name=path.stem)
 
 
 def _read(data: Mapping[str, Any], where: str, source_file: Path | None, name: str) -> GraspProblem:
-    def bad(key: str, message: str) -> InputError:
-        return InputError(f"{where}: {key}", message)
-
-    unknown = set(data) - _TOP_KEYS
-    if unknown:
-        raise bad(sorted(unknown)[0], f"unknown key; valid keys: {', '.join(sorted(_TOP_KEYS))}")
-    for key in ("mu", "palm_radius_m", "box"):
-        if key not in data:
-            raise bad(key, "missing")
-    box = _box(data["box"], bad, "box")
-    table = data.get("table_height_m")
-    if table is not None and (isinstance(table, bool) or not isinstance(table, int | float)
-                              or not math.isfinite(table)):
-        raise bad("table_height_m", f"must be a finite number [m], got {table!r}")
-    entries = data.get("obstacles", [])
-    if not isinstance(entries, list):
-        raise bad("obstacles", "must be an array of tables ([[obstacles]] with size_m, position_m, rpy_rad)")
-    obstacles = Obstacles(table_height_m=table,
-                          boxes=tuple(_box(e, bad, f"obstacles[{i}]") for i, e in enumerate(entries)))
-    numbers = {}
-    for key in ("mu", "palm_radius_m", "face_inset_m"):
-        value = data.get(key)
-        if value is None and key == "face_inset_m":
-            continue
-        minimum = "0" if key == "face_inset_m" else None
-        if (isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value)
-                or (value < 0 if minimum else value <= 0)):
-            raise bad(key, f"must be a number {'>= 0' if minimum else '> 0'}, got {value!r}")
-        numbers[key] = value
-    robot = data.get("robot")
-    if robot is not None:
-        if not isinstance(robot, str) or not robot:
-            raise bad("robot", f"must be a robot setup name or path, got {robot!r}")
-        if source_file is not None and not os.path.isabs(robot) and (os.sep in robot or robot.endswith(".toml")):
-            robot = str((source_file.parent / robot).resolve())  # a setup path relative to the problem file
-    faces = data.get("faces")
+    doc = Fields(dict(data), where).allowed(_TOP_KEYS)
+    robot = doc.string("robot", None)
+    if robot is not None and source_file is not None and not os.path.isabs(robot) and (
+            os.sep in robot or robot.endswith((".toml", ".json"))):
+        robot = str((source_file.parent / robot).resolve())  # a setup path relative to the problem file
+    faces = doc.raw("faces", None)
+    if isinstance(faces, dict):
+        table = doc.table("faces")
+        faces = {arm: table.choice(arm, FACE_NAMES) for arm in table}
+    elif faces is not None:
+        faces = doc.names("faces", length=2, choices=FACE_NAMES)
     if faces is not None:
-        try:
-            if not isinstance(faces, list | dict):
-                raise InputError("faces", "not a list or a table")
-            faces = _faces(faces)
-        except InputError as e:
-            raise bad("faces", f"must be two opposite faces of {', '.join(FACE_NAMES)} (e.g. [\"+y\", \"-y\"] or "
-                               f"{{left = \"+y\", right = \"-y\"}}), got {faces!r}") from e
-    texts = {}
-    for key in ("name", "description"):
-        value = data.get(key, name if key == "name" else "")
-        if not isinstance(value, str):
-            raise bad(key, "must be a string")
-        texts[key] = value
-    labels = data.get("labels", {})
-    if not isinstance(labels, dict) or not all(isinstance(v, str) for v in labels.values()):
-        raise bad("labels", f"must be a table of strings, got {labels!r}")
-    expect = data.get("expect", {})
-    if not isinstance(expect, dict) or set(expect) - _EXPECT_KEYS:
-        raise bad("expect", f"must be a table with keys among {', '.join(sorted(_EXPECT_KEYS))}")
-    if not isinstance(expect.get("success", False), bool):
-        raise bad("expect.success", f"must be true or false, got {expect['success']!r}")
-    if not isinstance(expect.get("reason_contains", ""), str):
-        raise bad("expect.reason_contains", f"must be a string, got {expect['reason_contains']!r}")
-    return GraspProblem(box=box, mu=numbers["mu"], palm_radius=numbers["palm_radius_m"],
-                        face_inset_m=numbers.get("face_inset_m"), obstacles=obstacles, faces=faces, robot=robot,
-                        name=texts["name"], description=texts["description"], source_file=source_file,
-                        labels=labels, expect=expect)
+        doc.validate("faces", lambda value, _field: _faces(value), faces)
+    expect = doc.table("expect", {}).allowed(_EXPECT_KEYS)
+    return GraspProblem(
+        box=_box(doc.table("box")),
+        mu=doc.number("mu", positive=True),
+        palm_radius=doc.number("palm_radius_m", positive=True, unit="m"),
+        face_inset_m=doc.number("face_inset_m", None, nonnegative=True, unit="m"),
+        obstacles=Obstacles(table_height_m=doc.number("table_height_m", None, unit="m"),
+                            boxes=tuple(_box(t) for t in doc.tables("obstacles"))),
+        faces=faces, robot=robot, name=doc.string("name", name, allow_empty=True),
+        description=doc.string("description", "", allow_empty=True), source_file=source_file,
+        labels={key: labels.string(key, allow_empty=True) for labels in [doc.table("labels", {})] for key in labels},
+        expect={k: v for k, v in (("success", expect.boolean("success", None)),
+                                  ("reason_contains", expect.string("reason_contains", None))) if v is not None})
 
 
-def _box(table: object, bad, key: str) -> Box:
+def _box(table: Fields) -> Box:
     """A Box from a ``{size_m, position_m, rpy_rad}`` or ``{size_m, pose}`` table of a problem file."""
-    if not isinstance(table, dict):
-        raise bad(key, "must be a table with size_m, position_m and optionally rpy_rad")
-    unknown = set(table) - _BOX_KEYS
-    if unknown:
-        raise bad(f"{key}.{sorted(unknown)[0]}", f"unknown key; valid keys: {', '.join(sorted(_BOX_KEYS))}")
+    table.allowed(_BOX_KEYS)
+    size = table.vector("size_m", 3, positive=True, unit="m")
     if "pose" in table:
         if "position_m" in table or "rpy_rad" in table:
-            raise bad(f"{key}.pose", "give either pose or position_m (and rpy_rad), not both")
-        try:
-            pose = Box((1.0, 1.0, 1.0), table["pose"]).pose
-        except InputError as e:
-            raise bad(f"{key}.pose", e.message) from e
-        needed = ("size_m",)
+            raise table.error("pose", "give either pose or position_m (and rpy_rad), not both")
+        pose = table.validate("pose", as_transform, table.matrix("pose", 4, 4), context="not a rigid transform")
     else:
-        needed = ("size_m", "position_m")
-    for name in needed:
-        if name not in table:
-            raise bad(f"{key}.{name}", "missing")
-    if "pose" not in table:
-        pose = pose_from_xyz_rpy(_triple(table["position_m"], bad, f"{key}.position_m", "position"),
-                                 _triple(table.get("rpy_rad", [0.0, 0.0, 0.0]), bad, f"{key}.rpy_rad", "rpy"))
-    size = _triple(table["size_m"], bad, f"{key}.size_m", "size")
-    for i, v in enumerate(size):
-        if v <= 0.0:
-            raise bad(f"{key}.size_m", f"size[{i}] must be > 0 m, got {v!r}")
+        pose = pose_from_xyz_rpy(table.vector("position_m", 3), table.vector("rpy_rad", 3, (0.0, 0.0, 0.0)))
     return Box(size=size, pose=pose)
-
-
-def _triple(value: object, bad, key: str, label: str) -> list[float]:
-    if not isinstance(value, list) or len(value) != 3:
-        raise bad(key, f"must be a list of three numbers, got {value!r}")
-    for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise bad(key, f"{label}[{i}] must be a finite number, got {v!r}")
-    return [float(v) for v in value]

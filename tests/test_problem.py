@@ -8,16 +8,20 @@ InputError whose message names the file and the offending key.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import planner
 from planner import InputError
 from planner.box import FACE_NAMES, FACE_PAIRS
 from planner.problem import DEFAULT_PROBLEM, GraspProblem, available_problems, load_problem, problem_path
+from planner.transforms import pose_from_xyz_rpy
 
 BASE = """\
 description = "a test problem"
@@ -202,10 +206,10 @@ ERRORS = [
     (lambda t: t.replace("[0.30, 0.40, 0.30]", "[0.30, 0.40]"), "box.size_m"),
     (lambda t: t.replace("[0.30, 0.40, 0.30]", '"big"'), "box.size_m"),
     (lambda t: t.replace("[0.75, 0.0, 0.10]", "[0.75, 0.0]"), "box.position_m"),
-    (lambda t: t.replace("[0.75, 0.0, 0.10]", "[0.75, true, 0.10]"), "box.position_m"),
+    (lambda t: t.replace("[0.75, 0.0, 0.10]", "[0.75, true, 0.10]"), "box.position_m[1]"),
     (lambda t: t + "rpy_rad = [0.1, 0.2]\n", "box.rpy_rad"),
-    (lambda t: t + 'rpy_rad = ["a", 0.0, 0.0]\n', "box.rpy_rad"),
-    (lambda t: t + "rpy_rad = [true, 0.0, 0.0]\n", "box.rpy_rad"),
+    (lambda t: t + 'rpy_rad = ["a", 0.0, 0.0]\n', "box.rpy_rad[0]"),
+    (lambda t: t + "rpy_rad = [true, 0.0, 0.0]\n", "box.rpy_rad[0]"),
     (lambda t: t + "rpy_rad = 0.3\n", "box.rpy_rad"),
     (lambda t: t.replace("mu = 0.5", "mu = 0.0"), "mu"),
     (lambda t: t.replace("mu = 0.5", "mu = -0.5"), "mu"),
@@ -218,11 +222,20 @@ ERRORS = [
     (lambda t: t.replace('robot = "baxter"', 'robot = ""'), "robot"),
     (lambda t: t.replace('description = "a test problem"', "description = 3"), "description"),
     (lambda t: 'faces = ["+y", "+y"]\n' + t, "faces"),
-    (lambda t: 'faces = ["+y", "-q"]\n' + t, "faces"),
+    (lambda t: 'faces = ["+y", "-q"]\n' + t, "faces[1]"),
+    (lambda t: 'faces = { left = "+y", right = "-x" }\n' + t, "faces"),
+    (lambda t: 'faces = { left = "+y", right = "-q" }\n' + t, "faces.right"),
     (lambda t: 'faces = ["+y"]\n' + t, "faces"),
     (lambda t: 'faces = "+y"\n' + t, "faces"),
     (lambda t: 'faces = ["+y", "-y", "+x"]\n' + t, "faces"),
-    (lambda t: t + "[expect]\nsucess = true\n", "expect"),
+    (lambda t: t + "[expect]\nsucess = true\n", "expect.sucess"),
+    (lambda t: t + "[expect]\nsuccess = 1\n", "expect.success"),
+    (lambda t: t + "[labels]\nclass = 3\n", "labels.class"),
+    (lambda t: t + "pose = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n", "box.pose"),
+    (lambda t: t.replace("position_m = [0.75, 0.0, 0.10]", "pose = [[1, 0, 0, 0], [0, 2, 0, 0], [0, 0, 1, 0], "
+                                                           "[0, 0, 0, 1]]"), "box.pose"),
+    (lambda t: t.replace("position_m = [0.75, 0.0, 0.10]", "pose = [[1, 0, 0, 0], [0, 1, 0, 0]]"), "box.pose"),
+    (lambda t: "face_inset_m = -0.01\n" + t, "face_inset_m"),
     (lambda t: "expect = true\n" + t, "expect"),
 ]
 
@@ -240,7 +253,7 @@ def test_bad_file_raises_input_error_naming_file_and_key(tmp_path, edit, key):
                                               ("[0.30, 0.40, nan]", 2), ("[0.30, inf, 0.30]", 1)])
 def test_bad_box_size_is_refused_naming_the_file_and_the_entry(tmp_path, value, index):
     path = write(tmp_path, BASE.replace("[0.30, 0.40, 0.30]", value))
-    with pytest.raises(InputError, match=rf"size\[{index}\]") as info:
+    with pytest.raises(InputError, match=rf"box\.size_m\[{index}\]") as info:
         load_problem(path)
     assert str(path) in str(info.value)
 
@@ -249,7 +262,7 @@ def test_bad_box_size_names_the_file_key(tmp_path):
     path = write(tmp_path, BASE.replace("[0.30, 0.40, 0.30]", "[0.30, -0.40, 0.30]"))
     with pytest.raises(InputError) as info:
         load_problem(path)
-    assert info.value.field == f"{path}: box.size_m"
+    assert info.value.field == f"{path}: box.size_m[1]"
 
 
 @pytest.mark.parametrize(("edit", "key"), [
@@ -278,3 +291,75 @@ def test_faces_must_be_opposite(tmp_path):
     with pytest.raises(InputError) as info:
         load_problem(path)
     assert_names(info, path, "faces")
+
+
+# --------------------------------------------------------------------------------------
+# The problem object: constructed in code, validated once, round-tripped through files
+
+
+def test_a_problem_in_code_needs_only_box_mu_and_palm_radius():
+    box = planner.Box((0.3, 0.4, 0.3))
+    problem = GraspProblem(box=box, mu=0.5, palm_radius=0.06)
+    assert problem.inset_m == 0.06 and problem.face_inset_m is None
+    assert problem.obstacles == planner.Obstacles() and problem.faces is None and problem.robot is None
+    assert (problem.name, problem.description, problem.source_file) == ("", "", None)
+    assert GraspProblem(box=box, mu=1, palm_radius=0.05, face_inset_m=0).inset_m == 0.0
+    with pytest.raises(AttributeError):
+        problem.mu = 0.6  # type: ignore[misc]
+    mapping = GraspProblem(box=box, mu=0.5, palm_radius=0.06, faces={"left": "+y", "right": "-y"})
+    assert mapping.forced_faces(("left", "right")) == {"left": "+y", "right": "-y"}
+    assert GraspProblem(box=box, mu=0.5, palm_radius=0.06, faces=["-x", "+x"]).forced_faces(("a", "b")) == \
+        {"a": "-x", "b": "+x"}
+    with pytest.raises(InputError, match=r"^faces: a mapping must name exactly the arms \['a', 'b'\]"):
+        mapping.forced_faces(("a", "b"))
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"box": (0.3, 0.4, 0.3)}, "box"),
+    ({"mu": 0.0}, "mu"), ({"mu": "0.5"}, "mu"), ({"mu": math.nan}, "mu"),
+    ({"palm_radius": -0.06}, "palm_radius"),
+    ({"face_inset_m": -1e-3}, "face_inset_m"),
+    ({"obstacles": "table"}, "obstacles"),
+    ({"faces": ("+y", "+y")}, "faces"), ({"faces": ("+y",)}, "faces"), ({"faces": {"left": "+y"}}, "faces"),
+    ({"robot": ""}, "robot"), ({"robot": 3}, "robot"),
+    ({"name": 3}, "name"), ({"description": None}, "description"),
+    ({"labels": {"class": 3}}, "labels"), ({"expect": ["success"]}, "expect"),
+])
+def test_a_bad_field_is_a_typed_error_naming_it(kwargs, field):
+    values = {"box": planner.Box((0.3, 0.4, 0.3)), "mu": 0.5, "palm_radius": 0.06} | kwargs
+    with pytest.raises(InputError) as info:
+        GraspProblem(**values)
+    assert info.value.field == field
+
+
+@pytest.mark.parametrize("name", available_problems())
+def test_every_builtin_problem_round_trips_through_toml_and_json(tmp_path, name):
+    problem = load_problem(name)
+    for suffix, text in ((".toml", problem.to_toml()), (".json", problem.to_json())):
+        path = tmp_path / f"{name}{suffix}"
+        path.write_text(text)
+        again = load_problem(path)
+        assert again == dataclasses.replace(problem, source_file=path)
+        np.testing.assert_array_equal(again.box.pose, problem.box.pose)  # bit for bit
+    assert GraspProblem.from_dict(problem.to_dict(), source_file=problem.source_file) == problem
+
+
+angles = st.floats(-math.pi, math.pi, allow_nan=False)
+lengths = st.floats(0.01, 2.0, allow_nan=False)
+boxes = st.builds(lambda size, xyz, rpy: planner.Box(tuple(size), pose_from_xyz_rpy(xyz, rpy)),
+                  st.lists(lengths, min_size=3, max_size=3),
+                  st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=3, max_size=3),
+                  st.lists(angles, min_size=3, max_size=3))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(box=boxes, mu=st.floats(0.05, 5.0), a=st.floats(0.005, 0.2), inset=st.none() | st.floats(0.0, 0.1),
+       faces=st.none() | st.sampled_from([("+x", "-x"), ("-z", "+z"), {"left": "+y", "right": "-y"}]),
+       table=st.none() | st.floats(-1.0, 1.0), obstacles=st.lists(boxes, max_size=3),
+       labels=st.dictionaries(st.text(min_size=1, max_size=4), st.text(max_size=8)))
+def test_random_problems_round_trip_exactly(box, mu, a, inset, faces, table, obstacles, labels):
+    problem = GraspProblem(box=box, mu=mu, palm_radius=a, face_inset_m=inset, faces=faces, labels=labels,
+                           obstacles=planner.Obstacles(table_height_m=table, boxes=tuple(obstacles)),
+                           robot="baxter", name="random", description='a "quoted" \\ line')
+    assert GraspProblem.from_toml(problem.to_toml()) == problem
+    assert GraspProblem.from_json(problem.to_json()) == problem

@@ -22,9 +22,9 @@ import meshcat
 import numpy as np
 import pytest
 from browser import RequestLog, changed_pixels, read_scene, set_visible
-from test_visualization import MU, A, RecordingWindow, light_plan, pid_gone
+from palm_scenes import MU, A, RecordingWindow, light_plan, pid_gone
 
-from planner import visualization as viz
+from planner import viz
 
 pytestmark = pytest.mark.browser
 
@@ -43,19 +43,19 @@ def scene_paths(names=("left", "right")):
 
 def check_scene(found: dict, plan, drawing) -> None:
     """Box, palms and cones where they were drawn, with the cones' real shape."""
-    np.testing.assert_allclose(found["meshcat/palmgrasp/box"]["T"][:3, 3], plan.box.pose[:3, 3], atol=POS_TOL)
+    np.testing.assert_allclose(found["meshcat/palmgrasp/box"]["T"][:3, 3], plan.problem.box.pose[:3, 3], atol=POS_TOL)
     for name, T in plan.palm_poses.items():
         palm = found[f"meshcat/palmgrasp/palms/{name}"]
         np.testing.assert_allclose(palm["T"][:3, 3], T[:3, 3], atol=POS_TOL)
         np.testing.assert_allclose(palm["T"][:3, 2], T[:3, 2], atol=AXIS_TOL)
-        assert palm["geometry"]["radiusTop"] == pytest.approx(plan.palm_radius)
+        assert palm["geometry"]["radiusTop"] == pytest.approx(plan.problem.palm_radius)
         cone = found[f"meshcat/palmgrasp/cones/{name}"]
-        apex = T[:3, 3] + (plan.palm_radius / plan.mu) * T[:3, 2]  # ERRATA: c + (a / mu) n
+        apex = T[:3, 3] + (plan.problem.palm_radius / plan.problem.mu) * T[:3, 2]  # ERRATA: c + (a / mu) n
         np.testing.assert_allclose(cone["T"][:3, 3], apex, atol=POS_TOL)
         np.testing.assert_allclose(cone["T"][:3, 2], T[:3, 2], atol=AXIS_TOL)
         geo = cone["geometry"]
         assert geo["radiusTop"] == 0
-        assert math.atan2(geo["radiusBottom"], geo["height"]) == pytest.approx(math.atan(plan.mu), abs=1e-9)
+        assert math.atan2(geo["radiusBottom"], geo["height"]) == pytest.approx(math.atan(plan.problem.mu), abs=1e-9)
         assert cone["colour"] == (viz.GREEN if drawing.is_grasp else viz.RED)
 
 
@@ -63,7 +63,7 @@ def assert_aimed(page, plan, timeout_s: float = 10.0) -> None:
     """The page's camera aims at the mean of the palm and box positions (AIM_SCRIPT)."""
     page.wait_for_function("() => window.palmgrasp_aimed !== undefined", timeout=timeout_s * 1000)
     x, y, z = page.evaluate("() => window.palmgrasp_aimed")  # three.js y-up world
-    pts = [plan.box.pose[:3, 3], *(T[:3, 3] for T in plan.palm_poses.values())]
+    pts = [plan.problem.box.pose[:3, 3], *(T[:3, 3] for T in plan.palm_poses.values())]
     np.testing.assert_allclose([x, -z, y], np.mean(pts, axis=0), atol=POS_TOL)
     target = page.evaluate("() => window.viewer.controls.target.toArray()")
     np.testing.assert_allclose(target, [x, y, z], atol=1e-9)
@@ -140,7 +140,7 @@ def stop_cli_view(proc, pid: int, sig: int = signal.SIGINT) -> None:
 def test_cli_check_view_stops_its_server_on_ctrl_c(page):
     """`palmgrasp check --view` (its built-in example): URL and server PID printed, the
     palms and cones at the example's poses in the page, SIGINT stops the server."""
-    from planner.viewer_server import free_port
+    from planner.viz.server import free_port
 
     port = free_port()
     proc, url, pid = start_cli_view(["check", "--view", "--port", str(port)])
@@ -183,7 +183,7 @@ def test_cli_check_html(page, tmp_path):
 def test_cli_plan_view_stops_its_server(sig):
     """`palmgrasp plan --view`: the page is served by the printed server; Ctrl-C (or
     SIGTERM) stops it. (No page load: the default view carries Baxter's 36 MB of meshes.)"""
-    from planner.viewer_server import free_port
+    from planner.viz.server import free_port
 
     port = free_port()
     proc, url, pid = start_cli_view(["plan", "--view", "--port", str(port)])
@@ -234,7 +234,7 @@ def test_baxter_meshes_at_rest(page):
         pytest.skip(f"baxter setup not loadable yet: {e}")
     theta = robot.rest
     poses = robot.palm_poses(theta)
-    from planner.viewer_server import ViewerServer
+    from planner.viz.server import ViewerServer
 
     with ViewerServer() as server:
         pid = server.pid

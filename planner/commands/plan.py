@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     if problem.robot is None:
         raise InputError(f"{problem.source_file}: robot", "missing: name the robot setup the problem is for")
     if args.port is not None:
-        from ..viewer_server import check_port
+        from ..viz.server import check_port
 
         check_port(args.port)  # bad input fails before planning
     plan = GraspPlanner(problem.robot).plan(problem)
@@ -56,13 +56,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"problem {problem.name}: {problem.description}")
         print(plan.summary())
     if args.html:
-        from ..visualization import save_plan_html
+        from ..viz.scene import save_plan_html
 
         size = save_plan_html(plan, args.html)
         if not args.json:
             print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
     if args.view:
-        from ..visualization import view_plan
+        from ..viz.scene import view_plan
 
         view_plan(plan, port=args.port)
     return 0 if plan.success else 1
