@@ -356,6 +356,19 @@ def closure_margin_batch(T1: np.ndarray, T2: np.ndarray, palm_radius: float, mu:
     return out
 
 
+def checked_inputs(T1: object, T2: object, palm_radius: float, mu: float,
+                   grasp: str) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The validated ``(A, B, a, mu)`` of a palm pair: the effective poses (:func:`effective_poses`),
+    the palm radius and the friction coefficient.
+
+    Raises:
+        InputError: Bad pose (shape, non-finite, not rigid within 1e-6), ``palm_radius``
+            or ``mu`` not > 0, or an unknown ``grasp``.
+    """
+    A, B = effective_poses(T1, T2, grasp)
+    return A, B, as_positive(palm_radius, "palm_radius", unit="m"), as_positive(mu, "mu")
+
+
 def closure_margin_details(T1: object, T2: object, palm_radius: float, mu: float, *,
                            grasp: str = "outside-in") -> MarginDetails:
     """Exact closure margin with, per direction, the rim point that sets it.
@@ -374,9 +387,7 @@ def closure_margin_details(T1: object, T2: object, palm_radius: float, mu: float
         InputError: Bad pose (shape, non-finite, not rigid within 1e-6), ``palm_radius``
             or ``mu`` not > 0, or an unknown ``grasp``.
     """
-    A, B = effective_poses(T1, T2, grasp)
-    a = as_positive(palm_radius, "palm_radius", unit="m")
-    mu = as_positive(mu, "mu")
+    A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
     (m21, t21), (m12, t12) = _margins_pair(A, B, a, mu)
     p21 = B[:3, 3] + a * (math.cos(t21) * B[:3, 0] + math.sin(t21) * B[:3, 1])
     p12 = A[:3, 3] + a * (math.cos(t12) * A[:3, 0] + math.sin(t12) * A[:3, 1])
@@ -393,20 +404,9 @@ def closure_margin(T1: object, T2: object, palm_radius: float, mu: float, *,
     its margin in palm 2's cone)`` (Theorems 4.1/4.2 with the point margin of ERRATA),
     accurate to 1e-9 ``palm_radius``.
 
-    Args:
-        T1: Pose of palm 1 (4x4, world frame; z = palm normal towards the object).
-        T2: Pose of palm 2 (4x4, same frame).
-        palm_radius: Palm radius ``a`` [m], > 0.
-        mu: Friction coefficient, > 0.
-        grasp: ``"outside-in"`` (front cones) or ``"inside-out"`` (rear cones).
-
-    Raises:
-        InputError: As :func:`closure_margin_details`.
+    The arguments and errors are those of :func:`closure_margin_details`.
     """
-    A, B = effective_poses(T1, T2, grasp)
-    a = as_positive(palm_radius, "palm_radius", unit="m")
-    mu = as_positive(mu, "mu")
-    (m21, _), (m12, _) = _margins_pair(A, B, a, mu)
+    (m21, _), (m12, _) = _margins_pair(*checked_inputs(T1, T2, palm_radius, mu, grasp))
     return min(m21, m12)
 
 

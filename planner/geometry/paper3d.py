@@ -42,8 +42,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..validation import as_positive
-from .margin import _margins_pair, effective_poses
+from .margin import _margins_pair, checked_inputs
 
 
 @dataclass(frozen=True)
@@ -434,9 +433,7 @@ def check_fcgc(T1: object, T2: object, palm_radius: float, mu: float, *,
         InputError: Bad pose (shape, non-finite, not rigid within 1e-6), ``palm_radius``
             or ``mu`` not > 0, or an unknown ``grasp``.
     """
-    A, B = effective_poses(T1, T2, grasp)
-    a = as_positive(palm_radius, "palm_radius", unit="m")
-    mu = as_positive(mu, "mu")
+    A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
     d21 = _direction_scalar(A, B, a, mu)
     d12 = _direction_scalar(B, A, a, mu)
     lams = _companion_roots([quartic_coefficients(d["_cx"], d["_cy"], d["M"], d["N"], d["P"])
