@@ -25,6 +25,7 @@ takes the planner from a small bounded cache.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 import threading
 import time
@@ -44,11 +45,14 @@ from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, face
 from .lazy_clearance import Solved, solve_lazily
 from .nlp import GraspNLP, NLPOptions, obstacle_layout
 from .obstacles import Obstacles
+from .postures import start_vector, wrap_continuous
 from .problem import GraspProblem
 from .robot_model import RobotModel, load_robot
 from .robot_setup import resolve_setup_file
 from .seeds import face_ik
 from .verification import Tolerances, VerificationReport, verify_grasp
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -100,7 +104,8 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
         faces: Force the face of each arm: a pair in the robot's arm order
             (``("+y", "-y")``) or a mapping (``{"left": "+y", "right": "-y"}``). The two
             faces must be opposite. Default: search every pair.
-        q_start: Optional starting posture ``{arm: joint vector}``, tried first.
+        q_start: Optional starting posture ``{arm: joint vector}``, tried first; an arm
+            left out starts at its rest posture.
         face_inset_m: Distance [m] the palm centre keeps from the face edges; default
             the palm radius, i.e. the whole palm disk rests on the face.
         obstacles: A support table and obstacle boxes the arms must avoid.
@@ -189,7 +194,8 @@ class GraspPlanner:
 
         Args:
             problem: The problem; if it names a robot, it must be this planner's.
-            q_start: Optional starting posture ``{arm: joint vector}`` (setup joint order), tried first.
+            q_start: Optional starting posture ``{arm: joint vector}`` (setup joint order), tried
+                first; an arm left out starts at its rest posture.
 
         Raises:
             InputError: ``problem`` is not a :class:`GraspProblem`, is meant for another
@@ -201,8 +207,11 @@ class GraspPlanner:
             raise InputError("robot", f"the problem is meant for robot {problem.robot!r}; this planner plans for "
                                       f"{self.robot.source!r}")
         problem.forced_faces(self.robot.arms)
-        theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
-        return self._search(problem, theta_start)
+        plan = self._search(problem, start_vector(self.robot, q_start))
+        logger.info("planned %s for %s: %s%s in %.1f ms", problem.name or "a problem", self.robot.source,
+                    plan.status, f", margin {plan.margin:.4g} m" if plan.success else f" ({plan.reason})",
+                    1e3 * plan.time_s)
+        return plan
 
     def _search(self, problem: GraspProblem, theta_start: np.ndarray | None) -> GraspPlan:
         t0 = time.perf_counter()
@@ -250,6 +259,8 @@ class GraspPlanner:
                 report = verify_grasp(self.robot, problem, candidate.faces, sol.theta, sol.status, sol.converged,
                                       self.collisions, self.options.tolerances)
                 out.attempts.append(_Attempt(candidate, seed_name, solved, report))
+                logger.debug("%s from seed %s: IPOPT %s, %s", faces_label(candidate.faces), seed_name, sol.status,
+                             "verified" if report.passed else "failed " + ", ".join(c.name for c in report.failures))
                 if report.passed:
                     return out
         return out
@@ -287,6 +298,7 @@ class GraspPlanner:
             return GraspPlan(success=False, faces={}, margin=None, margin_bound=None, required_friction=None, q={},
                              joint_targets={}, palm_poses={}, solver=None, verification=None, **common)
         sol, report = attempt.solved.solution, attempt.report
+        theta = wrap_continuous(robot, sol.theta)  # targets of continuous joints in (-pi, pi]
         poses = report.palm_poses
         first, second = robot.arms
         solver = SolverReport(status=sol.status, converged=sol.converged, iterations=sol.iterations,
@@ -298,8 +310,8 @@ class GraspPlanner:
             success=search.best is not None, faces=dict(attempt.candidate.faces), margin=report.margin,
             margin_bound=attempt.candidate.bound_m,
             required_friction=float(required_friction(poses[first], poses[second], problem.palm_radius)),
-            q=robot.split(sol.theta),
-            joint_targets={name: float(v) for name, v in zip(robot.joint_names, sol.theta, strict=True)},
+            q=robot.split(theta),
+            joint_targets={name: float(v) for name, v in zip(robot.joint_names, theta, strict=True)},
             palm_poses=poses, solver=solver, verification=report, **common)
 
 
