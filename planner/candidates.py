@@ -8,6 +8,8 @@ solve, from the problem and the robot model alone:
    are faces too small to keep the palm centre ``inset`` inside their edges, faces that
    an arm's *reach sphere* (:func:`reach_sphere`, a proven bound on where its palm centre
    can go) does not meet, and every pair of a box that intersects the robot's fixed body.
+   With a table (:func:`table_screen`): every pair of a box that passes through it, and
+   the pairs with a face that rests on it or that no palm can touch without dipping into it.
 2. For fixed parallel palm planes ``w`` apart, the exact closure margin is
    ``(mu (w - a/mu) - a - |delta|) / sqrt(1 + mu^2)``, where ``delta`` is the lateral
    offset of the palm centres, so the best a pair can reach is the aligned value
@@ -18,6 +20,7 @@ solve, from the problem and the robot model alone:
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from enum import StrEnum
@@ -26,13 +29,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from .box import FACE_PAIRS, Face
+from .box import FACE_NAMES, FACE_PAIRS, Face
 from .collision import fixed_body_contacts
 from .jsonable import plain_json
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
     from .robot_model import RobotModel
+
+logger = logging.getLogger(__name__)
 
 
 class CandidateOutcome(StrEnum):
@@ -117,6 +122,7 @@ def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Cand
     mu, a, inset = problem.mu, problem.palm_radius, problem.inset_m
     face = {f.name: f for f in problem.box.faces()}
     inside_robot = fixed_body_contacts(robot, problem.box)
+    table = table_screen(robot, problem)
     pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
     to_solve, skipped = [], []
     for pair in pairs:
@@ -137,7 +143,8 @@ def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Cand
                     break
         for assignment in ([pair, pair[::-1]] if forced is None else [pair]):
             faces = dict(zip(arms, assignment, strict=True))
-            why = reason or out_of_reach(robot, {arm: face[name] for arm, name in faces.items()}, inset)
+            why = reason or blocked_by_table(table, faces) or out_of_reach(
+                robot, {arm: face[name] for arm, name in faces.items()}, inset)
             candidate = Candidate(faces=faces, width_m=width, bound_m=bound,
                                   outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
             (skipped if why else to_solve).append(candidate)
@@ -164,4 +171,68 @@ def out_of_reach(robot: RobotModel, faces: dict[str, Face], inset: float) -> str
         if distance > radius:
             return (f"out of reach: face {face.name} is {distance:.3f} m from the {arm} arm's first joint, "
                     f"beyond the {radius:.3f} m its palm centre can reach")
+    return ""
+
+
+TABLE_TOLERANCE_M = 1e-3
+"""How far [m] a box corner may lie below the table plane (and a face from it) and still
+count as standing (resting) on the table, not passing through it."""
+
+
+def table_screen(robot: RobotModel, problem: GraspProblem) -> dict[str, dict[str, str]]:
+    """What the problem's table rules out before any solve: per arm, ``{face: reason}``.
+
+    Empty without a table. Three proven-hopeless cases, each with its reason:
+
+    - the box passes more than :data:`TABLE_TOLERANCE_M` through the table (its lowest
+      corner below the table plane): every face of every arm, with the depth;
+    - a face lies in the table plane (the box stands on it): no palm fits in between;
+    - a face on which even the highest allowed palm placement (the centre the inset
+      inside the face's edges) puts the palm disk (the problem's palm radius, and the
+      arm's palm thickness behind the contact face) below the table: the palm would dip
+      into it, which the verification's collision check refuses.
+    """
+    height = problem.obstacles.table_height_m
+    if height is None:
+        return {}
+    box = problem.box
+    corners = box.pose[:3, :3] @ (np.array(np.meshgrid(*[(-1.0, 1.0)] * 3)).reshape(3, -1) *
+                                  box.half_size[:, None]) + box.pose[:3, 3:4]
+    lowest = float(corners[2].min())
+    depth = height - lowest
+    if depth > TABLE_TOLERANCE_M:
+        why = (f"the box passes {depth:.3f} m through the table: its lowest corner is at z = {lowest:.3f} m, "
+               f"the table top at z = {height:.3f} m")
+        logger.info("%s", why)
+        return {arm: dict.fromkeys(FACE_NAMES, why) for arm in robot.arms}
+    out: dict[str, dict[str, str]] = {arm: {} for arm in robot.arms}
+    for f in box.faces():
+        T = f.T_world_face
+        ex, ey = f.half_extents
+        face_corners_z = T[2, 3] + np.abs(T[2, 0]) * ex * np.array([-1, 1, -1, 1]) + \
+            np.abs(T[2, 1]) * ey * np.array([-1, -1, 1, 1])
+        if np.all(np.abs(face_corners_z - height) <= TABLE_TOLERANCE_M):
+            for arm in robot.arms:
+                out[arm][f.name] = f"face {f.name} rests on the table (z = {height:.3f} m): no palm fits between them"
+            continue
+        normal_z = float(T[2, 2])  # the palm's normal on this face (inward)
+        hx, hy = max(ex - problem.inset_m, 0.0), max(ey - problem.inset_m, 0.0)
+        highest_centre = T[2, 3] + abs(T[2, 0]) * hx + abs(T[2, 1]) * hy
+        for arm in robot.arms:
+            palm = robot.palms[arm]
+            low = (highest_centre - problem.palm_radius * math.sqrt(max(0.0, 1.0 - normal_z ** 2))
+                   - palm.thickness_m * max(0.0, normal_z))
+            if low < height - TABLE_TOLERANCE_M:
+                out[arm][f.name] = (f"face {f.name}: the {arm} palm would dip {height - low:.3f} m into the table "
+                                    "wherever it touches the face")
+    return out
+
+
+def blocked_by_table(screen: dict[str, dict[str, str]], faces: dict[str, str]) -> str:
+    """Why the table rules out putting each arm on its face (``faces``), "" if it does not
+    (``screen`` from :func:`table_screen`)."""
+    for arm, name in faces.items():
+        why = screen.get(arm, {}).get(name, "")
+        if why:
+            return why
     return ""
