@@ -5,6 +5,8 @@ The theory is Caraza and Yun, "Force-Closure Grasps With Two Palms" (U. Pennsylv
 matrices (see :mod:`planner.transforms`).
 """
 
+import logging
+
 from .box import Box
 from .exceptions import InputError, PlannerError, RobotError, SolverError, VerificationError
 from .geometry.margin import MarginDetails, closure_margin, closure_margin_details, required_friction
@@ -32,6 +34,8 @@ _LAZY = {
     "VerificationReport": ".verification",
     "show_plan": ".viz.scene",
     "show_check": ".viz.scene",
+    "show_setup": ".viz.scene",
+    "save_plan_html": ".viz.scene",
     "ViewerServer": ".viz.server",
 }
 
@@ -45,6 +49,9 @@ def __getattr__(name: str):
 
 
 __version__ = "0.1.0"
+
+# A library logs, the application decides where it goes (the CLI: planner.cli.configure_logging).
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "Box",
@@ -83,6 +90,8 @@ __all__ = [
     "load_robot",
     "plan_grasp",
     "required_friction",
+    "save_plan_html",
     "show_check",
     "show_plan",
+    "show_setup",
 ]

@@ -3,18 +3,37 @@
 Each sub-command lives in its own module under :mod:`planner.commands` and provides
 ``HELP`` (one line), ``add_arguments(parser)`` and ``run(args) -> int``. Commands are
 discovered from that package, so adding one is adding a module.
+
+Options every command takes (before or after the command's name): ``-v``/``--verbose``
+(repeatable: INFO, then DEBUG messages of the library's loggers) and ``-q``/``--quiet``
+(only errors); ``palmgrasp --version`` prints the version. The library logs through the
+standard :mod:`logging` module (``logging.getLogger(__name__)`` in each module, under the
+``planner`` logger); the CLI sends those records to stderr as ``palmgrasp: LEVEL: message``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import pkgutil
 import sys
 from collections.abc import Sequence
 
-from . import commands
+from . import __version__, commands
 from .exceptions import PlannerError
+
+LOG_FORMAT = "palmgrasp: %(levelname)s: %(message)s"
+"""How the CLI prints the library's log records (on stderr)."""
+
+
+def _add_verbosity(parser: argparse.ArgumentParser, default: object) -> None:
+    """``-v``/``-q``; on the sub-commands with ``default=SUPPRESS`` so they do not reset the top level's."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-v", "--verbose", action="count", default=default,
+                       help="say more: -v the planner's progress (INFO), -vv every solve (DEBUG)")
+    group.add_argument("-q", "--quiet", action="count", default=default,
+                       help="say less: only errors (no warnings)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,15 +42,43 @@ def build_parser() -> argparse.ArgumentParser:
         prog="palmgrasp",
         description="Force-closure grasps of large objects with two flat palms on two robot arms.",
     )
+    parser.add_argument("--version", action="version", version=f"palmgrasp {__version__}")
+    _add_verbosity(parser, 0)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         if info.name.startswith("_"):
             continue
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         cmd = sub.add_parser(info.name, help=module.HELP, description=module.HELP)
+        _add_verbosity(cmd, argparse.SUPPRESS)
         module.add_arguments(cmd)
         cmd.set_defaults(_run=module.run)
     return parser
+
+
+def log_level(verbose: int, quiet: int) -> int:
+    """The level of the ``planner`` logger for ``-v`` x ``verbose`` / ``-q`` x ``quiet``:
+    WARNING by default, INFO with ``-v``, DEBUG with ``-vv``, ERROR with ``-q``."""
+    if quiet:
+        return logging.ERROR
+    return {0: logging.WARNING, 1: logging.INFO}.get(verbose, logging.DEBUG)
+
+
+def configure_logging(level: int) -> logging.Handler:
+    """Send the ``planner`` loggers' records at ``level`` and above to stderr; returns the handler.
+
+    Only the library's own logger is configured (not the root logger), and only once per
+    process: a second call replaces the handler of the first.
+    """
+    logger = logging.getLogger("planner")
+    for old in [h for h in logger.handlers if getattr(h, "_palmgrasp_cli", False)]:
+        logger.removeHandler(old)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(LOG_FORMAT))
+    handler._palmgrasp_cli = True  # type: ignore[attr-defined]
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    return handler
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -42,6 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging(log_level(args.verbose or 0, args.quiet or 0))
     try:
         return int(args._run(args))
     except PlannerError as e:
