@@ -73,11 +73,57 @@ def test_options_only_and_inside_out(capsys, tmp_path):
     assert d["report"]["grasp"] == "inside-out"
 
 
-def test_no_friction_suffices(capsys):
-    d = run_json(capsys, "--palm2-xyz", "0", "-0.5", "1.0")  # palm 2 behind palm 1's plane
+def test_no_friction_suffices(capsys, tmp_path):
+    path = tmp_path / "ex.toml"
+    assert main(["check", "--print-example"]) == 0
+    path.write_text(capsys.readouterr().out)
+    d = run_json(capsys, str(path), "--palm2-xyz", "0", "-0.5", "1.0")  # palm 2 behind palm 1's plane
     assert d["is_fcgc"] is False and d["required_friction"] is None and d["report"]["failed_step"] == 3
-    assert main(["check", "--palm2-xyz", "0", "-0.5", "1.0"]) == 0
+    assert d["inputs"]["source"] == f"{path} with --palm2-xyz"
+    assert main(["check", str(path), "--palm2-xyz", "0", "-0.5", "1.0"]) == 0
     assert "none suffices" in capsys.readouterr().out
+
+
+def test_partial_options_are_an_error_naming_what_is_missing(capsys):
+    """Without a file nothing comes from the built-in example: a partial set of options is
+    refused, naming the first missing option and what the options must say."""
+    for argv, missing in ((["--palm1-xyz", "0", "0", "0"], "--palm2-xyz"),
+                          (["--palm2-xyz", "0", "0", "1"], "--palm1-xyz"),
+                          (["--palm1-xyz", "0", "0", "0", "--palm2-xyz", "0", "0", "1"], "--palm-radius"),
+                          (["--palm1-xyz", "0", "0", "0", "--palm2-xyz", "0", "0", "1", "--palm-radius", "0.1"],
+                           "--mu"),
+                          (["--grasp", "inside-out"], "--palm1-xyz")):
+        assert main(["check", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"palmgrasp check: error: {missing}: missing; options only: give --palm1-xyz, "
+                              "--palm2-xyz, --palm-radius and --mu") and err.count("\n") == 1
+
+
+def test_every_pose_given_is_not_the_built_in_example(capsys):
+    """All poses and parameters as options: the source says so, and the defaults it took are listed."""
+    argv = ["--palm1-xyz", "0", "0", "0", "--palm2-xyz", "0", "0", "0.5", "--palm2-rpy", str(math.pi), "0", "0",
+            "--palm-radius", "0.1", "--mu", "1"]
+    d = run_json(capsys, *argv)
+    assert d["inputs"]["source"] == "command-line options"
+    assert d["inputs"]["defaults"] == ["--palm1-rpy 0 0 0"]
+    assert d["margin"] == pytest.approx((1.0 * (0.5 - 0.1) - 0.1) / math.sqrt(2.0), abs=1e-12)
+    assert main(["check", *argv]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("palmgrasp check: command-line options (palm radius 0.1 m, mu 1, outside-in)\n"
+                          "defaults used: --palm1-rpy 0 0 0\n")
+    assert "built-in example" not in out
+    assert main(["check"]) == 0
+    assert capsys.readouterr().out.startswith("palmgrasp check: built-in example")
+
+
+def test_json_errors_are_json_objects(capsys):
+    assert main(["check", "--mu", "-1", "--json"]) == 2
+    out = capsys.readouterr()
+    error = json.loads(out.out)
+    assert error == {"success": False, "command": "check", "exit_status": 2,
+                     "error": {"type": "InputError", "field": "mu", "message": "must be > 0, got -1.0",
+                               "text": "mu: must be > 0, got -1.0"}}
+    assert out.err == "palmgrasp check: error: mu: must be > 0, got -1.0\n"
 
 
 PALMS = "[palm1]\nposition = [0, 0, 0]\n[palm2]\nposition = [0, 0, 1]\n"

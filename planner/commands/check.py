@@ -1,7 +1,7 @@
 """``palmgrasp check``: is a pair of palm poses a force-closure grasp configuration?
 
 Reads two palm poses from a TOML or JSON file and/or options (without either, a built-in
-example), runs the paper's corrected 3-D algorithm (:func:`planner.check_fcgc`), and
+example: ``--print-example`` shows it), runs the paper's corrected 3-D algorithm (:func:`planner.check_fcgc`), and
 prints the verdict, the exact closure margin with the rim point that sets it, the
 required friction and the paper's parameters; ``--json`` prints the same as JSON.
 
@@ -19,7 +19,10 @@ File format (TOML shown; JSON with the same keys works too)::
     matrix = [[1, 0, 0, 0], [0, 0, 1, 0.2], [0, -1, 0, 1], [0, 0, 0, 1]]
 
 Options override the file: ``--palm1-xyz`` replaces palm 1's position, ``--palm1-rpy``
-its orientation (likewise for palm 2), ``--palm-radius``, ``--mu``, ``--grasp``.
+its orientation (likewise for palm 2), ``--palm-radius``, ``--mu``, ``--grasp``. Without a
+file the options must say everything (``--palm1-xyz``, ``--palm2-xyz``, ``--palm-radius``,
+``--mu``) except the documented defaults, which the output lists: orientation ``0 0 0``
+(normal +z) and ``--grasp outside-in``. Nothing is taken from the built-in example then.
 ``--view`` shows the two palms and their friction cones in meshcat (a local server on
 127.0.0.1, ``--port`` or a free one) until Ctrl-C; ``--html FILE`` writes the scene as a
 self-contained page (:mod:`planner.viz`).
@@ -37,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..fields import Fields, read_document
+from ._output import json_errors
 
 HELP = "check whether two palm poses form a force-closure grasp configuration (FCGC)"
 
@@ -67,7 +71,9 @@ class CheckInputs:
     Attributes:
         T1: Pose of palm 1 (4x4) [m]. T2: Pose of palm 2 (4x4) [m].
         palm_radius: [m]. mu: Friction coefficient. grasp: ``"outside-in"`` or ``"inside-out"``.
-        source: Where the poses came from (a file path or ``"built-in example"``).
+        source: Where the poses came from: a file path (with the options that replaced
+            some of it), the command-line options, or the built-in example.
+        defaults: The documented defaults it took, as options (``"--palm2-rpy 0 0 0"``).
     """
 
     T1: np.ndarray
@@ -76,6 +82,7 @@ class CheckInputs:
     mu: float
     grasp: str
     source: str
+    defaults: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -98,7 +105,8 @@ class CheckOutcome:
             "report": self.report.to_dict(),
             "inputs": {"T1": self.inputs.T1.tolist(), "T2": self.inputs.T2.tolist(),
                        "palm_radius": self.inputs.palm_radius, "mu": self.inputs.mu,
-                       "grasp": self.inputs.grasp, "source": self.inputs.source},
+                       "grasp": self.inputs.grasp, "source": self.inputs.source,
+                       "defaults": list(self.inputs.defaults)},
         }
 
 
@@ -123,6 +131,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--html", metavar="FILE", help="write the scene as a self-contained HTML page")
 
 
+@json_errors("check")
 def run(args: argparse.Namespace) -> int:
     """Build the inputs, check, print; 0 whatever the verdict."""
     if args.print_example:
@@ -168,24 +177,52 @@ def _palm_pose(table: Fields) -> np.ndarray:
     return make_transform(rpy_to_matrix(*rpy), table.vector("position", 3, what=" (x, y, z [m])"))
 
 
+_OPTIONS = ("palm1_xyz", "palm1_rpy", "palm2_xyz", "palm2_rpy", "palm_radius", "mu", "grasp")
+_OPTIONS_ONLY = ("options only: give --palm1-xyz, --palm2-xyz, --palm-radius and --mu "
+                 "(--palm1-rpy/--palm2-rpy default to 0 0 0, --grasp to outside-in), or a file")
+
+
 def build_inputs(args: argparse.Namespace) -> CheckInputs:
-    """Poses and parameters from the file (or the built-in example) and the options.
+    """Poses and parameters from the file and the options, or the built-in example when neither is given.
+
+    With a file, options replace what it says; with options only, every pose and parameter
+    must be given except the documented defaults (orientation 0 0 0, outside-in), which
+    the output then lists. The built-in example is used only when there is neither.
 
     Raises:
-        InputError: Unreadable file, unknown or missing keys, bad numbers or poses (an
-            error from the file names the file and the key, one from an option the option).
+        InputError: Unreadable file, unknown or missing keys or options, bad numbers or
+            poses (an error from the file names the file and the key, one from an option
+            the option).
     """
     import tomllib
 
+    from ..exceptions import InputError
     from ..geometry.margin import GRASPS, as_grasp
     from ..transforms import as_transform, rpy_to_matrix
     from ..validation import parse_number
 
+    given = [name for name in _OPTIONS if getattr(args, name) is not None]
+    flags = ", ".join("--" + name.replace("_", "-") for name in given)
     if args.file:
         data, source = read_document(args.file, what="pose file"), str(args.file)
+        source += f" with {flags}" if flags else ""
+    elif given:
+        data, source = {}, "command-line options"
     else:
-        data, source = tomllib.loads(EXAMPLE_TOML), "built-in example"
-    fields = Fields(data, source).allowed(_TOP_KEYS)
+        data, source = tomllib.loads(EXAMPLE_TOML), "built-in example (palmgrasp check --print-example)"
+    fields = Fields(data, args.file or source).allowed(_TOP_KEYS)
+    defaults = []
+    # The options' own values first: a bad --mu is reported as such, whatever else is missing.
+    radius = None if args.palm_radius is None else parse_number(args.palm_radius, "palm_radius", positive=True,
+                                                                unit="m")
+    mu = None if args.mu is None else parse_number(args.mu, "mu", positive=True)
+    grasp = None if args.grasp is None else as_grasp(args.grasp)
+
+    def missing(key: str, option: str, what: str) -> InputError:
+        if args.file:
+            return fields.error(key, f"missing: give {what} in the file or {option}")
+        return InputError(option, f"missing; {_OPTIONS_ONLY}")
+
     poses = []
     for i in (1, 2):
         key, xyz, rpy = f"palm{i}", getattr(args, f"palm{i}_xyz"), getattr(args, f"palm{i}_rpy")
@@ -193,24 +230,27 @@ def build_inputs(args: argparse.Namespace) -> CheckInputs:
             T = _palm_pose(fields.table(key, what=" with 'position' (+ 'rpy') or 'matrix'"))
         elif xyz is not None:
             T = np.eye(4)
+            if rpy is None:
+                defaults.append(f"--{key}-rpy 0 0 0")
         else:
-            raise fields.error(key, f"missing: give [{key}] in the file or --{key}-xyz")
+            raise missing(key, f"--{key}-xyz", f"[{key}]")
         if xyz is not None:
             T[:3, 3] = [parse_number(v, f"--{key}-xyz") for v in xyz]
         if rpy is not None:
             T[:3, :3] = rpy_to_matrix(*(parse_number(v, f"--{key}-rpy") for v in rpy))
         poses.append(as_transform(T, key))
-    if args.palm_radius is not None:
-        radius = parse_number(args.palm_radius, "palm_radius", positive=True, unit="m")
-    else:
-        radius = fields.number("palm_radius", None, positive=True, unit="m")
-    mu = parse_number(args.mu, "mu", positive=True) if args.mu is not None else fields.number("mu", None, positive=True)
     if radius is None:
-        raise fields.error("palm_radius", "missing: give palm_radius in the file or --palm-radius")
+        radius = fields.number("palm_radius", None, positive=True, unit="m")
     if mu is None:
-        raise fields.error("mu", "missing: give mu in the file or --mu")
-    grasp = as_grasp(args.grasp) if args.grasp is not None else fields.choice("grasp", GRASPS, "outside-in")
-    return CheckInputs(T1=poses[0], T2=poses[1], palm_radius=radius, mu=mu, grasp=grasp, source=source)
+        mu = fields.number("mu", None, positive=True)
+    if radius is None:
+        raise missing("palm_radius", "--palm-radius", "palm_radius")
+    if mu is None:
+        raise missing("mu", "--mu", "mu")
+    if grasp is None:
+        grasp = fields.choice("grasp", GRASPS, "outside-in")
+    return CheckInputs(T1=poses[0], T2=poses[1], palm_radius=radius, mu=mu, grasp=grasp, source=source,
+                       defaults=tuple(defaults))
 
 
 def evaluate(inputs: CheckInputs) -> CheckOutcome:
@@ -238,6 +278,7 @@ def format_text(outcome: CheckOutcome) -> str:
     mu_star = outcome.required_friction
     lines = [
         f"palmgrasp check: {inp.source} (palm radius {inp.palm_radius:g} m, mu {inp.mu:g}, {inp.grasp})",
+        *([f"defaults used: {', '.join(inp.defaults)}"] if inp.defaults else []),
         f"verdict: {'FCGC' if rep.is_fcgc else 'not an FCGC'} "
         f"(paper's algorithm, section 5.2.3 as corrected; {_STEPS.get(rep.failed_step, 'all steps pass')})",
         f"closure margin: {rep.margin:+.6g} m, set by palm {det.critical_palm}'s rim point at "

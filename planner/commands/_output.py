@@ -1,0 +1,52 @@
+"""What the commands share about their output: JSON error objects under ``--json``.
+
+A command run with ``--json`` promises JSON on stdout, so a failure prints a JSON error
+object there too (and, as without ``--json``, one line on stderr and exit status 2)::
+
+    {"success": false, "error": {"type": "InputError", "field": "mu",
+                                 "message": "must be > 0, got -1.0", "text": "mu: must be > 0, got -1.0"},
+     "command": "plan", "exit_status": 2}
+
+(``field`` is null for errors that are not about one input value.) This module's name
+starts with ``_``, so :mod:`planner.cli` does not take it for a command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+from collections.abc import Callable
+
+from ..exceptions import InputError, PlannerError
+
+EXIT_ERROR = 2
+"""Exit status of a run that failed with a :class:`PlannerError` (see :func:`planner.cli.main`)."""
+
+
+def error_object(error: PlannerError, command: str) -> dict:
+    """The JSON error object of ``error`` raised by ``palmgrasp COMMAND``."""
+    field = error.field if isinstance(error, InputError) else None
+    message = error.message if isinstance(error, InputError) else str(error)
+    return {"success": False,
+            "error": {"type": type(error).__name__, "field": field, "message": message, "text": str(error)},
+            "command": command, "exit_status": EXIT_ERROR}
+
+
+def json_errors(command: str) -> Callable[[Callable[[argparse.Namespace], int]], Callable[[argparse.Namespace], int]]:
+    """Decorate a command's ``run(args)``: under ``args.json`` a :class:`PlannerError` is also
+    printed as a JSON error object on stdout, then re-raised for the CLI's one-line message."""
+
+    def decorate(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+        @functools.wraps(run)
+        def wrapper(args: argparse.Namespace) -> int:
+            try:
+                return run(args)
+            except PlannerError as e:
+                if getattr(args, "json", False):
+                    print(json.dumps(error_object(e, command), indent=2), flush=True)
+                raise
+
+        return wrapper
+
+    return decorate
