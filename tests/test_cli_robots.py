@@ -79,16 +79,22 @@ def test_show_a_setup_file_by_path(tmp_path, capsys):
     assert "-2.0000" in elbow and "2.5000" in elbow and "(override)" in elbow
 
 
-def test_unbounded_joints_show_infinite_limits(tmp_path, capsys):
+def test_continuous_joints_show_as_continuous(tmp_path, capsys):
+    """A URDF continuous joint has no limits: the table says "continuous" (not -inf..inf),
+    in the columns of the limits, and the JSON says so."""
     path = write_setup(tmp_path, two_arm_setup(two_arm_urdf(tmp_path)))
     status, out, _ = run(capsys, str(path))
     assert status == 0
     row = next(r for r in out.splitlines() if " a_j1 " in r)
-    assert "-inf" in row and " inf " in row
+    assert "continuous" in row and "inf" not in row
+    revolute = next(r for r in out.splitlines() if " a_j2 " in r)
+    assert row.index(" rad") == revolute.index(" rad")  # the columns stay aligned
     prismatic = next(r for r in out.splitlines() if " a_j3 " in r)
     assert prismatic.rstrip().endswith(" m")
     status, out, _ = run(capsys, str(path), "--json")
-    assert json.loads(out)["arms"][0]["joints"][0]["lower"] is None
+    joints = json.loads(out)["arms"][0]["joints"]
+    assert joints[0]["lower"] is None and joints[0]["upper"] is None and joints[0]["continuous"] is True
+    assert joints[1]["continuous"] is False and joints[1]["lower"] == -2.0
 
 
 def test_unknown_setup_is_a_one_line_error_listing_the_available_ones(capsys):

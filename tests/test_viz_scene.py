@@ -16,19 +16,56 @@ from planner.exceptions import InputError
 
 
 def test_set_camera_maps_z_up_to_threejs(rec):
+    """The position goes to meshcat's camera node (y-up), the target to the node the page aims at."""
     vis, window = rec
-    viz.set_camera(vis, [1.0, 2.0, 3.0])
-    cmd = window.commands[-1]
+    viz.set_camera(vis, [1.0, 2.0, 3.0], [0.5, -0.5, 0.25])
+    cmd = window.commands[-2]
     assert cmd["path"] == "/Cameras/default/rotated/<object>" and cmd["property"] == "position"
     assert cmd["value"] == [1.0, 3.0, -2.0]
+    np.testing.assert_array_equal(window.transforms()["/meshcat/palmgrasp/camera_target"][:3, 3], [0.5, -0.5, 0.25])
+
+
+def projected(position, target, points, fov_deg=viz.scene.FIELD_OF_VIEW_DEG, aspect=1.0):
+    """Normalised device coordinates (x, y in [-1, 1] inside the view) of ``points`` for a
+    camera at ``position`` looking at ``target`` with world z up, written out independently."""
+    f = (target - position) / np.linalg.norm(target - position)
+    right = np.cross(f, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    q = np.asarray(points) - position
+    depth = q @ f
+    t = np.tan(np.radians(fov_deg) / 2)
+    return np.column_stack([(q @ right) / (depth * t * aspect), (q @ up) / (depth * t)]), depth
+
+
+def test_camera_pose_frames_every_point_and_sprite_tightly():
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(-1.0, 1.0, (40, 3)) * [0.4, 1.0, 0.3] + [0.7, 0.0, 0.4]
+    sprite = ([0.7, 0.0, 1.2], 0.25, 0.1)
+    position, target = viz.camera_pose(pts, [sprite])
+    ndc, depth = projected(position, target, pts)
+    assert np.all(depth > 0) and np.all(np.abs(ndc) <= 1.0)
+    # Tight: some point (or sprite corner) lies at the margin's edge of the view.
+    corners = [np.add(sprite[0], sx * sprite[1] * np.r_[0, 0, 0]) for sx in (-1, 1)]
+    assert np.abs(np.vstack([ndc, projected(position, target, corners)[0]])).max() > 0.8 / viz.scene.FRAME_MARGIN
+    w = (position - target) / np.linalg.norm(position - target)
+    np.testing.assert_allclose(w, np.array(viz.scene.VIEW_DIRECTION) / np.linalg.norm(viz.scene.VIEW_DIRECTION))
+    with pytest.raises(InputError, match="points"):
+        viz.camera_pose(np.zeros((0, 3)))
 
 
 def test_show_plan_without_robot(rec):
+    """The camera and its target come first (a page that connects later gets them before anything
+    visible), then a clean tree; the final framing holds the box, palms and labels."""
     vis, window = rec
     scene = viz.show_plan(light_plan(), vis, meshes="none")
     assert scene.server is None and scene.robot is None and scene.drawing.is_grasp
     assert "/meshcat/palmgrasp/box" in window.objects()
-    assert window.commands[0] == {"type": "delete", "path": "/meshcat/palmgrasp"}
+    assert window.commands[0]["path"] == "/Cameras/default/rotated/<object>"
+    assert window.commands[1] == {"type": "delete", "path": "/meshcat/palmgrasp"}
+    assert window.commands[2]["path"] == "/meshcat/palmgrasp/camera_target"
+    for arm in ("left", "right"):
+        assert window.objects()[f"/meshcat/palmgrasp/palm_labels/{arm}"]["textures"][0]["text"] == f"{arm} palm"
     scene.stop()  # nothing to stop: it drew into the caller's visualizer
 
 
@@ -168,6 +205,8 @@ def test_scene_errors(rec):
     vis, _ = rec
     with pytest.raises(InputError, match="position"):
         viz.set_camera(vis, [0, np.inf, 0])
+    with pytest.raises(InputError, match="target"):
+        viz.set_camera(vis, [0, 0, 1], [0, 0])
     with pytest.raises(InputError, match="meshes"):
         viz.show_plan(light_plan(), vis, meshes="fancy")
     with pytest.raises(InputError, match="plan"):

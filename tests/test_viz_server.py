@@ -24,7 +24,7 @@ def test_server_serves_the_viewer_itself_and_stops(tmp_path):
         assert server.running and server.web_url.startswith("http://127.0.0.1:")
         assert server.zmq_url.startswith("tcp://127.0.0.1:")
         page = urllib.request.urlopen(server.web_url, timeout=5).read().decode()
-        assert 'src="main.min.js"' in page and "palmgrasp: once the scene has loaded" in page
+        assert 'src="main.min.js"' in page and "palmgrasp (planner.viz.page)" in page
         js = urllib.request.urlopen(server.web_url + "main.min.js", timeout=5).read()
         assert len(js) > 500_000 and b"MeshCat" in js  # the whole viewer, from the server
         T1, T2 = facing_palms()
@@ -33,7 +33,7 @@ def test_server_serves_the_viewer_itself_and_stops(tmp_path):
         text = (tmp_path / "page.html").read_text()
         assert size == len(text.encode()) and "new MeshCat.Viewer" in text and "viewer.connect" not in text
         assert "<script src=" not in text.replace(" ", "")  # everything inline
-        assert text.count("palmgrasp: once the scene has loaded") == 1
+        assert text.count("palmgrasp (planner.viz.page)") == 1
     assert not server.running
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)  # gone and reaped (a zombie child would still accept signal 0)

@@ -3,8 +3,12 @@
 ``palmgrasp robots`` lists the built-in setups (arms, joint counts, palm frames) from
 their setup files; ``palmgrasp robots NAME`` (or ``palmgrasp robots path/to/setup.toml``)
 builds the model, so every name and limit is checked against the URDF, and shows the
-joints with their limits and rest posture and the palm mounts. ``--json`` prints the
-same information as JSON.
+joints with their limits (``continuous`` for a joint without any) and rest posture, the
+palm mounts, and a warning for each palm whose normal points back into its own arm at
+rest (:func:`planner.setup_check.palm_mount_warnings`). ``--json`` prints the same
+information as JSON. ``--view`` serves the setup at rest in meshcat (palm frames,
+normals, reach spheres; :func:`planner.viz.scene.show_setup`) until Ctrl-C, ``--html FILE``
+writes it as a page; ``--meshes`` chooses the robot geometry.
 """
 
 from __future__ import annotations
@@ -14,24 +18,59 @@ import json
 import math
 from typing import Any
 
-HELP = "list the robot setups, or show one (joints, limits, rest posture, palm mounts)"
+from ._output import json_errors
+
+HELP = "list the robot setups, or show one (joints, limits, rest posture, palm mounts; --view/--html draw it)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``palmgrasp robots``."""
+    from ..viz.primitives import MESHES
+    from ..viz.scene import HTML_MESHES, VIEW_MESHES
+
     parser.add_argument("robot", nargs="?", metavar="NAME_OR_FILE",
                         help="a built-in setup name or the path of a setup .toml file (omit to list them)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+    parser.add_argument("--view", action="store_true",
+                        help="show the setup at rest in meshcat (palm frames, normals, reach spheres) until Ctrl-C")
+    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--html", metavar="FILE", help="write the setup's scene as a self-contained HTML page")
+    parser.add_argument("--meshes", choices=MESHES, default=None,
+                        help=f"robot geometry drawn by --view (default {VIEW_MESHES}) and --html (default "
+                             f"{HTML_MESHES})")
 
 
+@json_errors("robots")
 def run(args: argparse.Namespace) -> int:
-    """List the setups or show one; returns 0 (errors are raised as PlannerError)."""
+    """List the setups or show (and draw) one; returns 0 (errors are raised as PlannerError)."""
+    from ..exceptions import InputError
+
     if args.robot is None:
+        if args.view or args.html:
+            raise InputError("robots", "--view and --html draw one setup: name it (palmgrasp robots NAME --view)")
         info = list_setups()
         print(json.dumps(info, indent=2) if args.json else format_list(info))
-    else:
-        info = describe_robot(args.robot)
-        print(json.dumps(info, indent=2) if args.json else format_robot(info))
+        return 0
+    if args.port is not None:
+        from ..viz.server import check_port
+
+        check_port(args.port)
+    info = describe_robot(args.robot)
+    print(json.dumps(info, indent=2) if args.json else format_robot(info))
+    if args.html:
+        from ..viz.scene import HTML_MESHES, save_setup_html
+
+        size = save_setup_html(args.robot, args.html, meshes=args.meshes or HTML_MESHES)
+        if not args.json:
+            print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
+    if args.view:
+        import sys
+
+        from ..viz.scene import VIEW_MESHES, view_setup
+
+        view_setup(args.robot, port=args.port, meshes=args.meshes or VIEW_MESHES,
+                   announce=(lambda line: print(line, file=sys.stderr, flush=True)) if args.json else
+                   (lambda line: print(line, flush=True)))
     return 0
 
 
@@ -81,9 +120,12 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
     Raises:
         RobotError: Unknown setup or any problem found while building the model.
     """
+    from ..postures import continuous_mask
     from ..robot_model import load_robot
+    from ..setup_check import palm_mount_warnings
 
     robot = load_robot(name_or_path)
+    continuous = continuous_mask(robot)
     setup = robot.setup
     model = robot.model
     poses = robot.palm_poses(robot.rest)
@@ -95,6 +137,7 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
             i = int(robot.arm_joint_indices[arm][k])
             jtype = model.joints[model.getJointId(name)].shortname()
             joints.append({"name": name, "index": i, "type": jtype, "unit": _unit(jtype),
+                           "continuous": bool(continuous[i]),
                            "lower": _bound(robot.lower[i]), "upper": _bound(robot.upper[i]),
                            "rest": float(robot.rest[i]),
                            "overridden": arm_setup.joints[k] in arm_setup.limits})
@@ -127,6 +170,7 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
         "locked": dict(setup.locked),
         "nv": robot.nv,
         "arms": arms,
+        "warnings": [w.message for w in palm_mount_warnings(robot)],
     }
 
 
@@ -173,7 +217,9 @@ def format_robot(info: dict[str, Any]) -> str:
         width = max(len(j["name"]) for j in arm["joints"])
         lines.append(f"  {'index':>5}  {'joint':<{width}}  {'lower':>8}  {'upper':>8}  {'rest':>8}  unit")
         for j in arm["joints"]:
-            lo, hi = _num(j["lower"], "-inf"), _num(j["upper"], "inf")
+            lo, hi = _num(j["lower"], "none"), _num(j["upper"], "none")
+            if j.get("continuous"):
+                lo, hi = "continuous", " " * 6  # one label across both columns (8 + 2 + 8)
             note = "  (override)" if j["overridden"] else ""
             lines.append(f"  {j['index']:>5}  {j['name']:<{width}}  {lo}  {hi}  {j['rest']:8.4f}  "
                          f"{j['unit']}{note}")
@@ -187,4 +233,7 @@ def format_robot(info: dict[str, Any]) -> str:
             lines.append(f"  palm replaces: {', '.join(p['replaces'])}")
         lines.append(f"  palm at rest (world): centre {_vec(p['rest_position'])} m, "
                      f"normal {_vec(p['rest_normal'])}")
+    if info.get("warnings"):
+        lines.append("")
+        lines += [f"warning: {w}" for w in info["warnings"]]
     return "\n".join(lines)

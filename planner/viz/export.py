@@ -15,16 +15,17 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import InputError
+from .page import PAGE_SCRIPT
 from .primitives import check_vis
-from .server import AIM_SCRIPT, ViewerError, ViewerServer
+from .server import ViewerError, ViewerServer
 
 
 def save_html(vis: Any, path: str | Path) -> int:
     """Write the visualizer's scene as a self-contained HTML page (meshcat's ``static_html``).
 
     The page embeds the viewer's JavaScript and every drawing command; it opens from disk
-    with no server and no network. :data:`planner.viz.server.AIM_SCRIPT` is appended
-    (it aims the camera at the palms and the box once they have loaded).
+    with no server and no network. :data:`planner.viz.page.PAGE_SCRIPT` is appended
+    (it aims the camera at the scene's target and keeps the legend).
 
     Returns:
         The page size [bytes].
@@ -37,7 +38,7 @@ def save_html(vis: Any, path: str | Path) -> int:
     if not path.parent.is_dir():
         raise InputError("path", f"folder {str(path.parent)!r} does not exist")
     html = vis.static_html()
-    html = html.replace("</body>", AIM_SCRIPT + "</body>", 1) if "</body>" in html else html + AIM_SCRIPT
+    html = html.replace("</body>", PAGE_SCRIPT + "</body>", 1) if "</body>" in html else html + PAGE_SCRIPT
     data = html.encode("utf-8")
     path.write_bytes(data)
     return len(data)

@@ -50,6 +50,7 @@ class GraspDrawing:
         label: The verdict: ``"FCGC  margin <m> mm"`` or ``"NOT A GRASP: <full reason>"``
             (the scene shows the headline and the reason's first clause).
         paths: Role -> scene path of every node drawn.
+        label_position: Where the verdict label is centred [m] (None when not drawn).
     """
 
     names: tuple[str, str]
@@ -64,6 +65,7 @@ class GraspDrawing:
     colours: dict[str, int]
     label: str
     paths: dict[str, str] = field(default_factory=dict)
+    label_position: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -206,12 +208,14 @@ def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, 
         detail = fit(failed_short if failed is not None and failed_short is not None else why)
         vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))  # an empty, named node tests and users can find
         paths["not_a_grasp"] = NOT_A_GRASP_PATH
+    label_position = None
     if label:
         top = max(A[2, 3], B[2, 3]) + max(c.base_radius for c in cones.values()) + 0.05
         centre = 0.5 * (A[:3, 3] + B[:3, 3])
-        paths["label"] = draw_label(vis, headline, [centre[0], centre[1], top], detail=detail,
+        label_position = np.array([centre[0], centre[1], top])
+        paths["label"] = draw_label(vis, headline, label_position, detail=detail,
                                     colour=GREEN if is_grasp else RED)
     return GraspDrawing(names=(n1, n2), palm_poses=poses, cones=cones, contains_other=contains,
                         margin=verdict.margin, fcgc=fcgc, is_grasp=is_grasp,
                         critical_point=np.array(verdict.critical_point), critical_palm=verdict.critical_palm,
-                        colours=colours, label=text, paths=paths)
+                        colours=colours, label=text, paths=paths, label_position=label_position)

@@ -12,12 +12,18 @@ Paths are below the visualizer's root, i.e. ``/meshcat/palmgrasp/...`` in the pa
 ``palmgrasp/cones/<name>/apex``    small sphere at the apex (the palm's focal point)
 ``palmgrasp/critical``             the rim point that sets the margin
 ``palmgrasp/label``                the verdict text ("FCGC, margin ..." / "NOT A GRASP ...")
+``palmgrasp/palm_labels/<name>``   the name of a palm's arm, beside the palm
+``palmgrasp/camera_target``        empty node: where the camera looks (the page aims it there)
+``palmgrasp/frames/<name>``        a palm frame's axes (robot setup view): x red, y green, z blue
+``palmgrasp/normals/<name>``       a palm's normal at rest (red when it points into its own arm)
+``palmgrasp/reach/<name>``         an arm's reach sphere (wireframe)
+``palmgrasp/title``                a robot setup view's label (its name, whether the mounts look right)
 ``palmgrasp/not_a_grasp``          present (an empty group) only when the scene is not a grasp
 ``palmgrasp/robot/visuals/..``     the robot's meshes (pinocchio's meshcat visualizer)
 =================================  ======================================================
 
-The page scripts (:data:`planner.viz.server.AIM_SCRIPT`, the object count of
-:func:`planner.viz.export.screenshot_html`) look for :data:`ROOT` by name.
+The page script (:data:`planner.viz.page.PAGE_SCRIPT`) and the object count of
+:func:`planner.viz.export.screenshot_html` look for :data:`ROOT` by name.
 """
 
 from __future__ import annotations
@@ -33,3 +39,9 @@ CRITICAL_PATH = f"{ROOT}/critical"
 LABEL_PATH = f"{ROOT}/label"
 NOT_A_GRASP_PATH = f"{ROOT}/not_a_grasp"
 ROBOT_PATH = f"{ROOT}/robot"
+PALM_LABELS_PATH = f"{ROOT}/palm_labels"
+CAMERA_TARGET_PATH = f"{ROOT}/camera_target"
+FRAMES_PATH = f"{ROOT}/frames"
+NORMALS_PATH = f"{ROOT}/normals"
+REACH_PATH = f"{ROOT}/reach"
+TITLE_PATH = f"{ROOT}/title"

@@ -26,6 +26,7 @@ GREEN = 0x2CA02C
 RED = 0xD62728
 """Colour of a cone the other palm leaves (or of a failed plan), and of the "NOT A GRASP" verdict."""
 PALM_COLOUR = 0x1F3A93
+"""Colour of a palm disk (deep blue)."""
 BOX_COLOUR = 0xC8A165
 CRITICAL_COLOUR = 0xFFD700
 """The marker of the rim point that sets the margin (gold)."""
@@ -34,6 +35,12 @@ CONE_OPACITY = 0.35
 BOX_OPACITY = 0.4
 OBSTACLE_COLOUR = 0x808080
 TABLE_COLOUR = 0x8B5A2B
+NORMAL_COLOUR = 0x1F77B4
+"""Colour of a palm normal arrow (the robot setup view); red when it points into its own arm."""
+REACH_COLOUR = 0x9467BD
+"""Colour of a reach sphere's wireframe."""
+AXIS_COLOURS = (0xFF0000, 0x00C000, 0x0000FF)
+"""Colours of a frame's x, y and z axes."""
 PALM_THICKNESS = 0.004
 """Drawn thickness [m] of a palm disk; it lies behind the contact plane (z in [-t, 0])."""
 
@@ -213,6 +220,65 @@ def draw_point(vis: Any, path: str, point: object, radius: float, colour: int) -
     return path
 
 
+def draw_arrow(vis: Any, path: str, origin: object, direction: object, length: float, colour: int, *,
+               radius: float | None = None) -> str:
+    """An arrow from ``origin`` [m] along ``direction`` (normalised here), ``length`` [m] long:
+    a shaft and a cone head, at ``path`` (origin at the tail, z along the arrow); returns the path.
+
+    Raises:
+        InputError: Non-finite origin, a zero direction or a length <= 0.
+    """
+    g = meshcat_geometry()
+    vis = check_vis(vis)
+    origin = np.asarray(origin, dtype=float)
+    direction = np.asarray(direction, dtype=float)
+    if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+        raise InputError("origin", f"expected a finite 3-vector [m], got {origin.tolist()}")
+    if direction.shape != (3,) or not np.all(np.isfinite(direction)) or np.linalg.norm(direction) < 1e-12:
+        raise InputError("direction", f"expected a finite non-zero 3-vector, got {direction.tolist()}")
+    length = as_positive(length, "length", unit="m")
+    r = 0.02 * length if radius is None else as_positive(radius, "radius", unit="m")
+    head = min(0.25 * length, 8.0 * r)
+    T = np.eye(4)
+    T[:3, :3] = frame_with_z(direction)
+    T[:3, 3] = origin
+    node = vis[path]
+    node.set_transform(T)
+    # Cylinders run along local +y: turn them onto +z, centred where they belong along it.
+    Shaft = _intrinsic(g.Cylinder, _Y_TO_MINUS_Z.T, np.array([0.0, 0.0, 0.5 * (length - head)]))
+    Head = _intrinsic(g.Cylinder, _Y_TO_MINUS_Z.T, np.array([0.0, 0.0, length - 0.5 * head]))
+    node["shaft"].set_object(Shaft(length - head, r), material(colour))
+    node["head"].set_object(Head(head, radiusTop=0.0, radiusBottom=2.5 * r), material(colour))
+    return path
+
+
+def draw_frame(vis: Any, path: str, T_world_frame: object, length: float = 0.1) -> str:
+    """A frame's axes at ``path``: x red, y green, z blue arrows ``length`` [m] long; returns the path."""
+    vis = check_vis(vis)
+    T = as_transform(T_world_frame, "T_world_frame")
+    for axis, name, colour in zip(range(3), "xyz", AXIS_COLOURS, strict=True):
+        draw_arrow(vis, f"{path}/{name}", T[:3, 3], T[:3, axis], length, colour, radius=0.04 * length)
+    return path
+
+
+def draw_sphere(vis: Any, path: str, centre: object, radius: float, colour: int, *, opacity: float = 0.25,
+                wireframe: bool = True) -> str:
+    """A sphere of ``radius`` [m] at ``centre`` [m] (a translucent wireframe by default); returns the path."""
+    g = meshcat_geometry()
+    vis = check_vis(vis)
+    c = np.asarray(centre, dtype=float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise InputError("centre", f"expected a finite 3-vector [m], got {c.tolist()}")
+    node = vis[path]
+    node.set_object(g.Sphere(as_positive(radius, "radius", unit="m")),
+                    g.MeshBasicMaterial(color=int(colour), opacity=float(opacity), transparent=opacity < 1.0,
+                                        wireframe=bool(wireframe), depthWrite=False))
+    T = np.eye(4)
+    T[:3, 3] = c
+    node.set_transform(T)
+    return path
+
+
 def sprite(fields: dict, texture: dict | None, scale: tuple[float, float], render_order: int):
     """A camera-facing three.js Sprite (``scale`` [m] wide and high) with the given
     SpriteMaterial fields and optional texture (what :func:`planner.viz.label.draw_label` draws)."""
@@ -277,6 +343,14 @@ def draw_robot(vis: Any, robot_model: Any, theta: object, *, meshes: str = "visu
     geometry = robot_model.visual_model if meshes == "visual" else robot_model.collision_model
     if geometry is None:
         raise RobotError(f"robot model has no {meshes} geometry (load it with visuals=True)")
+    palms = {p.frame for p in getattr(robot_model, "palms", {}).values()}
+    if meshes == "collision" and palms:  # the palm bodies in the visual model's colour, not black
+        from ..robot_model import PALM_COLOR
+
+        geometry = geometry.copy()
+        for obj in geometry.geometryObjects:
+            if obj.name in palms:
+                obj.meshColor = PALM_COLOR.copy()
     q = robot_model.configuration(theta)
     from pinocchio.visualize import MeshcatVisualizer
 

@@ -11,8 +11,8 @@ its parent dies (it polls its parent PID), so even a SIGKILLed parent leaves not
 
 The server serves the viewer page and its JavaScript (``/static/``, from the meshcat
 package's ``viewer/dist``) itself: a browser needs no network access. The page is
-meshcat's ``index.html`` with :data:`AIM_SCRIPT` appended (it aims the camera at the
-palms and the box once they have loaded).
+meshcat's ``index.html`` with :data:`planner.viz.page.PAGE_SCRIPT` appended (the camera's
+aim and the legend).
 
 This module and :mod:`planner.viz.primitives` are the only ones that import meshcat.
 """
@@ -32,6 +32,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..exceptions import InputError, PlannerError
+from .page import PAGE_SCRIPT
 
 HOST = "127.0.0.1"
 """The server binds to the loopback interface only."""
@@ -45,44 +46,6 @@ STOP_TIMEOUT_S = 5.0
 REPLY_TIMEOUT_MS = 60_000
 """Longest wait [ms] for the server to acknowledge one drawing command (a dead server
 raises instead of hanging the caller)."""
-
-AIM_SCRIPT = """<script>
-// palmgrasp: once the scene has loaded (its object count stable for 0.6 s), aim the orbit
-// controls at the palms, the box and the robot's base (meshcat 0.3.2 always targets the
-// world origin).
-(function () {
-  let last = -1, stable = 0;
-  const timer = setInterval(() => {
-    const v = window.viewer, m = v && v.scene_tree && v.scene_tree.children.meshcat;
-    const root = m && m.children.palmgrasp;
-    if (!root || !v.controls) return;
-    let count = 0;
-    const walk = (n) => {
-      for (const [k, c] of Object.entries(n.children)) { if (k === '<object>') count++; else walk(c); }
-    };
-    walk(root);
-    if (count !== last) { last = count; stable = 0; return; }
-    if (++stable < 3) return;
-    clearInterval(timer);
-    v.scene.updateMatrixWorld(true);
-    const pts = [];
-    const add = (n) => { if (n) { const e = n.object.matrixWorld.elements; pts.push([e[12], e[13], e[14]]); } };
-    if (root.children.palms) Object.values(root.children.palms.children).forEach(add);
-    add(root.children.box);
-    if (pts.length && root.children.robot) add(root.children.robot);  // its base: the world origin
-    if (!pts.length) return;
-    const c = [0, 1, 2].map((i) => pts.reduce((s, p) => s + p[i], 0) / pts.length);
-    v.controls.target.set(c[0], c[1], c[2]);
-    v.controls.update();
-    v.set_dirty();
-    window.palmgrasp_aimed = c;
-  }, 200);
-})();
-</script>
-"""
-"""Appended to the viewer page (live, served by :class:`ViewerServer`, and saved pages):
-aims the camera at the palms and the box once the scene has loaded; sets
-``window.palmgrasp_aimed`` to the target (three.js y-up world coordinates)."""
 
 # The child process. It runs with ``python -I`` (isolated: neither the working directory nor
 # the package directory on sys.path, so nothing shadows the standard library) and imports
@@ -101,7 +64,7 @@ import tornado.web
 from meshcat.servers.zmqserver import VIEWER_ROOT
 with open(os.path.join(VIEWER_ROOT, "index.html")) as f:
     index = f.read().replace("</body>", sys.argv[4] + "</body>")
-class Index(tornado.web.RequestHandler):  # meshcat's page plus the palmgrasp camera aim
+class Index(tornado.web.RequestHandler):  # meshcat's page plus palmgrasp's page script
     def get(self):
         self.set_header("Content-Type", "text/html; charset=utf-8")
         self.set_header("Cache-Control", "no-store")
@@ -203,7 +166,7 @@ class ViewerServer:
         web_port = self.port if self.port is not None else free_port()
         zmq_port = free_port()
         args = [sys.executable, "-I", "-u", "-c", _CHILD_CODE, str(os.getpid()), str(zmq_port), str(web_port),
-                AIM_SCRIPT]
+                PAGE_SCRIPT]
         self._proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, start_new_session=True, text=True)
         self.pid = self._proc.pid
