@@ -7,13 +7,14 @@ slack of the algorithm's inequalities (25b-c, 28-29 corrected, 33). The dashed l
 |beta| = theta, reached for |x| = a (1 + cos theta) once y >= b (2 + (mu^2 + 2)/sqrt(1 + mu^2))
 (section 5.1.4).
 
-Run:  python examples/paper_figure8.py [--out paper_figure8.png]
+Run:  python examples/paper_figure8.py [--out paper_figure8.png]   (needs matplotlib: pip install 'palmgrasp[plots]')
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,9 +43,9 @@ def main(argv: Sequence[str] | None = None) -> str:
     parser.add_argument("--out", default="paper_figure8.png", help="PNG to write (default: %(default)s)")
     args = parser.parse_args(argv)
 
-    import matplotlib
+    from planner.extras import require
 
-    matplotlib.use("Agg")
+    require("matplotlib", "examples/paper_figure8.py").use("Agg")
     import matplotlib.pyplot as plt
 
     theta = math.atan(MU)
@@ -74,4 +75,10 @@ def main(argv: Sequence[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    from planner.extras import MissingExtraError
+
+    try:
+        main()
+    except MissingExtraError as e:  # one line and status 2, like the palmgrasp commands
+        print(f"paper_figure8.py: error: {e}", file=sys.stderr)
+        sys.exit(2)

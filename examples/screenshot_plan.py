@@ -59,4 +59,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from planner.exceptions import PlannerError
+
+    try:
+        sys.exit(main())
+    except PlannerError as e:  # e.g. no Chromium or no playwright: one line and status 2
+        print(f"screenshot_plan.py: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -95,9 +95,9 @@ def write_plots(report: dict, folder: Path) -> list[Path]:
     per setup and method, the share of the reference-feasible problems on which the
     method's verified margin is at least ``x`` times the reference margin, against ``x``.
     """
-    import matplotlib
+    from ..extras import require
 
-    matplotlib.use("Agg")
+    require("matplotlib", "the benchmark's figures").use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 

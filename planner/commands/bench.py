@@ -2,7 +2,8 @@
 
 Prints the table (also written as ``bench.md``), writes ``bench.json`` and two PNGs to
 ``--out``. Exit status 0 when the run completed (whether or not the targets were met:
-the table says), 2 for bad options.
+the table says), 2 for bad options or without matplotlib (``pip install 'palmgrasp[plots]'``:
+said in one line before anything runs).
 """
 
 from __future__ import annotations
@@ -23,8 +24,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the benchmark and print its table; returns 0."""
     from ..benchmarks.report import text_table
     from ..benchmarks.runner import config_from_args, run_bench
+    from ..extras import require
 
     config = config_from_args(args)
+    require("matplotlib", "palmgrasp bench (its figures)")  # before the run, not after it
     report = run_bench(config)
     print(text_table(report))
     print(f"wrote {config.out / 'bench.json'}, {config.out / 'bench.md'} and the plots in {config.out}")
