@@ -84,3 +84,106 @@ def test_installed_script_runs_the_default_problem():
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "VERIFIED GRASP" in done.stdout
+
+
+# --- the problem from stdin, from flags, changed by flags ----------------------------------------------------------
+CARTON_TOML = """robot = "baxter"
+mu = 0.5
+palm_radius_m = 0.06
+[box]
+size_m = [0.30, 0.40, 0.30]
+position_m = [0.75, 0.0, 0.10]
+"""
+
+
+@pytest.mark.parametrize("document", [CARTON_TOML, json.dumps({
+    "robot": "baxter", "mu": 0.5, "palm_radius_m": 0.06,
+    "box": {"size_m": [0.30, 0.40, 0.30], "position_m": [0.75, 0.0, 0.10]}})], ids=["toml", "json"])
+def test_problem_from_stdin(capsys, monkeypatch, document):
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.StringIO(document))
+    status, out, _ = run(capsys, "-", "--json")
+    assert status == 0
+    plan = json.loads(out)
+    assert plan["success"] and plan["problem"]["name"] == "stdin" and plan["problem"]["mu"] == 0.5
+
+
+def test_problem_from_stdin_through_a_pipe():
+    done = subprocess.run([sys.executable, "-m", "planner", "plan", "-"], input=CARTON_TOML, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "problem stdin" in done.stdout and "VERIFIED GRASP" in done.stdout
+    bad = subprocess.run([sys.executable, "-m", "planner", "plan", "-"], input="mu = = 1\n", capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.startswith("palmgrasp plan: error: <stdin>: not valid TOML")
+    empty = subprocess.run([sys.executable, "-m", "planner", "plan", "-"], input="", capture_output=True,
+                           text=True, timeout=120)
+    assert empty.returncode == 2 and "<stdin>: empty" in empty.stderr
+
+
+def test_problem_from_flags_says_which_defaults_it_took(capsys):
+    status, out, _ = run(capsys, "--box-size", "0.3", "0.4", "0.3", "--box-xyz", "0.75", "0", "0.1")
+    assert status == 0
+    assert out.startswith("problem command-line: a box given by --box-size/--box-xyz\n"
+                          "defaults used: --box-rpy 0 0 0, --mu 0.5, --palm-radius 0.06, --robot baxter\n")
+    assert "VERIFIED GRASP" in out
+    status, out, _ = run(capsys, "--box-size", "0.3", "0.4", "0.3", "--box-xyz", "0.6", "0", "0.3", "--box-rpy",
+                         "0", "0", "0.1", "--mu", "0.8", "--palm-radius", "0.05", "--robot", "dual_ur5", "--json")
+    plan = json.loads(out)
+    assert status == 0 and plan["robot"] == "dual_ur5" and plan["problem"]["mu"] == 0.8
+    assert plan["problem"]["palm_radius_m"] == 0.05 and plan["problem"]["box"]["rpy_rad"] == [0.0, 0.0, 0.1]
+
+
+def test_the_defaults_are_plan_grasps():
+    import inspect
+
+    from planner import plan_grasp
+    from planner.commands import plan as command
+
+    params = inspect.signature(plan_grasp).parameters
+    assert (params["robot"].default, params["mu"].default, params["palm_radius"].default) == (
+        command.DEFAULT_ROBOT, command.DEFAULT_MU, command.DEFAULT_PALM_RADIUS_M)
+
+
+def test_flags_change_a_given_problem(capsys):
+    status, out, _ = run(capsys, "baxter_carton", "--mu", "0.8", "--box-xyz", "0.7", "0.05", "0.12", "--json")
+    plan = json.loads(out)
+    assert status == 0 and plan["problem"]["name"] == "baxter_carton" and plan["problem"]["mu"] == 0.8
+    assert plan["problem"]["box"]["position_m"] == [0.7, 0.05, 0.12]
+    assert plan["problem"]["box"]["size_m"] == [0.3, 0.4, 0.3]  # the rest of the box is the problem's
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--box-size", "0.3", "0.4", "0.3"], "--box-xyz: missing: a problem on the command line needs --box-size"),
+    (["--box-xyz", "0.7", "0", "0.1"], "--box-size: missing: a problem on the command line needs"),
+    (["--box-size", "0.3", "-0.4", "0.3", "--box-xyz", "0.7", "0", "0.1"], "--box-size: must be > 0 m, got -0.4"),
+    (["--mu", "nope"], "--mu: expected a number, got str 'nope'"),
+    (["--palm-radius", "0"], "--palm-radius: must be > 0 m"),
+    (["--robot", "nobody"], "unknown robot setup 'nobody'"),
+])
+def test_bad_flags_are_one_line_and_exit_2(capsys, argv, message):
+    status, out, err = run(capsys, *argv)
+    assert status == 2 and out == "" and message in err and err.count("\n") == 1
+
+
+def test_json_errors_are_json_objects(capsys):
+    status, out, err = run(capsys, "--mu", "-1", "--json")
+    assert status == 2
+    assert json.loads(out) == {"success": False, "command": "plan", "exit_status": 2,
+                               "error": {"type": "InputError", "field": "--mu", "message": "must be > 0, got -1.0",
+                                         "text": "--mu: must be > 0, got -1.0"}}
+    assert err == "palmgrasp plan: error: --mu: must be > 0, got -1.0\n"
+    status, out, _ = run(capsys, "--robot", "nobody", "--json")
+    error = json.loads(out)["error"]
+    assert status == 2 and error["type"] == "RobotError" and error["field"] is None
+    assert error["message"].startswith("unknown robot setup 'nobody'")
+
+
+def test_meshes_flag(capsys, tmp_path):
+    status, out, _ = run(capsys, "dual_ur5_box", "--html", str(tmp_path / "p.html"), "--meshes", "none")
+    assert status == 0 and f"wrote {tmp_path / 'p.html'}" in out
+    assert (tmp_path / "p.html").stat().st_size < 1_200_000  # no robot: the viewer and the grasp
+    with pytest.raises(SystemExit):
+        main(["plan", "--meshes", "fancy"])
+    assert "invalid choice: 'fancy'" in capsys.readouterr().err
