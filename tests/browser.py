@@ -64,13 +64,14 @@ SCENE_JS = """(paths) => {
 }"""
 
 
-def read_scene(page, paths, *, timeout_s: float = 20.0, ready=None) -> dict:
-    """Poll the page until every path has an object (and ``ready(result)`` holds), then
-    return ``{path: {"T": 4x4 pose in the z-up world, "type", "geometry", "colour"}}``."""
+def read_scene(page, paths, *, timeout_s: float = 20.0, ready=None, objects: bool = True) -> dict:
+    """Poll the page until every path has an object (only the node, with ``objects=False``;
+    and ``ready(result)`` holds), then return ``{path: {"T": 4x4 pose in the z-up world,
+    "type", "geometry", "colour"}}``."""
     deadline = time.monotonic() + timeout_s
     while True:
         raw = page.evaluate(SCENE_JS, list(paths))
-        ok = raw is not None and all(raw.get(p) and raw[p]["type"] for p in paths)
+        ok = raw is not None and all(raw.get(p) and (raw[p]["type"] or not objects) for p in paths)
         if ok:
             S = np.array(raw["__scene__"]).reshape(4, 4).T  # the scene's z-up -> y-up rotation
             out = {}

@@ -60,13 +60,58 @@ def check_scene(found: dict, plan, drawing) -> None:
 
 
 def assert_aimed(page, plan, timeout_s: float = 10.0) -> None:
-    """The page's camera aims at the mean of the palm and box positions (AIM_SCRIPT)."""
+    """The page's camera aims at the scene's target node (the page script applies it), and
+    the palms and the box are inside the view."""
     page.wait_for_function("() => window.palmgrasp_aimed !== undefined", timeout=timeout_s * 1000)
-    x, y, z = page.evaluate("() => window.palmgrasp_aimed")  # three.js y-up world
-    pts = [plan.problem.box.pose[:3, 3], *(T[:3, 3] for T in plan.palm_poses.values())]
-    np.testing.assert_allclose([x, -z, y], np.mean(pts, axis=0), atol=POS_TOL)
-    target = page.evaluate("() => window.viewer.controls.target.toArray()")
-    np.testing.assert_allclose(target, [x, y, z], atol=1e-9)
+    aimed = page.evaluate("() => window.palmgrasp_aimed")  # three.js y-up world
+    target = read_scene(page, ["meshcat/palmgrasp/camera_target"], ready=None, objects=False)
+    np.testing.assert_allclose(np.array(aimed)[[0, 2, 1]] * [1, -1, 1], target["meshcat/palmgrasp/camera_target"]
+                               ["T"][:3, 3], atol=POS_TOL)
+    np.testing.assert_allclose(page.evaluate("() => window.viewer.controls.target.toArray()"), aimed, atol=1e-9)
+    assert_inside_view(page, scene_points(plan), ["meshcat/palmgrasp/label/background"])
+
+
+def scene_points(plan) -> list:
+    """The box corners and the palm centres and rims of a plan (z-up world)."""
+    box = plan.problem.box
+    corners = [box.pose[:3, :3] @ (box.half_size * (2 * np.array(i) - 1)) + box.pose[:3, 3]
+               for i in np.ndindex(2, 2, 2)]
+    a = plan.problem.palm_radius
+    rims = [T[:3, 3] + a * (math.cos(t) * T[:3, 0] + math.sin(t) * T[:3, 1])
+            for T in plan.palm_poses.values() for t in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
+    return [p.tolist() for p in (*corners, *(T[:3, 3] for T in plan.palm_poses.values()), *rims)]
+
+
+# Normalised device coordinates of z-up world points and of the corners of camera-facing
+# sprites (their world scale is their size), through the page's own camera.
+PROJECT_JS = """([points, sprites]) => {
+  const v = window.viewer, T = MeshCat.THREE, out = [];
+  v.scene.updateMatrixWorld(true);
+  v.camera.updateMatrixWorld(true);
+  v.camera.updateProjectionMatrix();
+  const proj = (p) => { const q = p.clone().project(v.camera); out.push([q.x, q.y, q.z]); };
+  for (const p of points) proj(new T.Vector3(p[0], p[2], -p[1]));
+  const right = new T.Vector3().setFromMatrixColumn(v.camera.matrixWorld, 0).normalize();
+  const up = new T.Vector3().setFromMatrixColumn(v.camera.matrixWorld, 1).normalize();
+  for (const path of sprites) {
+    let n = v.scene_tree;
+    for (const k of path.split('/')) n = n && n.children[k];
+    const o = n.children['<object>'].object;
+    const c = new T.Vector3().setFromMatrixPosition(o.matrixWorld);
+    const s = new T.Vector3().setFromMatrixScale(o.matrixWorld);
+    for (const a of [-0.5, 0.5]) for (const b of [-0.5, 0.5])
+      proj(c.clone().addScaledVector(right, a * s.x).addScaledVector(up, b * s.y));
+  }
+  return out;
+}"""
+
+
+def assert_inside_view(page, points, sprites=()) -> np.ndarray:
+    """Every point and sprite corner projects inside the viewport, in front of the camera."""
+    ndc = np.array(page.evaluate(PROJECT_JS, [list(points), list(sprites)]))
+    assert np.all(np.abs(ndc[:, :2]) <= 1.0), ndc[np.abs(ndc[:, :2]).max(axis=1) > 1.0]
+    assert np.all((ndc[:, 2] > -1.0) & (ndc[:, 2] < 1.0))
+    return ndc
 
 
 def assert_rendered(page) -> None:
@@ -260,3 +305,146 @@ def test_baxter_meshes_at_rest(page):
         assert_rendered(page)
         assert not log.outside()
     assert pid_gone(pid)
+
+
+# --- issue 17: visual meshes, framing from the first frame, the legend -----------------------------------------------
+def start_cli_json_view(args: list[str], timeout_s: float = 90.0):
+    """Run ``python -m planner plan ARGS --json --view``: the plan as JSON on stdout, then the
+    URL and server-PID lines on stderr. Returns (process, plan dict, url, pid)."""
+    import json
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.Popen([sys.executable, "-m", "planner", "plan", *args, "--json", "--view"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    lines = []
+    while not lines or lines[-1] != "}\n":
+        line = proc.stdout.readline()
+        assert line, proc.stderr.read()
+        lines.append(line)
+    plan = json.loads("".join(lines))
+    url = pid = None
+    deadline = time.monotonic() + timeout_s
+    while (url is None or pid is None) and time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        if m := re.search(r"meshcat viewer: (\S+)", line):
+            url = m.group(1)
+        if m := re.search(r"meshcat server pid: (\d+)", line):
+            pid = int(m.group(1))
+    return proc, plan, url, pid
+
+
+def plan_points(plan: dict) -> list:
+    """Box corners, palm centres and rims of a plan's JSON (z-up world)."""
+    box = plan["problem"]["box"]
+    from planner.transforms import pose_from_xyz_rpy
+
+    T_box = pose_from_xyz_rpy(box["position_m"], box.get("rpy_rad", [0.0, 0.0, 0.0]))
+    half = 0.5 * np.array(box["size_m"])
+    points = [T_box[:3, :3] @ (half * (2 * np.array(i) - 1)) + T_box[:3, 3] for i in np.ndindex(2, 2, 2)]
+    a = plan["problem"]["palm_radius_m"]
+    for T in map(np.array, plan["palm_poses"].values()):
+        points += [T[:3, 3] + a * (math.cos(t) * T[:3, 0] + math.sin(t) * T[:3, 1])
+                   for t in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
+    return [p.tolist() for p in points]
+
+
+CAMERA_JS = "() => [window.viewer.camera.position.toArray(), window.viewer.controls.target.toArray()]"
+FIRST_JS = """() => { const v = window.viewer, r = v && v.scene_tree.children.meshcat &&
+  v.scene_tree.children.meshcat.children.palmgrasp;
+  return !!(r && r.children.box && r.children.palms &&
+            Object.keys(r.children.palms.children).length === 2); }"""
+
+
+def test_live_view_is_framed_from_the_first_frame_with_visual_meshes(page):
+    """`palmgrasp plan dual_ur5_crossed --view` (its visual meshes, Collada, parsed by the page
+    for several seconds): the moment the palms and the box are there, the camera already looks
+    at them, everything (palms, box, the verdict label, the palm labels) inside the viewport in
+    the first screenshot; it never re-aims as the meshes arrive, and the meshes end up where
+    pinocchio puts them."""
+    import pinocchio as pin
+
+    from planner.robot_model import load_robot
+    from planner.viz.server import free_port
+
+    proc, plan, url, pid = start_cli_json_view(["dual_ur5_crossed", "--port", str(free_port())])
+    try:
+        assert plan["success"] and url is not None and pid is not None, proc.stderr.read()
+        page.goto(url)
+        page.wait_for_function(FIRST_JS, timeout=60_000)
+        first_camera = page.evaluate(CAMERA_JS)
+        labels = ["meshcat/palmgrasp/label/background",
+                  *(f"meshcat/palmgrasp/palm_labels/{arm}/background" for arm in ("left", "right"))]
+        page.wait_for_function("(paths) => paths.every((p) => p.split('/').reduce((n, k) => n && n.children[k], "
+                               "window.viewer.scene_tree))", arg=labels, timeout=30_000)
+        first = page.screenshot()
+        assert_inside_view(page, plan_points(plan), labels)
+        # Then the meshes: wait until every visual geometry of the robot has loaded.
+        robot = load_robot("dual_ur5", visuals=True)
+        visuals = [o.name for o in robot.visual_model.geometryObjects]
+        found = read_scene(page, [f"meshcat/palmgrasp/robot/visuals/{n}" for n in visuals], timeout_s=180.0)
+        np.testing.assert_allclose(page.evaluate(CAMERA_JS), first_camera, atol=1e-12)  # never re-aimed
+        theta = robot.joint_vector({arm: np.array(q) for arm, q in plan["q"].items()})
+        data, gdata = robot.model.createData(), pin.GeometryData(robot.visual_model)
+        pin.forwardKinematics(robot.model, data, robot.configuration(theta))
+        pin.updateGeometryPlacements(robot.model, data, robot.visual_model, gdata)
+        for i, name in enumerate(visuals):
+            np.testing.assert_allclose(found[f"meshcat/palmgrasp/robot/visuals/{name}"]["T"][:3, 3],
+                                       gdata.oMg[i].translation, atol=POS_TOL, err_msg=name)
+        meshes = [f for n, f in found.items() if not n.endswith("_palm")]
+        assert all(f["meshes"] >= 1 for f in meshes)  # Collada meshes, not primitives
+        assert changed_pixels(first, page.screenshot()) > MIN_CHANGED  # the robot arrived after the first frame
+        assert not RequestLog(page).outside()
+        stop_cli_view(proc, pid)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+
+
+def test_saved_page_keeps_the_label_inside_the_view(page, tmp_path):
+    """`dual_ur5_crossed`, whose palms sit one above the other: the verdict label above the
+    top palm used to be cut off at the top of the view."""
+    html = tmp_path / "crossed.html"
+    done = subprocess.run([sys.executable, "-m", "planner", "plan", "dual_ur5_crossed", "--json", "--html", str(html)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    import json
+
+    plan = json.loads(done.stdout)
+    page.goto(html.as_uri())
+    page.wait_for_function(FIRST_JS, timeout=30_000)
+    ndc = assert_inside_view(page, plan_points(plan), ["meshcat/palmgrasp/label/background"])
+    assert ndc[:, 1].max() > 0.5  # the label is high in the view: inside it, not cut off
+
+
+LEGEND_JS = """() => { const box = document.getElementById('palmgrasp-legend');
+  if (!box) return null; const r = box.getBoundingClientRect();
+  return {lines: window.palmgrasp_legend, shown: getComputedStyle(box).display !== 'none',
+          rect: [r.left, r.top, r.right, r.bottom], text: box.innerText}; }"""
+
+
+def test_legend_says_what_the_scene_shows(page, tmp_path):
+    """A plan's page: palms, cones (green/red), the critical point, the box, the label; a
+    setup's page: palms, frames, normals, reach spheres, its title. Drawn inside the view."""
+    from planner.viz.page import LEGEND
+
+    text = {path: line for path, _, line in LEGEND}
+    html = tmp_path / "plan.html"
+    viz.write_html(lambda vis: viz.show_plan(light_plan(), vis, meshes="none"), html)
+    page.goto(html.as_uri())
+    page.wait_for_function("() => window.palmgrasp_legend !== undefined", timeout=30_000)
+    legend = page.evaluate(LEGEND_JS)
+    assert legend["lines"] == [text[p] for p in ("palms", "cones", "critical", "box", "label")]
+    assert legend["shown"] and "green, the other palm lies inside it; red, it does not" in legend["text"]
+    left, top, right, bottom = legend["rect"]
+    assert 0 <= left < right <= 800 and 0 <= top < bottom <= 600
+    shot = page.screenshot()
+    page.evaluate("() => { document.getElementById('palmgrasp-legend').style.visibility = 'hidden'; }")
+    assert changed_pixels(shot, page.screenshot()) > 0.3 * (right - left) * (bottom - top)  # it is drawn
+    setup = tmp_path / "setup.html"
+    viz.save_setup_html("dual_ur5", setup, meshes="none")
+    page.goto(setup.as_uri())
+    page.wait_for_function("() => window.palmgrasp_legend !== undefined", timeout=30_000)
+    assert page.evaluate(LEGEND_JS)["lines"] == [text[p] for p in ("palms", "frames", "normals", "reach", "title")]

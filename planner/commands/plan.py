@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         logger.warning("%s", warning.message)
     plan = planner.plan(problem)
     if args.json:
-        print(json.dumps(plan.to_dict(), indent=2))
+        print(json.dumps(plan.to_dict(), indent=2), flush=True)  # before --view serves (a pipe reads it now)
     else:
         print(f"problem {problem.name}: {problem.description}" if problem.description else f"problem {problem.name}")
         if defaults:

@@ -95,8 +95,8 @@ PAGE_SCRIPT = """<script>
     if (!box) {
       box = document.createElement('div');
       box.id = 'palmgrasp-legend';
-      box.style.cssText = 'position:absolute;left:8px;bottom:8px;max-width:340px;padding:6px 8px;' +
-        'background:rgba(255,255,255,0.85);border-radius:4px;font:12px/1.35 sans-serif;color:#222;' +
+      box.style.cssText = 'position:absolute;left:8px;bottom:8px;max-width:320px;padding:5px 7px;' +
+        'background:rgba(255,255,255,0.85);border-radius:4px;font:11px/1.3 sans-serif;color:#222;' +
         'pointer-events:none;z-index:10';
       document.body.appendChild(box);
     }
