@@ -117,3 +117,11 @@ def test_the_installed_script_runs():
                             timeout=60, check=False)
     assert result.returncode == 0, result.stderr
     assert "dual_panda" in result.stdout
+
+
+def test_the_list_says_where_example_robot_data_is(capsys):
+    from planner.robot_setup import example_robot_data_dir
+
+    status, out, _ = run(capsys)
+    assert status == 0 and out.rstrip().endswith(f"paths are relative to it): {example_robot_data_dir()}")
+    assert (example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf").is_file()

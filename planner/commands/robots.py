@@ -179,7 +179,9 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
 
 
 def format_list(info: list[dict[str, Any]]) -> str:
-    """Text of ``palmgrasp robots``."""
+    """Text of ``palmgrasp robots`` (ends with where example-robot-data's robots folder is)."""
+    from ..robot_setup import example_robot_data_dir
+
     width = max((len(s["name"]) for s in info), default=4)
     lines = ["Built-in robot setups (palmgrasp robots NAME shows one; a setup file path works too):", ""]
     for s in info:
@@ -187,6 +189,8 @@ def format_list(info: list[dict[str, Any]]) -> str:
         for arm in s["arms"]:
             lines.append(f"  {'':<{width}}    {arm['name']}: {arm['joints']} joints, palm frame "
                          f"{arm['palm_frame']} on {arm['palm_parent']}")
+    lines += ["", "example-robot-data's robots folder (urdf source = \"example-robot-data\" paths are relative "
+                  f"to it): {example_robot_data_dir()}"]
     return "\n".join(lines)
 
 
