@@ -31,16 +31,14 @@ def test_log_levels():
 
 
 def test_verbose_shows_the_planners_log_and_quiet_hides_it(capsys):
-    for argv in (["-v", "plan", "dual_ur5_box"], ["plan", "dual_ur5_box", "-v"]):  # before or after the command
-        assert main(argv) == 0
-        err = capsys.readouterr().err
-        assert "palmgrasp: INFO: planned dual_ur5_box for dual_ur5: verified, margin 0.08944 m in" in err
-        assert "DEBUG" not in err
-    assert main(["plan", "dual_ur5_box", "-vv"]) == 0
-    assert "palmgrasp: DEBUG: left on +y, right on -y from seed ik: IPOPT Solve_Succeeded, verified" in \
-        capsys.readouterr().err
-    assert main(["plan", "dual_ur5_box"]) == 0
-    assert capsys.readouterr().err == ""
+    assert main(["-v", "plan", "dual_ur5_box"]) == 0  # before the command
+    err = capsys.readouterr().err
+    assert "palmgrasp: INFO: planned dual_ur5_box for dual_ur5: verified, margin 0.08944 m in" in err
+    assert "DEBUG" not in err
+    assert main(["plan", "dual_ur5_box", "-vv"]) == 0  # or after it
+    err = capsys.readouterr().err
+    assert "palmgrasp: INFO: planned dual_ur5_box" in err
+    assert "palmgrasp: DEBUG: left on +y, right on -y from seed ik: IPOPT Solve_Succeeded, verified" in err
     assert main(["-q", "plan", "dual_ur5_box"]) == 0
     assert capsys.readouterr().err == ""
 

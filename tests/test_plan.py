@@ -249,8 +249,8 @@ def test_random_boxes_for_baxter_are_verified_independently():
     ({"faces": ("+y", "-q")}, "faces"),
     ({"faces": ("+y",)}, "faces"),
     ({"faces": {"left": "+y"}}, "faces"),
-    ({"q_start": {"left": [0.0] * 7}}, "q_by_arm"),
-    ({"q_start": {"left": [0.0] * 6, "right": [0.0] * 7}}, "q_by_arm['left']"),
+    ({"q_start": {"middle": [0.0] * 7}}, "q_start"),  # one arm alone is fine (the other starts at rest)
+    ({"q_start": {"left": [0.0] * 6, "right": [0.0] * 7}}, "q_start['left']"),
 ])
 def test_bad_input_is_a_typed_error_naming_the_field(kwargs, field):
     box = Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1)))
