@@ -162,17 +162,22 @@ def start_cli_view(args: list[str], timeout_s: float = 60.0):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # the CLI must flush itself
     proc = subprocess.Popen([sys.executable, "-m", "planner", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
+    return (proc, *read_url_and_pid(proc.stdout, timeout_s))
+
+
+def read_url_and_pid(stream, timeout_s: float) -> tuple[str | None, int | None]:
+    """The viewer URL and server PID a --view run prints (on ``stream``)."""
     url = pid = None
     deadline = time.monotonic() + timeout_s
     while (url is None or pid is None) and time.monotonic() < deadline:
-        line = proc.stdout.readline()
+        line = stream.readline()
         if not line:
             break
         if m := re.search(r"meshcat viewer: (\S+)", line):
             url = m.group(1)
         if m := re.search(r"meshcat server pid: (\d+)", line):
             pid = int(m.group(1))
-    return proc, url, pid
+    return url, pid
 
 
 def stop_cli_view(proc, pid: int, sig: int = signal.SIGINT) -> None:
@@ -321,18 +326,7 @@ def start_cli_json_view(args: list[str], timeout_s: float = 90.0):
         line = proc.stdout.readline()
         assert line, proc.stderr.read()
         lines.append(line)
-    plan = json.loads("".join(lines))
-    url = pid = None
-    deadline = time.monotonic() + timeout_s
-    while (url is None or pid is None) and time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        if m := re.search(r"meshcat viewer: (\S+)", line):
-            url = m.group(1)
-        if m := re.search(r"meshcat server pid: (\d+)", line):
-            pid = int(m.group(1))
-    return proc, plan, url, pid
+    return (proc, json.loads("".join(lines)), *read_url_and_pid(proc.stderr, timeout_s))
 
 
 def plan_points(plan: dict) -> list:
@@ -371,6 +365,7 @@ def test_live_view_is_framed_from_the_first_frame_with_visual_meshes(page):
     proc, plan, url, pid = start_cli_json_view(["dual_ur5_crossed", "--port", str(free_port())])
     try:
         assert plan["success"] and url is not None and pid is not None, proc.stderr.read()
+        log = RequestLog(page)
         page.goto(url)
         page.wait_for_function(FIRST_JS, timeout=60_000)
         first_camera = page.evaluate(CAMERA_JS)
@@ -395,7 +390,7 @@ def test_live_view_is_framed_from_the_first_frame_with_visual_meshes(page):
         meshes = [f for n, f in found.items() if not n.endswith("_palm")]
         assert all(f["meshes"] >= 1 for f in meshes)  # Collada meshes, not primitives
         assert changed_pixels(first, page.screenshot()) > MIN_CHANGED  # the robot arrived after the first frame
-        assert not RequestLog(page).outside()
+        assert log.urls and not log.outside(), log.outside()
         stop_cli_view(proc, pid)
     finally:
         if proc.poll() is None:

@@ -1,4 +1,4 @@
-"""What the commands share about their output: JSON error objects under ``--json``.
+"""What the commands share about their output: JSON error objects under ``--json``, the viewer options.
 
 A command run with ``--json`` promises JSON on stdout, so a failure prints a JSON error
 object there too (and, as without ``--json``, one line on stderr and exit status 2)::
@@ -50,3 +50,19 @@ def json_errors(command: str) -> Callable[[Callable[[argparse.Namespace], int]],
         return wrapper
 
     return decorate
+
+
+def add_viewer_arguments(parser: argparse.ArgumentParser, what: str, *, meshes: bool = True) -> None:
+    """``--view``, ``--port``, ``--html FILE`` and (with a robot: ``meshes``) ``--meshes`` for a
+    command that draws ``what`` (e.g. "the plan")."""
+    parser.add_argument("--view", action="store_true", help=f"show {what} in meshcat (served on 127.0.0.1) "
+                                                             "until Ctrl-C")
+    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--html", metavar="FILE", help=f"write {what} as a self-contained HTML page")
+    if meshes:
+        from ..viz.primitives import MESHES
+        from ..viz.scene import HTML_MESHES, VIEW_MESHES
+
+        parser.add_argument("--meshes", choices=MESHES, default=None,
+                            help=f"robot geometry drawn by --view (default {VIEW_MESHES}) and --html (default "
+                                 f"{HTML_MESHES}: a small page; visual: the real meshes, tens of MB for Baxter)")

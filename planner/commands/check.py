@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..fields import Fields, read_document
-from ._output import json_errors
+from ._output import add_viewer_arguments, json_errors
 
 HELP = "check whether two palm poses form a force-closure grasp configuration (FCGC)"
 
@@ -125,10 +125,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument("--print-example", action="store_true",
                         help="print the built-in example file (the file format) and exit")
-    parser.add_argument("--view", action="store_true",
-                        help="show the palms and their friction cones in meshcat until Ctrl-C")
-    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
-    parser.add_argument("--html", metavar="FILE", help="write the scene as a self-contained HTML page")
+    add_viewer_arguments(parser, "the palms and their friction cones", meshes=False)
 
 
 @json_errors("check")

@@ -26,7 +26,7 @@ import json
 import logging
 import sys
 
-from ._output import json_errors
+from ._output import add_viewer_arguments, json_errors
 
 HELP = "plan a verified force-closure grasp for a problem (default: the built-in carton for Baxter)"
 
@@ -44,8 +44,6 @@ logger = logging.getLogger(__name__)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``palmgrasp plan``."""
     from ..problem import DEFAULT_PROBLEM
-    from ..viz.primitives import MESHES
-    from ..viz.scene import HTML_MESHES, VIEW_MESHES
 
     parser.add_argument("problem", nargs="?", default=None,
                         help=f"a built-in problem name, a .toml/.json problem file, or - to read one from stdin "
@@ -65,13 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--faces", metavar="F1,F2",
                         help="force the face of each arm, in the robot's arm order, e.g. --faces=+y,-y")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON (GraspPlan.to_dict())")
-    parser.add_argument("--view", action="store_true",
-                        help="show the plan in meshcat (served on 127.0.0.1) until Ctrl-C")
-    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
-    parser.add_argument("--html", metavar="FILE", help="write the plan's scene as a self-contained HTML page")
-    parser.add_argument("--meshes", choices=MESHES, default=None,
-                        help=f"robot geometry drawn by --view (default {VIEW_MESHES}) and --html (default "
-                             f"{HTML_MESHES}: a small page; visual: the real meshes, tens of MB for Baxter)")
+    add_viewer_arguments(parser, "the plan's scene")
 
 
 @json_errors("plan")

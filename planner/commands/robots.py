@@ -18,26 +18,17 @@ import json
 import math
 from typing import Any
 
-from ._output import json_errors
+from ._output import add_viewer_arguments, json_errors
 
 HELP = "list the robot setups, or show one (joints, limits, rest posture, palm mounts; --view/--html draw it)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``palmgrasp robots``."""
-    from ..viz.primitives import MESHES
-    from ..viz.scene import HTML_MESHES, VIEW_MESHES
-
     parser.add_argument("robot", nargs="?", metavar="NAME_OR_FILE",
                         help="a built-in setup name or the path of a setup .toml file (omit to list them)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
-    parser.add_argument("--view", action="store_true",
-                        help="show the setup at rest in meshcat (palm frames, normals, reach spheres) until Ctrl-C")
-    parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
-    parser.add_argument("--html", metavar="FILE", help="write the setup's scene as a self-contained HTML page")
-    parser.add_argument("--meshes", choices=MESHES, default=None,
-                        help=f"robot geometry drawn by --view (default {VIEW_MESHES}) and --html (default "
-                             f"{HTML_MESHES})")
+    add_viewer_arguments(parser, "the setup at rest (palm frames, normals, reach spheres)")
 
 
 @json_errors("robots")

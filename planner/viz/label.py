@@ -14,7 +14,7 @@ import numpy as np
 from ..exceptions import InputError
 from ..validation import as_positive
 from .paths import LABEL_PATH
-from .primitives import check_vis, sprite
+from .primitives import check_vis, finite_point, sprite
 
 
 def fit(text: str, limit: int = 48) -> str:
@@ -38,9 +38,7 @@ def draw_label(vis: Any, text: str, position: object, *, colour: int, detail: st
     vis = check_vis(vis)
     if not isinstance(text, str) or not text.strip():
         raise InputError("text", f"expected a non-empty string, got {text!r}")
-    p = np.asarray(position, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise InputError("position", f"expected a finite 3-vector [m], got {p.tolist()}")
+    p = finite_point(position, "position")
     width_m = as_positive(width_m, "width_m", unit="m")
 
     def lift(dz: float) -> np.ndarray:

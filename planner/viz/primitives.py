@@ -83,6 +83,30 @@ def check_name(name: object) -> str:
     return name
 
 
+def finite_point(value: object, field: str) -> np.ndarray:
+    """``value`` as a finite 3-vector [m].
+
+    Raises:
+        InputError: If it is not one (the message names ``field``).
+    """
+    p = np.asarray(value, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise InputError(field, f"expected a finite 3-vector [m], got {p.tolist()}")
+    return p
+
+
+def nonzero_direction(value: object, field: str) -> np.ndarray:
+    """``value`` as a finite, non-zero 3-vector (not normalised).
+
+    Raises:
+        InputError: If it is not one (the message names ``field``).
+    """
+    d = np.asarray(value, dtype=float)
+    if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-12:
+        raise InputError(field, f"expected a finite non-zero 3-vector, got {d.tolist()}")
+    return d
+
+
 def material(colour: int, opacity: float = 1.0):
     """A Lambert material of ``colour`` (0xRRGGBB); translucent (no depth writes) when ``opacity < 1``."""
     g = meshcat_geometry()
@@ -186,12 +210,8 @@ def draw_cone(vis: Any, name: str, apex: object, axis: object, half_angle: float
     g = meshcat_geometry()
     vis = check_vis(vis)
     name = check_name(name)
-    apex = np.asarray(apex, dtype=float)
-    axis = np.asarray(axis, dtype=float)
-    if apex.shape != (3,) or not np.all(np.isfinite(apex)):
-        raise InputError("apex", f"expected a finite 3-vector [m], got {apex.tolist()}")
-    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or np.linalg.norm(axis) < 1e-12:
-        raise InputError("axis", f"expected a finite non-zero 3-vector, got {axis.tolist()}")
+    apex = finite_point(apex, "apex")
+    axis = nonzero_direction(axis, "axis")
     half_angle = float(half_angle)
     if not 0.0 < half_angle < 0.5 * math.pi:
         raise InputError("half_angle", f"expected a value in (0, pi/2) rad, got {half_angle!r}")
@@ -230,12 +250,8 @@ def draw_arrow(vis: Any, path: str, origin: object, direction: object, length: f
     """
     g = meshcat_geometry()
     vis = check_vis(vis)
-    origin = np.asarray(origin, dtype=float)
-    direction = np.asarray(direction, dtype=float)
-    if origin.shape != (3,) or not np.all(np.isfinite(origin)):
-        raise InputError("origin", f"expected a finite 3-vector [m], got {origin.tolist()}")
-    if direction.shape != (3,) or not np.all(np.isfinite(direction)) or np.linalg.norm(direction) < 1e-12:
-        raise InputError("direction", f"expected a finite non-zero 3-vector, got {direction.tolist()}")
+    origin = finite_point(origin, "origin")
+    direction = nonzero_direction(direction, "direction")
     length = as_positive(length, "length", unit="m")
     r = 0.02 * length if radius is None else as_positive(radius, "radius", unit="m")
     head = min(0.25 * length, 8.0 * r)
@@ -266,9 +282,7 @@ def draw_sphere(vis: Any, path: str, centre: object, radius: float, colour: int,
     """A sphere of ``radius`` [m] at ``centre`` [m] (a translucent wireframe by default); returns the path."""
     g = meshcat_geometry()
     vis = check_vis(vis)
-    c = np.asarray(centre, dtype=float)
-    if c.shape != (3,) or not np.all(np.isfinite(c)):
-        raise InputError("centre", f"expected a finite 3-vector [m], got {c.tolist()}")
+    c = finite_point(centre, "centre")
     node = vis[path]
     node.set_object(g.Sphere(as_positive(radius, "radius", unit="m")),
                     g.MeshBasicMaterial(color=int(colour), opacity=float(opacity), transparent=opacity < 1.0,

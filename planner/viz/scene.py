@@ -55,6 +55,7 @@ from .primitives import (
     draw_palm,
     draw_robot,
     draw_sphere,
+    finite_point,
 )
 from .server import ViewerServer, serve_until_interrupted
 
@@ -85,13 +86,6 @@ FRAME_MARGIN = 1.12
 """Room [1] left around the framed points (1: they touch the viewport's edges)."""
 
 
-def _check_point(value: object, field: str) -> np.ndarray:
-    p = np.asarray(value, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise InputError(field, f"expected a finite 3-vector [m], got {p.tolist()}")
-    return p
-
-
 def _set_camera_position(vis: Any, position: np.ndarray) -> None:
     # The camera node lives in three.js's y-up frame: (x, y, z)_world -> (x, z, -y).
     camera = vis["/Cameras/default/rotated/<object>"]
@@ -116,7 +110,7 @@ def set_camera(vis: Any, position: object, target: object = (0.0, 0.0, 0.0)) -> 
     Raises:
         InputError: A position or target that is not a finite 3-vector.
     """
-    p, t = _check_point(position, "position"), _check_point(target, "target")
+    p, t = finite_point(position, "position"), finite_point(target, "target")
     _set_camera_position(vis, p)
     _set_target(vis, t)
 
