@@ -97,7 +97,7 @@ def write_plots(report: dict, folder: Path) -> list[Path]:
     """
     from ..extras import require
 
-    require("matplotlib", "the benchmark's figures").use("Agg")
+    require("matplotlib", "drawing the benchmark's figures").use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
