@@ -97,3 +97,18 @@ def test_robots_html(tmp_path, capsys):
     assert "palmgrasp (planner.viz.page)" in text and page.stat().st_size < 1_200_000
     assert main(["robots", "--html", str(page)]) == 2
     assert "--view and --html draw one setup: name it" in capsys.readouterr().err
+
+
+def test_view_setup_serves_and_stops():
+    from palm_scenes import pid_gone
+
+    seen = {}
+
+    def ready(server):
+        seen["pid"] = server.pid
+        raise KeyboardInterrupt
+
+    assert viz.view_setup("dual_ur5", meshes="none", announce=lambda line: None, ready=ready) == 0
+    assert pid_gone(seen["pid"])
+    with pytest.raises(Exception, match="meshes"):
+        viz.view_setup("dual_ur5", meshes="fancy")
