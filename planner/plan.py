@@ -82,7 +82,7 @@ class PlannerOptions:
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
-               palm_radius: float = 0.06, *, faces: Sequence[str] | Mapping[str, str] | None = None,
+               palm_radius: float | None = None, *, faces: Sequence[str] | Mapping[str, str] | None = None,
                q_start: Mapping[str, Any] | None = None, face_inset_m: float | None = None,
                obstacles: Obstacles | None = None, options: PlannerOptions | None = None) -> GraspPlan:
     """Find joint targets for both arms that hold ``box`` between the palms in an FCGC.
@@ -96,7 +96,8 @@ def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: f
         box: The object's bounding box, in the robot setup's world frame.
         robot: A built-in setup name, a setup file path, or a loaded :class:`RobotModel`.
         mu: Friction coefficient between palm and object (> 0).
-        palm_radius: Palm radius ``a`` [m] (> 0).
+        palm_radius: Contact radius ``a`` [m] (> 0, at most the robot's palm radius);
+            None: the robot's palm radius (``RobotModel.palms[arm].radius_m``).
         faces: Force the face of each arm: a pair in the robot's arm order
             (``("+y", "-y")``) or a mapping (``{"left": "+y", "right": "-y"}``). The two
             faces must be opposite. Default: search every pair.
@@ -193,13 +194,18 @@ class GraspPlanner:
 
         Raises:
             InputError: ``problem`` is not a :class:`GraspProblem`, is meant for another
-                robot, forces faces on arms this robot does not have, or ``q_start`` is malformed.
+                robot, asks for a contact radius larger than the robot's palm, forces faces
+                on arms this robot does not have, or ``q_start`` is malformed.
+
+        The returned plan holds the problem with its palm radius resolved
+        (:meth:`GraspProblem.for_robot`).
         """
         if not isinstance(problem, GraspProblem):
             raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
         if problem.robot is not None and resolve_setup_file(problem.robot) != self.robot.setup.file:
             raise InputError("robot", f"the problem is meant for robot {problem.robot!r}; this planner plans for "
                                       f"{self.robot.source!r}")
+        problem = problem.for_robot(self.robot)  # one palm: every later stage reads this radius
         problem.forced_faces(self.robot.arms)
         theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
         return self._search(problem, theta_start)

@@ -13,8 +13,14 @@ examples, the tests and the benchmarks. Format::
     description = "A 30 x 40 x 30 cm carton in front of Baxter"
     robot = "baxter"            # optional: a built-in setup name or a path to a setup file
     mu = 0.5                    # friction coefficient [1], > 0
-    palm_radius_m = 0.06        # [m], > 0
+    # palm_radius_m = 0.06      # optional contact radius [m], > 0 and <= the robot's palm radius;
+                                # default: the robot's palm (RobotModel.palms[arm].radius_m)
     face_inset_m = 0.06         # optional [m], >= 0: palm centre inside the face edges (default: the radius)
+    mass_kg = 2.0               # optional [kg], >= 0: the load the arms must hold (default: no load analysis)
+    com_box_m = [0.0, 0.0, 0.05]  # optional: centre of mass in the box frame [m] (default: the box centre)
+    safety_factor = 1.5         # optional [1], >= 1: the contacts must hold this multiple of the load
+    disturbance_wrench = [0, 0, 0, 0, 0, 0]  # optional: extra wrench on the box at its centre of mass,
+                                # world axes [N, N, N, N m, N m, N m] (scaled by the safety factor too)
     faces = ["+y", "-y"]        # optional: force the face of each arm (robot's arm order),
                                 # or a table {left = "+y", right = "-y"}
 
@@ -41,7 +47,9 @@ examples, the tests and the benchmarks. Format::
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 import re
 from collections.abc import Mapping
@@ -58,13 +66,14 @@ from .exceptions import InputError
 from .fields import Fields, parse_document, read_document
 from .obstacles import Obstacles
 from .transforms import as_transform, matrix_to_rpy, pose_from_xyz_rpy
-from .validation import as_finite, as_positive
+from .validation import as_finite, as_nonnegative, as_number, as_positive, as_vector
 
 DEFAULT_PROBLEM = "baxter_carton"
 """The problem ``palmgrasp plan`` solves when given none."""
 
 _TOP_KEYS = ("name", "description", "robot", "mu", "palm_radius_m", "face_inset_m", "faces", "box",
-             "table_height_m", "obstacles", "labels", "expect")
+             "table_height_m", "obstacles", "mass_kg", "com_box_m", "safety_factor", "disturbance_wrench", "labels",
+             "expect")
 _BOX_KEYS = ("size_m", "position_m", "rpy_rad", "pose")
 _EXPECT_KEYS = ("success", "reason_contains")
 
@@ -73,14 +82,28 @@ _EXPECT_KEYS = ("success", "reason_contains")
 class GraspProblem:
     """One grasp problem: what to hold and under which conditions (the robot's posture aside).
 
-    Construct it in code with the three required fields (every other one has a default)::
+    Construct it in code with the two required fields (every other one has a default)::
 
-        GraspProblem(box=Box((0.3, 0.4, 0.3), T_world_box), mu=0.5, palm_radius=0.06)
+        GraspProblem(box=Box((0.3, 0.4, 0.3), T_world_box), mu=0.5)
+
+    **One palm.** The palm is the robot's: its radius is ``RobotModel.palms[arm].radius_m``
+    (the setup file's ``[palm] radius_m``). ``palm_radius`` None (the default) means that
+    radius; :meth:`for_robot` (called once by :meth:`GraspPlanner.plan
+    <planner.plan.GraspPlanner.plan>` before anything else) returns the problem with it
+    filled in, and every later stage (the candidates' bounds, the inset, the NLP, the
+    exact margin and the verification, the palm disk of the collision checks, the viewer's
+    palms and cones, the load analysis) reads that one number, ``plan.problem.palm_radius``.
+    A problem may ask for a smaller *contact* radius explicitly (a palm whose contact pad is
+    smaller than its disk); it must not exceed the robot's palm radius.
+
+    **Load.** ``mass_kg`` None: no load analysis. Given, the planner keeps only postures
+    whose joint torques hold the load within the URDF effort limits (:mod:`planner.load`).
 
     Attributes:
         box: The object's bounding box in the robot setup's world frame.
         mu: Friction coefficient between palm and object [1], > 0.
-        palm_radius: Palm radius ``a`` [m], > 0.
+        palm_radius: Contact radius ``a`` of both palms [m], > 0; None: the robot's palm
+            radius (resolved by :meth:`for_robot`). See "One palm" above.
         face_inset_m: Distance [m] the palm centre keeps from the face edges, >= 0;
             None: the palm radius (the whole palm disk rests on the face). See :attr:`inset_m`.
         obstacles: The support table and obstacle boxes the arms must avoid.
@@ -94,6 +117,12 @@ class GraspProblem:
         labels: Free-form strings about the problem (the benchmark's position and rotation
             classes); the planner does not read them.
         expect: What the tests assert about it (``success``, ``reason_contains``).
+        mass_kg: Mass of the object [kg], >= 0; None: no load analysis.
+        com_box_m: Its centre of mass in the box frame [m] (inside the box); None: the box centre.
+        safety_factor: The contact forces must hold this multiple of the load (gravity plus
+            ``disturbance_wrench``) [1], >= 1.
+        disturbance_wrench: An extra wrench on the object at its centre of mass, world axes,
+            ``(fx, fy, fz, tx, ty, tz)`` [N, N m]; None: none.
 
     Raises:
         InputError: A field is of the wrong type or out of range (the message names it).
@@ -101,7 +130,7 @@ class GraspProblem:
 
     box: Box
     mu: float
-    palm_radius: float
+    palm_radius: float | None = None
     face_inset_m: float | None = None
     obstacles: Obstacles = field(default_factory=Obstacles)
     faces: tuple[str, str] | Mapping[str, str] | None = None
@@ -111,12 +140,17 @@ class GraspProblem:
     source_file: Path | None = None
     labels: Mapping[str, str] = field(default_factory=dict)
     expect: Mapping[str, Any] = field(default_factory=dict)
+    mass_kg: float | None = None
+    com_box_m: tuple[float, float, float] | None = None
+    safety_factor: float = 1.0
+    disturbance_wrench: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.box, Box):
             raise InputError("box", f"expected a planner.Box, got {type(self.box).__name__}")
         _set(self, "mu", as_positive(self.mu, "mu"))
-        _set(self, "palm_radius", as_positive(self.palm_radius, "palm_radius", unit="m"))
+        if self.palm_radius is not None:
+            _set(self, "palm_radius", as_positive(self.palm_radius, "palm_radius", unit="m"))
         if self.face_inset_m is not None:
             inset = as_finite(self.face_inset_m, "face_inset_m")
             if inset < 0.0:
@@ -143,11 +177,72 @@ class GraspProblem:
             _set(self, key, MappingProxyType(dict(value)))
         if not all(isinstance(v, str) for v in self.labels.values()):
             raise InputError("labels", f"values must be strings, got {dict(self.labels)!r}")
+        self._check_load()
+
+    def _check_load(self) -> None:
+        if self.mass_kg is not None:
+            _set(self, "mass_kg", as_nonnegative(self.mass_kg, "mass_kg", unit="kg"))
+        if self.com_box_m is not None:
+            _set(self, "com_box_m", _com_inside(self.com_box_m, self.box, "com_box_m"))
+        factor = as_number(self.safety_factor, "safety_factor", within=(1.0, math.inf))
+        _set(self, "safety_factor", factor)
+        if self.disturbance_wrench is not None:
+            _set(self, "disturbance_wrench",
+                 tuple(float(v) for v in as_vector(self.disturbance_wrench, 6, "disturbance_wrench")))
 
     @property
     def inset_m(self) -> float:
-        """The inset in effect [m]: :attr:`face_inset_m`, or the palm radius when that is None."""
-        return self.palm_radius if self.face_inset_m is None else self.face_inset_m
+        """The inset in effect [m]: :attr:`face_inset_m`, or the palm radius when that is None.
+
+        Raises:
+            InputError: Neither is set yet (the palm radius is the robot's: see :meth:`for_robot`).
+        """
+        if self.face_inset_m is not None:
+            return self.face_inset_m
+        return self.contact_radius_m
+
+    @property
+    def contact_radius_m(self) -> float:
+        """The contact radius ``a`` in effect [m] (:attr:`palm_radius` once resolved).
+
+        Raises:
+            InputError: The problem takes the robot's palm and is not resolved yet
+                (:meth:`for_robot`; :meth:`GraspPlanner.plan <planner.plan.GraspPlanner.plan>` does it).
+        """
+        if self.palm_radius is None:
+            raise InputError("palm_radius", "not resolved: the problem takes the robot's palm radius; "
+                                            "use problem.for_robot(robot) (GraspPlanner.plan does)")
+        return self.palm_radius
+
+    @property
+    def com_world(self) -> np.ndarray:
+        """The object's centre of mass in the world frame [m] (the box centre by default)."""
+        com = np.zeros(3) if self.com_box_m is None else np.asarray(self.com_box_m)
+        return self.box.pose[:3, :3] @ com + self.box.pose[:3, 3]
+
+    def for_robot(self, robot: Any) -> GraspProblem:
+        """This problem with the palm radius of ``robot`` filled in (the one-palm rule).
+
+        Args:
+            robot: A :class:`~planner.robot_model.RobotModel` (its ``palms[arm].radius_m``).
+
+        Returns:
+            ``self`` if :attr:`palm_radius` is set and fits, else a copy whose ``palm_radius``
+            is the robot's palm radius (the larger of the two palms if they differ: a cone
+            of a larger palm lies inside a smaller one's, so the FCGC stays conservative).
+
+        Raises:
+            InputError: An explicit ``palm_radius`` exceeds the robot's palm radius (the
+                smaller palm's, when the two differ): the contact disk must lie on the palm.
+        """
+        radii = [float(palm.radius_m) for palm in robot.palms.values()]
+        if self.palm_radius is None:
+            return dataclasses.replace(self, palm_radius=max(radii))
+        if self.palm_radius > min(radii) * (1.0 + 1e-12):
+            raise InputError("palm_radius", f"a contact radius of {self.palm_radius:g} m exceeds the robot's palm "
+                                            f"radius {min(radii):g} m (the setup's [palm] radius_m); give at most "
+                                            f"that, or none to use the palm's")
+        return self
 
     def forced_faces(self, arms: tuple[str, str]) -> dict[str, str] | None:
         """The forced face of each of ``arms`` (a robot's arm order), or None to search every pair.
@@ -181,7 +276,8 @@ class GraspProblem:
         if self.robot is not None:
             out["robot"] = self.robot
         out["mu"] = self.mu
-        out["palm_radius_m"] = self.palm_radius
+        if self.palm_radius is not None:
+            out["palm_radius_m"] = self.palm_radius
         if self.face_inset_m is not None:
             out["face_inset_m"] = self.face_inset_m
         if self.faces is not None:
@@ -191,6 +287,14 @@ class GraspProblem:
             out["table_height_m"] = self.obstacles.table_height_m
         if self.obstacles.boxes:
             out["obstacles"] = [_box_dict(b) for b in self.obstacles.boxes]
+        if self.mass_kg is not None:
+            out["mass_kg"] = self.mass_kg
+        if self.com_box_m is not None:
+            out["com_box_m"] = list(self.com_box_m)
+        if self.safety_factor != 1.0:
+            out["safety_factor"] = self.safety_factor
+        if self.disturbance_wrench is not None:
+            out["disturbance_wrench"] = list(self.disturbance_wrench)
         if self.labels:
             out["labels"] = dict(self.labels)
         if self.expect:
@@ -248,6 +352,15 @@ class GraspProblem:
 
 def _set(problem: GraspProblem, key: str, value: object) -> None:
     object.__setattr__(problem, key, value)
+
+
+def _com_inside(com: object, box: Box, field: str) -> tuple[float, float, float]:
+    """A centre of mass in the box frame, checked to lie inside the box."""
+    x = as_vector(com, 3, field)
+    half = 0.5 * np.asarray(box.size)
+    if np.any(np.abs(x) > half):
+        raise InputError(field, f"must lie inside the box (|x_i| <= {half.tolist()} m), got {x.tolist()}")
+    return tuple(float(v) for v in x)
 
 
 def _faces(faces: object) -> tuple[str, str] | Mapping[str, str] | None:
@@ -361,15 +474,23 @@ def _read(data: Mapping[str, Any], where: str, source_file: Path | None, name: s
     if faces is not None:
         doc.validate("faces", lambda value, _field: _faces(value), faces)
     expect = doc.table("expect", {}).allowed(_EXPECT_KEYS)
+    box = _box(doc.table("box"))
+    com = doc.vector("com_box_m", 3, None, unit="m")
+    if com is not None:
+        doc.validate("com_box_m", _com_inside, com, box)
     return GraspProblem(
-        box=_box(doc.table("box")),
+        box=box,
         mu=doc.number("mu", positive=True),
-        palm_radius=doc.number("palm_radius_m", positive=True, unit="m"),
+        palm_radius=doc.number("palm_radius_m", None, positive=True, unit="m"),
         face_inset_m=doc.number("face_inset_m", None, nonnegative=True, unit="m"),
         obstacles=Obstacles(table_height_m=doc.number("table_height_m", None, unit="m"),
                             boxes=tuple(_box(t) for t in doc.tables("obstacles"))),
         faces=faces, robot=robot, name=doc.string("name", name, allow_empty=True),
         description=doc.string("description", "", allow_empty=True), source_file=source_file,
+        mass_kg=doc.number("mass_kg", None, nonnegative=True, unit="kg"),
+        com_box_m=com,
+        safety_factor=doc.number("safety_factor", 1.0, within=(1.0, math.inf)),
+        disturbance_wrench=doc.vector("disturbance_wrench", 6, None),
         labels={key: labels.string(key, allow_empty=True) for labels in [doc.table("labels", {})] for key in labels},
         expect={k: v for k, v in (("success", expect.boolean("success", None)),
                                   ("reason_contains", expect.string("reason_contains", None))) if v is not None})

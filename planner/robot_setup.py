@@ -160,7 +160,7 @@ class PalmMount:
         mount: ``T_parent_palm``, the palm frame in the parent frame.
         replaces: URDF link names (without prefix) whose geometry the palm replaces; they
             leave the collision and visual models.
-        radius_m: Palm disk radius [m].
+        radius_m: Palm disk radius [m]: the contact radius of every problem that names none (one palm).
         thickness_m: Palm disk thickness [m].
     """
 

@@ -119,7 +119,7 @@ def carton():
     problem = load_problem("baxter_carton")
     plan = GraspPlanner(problem.robot).plan(problem)
     assert plan.success
-    return problem, plan, Auditor("baxter")
+    return plan.problem, plan, Auditor("baxter")  # the problem as planned (palm radius resolved)
 
 
 def test_audit_accepts_a_verified_plan(carton):
@@ -332,6 +332,7 @@ def test_collision_failures_count_the_real_mesh_checks():
     assert not collided(None)
     problem = load_problem("dual_ur5_crossed")  # the grasp NLP alone crosses the arms through the box
     planner = GraspPlanner(problem.robot)
+    problem = problem.for_robot(planner.robot)  # the robot's palm radius (one palm)
     free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(problem)
     report = verify_grasp(planner.robot, problem, free.faces, planner.robot.joint_vector(free.q), "n/a", True,
                           planner.collisions)

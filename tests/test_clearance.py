@@ -127,6 +127,7 @@ def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     problem = load_problem(name)
     planner = GraspPlanner(problem.robot)
     robot = planner.robot
+    problem = problem.for_robot(robot)  # the robot's palm radius (one palm), as the planner resolves it
     free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(
         dataclasses.replace(problem, obstacles=None))
     assert free.q, "the unconstrained planner reached a posture"

@@ -48,7 +48,8 @@ def plans():
         problem = load_problem(name)
         if problem.robot not in planners:
             planners[problem.robot] = GraspPlanner(problem.robot)
-        out[name] = (problem, planners[problem.robot].plan(problem))
+        plan = planners[problem.robot].plan(problem)
+        out[name] = (plan.problem, plan)  # the problem as planned: its palm radius resolved (one palm)
     return out
 
 

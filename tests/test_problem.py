@@ -69,7 +69,7 @@ def test_every_builtin_problem_loads_and_is_sane(name):
     assert problem.source_file is not None and problem.source_file.is_file() and problem.source_file.stem == name
     assert problem.robot in planner.available_robots() or Path(problem.robot).is_file()
     assert problem.mu > 0.0 and math.isfinite(problem.mu)
-    assert problem.palm_radius > 0.0 and math.isfinite(problem.palm_radius)
+    assert problem.palm_radius is None, "built-in problems use the robot's palm (one palm)"
     assert all(s > 0.0 for s in problem.box.size)
     assert isinstance(problem.description, str) and problem.description
     assert isinstance(problem.expect.get("success"), bool), "every built-in problem says whether it must succeed"
@@ -92,7 +92,8 @@ def test_builtin_problems_cover_what_the_issue_asks_for():
     narrow = [p for p in problems if "narrow" in p.expect.get("reason_contains", "")]
     assert narrow
     for p in narrow:  # the paper's necessary condition w > 2a/mu fails on every pair (eq 45a)
-        assert all(p.box.face(f).width <= 2.0 * p.palm_radius / p.mu for f, _ in FACE_PAIRS)
+        a = p.for_robot(planner.load_robot(p.robot)).palm_radius
+        assert all(p.box.face(f).width <= 2.0 * a / p.mu for f, _ in FACE_PAIRS)
         assert p.expect["success"] is False
 
 
@@ -198,7 +199,6 @@ ERRORS = [
     (lambda t: t + "colour = 'red'\n", "box.colour"),
     (lambda t: "colour = 'red'\n" + t, "colour"),
     (lambda t: t.replace("mu = 0.5\n", ""), "mu"),
-    (lambda t: t.replace("palm_radius_m = 0.06\n", ""), "palm_radius_m"),
     (lambda t: t.split("[box]")[0], "box"),
     (lambda t: t.split("[box]")[0] + "box = 3\n", "box"),
     (lambda t: t.replace("size_m = [0.30, 0.40, 0.30]\n", ""), "box.size_m"),
@@ -236,6 +236,12 @@ ERRORS = [
                                                            "[0, 0, 0, 1]]"), "box.pose"),
     (lambda t: t.replace("position_m = [0.75, 0.0, 0.10]", "pose = [[1, 0, 0, 0], [0, 1, 0, 0]]"), "box.pose"),
     (lambda t: "face_inset_m = -0.01\n" + t, "face_inset_m"),
+    (lambda t: "mass_kg = -1.0\n" + t, "mass_kg"),
+    (lambda t: 'mass_kg = "heavy"\n' + t, "mass_kg"),
+    (lambda t: "com_box_m = [0.0, 0.0]\n" + t, "com_box_m"),
+    (lambda t: "com_box_m = [0.0, 0.5, 0.0]\n" + t, "com_box_m"),
+    (lambda t: "safety_factor = 0.9\n" + t, "safety_factor"),
+    (lambda t: "disturbance_wrench = [1.0, 2.0, 3.0]\n" + t, "disturbance_wrench"),
     (lambda t: "expect = true\n" + t, "expect"),
 ]
 
@@ -363,3 +369,50 @@ def test_random_problems_round_trip_exactly(box, mu, a, inset, faces, table, obs
                            robot="baxter", name="random", description='a "quoted" \\ line')
     assert GraspProblem.from_toml(problem.to_toml()) == problem
     assert GraspProblem.from_json(problem.to_json()) == problem
+
+
+# --------------------------------------------------------------------------------------
+# One palm, and the load fields
+
+
+def test_palm_radius_defaults_to_the_robots_palm_and_an_explicit_one_must_fit():
+    robot = planner.load_robot("baxter")
+    base = load_problem("baxter_carton")
+    assert base.palm_radius is None
+    with pytest.raises(InputError, match="not resolved"):
+        _ = base.inset_m
+    resolved = base.for_robot(robot)
+    assert resolved.palm_radius == robot.palms["left"].radius_m == resolved.inset_m
+    smaller = dataclasses.replace(base, palm_radius=0.04)
+    assert smaller.for_robot(robot) is smaller and smaller.inset_m == 0.04
+    with pytest.raises(InputError) as info:
+        dataclasses.replace(base, palm_radius=0.1).for_robot(robot)
+    assert info.value.field == "palm_radius" and "exceeds the robot's palm radius 0.06 m" in str(info.value)
+
+
+def test_load_fields_round_trip_and_default(tmp_path):
+    text = BASE + ""
+    text = text.replace("mu = 0.5\n", "mu = 0.5\nmass_kg = 2.5\ncom_box_m = [0.0, 0.1, -0.05]\n"
+                                       "safety_factor = 1.5\ndisturbance_wrench = [0.0, 0.0, -5.0, 0.0, 0.2, 0.0]\n")
+    problem = load_problem(write(tmp_path, text))
+    assert problem.mass_kg == 2.5 and problem.com_box_m == (0.0, 0.1, -0.05) and problem.safety_factor == 1.5
+    assert problem.disturbance_wrench == (0.0, 0.0, -5.0, 0.0, 0.2, 0.0)
+    np.testing.assert_allclose(problem.com_world, [0.75, 0.1, 0.05], atol=1e-15)
+    assert GraspProblem.from_toml(problem.to_toml(), source_file=problem.source_file, name="p") == problem
+    assert GraspProblem.from_json(problem.to_json(), source_file=problem.source_file, name="p") == problem
+    plain = load_problem(write(tmp_path, BASE, "q.toml"))
+    assert plain.mass_kg is None and plain.com_box_m is None and plain.safety_factor == 1.0
+    assert "mass_kg" not in plain.to_dict() and "safety_factor" not in plain.to_dict()
+    np.testing.assert_array_equal(plain.com_world, plain.box.pose[:3, 3])
+
+
+@pytest.mark.parametrize(("kwargs", "key"), [
+    ({"mass_kg": -0.1}, "mass_kg"), ({"mass_kg": math.nan}, "mass_kg"), ({"com_box_m": (0.0, 0.0, 0.2)}, "com_box_m"),
+    ({"com_box_m": (0.0, 0.0)}, "com_box_m"), ({"safety_factor": 0.5}, "safety_factor"),
+    ({"disturbance_wrench": (0.0,) * 5}, "disturbance_wrench"), ({"palm_radius": 0.0}, "palm_radius"),
+])
+def test_bad_load_fields_raise_naming_the_field(kwargs, key):
+    box = load_problem("baxter_carton").box
+    with pytest.raises(InputError) as info:
+        GraspProblem(box=box, mu=0.5, **kwargs)
+    assert info.value.field == key

@@ -41,7 +41,7 @@ def checker(robot):
 
 @pytest.fixture(scope="module")
 def plan(robot):
-    problem = load_problem("baxter_carton")
+    problem = load_problem("baxter_carton").for_robot(robot)  # the robot's palm radius (one palm)
     assert (problem.mu, problem.palm_radius) == (MU, A)
     result = plan_grasp(problem.box, robot, problem.mu, problem.palm_radius)
     assert result.success

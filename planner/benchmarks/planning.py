@@ -58,7 +58,7 @@ def random_boxes(n: int, seed: int = 7) -> list[tuple[Box, float, float]]:
         size = rng.uniform([0.22, 0.30, 0.22], [0.34, 0.44, 0.34])
         pos = rng.uniform([0.66, -0.06, 0.02], [0.82, 0.06, 0.2])
         box = Box(tuple(size), make_transform(rot_z(rng.uniform(-0.35, 0.35)), pos))
-        out.append((box, float(rng.choice([0.5, 0.8, 1.0])), float(rng.uniform(0.04, 0.07))))
+        out.append((box, float(rng.choice([0.5, 0.8, 1.0])), float(rng.uniform(0.04, 0.06))))  # a <= the palm, 0.06 m
     return out
 
 
