@@ -18,6 +18,7 @@ from .candidates import Candidate
 from .exceptions import SolverError, VerificationError
 from .jsonable import plain_json
 from .lazy_clearance import ClearanceUse
+from .load.analysis import LoadAnalysis
 from .problem import GraspProblem
 from .verification import VerificationReport
 
@@ -119,6 +120,10 @@ class GraspPlan:
         verification: The verification of the plan's posture, or None.
         candidates: Every face-pair candidate and its outcome, in search order.
         time_s: Total planning time [s] (after the one-time build).
+        load: When the problem gives a mass, the load analysis of the plan's posture
+            (:class:`~planner.load.LoadAnalysis`: squeeze per palm, contact wrenches, joint
+            torques and their use of the effort limits, payload); None otherwise, or when no
+            posture passed the geometric checks.
     """
 
     success: bool
@@ -139,6 +144,7 @@ class GraspPlan:
     verification: VerificationReport | None
     candidates: tuple[Candidate, ...]
     time_s: float
+    load: LoadAnalysis | None = None
 
     def raise_for_failure(self) -> GraspPlan:
         """Return the plan if it succeeded; otherwise raise.
@@ -184,6 +190,8 @@ class GraspPlan:
                          f"(seed {s.seed}; {s.total_solves} solve(s), {s.total_iterations} iterations in all)")
             detail = f" ({s.clearance_detail})" if s.clearance_detail else ""
             lines.append(f"  collision avoidance {s.clearance}{detail}")
+        if self.load is not None:
+            lines += self.load.summary_lines()
         lines.append(f"  planning time      {1e3 * self.time_s:.1f} ms")
         if self.joint_targets:
             lines.append("joint targets [rad]:")
@@ -224,6 +232,7 @@ class GraspPlan:
             "verification": None if self.verification is None else self.verification.to_dict(),
             "candidates": [c.to_dict() for c in self.candidates],
             "time_s": self.time_s,
+            "load": None if self.load is None else self.load.to_dict(),
         }
 
 

@@ -42,6 +42,8 @@ from .exceptions import InputError
 from .geometry.margin import required_friction
 from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, faces_label
 from .lazy_clearance import Solved, solve_lazily
+from .load.analysis import LoadAnalysis
+from .load.selection import better, carry_check, com_seed_offsets, ties
 from .nlp import GraspNLP, NLPOptions, obstacle_layout
 from .obstacles import Obstacles
 from .problem import GraspProblem
@@ -224,7 +226,7 @@ class GraspPlanner:
                                 max_iter=opts.ik_iterations)
             return ik[k]
 
-        search = _Search(opts.stop_tolerance_m)
+        search = _Search(opts.stop_tolerance_m, problem)
         unreached = []
         for k, candidate in enumerate(to_solve):  # best bound first
             if search.reaches(candidate):  # so does it for the rest: none has a higher bound
@@ -247,7 +249,13 @@ class GraspPlanner:
         face_pair = self._face_pair(problem, candidate)
         nlp = self.nlp(problem.obstacles)
         out = _Solves()
-        for seed_name, seed in self._seeds(ik_theta, theta_start):
+        seeds = list(self._seeds(ik_theta, theta_start))
+        if problem.mass_kg is not None:  # issue 15: first the grasp axis through the centre of mass (least squeeze)
+            start = self.robot.rest if theta_start is None else theta_start
+            seeds.insert(0, ("com", face_ik(self.robot, face_pair, start, problem.inset_m,
+                                            max_iter=self.options.ik_iterations,
+                                            offsets_m=com_seed_offsets(problem, face_pair)).theta))
+        for seed_name, seed in seeds:
             lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed)
             out.solves += lazy.solves
             out.iterations += lazy.iterations
@@ -255,8 +263,10 @@ class GraspPlanner:
                 sol = solved.solution
                 report = verify_grasp(self.robot, problem, candidate.faces, sol.theta, sol.status, sol.converged,
                                       self.collisions, self.options.tolerances)
-                out.attempts.append(_Attempt(candidate, seed_name, solved, report))
-                if report.passed:
+                # issue 15: with a mass, the posture must carry it within the effort limits (planner.load.selection)
+                report, load = carry_check(self.robot, problem, sol.theta, report)
+                out.attempts.append(_Attempt(candidate, seed_name, solved, report, load))
+                if report.passed and (problem.mass_kg is None or seed_name == "com"):  # else compare the seeds
                     return out
         return out
 
@@ -306,7 +316,7 @@ class GraspPlanner:
             required_friction=float(required_friction(poses[first], poses[second], problem.palm_radius)),
             q=robot.split(sol.theta),
             joint_targets={name: float(v) for name, v in zip(robot.joint_names, sol.theta, strict=True)},
-            palm_poses=poses, solver=solver, verification=report, **common)
+            palm_poses=poses, solver=solver, verification=report, load=attempt.load, **common)
 
 
 @dataclass(frozen=True)
@@ -317,6 +327,7 @@ class _Attempt:
     seed: str
     solved: Solved
     report: VerificationReport
+    load: LoadAnalysis | None = None  # issue 15: with a mass, the load analysis of a verified posture
 
     @property
     def margin(self) -> float:
@@ -349,8 +360,9 @@ class _Search:
     """The state of one search: the candidates decided so far, the best verified attempt and
     the best unverified one (shown when nothing verifies)."""
 
-    def __init__(self, stop_tolerance_m: float) -> None:
+    def __init__(self, stop_tolerance_m: float, problem: GraspProblem) -> None:
         self.stop_tolerance_m = stop_tolerance_m
+        self.problem = problem
         self.done: list[Candidate] = []
         self.best: _Attempt | None = None
         self.fallback: _Attempt | None = None
@@ -358,7 +370,8 @@ class _Search:
 
     def reaches(self, candidate: Candidate) -> bool:
         """A verified margin reaches the candidate's bound: solving it cannot do better."""
-        return self.best is not None and self.best.margin >= candidate.bound_m - self.stop_tolerance_m
+        return (self.best is not None and self.best.margin >= candidate.bound_m - self.stop_tolerance_m
+                and not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m))  # issue 15
 
     def record(self, candidate: Candidate, solves: _Solves) -> None:
         """The candidate was solved: keep its outcome, and its attempt if it is the best so far."""
@@ -367,9 +380,11 @@ class _Search:
         attempts = solves.attempts
         verified = [t for t in attempts if t.report.passed]
         if verified:
-            top = max(verified, key=lambda t: t.margin)
+            top = verified[0]
+            for t in verified[1:]:
+                top = t if self._better(t, top) else top
             self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.VERIFIED, margin=top.margin))
-            if self.best is None or top.margin > self.best.margin:
+            if self.best is None or self._better(top, self.best):
                 self.best = top
             return
         top = max(attempts, key=lambda t: t.rank)
@@ -377,6 +392,10 @@ class _Search:
                                              reason=top.describe_failure(), margin=top.margin))
         if self.fallback is None or top.rank > self.fallback.rank:
             self.fallback = top
+
+    def _better(self, a: _Attempt, b: _Attempt) -> bool:
+        """Larger margin; with a mass, as good a margin and less squeeze (issue 15: planner.load.selection)."""
+        return better(a.margin, a.load, b.margin, b.load, self.stop_tolerance_m)
 
     def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome) -> None:
         """Candidates the search does not solve: not needed (a verified margin reaches their bound), or

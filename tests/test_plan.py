@@ -8,6 +8,7 @@ plan's palm mounts; then the exact closure margin is recomputed from them.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -149,7 +150,8 @@ def test_out_of_reach_names_the_solver_status(plans):
 
 
 def test_stop_rule_and_candidate_order(plans):
-    _, plan = plans["baxter_carton"]
+    problem, _ = plans["baxter_carton"]
+    plan = GraspPlanner("baxter").plan(dataclasses.replace(problem, mass_kg=None))  # a mass also solves ties
     bounds = [c.bound_m for c in plan.candidates if c.outcome != "skipped"]
     assert bounds == sorted(bounds, reverse=True)
     assert plan.candidates[0].outcome is CandidateOutcome.VERIFIED and plan.status is PlanStatus.VERIFIED
@@ -159,6 +161,8 @@ def test_stop_rule_and_candidate_order(plans):
 
 def test_plan_is_deterministic_and_json(plans):
     problem, plan = plans["baxter_rotated"]
+    problem = dataclasses.replace(problem, mass_kg=None)  # plan_grasp takes no mass
+    plan = GraspPlanner(problem.robot).plan(problem)
     again = plan_grasp(problem.box, problem.robot, problem.mu, problem.palm_radius)
     assert again.joint_targets == plan.joint_targets  # bitwise, and the same through either entry point
     text = json.dumps(plan.to_dict(), allow_nan=False)

@@ -1,0 +1,201 @@
+"""Can the arms hold it: the load analysis of one posture (:class:`LoadAnalysis`).
+
+:func:`analyze_load` takes the robot, the (resolved) problem and a joint vector, and
+answers with the contact model of :mod:`planner.load.contact` and the LPs of
+:mod:`planner.load.statics`:
+
+1. the least squeeze that holds the load ignoring the arms (``free_squeeze_n``: what
+   the grasp itself needs);
+2. the least squeeze that holds it with every joint within its URDF effort limit
+   (``squeeze_n``, the forces to command), its contact wrenches and joint torques; if no
+   such forces exist, the torques of step 1 and the joint that breaks its limit most;
+3. the largest mass the posture holds within the limits (``payload_kg``, same centre of
+   mass, safety factor and disturbance; the internal forces chosen for it), and the joint
+   that limits it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+from ..jsonable import plain_json
+from .contact import ContactModel, palm_contacts
+from .statics import ContactForces, hold, load_wrench, max_payload
+from .torques import arm_statics
+
+__all__ = ["LoadAnalysis", "LoadStatus", "analyze_load"]
+
+
+class LoadStatus(StrEnum):
+    """The verdict of a load analysis."""
+
+    HOLDS = "holds"
+    """Contact forces hold the load with every joint within its effort limit."""
+    EXCEEDS_LIMITS = "exceeds joint limits"
+    """The grasp could hold the load, but not within the arms' effort limits."""
+    CANNOT_HOLD = "cannot hold"
+    """No squeeze holds the load (the grasp does not resist it at all)."""
+
+
+@dataclass(frozen=True)
+class LoadAnalysis:
+    """The squeeze, contact forces and joint torques of one posture holding one load.
+
+    Attributes:
+        status: The verdict (:class:`LoadStatus`).
+        mass_kg: The object's mass [kg].
+        safety_factor: The multiple of the load the contacts hold [1].
+        com_world: (3,) its centre of mass, world frame [m].
+        load: (6,) the load the contacts cancel, ``s (m g + d)`` at the centre of mass, world
+            axes [N, N m].
+        contact_radius_m: The contact radius ``a`` the model used [m] (the problem's).
+        squeeze_n: Per arm, the palm's normal force [N] of the least squeeze that holds the
+            load within the effort limits (or, when that is impossible, without them).
+        free_squeeze_n: Per arm, the least squeeze without regard to the arms [N].
+        wrenches: Per arm, the palm's wrench on the object about the palm centre, world axes
+            ``(fx, fy, fz, mx, my, mz)`` [N, N m], of ``squeeze_n``'s forces.
+        joint_torques: Joint name -> torque [N m] (force [N] for prismatic joints) holding them.
+        effort_limits: Joint name -> the URDF effort limit (inf: none).
+        limiting_joint: The joint with the largest ``|tau| / limit`` at this mass.
+        max_effort_use: That ratio (<= 1 within limits).
+        payload_kg: The largest mass this posture holds within the limits [kg] (0 when even
+            an empty grasp breaks one).
+        payload_limiting_joint: The joint at its limit at ``payload_kg``.
+        contact_model: The discretisation used.
+    """
+
+    status: LoadStatus
+    mass_kg: float
+    safety_factor: float
+    com_world: np.ndarray
+    load: np.ndarray
+    contact_radius_m: float
+    squeeze_n: dict[str, float]
+    free_squeeze_n: dict[str, float]
+    wrenches: dict[str, np.ndarray]
+    joint_torques: dict[str, float]
+    effort_limits: dict[str, float]
+    limiting_joint: str
+    max_effort_use: float
+    payload_kg: float
+    payload_limiting_joint: str
+    contact_model: ContactModel = field(default_factory=ContactModel)
+
+    @property
+    def within_limits(self) -> bool:
+        """True when the load is held with every joint within its effort limit."""
+        return self.status is LoadStatus.HOLDS
+
+    @property
+    def squeeze(self) -> float:
+        """The squeeze [N]: the mean of the palms' normal forces (what ``palmgrasp simulate`` commands)."""
+        return float(np.mean(list(self.squeeze_n.values()))) if self.squeeze_n else float("nan")
+
+    def effort_use(self) -> dict[str, float]:
+        """Joint name -> ``|tau| / limit`` (0 for joints without a limit)."""
+        return {n: abs(t) / self.effort_limits[n] for n, t in self.joint_torques.items()}
+
+    def reason(self) -> str:
+        """Why the load is not held within limits, for people ("" when it is)."""
+        if self.status is LoadStatus.HOLDS:
+            return ""
+        if self.status is LoadStatus.CANNOT_HOLD:
+            return f"no squeeze holds {self.mass_kg:g} kg in this grasp"
+        return (f"{self.mass_kg:g} kg (x{self.safety_factor:g}) needs {100 * self.max_effort_use:.0f} % of "
+                f"{self.limiting_joint}'s effort limit ({self.effort_limits[self.limiting_joint]:g}); this posture "
+                f"holds at most {self.payload_kg:.3g} kg (limited by {self.payload_limiting_joint})")
+
+    def summary_lines(self) -> list[str]:
+        """The analysis as indented lines for :meth:`GraspPlan.summary`."""
+        squeeze = ", ".join(f"{arm} {n:.1f} N" for arm, n in self.squeeze_n.items())
+        free = ", ".join(f"{arm} {n:.1f} N" for arm, n in self.free_squeeze_n.items())
+        lines = [f"  load               {self.mass_kg:g} kg x{self.safety_factor:g} at "
+                 f"({', '.join(f'{v:.3f}' for v in self.com_world)}) m: {self.status}",
+                 f"  squeeze            {squeeze or '-'} (grasp alone: {free or '-'})",
+                 f"  joint effort       {100 * self.max_effort_use:.0f} % of the limit at {self.limiting_joint}",
+                 f"  payload            {self.payload_kg:.3g} kg within the effort limits "
+                 f"(limited by {self.payload_limiting_joint})"]
+        return lines
+
+    def to_dict(self) -> dict:
+        """Plain JSON types (non-finite numbers become None)."""
+        return {
+            "status": str(self.status),
+            "within_limits": self.within_limits,
+            "mass_kg": self.mass_kg,
+            "safety_factor": self.safety_factor,
+            "com_world": self.com_world.tolist(),
+            "load": self.load.tolist(),
+            "contact_radius_m": self.contact_radius_m,
+            "squeeze_n": dict(self.squeeze_n),
+            "free_squeeze_n": dict(self.free_squeeze_n),
+            "wrenches": {arm: w.tolist() for arm, w in self.wrenches.items()},
+            "joint_torques": dict(self.joint_torques),
+            "effort_limits": {k: plain_json(v) for k, v in self.effort_limits.items()},
+            "effort_use": self.effort_use(),
+            "limiting_joint": self.limiting_joint,
+            "max_effort_use": self.max_effort_use,
+            "payload_kg": plain_json(self.payload_kg),
+            "payload_limiting_joint": self.payload_limiting_joint,
+            "contact_model": {"rim_points": self.contact_model.rim_points,
+                              "affine_pressure": self.contact_model.affine_pressure},
+        }
+
+
+def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = None,
+                 model: ContactModel | None = None) -> LoadAnalysis:
+    """The load analysis of ``robot`` at ``theta`` holding ``problem``'s object.
+
+    Args:
+        robot: The :class:`~planner.robot_model.RobotModel`.
+        problem: The :class:`~planner.problem.GraspProblem` with its palm radius resolved
+            (``problem.for_robot(robot)``; a plan's ``problem`` is): mu, contact radius,
+            centre of mass, safety factor, disturbance.
+        theta: The joint vector (the palms on their faces).
+        mass_kg: The mass [kg]; default ``problem.mass_kg`` (0 if that is None: the payload
+            and the arms' own load only).
+        model: The contact discretisation (default :class:`ContactModel`).
+
+    Raises:
+        InputError: The problem's palm radius is not resolved.
+    """
+    model = model or ContactModel()
+    mass = float(problem.mass_kg or 0.0) if mass_kg is None else float(mass_kg)
+    a = problem.contact_radius_m
+    poses = robot.palm_poses(theta)
+    palms = {arm: palm_contacts(poses[arm], a, problem.mu, model) for arm in robot.arms}
+    statics = arm_statics(robot, theta)
+    gravity = np.asarray(robot.model.gravity.linear, dtype=float)
+    com = problem.com_world
+    dist = None if problem.disturbance_wrench is None else np.asarray(problem.disturbance_wrench)
+    load = load_wrench(mass, gravity, dist, problem.safety_factor)
+    free = hold(palms, com, load, mass_kg=mass)
+    limited = hold(palms, com, load, statics, mass_kg=mass) if free.feasible else free
+    best = max_payload(palms, com, statics, gravity, dist, problem.safety_factor)
+    if limited.feasible:
+        status, chosen = LoadStatus.HOLDS, limited
+    else:
+        status, chosen = (LoadStatus.EXCEEDS_LIMITS, free) if free.feasible else (LoadStatus.CANNOT_HOLD, free)
+    tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
+    names = statics.joint_names
+    use = statics.use(tau)
+    k = int(np.argmax(use))
+    payload_joint = _payload_joint(statics, best, names)
+    return LoadAnalysis(
+        status=status, mass_kg=mass, safety_factor=problem.safety_factor, com_world=com, load=load,
+        contact_radius_m=a, squeeze_n=dict(chosen.squeeze_n), free_squeeze_n=dict(free.squeeze_n),
+        wrenches={arm: w.copy() for arm, w in chosen.wrenches.items()},
+        joint_torques={n: float(t) for n, t in zip(names, tau, strict=True)},
+        effort_limits={n: float(e) for n, e in zip(names, statics.effort, strict=True)},
+        limiting_joint=names[k], max_effort_use=float(use[k]),
+        payload_kg=best.mass_kg if best.feasible else 0.0, payload_limiting_joint=payload_joint,
+        contact_model=model)
+
+
+def _payload_joint(statics, best: ContactForces, names: tuple[str, ...]) -> str:
+    """The joint at its limit at the payload (or, if even no load fits, the one the arms' weight breaks most)."""
+    tau = statics.torques(best.wrenches) if best.feasible else statics.gravity
+    return names[int(np.argmax(statics.use(tau)))]

@@ -1,0 +1,86 @@
+"""What the planner asks of the load analysis when a problem gives a mass.
+
+The search of :mod:`planner.plan` calls these at a few marked places ("issue 15"):
+
+- :func:`carry_check` after the verification of every posture: with a mass, a posture
+  that passed every geometric check must also hold the load with every joint within its
+  URDF effort limit; the verdict joins the report as the check ``joint_effort`` (value:
+  the largest ``|tau| / limit``, tolerance 1), so a posture that cannot carry the load is
+  not a grasp, the search re-solves from its next seed or candidate, and a plan none of
+  whose postures carries it fails with the limiting joint named in its reason.
+- :func:`com_seed_offsets` gives the extra first seed of each candidate: the palms aimed at
+  the centre of mass projected onto their faces, so that the grasp axis passes through it
+  (the least squeeze) wherever the arms reach.
+- :func:`better` ranks verified postures: the larger margin, and among margins within the
+  planner's stop tolerance the least squeeze; with a mass the search solves the other seeds
+  of a candidate when the centre-of-mass seed did not verify, and every candidate whose
+  bound :func:`ties` the best margin, to compare them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .analysis import LoadAnalysis, analyze_load
+
+__all__ = ["LOAD_CHECK", "better", "carry_check", "com_seed_offsets", "ties"]
+
+LOAD_CHECK = "joint_effort"
+"""Name of the verification check a mass adds."""
+
+
+def carry_check(robot, problem, theta: np.ndarray, report):
+    """The verification ``report`` of ``theta``, with the ``joint_effort`` check when the problem gives a mass.
+
+    Args:
+        robot: The :class:`~planner.robot_model.RobotModel`.
+        problem: The resolved :class:`~planner.problem.GraspProblem`.
+        theta: The posture.
+        report: Its :class:`~planner.verification.VerificationReport`.
+
+    Returns:
+        ``(report, load)``: the report unchanged and None without a mass or when a
+        geometric check already failed; otherwise the report with the check appended and
+        the :class:`LoadAnalysis`.
+    """
+    if problem.mass_kg is None or not report.passed:
+        return report, None
+    from ..verification import Check
+
+    load = analyze_load(robot, problem, theta)
+    detail = load.reason() or (f"{problem.mass_kg:g} kg x{problem.safety_factor:g}: largest use at "
+                               f"{load.limiting_joint}")
+    check = Check(LOAD_CHECK, load.max_effort_use, 1.0, load.within_limits, detail)
+    return dataclasses.replace(report, checks=(*report.checks, check)), load
+
+
+def com_seed_offsets(problem, faces) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Per face, the ``(x, y)`` offset [m] from its centre of the centre of mass projected onto it,
+    kept inside the inset face (the target of :func:`planner.seeds.face_ik`'s ``offsets_m``)."""
+    com = problem.com_world
+    out = []
+    for face in faces:
+        R, o = face.T_world_face[:3, :3], face.T_world_face[:3, 3]
+        xy = (R.T @ (com - o))[:2]
+        half = np.maximum(np.asarray(face.half_extents) - problem.inset_m, 0.0)
+        out.append(tuple(float(v) for v in np.clip(xy, -half, half)))
+    return tuple(out)
+
+
+def better(margin: float, load: LoadAnalysis | None, than_margin: float, than_load: LoadAnalysis | None,
+           tolerance_m: float) -> bool:
+    """Whether a verified posture (``margin``, ``load``) beats another: a margin larger by more
+    than ``tolerance_m``, or a margin as good and less squeeze (loads compared only when both exist)."""
+    if margin > than_margin + tolerance_m:
+        return True
+    if margin < than_margin - tolerance_m or load is None or than_load is None:
+        return margin > than_margin and (load is None or than_load is None)
+    return load.squeeze < than_load.squeeze
+
+
+def ties(problem, best_margin: float, bound_m: float, tolerance_m: float) -> bool:
+    """With a mass, a candidate whose bound ties the best verified margin is still solved
+    (its posture may need less squeeze); without one it is not."""
+    return problem.mass_kg is not None and abs(bound_m - best_margin) <= tolerance_m

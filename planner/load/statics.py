@@ -1,0 +1,205 @@
+"""The squeeze and the payload of a grasp, as second-order cone programs (clarabel).
+
+For two palms with contact variables ``x_1, x_2`` (:mod:`planner.load.contact`) the object
+is in equilibrium when the palms' wrenches about its centre of mass cancel the load::
+
+    sum_i [f_i ; m_i + (c_i - com) x f_i] + L = 0,      L = s (m [g ; 0] + d)
+
+with ``s`` the safety factor, ``m`` the mass, ``g`` gravity and ``d`` the disturbance
+wrench at the centre of mass. Every rim point's force lies in its Coulomb cone (a
+second-order cone) with a non-negative normal load, and the joint torques
+``tau = g(q) + sum_i J_i^T w_i`` (:mod:`planner.load.torques`) are linear in ``x``, so:
+
+- :func:`hold`: the least squeeze ``max_i N_i`` (``N_i`` the palm's total normal force)
+  that holds a given load, optionally with ``|tau_j| <= limit_j``; a ``1e-6 (N_1 + N_2)``
+  term picks the least total among equal maxima.
+- :func:`max_payload`: the largest ``m`` for which some contact forces hold the load
+  within every joint's limit (the internal forces chosen by the solver, not fixed).
+
+**Solver: clarabel** (the interior-point conic solver CVXPY uses by default). Measured on
+``baxter_carton`` with 16 rim points per palm (``python -m planner.benchmarks.load
+--solvers``): clarabel solves the exact-cone SOCP (71 variables) in about 0.8 ms; scipy's
+HiGHS needs the cones replaced by inscribed pyramids (16 facets: 1.3 % more squeeze) and
+took 12-50 ms on the same LP (the machine loaded). Exact cones and 15x less time decided it;
+casadi's conic interface would tie the numpy-only load layer to casadi.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from ..exceptions import SolverError
+from .contact import PalmContacts
+from .torques import ArmStatics
+
+__all__ = ["ContactForces", "hold", "load_wrench", "max_payload"]
+
+_TIE = 1e-6  # weight of the total squeeze among equal maxima
+_SOLVED = ("Solved", "AlmostSolved")
+_INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
+
+
+@dataclass(frozen=True)
+class ContactForces:
+    """Contact forces holding a load (the solution of :func:`hold` or :func:`max_payload`).
+
+    Attributes:
+        feasible: Whether forces exist (False: the load cannot be held, with the torque
+            limits if they were imposed).
+        squeeze_n: Per arm, the palm's total normal force ``N_i`` [N] (empty if infeasible).
+        wrenches: Per arm, the palm's wrench on the object ``(f, m)`` about the palm
+            centre, world axes [N, N m].
+        point_forces: Per arm, the (K, 3) force of each rim point on the object [N].
+        mass_kg: The mass the forces hold [kg] (the solver's for :func:`max_payload`).
+        status: clarabel's status.
+    """
+
+    feasible: bool
+    squeeze_n: dict[str, float]
+    wrenches: dict[str, np.ndarray]
+    point_forces: dict[str, np.ndarray]
+    mass_kg: float
+    status: str
+
+
+def load_wrench(mass_kg: float, gravity: np.ndarray, disturbance: np.ndarray | None,
+                safety_factor: float) -> np.ndarray:
+    """(6,) the load ``s (m [g ; 0] + d)`` the contacts must cancel, at the centre of mass [N, N m]."""
+    d = np.zeros(6) if disturbance is None else np.asarray(disturbance, dtype=float)
+    return safety_factor * (np.r_[mass_kg * np.asarray(gravity, dtype=float), 0.0, 0.0, 0.0] + d)
+
+
+def _equilibrium(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
+    """(6, n1 + n2) the palms' total wrench on the object about ``com``."""
+    blocks = []
+    for p in palms.values():
+        W = p.wrench_rows.copy()
+        W[3:] += np.cross(p.centre - com, W[:3].T).T  # m about com = m about c + (c - com) x f
+        blocks.append(W)
+    return np.hstack(blocks)
+
+
+def _block(palms: dict[str, PalmContacts], rows_of) -> np.ndarray:
+    """Rows ``rows_of(palm)`` of each palm placed block-diagonally over the stacked variables."""
+    total = sum(p.n for p in palms.values())
+    out, offset = [], 0
+    for p in palms.values():
+        rows = rows_of(p)
+        block = np.zeros((rows.shape[0], total))
+        block[:, offset:offset + p.n] = rows
+        out.append(block)
+        offset += p.n
+    return np.vstack(out)
+
+
+class _Program:
+    """``min q.z`` subject to ``A z + s = b``, ``s`` in zero, non-negative and second-order cones."""
+
+    def __init__(self, palms: dict[str, PalmContacts], extra: int) -> None:
+        self.palms, self.extra = palms, extra
+        self.n = sum(p.n for p in palms.values())
+        self.zero: list[tuple[np.ndarray, np.ndarray]] = []
+        self.nonneg: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def pad(self, rows: np.ndarray, extra_cols: np.ndarray | None = None) -> np.ndarray:
+        tail = np.zeros((rows.shape[0], self.extra)) if extra_cols is None else extra_cols
+        return np.hstack([rows, tail])
+
+    def solve(self, q: np.ndarray) -> tuple[str, np.ndarray]:
+        cones_rows = _block(self.palms, lambda p: -p.cone_rows.reshape(-1, p.n))
+        n_cones = cones_rows.shape[0] // 3
+        A = np.vstack([*(a for a, _ in self.zero), *(a for a, _ in self.nonneg), self.pad(cones_rows)])
+        b = np.concatenate([*(b for _, b in self.zero), *(b for _, b in self.nonneg), np.zeros(cones_rows.shape[0])])
+        cones = [clarabel.ZeroConeT(sum(a.shape[0] for a, _ in self.zero)),
+                 clarabel.NonnegativeConeT(sum(a.shape[0] for a, _ in self.nonneg)),
+                 *[clarabel.SecondOrderConeT(3)] * n_cones]
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        size = self.n + self.extra
+        try:
+            solution = clarabel.DefaultSolver(sp.csc_matrix((size, size)), q, sp.csc_matrix(A), b, cones,
+                                              settings).solve()
+        except Exception as e:  # a malformed program is a bug, reported as the library's error
+            raise SolverError(f"clarabel failed on the load statics: {e}") from e
+        return str(solution.status), np.asarray(solution.x)
+
+    def common(self, statics: ArmStatics | None) -> None:
+        """Normal loads >= 0 and, with ``statics``, ``|tau| <= limit`` for every limited joint."""
+        self.nonneg.append((self.pad(_block(self.palms, lambda p: -p.normal_rows)),
+                            np.zeros(sum(p.normal_rows.shape[0] for p in self.palms.values()))))
+        if statics is not None:
+            idx = statics.limited()
+            T = np.hstack([statics.jacobians[arm].T @ p.wrench_rows for arm, p in self.palms.items()])[idx]
+            g, e = statics.gravity[idx], statics.effort[idx]
+            self.nonneg += [(self.pad(T), e - g), (self.pad(-T), e + g)]
+
+
+def _forces(palms: dict[str, PalmContacts], x: np.ndarray, mass_kg: float, status: str) -> ContactForces:
+    out_w, out_n, out_p = {}, {}, {}
+    offset = 0
+    for arm, p in palms.items():
+        xi = x[offset:offset + p.n]
+        offset += p.n
+        out_w[arm] = p.wrench_rows @ xi
+        out_n[arm] = float(p.squeeze_row() @ xi)
+        out_p[arm] = np.einsum("kin,n->ki", p.force_rows, xi)
+    return ContactForces(True, out_n, out_w, out_p, mass_kg, status)
+
+
+def _result(palms: dict[str, PalmContacts], status: str, z: np.ndarray, mass_kg: float | None) -> ContactForces:
+    if status in _SOLVED:
+        n = sum(p.n for p in palms.values())
+        return _forces(palms, z[:n], float(z[n]) if mass_kg is None else mass_kg, status)
+    if status in _INFEASIBLE:
+        return ContactForces(False, {}, {}, {}, 0.0 if mass_kg is None else mass_kg, status)
+    raise SolverError(f"clarabel did not settle the load statics: {status}", status=status)
+
+
+def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
+         statics: ArmStatics | None = None, *, mass_kg: float = 0.0) -> ContactForces:
+    """The least squeeze that holds ``load`` (see the module docstring).
+
+    Args:
+        palms: Per arm, the palm's contact variables.
+        com: (3,) the centre of mass, world frame [m].
+        load: (6,) the load at the centre of mass (:func:`load_wrench`).
+        statics: If given, the joint torques must stay within the effort limits.
+        mass_kg: Recorded in the result.
+
+    Raises:
+        SolverError: clarabel stopped without a verdict (not an infeasible load: that is a
+            result with ``feasible=False``).
+    """
+    prog = _Program(palms, extra=1)  # variables [x, t]
+    prog.zero.append((prog.pad(_equilibrium(palms, com)), -np.asarray(load, dtype=float)))
+    prog.common(statics)
+    squeeze = _block(palms, lambda p: p.squeeze_row()[None, :])
+    prog.nonneg.append((prog.pad(squeeze, -np.ones((len(palms), 1))), np.zeros(len(palms))))  # N_i <= t
+    status, z = prog.solve(np.r_[_TIE * squeeze.sum(axis=0), 1.0])
+    return _result(palms, status, z, mass_kg)
+
+
+def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics, gravity: np.ndarray,
+                disturbance: np.ndarray | None, safety_factor: float, *, cap_kg: float = 1e4) -> ContactForces:
+    """The largest mass the palms hold within the joints' effort limits, with its contact forces.
+
+    The load is ``s (m [g ; 0] + d)`` with ``m`` a variable in ``[0, cap_kg]``. Infeasible
+    when even ``m = 0`` breaks a limit (the arms' own weight, or the disturbance).
+
+    Raises:
+        SolverError: clarabel stopped without a verdict.
+    """
+    prog = _Program(palms, extra=1)  # variables [x, m]
+    unit = load_wrench(1.0, gravity, None, safety_factor)
+    rest = load_wrench(0.0, gravity, disturbance, safety_factor)
+    prog.zero.append((prog.pad(_equilibrium(palms, com), unit[:, None]), -rest))
+    prog.common(statics)
+    bound = np.zeros((2, prog.n + 1))
+    bound[0, -1], bound[1, -1] = -1.0, 1.0  # 0 <= m <= cap
+    prog.nonneg.append((bound, np.array([0.0, cap_kg])))
+    status, z = prog.solve(np.r_[np.zeros(prog.n), -1.0])
+    return _result(palms, status, z, None)

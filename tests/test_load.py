@@ -1,0 +1,183 @@
+"""The load analysis (planner/load): contact model, statics SOCPs, joint torques, payload, the planner's filter.
+
+Joint torques are checked against an independent computation, pinocchio's ``rnea`` on the
+same posture with the contact wrenches as external forces on the palms' joints (1e-9);
+the statics against closed-form cases (solver tolerance 1e-6 relative); equilibrium and
+friction-cone residuals to 1e-6 N.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner import GraspPlanner, InputError, load_problem
+from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
+from planner.load.contact import palm_contacts
+from planner.load.selection import LOAD_CHECK, com_seed_offsets
+from planner.transforms import make_transform
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def planners():
+    return {}
+
+
+def plan_of(planners, name, **changes):
+    problem = load_problem(name)
+    if changes:
+        problem = dataclasses.replace(problem, **changes)
+    planner = planners.setdefault(problem.robot, GraspPlanner(problem.robot))
+    return planner.robot, planner.plan(problem)
+
+
+def aligned_palms(separation_m: float = 0.4) -> dict[str, np.ndarray]:
+    """Two palms facing each other along world y, centred on the origin (palm z towards the object)."""
+    left = make_transform(np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), (0.0, 0.5 * separation_m, 0.0))
+    right = make_transform(np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]), (0.0, -0.5 * separation_m, 0.0))
+    assert np.allclose(left[:3, 2], [0, -1, 0]) and np.allclose(right[:3, 2], [0, 1, 0])
+    return {"left": left, "right": right}
+
+
+@pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box", "dual_ur5_crossed"])
+def test_joint_torques_equal_rnea_with_the_contact_forces_as_external_forces(planners, name):
+    robot, plan = plan_of(planners, name, mass_kg=3.0, com_box_m=(0.05, -0.03, 0.04), safety_factor=1.2,
+                          disturbance_wrench=(1.0, -2.0, 0.5, 0.1, -0.2, 0.3))
+    assert plan.success, plan.reason
+    load = plan.load
+    assert load is not None and load.status is LoadStatus.HOLDS
+    model = robot.model
+    data = model.createData()
+    q = robot.configuration(robot.joint_vector(plan.q))
+    pin.framesForwardKinematics(model, data, q)
+    fext = pin.StdVec_Force()
+    for _ in range(model.njoints):
+        fext.append(pin.Force.Zero())
+    for arm, palm in robot.palms.items():
+        w = load.wrenches[arm]  # the palm's wrench on the object, about the palm centre, world axes
+        R = data.oMf[palm.frame_id].rotation
+        on_palm = pin.Force(-(R.T @ w[:3]), -(R.T @ w[3:]))  # the object's reaction, palm frame
+        fext[palm.joint_id] += model.frames[palm.frame_id].placement.act(on_palm)
+    zero = np.zeros(model.nv)
+    tau = pin.rnea(model, data, q, zero, zero, fext)
+    ours = np.array([load.joint_torques[n] for n in robot.joint_names])
+    np.testing.assert_allclose(ours, tau, atol=1e-9, rtol=0)
+
+
+def test_the_forces_balance_the_load_inside_their_cones(planners):
+    robot, plan = plan_of(planners, "baxter_rotated", mass_kg=2.5, com_box_m=(0.05, 0.02, -0.03))
+    problem, load = plan.problem, plan.load
+    model = ContactModel()
+    palms = {arm: palm_contacts(plan.palm_poses[arm], problem.palm_radius, problem.mu, model) for arm in robot.arms}
+    forces = hold(palms, problem.com_world, load.load, arm_statics(robot, robot.joint_vector(plan.q)),
+                  mass_kg=2.5)
+    total = load.load.copy()
+    for arm, p in palms.items():
+        f = forces.point_forces[arm]
+        fn = f @ p.normal
+        assert np.all(fn >= -1e-6)
+        tangential = np.linalg.norm(f - np.outer(fn, p.normal), axis=1)
+        assert np.all(tangential <= problem.mu * fn + 1e-6)
+        arms = p.points - problem.com_world
+        total += np.r_[f.sum(axis=0), np.cross(arms, f).sum(axis=0)]
+        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(total, 0.0, atol=1e-6)
+
+
+def test_squeeze_of_aligned_palms_with_the_mass_on_the_axis_is_mg_over_2_mu():
+    mu, a, m = 0.5, 0.06, 2.0
+    palms = {arm: palm_contacts(T, a, mu, ContactModel()) for arm, T in aligned_palms().items()}
+    forces = hold(palms, np.zeros(3), load_wrench(m, np.array([0, 0, -G]), None, 1.0))
+    for n in forces.squeeze_n.values():
+        assert n == pytest.approx(m * G / (2 * mu), rel=1e-6)
+
+
+@pytest.mark.parametrize("affine", [True, False])
+def test_a_torque_about_the_grasp_axis_needs_tau_over_2_mu_a(affine):
+    """The rim points carry the torsional friction mu N a in full (any number of them)."""
+    mu, a, tau = 0.8, 0.05, 1.5
+    palms = {arm: palm_contacts(T, a, mu, ContactModel(rim_points=7, affine_pressure=affine))
+             for arm, T in aligned_palms().items()}
+    forces = hold(palms, np.zeros(3), np.r_[0.0, 0.0, 0.0, 0.0, tau, 0.0])
+    for n in forces.squeeze_n.values():
+        assert n == pytest.approx(tau / (2 * mu * a), rel=1e-6)
+
+
+def test_affine_pressure_is_more_conservative_than_free_pressure(planners):
+    robot, plan = plan_of(planners, "baxter_edge_of_reach")  # its grasp axis passes far from the centre of mass
+    theta = robot.joint_vector(plan.q)
+    affine = analyze_load(robot, plan.problem, theta, mass_kg=1.0)
+    free = analyze_load(robot, plan.problem, theta, mass_kg=1.0, model=ContactModel(affine_pressure=False))
+    assert free.free_squeeze_n["left"] < affine.free_squeeze_n["left"]
+    assert free.payload_kg >= affine.payload_kg - 1e-6
+
+
+def test_payload_puts_its_limiting_joint_at_the_limit(planners):
+    robot, plan = plan_of(planners, "baxter_carton")
+    theta = robot.joint_vector(plan.q)
+    load = plan.load
+    assert 1.0 < load.payload_kg < 10.0
+    at = analyze_load(robot, plan.problem, theta, mass_kg=load.payload_kg * (1 - 1e-4))
+    over = analyze_load(robot, plan.problem, theta, mass_kg=load.payload_kg * (1 + 1e-3))
+    assert at.status is LoadStatus.HOLDS and over.status is LoadStatus.EXCEEDS_LIMITS
+    assert at.max_effort_use == pytest.approx(1.0, abs=1e-5)
+    assert over.payload_kg == pytest.approx(load.payload_kg, rel=1e-6)  # the payload does not depend on the mass
+    assert load.payload_limiting_joint in robot.joint_names
+
+
+def test_payload_is_zero_when_even_no_load_breaks_a_limit(planners):
+    robot, plan = plan_of(planners, "baxter_carton")
+    problem = dataclasses.replace(plan.problem, disturbance_wrench=(0.0, 0.0, -2000.0, 0.0, 0.0, 0.0))
+    load = analyze_load(robot, problem, robot.joint_vector(plan.q))
+    assert load.payload_kg == 0.0 and load.status is LoadStatus.EXCEEDS_LIMITS
+    statics = arm_statics(robot, robot.joint_vector(plan.q))
+    palms = {arm: palm_contacts(plan.palm_poses[arm], 0.06, 0.5, ContactModel()) for arm in robot.arms}
+    assert not max_payload(palms, problem.com_world, statics, np.array([0, 0, -G]),
+                           np.array(problem.disturbance_wrench), 1.0).feasible
+
+
+def test_a_mass_beyond_the_limits_fails_the_plan_naming_the_joint(planners):
+    _, plan = plan_of(planners, "baxter_heavy_carton")
+    assert not plan.success
+    assert "effort limit" in plan.reason and "s1" in plan.reason
+    check = plan.verification.check(LOAD_CHECK)
+    assert not check.passed and check.value > 1.0 and check.tolerance == 1.0
+    assert plan.load.status is LoadStatus.EXCEEDS_LIMITS and plan.load.limiting_joint in check.detail
+    assert plan.problem.expect["reason_contains"] in plan.reason
+
+
+def test_with_a_mass_the_plan_puts_the_grasp_axis_through_the_centre_of_mass(planners):
+    """A centre of mass 6 cm off the face centre: the centre-of-mass seed's posture needs only m g / (2 mu)."""
+    robot, plan = plan_of(planners, "baxter_carton", com_box_m=(0.06, 0.0, 0.0))
+    assert plan.success and plan.solver.seed == "com"
+    assert plan.load.free_squeeze_n["left"] == pytest.approx(2.0 * G / (2 * 0.5), rel=1e-4)
+    faces = tuple(plan.problem.box.face(plan.faces[arm]) for arm in robot.arms)
+    for face, offset in zip(faces, com_seed_offsets(plan.problem, faces), strict=True):
+        T = face.T_world_face
+        d = T[:3, 3] + T[:3, :2] @ offset - plan.problem.com_world
+        assert np.linalg.norm(d - (d @ T[:3, 2]) * T[:3, 2]) < 1e-12  # aimed at the centre of mass's projection
+    _, without = plan_of(planners, "baxter_carton", mass_kg=None, com_box_m=(0.06, 0.0, 0.0))
+    assert without.load is None
+    assert LOAD_CHECK not in [c.name for c in without.verification.checks]
+
+
+def test_load_in_summary_and_json(planners):
+    _, plan = plan_of(planners, "baxter_carton")
+    text = plan.summary()
+    assert "squeeze" in text and "payload" in text and "joint effort" in text
+    data = json.loads(json.dumps(plan.to_dict(), allow_nan=False))
+    assert data["load"]["status"] == "holds" and data["load"]["mass_kg"] == 2.0
+    assert set(data["load"]["squeeze_n"]) == {"left", "right"}
+    assert data["load"]["limiting_joint"] in data["joint_targets"]
+
+
+def test_contact_model_validates_its_inputs():
+    with pytest.raises(InputError) as info:
+        ContactModel(rim_points=2)
+    assert info.value.field == "rim_points"
