@@ -45,7 +45,7 @@ def aligned_palms(separation_m: float = 0.4) -> dict[str, np.ndarray]:
     return {"left": left, "right": right}
 
 
-@pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box", "dual_ur5_crossed"])
+@pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box", "dual_ur5_box"])
 def test_joint_torques_equal_rnea_with_the_contact_forces_as_external_forces(planners, name):
     robot, plan = plan_of(planners, name, mass_kg=3.0, com_box_m=(0.05, -0.03, 0.04), safety_factor=1.2,
                           disturbance_wrench=(1.0, -2.0, 0.5, 0.1, -0.2, 0.3))
@@ -83,7 +83,7 @@ def test_the_forces_balance_the_load_inside_their_cones(planners):
         fn = f @ p.normal
         assert np.all(fn >= -1e-6)
         tangential = np.linalg.norm(f - np.outer(fn, p.normal), axis=1)
-        assert np.all(tangential <= problem.mu * fn + 1e-6)
+        assert np.all(tangential <= problem.mu / model.friction_margin * fn + 1e-6)
         arms = p.points - problem.com_world
         total += np.r_[f.sum(axis=0), np.cross(arms, f).sum(axis=0)]
         np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-6, atol=1e-6)
@@ -92,17 +92,19 @@ def test_the_forces_balance_the_load_inside_their_cones(planners):
 
 def test_squeeze_of_aligned_palms_with_the_mass_on_the_axis_is_mg_over_2_mu():
     mu, a, m = 0.5, 0.06, 2.0
-    palms = {arm: palm_contacts(T, a, mu, ContactModel()) for arm, T in aligned_palms().items()}
-    forces = hold(palms, np.zeros(3), load_wrench(m, np.array([0, 0, -G]), None, 1.0))
-    for n in forces.squeeze_n.values():
-        assert n == pytest.approx(m * G / (2 * mu), rel=1e-6)
+    for margin in (1.0, 1.1):  # the model counts on mu / friction_margin
+        model = ContactModel(friction_margin=margin)
+        palms = {arm: palm_contacts(T, a, mu, model) for arm, T in aligned_palms().items()}
+        forces = hold(palms, np.zeros(3), load_wrench(m, np.array([0, 0, -G]), None, 1.0))
+        for n in forces.squeeze_n.values():
+            assert n == pytest.approx(margin * m * G / (2 * mu), rel=1e-6)
 
 
 @pytest.mark.parametrize("affine", [True, False])
 def test_a_torque_about_the_grasp_axis_needs_tau_over_2_mu_a(affine):
     """The rim points carry the torsional friction mu N a in full (any number of them)."""
     mu, a, tau = 0.8, 0.05, 1.5
-    palms = {arm: palm_contacts(T, a, mu, ContactModel(rim_points=7, affine_pressure=affine))
+    palms = {arm: palm_contacts(T, a, mu, ContactModel(rim_points=7, affine_pressure=affine, friction_margin=1.0))
              for arm, T in aligned_palms().items()}
     forces = hold(palms, np.zeros(3), np.r_[0.0, 0.0, 0.0, 0.0, tau, 0.0])
     for n in forces.squeeze_n.values():
@@ -156,7 +158,7 @@ def test_with_a_mass_the_plan_puts_the_grasp_axis_through_the_centre_of_mass(pla
     """A centre of mass 6 cm off the face centre: the centre-of-mass seed's posture needs only m g / (2 mu)."""
     robot, plan = plan_of(planners, "baxter_carton", com_box_m=(0.06, 0.0, 0.0))
     assert plan.success and plan.solver.seed == "com"
-    assert plan.load.free_squeeze_n["left"] == pytest.approx(2.0 * G / (2 * 0.5), rel=1e-4)
+    assert plan.load.free_squeeze_n["left"] == pytest.approx(1.1 * 2.0 * G / (2 * 0.5), rel=1e-4)  # friction margin
     faces = tuple(plan.problem.box.face(plan.faces[arm]) for arm in robot.arms)
     for face, offset in zip(faces, com_seed_offsets(plan.problem, faces), strict=True):
         T = face.T_world_face
@@ -177,7 +179,9 @@ def test_load_in_summary_and_json(planners):
     assert data["load"]["limiting_joint"] in data["joint_targets"]
 
 
-def test_contact_model_validates_its_inputs():
+@pytest.mark.parametrize(("kwargs", "key"), [({"rim_points": 2}, "rim_points"),
+                                             ({"friction_margin": 0.9}, "friction_margin")])
+def test_contact_model_validates_its_inputs(kwargs, key):
     with pytest.raises(InputError) as info:
-        ContactModel(rim_points=2)
-    assert info.value.field == "rim_points"
+        ContactModel(**kwargs)
+    assert info.value.field == key

@@ -141,7 +141,8 @@ class LoadAnalysis:
             "payload_kg": plain_json(self.payload_kg),
             "payload_limiting_joint": self.payload_limiting_joint,
             "contact_model": {"rim_points": self.contact_model.rim_points,
-                              "affine_pressure": self.contact_model.affine_pressure},
+                              "affine_pressure": self.contact_model.affine_pressure,
+                              "friction_margin": self.contact_model.friction_margin},
         }
 
 

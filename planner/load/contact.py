@@ -22,18 +22,24 @@ The model used here is a conservative approximation of that set:
   such a "free" minimum squeeze when the centre of mass is off the grasp axis.
 
 Every force this model admits is one a disk contact can transmit, so a squeeze it finds
-sufficient is sufficient (up to the affine-pressure assumption, which the simulation
-checks). Variables ``x`` of one palm: ``[alpha, beta1, beta2, f_t1,0, f_t2,0, ... f_t2,K-1]``
+sufficient is sufficient for rigid bodies. A compliant contact is not free to choose how the
+two palms share the tangential load: it shares it by stiffness (alike for alike palms),
+not by capacity as the rigid statics may, so a palm with less normal force can slip first.
+The model therefore counts on ``mu / friction_margin`` (default 1.1): in MuJoCo
+(:mod:`planner.sim`) every built-in plan holds its load at the squeeze computed so, while
+at the rigid minimum (``friction_margin=1``) ``baxter_rotated`` rotated 2.9 degrees and
+needed 1.02-1.1x of it. Variables ``x`` of one palm: ``[alpha, beta1, beta2, f_t1,0, f_t2,0, ... f_t2,K-1]``
 (with free pressure, the ``K`` normal loads in place of ``alpha, beta``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..validation import as_integer
+from ..validation import as_integer, as_number
 
 __all__ = ["ContactModel", "PalmContacts", "palm_contacts"]
 
@@ -48,13 +54,18 @@ class ContactModel:
             ``mu N a`` it reaches in full.
         affine_pressure: Normal loads affine over the palm (True, the default) or free per
             rim point (False: the rigid-body set, less conservative).
+        friction_margin: The statics count on ``mu / friction_margin`` (>= 1; 1: the rigid-body
+            minimum, which a compliant contact may need up to 10 % more than).
     """
 
     rim_points: int = 16
     affine_pressure: bool = True
+    friction_margin: float = 1.1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "rim_points", as_integer(self.rim_points, "rim_points", minimum=3))
+        object.__setattr__(self, "friction_margin", as_number(self.friction_margin, "friction_margin",
+                                                              within=(1.0, math.inf)))
 
 
 @dataclass(frozen=True)
@@ -124,7 +135,7 @@ def palm_contacts(T_world_palm: np.ndarray, radius_m: float, mu: float, model: C
         tangent_rows[k, 0, lead + 2 * k] = tangent_rows[k, 1, lead + 2 * k + 1] = 1.0
     force_rows = (np.einsum("i,kn->kin", n, normal_rows) + np.einsum("i,kn->kin", t1, tangent_rows[:, 0])
                   + np.einsum("i,kn->kin", t2, tangent_rows[:, 1]))
-    cone_rows = np.concatenate([mu * normal_rows[:, None, :], tangent_rows], axis=1)
+    cone_rows = np.concatenate([(mu / model.friction_margin) * normal_rows[:, None, :], tangent_rows], axis=1)
     moment_rows = np.einsum("kij,kjn->in", _cross_matrices(points - c), force_rows)
     wrench_rows = np.vstack([force_rows.sum(axis=0), moment_rows])
     return PalmContacts(points=points, normal=n.copy(), centre=c.copy(), normal_rows=normal_rows,

@@ -1,0 +1,137 @@
+"""The physics check (planner/sim, MuJoCo): the statics' squeeze against the simulation.
+
+Short horizons in the default run (0.2 s ramps, 0.2 s hold: about 1 000 steps of 0.5 ms per
+simulation); the full disturbance set on every built-in plan, at two time steps, is a
+campaign (``python -m pytest -m campaign tests/test_sim.py``). "Held": slip <= 2 mm and
+<= 0.02 rad (SimulationOptions' tolerances); a slip is hundreds of mm.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planner import GraspPlanner, load_problem
+from planner.cli import main
+from planner.problem import available_problems
+from planner.transforms import make_transform
+
+sim = pytest.importorskip("mujoco") and pytest.importorskip("planner.sim")
+
+SHORT = sim.SimulationOptions(ramp_s=0.2, hold_s=0.2)
+SUCCEEDING = [n for n in available_problems() if load_problem(n).expect.get("success")]
+
+
+@pytest.fixture(scope="module")
+def plans():
+    planners, out = {}, {}
+    for name in SUCCEEDING:
+        problem = load_problem(name)
+        planner = planners.setdefault(problem.robot, GraspPlanner(problem.robot))
+        out[name] = planner.plan(problem)
+    return out
+
+
+def axis_distance(plan) -> float:
+    """Distance [m] of the centre of mass from the grasp axis (the line through the palm centres)."""
+    c1, c2 = (plan.palm_poses[arm][:3, 3] for arm in plan.arm_joints)
+    e = (c2 - c1) / np.linalg.norm(c2 - c1)
+    d = plan.problem.com_world - c1
+    return float(np.linalg.norm(d - (d @ e) * e))
+
+
+@pytest.mark.parametrize("name", SUCCEEDING)
+def test_every_builtin_plan_holds_its_mass_at_the_computed_squeeze(plans, name):
+    plan = plans[name]
+    assert plan.success and plan.problem.mass_kg > 0
+    result = sim.simulate_plan(plan, disturbance_fraction=0.0, options=SHORT)
+    assert result.held, result.summary()
+    assert result.squeeze_n == pytest.approx(sim.plan_squeeze(plan), rel=1e-12)
+    assert result.min_contacts >= 2 * 10  # the rings touch the box all along
+
+
+def test_half_the_squeeze_slips_where_the_centre_of_mass_is_off_the_axis(plans):
+    plan = plans["baxter_edge_of_reach"]
+    assert axis_distance(plan) > 0.05  # its palms sit at the near edge of their faces
+    held = sim.simulate_plan(plan, disturbance_fraction=0.0, options=SHORT)
+    slipped = sim.simulate_plan(plan, disturbance_fraction=0.0, squeeze_scale=0.5, options=SHORT)
+    assert held.held and not slipped.held
+    assert slipped.final_slip_m > 0.02  # it falls, it does not creep
+
+
+def test_the_disturbance_set_is_held_and_stable_under_halving_the_time_step(plans):
+    plan = plans["baxter_carton"]
+    options = sim.SimulationOptions(ramp_s=0.1, hold_s=0.1, disturbance_s=0.05)
+    results = [sim.simulate_plan(plan, disturbance_fraction=0.2, options=options),
+               sim.simulate_plan(plan, disturbance_fraction=0.2,
+                                 options=sim.SimulationOptions(timestep_s=2.5e-4, ramp_s=0.1, hold_s=0.1,
+                                                               disturbance_s=0.05))]
+    for r in results:
+        assert r.held, r.summary()
+        assert len(r.phases) == 13
+    assert abs(results[0].final_slip_m - results[1].final_slip_m) < 0.5e-3
+
+
+def parallel_palms(offset_m: float, separation_m: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """Facing palms along world y; the second shifted by ``offset_m`` along x (the FCGC boundary at mu D - 2a)."""
+    T1 = make_transform(np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]), (0.0, 0.5 * separation_m, 0.0))
+    T2 = make_transform(np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]), (offset_m, -0.5 * separation_m, 0.0))
+    return T1, T2
+
+
+@pytest.mark.parametrize("timestep_s", [5e-4, 2.5e-4])
+def test_the_worst_case_object_slips_exactly_past_the_fcgc_boundary(timestep_s):
+    """mu 0.5, a 6 cm, 30 cm apart: the boundary is at an offset of mu D - 2a = 3 cm (margin 0)."""
+    mu, a = 0.5, 0.06
+    options = sim.SimulationOptions(timestep_s=timestep_s, ramp_s=0.2, hold_s=0.2)
+    verdicts = {}
+    for offset in (0.025, 0.035):
+        T1, T2 = parallel_palms(offset)
+        p1, p2, margin = sim.critical_pair(T1, T2, a, mu)
+        assert margin == pytest.approx((mu * 0.3 - 2 * a - offset) / np.sqrt(1 + mu * mu), abs=1e-9)
+        np.testing.assert_allclose(p1, [-a, 0.15, 0.0], atol=1e-9)  # the opposite rim points
+        np.testing.assert_allclose(p2, [offset + a, -0.15, 0.0], atol=1e-9)
+        verdicts[offset] = sim.simulate(sim.worst_case_spec(T1, T2, a, mu), 10.0, np.zeros(6), (), options)
+    assert verdicts[0.025].held, verdicts[0.025].summary()
+    assert not verdicts[0.035].held and verdicts[0.035].final_rotation_rad > 0.5
+
+
+def test_simulate_command_exit_status_and_json(capsys, tmp_path):
+    assert main(["simulate", "dual_ur5_box", "--disturbances", "0", "--hold", "0.1"]) == 0
+    assert "HELD" in capsys.readouterr().out
+    assert main(["simulate", "baxter_edge_of_reach", "--disturbances", "0", "--hold", "0.1",
+                 "--squeeze-scale", "0.5", "--json"]) == 1
+    data = json.loads(capsys.readouterr().out)
+    assert data["held"] is False and data["phases"][0]["name"] == "load"
+    assert main(["plan", "dual_ur5_box", "--json"]) == 0
+    saved = tmp_path / "plan.json"
+    saved.write_text(capsys.readouterr().out)
+    assert main(["simulate", str(saved), "--disturbances", "0", "--hold", "0.1", "--mass", "1.0"]) == 0
+    assert main(["simulate", "dual_ur5_box", "--mass", "-1"]) == 2
+    assert "mass" in capsys.readouterr().err
+
+
+def test_without_mujoco_simulate_names_the_extra_in_one_line():
+    code = ("import sys; sys.modules['mujoco'] = None\n"
+            "from planner.cli import main\n"
+            "sys.exit(main(['simulate', 'baxter_carton']))\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install 'palmgrasp[sim]'" in lines[0], run.stderr
+
+
+@pytest.mark.campaign
+@pytest.mark.parametrize("timestep_s", [5e-4, 2.5e-4])
+@pytest.mark.parametrize("name", SUCCEEDING)
+def test_campaign_every_builtin_plan_holds_under_the_disturbance_set(plans, name, timestep_s):
+    result = sim.simulate_plan(plans[name], disturbance_fraction=0.2,
+                               options=sim.SimulationOptions(timestep_s=timestep_s))
+    assert result.held, result.summary()
+    half = sim.simulate_plan(plans[name], disturbance_fraction=0.0, squeeze_scale=0.5,
+                             options=sim.SimulationOptions(timestep_s=timestep_s))
+    assert not half.held
