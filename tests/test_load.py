@@ -185,3 +185,15 @@ def test_contact_model_validates_its_inputs(kwargs, key):
     with pytest.raises(InputError) as info:
         ContactModel(**kwargs)
     assert info.value.field == key
+
+
+def test_the_viewer_label_shows_the_load_of_a_plan(planners, rec):
+    from planner import viz
+    from planner.viz.label import fit
+
+    vis, window = rec
+    _, plan = plan_of(planners, "baxter_carton")
+    scene = viz.show_plan(plan, vis, meshes="none")
+    assert scene.drawing.is_grasp
+    detail = window.objects()["/meshcat/palmgrasp/label/detail"]["textures"][0]["text"]
+    assert detail == fit(plan.load.label()) and detail.startswith("2 kg: squeeze")

@@ -108,6 +108,10 @@ class LoadAnalysis:
                 f"{self.limiting_joint}'s effort limit ({self.effort_limits[self.limiting_joint]:g}); this posture "
                 f"holds at most {self.payload_kg:.3g} kg (limited by {self.payload_limiting_joint})")
 
+    def label(self) -> str:
+        """One short line for the viewer's label: mass, squeeze, payload."""
+        return f"{self.mass_kg:g} kg: squeeze {self.squeeze:.0f} N, holds <= {self.payload_kg:.1f} kg"
+
     def summary_lines(self) -> list[str]:
         """The analysis as indented lines for :meth:`GraspPlan.summary`."""
         squeeze = ", ".join(f"{arm} {n:.1f} N" for arm, n in self.squeeze_n.items())

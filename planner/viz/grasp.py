@@ -134,7 +134,7 @@ def check_names(names: object) -> tuple[str, str]:
 def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, *,
                grasp: str = "outside-in", names: tuple[str, str] = ("palm1", "palm2"),
                failed: str | None = None, failed_short: str | None = None, label: bool = True,
-               verdict: Verdict | None = None) -> GraspDrawing:
+               verdict: Verdict | None = None, load_line: str | None = None) -> GraspDrawing:
     """Draw two palms, their friction cones, the critical rim point and the verdict.
 
     Cone ``i`` is green when it contains palm ``j``'s whole rim (directional margin > 0
@@ -156,6 +156,8 @@ def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, 
         failed_short: The label's second line for ``failed`` (default: ``failed`` cut to fit,
             :func:`planner.viz.label.fit`).
         label: Draw the verdict label above the palms.
+        load_line: The label's second line under a grasp's headline (issue 15: the plan's
+            load, :meth:`planner.load.LoadAnalysis.label`); ignored when it is not a grasp.
         verdict: The margin and critical point when the caller already holds them (a
             plan's verification, :meth:`Verdict.recorded`, keyed by ``names``); None
             computes them from the poses.
@@ -199,7 +201,7 @@ def draw_grasp(vis: Any, T1: object, T2: object, palm_radius: float, mu: float, 
     margin_mm = 1000.0 * verdict.margin
     if is_grasp:
         headline = text = f"FCGC  margin {margin_mm:.1f} mm"
-        detail = None
+        detail = fit(load_line) if load_line else None
     else:
         why = failed if failed is not None else f"margin {margin_mm:.1f} mm"
         headline, text = "NOT A GRASP", f"NOT A GRASP: {why}"

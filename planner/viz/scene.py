@@ -216,7 +216,8 @@ def show_plan(plan: GraspPlan, vis: Any = None, *, robot_model: Any = None, mesh
         pts = [problem.box.pose[:3, 3]]
         if poses:
             drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], problem.palm_radius, problem.mu,
-                                 names=names, failed=failed, failed_short=failed_short, verdict=verdict)
+                                 names=names, failed=failed, failed_short=failed_short, verdict=verdict,
+                                 load_line=None if plan.load is None else plan.load.label())  # issue 15
             pts += [np.asarray(T)[:3, 3] for T in poses.values()]
         else:  # refused or unsolved: nothing reached; show the box, the robot at rest, why
             vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))
