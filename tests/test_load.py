@@ -197,3 +197,11 @@ def test_the_viewer_label_shows_the_load_of_a_plan(planners, rec):
     assert scene.drawing.is_grasp
     detail = window.objects()["/meshcat/palmgrasp/label/detail"]["textures"][0]["text"]
     assert detail == fit(plan.load.label()) and detail.startswith("2 kg: squeeze")
+
+
+def test_clarabel_and_highs_agree_on_the_least_squeeze():
+    """The benchmark's evidence for the solver: the LP with 16-facet pyramids needs at most 1/cos(pi/16) more."""
+    from planner.benchmarks.load import solver_comparison
+
+    s = solver_comparison(repeats=1)
+    assert s["clarabel_squeeze_n"] <= s["highs_squeeze_n"] <= s["clarabel_squeeze_n"] / np.cos(np.pi / 16) + 1e-6
