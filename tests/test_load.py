@@ -205,3 +205,14 @@ def test_clarabel_and_highs_agree_on_the_least_squeeze():
 
     s = solver_comparison(repeats=1)
     assert s["clarabel_squeeze_n"] <= s["highs_squeeze_n"] <= s["clarabel_squeeze_n"] / np.cos(np.pi / 16) + 1e-6
+
+
+def test_plan_command_takes_a_mass_and_a_centre_of_mass(capsys):
+    from planner.cli import main
+
+    assert main(["plan", "dual_ur5_box", "--mass", "5", "--com", "0,0,0.1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["problem"]["mass_kg"] == 5.0 and data["problem"]["com_box_m"] == [0.0, 0.0, 0.1]
+    assert data["load"]["mass_kg"] == 5.0 and data["load"]["status"] == "holds"
+    assert main(["plan", "dual_ur5_box", "--com", "1,2"]) == 2
+    assert "com_box_m" in capsys.readouterr().err

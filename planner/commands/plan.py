@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list", action="store_true", help="list the built-in problems and exit")
     parser.add_argument("--faces", metavar="F1,F2",
                         help="force the face of each arm, in the robot's arm order, e.g. --faces=+y,-y")
+    parser.add_argument("--mass", metavar="KG", help="the object's mass [kg]: plan postures that hold it (issue 15)")
+    parser.add_argument("--com", metavar="X,Y,Z", help="its centre of mass in the box frame [m] (default: the centre)")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON (GraspPlan.to_dict())")
     parser.add_argument("--view", action="store_true",
                         help="show the plan in meshcat (served on 127.0.0.1) until Ctrl-C")
@@ -43,6 +45,13 @@ def run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     if args.faces:
         problem = dataclasses.replace(problem, faces=tuple(f.strip() for f in args.faces.split(",")))
+    if args.mass is not None or args.com is not None:  # issue 15: the load
+        from ..validation import parse_number
+
+        mass = problem.mass_kg if args.mass is None else parse_number(args.mass, "mass", nonnegative=True, unit="kg")
+        com = problem.com_box_m if args.com is None else tuple(
+            parse_number(v, "com", unit="m") for v in args.com.split(","))
+        problem = dataclasses.replace(problem, mass_kg=mass, com_box_m=com)
     if problem.robot is None:
         raise InputError(f"{problem.source_file}: robot", "missing: name the robot setup the problem is for")
     if args.port is not None:
