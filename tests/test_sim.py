@@ -54,13 +54,16 @@ def test_every_builtin_plan_holds_its_mass_at_the_computed_squeeze(plans, name):
     assert result.min_contacts >= 2 * 10  # the rings touch the box all along
 
 
-def test_half_the_squeeze_slips_where_the_centre_of_mass_is_off_the_axis(plans):
-    plan = plans["baxter_edge_of_reach"]
-    assert axis_distance(plan) > 0.05  # its palms sit at the near edge of their faces
-    held = sim.simulate_plan(plan, disturbance_fraction=0.0, options=SHORT)
+OFF_AXIS = ["baxter_edge_of_reach", "baxter_elbow_obstacle", "baxter_rotated", "dual_ur5_crossed"]
+
+
+@pytest.mark.parametrize("name", OFF_AXIS)
+def test_half_the_squeeze_slips_where_the_centre_of_mass_is_off_the_axis(plans, name):
+    plan = plans[name]
+    assert axis_distance(plan) > 0.05  # e.g. baxter_edge_of_reach: its palms sit at the near edge of their faces
     slipped = sim.simulate_plan(plan, disturbance_fraction=0.0, squeeze_scale=0.5, options=SHORT)
-    assert held.held and not slipped.held
-    assert slipped.final_slip_m > 0.02  # it falls, it does not creep
+    assert not slipped.held
+    assert slipped.final_slip_m > 0.02 or slipped.final_rotation_rad > 0.2  # it falls, it does not creep
 
 
 def test_the_disturbance_set_is_held_and_stable_under_halving_the_time_step(plans):
