@@ -33,6 +33,10 @@ _LAZY = {
     "show_plan": ".viz.scene",
     "show_check": ".viz.scene",
     "ViewerServer": ".viz.server",
+    "ContactModel": ".load",
+    "LoadAnalysis": ".load",
+    "LoadStatus": ".load",
+    "analyze_load": ".load",
 }
 
 
@@ -51,6 +55,7 @@ __all__ = [
     "Candidate",
     "CandidateOutcome",
     "ClearanceUse",
+    "ContactModel",
     "DirectionParameters",
     "Fcgc2dReport",
     "FcgcReport",
@@ -58,6 +63,8 @@ __all__ = [
     "GraspPlanner",
     "GraspProblem",
     "InputError",
+    "LoadAnalysis",
+    "LoadStatus",
     "MarginDetails",
     "NLPOptions",
     "Obstacles",
@@ -73,6 +80,7 @@ __all__ = [
     "VerificationReport",
     "ViewerServer",
     "__version__",
+    "analyze_load",
     "available_problems",
     "available_robots",
     "check_fcgc",

@@ -216,3 +216,13 @@ def test_plan_command_takes_a_mass_and_a_centre_of_mass(capsys):
     assert data["load"]["mass_kg"] == 5.0 and data["load"]["status"] == "holds"
     assert main(["plan", "dual_ur5_box", "--com", "1,2"]) == 2
     assert "com_box_m" in capsys.readouterr().err
+
+
+def test_a_solver_that_stops_without_a_verdict_is_a_solver_error(monkeypatch):
+    from planner import SolverError
+    from planner.load import statics
+
+    palms = {arm: palm_contacts(T, 0.06, 0.5, ContactModel()) for arm, T in aligned_palms().items()}
+    monkeypatch.setattr(statics._Program, "solve", lambda self, q: ("MaxIterations", np.zeros(self.n + 1)))
+    with pytest.raises(SolverError, match="MaxIterations"):
+        hold(palms, np.zeros(3), load_wrench(1.0, np.array([0, 0, -G]), None, 1.0))

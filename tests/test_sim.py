@@ -138,3 +138,19 @@ def test_campaign_every_builtin_plan_holds_under_the_disturbance_set(plans, name
     half = sim.simulate_plan(plans[name], disturbance_fraction=0.0, squeeze_scale=0.5,
                              options=sim.SimulationOptions(timestep_s=timestep_s))
     assert not half.held
+
+
+def test_simulating_a_plan_without_palm_poses_or_without_a_mass_is_an_input_error(plans):
+    import dataclasses
+
+    from planner import InputError
+
+    narrow = load_problem("baxter_too_narrow")
+    refused = GraspPlanner(narrow.robot).plan(narrow)
+    with pytest.raises(InputError, match="no palm poses"):
+        sim.simulate_plan(refused)
+    plan = plans["dual_ur5_box"]
+    massless = dataclasses.replace(plan, problem=dataclasses.replace(plan.problem, mass_kg=None))
+    with pytest.raises(InputError) as info:
+        sim.simulate_plan(massless)
+    assert info.value.field == "mass_kg"
