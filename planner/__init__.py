@@ -37,6 +37,10 @@ _LAZY = {
     "show_setup": ".viz.scene",
     "save_plan_html": ".viz.scene",
     "ViewerServer": ".viz.server",
+    "ContactModel": ".load",
+    "LoadAnalysis": ".load",
+    "LoadStatus": ".load",
+    "analyze_load": ".load",
 }
 
 
@@ -58,6 +62,7 @@ __all__ = [
     "Candidate",
     "CandidateOutcome",
     "ClearanceUse",
+    "ContactModel",
     "DirectionParameters",
     "Fcgc2dReport",
     "FcgcReport",
@@ -65,6 +70,8 @@ __all__ = [
     "GraspPlanner",
     "GraspProblem",
     "InputError",
+    "LoadAnalysis",
+    "LoadStatus",
     "MarginDetails",
     "NLPOptions",
     "Obstacles",
@@ -80,6 +87,7 @@ __all__ = [
     "VerificationReport",
     "ViewerServer",
     "__version__",
+    "analyze_load",
     "available_problems",
     "available_robots",
     "check_fcgc",

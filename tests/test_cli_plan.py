@@ -126,7 +126,7 @@ def test_problem_from_flags_says_which_defaults_it_took(capsys):
     status, out, _ = run(capsys, "--box-size", "0.3", "0.4", "0.3", "--box-xyz", "0.75", "0", "0.1")
     assert status == 0
     assert out.startswith("problem command-line: a box given by --box-size/--box-xyz\n"
-                          "defaults used: --box-rpy 0 0 0, --mu 0.5, --palm-radius 0.06, --robot baxter\n")
+                          "defaults used: --box-rpy 0 0 0, --mu 0.5, the robot's palm radius, --robot baxter\n")
     assert "VERIFIED GRASP" in out
     status, out, _ = run(capsys, "--box-size", "0.3", "0.4", "0.3", "--box-xyz", "0.6", "0", "0.3", "--box-rpy",
                          "0", "0", "0.1", "--mu", "0.8", "--palm-radius", "0.05", "--robot", "dual_ur5", "--json")

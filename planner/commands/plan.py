@@ -32,7 +32,8 @@ HELP = "plan a verified force-closure grasp for a problem (default: the built-in
 
 DEFAULT_ROBOT = "baxter"
 DEFAULT_MU = 0.5
-DEFAULT_PALM_RADIUS_M = 0.06
+DEFAULT_PALM_RADIUS_M = None
+"""The palm radius when none is given: None, the robot's own palm (``RobotModel.palms[arm].radius_m``)."""
 """The defaults of a problem given by flags alone: those of :func:`planner.plan_grasp`."""
 
 COMMAND_LINE = "command-line"
@@ -56,12 +57,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     box.add_argument("--box-rpy", nargs=3, metavar=("R", "P", "Y"),
                      help="box orientation, URDF roll-pitch-yaw [rad] (default 0 0 0)")
     box.add_argument("--mu", metavar="MU", help=f"friction coefficient (default {DEFAULT_MU:g})")
-    box.add_argument("--palm-radius", metavar="A", help=f"palm radius [m] (default {DEFAULT_PALM_RADIUS_M:g})")
+    box.add_argument("--palm-radius", metavar="A",
+                     help="contact radius of the palms [m], at most the robot's palm radius (default: the palm's)")
     box.add_argument("--robot", metavar="NAME_OR_FILE",
                      help=f"a built-in robot setup or a setup file (default {DEFAULT_ROBOT})")
     box.add_argument("--table-height", metavar="Z", help="a table (support plane) at z = Z [m]")
     parser.add_argument("--faces", metavar="F1,F2",
                         help="force the face of each arm, in the robot's arm order, e.g. --faces=+y,-y")
+    parser.add_argument("--mass", metavar="KG", help="the object's mass [kg]: plan postures that hold it (issue 15)")
+    parser.add_argument("--com", metavar="X,Y,Z", help="its centre of mass in the box frame [m] (default: the centre)")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON (GraspPlan.to_dict())")
     add_viewer_arguments(parser, "the plan's scene")
 
@@ -79,6 +83,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:24s} {load_problem(name).description}")
         return 0
     problem, defaults = build_problem(args)
+    if args.mass is not None or args.com is not None:  # issue 15: the load
+        from ..validation import parse_number
+
+        mass = problem.mass_kg if args.mass is None else parse_number(args.mass, "mass", nonnegative=True, unit="kg")
+        com = problem.com_box_m if args.com is None else tuple(
+            parse_number(v, "com", unit="m") for v in args.com.split(","))
+        problem = dataclasses.replace(problem, mass_kg=mass, com_box_m=com)
     if problem.robot is None:
         where = problem.source_file or problem.name or "problem"
         raise InputError(f"{where}: robot", "missing: name the robot setup the problem is for (or --robot)")
@@ -143,8 +154,7 @@ def build_problem(args: argparse.Namespace):
             mu = DEFAULT_MU
             defaults.append(f"--mu {DEFAULT_MU:g}")
         if radius is None:
-            radius = DEFAULT_PALM_RADIUS_M
-            defaults.append(f"--palm-radius {DEFAULT_PALM_RADIUS_M:g}")
+            defaults.append("the robot's palm radius")
         robot = args.robot
         if robot is None:
             robot = DEFAULT_ROBOT

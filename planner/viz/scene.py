@@ -378,9 +378,11 @@ def show_plan(plan: GraspPlan, vis: Any = None, *, robot_model: Any = None, mesh
         drawing = None
         if poses:
             drawing = draw_grasp(vis, poses[names[0]], poses[names[1]], problem.palm_radius, problem.mu,
-                                 names=names, failed=failed, failed_short=failed_short, verdict=verdict)
+                                 names=names, failed=failed, failed_short=failed_short, verdict=verdict,
+                                 load_line=None if plan.load is None else plan.load.label())  # issue 15
             framing.add(*(c.apex for c in drawing.cones.values()))
-            framing.add_label(drawing.label_position, LABEL_WIDTH_M, detail=not drawing.is_grasp)
+            framing.add_label(drawing.label_position, LABEL_WIDTH_M,
+                              detail=not drawing.is_grasp or plan.load is not None)
             _palm_tags(vis, drawing.palm_poses, {n: f"{n} palm" for n in names}, problem.palm_radius, framing)
         else:  # refused or unsolved: nothing reached; show the box, the robot at rest, why
             vis[NOT_A_GRASP_PATH].set_transform(np.eye(4))
