@@ -33,6 +33,11 @@ _LAZY = {
     "show_plan": ".viz.scene",
     "show_check": ".viz.scene",
     "ViewerServer": ".viz.server",
+    "plan_many": ".batch",
+    "BatchError": ".batch",
+    "graspability_map": ".graspability",
+    "GraspabilityMap": ".graspability",
+    "MapGrid": ".graspability",
 }
 
 
@@ -47,6 +52,7 @@ def __getattr__(name: str):
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchError",
     "Box",
     "Candidate",
     "CandidateOutcome",
@@ -57,7 +63,9 @@ __all__ = [
     "GraspPlan",
     "GraspPlanner",
     "GraspProblem",
+    "GraspabilityMap",
     "InputError",
+    "MapGrid",
     "MarginDetails",
     "NLPOptions",
     "Obstacles",
@@ -79,9 +87,11 @@ __all__ = [
     "check_fcgc_2d",
     "closure_margin",
     "closure_margin_details",
+    "graspability_map",
     "load_problem",
     "load_robot",
     "plan_grasp",
+    "plan_many",
     "required_friction",
     "show_check",
     "show_plan",
