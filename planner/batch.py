@@ -249,9 +249,7 @@ class _Pool:
     def submit(self, *args: Any) -> cf.Future:
         if self.executor is None:
             n, method, robot_key, options_blob = self._start
-            self.executor = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context(method),
-                                                   initializer=_init_worker,
-                                                   initargs=(os.getpid(), robot_key, options_blob))
+            self.executor = _process_pool(n, method, robot_key, options_blob)
         return self.executor.submit(_plan_chunk, *args)
 
     def close(self, completed: bool) -> None:
@@ -263,6 +261,40 @@ class _Pool:
             self.executor.shutdown(wait=False)
         elif self.owned:
             _stop_process_pool(self.executor, completed)
+
+
+def process_pool(workers: int | None = None, robot: str | os.PathLike | RobotModel | None = None, *,
+                 options: PlannerOptions | None = None, start_method: str = START_METHODS[0]) -> cf.ProcessPoolExecutor:
+    """The process pool :func:`plan_many` starts by default, to hold across many calls (its workers stay warm).
+
+    Each worker ignores SIGINT, exits if this process dies, and builds the planner of
+    ``robot`` and ``options`` when it starts (None: on its first problem). Pass it as
+    ``executor``; shut it down yourself (``with process_pool(2, "baxter") as pool: ...``).
+
+    Args:
+        workers: Processes (default: the CPUs this process may use).
+        robot: The robot to build the planner of at start (a name, a setup file, a model) or None.
+        options: Planner options of that planner.
+        start_method: ``"spawn"``, ``"forkserver"`` or ``"fork"``.
+
+    Raises:
+        InputError: Bad ``workers``, ``options`` or ``start_method``.
+        RobotError: Unknown robot.
+    """
+    from .validation import as_integer
+
+    if start_method not in START_METHODS:
+        raise InputError("start_method", f"must be one of {list(START_METHODS)}, got {start_method!r}")
+    workers = default_workers() if workers is None else as_integer(workers, "workers", minimum=1)
+    robot_key = None if robot is None else robot_source(robot)
+    options_blob = dumps(_default_options() if options is None else _checked_options(options))
+    return _process_pool(workers, start_method, robot_key, options_blob)
+
+
+def _process_pool(workers: int, start_method: str, robot_key: str | None,
+                  options_blob: bytes) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(start_method),
+                                  initializer=_init_worker, initargs=(os.getpid(), robot_key, options_blob))
 
 
 def _is_dask_client(executor: Any) -> bool:
@@ -442,6 +474,19 @@ def worker_planner(robot_key: str, options_blob: bytes) -> GraspPlanner:
             _WORKER_PLANNERS.popitem(last=False)
     _WORKER_PLANNERS.move_to_end(key)
     return planner
+
+
+def warm_worker(robot: str | os.PathLike, options: PlannerOptions | None = None) -> int:
+    """Build this process's planner of ``robot`` and ``options`` now, as a worker does on its
+    first problem (e.g. on every worker of a Dask cluster: ``client.run(warm_worker, "baxter")``).
+
+    Returns:
+        This process's id.
+    """
+    blob = dumps(_default_options() if options is None else _checked_options(options))
+    with _WORKER_LOCK:
+        worker_planner(robot_source(robot), blob)
+    return os.getpid()
 
 
 def _init_worker(parent_pid: int, robot_key: str | None, options_blob: bytes) -> None:

@@ -263,6 +263,7 @@ class GraspabilityMap:
         """
         path = _writable(path)
         try:
+            from matplotlib import colormaps
             from matplotlib.backends.backend_agg import FigureCanvasAgg
             from matplotlib.figure import Figure
         except ImportError as e:
@@ -286,9 +287,9 @@ class GraspabilityMap:
                       (axes[row][1], friction[k, j], f"required friction [1] (mu = {self.base.mu:g})", "magma_r",
                        self.base.mu))
             for ax, values, title, cmap, vmax in panels:
-                image = ax.imshow(np.ma.masked_invalid(values.T), origin="lower", extent=extent, cmap=cmap,
-                                  interpolation="nearest", vmin=0.0, vmax=vmax)
-                image.cmap.set_bad("#d9d9d9")
+                image = ax.imshow(np.ma.masked_invalid(values.T), origin="lower", extent=extent,
+                                  cmap=colormaps[cmap].with_extremes(bad="#d9d9d9"), interpolation="nearest",
+                                  vmin=0.0, vmax=vmax)
                 failed = np.argwhere(status[k, j] == "not verified")
                 if len(failed):
                     ax.plot(np.asarray(self.grid.x_m)[failed[:, 0]], np.asarray(self.grid.y_m)[failed[:, 1]], "x",
