@@ -1,4 +1,4 @@
-"""Helpers of the batch tests: exact plan records, and a worker hook that kills its process.
+"""Helpers of the batch and map tests: exact plan records, a worker hook that kills its process, a map made by hand.
 
 A worker of a spawned pool imports this module by name (the pool's initializer and the
 tasks are pickled by reference; the tests folder is on the workers' ``sys.path``, which
@@ -43,3 +43,23 @@ def die_on(name: str) -> None:
         return plan_one(robot_key, options_blob, problem_blob)
 
     batch._plan_one = dying
+
+
+def synthetic_map(statuses=("verified", "not verified", "no candidate", "verified"), margins=(0.02, None, None, 0.01)):
+    """A 2 x 2 map over x, y in [0.5, 0.7] x [-0.1, 0.1] at z 0.2, built by hand (no planning):
+    one cell per status, in grid order (ix, iy) = (0, 0), (0, 1), (1, 0), (1, 1)."""
+    from planner.box import Box
+    from planner.graspability import GraspabilityMap, MapCell, MapGrid
+    from planner.problem import GraspProblem
+
+    grid = MapGrid.spans((0.5, 0.7), (-0.1, 0.1), 0.2, 2, 2)
+    base = GraspProblem(box=Box((0.3, 0.3, 0.3)), mu=0.5, palm_radius=0.06, robot="baxter", name="synthetic")
+    cells = []
+    for k, (index, status, margin) in enumerate(zip(grid.indices(), statuses, margins, strict=True)):
+        _, _, ix, iy = index
+        cells.append(MapCell(index=index, position_m=(grid.x_m[ix], grid.y_m[iy], grid.z_m), yaw_rad=0.0,
+                             size_m=base.box.size, status=status, margin_m=margin,
+                             required_friction=None if margin is None else 0.3 + 0.01 * k,
+                             faces={"left": "+y", "right": "-y"} if margin is not None else {},
+                             reason="" if margin is not None else f"{status}: why", time_s=0.01))
+    return GraspabilityMap(robot="baxter", base=base, grid=grid, cells=tuple(cells), time_s=0.1, workers="test")

@@ -32,6 +32,8 @@ DEFAULT_MU = 0.5
 DEFAULT_PALM_RADIUS_M = 0.06
 DEFAULT_HALF_WIDTH_M = 0.5
 DEFAULT_OUT = "map-out"
+SCHEDULER_TIMEOUT = "10s"
+"""How long ``--scheduler`` tries to reach the scheduler."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -202,6 +204,6 @@ def _dask_client(address: str):
     except ImportError as e:
         raise PlannerError("--scheduler needs dask.distributed: pip install 'palmgrasp[batch]'") from e
     try:
-        return Client(address, timeout="10s")
+        return Client(address, timeout=SCHEDULER_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as e:
         raise PlannerError(f"cannot reach the Dask scheduler at {address!r}: {e}") from e
