@@ -173,10 +173,8 @@ def plan_many(problems: Iterable[GraspProblem], robot: str | os.PathLike | Robot
     from .benchmarks.progress import Progress
     from .validation import as_integer
 
-    robot_key = None if robot is None else robot_source(robot)
-    options_blob = dumps(_default_options() if options is None else _checked_options(options))
-    if start_method not in START_METHODS:
-        raise InputError("start_method", f"must be one of {list(START_METHODS)}, got {start_method!r}")
+    robot_key, options_blob = _wire(robot, options)
+    _check_start_method(start_method)
     chunk_size = as_integer(chunk_size, "chunk_size", minimum=1)
     if workers is not None:
         if executor is not None:
@@ -210,18 +208,24 @@ def robot_source(robot: str | os.PathLike | RobotModel) -> str:
     return str(file)
 
 
-def _default_options() -> PlannerOptions:
+def _wire(robot: str | os.PathLike | RobotModel | None, options: PlannerOptions | None) -> tuple[str | None, bytes]:
+    """The robot's source (None: each problem's own) and the pickled options, as every task carries them.
+
+    Raises:
+        RobotError: Unknown robot. InputError: ``options`` is not :class:`~planner.plan.PlannerOptions`.
+    """
     from .plan import PlannerOptions
 
-    return PlannerOptions()
-
-
-def _checked_options(options: object) -> PlannerOptions:
-    from .plan import PlannerOptions
-
-    if not isinstance(options, PlannerOptions):
+    if options is None:
+        options = PlannerOptions()
+    elif not isinstance(options, PlannerOptions):
         raise InputError("options", f"expected planner.PlannerOptions or None, got {type(options).__name__}")
-    return options
+    return (None if robot is None else robot_source(robot)), dumps(options)
+
+
+def _check_start_method(start_method: object) -> None:
+    if start_method not in START_METHODS:
+        raise InputError("start_method", f"must be one of {list(START_METHODS)}, got {start_method!r}")
 
 
 class _Pool:
@@ -283,11 +287,9 @@ def process_pool(workers: int | None = None, robot: str | os.PathLike | RobotMod
     """
     from .validation import as_integer
 
-    if start_method not in START_METHODS:
-        raise InputError("start_method", f"must be one of {list(START_METHODS)}, got {start_method!r}")
+    _check_start_method(start_method)
     workers = default_workers() if workers is None else as_integer(workers, "workers", minimum=1)
-    robot_key = None if robot is None else robot_source(robot)
-    options_blob = dumps(_default_options() if options is None else _checked_options(options))
+    robot_key, options_blob = _wire(robot, options)
     return _process_pool(workers, start_method, robot_key, options_blob)
 
 
@@ -302,6 +304,7 @@ def _is_dask_client(executor: Any) -> bool:
 
 
 def default_workers() -> int:
+    """Processes of the default pool: the CPUs this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
@@ -483,9 +486,9 @@ def warm_worker(robot: str | os.PathLike, options: PlannerOptions | None = None)
     Returns:
         This process's id.
     """
-    blob = dumps(_default_options() if options is None else _checked_options(options))
+    robot_key, options_blob = _wire(robot, options)
     with _WORKER_LOCK:
-        worker_planner(robot_source(robot), blob)
+        worker_planner(robot_key, options_blob)
     return os.getpid()
 
 

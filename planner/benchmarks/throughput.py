@@ -20,8 +20,11 @@ machine's load hits them alike:
 
 Reported per configuration: the median plans per second over the repeats (and the
 slowest and fastest), the speed-up over the same mode with one worker and over the
-sequential loop, and whether every run gave the same plans as the sequential loop; then
-the load average before and after and the target: 2 workers >= 1.7x one worker.
+sequential loop, how busy the workers were (the plans' own times over workers x wall
+time: what the batching loses to pickling, scheduling and the tail of the last plans,
+whatever the machine's load), and whether every run gave the same plans as the
+sequential loop; then the load average before and after and the target: 2 workers >=
+1.7x one worker.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ class Config:
     plan: Callable[[list], list]
     close: Callable[[], None] = lambda: None
     seconds: list[float] = field(default_factory=list)
+    busy: list[float] = field(default_factory=list)
     same_plans: bool = True
 
     @property
@@ -118,6 +122,7 @@ def run(robot: str, n_problems: int, workers: list[int], repeats: int, modes: li
                 t0 = time.perf_counter()
                 plans = c.plan(problems)
                 c.seconds.append(time.perf_counter() - t0)
+                c.busy.append(sum(p.time_s for p in plans) / (c.workers * c.seconds[-1]))
                 c.same_plans &= [_fingerprint(p) for p in plans] == reference
     finally:
         for c in configs:
@@ -131,6 +136,7 @@ def run(robot: str, n_problems: int, workers: list[int], repeats: int, modes: li
         median = statistics.median(rates)
         rows.append({"mode": c.mode, "workers": c.workers, "plans_per_s_median": median,
                      "plans_per_s_min": rates[0], "plans_per_s_max": rates[-1], "seconds": c.seconds,
+                     "busy_median": statistics.median(c.busy),
                      "speedup_vs_1_worker": None if one is None else median / _median_rate(one, len(problems)),
                      "speedup_vs_sequential": None if seq is None else median / _median_rate(seq, len(problems)),
                      "same_plans_as_sequential": c.same_plans})
@@ -160,13 +166,13 @@ def table(report: dict) -> str:
     lines = [f"{report['robot']}: {report['problems']} suite problems, {report['repeats']} timed runs per "
              f"configuration, {report['cpus']} CPUs",
              f"{'configuration':22s} {'plans/s':>8s} {'(min..max)':>15s} {'vs 1 worker':>12s} {'vs sequential':>14s} "
-             f"{'same plans':>10s}"]
+             f"{'busy':>5s} {'same plans':>10s}"]
     for r in report["rows"]:
         ratio = lambda v: "-" if v is None else f"{v:.2f}x"  # noqa: E731
         lines.append(f"{r['mode'] + ' x' + str(r['workers']):22s} {r['plans_per_s_median']:8.2f} "
                      f"{r['plans_per_s_min']:6.2f}..{r['plans_per_s_max']:<7.2f} "
                      f"{ratio(r['speedup_vs_1_worker']):>12s} {ratio(r['speedup_vs_sequential']):>14s} "
-                     f"{'yes' if r['same_plans_as_sequential'] else 'NO':>10s}")
+                     f"{100 * r['busy_median']:4.0f}% {'yes' if r['same_plans_as_sequential'] else 'NO':>10s}")
     lines.append("load average (1, 5, 15 min) before: " + ", ".join(f"{v:.2f}" for v in report["load_before"])
                  + "; after: " + ", ".join(f"{v:.2f}" for v in report["load_after"]))
     for mode, t in report["target"].items():
