@@ -33,6 +33,7 @@ import numpy as np
 
 from .box import Box
 from .exceptions import InputError, PlannerError
+from .grasp_plan import PlanStatus
 from .jsonable import plain_json
 from .problem import GraspProblem
 from .transforms import make_transform, rot_z
@@ -146,7 +147,8 @@ class MapCell:
         position_m: Box centre ``(x, y, z)`` [m].
         yaw_rad: The cell's yaw on top of the base orientation [rad].
         size_m: Box size [m].
-        status: The plan's verdict (``"verified"``, ``"no candidate"``, ``"not verified"``).
+        status: The plan's verdict (:class:`~planner.grasp_plan.PlanStatus`; a string naming
+            one is taken).
         margin_m: Exact closure margin of the verified grasp [m]; None unless verified.
         required_friction: Smallest mu for which the verified palm poses hold; None unless verified.
         faces: Face of each arm of the verified grasp (empty unless verified).
@@ -158,24 +160,32 @@ class MapCell:
     position_m: tuple[float, float, float]
     yaw_rad: float
     size_m: tuple[float, float, float]
-    status: str
+    status: PlanStatus
     margin_m: float | None
     required_friction: float | None
     faces: dict[str, str]
     reason: str
     time_s: float
 
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "status", PlanStatus(self.status))
+        except ValueError as e:
+            raise InputError("status", f"expected one of {[str(s) for s in PlanStatus]}, got {self.status!r}") from e
+        if (self.margin_m is not None) != self.verified:
+            raise InputError("margin_m", f"a {self.status} cell has {'no' if self.verified else 'a'} margin")
+
     @property
     def verified(self) -> bool:
         """Whether the planner verified a grasp here."""
-        return self.margin_m is not None
+        return self.status is PlanStatus.VERIFIED
 
     @classmethod
     def from_plan(cls, index: tuple[int, int, int, int], yaw_rad: float, plan: GraspPlan) -> MapCell:
         """The cell of ``plan`` (made from the cell's problem)."""
         ok = plan.success
         return cls(index=tuple(int(i) for i in index), position_m=tuple(float(v) for v in plan.problem.box.pose[:3, 3]),
-                   yaw_rad=float(yaw_rad), size_m=plan.problem.box.size, status=str(plan.status),
+                   yaw_rad=float(yaw_rad), size_m=plan.problem.box.size, status=plan.status,
                    margin_m=float(plan.margin) if ok else None,
                    required_friction=plain_json(plan.required_friction) if ok else None,
                    faces=dict(plan.faces) if ok else {}, reason=plan.reason, time_s=float(plan.time_s))
@@ -183,7 +193,7 @@ class MapCell:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types."""
         return {"index": list(self.index), "position_m": list(self.position_m), "yaw_rad": self.yaw_rad,
-                "size_m": list(self.size_m), "status": self.status, "verified": self.verified,
+                "size_m": list(self.size_m), "status": str(self.status), "verified": self.verified,
                 "margin_m": self.margin_m, "required_friction": self.required_friction, "faces": dict(self.faces),
                 "reason": self.reason, "time_s": self.time_s}
 
@@ -247,7 +257,7 @@ class GraspabilityMap:
         writer.writerow(CSV_COLUMNS)
         for c in self.cells:
             faces = " ".join(f"{arm}:{face}" for arm, face in c.faces.items())
-            writer.writerow([*c.index, *map(repr, c.position_m), repr(c.yaw_rad), *map(repr, c.size_m), c.status,
+            writer.writerow([*c.index, *map(repr, c.position_m), repr(c.yaw_rad), *map(repr, c.size_m), str(c.status),
                              int(c.verified), _csv_number(c.margin_m), _csv_number(c.required_friction), faces,
                              c.reason, repr(c.time_s)])
         return out.getvalue()
@@ -275,7 +285,7 @@ class GraspabilityMap:
         margin, friction = self.values("margin_m"), self.values("required_friction")
         # Fixed scales: 0 to the largest margin of the map, 0 to the friction the problem has.
         top_margin_mm = 1e3 * float(np.nanmax(margin)) if self.verified else 1.0
-        status = np.array([c.status for c in self.cells]).reshape(self.grid.shape)
+        unsolved = np.array([c.status is PlanStatus.NOT_VERIFIED for c in self.cells]).reshape(self.grid.shape)
         px, py = self.grid.pitch_m
         extent = (self.grid.x_m[0] - px / 2, self.grid.x_m[-1] + px / 2, self.grid.y_m[0] - py / 2,
                   self.grid.y_m[-1] + py / 2)
@@ -290,7 +300,7 @@ class GraspabilityMap:
                 image = ax.imshow(np.ma.masked_invalid(values.T), origin="lower", extent=extent,
                                   cmap=colormaps[cmap].with_extremes(bad="#d9d9d9"), interpolation="nearest",
                                   vmin=0.0, vmax=vmax)
-                failed = np.argwhere(status[k, j] == "not verified")
+                failed = np.argwhere(unsolved[k, j])
                 if len(failed):
                     ax.plot(np.asarray(self.grid.x_m)[failed[:, 0]], np.asarray(self.grid.y_m)[failed[:, 1]], "x",
                             color="#7f7f7f", markersize=4)

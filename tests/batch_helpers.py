@@ -63,3 +63,10 @@ def synthetic_map(statuses=("verified", "not verified", "no candidate", "verifie
                              faces={"left": "+y", "right": "-y"} if margin is not None else {},
                              reason="" if margin is not None else f"{status}: why", time_s=0.01))
     return GraspabilityMap(robot="baxter", base=base, grid=grid, cells=tuple(cells), time_s=0.1, workers="test")
+
+
+def worker_planner_ids() -> list[tuple[str, int]]:
+    """In a worker: the robot and ``id`` of every planner it holds."""
+    from planner import batch
+
+    return [(robot, id(planner)) for (robot, _), planner in batch._WORKER_PLANNERS.items()]

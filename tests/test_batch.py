@@ -22,7 +22,7 @@ import time
 from types import MappingProxyType
 
 import pytest
-from batch_helpers import die_on, record
+from batch_helpers import die_on, record, worker_planner_ids
 from palm_scenes import pid_gone
 
 from planner import GraspPlanner, InputError, PlannerError, RobotError, batch, load_problem
@@ -139,6 +139,15 @@ def test_custom_setup_file_works_in_the_workers(tmp_path):
     assert {p.robot for p in plans} == {str(path.resolve())}
 
 
+def test_a_held_pool_builds_its_planner_once_for_every_call():
+    carton, rotated = load_problem("baxter_carton"), load_problem("baxter_rotated")
+    with batch.process_pool(1, "baxter") as pool:
+        assert [p.success for p in plan_many([carton], "baxter", pool, progress=False)] == [True]
+        held = pool.submit(worker_planner_ids).result()
+        assert [p.success for p in plan_many([rotated, carton], "baxter", pool, progress=False)] == [True, True]
+        assert pool.submit(worker_planner_ids).result() == held and [r for r, _ in held] == ["baxter"]
+
+
 def test_warm_worker_builds_the_planner_plan_many_uses():
     key = (batch.robot_source("baxter"), batch.dumps(PlannerOptions()))
     assert batch.warm_worker("baxter") == os.getpid()
@@ -238,6 +247,8 @@ def test_problems_and_options_cross_the_wire_exactly():
     options = PlannerOptions(nlp=NLPOptions(ipopt={"print_level": 0}))
     assert batch.loads(batch.dumps(options)).key() == options.key()
     assert MappingProxyType not in copyreg.dispatch_table  # pickling elsewhere is unchanged
+    assert len(batch.dumps(problem)) < 3000  # [bytes] a task: the problem (with an obstacle box) ...
+    assert len(batch.dumps(options)) < 1500  # ... and the options
 
 
 @pytest.mark.parametrize(("kwargs", "field"), [

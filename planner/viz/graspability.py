@@ -72,7 +72,9 @@ def cell_colour(cell: MapCell, best_margin_m: float) -> int:
         t = min(max(cell.margin_m / best_margin_m, 0.0), 1.0) if best_margin_m > 0 else 1.0
         r, g, b = np.rint(_PALE_GREEN + t * (_DARK_GREEN - _PALE_GREEN)).astype(int)
         return int(r) << 16 | int(g) << 8 | int(b)
-    return NOT_VERIFIED_COLOUR if cell.status == "not verified" else NO_CANDIDATE_COLOUR
+    from ..grasp_plan import PlanStatus
+
+    return NOT_VERIFIED_COLOUR if cell.status is PlanStatus.NOT_VERIFIED else NO_CANDIDATE_COLOUR
 
 
 def draw_map(vis: Any, grasp_map: GraspabilityMap) -> list[str]:
