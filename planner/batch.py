@@ -296,7 +296,7 @@ def process_pool(workers: int | None = None, robot: str | os.PathLike | RobotMod
 def _process_pool(workers: int, start_method: str, robot_key: str | None,
                   options_blob: bytes) -> cf.ProcessPoolExecutor:
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(start_method),
-                                  initializer=_init_worker, initargs=(os.getpid(), robot_key, options_blob))
+                                  initializer=_init_worker, initargs=(robot_key, options_blob))
 
 
 def _is_dask_client(executor: Any) -> bool:
@@ -387,9 +387,10 @@ def _checked_problem(index: int, problem: object, robot_key: str | None) -> Gras
 def _results(future: cf.Future,
              chunk: list[tuple[int, GraspProblem]]) -> Iterator[tuple[int, GraspPlan | BatchError]]:
     """The plans of one finished task, each with the caller's problem; a raised or lost one as a :class:`BatchError`."""
-    try:
-        out = future.result()
-    except Exception as e:  # the worker died (BrokenProcessPool, Dask's KilledWorker) or the executor failed
+    # exception(), not result(): a broken pool gives every pending future the same exception
+    # object, whose traceback would grow by a copy of these frames at every raise.
+    e = future.exception()
+    if e is not None:  # the worker died (BrokenProcessPool, Dask's KilledWorker) or the executor failed
         last = chunk[-1][0]
         for index, problem in chunk:
             others = "" if len(chunk) == 1 else f" (one of problems[{chunk[0][0]}..{last}], planned in one task)"
@@ -397,7 +398,7 @@ def _results(future: cf.Future,
             error.__cause__ = e
             yield index, error
         return
-    for (index, blob), (_, problem) in zip(out, chunk, strict=True):
+    for (index, blob), (_, problem) in zip(future.result(), chunk, strict=True):
         result = loads(blob)
         yield index, (result.batch_error(index, problem) if isinstance(result, _Raised)
                       else dataclasses.replace(result, problem=problem))
@@ -492,10 +493,11 @@ def warm_worker(robot: str | os.PathLike, options: PlannerOptions | None = None)
     return os.getpid()
 
 
-def _init_worker(parent_pid: int, robot_key: str | None, options_blob: bytes) -> None:
+def _init_worker(robot_key: str | None, options_blob: bytes) -> None:
     """Start of a worker of the default pool: leave Ctrl-C to the caller, exit with it, build the planner."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True, name="palmgrasp-parent").start()
+    # The parent is the caller (spawn, fork) or the fork server, which exits with the caller.
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True, name="palmgrasp-parent").start()
     if robot_key is not None:
         # A robot that does not build fails again in the first task, which reports it with its problem.
         with contextlib.suppress(Exception), _WORKER_LOCK:
@@ -503,7 +505,7 @@ def _init_worker(parent_pid: int, robot_key: str | None, options_blob: bytes) ->
 
 
 def _exit_with_parent(parent_pid: int, interval_s: float = 0.5) -> None:
-    """A worker whose caller died (SIGKILL: no clean-up ran) exits instead of waiting forever."""
+    """A worker whose parent died (the caller SIGKILLed: no clean-up ran) exits instead of waiting forever."""
     while True:
         if os.getppid() != parent_pid:
             os._exit(0)

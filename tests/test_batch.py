@@ -148,6 +148,13 @@ def test_a_held_pool_builds_its_planner_once_for_every_call():
         assert pool.submit(worker_planner_ids).result() == held and [r for r, _ in held] == ["baxter"]
 
 
+def test_forkserver_workers_plan_too(sequential):
+    """Their parent is the fork server, not the caller: they must not take it for a dead caller.
+    (fork is not tested here: the test process runs threads, e.g. the Dask client's.)"""
+    plans = list(plan_many(SUBSET[:2], workers=1, start_method="forkserver", progress=False))
+    assert [record(p) for p in plans] == sequential[:2]
+
+
 def test_warm_worker_builds_the_planner_plan_many_uses():
     key = (batch.robot_source("baxter"), batch.dumps(PlannerOptions()))
     assert batch.warm_worker("baxter") == os.getpid()
