@@ -221,3 +221,15 @@ def test_map_command_workers_and_scheduler_exclude_each_other(capsys):
     with pytest.raises(SystemExit) as info:
         main(["map", "baxter", "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"])
     assert info.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
+
+
+def test_map_command_ctrl_c_writes_nothing(tmp_path, capsys, monkeypatch):
+    import planner.graspability
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(planner.graspability, "graspability_map", interrupted)
+    assert main(["map", "baxter_carton", "--out", str(tmp_path / "out"), "--quiet"]) == 130
+    assert capsys.readouterr().err == "palmgrasp map: interrupted, nothing written\n"
+    assert not (tmp_path / "out").exists()

@@ -15,7 +15,8 @@ every cell: verdict, margin, required friction, faces, reason), ``map.csv`` (one
 cell), ``map.png`` (heat maps; needs matplotlib, the ``batch`` extra) and ``map.html``
 (the cells as tiles in the robot's workspace, a meshcat page that opens offline).
 Exit status: 0 when every file was written, 1 when the map was computed but an output
-needs a missing package (the message names the extra), 2 for bad input.
+needs a missing package (the message names the extra), 2 for bad input, 130 after Ctrl-C
+(the workers stopped, nothing written).
 """
 
 from __future__ import annotations
@@ -75,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
     client = _dask_client(args.scheduler) if args.scheduler else None
     try:
         grasp_map = graspability_map(base, grid, executor=client, workers=workers, progress=not args.quiet)
+    except KeyboardInterrupt:  # the local workers are already stopped; the cluster's tasks are cancelled
+        print("palmgrasp map: interrupted, nothing written", file=sys.stderr)
+        return 130
     finally:
         if client is not None:
             client.close()
