@@ -100,6 +100,8 @@ class MapGrid:
         axes = []
         for name, span, n in (("x_range_m", x_range_m, nx), ("y_range_m", y_range_m, ny)):
             n = as_integer(n, "grid", minimum=1)
+            if isinstance(span, str) or not isinstance(span, Sequence | np.ndarray) or len(span) != 2:
+                raise InputError(name, f"expected (min, max) [m], got {span!r}")
             lo, hi = (as_finite(v, f"{name}[{i}]") for i, v in enumerate(span))
             if not lo < hi:
                 raise InputError(name, f"expected (min, max) with min < max, got {list(span)}")

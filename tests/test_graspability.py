@@ -140,6 +140,7 @@ def test_cell_problem_moves_turns_and_resizes_the_base_box():
     (lambda: MapGrid((0.1,), (0.0,), 0.2, sizes_m=[(0.1, 0.2)]), "size"),
     (lambda: MapGrid((0.1,), (0.0,), 0.2, sizes_m="0.3x0.3x0.3"), "sizes_m"),
     (lambda: MapGrid.spans((0.5, 0.5), (0.0, 1.0), 0.2, 2, 2), "x_range_m"),
+    (lambda: MapGrid.spans((0.5, 0.6), (0.0, 0.5, 1.0), 0.2, 2, 2), "y_range_m"),
     (lambda: MapGrid.spans((0.5, 0.6), (0.0, 1.0), 0.2, 0, 2), "grid"),
     (lambda: MapGrid.square((0.5, 0.0, 0.2), 0.0, 2), "half_width_m"),
     (lambda: synthetic_map().values("margin"), "what"),
@@ -191,7 +192,8 @@ def test_missing_matplotlib_is_one_line_naming_the_extra(tmp_path, monkeypatch, 
     (["baxter", "--workers", "two"], "--workers: expected a whole number >= 1, got 'two'"),
     (["baxter", "--sizes", "0.3x0.4"], "--sizes: expected a size SXxSYxSZ"),
     (["baxter", "--size", "0.3x0.4x-1"], "--size: must be > 0"),
-    (["baxter", "--x", "0.8", "0.2"], "x_range_m: expected (min, max) with min < max"),
+    (["baxter", "--x", "0.8", "0.2"], "--x: expected MIN MAX with MIN < MAX, got 0.8 0.2"),
+    (["baxter", "--y", "0.1", "a"], "--y: expected a number"),
     (["baxter", "--yaws", "0,a"], "--yaws: expected a number"),
     (["baxter", "--mu", "0"], "--mu: must be > 0"),
     (["nothing_like_it"], "'nothing_like_it' is neither a built-in robot"),
@@ -233,3 +235,23 @@ def test_map_command_ctrl_c_writes_nothing(tmp_path, capsys, monkeypatch):
     assert main(["map", "baxter_carton", "--out", str(tmp_path / "out"), "--quiet"]) == 130
     assert capsys.readouterr().err == "palmgrasp map: interrupted, nothing written\n"
     assert not (tmp_path / "out").exists()
+
+
+def test_map_target_is_a_robot_setup_file_or_a_problem_file(tmp_path):
+    """A file with ``arms`` is a robot setup (a 30 cm cube at its workspace centre), any other a problem."""
+    import argparse
+
+    from planner.commands import map as map_command
+    from planner.data import data_dir
+
+    setup = tmp_path / "my_cell.toml"
+    setup.write_text((data_dir("robots") / "baxter.toml").read_text())
+    problem = tmp_path / "carton.toml"
+    problem.write_text(load_problem("baxter_carton").to_toml().replace('robot = "baxter"', f'robot = "{setup}"'))
+    parser = argparse.ArgumentParser()
+    map_command.add_arguments(parser)
+    base = map_command._base_problem(parser.parse_args([str(setup), "--mu", "0.8"]))
+    assert base.robot == str(setup.resolve()) and base.box.size == (0.3, 0.3, 0.3) and base.mu == 0.8
+    np.testing.assert_allclose(base.box.pose[:3, 3], [0.7, 0.0, 0.199], atol=1e-3)  # Baxter's palms at rest
+    base = map_command._base_problem(parser.parse_args([str(problem), "--size", "0.2x0.3x0.2"]))
+    assert base.robot == str(setup) and base.box.size == (0.2, 0.3, 0.2) and base.mu == 0.5

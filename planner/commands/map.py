@@ -25,6 +25,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..exceptions import InputError, PlannerError
+
 HELP = "map where a robot can grasp a box over a grid of positions (JSON, CSV, PNG heat map, meshcat page)"
 
 DEFAULT_SIZE_M = (0.30, 0.30, 0.30)
@@ -66,7 +68,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compute and write the map; returns 0 (1 when an output needs a missing package)."""
-    from ..exceptions import PlannerError
     from ..graspability import MISSING_MATPLOTLIB, graspability_map
 
     base = _base_problem(args)
@@ -136,12 +137,8 @@ def _base_problem(args: argparse.Namespace):
         if args.size:
             base = dataclasses.replace(base, box=Box(_size(args.size, "--size"), base.box.pose))
         if base.robot is None:
-            from ..exceptions import InputError
-
             raise InputError(f"{target}: robot", "missing: name the robot setup the problem is for")
     else:
-        from ..exceptions import InputError
-
         raise InputError("ROBOT_OR_PROBLEM", f"{target!r} is neither a built-in robot ({', '.join(available_robots())}"
                                              f") nor a built-in problem (palmgrasp plan --list) nor a .toml/.json file")
     changes = {}
@@ -153,7 +150,6 @@ def _base_problem(args: argparse.Namespace):
 
 
 def _grid(args: argparse.Namespace, base):
-    from ..exceptions import InputError
     from ..graspability import MapGrid
     from ..validation import parse_number
 
@@ -164,18 +160,26 @@ def _grid(args: argparse.Namespace, base):
     cx, cy, cz = (float(v) for v in base.box.pose[:3, 3])
     half = DEFAULT_HALF_WIDTH_M if args.half_width is None else parse_number(args.half_width, "--half-width",
                                                                              positive=True, unit="m")
-    x = (cx - half, cx + half) if args.x is None else tuple(parse_number(v, "--x", unit="m") for v in args.x)
-    y = (cy - half, cy + half) if args.y is None else tuple(parse_number(v, "--y", unit="m") for v in args.y)
+    x, y = ((c - half, c + half) if given is None else _span(given, option)
+            for c, given, option in ((cx, args.x, "--x"), (cy, args.y, "--y")))
     z = cz if args.z is None else parse_number(args.z, "--z", unit="m")
     yaws = tuple(parse_number(v, "--yaws", unit="rad") for v in args.yaws.split(","))
     sizes = () if args.sizes is None else tuple(_size(s, "--sizes") for s in args.sizes.split(","))
     return MapGrid.spans(x, y, z, nx, ny, yaws_rad=yaws, sizes_m=sizes)
 
 
+def _span(texts: list[str], option: str) -> tuple[float, float]:
+    """First and last cell centre [m], written as text."""
+    from ..validation import parse_number
+
+    lo, hi = (parse_number(v, option, unit="m") for v in texts)
+    if not lo < hi:
+        raise InputError(option, f"expected MIN MAX with MIN < MAX, got {' '.join(texts)}")
+    return lo, hi
+
+
 def _whole(text: str, option: str) -> int:
     """A whole number >= 1 written as text."""
-    from ..exceptions import InputError
-
     try:
         value = int(text.strip())
     except ValueError:
@@ -186,7 +190,6 @@ def _whole(text: str, option: str) -> int:
 
 
 def _size(text: str, option: str) -> tuple[float, float, float]:
-    from ..exceptions import InputError
     from ..validation import parse_number
 
     parts = text.lower().split("x")
@@ -201,8 +204,6 @@ def _dask_client(address: str):
     Raises:
         PlannerError: dask.distributed is not installed, or the scheduler cannot be reached.
     """
-    from ..exceptions import PlannerError
-
     try:
         from dask.distributed import Client
     except ImportError as e:
