@@ -41,6 +41,11 @@ _LAZY = {
     "LoadAnalysis": ".load",
     "LoadStatus": ".load",
     "analyze_load": ".load",
+    "plan_many": ".batch",
+    "BatchError": ".batch",
+    "graspability_map": ".graspability",
+    "GraspabilityMap": ".graspability",
+    "MapGrid": ".graspability",
 }
 
 
@@ -58,6 +63,7 @@ __version__ = "0.1.0"
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
+    "BatchError",
     "Box",
     "Candidate",
     "CandidateOutcome",
@@ -69,9 +75,11 @@ __all__ = [
     "GraspPlan",
     "GraspPlanner",
     "GraspProblem",
+    "GraspabilityMap",
     "InputError",
     "LoadAnalysis",
     "LoadStatus",
+    "MapGrid",
     "MarginDetails",
     "NLPOptions",
     "Obstacles",
@@ -94,9 +102,11 @@ __all__ = [
     "check_fcgc_2d",
     "closure_margin",
     "closure_margin_details",
+    "graspability_map",
     "load_problem",
     "load_robot",
     "plan_grasp",
+    "plan_many",
     "required_friction",
     "save_plan_html",
     "show_check",

@@ -150,7 +150,7 @@ def camera_pose(points: object, sprites: Sequence[tuple[object, float, float]] =
     return target + distance * w, target
 
 
-class _Framing:
+class Framing:
     """What a scene must keep inside the view: points, and labels (camera-facing sprites)."""
 
     def __init__(self) -> None:
@@ -188,7 +188,7 @@ class _Framing:
         return position, target
 
 
-def _start(vis: Any, framing: _Framing) -> None:
+def begin_scene(vis: Any, framing: Framing) -> None:
     """Before drawing: the camera and its target first (the server replays its scene tree in
     the order the nodes were made, so a page that connects later gets them before anything
     visible), then a clean palmgrasp tree."""
@@ -199,7 +199,7 @@ def _start(vis: Any, framing: _Framing) -> None:
 
 
 def _palm_tags(vis: Any, poses: dict[str, np.ndarray], text: dict[str, str], radius: float,
-               framing: _Framing) -> None:
+               framing: Framing) -> None:
     """A small label naming each palm (its arm), just behind and below it (the verdict is above)."""
     for name, T in poses.items():
         T = np.asarray(T)
@@ -256,7 +256,7 @@ class Scene:
         self.stop()
 
 
-def _open(vis: Any, port: int | None) -> tuple[Any, ViewerServer | None]:
+def open_visualizer(vis: Any, port: int | None) -> tuple[Any, ViewerServer | None]:
     if vis is not None:
         return check_vis(vis), None
     server = ViewerServer(port)
@@ -295,12 +295,12 @@ def show_check(T1: object, T2: object, palm_radius: float, mu: float, vis: Any =
         ViewerError: If a new server does not start.
     """
     A, B, a, mu = _check_pair(T1, T2, palm_radius, mu, grasp)  # validate before starting anything
-    framing = _Framing()
+    framing = Framing()
     for T in (A, B):
         framing.add_palm(T, a)
-    vis, server = _open(vis, port)
+    vis, server = open_visualizer(vis, port)
     try:
-        _start(vis, framing)
+        begin_scene(vis, framing)
         drawing = draw_grasp(vis, A, B, a, mu, grasp=grasp)
         framing.add(*(c.apex for c in drawing.cones.values()))
         framing.add_label(drawing.label_position, LABEL_WIDTH_M, detail=not drawing.is_grasp)
@@ -364,15 +364,15 @@ def show_plan(plan: GraspPlan, vis: Any = None, *, robot_model: Any = None, mesh
         theta = robot_model.joint_vector(dict(plan.q)) if plan.q else np.array(robot_model.rest)
     failed, failed_short = (None, None) if plan.success else (plan.reason, plan.status.headline)
     problem = plan.problem
-    framing = _Framing()
+    framing = Framing()
     framing.add_box(problem.box)
     for T in poses.values():
         framing.add_palm(T, problem.palm_radius)
     if theta is not None:
         framing.add_arms(robot_model, theta)
-    vis, server = _open(vis, port)
+    vis, server = open_visualizer(vis, port)
     try:
-        _start(vis, framing)
+        begin_scene(vis, framing)
         draw_box(vis, problem.box)
         draw_obstacles(vis, problem.obstacles)
         drawing = None
@@ -500,7 +500,7 @@ def show_setup(robot: str | Path | RobotModel, vis: Any = None, *, meshes: str =
     warned = {w.arm for w in warnings}
     rest = np.array(model.rest)
     poses = model.palm_poses(rest)
-    framing = _Framing()
+    framing = Framing()
     framing.add_arms(model, rest)
     for arm, T in poses.items():
         framing.add_palm(T, model.palms[arm].radius_m)
@@ -509,9 +509,9 @@ def show_setup(robot: str | Path | RobotModel, vis: Any = None, *, meshes: str =
     centre = 0.5 * (poses[model.arms[0]][:3, 3] + poses[model.arms[1]][:3, 3])
     title_at = np.array([centre[0], centre[1], top])
     framing.add_label(title_at, LABEL_WIDTH_M, detail=True)
-    vis, server = _open(vis, port)
+    vis, server = open_visualizer(vis, port)
     try:
-        _start(vis, framing)
+        begin_scene(vis, framing)
         for arm, T in poses.items():
             palm = model.palms[arm]
             draw_palm(vis, arm, T, palm.radius_m)
