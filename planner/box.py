@@ -18,7 +18,7 @@ import numpy as np
 
 from .exceptions import InputError
 from .transforms import as_transform
-from .validation import as_positive
+from .validation import as_length, describe
 
 FACE_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 """Names of a box's faces, by the outward box axis they face."""
@@ -54,20 +54,18 @@ class Box:
             when omitted.
 
     Raises:
-        InputError: If a size is not finite and > 0, or ``pose`` is not a rigid transform.
+        InputError: If a size is not a number in :data:`~planner.validation.LENGTH_RANGE_M`, or
+            ``pose`` is not a rigid transform (within :data:`~planner.validation.POSITION_LIMIT_M`).
     """
 
     size: tuple[float, float, float]
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     def __post_init__(self) -> None:
-        try:
-            values = list(np.asarray(self.size, dtype=object).reshape(-1))
-        except (TypeError, ValueError) as e:
-            raise InputError("size", f"expected three lengths in metres, got {self.size!r}") from e
-        if isinstance(self.size, str) or len(values) != 3:
-            raise InputError("size", f"expected three lengths (sx, sy, sz) in metres, got {self.size!r}")
-        sizes = tuple(as_positive(v, f"size[{i}]", unit="m") for i, v in enumerate(values))
+        values = list(self.size) if isinstance(self.size, list | tuple | np.ndarray) else []
+        if len(values) != 3 or (isinstance(self.size, np.ndarray) and self.size.ndim != 1):
+            raise InputError("size", f"expected three lengths (sx, sy, sz) in metres, got {describe(self.size)}")
+        sizes = tuple(as_length(v, f"size[{i}]") for i, v in enumerate(values))
         object.__setattr__(self, "size", sizes)
         pose = as_transform(self.pose, "pose")
         pose.setflags(write=False)

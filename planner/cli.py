@@ -8,7 +8,10 @@ discovered from that package, so adding one is adding a module.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -38,18 +41,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``palmgrasp`` script; returns the process exit status.
 
     Exit status: whatever the command returns (0 for a completed run), 2 with a one-line
-    message on stderr for bad input or any other :class:`PlannerError`.
+    message on stderr for bad input or any other :class:`PlannerError`, and when the output
+    cannot be written (a full disk); 0 when the reader of a pipe left.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args._run(args))
+        status = int(args._run(args))
+        sys.stdout.flush()  # a full disk or a closed pipe shows here, not after main returns
+        return status
     except PlannerError as e:
-        print(f"palmgrasp {args.command}: error: {e}", file=sys.stderr)
+        print(f"palmgrasp {args.command}: error: {one_line(str(e))}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # e.g. `palmgrasp plan | head`: the reader left, nothing to report
-        sys.stderr.close()
+        _silence_stdout()
         return 0
+    except OSError as e:
+        if e.errno not in (errno.ENOSPC, errno.EIO, errno.EDQUOT, errno.EFBIG):
+            raise
+        _silence_stdout()  # the output cannot be written: say so once, on stderr
+        print(f"palmgrasp {args.command}: error: cannot write the output: {e.strerror}", file=sys.stderr)
+        return 2
+
+
+MESSAGE_CHARS = 1000
+"""Longest error line the CLI prints [characters]."""
+
+
+def one_line(text: str) -> str:
+    """An error message on one line of at most :data:`MESSAGE_CHARS` characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= MESSAGE_CHARS else text[:MESSAGE_CHARS - 3] + "..."
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's last flush at exit cannot fail again."""
+    with contextlib.suppress(OSError, ValueError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,7 @@ Self-collision within one arm is not checked here.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -78,8 +79,7 @@ class CollisionChecker:
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
         self._geom_model = robot.collision_model
-        self._geom_data = pin.GeometryData(self._geom_model)
-        self._data = robot.model.createData()
+        self._local = threading.local()  # per-thread pinocchio workspaces: a checker may be shared
         joint_arm = {j: arm for arm in robot.arms for j in robot.arm_chain[arm]}
         palm_names = {palm.frame for palm in robot.palms.values()}
         self._body: list[int] = []          # every non-palm geometry: checked against the box
@@ -104,9 +104,12 @@ class CollisionChecker:
             palm_poses: World pose of each palm at ``theta`` (from pinocchio).
         """
         robot, box, obstacles = self.robot, problem.box, problem.obstacles
-        pin.updateGeometryPlacements(robot.model, self._data, self._geom_model, self._geom_data,
+        geom_data = getattr(self._local, "geom_data", None)
+        if geom_data is None:
+            geom_data = self._local.geom_data = pin.GeometryData(self._geom_model)
+        pin.updateGeometryPlacements(robot.model, robot.thread_data(), self._geom_model, geom_data,
                                      robot.configuration(theta))
-        placements = {gid: self._geom_data.oMg[gid].homogeneous for gid in self._body}
+        placements = {gid: geom_data.oMg[gid].homogeneous for gid in self._body}
         objects = self._geom_model.geometryObjects
         box_shape = coal.Box(*box.size)
         box_contacts = tuple(

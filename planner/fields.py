@@ -52,8 +52,8 @@ import numpy as np
 from .exceptions import InputError, PlannerError
 from .validation import as_integer, as_number, describe, short_repr
 
-__all__ = ["MAX_BYTES", "MAX_DEPTH", "REQUIRED", "Fields", "close_matches", "key_path", "make_error", "parse_document",
-           "read_document"]
+__all__ = ["MAX_BYTES", "MAX_DEPTH", "REQUIRED", "Fields", "close_matches", "did_you_mean", "key_path", "make_error",
+           "parse_document", "read_document"]
 
 MAX_BYTES: Final = 1_000_000
 """Largest input file read [bytes] (the built-in files are a few kB)."""
@@ -288,7 +288,7 @@ class Fields:
         """
         for key in self._data:
             if key not in keys:
-                raise self.error(key, f"unknown key{_did_you_mean(key, keys)}; allowed keys here: "
+                raise self.error(key, f"unknown key{did_you_mean(key, keys)}; allowed keys here: "
                                       f"{', '.join(keys)}")
         return self
 
@@ -476,7 +476,7 @@ class Fields:
         if isinstance(value, str) and value in choices:
             return value
         got = short_repr(value) if isinstance(value, str) else describe(value)
-        hint = _did_you_mean(value, choices) if isinstance(value, str) else ""
+        hint = did_you_mean(value, choices) if isinstance(value, str) else ""
         raise self.error(key, f"must be one of {', '.join(map(repr, choices))}, got {got}{hint}")
 
     def _number(self, value: Any, key: str | int, bounds: dict[str, Any]) -> float:
@@ -493,12 +493,21 @@ class Fields:
 
 
 def close_matches(word: str, choices: Sequence[str], n: int = 1) -> list[str]:
-    """The (at most ``n``) ``choices`` closest to ``word``, ignoring case (``"BAXTER"`` finds ``"baxter"``)."""
+    """The (at most ``n``) ``choices`` closest to ``word``, ignoring case.
+
+    Close spellings first (``"BAXTER"`` finds ``"baxter"``, ``"baxtr"`` too), then choices
+    that contain the word or are contained in it (``"ur5"`` finds ``"dual_ur5"``).
+    """
+    if not isinstance(word, str) or not word:
+        return []
     lowered = {c.lower(): c for c in reversed(choices)}
-    return [lowered[c] for c in difflib.get_close_matches(word.lower(), list(lowered), n=n)]
+    key = word.lower()
+    close = difflib.get_close_matches(key, list(lowered), n=n)
+    close += [c for c in lowered if c not in close and len(key) >= 2 and (key in c or c in key)]
+    return [lowered[c] for c in close[:n]]
 
 
-def _did_you_mean(word: str, choices: Sequence[str]) -> str:
-    """`` (did you mean 'x'?)`` for the closest of ``choices``; ``""`` if none is close."""
+def did_you_mean(word: str, choices: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices`` (:func:`close_matches`); ``""`` if none is close."""
     close = close_matches(word, choices)
     return f" (did you mean {close[0]!r}?)" if close else ""

@@ -37,6 +37,7 @@ Poses are 4x4 homogeneous matrices ``T_world_frame`` (see :mod:`planner.transfor
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -45,7 +46,8 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import InputError, RobotError
-from .validation import as_vector
+from .threads import symbolic
+from .validation import as_vector, short_repr
 
 __all__ = [
     "FramePoseEvaluator",
@@ -53,6 +55,7 @@ __all__ = [
     "build_frame_kinematics",
     "configuration_from_angles",
     "frame_pose_expressions",
+    "joint_motion",
     "supported_joint_types",
 ]
 
@@ -159,8 +162,13 @@ def _mimic_motion(model: pin.Model, joint_id: int) -> _JointMotion:
     return _JointMotion(kind, axis, None, int(primary.idx_v), scaling, offset)
 
 
-def _joint_motion(model: pin.Model, joint_id: int) -> _JointMotion:
-    """The motion of joint ``joint_id``; raises RobotError for unsupported types."""
+def joint_motion(model: pin.Model, joint_id: int) -> _JointMotion:
+    """How joint ``joint_id`` moves (kind, unit axis, coordinate).
+
+    Raises:
+        RobotError: The joint's type is unsupported, or its axis is not a unit vector
+            (e.g. a URDF ``<axis xyz="0 0 0"/>``); the message names the joint.
+    """
     joint = model.joints[joint_id]
     name = joint.shortname()
     v = int(joint.idx_v)
@@ -393,7 +401,7 @@ def frame_pose_expressions(model: pin.Model, frame_ids: Sequence[int], theta: ca
         if joint_id == 0:
             pose = _constant_pose(pin.SE3.Identity())
         else:
-            motion = _joint_motion(model, joint_id)  # raises for unsupported joints first
+            motion = joint_motion(model, joint_id)  # raises for unsupported joints first
             parent = joint_pose(int(model.parents[joint_id]))
             pose = _compose_constant(parent, model.jointPlacements[joint_id])
             qj = theta[motion.v_index]
@@ -422,6 +430,7 @@ def frame_pose_expressions(model: pin.Model, frame_ids: Sequence[int], theta: ca
     return out
 
 
+@symbolic
 def build_frame_kinematics(model: pin.Model, frame_ids: Sequence[int], *,
                            name: str = "frame_kinematics") -> ca.Function:
     """CasADi Function from the joint vector to the world poses of the given frames.
@@ -449,43 +458,65 @@ def build_frame_kinematics(model: pin.Model, frame_ids: Sequence[int], *,
 
 
 class FramePoseEvaluator:
-    """Low-overhead numeric evaluation of a frame-kinematics Function.
+    """Low-overhead numeric evaluation of a frame-kinematics Function, safe to share between threads.
 
     Wraps ``Function.buffer()`` (CasADi's ``FunctionBuffer``): the input and output
     arrays are bound once, so a call only copies ``theta`` in and runs the compiled
     SX virtual machine, avoiding the ``DM`` conversions of ``Function.__call__``.
+    Each thread gets its own buffers (and CasADi memory), bound on its first call.
 
     Example:
         >>> f = build_frame_kinematics(model, [fid_left, fid_right])
         >>> poses = FramePoseEvaluator(f)
         >>> T_world_left, T_world_right = poses(theta)  # 4x4 arrays, valid until the next call
 
-    The returned arrays are views of internal buffers overwritten by the next call;
-    copy them to keep them. Not thread-safe.
+    The returned arrays are views of the calling thread's buffers, overwritten by that
+    thread's next call; copy them to keep them.
     """
 
     def __init__(self, function: ca.Function) -> None:
-        """Bind buffers for ``function`` (one dense input, dense outputs)."""
+        """Check that ``function`` has one dense input and dense outputs."""
         if function.n_in() != 1 or not function.sparsity_in(0).is_dense():
             raise InputError("function", f"expected a Function with one dense input, got {function}")
         if not all(function.sparsity_out(k).is_dense() for k in range(function.n_out())):
             raise InputError("function", f"expected a Function with dense outputs, got {function}")
         self.function = function
-        self._theta = np.zeros(function.size1_in(0))
-        self._out = [np.zeros(function.numel_out(k)) for k in range(function.n_out())]
-        shapes = [function.size_out(k) for k in range(function.n_out())]
-        # CasADi stores matrices column-major: a Fortran-ordered reshape is a view.
-        self._views = tuple(o.reshape(shape, order="F") for o, shape in zip(self._out, shapes, strict=True))
-        self._buffer, self._eval = function.buffer()
-        self._buffer.set_arg(0, memoryview(self._theta))
-        for k, o in enumerate(self._out):
-            self._buffer.set_res(k, memoryview(o))
+        self._size = function.size1_in(0)
+        self._local = threading.local()
+        self._bind_lock = threading.Lock()  # CasADi's memory checkout in buffer() is not thread-safe
+
+    def _buffers(self) -> _Buffers:
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None:
+            function = self.function
+            theta = np.zeros(self._size)
+            out = [np.zeros(function.numel_out(k)) for k in range(function.n_out())]
+            # CasADi stores matrices column-major: a Fortran-ordered reshape is a view.
+            views = tuple(o.reshape(function.size_out(k), order="F") for k, o in enumerate(out))
+            with self._bind_lock:
+                buffer, evaluate = function.buffer()
+            buffer.set_arg(0, memoryview(theta))
+            for k, o in enumerate(out):
+                buffer.set_res(k, memoryview(o))
+            buffers = self._local.buffers = _Buffers(theta, views, buffer, evaluate)
+        return buffers
 
     def __call__(self, theta) -> tuple[np.ndarray, ...]:
         """Evaluate at ``theta`` (length ``size1_in(0)``); returns the output matrices."""
+        buffers = self._buffers()
         try:
-            self._theta[:] = theta
+            buffers.theta[:] = theta
         except (TypeError, ValueError) as e:
-            raise InputError("theta", f"expected {self._theta.size} numbers, got {theta!r}") from e
-        self._eval()
-        return self._views
+            raise InputError("theta", f"expected {self._size} numbers, got {short_repr(theta)}") from e
+        buffers.evaluate()
+        return buffers.views
+
+
+@dataclass(frozen=True)
+class _Buffers:
+    """One thread's input array, output views and bound CasADi buffer (kept alive with them)."""
+
+    theta: np.ndarray
+    views: tuple[np.ndarray, ...]
+    buffer: object
+    evaluate: object

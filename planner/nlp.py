@@ -54,8 +54,9 @@ from .box import Face
 from .clearance import ClearanceOptions, clearance_expressions, clearance_layout
 from .exceptions import InputError, SolverError
 from .kinematics import frame_pose_expressions
-from .obstacles import Obstacles
-from .validation import as_finite, as_positive
+from .obstacles import MAX_BOXES, Obstacles
+from .threads import FunctionPool, symbolic
+from .validation import as_finite, as_integer, as_positive, describe, short_repr
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
@@ -96,22 +97,20 @@ class NLPOptions:
     clearance: ClearanceOptions | None = field(default_factory=ClearanceOptions)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.rim_points, int) or self.rim_points < 6:
-            raise InputError("rim_points", f"must be an integer >= 6, got {self.rim_points!r}")
+        as_integer(self.rim_points, "rim_points", minimum=6)
         if as_finite(self.regularization, "regularization") < 0.0:
             raise InputError("regularization", f"must be >= 0, got {self.regularization!r}")
-        if not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise InputError("max_iter", f"must be an integer >= 1, got {self.max_iter!r}")
+        as_integer(self.max_iter, "max_iter", minimum=1)
         for name in ("tol", "constr_viol_tol"):
             as_positive(getattr(self, name), name)
         if self.linear_solver not in ("mumps", "spral"):
-            raise InputError("linear_solver", f"{self.linear_solver!r} is not in this IPOPT build; "
+            raise InputError("linear_solver", f"{short_repr(self.linear_solver)} is not in this IPOPT build; "
                                               "available: 'mumps', 'spral'")
         if not isinstance(self.ipopt, Mapping):
-            raise InputError("ipopt", f"expected a mapping of IPOPT option names to values, got {self.ipopt!r}")
+            raise InputError("ipopt", f"expected a mapping of IPOPT option names to values, got {describe(self.ipopt)}")
         object.__setattr__(self, "ipopt", MappingProxyType(dict(self.ipopt)))
         if self.clearance is not None and not isinstance(self.clearance, ClearanceOptions):
-            raise InputError("clearance", f"expected ClearanceOptions or None, got {self.clearance!r}")
+            raise InputError("clearance", f"expected ClearanceOptions or None, got {describe(self.clearance)}")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built NLPs."""
@@ -150,6 +149,7 @@ class GraspNLP:
     *shape*: :func:`obstacle_layout`); call :meth:`solve` for each problem.
     """
 
+    @symbolic
     def __init__(self, robot: RobotModel, options: NLPOptions | None = None, *, table: bool = False,
                  n_obstacles: int = 0) -> None:
         t0 = time.perf_counter()
@@ -240,11 +240,16 @@ class GraspNLP:
         ipopt.update(self.options.ipopt)
         solver_options: dict = {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
         x = ca.vertcat(theta, s)
+        nlp = {"x": x, "p": params, "f": objective, "g": g}
         try:
-            self._solver = ca.nlpsol("grasp", "ipopt", {"x": x, "p": params, "f": objective, "g": g},
-                                     solver_options)
+            self._solver = ca.nlpsol("grasp", "ipopt", nlp, solver_options)
         except RuntimeError as e:
             raise SolverError(f"could not build the IPOPT solver: {e}") from e
+        clearance_f = getattr(self, "_clearance", None)
+        self._functions = FunctionPool(  # one nlpsol must never run twice at once: copies for threads
+            (self._solver, self._closure, clearance_f),
+            lambda: (ca.nlpsol("grasp", "ipopt", nlp, solver_options), self._closure.expand(),
+                     clearance_f and clearance_f.expand()))
         self._n_contact = len(contact)
         self._n_closure = len(closure)
         self._n_clearance = len(self.clearance_names)
@@ -268,7 +273,7 @@ class GraspNLP:
             return np.zeros(0)
         if obstacle_layout(obstacles) != (self.table, self.n_obstacles):
             raise InputError("obstacles", f"this NLP was built for table={self.table} and {self.n_obstacles} "
-                                          "obstacle boxes; build one for this layout (obstacle_layout)")
+                                          "obstacle box slots; build one for this layout (obstacle_layout)")
         face = faces[0]
         T = face.T_world_face
         half = np.r_[face.half_extents, 0.5 * face.width]
@@ -277,6 +282,7 @@ class GraspNLP:
             values.append([obstacles.table_height_m])
         for box in obstacles.boxes:
             values += [box.pose[:3, :3].reshape(-1, order="F"), box.pose[:3, 3], box.half_size]
+        values += [_PARKED_BOX] * (self.n_obstacles - len(obstacles.boxes))
         return np.concatenate(values)
 
     def parameter_vector(self, problem: GraspProblem, faces: tuple[Face, Face]) -> np.ndarray:
@@ -288,7 +294,8 @@ class GraspNLP:
         """Values of the clearance rows (:attr:`clearance_names`) at ``theta`` [m]."""
         if not self.clearance_names:
             return {}
-        values = np.asarray(self._clearance(theta, self.parameter_vector(problem, faces))).ravel()
+        with self._functions.checkout() as (_, _, clearance):
+            values = np.asarray(clearance(theta, self.parameter_vector(problem, faces))).ravel()
         return dict(zip(self.clearance_names, (float(v) for v in values), strict=True))
 
     def clearance_satisfied(self, theta: np.ndarray, problem: GraspProblem, faces: tuple[Face, Face]) -> bool:
@@ -332,12 +339,13 @@ class GraspNLP:
         p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
         lbg, ubg = self.bounds(faces, problem.inset_m)
         theta0 = np.clip(np.asarray(theta0, dtype=float), self.robot.lower, self.robot.upper)
-        s0 = float(np.min(np.asarray(self._closure(theta0, base)).ravel()))
-        x0 = np.r_[theta0, s0]
-        t0 = time.perf_counter()
-        result = self._solver(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=lbg, ubg=ubg)
-        elapsed = time.perf_counter() - t0
-        stats = self._solver.stats()
+        with self._functions.checkout() as (solver, closure, _):
+            s0 = float(np.min(np.asarray(closure(theta0, base)).ravel()))
+            x0 = np.r_[theta0, s0]
+            t0 = time.perf_counter()
+            result = solver(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=lbg, ubg=ubg)
+            elapsed = time.perf_counter() - t0
+            stats = solver.stats()
         x = np.asarray(result["x"]).ravel()
         g = np.asarray(result["g"]).ravel()
         violation = float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
@@ -353,6 +361,20 @@ class GraspNLP:
         )
 
 
+OBSTACLE_SLOTS = (0, 1, 2, 4, 8, 16, MAX_BOXES)
+"""The obstacle box slots an NLP is built with: a problem with ``n`` boxes is solved by the NLP
+with the fewest slots ``>= n``, its unused slots holding a box parked far from the robot
+(its clearance row is then about 2 km and inactive). So a planner builds at most
+``2 x len(OBSTACLE_SLOTS)`` NLP structures however many distinct box counts it sees (one
+per count grew without limit, about 6 MB and 0.1 s per box each on Baxter), and the
+counts a problem file usually holds (0 or 1) get an NLP of exactly their size."""
+
+_PARKED_BOX = np.r_[np.eye(3).reshape(-1, order="F"), [0.0, 0.0, -2000.0], [0.01, 0.01, 0.01]]
+"""An unused obstacle slot: a 2 cm cube 2 km below the world origin (inputs stay within 1 km)."""
+
+
 def obstacle_layout(obstacles: Obstacles) -> tuple[bool, int]:
-    """The *shape* of an obstacle set that an NLP's structure depends on: ``(has a table, number of boxes)``."""
-    return obstacles.table_height_m is not None, len(obstacles.boxes)
+    """The *shape* of an NLP that holds ``obstacles``: ``(has a table, obstacle box slots)``,
+    the slots the fewest of :data:`OBSTACLE_SLOTS` that hold its boxes."""
+    n = len(obstacles.boxes)
+    return obstacles.table_height_m is not None, next(k for k in OBSTACLE_SLOTS if k >= n)

@@ -10,7 +10,12 @@ from dataclasses import dataclass
 
 from .box import Box
 from .exceptions import InputError
-from .validation import as_finite
+from .validation import POSITION_LIMIT_M, as_number, describe
+
+MAX_BOXES = 32
+"""Most obstacle boxes a problem may hold. Each box adds a clearance row to the grasp NLP
+(about 6 MB and 0.1 s of build per box on Baxter); merge small neighbouring boxes into
+their bounding box beyond that."""
 
 
 @dataclass(frozen=True)
@@ -20,10 +25,13 @@ class Obstacles:
     Attributes:
         table_height_m: Height [m] of a horizontal support plane ``z = table_height_m`` in
             the world frame; the robot must stay above it. None: no table.
-        boxes: Further obstacle boxes (world poses).
+        boxes: Further obstacle boxes (world poses), a list or tuple of at most
+            :data:`MAX_BOXES` :class:`Box` es.
 
     Raises:
-        InputError: A non-finite table height, or a box that is not a :class:`Box`.
+        InputError: A table height that is not a finite number within
+            :data:`~planner.validation.POSITION_LIMIT_M`, ``boxes`` that is not a list or
+            tuple of :class:`Box` es, or more than :data:`MAX_BOXES` of them.
     """
 
     table_height_m: float | None = None
@@ -31,11 +39,17 @@ class Obstacles:
 
     def __post_init__(self) -> None:
         if self.table_height_m is not None:
-            object.__setattr__(self, "table_height_m", as_finite(self.table_height_m, "table_height_m"))
+            object.__setattr__(self, "table_height_m", as_number(
+                self.table_height_m, "table_height_m", within=(-POSITION_LIMIT_M, POSITION_LIMIT_M), unit="m"))
+        if not isinstance(self.boxes, list | tuple):
+            raise InputError("obstacles.boxes", f"expected a list or tuple of planner.Box, got {describe(self.boxes)}")
         boxes = tuple(self.boxes)
+        if len(boxes) > MAX_BOXES:
+            raise InputError("obstacles.boxes", f"at most {MAX_BOXES} obstacle boxes, got {len(boxes)} (merge neighbouring "
+                                      "boxes into their bounding box)")
         for i, box in enumerate(boxes):
             if not isinstance(box, Box):
-                raise InputError(f"obstacles.boxes[{i}]", f"expected a planner.Box, got {type(box).__name__}")
+                raise InputError(f"obstacles.boxes[{i}]", f"expected a planner.Box, got {describe(box)}")
         object.__setattr__(self, "boxes", boxes)
 
     def to_dict(self) -> dict:

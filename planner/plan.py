@@ -48,6 +48,7 @@ from .problem import GraspProblem
 from .robot_model import RobotModel, load_robot
 from .robot_setup import resolve_setup_file
 from .seeds import face_ik
+from .validation import as_integer, as_nonnegative, describe
 from .verification import Tolerances, VerificationReport, verify_grasp
 
 
@@ -75,6 +76,17 @@ class PlannerOptions:
     stop_tolerance_m: float = 1e-6
     ik_iterations: int = 30
     defer_unreached: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.nlp, NLPOptions):
+            raise InputError("nlp", f"expected planner.NLPOptions, got {describe(self.nlp)}")
+        if not isinstance(self.tolerances, Tolerances):
+            raise InputError("tolerances", f"expected planner.Tolerances, got {describe(self.tolerances)}")
+        object.__setattr__(self, "stop_tolerance_m", as_nonnegative(self.stop_tolerance_m, "stop_tolerance_m",
+                                                                    unit="m"))
+        as_integer(self.ik_iterations, "ik_iterations", minimum=0)
+        if not isinstance(self.defer_unreached, bool):
+            raise InputError("defer_unreached", f"expected True or False, got {describe(self.defer_unreached)}")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built planners."""
@@ -131,7 +143,7 @@ _PLANNERS_LOCK = threading.Lock()
 
 def _cached_planner(robot: str | os.PathLike | RobotModel, options: PlannerOptions | None) -> GraspPlanner:
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
-    options = options or PlannerOptions()
+    options = _options(options)
     key = (model, options.key())  # the cache holds the model, so its identity cannot be reused
     with _PLANNERS_LOCK:
         planner = _PLANNERS.get(key)
@@ -146,8 +158,17 @@ def _cached_planner(robot: str | os.PathLike | RobotModel, options: PlannerOptio
     return planner
 
 
+def _options(options: object) -> PlannerOptions:
+    if options is None:
+        return PlannerOptions()
+    if not isinstance(options, PlannerOptions):
+        raise InputError("options", f"expected planner.PlannerOptions or None, got {describe(options)}")
+    return options
+
+
 OBSTACLE_LAYOUTS = 8
-"""How many obstacle layouts (table or not, number of boxes) a planner keeps an NLP for."""
+"""How many obstacle layouts (table or not, obstacle slots: :data:`planner.nlp.OBSTACLE_SLOTS`) a
+planner keeps an NLP for, least recently used first out."""
 
 
 class GraspPlanner:
@@ -164,24 +185,26 @@ class GraspPlanner:
 
     def __init__(self, robot: str | os.PathLike | RobotModel, options: PlannerOptions | None = None) -> None:
         self.robot = robot if isinstance(robot, RobotModel) else load_robot(robot)
-        self.options = options or PlannerOptions()
+        self.options = _options(options)
         self.collisions = CollisionChecker(self.robot)
         nlp = GraspNLP(self.robot, self.options.nlp)
         self._relaxation = nlp if self.options.nlp.clearance is None else GraspNLP(
             self.robot, dataclasses.replace(self.options.nlp, clearance=None))
         self._nlps: OrderedDict[tuple[bool, int], GraspNLP] = OrderedDict({obstacle_layout(Obstacles()): nlp})
+        self._nlps_lock = threading.Lock()  # the planner may be shared between threads
 
     def nlp(self, obstacles: Obstacles) -> GraspNLP:
         """The grasp NLP (with the planner's clearance options) for the layout of ``obstacles``,
         built on first use; the last :data:`OBSTACLE_LAYOUTS` layouts are kept."""
         layout = obstacle_layout(obstacles)
-        nlp = self._nlps.get(layout)
-        if nlp is None:
-            nlp = GraspNLP(self.robot, self.options.nlp, table=layout[0], n_obstacles=layout[1])
-            self._nlps[layout] = nlp
-            while len(self._nlps) > OBSTACLE_LAYOUTS:
-                self._nlps.popitem(last=False)
-        self._nlps.move_to_end(layout)
+        with self._nlps_lock:
+            nlp = self._nlps.get(layout)
+            if nlp is None:
+                nlp = GraspNLP(self.robot, self.options.nlp, table=layout[0], n_obstacles=layout[1])
+                self._nlps[layout] = nlp
+                while len(self._nlps) > OBSTACLE_LAYOUTS:
+                    self._nlps.popitem(last=False)
+            self._nlps.move_to_end(layout)
         return nlp
 
     def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None) -> GraspPlan:
@@ -193,7 +216,9 @@ class GraspPlanner:
 
         Raises:
             InputError: ``problem`` is not a :class:`GraspProblem`, is meant for another
-                robot, forces faces on arms this robot does not have, or ``q_start`` is malformed.
+                robot, forces faces on arms this robot does not have, or ``q_start`` is not a
+                mapping ``{arm: joint vector}`` of finite numbers within the joint limits
+                (to the verification's ``joint_limit_rad``).
         """
         if not isinstance(problem, GraspProblem):
             raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
@@ -201,7 +226,8 @@ class GraspPlanner:
             raise InputError("robot", f"the problem is meant for robot {problem.robot!r}; this planner plans for "
                                       f"{self.robot.source!r}")
         problem.forced_faces(self.robot.arms)
-        theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
+        theta_start = None if q_start is None else self.robot.joint_vector(
+            q_start, field="q_start", limit_tolerance=self.options.tolerances.joint_limit_rad)
         return self._search(problem, theta_start)
 
     def _search(self, problem: GraspProblem, theta_start: np.ndarray | None) -> GraspPlan:

@@ -54,11 +54,22 @@ import numpy as np
 
 from .box import FACE_NAMES, Box
 from .data import data_dir
-from .exceptions import InputError
-from .fields import Fields, parse_document, read_document
-from .obstacles import Obstacles
+from .exceptions import InputError, RobotError
+from .fields import Fields, did_you_mean, parse_document, read_document
+from .obstacles import MAX_BOXES, Obstacles
+from .robot_setup import resolve_setup_file
 from .transforms import as_transform, matrix_to_rpy, pose_from_xyz_rpy
-from .validation import as_finite, as_positive
+from .validation import (
+    LENGTH_RANGE_M,
+    MU_RANGE,
+    POSITION_LIMIT_M,
+    as_friction,
+    as_length,
+    as_number,
+    clip,
+    describe,
+    short_repr,
+)
 
 DEFAULT_PROBLEM = "baxter_carton"
 """The problem ``palmgrasp plan`` solves when given none."""
@@ -67,6 +78,7 @@ _TOP_KEYS = ("name", "description", "robot", "mu", "palm_radius_m", "face_inset_
              "table_height_m", "obstacles", "labels", "expect")
 _BOX_KEYS = ("size_m", "position_m", "rpy_rad", "pose")
 _EXPECT_KEYS = ("success", "reason_contains")
+_COORDINATE = (-POSITION_LIMIT_M, POSITION_LIMIT_M)
 
 
 @dataclass(frozen=True)
@@ -115,13 +127,11 @@ class GraspProblem:
     def __post_init__(self) -> None:
         if not isinstance(self.box, Box):
             raise InputError("box", f"expected a planner.Box, got {type(self.box).__name__}")
-        _set(self, "mu", as_positive(self.mu, "mu"))
-        _set(self, "palm_radius", as_positive(self.palm_radius, "palm_radius", unit="m"))
+        _set(self, "mu", as_friction(self.mu, "mu"))
+        _set(self, "palm_radius", as_length(self.palm_radius, "palm_radius"))
         if self.face_inset_m is not None:
-            inset = as_finite(self.face_inset_m, "face_inset_m")
-            if inset < 0.0:
-                raise InputError("face_inset_m", f"must be >= 0 m, got {inset!r}")
-            _set(self, "face_inset_m", inset)
+            _set(self, "face_inset_m", as_number(self.face_inset_m, "face_inset_m", nonnegative=True,
+                                                 within=(0.0, LENGTH_RANGE_M[1]), unit="m"))
         if self.obstacles is None:
             _set(self, "obstacles", Obstacles())
         elif not isinstance(self.obstacles, Obstacles):
@@ -129,20 +139,22 @@ class GraspProblem:
         _set(self, "faces", _faces(self.faces))
         if self.robot is not None:
             if not isinstance(self.robot, str | os.PathLike) or not os.fspath(self.robot):
-                raise InputError("robot", f"expected a robot setup name or path, got {self.robot!r}")
+                raise InputError("robot", f"expected a robot setup name or path, got {describe(self.robot)}")
             _set(self, "robot", os.fspath(self.robot))
         for key in ("name", "description"):
             if not isinstance(getattr(self, key), str):
-                raise InputError(key, f"expected a string, got {getattr(self, key)!r}")
+                raise InputError(key, f"expected a string, got {describe(getattr(self, key))}")
         if self.source_file is not None:
+            if not isinstance(self.source_file, str | os.PathLike):
+                raise InputError("source_file", f"expected a path or None, got {describe(self.source_file)}")
             _set(self, "source_file", Path(self.source_file))
         for key in ("labels", "expect"):
             value = getattr(self, key)
             if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
-                raise InputError(key, f"expected a mapping with string keys, got {value!r}")
+                raise InputError(key, f"expected a mapping with string keys, got {describe(value)}")
             _set(self, key, MappingProxyType(dict(value)))
         if not all(isinstance(v, str) for v in self.labels.values()):
-            raise InputError("labels", f"values must be strings, got {dict(self.labels)!r}")
+            raise InputError("labels", f"values must be strings, got {describe(dict(self.labels))}")
 
     @property
     def inset_m(self) -> float:
@@ -251,24 +263,35 @@ def _set(problem: GraspProblem, key: str, value: object) -> None:
 
 
 def _faces(faces: object) -> tuple[str, str] | Mapping[str, str] | None:
-    """Validated forced faces: None, an ordered pair, or a read-only mapping ``{arm: face}``."""
+    """Validated forced faces: None, an ordered pair, or a read-only mapping ``{arm: face}``.
+
+    A pair is a list or tuple (or a 1-D numpy array of strings) in the robot's arm order; a
+    set is refused, since it has no order (the arm assignment would follow the hash seed).
+    """
     if faces is None:
         return None
+    pair = "expected two faces (a list or tuple in the robot's arm order, or a mapping {arm: face})"
     if isinstance(faces, Mapping):
+        if len(faces) != 2 or not all(isinstance(k, str) for k in faces):
+            raise InputError("faces", f"a mapping must name exactly two arms, got {describe(faces)}")
         values = list(faces.values())
+    elif isinstance(faces, list | tuple) or (isinstance(faces, np.ndarray) and faces.ndim == 1):
+        values = list(faces)
         if len(values) != 2:
-            raise InputError("faces", f"a mapping must name exactly two arms, got {sorted(faces)}")
+            raise InputError("faces", f"{pair}, got {describe(faces)}")
+    elif isinstance(faces, set | frozenset):
+        raise InputError("faces", f"{pair}; a set has no order, got {describe(faces)}")
     else:
-        values = list(faces) if not isinstance(faces, str) else [faces]
-        if len(values) != 2:
-            raise InputError("faces", f"expected two faces (one per arm, in the robot's arm order), got {faces!r}")
+        raise InputError("faces", f"{pair}, got {describe(faces)}")
     for name in values:
-        if name not in FACE_NAMES:
-            raise InputError("faces", f"unknown face {name!r}; valid faces: {', '.join(FACE_NAMES)}")
-    first, second = values
+        if not isinstance(name, str) or name not in FACE_NAMES:
+            hint = did_you_mean(name, FACE_NAMES) if isinstance(name, str) else ""
+            raise InputError("faces", f"unknown face {short_repr(name)}{hint}; valid faces: {', '.join(FACE_NAMES)}")
+    first, second = (str(v) for v in values)
     if first[1] != second[1] or first[0] == second[0]:
         raise InputError("faces", f"the two faces must be opposite (e.g. '+y' and '-y'), got {first!r} and {second!r}")
-    return MappingProxyType(dict(faces)) if isinstance(faces, Mapping) else (first, second)
+    return MappingProxyType(dict(zip(faces, (first, second), strict=True))) if isinstance(faces, Mapping) \
+        else (first, second)
 
 
 def _box_dict(box: Box) -> dict[str, Any]:
@@ -321,16 +344,21 @@ def problem_path(name_or_path: str | os.PathLike) -> Path:
     Raises:
         InputError: If it is neither (the message lists the built-in problems).
     """
+    if not isinstance(name_or_path, str | os.PathLike) or not os.fspath(name_or_path):
+        raise InputError("problem", f"expected a built-in problem name or a file path, got {describe(name_or_path)}")
     text = os.fspath(name_or_path)
+    if not isinstance(text, str):
+        raise InputError("problem", f"expected a built-in problem name or a file path, got {describe(text)}")
     candidate = Path(text)
     if candidate.suffix in (".toml", ".json") or os.sep in text:
         if not candidate.is_file():
-            raise InputError("problem", f"no such problem file: {candidate}")
+            raise InputError("problem", f"no such problem file: {clip(text)}")
         return candidate
     builtin = data_dir("problems") / f"{text}.toml"
     if not builtin.is_file():
-        raise InputError("problem", f"unknown problem {text!r}; built-in problems: "
-                                    f"{', '.join(available_problems())} (or give a path to a .toml file)")
+        raise InputError("problem", f"unknown problem {short_repr(text)}{did_you_mean(text, available_problems())}; "
+                                    f"built-in problems: {', '.join(available_problems())} (or give a path to a .toml "
+                                    "file)")
     return builtin
 
 
@@ -347,11 +375,22 @@ def load_problem(name_or_path: str | os.PathLike) -> GraspProblem:
 
 
 def _read(data: Mapping[str, Any], where: str, source_file: Path | None, name: str) -> GraspProblem:
+    if not isinstance(data, Mapping):
+        raise InputError(where, f"expected a table/object of problem keys, got {describe(data)}")
     doc = Fields(dict(data), where).allowed(_TOP_KEYS)
     robot = doc.string("robot", None)
     if robot is not None and source_file is not None and not os.path.isabs(robot) and (
             os.sep in robot or robot.endswith((".toml", ".json"))):
         robot = str((source_file.parent / robot).resolve())  # a setup path relative to the problem file
+    if robot is not None:
+        try:
+            resolve_setup_file(robot)  # an unknown robot is this file's error, at this key
+        except RobotError as e:
+            raise doc.error("robot", str(e)) from e
+    boxes = doc.tables("obstacles")
+    if len(boxes) > MAX_BOXES:
+        raise doc.error("obstacles", f"at most {MAX_BOXES} obstacle boxes, got {len(boxes)} (merge neighbouring "
+                                     "boxes into their bounding box)")
     faces = doc.raw("faces", None)
     if isinstance(faces, dict):
         table = doc.table("faces")
@@ -363,11 +402,11 @@ def _read(data: Mapping[str, Any], where: str, source_file: Path | None, name: s
     expect = doc.table("expect", {}).allowed(_EXPECT_KEYS)
     return GraspProblem(
         box=_box(doc.table("box")),
-        mu=doc.number("mu", positive=True),
-        palm_radius=doc.number("palm_radius_m", positive=True, unit="m"),
-        face_inset_m=doc.number("face_inset_m", None, nonnegative=True, unit="m"),
-        obstacles=Obstacles(table_height_m=doc.number("table_height_m", None, unit="m"),
-                            boxes=tuple(_box(t) for t in doc.tables("obstacles"))),
+        mu=doc.number("mu", positive=True, within=MU_RANGE),
+        palm_radius=doc.number("palm_radius_m", positive=True, within=LENGTH_RANGE_M, unit="m"),
+        face_inset_m=doc.number("face_inset_m", None, nonnegative=True, within=(0.0, LENGTH_RANGE_M[1]), unit="m"),
+        obstacles=Obstacles(table_height_m=doc.number("table_height_m", None, within=_COORDINATE, unit="m"),
+                            boxes=tuple(_box(t) for t in boxes)),
         faces=faces, robot=robot, name=doc.string("name", name, allow_empty=True),
         description=doc.string("description", "", allow_empty=True), source_file=source_file,
         labels={key: labels.string(key, allow_empty=True) for labels in [doc.table("labels", {})] for key in labels},
@@ -378,11 +417,12 @@ def _read(data: Mapping[str, Any], where: str, source_file: Path | None, name: s
 def _box(table: Fields) -> Box:
     """A Box from a ``{size_m, position_m, rpy_rad}`` or ``{size_m, pose}`` table of a problem file."""
     table.allowed(_BOX_KEYS)
-    size = table.vector("size_m", 3, positive=True, unit="m")
+    size = table.vector("size_m", 3, positive=True, within=LENGTH_RANGE_M, unit="m")
     if "pose" in table:
         if "position_m" in table or "rpy_rad" in table:
             raise table.error("pose", "give either pose or position_m (and rpy_rad), not both")
         pose = table.validate("pose", as_transform, table.matrix("pose", 4, 4), context="not a rigid transform")
     else:
-        pose = pose_from_xyz_rpy(table.vector("position_m", 3), table.vector("rpy_rad", 3, (0.0, 0.0, 0.0)))
+        pose = pose_from_xyz_rpy(table.vector("position_m", 3, within=_COORDINATE, unit="m"),
+                                 table.vector("rpy_rad", 3, (0.0, 0.0, 0.0)))
     return Box(size=size, pose=pose)

@@ -30,6 +30,7 @@ import difflib
 import functools
 import os
 import threading
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,7 +41,8 @@ import pinocchio as pin
 
 from .data import data_dir
 from .exceptions import InputError, RobotError
-from .kinematics import build_frame_kinematics, configuration_from_angles, supported_joint_types
+from .kinematics import build_frame_kinematics, configuration_from_angles, joint_motion, supported_joint_types
+from .native_output import captured_stderr
 from .robot_setup import (
     ArmSetup,
     RobotSetup,
@@ -49,7 +51,7 @@ from .robot_setup import (
     load_setup,
     resolve_setup_file,
 )
-from .validation import as_vector
+from .validation import as_vector, describe, short_repr
 
 __all__ = ["PALM_COLOR", "Palm", "RobotModel", "clear_cache", "load_robot", "palm_frame_name"]
 
@@ -150,24 +152,36 @@ class RobotModel:
         """
         return configuration_from_angles(self.model, theta)
 
-    def joint_vector(self, q_by_arm: dict[str, np.ndarray]) -> np.ndarray:
+    def joint_vector(self, q_by_arm: Mapping[str, object], *, field: str = "q_by_arm",
+                     limit_tolerance: float | None = None) -> np.ndarray:
         """Assemble the full joint vector from one vector per arm.
 
         Args:
             q_by_arm: ``{arm: values}`` for both arms, each in the order of the arm's
                 setup ``joints`` [rad] / [m].
+            field: The argument's name in errors (``"q_start"``).
+            limit_tolerance: If given, a value beyond its joint's limits by more than
+                this [rad] / [m] is refused.
 
         Raises:
-            InputError: A missing or unknown arm, or a vector of the wrong length.
+            InputError: Not a mapping, a missing or unknown arm, a vector of the wrong
+                length or with an entry that is not a finite real number, or a value
+                outside the joint limits (with ``limit_tolerance``).
         """
-        if not isinstance(q_by_arm, dict) or set(q_by_arm) != set(self.arms):
-            got = sorted(q_by_arm) if isinstance(q_by_arm, dict) else type(q_by_arm).__name__
-            raise InputError("q_by_arm", f"expected a dict with exactly the arms {list(self.arms)}, "
-                                         f"got {got}")
+        if not isinstance(q_by_arm, Mapping) or set(q_by_arm) != set(self.arms):
+            got = sorted(map(short_repr, q_by_arm)) if isinstance(q_by_arm, Mapping) else describe(q_by_arm)
+            raise InputError(field, f"expected a dict with exactly the arms {list(self.arms)}, got {got}")
         theta = np.zeros(self.nv)
         for arm in self.arms:
             idx = self.arm_joint_indices[arm]
-            theta[idx] = as_vector(q_by_arm[arm], idx.size, f"q_by_arm[{arm!r}]")
+            theta[idx] = as_vector(q_by_arm[arm], idx.size, f"{field}[{arm!r}]")
+            if limit_tolerance is None:
+                continue
+            for k, i in enumerate(idx):
+                lo, hi = self.lower[i], self.upper[i]
+                if not lo - limit_tolerance <= theta[i] <= hi + limit_tolerance:
+                    raise InputError(f"{field}[{arm!r}][{k}]", f"joint {self.joint_names[i]!r} at {theta[i]:.6g} is "
+                                                               f"outside its limits [{lo:.6g}, {hi:.6g}]")
         return theta
 
     def split(self, theta) -> dict[str, np.ndarray]:
@@ -186,8 +200,20 @@ class RobotModel:
             InputError: ``theta`` has the wrong length or non-finite values.
         """
         q = self.configuration(theta)
-        pin.framesForwardKinematics(self.model, self._data, q)
-        return {arm: self._data.oMf[self.palms[arm].frame_id].homogeneous.copy() for arm in self.arms}
+        data = self.thread_data()
+        pin.framesForwardKinematics(self.model, data, q)
+        return {arm: data.oMf[self.palms[arm].frame_id].homogeneous.copy() for arm in self.arms}
+
+    def thread_data(self) -> pin.Data:
+        """The calling thread's pinocchio workspace for :attr:`model` (created on its first use).
+
+        The model is shared (:func:`load_robot` caches it); a ``pin.Data`` is scratch space
+        that one computation at a time may use, so each thread gets its own.
+        """
+        data = getattr(self._thread_local, "data", None)
+        if data is None:
+            data = self._thread_local.data = self.model.createData()
+        return data
 
     @property
     def source(self) -> str:
@@ -198,9 +224,9 @@ class RobotModel:
             else str(self.setup.file)
 
     @functools.cached_property
-    def _data(self) -> pin.Data:
-        """Pinocchio workspace for :meth:`palm_poses` (one per model; not thread-safe)."""
-        return self.model.createData()
+    def _thread_local(self) -> threading.local:
+        """Per-thread scratch space (:meth:`thread_data`)."""
+        return threading.local()
 
     @functools.cached_property
     def palm_kinematics(self) -> ca.Function:
@@ -323,20 +349,22 @@ def _package_dirs(urdf: UrdfSource) -> list[str]:
 def _parse(setup: RobotSetup, copy: _Copy, visuals: bool, loader: coal.CachedMeshLoader) -> None:
     where = f"{setup.file}: URDF {copy.urdf.file}"
     try:
-        copy.model = pin.buildModelFromUrdf(str(copy.urdf.file))
+        with captured_stderr() as printed:  # urdfdom prints its complaints on fd 2: they go in the message
+            copy.model = pin.buildModelFromUrdf(str(copy.urdf.file))
     except (ValueError, RuntimeError) as e:
-        raise RobotError(f"{where}: pinocchio cannot parse it: {e}") from e
+        raise RobotError(f"{where}: pinocchio cannot parse it: {printed.first() or e}") from e
     dirs = _package_dirs(copy.urdf)
     kinds = [("collision", pin.GeometryType.COLLISION)]
     if visuals:
         kinds.append(("visual", pin.GeometryType.VISUAL))
     for attr, kind in kinds:
         try:
-            geom = pin.buildGeomFromUrdf(copy.model, str(copy.urdf.file), kind, package_dirs=dirs,
-                                         mesh_loader=loader)
+            with captured_stderr() as printed:
+                geom = pin.buildGeomFromUrdf(copy.model, str(copy.urdf.file), kind, package_dirs=dirs,
+                                             mesh_loader=loader)
         except (ValueError, RuntimeError) as e:
-            raise RobotError(f"{where}: cannot load its {attr} geometry ({e}); searched package dirs: "
-                             f"{', '.join(dirs)} (add folders with urdf.package_dirs)") from e
+            raise RobotError(f"{where}: cannot load its {attr} geometry ({printed.first() or e}); searched "
+                             f"package dirs: {', '.join(dirs)} (add folders with urdf.package_dirs)") from e
         setattr(copy, attr, geom)
 
 
@@ -377,6 +405,10 @@ def _check_names(setup: RobotSetup, copy: _Copy) -> None:
                 raise RobotError(f"{file}: {key}: joint {j!r} of {urdf} has type {jtype}, which the planner "
                                  "does not support as an arm joint; supported: "
                                  f"{', '.join(t for t in supported if t != 'JointModelMimic')}")
+            try:  # the symbolic kinematics' own test (a zero axis, ...), now rather than when planning
+                joint_motion(model, model.getJointId(j))
+            except RobotError as e:
+                raise RobotError(f"{file}: {key}: {e}") from e
             arm_joints.add(j)
         frames = _frame_names(model)
         palm = arm.palm

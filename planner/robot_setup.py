@@ -312,8 +312,8 @@ def resolve_setup_file(name_or_path: str | os.PathLike) -> Path:
     available = available_robots()
     if name_or_path not in available:
         close = close_matches(name_or_path, available, n=3)
-        hint = f" (did you mean {', '.join(close)}?)" if close else ""
-        raise RobotError(f"unknown robot setup {name_or_path!r}{hint}; available: {', '.join(available)} "
+        hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
+        raise RobotError(f"unknown robot setup {short_repr(name_or_path)}{hint}; available: {', '.join(available)} "
                          "(or give the path of a setup .toml file)")
     return (data_dir("robots") / f"{name_or_path}.toml").resolve()
 

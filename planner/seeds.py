@@ -25,6 +25,7 @@ import numpy as np
 
 from .box import Face
 from .kinematics import FramePoseEvaluator, frame_pose_expressions
+from .threads import symbolic
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel
@@ -52,6 +53,7 @@ class IKResult:
     centred: bool
 
 
+@symbolic
 def palm_ik_terms(robot: RobotModel) -> FramePoseEvaluator:
     """Numeric evaluator of theta -> (c_0, z_0, dc_0, dz_0, c_1, z_1, dc_1, dz_1) (read it as
     ``robot.palm_ik_terms``: built once per model)."""

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from .exceptions import InputError
+from .validation import POSITION_LIMIT_M, as_real_array, short_repr
 
 RIGID_TOLERANCE = 1e-6
 """Largest deviation from orthonormality / det = 1 / last row [0, 0, 0, 1] accepted."""
@@ -22,7 +23,8 @@ def as_transform(value: object, field: str, *, tolerance: float = RIGID_TOLERANC
     """Validate ``value`` as a rigid transform and return it as a float 4x4 array.
 
     Args:
-        value: Anything ``numpy.asarray`` turns into a 4x4 array.
+        value: A 4x4 array or nested sequence of real numbers (strict: see
+            :func:`planner.validation.as_real_array`; complex entries are refused).
         field: Argument name used in the error message.
         tolerance: Accepted deviation of ``R^T R`` from identity, of ``det R`` from 1
             and of the last row from ``[0, 0, 0, 1]``.
@@ -31,17 +33,15 @@ def as_transform(value: object, field: str, *, tolerance: float = RIGID_TOLERANC
         A new ``(4, 4)`` float64 array.
 
     Raises:
-        InputError: If the shape is not (4, 4), an entry is not finite, or the matrix is
-            not a rigid transform within ``tolerance``.
+        InputError: If the shape is not (4, 4), an entry is not a finite real number, the
+            translation is beyond :data:`~planner.validation.POSITION_LIMIT_M`, or the
+            matrix is not a rigid transform within ``tolerance``.
     """
-    try:
-        T = np.array(value, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise InputError(field, f"expected a 4x4 numeric matrix, got {type(value).__name__}") from e
-    if T.shape != (4, 4):
-        raise InputError(field, f"expected shape (4, 4), got {T.shape}")
-    if not np.all(np.isfinite(T)):
-        raise InputError(field, "entries must be finite (got NaN or inf)")
+    T = as_real_array(value, field, (4, 4))
+    far = float(np.max(np.abs(T[:3, 3])))
+    if far > POSITION_LIMIT_M:
+        raise InputError(field, f"translation {short_repr(T[:3, 3].tolist())} is more than {POSITION_LIMIT_M:g} m "
+                                "from the origin")
     R = T[:3, :3]
     orth_err = float(np.max(np.abs(R.T @ R - np.eye(3))))
     if orth_err > tolerance:

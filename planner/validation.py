@@ -12,10 +12,24 @@ from __future__ import annotations
 import math
 import numbers
 import reprlib
+from collections.abc import Sequence
+from typing import Final
 
 import numpy as np
 
 from .exceptions import InputError
+
+MU_RANGE: Final = (1e-12, 1e13)
+"""Friction coefficients accepted [1]: wide enough for every mu* that
+:func:`planner.required_friction` reports (up to 1e12) and a step beyond it, narrow enough
+that the cone's apex ``a / mu`` and the paper's quartics stay far inside the float range
+(``mu = 1e80`` overflowed them)."""
+
+LENGTH_RANGE_M: Final = (1e-4, 1e3)
+"""Palm radii, box edges and other lengths accepted [m]: 0.1 mm to 1 km."""
+
+POSITION_LIMIT_M: Final = 1e3
+"""Largest coordinate of a position accepted [m] (a pose 1 km from the world origin is a unit mistake)."""
 
 _REPR = reprlib.Repr()
 _REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 2, 40, 40, 40
@@ -35,6 +49,15 @@ def short_repr(value: object) -> str:
         text = "<unprintable>"
     text = text.replace("\n", " ")
     return text if len(text) <= _DESCRIBE_CHARS else text[:_DESCRIBE_CHARS - 3] + "..."
+
+
+def clip(text: str, limit: int = 200) -> str:
+    """``text`` on one line, cut in the middle to at most ``limit`` characters (for file paths in messages)."""
+    text = " ".join(str(text).splitlines())
+    if len(text) <= limit:
+        return text
+    half = (limit - 3) // 2
+    return f"{text[:half]}...{text[-half:]}"
 
 
 def describe(value: object) -> str:
@@ -91,6 +114,16 @@ def as_positive(value: object, field: str, *, unit: str = "") -> float:
     return as_number(value, field, positive=True, unit=unit)
 
 
+def as_friction(value: object, field: str = "mu") -> float:
+    """Return ``value`` as a friction coefficient: a float > 0 within :data:`MU_RANGE`."""
+    return as_number(value, field, positive=True, within=MU_RANGE)
+
+
+def as_length(value: object, field: str) -> float:
+    """Return ``value`` as a length [m]: a float > 0 within :data:`LENGTH_RANGE_M`."""
+    return as_number(value, field, positive=True, within=LENGTH_RANGE_M, unit="m")
+
+
 def as_nonnegative(value: object, field: str, *, unit: str = "") -> float:
     """Return ``value`` as a finite float >= 0, or raise :class:`InputError` naming ``field``."""
     return as_number(value, field, nonnegative=True, unit=unit)
@@ -132,14 +165,56 @@ def parse_number(text: str, field: str, **bounds: object) -> float:
     return as_number(value, field, **bounds)  # type: ignore[arg-type]
 
 
-def as_vector(value: object, length: int, field: str) -> np.ndarray:
-    """Return ``value`` as a finite float vector of ``length`` entries, or raise :class:`InputError`."""
+def as_real_array(value: object, field: str, shape: tuple[int, ...]) -> np.ndarray:
+    """Return ``value`` as a new float array of ``shape``, every entry a finite real number.
+
+    Strict like :func:`as_number`: a sequence (list, tuple, nested) or an array (numpy, or
+    anything with ``__array__``) of real numbers. Strings, bytes, booleans, complex numbers
+    (the imaginary part of a pose is never dropped) and other objects are refused as
+    entries, and a scalar, a string, a mapping or a set (it has no order) as the value. For
+    a vector (``shape == (n,)``) any array of ``n`` entries is flattened (a column is fine).
+
+    Raises:
+        InputError: Not an array of real numbers, the wrong shape, or a NaN or infinite
+            entry; the message names ``field`` (and the entry's index) with a short
+            description of the value.
+    """
+    vector = len(shape) == 1
+    expected = f"{shape[0]} numbers" if vector else "a " + "x".join(map(str, shape)) + " numeric matrix"
+    if not isinstance(value, list | tuple) and hasattr(value, "__array__"):  # numpy, casadi DM, ...
+        array = np.asarray(value)
+        if array.dtype.kind not in "iuf":
+            raise InputError(field, f"expected {expected}, got an array of {array.dtype}: {short_repr(array)}")
+    elif isinstance(value, Sequence) and not isinstance(value, str | bytes):
+        try:
+            array = np.array(value, dtype=object)
+        except (TypeError, ValueError) as e:  # ragged nesting
+            raise InputError(field, f"expected {expected}, got {describe(value)}") from e
+        if array.size == math.prod(shape):
+            for index, entry in np.ndenumerate(array):
+                if isinstance(entry, bool | np.bool_) or not isinstance(entry, numbers.Real):
+                    where = f"[{index[0]}]" if vector else "".join(f"[{i}]" for i in index)
+                    raise InputError(field, f"expected {expected}; {where} is {describe(entry)}")
+    else:  # a scalar, a string, a mapping, a set (no order), an iterator, ...
+        raise InputError(field, f"expected {expected}, got {describe(value)}")
+    if vector and array.size == shape[0]:
+        array = array.reshape(shape)
+    if array.shape != shape:
+        raise InputError(field, f"expected {shape[0]} values, got {array.size}" if vector
+                         else f"expected shape {shape}, got {array.shape}")
     try:
-        x = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as e:
-        raise InputError(field, f"expected {length} numbers, got {value!r}") from e
-    if x.size != length:
-        raise InputError(field, f"expected {length} values, got {x.size}")
+        x = np.array(array, dtype=float)
+    except OverflowError as e:
+        raise InputError(field, f"an entry is too large for a float, got {describe(value)}") from e
     if not np.all(np.isfinite(x)):
-        raise InputError(field, f"values must be finite, got {x.tolist()}")
+        raise InputError(field, f"values must be finite, got {short_repr(x.tolist())}")
     return x
+
+
+def as_vector(value: object, length: int, field: str) -> np.ndarray:
+    """Return ``value`` as a finite float vector of ``length`` entries (see :func:`as_real_array`).
+
+    Raises:
+        InputError: Not ``length`` finite real numbers.
+    """
+    return as_real_array(value, field, (length,))

@@ -32,6 +32,7 @@ from .collision import CollisionChecker
 from .geometry.margin import closure_margin_details
 from .geometry.paper3d import check_fcgc
 from .jsonable import plain_json
+from .validation import as_nonnegative
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
@@ -47,11 +48,18 @@ class Tolerances:
         contact_m: Accepted distance of a palm centre from its face plane, and beyond the
             inset face boundary [m].
         normal_rad: Accepted angle between a palm normal and its face's inward normal [rad].
+
+    Raises:
+        InputError: A tolerance that is not a finite number >= 0.
     """
 
     joint_limit_rad: float = 1e-6
     contact_m: float = 1e-6
     normal_rad: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("joint_limit_rad", "contact_m", "normal_rad"):
+            object.__setattr__(self, name, as_nonnegative(getattr(self, name), name))
 
 
 @dataclass(frozen=True)

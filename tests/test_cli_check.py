@@ -145,6 +145,6 @@ def test_cli_check_view_and_html_errors(tmp_path, capsys):
     assert main(["check", "--view", "--port", "0"]) == 2
     assert "port: expected an integer in 1..65535, got 0" in capsys.readouterr().err
     assert main(["check", "--html", str(tmp_path / "missing" / "c.html")]) == 2
-    assert "path: folder" in capsys.readouterr().err
+    assert "--html: folder" in capsys.readouterr().err
     assert main(["check", "--html", str(tmp_path / "c.html")]) == 0
     assert f"wrote {tmp_path / 'c.html'}" in capsys.readouterr().out

@@ -184,8 +184,10 @@ def test_obstacle_layouts_share_an_nlp_and_are_bounded():
     table = planner.nlp(Obstacles(table_height_m=0.0))
     assert planner.nlp(Obstacles(table_height_m=-0.3)) is table  # the height is a parameter
     assert planner.nlp(Obstacles(boxes=(block,))) is not table
-    for n in range(OBSTACLE_LAYOUTS + 2):
-        planner.nlp(Obstacles(boxes=(block,) * n))
+    assert planner.nlp(Obstacles(boxes=(block,) * 3)) is planner.nlp(Obstacles(boxes=(block,) * 4))  # 4 slots
+    for n in (0, 1, 2, 4, 8):  # 2 x 5 layouts, more than are kept
+        for table_height in (None, 0.0):
+            planner.nlp(Obstacles(table_height_m=table_height, boxes=(block,) * n))
     assert len(planner._nlps) == OBSTACLE_LAYOUTS
 
 
@@ -249,8 +251,8 @@ def test_random_boxes_for_baxter_are_verified_independently():
     ({"faces": ("+y", "-q")}, "faces"),
     ({"faces": ("+y",)}, "faces"),
     ({"faces": {"left": "+y"}}, "faces"),
-    ({"q_start": {"left": [0.0] * 7}}, "q_by_arm"),
-    ({"q_start": {"left": [0.0] * 6, "right": [0.0] * 7}}, "q_by_arm['left']"),
+    ({"q_start": {"left": [0.0] * 7}}, "q_start"),
+    ({"q_start": {"left": [0.0] * 6, "right": [0.0] * 7}}, "q_start['left']"),
 ])
 def test_bad_input_is_a_typed_error_naming_the_field(kwargs, field):
     box = Box((0.3, 0.4, 0.3), make_transform(None, (0.75, 0.0, 0.1)))

@@ -139,13 +139,15 @@ def test_integer_values_are_accepted(tmp_path):
 
 
 def test_a_relative_robot_path_is_resolved_against_the_problem_file(tmp_path):
-    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "setups").mkdir(parents=True)
+    (tmp_path / "sub" / "setups" / "two_arms.toml").touch()  # the reader checks that the robot exists
     path = write(tmp_path / "sub", BASE.replace('"baxter"', '"setups/two_arms.toml"'))
     problem = load_problem(path)
     assert Path(problem.robot) == (tmp_path / "sub" / "setups" / "two_arms.toml").resolve()
 
 
 def test_a_bare_toml_robot_file_is_resolved_against_the_problem_file(tmp_path):
+    (tmp_path / "two_arms.toml").touch()
     path = write(tmp_path, BASE.replace('"baxter"', '"two_arms.toml"'))
     assert Path(load_problem(path).robot) == (tmp_path / "two_arms.toml").resolve()
 

@@ -165,12 +165,12 @@ def test_unknown_setup_name_lists_the_available_ones():
     with pytest.raises(RobotError) as info:
         load_setup("baxtr")
     assert "unknown robot setup 'baxtr'" in str(info.value)
-    assert "did you mean baxter" in str(info.value)
+    assert "did you mean 'baxter'" in str(info.value)
     assert "available: baxter, dual_panda, dual_ur5" in str(info.value)
 
 
 def test_setup_names_are_suggested_ignoring_case():
-    with pytest.raises(RobotError, match="did you mean baxter"):
+    with pytest.raises(RobotError, match="did you mean 'baxter'"):
         load_setup("BAXTER")
 
 

@@ -10,12 +10,18 @@ import pytest
 
 from planner.exceptions import InputError
 from planner.validation import (
+    LENGTH_RANGE_M,
+    MU_RANGE,
     as_finite,
+    as_friction,
     as_integer,
+    as_length,
     as_nonnegative,
     as_number,
     as_positive,
+    as_real_array,
     as_vector,
+    clip,
     describe,
     parse_number,
     short_repr,
@@ -107,11 +113,66 @@ def test_descriptions_are_short_and_on_one_line_whatever_the_value():
     assert describe(Hostile()).startswith("Hostile <Hostile instance")  # reprlib's own fallback
 
 
-def test_as_vector_is_unchanged():
+def test_as_vector_takes_real_sequences_and_arrays():
     np.testing.assert_array_equal(as_vector([1, 2, 3], 3, "q"), [1.0, 2.0, 3.0])
-    with pytest.raises(InputError, match=r"^q: expected 3 numbers"):
+    np.testing.assert_array_equal(as_vector(np.array([[1], [2], [3]]), 3, "q"), [1.0, 2.0, 3.0])  # a column
+    np.testing.assert_array_equal(as_vector((np.float32(1), np.int8(2), Fraction(3)), 3, "q"), [1.0, 2.0, 3.0])
+    with pytest.raises(InputError, match=r"^q: expected 3 values, got 2"):
         as_vector([[1, 2], [3]], 3, "q")
     with pytest.raises(InputError, match=r"^q: expected 3 values, got 2"):
         as_vector([1, 2], 3, "q")
     with pytest.raises(InputError, match=r"^q: values must be finite"):
         as_vector([1, 2, math.nan], 3, "q")
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    ("abc", "expected 3 numbers, got str 'abc'"),
+    (b"abc", "expected 3 numbers, got bytes b'abc'"),
+    ({1.0, 2.0, 3.0}, "expected 3 numbers, got set"),
+    ({"a": 1.0}, "expected 3 numbers, got dict"),
+    (5, "expected 3 numbers, got int 5"),
+    (["1", 2, 3], "expected 3 numbers; [0] is str '1'"),
+    ([0.0, True, 1.0], "expected 3 numbers; [1] is bool True"),
+    ([0.0, 0.0, 1j], "expected 3 numbers; [2] is complex 1j"),
+    (np.array([0.0, 0.0, 1e-3j]), "expected 3 numbers, got an array of complex128"),
+    (np.array([True, False, True]), "expected 3 numbers, got an array of bool"),
+    ([10**400, 0, 0], "an entry is too large for a float"),
+])
+def test_as_vector_is_strict(value, message):
+    with pytest.raises(InputError, match="^q: " + message.replace("[", r"\[").replace("]", r"\]")):
+        as_vector(value, 3, "q")
+
+
+def test_a_long_vector_is_described_briefly():
+    with pytest.raises(InputError) as info:
+        as_vector(np.zeros(200_000), 7, "q")
+    assert str(info.value) == "q: expected 7 values, got 200000"
+    with pytest.raises(InputError) as info:
+        as_vector(["x"] * 200_000, 200_000, "q")
+    assert len(str(info.value)) < 100
+
+
+def test_matrices_are_strict_about_shape_and_entries():
+    np.testing.assert_array_equal(as_real_array(np.eye(4).tolist(), "T", (4, 4)), np.eye(4))
+    with pytest.raises(InputError, match=r"^T: expected shape \(4, 4\), got \(3, 3\)"):
+        as_real_array(np.eye(3), "T", (4, 4))
+    with pytest.raises(InputError, match=r"^T: expected a 4x4 numeric matrix; \[3\]\[3\] is complex"):
+        as_real_array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1j]], "T", (4, 4))
+
+
+def test_ranges_of_friction_and_lengths():
+    assert as_friction(0.5) == 0.5 and as_length(0.06, "a") == 0.06
+    with pytest.raises(InputError, match=r"^mu: must be > 0, got -1.0"):
+        as_friction(-1.0)
+    with pytest.raises(InputError, match=r"^mu: must be in \[1e-12, 1e\+13\], got 1e\+80"):
+        as_friction(1e80)
+    with pytest.raises(InputError, match=r"^a: must be in \[0.0001, 1000\] m, got 1e\+300"):
+        as_length(1e300, "a")
+    assert MU_RANGE[0] < 1e-3 and MU_RANGE[1] > 1e12 and LENGTH_RANGE_M == (1e-4, 1e3)
+
+
+def test_clip_keeps_both_ends_of_a_long_path():
+    path = "/a" * 300 + "/end.toml"
+    text = clip(path, 50)
+    assert len(text) <= 50 and text.startswith("/a/a") and text.endswith("end.toml") and "..." in text
+    assert clip("one\ntwo") == "one two"

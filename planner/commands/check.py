@@ -120,6 +120,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view", action="store_true",
                         help="show the palms and their friction cones in meshcat until Ctrl-C")
     parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the --view server binds to (default 127.0.0.1: this machine only)")
     parser.add_argument("--html", metavar="FILE", help="write the scene as a self-contained HTML page")
 
 
@@ -128,10 +130,9 @@ def run(args: argparse.Namespace) -> int:
     if args.print_example:
         print(EXAMPLE_TOML, end="")
         return 0
-    if args.port is not None:
-        from ..viz.server import check_port
+    from .plan import check_outputs
 
-        check_port(args.port)  # bad input fails before anything runs
+    check_outputs(args)  # bad output targets and ports fail before anything runs
     inputs = build_inputs(args)
     outcome = evaluate(inputs)
     print(json.dumps(outcome.to_dict(), indent=2) if args.json else format_text(outcome))
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
 
         announce = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else \
             (lambda line: print(line, flush=True))
-        view_check(*scene, grasp=inputs.grasp, port=args.port, announce=announce)
+        view_check(*scene, grasp=inputs.grasp, port=args.port, host=args.host, announce=announce)
     return 0
 
 

@@ -27,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view", action="store_true",
                         help="show the plan in meshcat (served on 127.0.0.1) until Ctrl-C")
     parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the --view server binds to (default 127.0.0.1: this machine only; "
+                             "0.0.0.0: every interface, anyone on the network can open the scene)")
     parser.add_argument("--html", metavar="FILE", help="write the plan's scene as a self-contained HTML page")
 
 
@@ -45,10 +48,7 @@ def run(args: argparse.Namespace) -> int:
         problem = dataclasses.replace(problem, faces=tuple(f.strip() for f in args.faces.split(",")))
     if problem.robot is None:
         raise InputError(f"{problem.source_file}: robot", "missing: name the robot setup the problem is for")
-    if args.port is not None:
-        from ..viz.server import check_port
-
-        check_port(args.port)  # bad input fails before planning
+    check_outputs(args)  # bad output targets and ports fail before planning
     plan = GraspPlanner(problem.robot).plan(problem)
     if args.json:
         print(json.dumps(plan.to_dict(), indent=2))
@@ -64,5 +64,21 @@ def run(args: argparse.Namespace) -> int:
     if args.view:
         from ..viz.scene import view_plan
 
-        view_plan(plan, port=args.port)
+        view_plan(plan, port=args.port, host=args.host)
     return 0 if plan.success else 1
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """``--html FILE`` writable, ``--port`` valid and free on ``--host``: checked before anything is computed.
+
+    Raises:
+        InputError: The first output target that cannot work.
+    """
+    if args.html:
+        from ..viz.export import check_output_file
+
+        check_output_file(args.html, "--html")
+    if args.view or args.port is not None or args.host != "127.0.0.1":
+        from ..viz.server import check_port_free
+
+        check_port_free(args.port, args.host)

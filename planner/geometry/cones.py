@@ -19,7 +19,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..transforms import as_transform
-from ..validation import as_positive
+from ..validation import as_friction, as_length
 from .margin import as_grasp
 
 
@@ -82,8 +82,8 @@ def friction_cone(T_world_palm: object, palm_radius: float, mu: float, *, reach:
         InputError: Bad pose, radius, mu, grasp or ``reach``.
     """
     T = as_transform(T_world_palm, "T_world_palm")
-    a = as_positive(palm_radius, "palm_radius", unit="m")
-    mu = as_positive(mu, "mu")
+    a = as_length(palm_radius, "palm_radius")
+    mu = as_friction(mu, "mu")
     sign = 1.0 if as_grasp(grasp) == "outside-in" else -1.0
     n = sign * T[:3, 2]
     apex = T[:3, 3] + sign * (a / mu) * T[:3, 2]

@@ -44,7 +44,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..transforms import as_transform
-from ..validation import as_positive
+from ..validation import as_friction, as_length
 
 GRASPS = ("outside-in", "inside-out")
 """Accepted values of the ``grasp`` keyword (Theorem 4.1: front cones / rear cones)."""
@@ -363,10 +363,11 @@ def checked_inputs(T1: object, T2: object, palm_radius: float, mu: float,
 
     Raises:
         InputError: Bad pose (shape, non-finite, not rigid within 1e-6), ``palm_radius``
-            or ``mu`` not > 0, or an unknown ``grasp``.
+            or ``mu`` not > 0 or out of range (:data:`~planner.validation.LENGTH_RANGE_M`,
+            :data:`~planner.validation.MU_RANGE`), or an unknown ``grasp``.
     """
     A, B = effective_poses(T1, T2, grasp)
-    return A, B, as_positive(palm_radius, "palm_radius", unit="m"), as_positive(mu, "mu")
+    return A, B, as_length(palm_radius, "palm_radius"), as_friction(mu, "mu")
 
 
 def closure_margin_details(T1: object, T2: object, palm_radius: float, mu: float, *,
@@ -446,7 +447,7 @@ def required_friction(T1: object, T2: object, palm_radius: float, *, grasp: str 
         InputError: As :func:`closure_margin`.
     """
     A, B = effective_poses(T1, T2, grasp)
-    a = as_positive(palm_radius, "palm_radius", unit="m")
+    a = as_length(palm_radius, "palm_radius")
     if _front_clearance(A, B, a) <= 0.0:
         return math.inf
 

@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..validation import as_finite, as_positive
+from ..validation import LENGTH_RANGE_M, POSITION_LIMIT_M, as_finite, as_friction, as_number
 
 
 @dataclass(frozen=True)
@@ -154,11 +154,11 @@ def check_fcgc_2d(x: float, y: float, beta: float, half_length: float, mu: float
     Raises:
         InputError: A non-finite value, or ``half_length`` / ``mu`` not > 0.
     """
-    x = as_finite(x, "x")
-    y = as_finite(y, "y")
+    x = as_number(x, "x", within=(-POSITION_LIMIT_M, POSITION_LIMIT_M))
+    y = as_number(y, "y", within=(-POSITION_LIMIT_M, POSITION_LIMIT_M))
     beta = as_finite(beta, "beta")
-    a = as_positive(half_length, "half_length")
-    mu = as_positive(mu, "mu")
+    a = as_number(half_length, "half_length", positive=True, within=LENGTH_RANGE_M)
+    mu = as_friction(mu, "mu")
     r = algorithm_2d_arrays(x, y, beta, a, mu)
     failed = int(r["failed_step"])
     return Fcgc2dReport(

@@ -10,13 +10,45 @@ writes them, are :func:`planner.viz.scene.save_plan_html` and
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..exceptions import InputError
+from ..validation import clip, describe
 from .primitives import check_vis
 from .server import AIM_SCRIPT, ViewerError, ViewerServer
+
+
+def check_output_file(path: object, field: str = "path") -> Path:
+    """Check that a page can be written to ``path`` before anything is computed (``--html FILE``).
+
+    The folder must exist and be writable, and ``path`` must not be a folder (an existing
+    file is overwritten). What only the write itself can tell (a full disk, ``/dev/full``)
+    is an :class:`InputError` from :func:`save_html`.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        InputError: ``path`` is not a path, its folder is missing or not writable, or it is
+            a folder or an existing file that cannot be written.
+    """
+    if not isinstance(path, str | os.PathLike) or not os.fspath(path):
+        raise InputError(field, f"expected a file path, got {describe(path)}")
+    path = Path(path)
+    name = clip(str(path))
+    if "\0" in str(path):
+        raise InputError(field, f"cannot write {clip(repr(str(path)))}: the path holds a NUL character")
+    if path.is_dir():
+        raise InputError(field, f"{name} is a folder; give a file name, e.g. {clip(str(path / 'scene.html'))}")
+    if not path.parent.is_dir():
+        raise InputError(field, f"folder {clip(str(path.parent))!r} does not exist")
+    target, mode = (path, os.W_OK) if path.exists() else (path.parent, os.W_OK | os.X_OK)
+    if not os.access(target, mode):
+        raise InputError(field, f"cannot write {name}: permission denied")
+    return path
 
 
 def save_html(vis: Any, path: str | Path) -> int:
@@ -30,16 +62,18 @@ def save_html(vis: Any, path: str | Path) -> int:
         The page size [bytes].
 
     Raises:
-        InputError: If the folder of ``path`` does not exist.
+        InputError: ``path`` cannot be written (:func:`check_output_file`), or writing
+            it failed (a full disk, an I/O error).
     """
     vis = check_vis(vis)
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise InputError("path", f"folder {str(path.parent)!r} does not exist")
+    path = check_output_file(path)
     html = vis.static_html()
     html = html.replace("</body>", AIM_SCRIPT + "</body>", 1) if "</body>" in html else html + AIM_SCRIPT
     data = html.encode("utf-8")
-    path.write_bytes(data)
+    try:
+        path.write_bytes(data)
+    except OSError as e:
+        raise InputError("path", f"cannot write {clip(str(path))}: {e.strerror or e}") from e
     return len(data)
 
 
@@ -49,14 +83,12 @@ def write_html(draw: Callable[[Any], object], path: str | Path) -> int:
     For ``--html FILE``: e.g. ``write_html(lambda vis: show_plan(plan, vis), "plan.html")``.
 
     Raises:
-        InputError: If the folder of ``path`` does not exist.
+        InputError: ``path`` cannot be written (see :func:`save_html`).
 
     Returns:
         The page size [bytes].
     """
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise InputError("path", f"folder {str(path.parent)!r} does not exist")
+    path = check_output_file(path)
     with ViewerServer() as server:
         draw(server.visualizer)
         return save_html(server.visualizer, path)

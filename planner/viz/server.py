@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import ipaddress
 import os
 import signal
 import socket
@@ -32,9 +33,12 @@ from collections.abc import Callable
 from typing import Any
 
 from ..exceptions import InputError, PlannerError
+from ..validation import describe
 
 HOST = "127.0.0.1"
-"""The server binds to the loopback interface only."""
+"""The address the web server binds to unless told otherwise: the loopback interface only
+(meshcat 0.3.2's own server listens on every interface; ``_CHILD_CODE`` passes the address).
+The ZMQ socket the planner draws through is always on 127.0.0.1."""
 
 START_TIMEOUT_S = 20.0
 """Longest wait [s] for the child to print its URLs."""
@@ -89,11 +93,19 @@ aims the camera at the palms and the box once the scene has loaded; sets
 # meshcat only, not planner, so it starts fast.
 _CHILD_CODE = r"""
 import os, sys
-parent_pid = int(sys.argv[1]); zmq_port = int(sys.argv[2]); web_port = int(sys.argv[3])
+parent_pid = int(sys.argv[1]); zmq_port = int(sys.argv[2]); web_port = int(sys.argv[3]); host = sys.argv[5]
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 import tornado.ioloop
+class Bridge(ZMQWebSocketBridge):
+    def make_app(self):  # meshcat 0.3.2 calls app.listen(port): every interface. Bind to `host` only.
+        app = super().make_app()
+        listen = app.listen
+        def listen_on_host(port, address=None, **kwargs):
+            return listen(port, address=host, **kwargs)
+        app.listen = listen_on_host
+        return app
 try:
-    bridge = ZMQWebSocketBridge(zmq_url="tcp://127.0.0.1:%d" % zmq_port, host="127.0.0.1", port=web_port)
+    bridge = Bridge(zmq_url="tcp://127.0.0.1:%d" % zmq_port, host=host, port=web_port)
 except Exception as e:
     print("palmgrasp-viewer: cannot bind: %s: %s" % (type(e).__name__, e), file=sys.stderr, flush=True)
     sys.exit(3)
@@ -108,7 +120,7 @@ class Index(tornado.web.RequestHandler):  # meshcat's page plus the palmgrasp ca
         self.write(index)
 bridge.app.add_handlers(r".*", [(r"/static/(?:index\.html)?", Index)])
 print("zmq_url=" + bridge.zmq_url, flush=True)
-print("web_url=" + bridge.web_url, flush=True)
+print("web_url=http://%s:%d/static/" % ("[%s]" % host if ":" in host else host, web_port), flush=True)
 def check_parent():
     if os.getppid() != parent_pid:
         os._exit(0)
@@ -121,20 +133,51 @@ class ViewerError(PlannerError):
     """The meshcat server could not be started or stopped, or stopped answering."""
 
 
+def _family(host: str) -> socket.AddressFamily:
+    return socket.AF_INET6 if ":" in host else socket.AF_INET
+
+
 def free_port(host: str = HOST) -> int:
     """A TCP port on ``host`` that is free right now (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+    with socket.socket(_family(host), socket.SOCK_STREAM) as s:
         s.bind((host, 0))
         return int(s.getsockname()[1])
 
 
 def _port_is_free(port: int, host: str = HOST) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+    with socket.socket(_family(host), socket.SOCK_STREAM) as s:
         try:
             s.bind((host, port))
         except OSError:
             return False
     return True
+
+
+def check_host(host: object) -> str:
+    """Validate the address the web server binds to: an IPv4 or IPv6 address (``"0.0.0.0"``:
+    every interface, so anyone on the network can open the scene).
+
+    Raises:
+        InputError: If ``host`` is not an IP address written as text.
+    """
+    if isinstance(host, str):
+        with contextlib.suppress(ValueError):
+            return str(ipaddress.ip_address(host))
+    raise InputError("host", f"expected an IP address such as 127.0.0.1 (this machine only) or 0.0.0.0 "
+                             f"(every interface), got {describe(host)}")
+
+
+def check_port_free(port: object, host: str = HOST) -> int | None:
+    """:func:`check_port`, and the port free on ``host`` now (the CLI checks before planning).
+
+    Raises:
+        InputError: If ``port`` is invalid or in use.
+    """
+    port = check_port(port)
+    host = check_host(host)
+    if port is not None and not _port_is_free(port, host):
+        raise InputError("port", f"port {port} on {host} is in use; choose another or omit it for a free one")
+    return port
 
 
 def check_port(port: object) -> int | None:
@@ -146,7 +189,7 @@ def check_port(port: object) -> int | None:
     if port is None:
         return None
     if isinstance(port, bool) or not isinstance(port, int):
-        raise InputError("port", f"expected an integer in 1..65535 or None, got {port!r}")
+        raise InputError("port", f"expected an integer in 1..65535 or None, got {describe(port)}")
     if not 1 <= port <= 65535:
         raise InputError("port", f"expected an integer in 1..65535, got {port}")
     return port
@@ -162,8 +205,9 @@ class ViewerServer:
             print(server.web_url)
 
     Args:
-        port: Web port on 127.0.0.1 (the page is ``http://127.0.0.1:<port>/static/``);
-            a free one when None.
+        port: Web port (the page is ``http://127.0.0.1:<port>/static/``); a free one when None.
+        host: Address the web server binds to (:func:`check_host`); the loopback interface
+            by default, so only this machine can open the page.
         start: Start the process now (otherwise call :meth:`start`).
 
     Attributes:
@@ -172,12 +216,14 @@ class ViewerServer:
         zmq_url: URL of the server's ZMQ socket, e.g. ``tcp://127.0.0.1:6001``.
 
     Raises:
-        InputError: If ``port`` is not a valid port number or is already in use.
+        InputError: If ``port`` is not a valid port number or is already in use, or ``host``
+            is not an IP address.
         ViewerError: If the server process does not start.
     """
 
-    def __init__(self, port: int | None = None, *, start: bool = True) -> None:
+    def __init__(self, port: int | None = None, *, host: str = HOST, start: bool = True) -> None:
         self.port = check_port(port)
+        self.host = check_host(host)
         self.pid: int | None = None
         self.web_url: str | None = None
         self.zmq_url: str | None = None
@@ -197,13 +243,11 @@ class ViewerServer:
         """
         if self._proc is not None:
             raise ViewerError(f"the viewer server is already running (pid {self.pid})")
-        if self.port is not None and not _port_is_free(self.port):
-            raise InputError("port", f"port {self.port} on {HOST} is in use; choose another or omit it "
-                                     "for a free one")
-        web_port = self.port if self.port is not None else free_port()
+        check_port_free(self.port, self.host)
+        web_port = self.port if self.port is not None else free_port(self.host)
         zmq_port = free_port()
         args = [sys.executable, "-I", "-u", "-c", _CHILD_CODE, str(os.getpid()), str(zmq_port), str(web_port),
-                AIM_SCRIPT]
+                AIM_SCRIPT, self.host]
         self._proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, start_new_session=True, text=True)
         self.pid = self._proc.pid
@@ -297,7 +341,7 @@ class ViewerServer:
         return f"ViewerServer(pid={self.pid}, web_url={self.web_url!r}, running={self.running})"
 
 
-def serve_until_interrupted(draw: Callable[[Any], object], *, port: int | None = None,
+def serve_until_interrupted(draw: Callable[[Any], object], *, port: int | None = None, host: str = HOST,
                             announce: Callable[[str], object] = print,
                             ready: Callable[[ViewerServer], object] | None = None,
                             poll_s: float = 0.2) -> int:
@@ -308,7 +352,8 @@ def serve_until_interrupted(draw: Callable[[Any], object], *, port: int | None =
 
     Args:
         draw: Called with the connected ``meshcat.Visualizer`` to draw the scene.
-        port: Web port on 127.0.0.1; a free one when None.
+        port: Web port; a free one when None.
+        host: Address the web server binds to (default: 127.0.0.1, this machine only).
         announce: Receives the lines to show the user (URL, server PID, how to stop).
         ready: Called with the server once the scene is drawn (tests use it).
         poll_s: Interval [s] at which the server process is checked while serving.
@@ -327,9 +372,11 @@ def serve_until_interrupted(draw: Callable[[Any], object], *, port: int | None =
 
         previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        with ViewerServer(port) as server:
+        with ViewerServer(port, host=host) as server:
             draw(server.visualizer)
             announce(f"meshcat viewer: {server.web_url}")
+            if not ipaddress.ip_address(server.host).is_loopback:
+                announce(f"note: the viewer listens on {server.host}: other machines can open the scene")
             announce(f"meshcat server pid: {server.pid}")
             announce("serving until Ctrl-C")
             with contextlib.suppress(Exception):

@@ -1,0 +1,115 @@
+"""Sharing built CasADi functions between threads.
+
+A built planner is meant to be shared: one :class:`~planner.plan.GraspPlanner` (or the one
+:func:`~planner.plan.plan_grasp` caches) may plan from several threads at once. CasADi does
+not make that safe by itself:
+
+- calling one IPOPT ``nlpsol`` Function from two threads at once crashes the process
+  (SIGSEGV or SIGABRT inside ``Function.call``; CasADi releases the GIL while it runs, and
+  separate ``nlpsol`` instances do run in parallel), and ``Function.stats()`` reports on
+  one memory slot, not on the caller's solve;
+- CasADi's symbolic graphs (SX nodes) are reference-counted without atomics, so building
+  expressions or Functions must not overlap with another thread doing the same.
+
+So every symbolic construction holds :data:`SYMBOLIC_LOCK` (:func:`symbolic`), and the
+numeric Functions of an NLP are handed out by a :class:`FunctionPool`: a caller checks out
+a set no other thread is using, built on demand up to the pool's size (default: the
+number of cores this process may run on); beyond it, callers wait for a set to come back.
+A pool of one is a lock; an unbounded pool is a copy per concurrent thread. Every copy is
+a new ``nlpsol`` of the same expressions, so every set gives the same result bit for bit.
+``python -m planner.benchmarks.threads`` measures the three (README, "Threads").
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import threading
+from collections.abc import Callable, Iterator
+from typing import Generic, TypeVar
+
+from .validation import as_integer
+
+__all__ = ["SYMBOLIC_LOCK", "FunctionPool", "default_pool_size", "symbolic"]
+
+T = TypeVar("T")
+
+SYMBOLIC_LOCK = threading.RLock()
+"""Held while CasADi symbolic expressions and Functions are built (re-entrant: builds nest)."""
+
+pool_size: int | None = None
+"""Size of the pools made from now on: None for :func:`default_pool_size` (the threads benchmark sets it)."""
+
+
+def default_pool_size() -> int:
+    """The number of cores this process may run on: more sets than that cannot run at once."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def symbolic(build: Callable[..., T]) -> Callable[..., T]:
+    """Decorator: run ``build`` holding :data:`SYMBOLIC_LOCK`."""
+
+    @functools.wraps(build)
+    def locked(*args, **kwargs):
+        with SYMBOLIC_LOCK:
+            return build(*args, **kwargs)
+
+    return locked
+
+
+class FunctionPool(Generic[T]):
+    """Hands out sets of built Functions, each to one caller at a time.
+
+    Args:
+        first: The set built with the object.
+        copy: Builds another set with the same numerics (a new ``nlpsol`` of the same NLP);
+            called holding :data:`SYMBOLIC_LOCK` when every set is in use and the pool is
+            not full.
+        size: Most sets, ``first`` included (1: a lock); None for :data:`pool_size`, or
+            :func:`default_pool_size`.
+
+    Raises:
+        InputError: ``size`` is not an integer >= 1.
+    """
+
+    def __init__(self, first: T, copy: Callable[[], T], size: int | None = None) -> None:
+        size = pool_size if size is None else size
+        self.size = default_pool_size() if size is None else as_integer(size, "size", minimum=1)
+        self._copy = copy
+        self._free = [first]
+        self._made = 1
+        self._ready = threading.Condition(threading.Lock())
+
+    @property
+    def built(self) -> int:
+        """How many sets exist (1 until two callers overlap)."""
+        return self._made
+
+    @contextlib.contextmanager
+    def checkout(self) -> Iterator[T]:
+        """A set that only the caller uses until the ``with`` block ends."""
+        with self._ready:
+            while not self._free and self._made >= self.size:
+                self._ready.wait()
+            functions = self._free.pop() if self._free else None
+            if functions is None:
+                self._made += 1
+        if functions is None:
+            try:
+                with SYMBOLIC_LOCK:
+                    functions = self._copy()
+            except BaseException:
+                with self._ready:
+                    self._made -= 1
+                    self._ready.notify()
+                raise
+        try:
+            yield functions
+        finally:
+            with self._ready:
+                self._free.append(functions)
+                self._ready.notify()

@@ -1,0 +1,134 @@
+"""Tests of thread safety (planner.threads): one planner shared by four threads plans bit for bit
+what it plans alone, on all three robots; the pieces it is built from are safe to share.
+
+Before issue 13, two threads calling one planner died with SIGSEGV or SIGABRT inside
+``casadi.Function.call`` (one IPOPT ``nlpsol`` called twice at once), and the face IK's
+``FramePoseEvaluator``, ``RobotModel.palm_poses`` and the collision checker wrote into one
+shared buffer each.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from golden_plans import record
+
+from planner import GraspPlanner, load_problem, load_robot, plan_grasp
+from planner.box import Box
+from planner.collision import CollisionChecker
+from planner.exceptions import InputError
+from planner.kinematics import FramePoseEvaluator
+from planner.threads import FunctionPool, default_pool_size
+from planner.transforms import make_transform, rot_z
+
+THREADS = 4
+PROBLEMS = {  # per robot: problems without and with collision avoidance at work (a table)
+    "baxter": ("baxter_carton", "baxter_rotated", "baxter_on_table"),
+    "dual_ur5": ("dual_ur5_box",),
+    "dual_panda": ("dual_panda_box",),
+}
+
+
+def _in_threads(work, jobs: list, n: int = THREADS) -> list:
+    """``work(job)`` for every job from ``n`` threads at once, each taking the jobs in its own order."""
+    start = threading.Barrier(n)
+
+    def worker(k: int) -> list:
+        start.wait()
+        order = [(k + i) % len(jobs) for i in range(len(jobs))]
+        return [(i, work(jobs[i])) for i in order]
+
+    with ThreadPoolExecutor(n) as pool:
+        return [r for future in [pool.submit(worker, k) for k in range(n)] for r in future.result()]
+
+
+def test_four_threads_sharing_planners_plan_bit_for_bit_as_one():
+    planners = {robot: GraspPlanner(robot) for robot in PROBLEMS}
+    jobs = [(robot, load_problem(name)) for robot, names in PROBLEMS.items() for name in names]
+    alone = [record(planners[robot].plan(problem)) for robot, problem in jobs]
+    assert all(r["success"] for r in alone)
+    results = _in_threads(lambda job: record(planners[job[0]].plan(job[1])), jobs + jobs)
+    assert len(results) == THREADS * 2 * len(jobs)
+    for index, rec in results:
+        assert rec == alone[index % len(jobs)], jobs[index % len(jobs)][1].name
+    built = max(nlp._functions.built for planner in planners.values() for nlp in planner._nlps.values())
+    assert 1 <= built <= default_pool_size()  # the pools stay within their size
+
+
+def test_plan_grasp_from_four_threads_uses_one_cached_planner():
+    boxes = [Box((0.3, 0.4, 0.3), make_transform(rot_z(yaw), (0.75, 0.0, 0.1))) for yaw in (0.0, 0.1, -0.1)]
+    alone = [record(plan_grasp(box, "baxter")) for box in boxes]
+    for index, rec in _in_threads(lambda box: record(plan_grasp(box, "baxter")), boxes):
+        assert rec == alone[index]
+
+
+def test_frame_pose_evaluator_palm_poses_and_collisions_are_per_thread():
+    robot = load_robot("baxter")
+    problem = load_problem("baxter_carton")
+    checker = CollisionChecker(robot)
+    evaluate = FramePoseEvaluator(robot.palm_kinematics)
+    rng = np.random.default_rng(3)
+    thetas = [np.clip(robot.rest + 0.3 * rng.normal(size=robot.nv), robot.lower, robot.upper) for _ in range(40)]
+
+    def everything(theta):
+        views = evaluate(theta)
+        kinematics = [v.copy() for v in views]
+        poses = robot.palm_poses(theta)
+        return kinematics, poses, checker.check(theta, problem, poses)
+
+    alone = [everything(theta) for theta in thetas]
+    for index, (kinematics, poses, report) in _in_threads(everything, thetas):
+        ref_kinematics, ref_poses, ref_report = alone[index]
+        for a, b in zip(kinematics, ref_kinematics, strict=True):
+            np.testing.assert_array_equal(a, b)
+        for arm in robot.arms:
+            np.testing.assert_array_equal(poses[arm], ref_poses[arm])
+        assert report == ref_report
+
+
+def _peak_use(pool: FunctionPool, calls: int, threads: int) -> tuple[int, bool]:
+    """The most sets in use at once while ``threads`` threads check out ``calls`` sets, and whether
+    one set was ever handed to two callers."""
+    busy, shared, peak = set(), [False], [0]
+    lock = threading.Lock()
+
+    def use(_):
+        with pool.checkout() as functions:
+            with lock:
+                shared[0] |= id(functions) in busy
+                busy.add(id(functions))
+                peak[0] = max(peak[0], len(busy))
+            time.sleep(0.005)
+            with lock:
+                busy.discard(id(functions))
+
+    _in_threads(use, list(range(calls)), n=threads)
+    return peak[0], shared[0]
+
+
+def test_a_function_pool_never_hands_one_set_to_two_callers():
+    pool = FunctionPool(["first"], lambda: ["copy"], size=2)
+    assert _peak_use(pool, 12, 6) == (2, False) and pool.built == 2
+
+
+def test_a_pool_of_one_is_a_lock():
+    pool = FunctionPool(["only"], lambda: pytest.fail("a pool of one never copies"), size=1)
+    assert _peak_use(pool, 8, 4) == (1, False) and pool.built == 1
+
+
+def test_a_failed_copy_is_not_counted_and_bad_sizes_are_refused():
+    def broken():
+        raise RuntimeError("cannot build")
+
+    pool = FunctionPool("first", broken, size=3)
+    with pool.checkout():  # the first set is busy: the next caller must copy, and the copy fails
+        with pytest.raises(RuntimeError, match="cannot build"), pool.checkout():
+            pass
+        assert pool.built == 1
+    for bad in (0, 1.5, "2", True):
+        with pytest.raises(InputError, match="size"):
+            FunctionPool("x", lambda: "y", size=bad)
