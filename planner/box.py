@@ -62,8 +62,9 @@ class Box:
     pose: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     def __post_init__(self) -> None:
-        values = list(self.size) if isinstance(self.size, list | tuple | np.ndarray) else []
-        if len(values) != 3 or (isinstance(self.size, np.ndarray) and self.size.ndim != 1):
+        ordered = isinstance(self.size, list | tuple) or (isinstance(self.size, np.ndarray) and self.size.ndim == 1)
+        values = list(self.size) if ordered else []
+        if len(values) != 3:
             raise InputError("size", f"expected three lengths (sx, sy, sz) in metres, got {describe(self.size)}")
         sizes = tuple(as_length(v, f"size[{i}]") for i, v in enumerate(values))
         object.__setattr__(self, "size", sizes)

@@ -245,10 +245,10 @@ class GraspNLP:
             self._solver = ca.nlpsol("grasp", "ipopt", nlp, solver_options)
         except RuntimeError as e:
             raise SolverError(f"could not build the IPOPT solver: {e}") from e
-        clearance_f = getattr(self, "_clearance", None)
+        closure_f, clearance_f = self._closure, getattr(self, "_clearance", None)
         self._functions = FunctionPool(  # one nlpsol must never run twice at once: copies for threads
-            (self._solver, self._closure, clearance_f),
-            lambda: (ca.nlpsol("grasp", "ipopt", nlp, solver_options), self._closure.expand(),
+            (self._solver, closure_f, clearance_f),  # (no reference to self: no cycle keeps an NLP alive)
+            lambda: (ca.nlpsol("grasp", "ipopt", nlp, solver_options), closure_f.expand(),
                      clearance_f and clearance_f.expand()))
         self._n_contact = len(contact)
         self._n_closure = len(closure)

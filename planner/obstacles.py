@@ -45,8 +45,8 @@ class Obstacles:
             raise InputError("obstacles.boxes", f"expected a list or tuple of planner.Box, got {describe(self.boxes)}")
         boxes = tuple(self.boxes)
         if len(boxes) > MAX_BOXES:
-            raise InputError("obstacles.boxes", f"at most {MAX_BOXES} obstacle boxes, got {len(boxes)} (merge neighbouring "
-                                      "boxes into their bounding box)")
+            raise InputError("obstacles.boxes", f"at most {MAX_BOXES} obstacle boxes, got {len(boxes)} "
+                                                "(merge neighbouring boxes into their bounding box)")
         for i, box in enumerate(boxes):
             if not isinstance(box, Box):
                 raise InputError(f"obstacles.boxes[{i}]", f"expected a planner.Box, got {describe(box)}")

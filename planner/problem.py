@@ -126,7 +126,7 @@ class GraspProblem:
 
     def __post_init__(self) -> None:
         if not isinstance(self.box, Box):
-            raise InputError("box", f"expected a planner.Box, got {type(self.box).__name__}")
+            raise InputError("box", f"expected a planner.Box, got {describe(self.box)}")
         _set(self, "mu", as_friction(self.mu, "mu"))
         _set(self, "palm_radius", as_length(self.palm_radius, "palm_radius"))
         if self.face_inset_m is not None:
@@ -135,7 +135,7 @@ class GraspProblem:
         if self.obstacles is None:
             _set(self, "obstacles", Obstacles())
         elif not isinstance(self.obstacles, Obstacles):
-            raise InputError("obstacles", f"expected planner.Obstacles or None, got {type(self.obstacles).__name__}")
+            raise InputError("obstacles", f"expected planner.Obstacles or None, got {describe(self.obstacles)}")
         _set(self, "faces", _faces(self.faces))
         if self.robot is not None:
             if not isinstance(self.robot, str | os.PathLike) or not os.fspath(self.robot):
@@ -344,11 +344,9 @@ def problem_path(name_or_path: str | os.PathLike) -> Path:
     Raises:
         InputError: If it is neither (the message lists the built-in problems).
     """
-    if not isinstance(name_or_path, str | os.PathLike) or not os.fspath(name_or_path):
+    text = os.fspath(name_or_path) if isinstance(name_or_path, str | os.PathLike) else None
+    if not isinstance(text, str) or not text:
         raise InputError("problem", f"expected a built-in problem name or a file path, got {describe(name_or_path)}")
-    text = os.fspath(name_or_path)
-    if not isinstance(text, str):
-        raise InputError("problem", f"expected a built-in problem name or a file path, got {describe(text)}")
     candidate = Path(text)
     if candidate.suffix in (".toml", ".json") or os.sep in text:
         if not candidate.is_file():

@@ -14,7 +14,8 @@ not make that safe by itself:
 So every symbolic construction holds :data:`SYMBOLIC_LOCK` (:func:`symbolic`), and the
 numeric Functions of an NLP are handed out by a :class:`FunctionPool`: a caller checks out
 a set no other thread is using, built on demand up to the pool's size (default: the
-number of cores this process may run on); beyond it, callers wait for a set to come back.
+number of cores this process may run on, at most four); beyond it, callers wait for a set
+to come back.
 A pool of one is a lock; an unbounded pool is a copy per concurrent thread. Every copy is
 a new ``nlpsol`` of the same expressions, so every set gives the same result bit for bit.
 ``python -m planner.benchmarks.threads`` measures the three (README, "Threads").
@@ -31,7 +32,7 @@ from typing import Generic, TypeVar
 
 from .validation import as_integer
 
-__all__ = ["SYMBOLIC_LOCK", "FunctionPool", "default_pool_size", "symbolic"]
+__all__ = ["DEFAULT_POOL_LIMIT", "SYMBOLIC_LOCK", "FunctionPool", "default_pool_size", "pool_size", "symbolic"]
 
 T = TypeVar("T")
 
@@ -42,12 +43,19 @@ pool_size: int | None = None
 """Size of the pools made from now on: None for :func:`default_pool_size` (the threads benchmark sets it)."""
 
 
+DEFAULT_POOL_LIMIT = 4
+"""Most sets a pool makes by default: each copy costs about one NLP build's memory (up to ~200 MB
+on Baxter), so a 64-core machine should not make 64 of every NLP unless told (:data:`pool_size`)."""
+
+
 def default_pool_size() -> int:
-    """The number of cores this process may run on: more sets than that cannot run at once."""
+    """The cores this process may run on (more sets than that cannot run at once), at most
+    :data:`DEFAULT_POOL_LIMIT`."""
     try:
-        return len(os.sched_getaffinity(0))
+        cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, DEFAULT_POOL_LIMIT))
 
 
 def symbolic(build: Callable[..., T]) -> Callable[..., T]:

@@ -10,6 +10,9 @@ import json
 import math
 import os
 import re
+import subprocess
+import sys
+import time
 
 import numpy as np
 
@@ -129,3 +132,21 @@ def pid_gone(pid: int) -> bool:
             return f.read().rsplit(")", 1)[1].split()[0] == "Z"
     except FileNotFoundError:
         return True
+
+
+def start_cli_view(args: list[str], timeout_s: float = 60.0):
+    """Run ``python -m planner ARGS`` and read its URL and server-PID lines."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # the CLI must flush itself
+    proc = subprocess.Popen([sys.executable, "-m", "planner", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    url = pid = None
+    deadline = time.monotonic() + timeout_s
+    while (url is None or pid is None) and time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        if m := re.search(r"meshcat viewer: (\S+)", line):
+            url = m.group(1)
+        if m := re.search(r"meshcat server pid: (\d+)", line):
+            pid = int(m.group(1))
+    return proc, url, pid

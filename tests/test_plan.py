@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import weakref
 
 import numpy as np
 import pinocchio as pin
@@ -185,10 +186,12 @@ def test_obstacle_layouts_share_an_nlp_and_are_bounded():
     assert planner.nlp(Obstacles(table_height_m=-0.3)) is table  # the height is a parameter
     assert planner.nlp(Obstacles(boxes=(block,))) is not table
     assert planner.nlp(Obstacles(boxes=(block,) * 3)) is planner.nlp(Obstacles(boxes=(block,) * 4))  # 4 slots
-    for n in (0, 1, 2, 4, 8):  # 2 x 5 layouts, more than are kept
+    first = weakref.ref(planner.nlp(Obstacles(boxes=(block,) * 2)))
+    for n in (0, 1, 4, 8):  # with the ones above, 9 layouts: one more than are kept
         for table_height in (None, 0.0):
             planner.nlp(Obstacles(table_height_m=table_height, boxes=(block,) * n))
     assert len(planner._nlps) == OBSTACLE_LAYOUTS
+    assert first() is None  # evicted and freed at once (no reference cycle waits for the garbage collector)
 
 
 def test_plan_grasp_keeps_a_bounded_cache_of_planners():

@@ -11,18 +11,16 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
-import time
 import urllib.request
 
 import meshcat
 import numpy as np
 import pytest
 from browser import RequestLog, changed_pixels, read_scene, set_visible
-from palm_scenes import MU, A, RecordingWindow, light_plan, pid_gone
+from palm_scenes import MU, A, RecordingWindow, light_plan, pid_gone, start_cli_view
 
 from planner import viz
 
@@ -110,24 +108,6 @@ def test_saved_page_opens_offline(page, tmp_path):
     assert found["meshcat/palmgrasp/label"]["type"] == "Sprite"
     assert_rendered(page)
     assert not log.outside(allowed_hosts=()), log.outside(allowed_hosts=())
-
-
-def start_cli_view(args: list[str], timeout_s: float = 60.0):
-    """Run ``python -m planner ARGS`` and read its URL and server-PID lines."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # the CLI must flush itself
-    proc = subprocess.Popen([sys.executable, "-m", "planner", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
-    url = pid = None
-    deadline = time.monotonic() + timeout_s
-    while (url is None or pid is None) and time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if not line:
-            break
-        if m := re.search(r"meshcat viewer: (\S+)", line):
-            url = m.group(1)
-        if m := re.search(r"meshcat server pid: (\d+)", line):
-            pid = int(m.group(1))
-    return proc, url, pid
 
 
 def stop_cli_view(proc, pid: int, sig: int = signal.SIGINT) -> None:

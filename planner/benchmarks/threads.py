@@ -11,7 +11,9 @@ Each round is one sequential pass over the problems, then one pass per worker th
 once; a warm-up round (which builds the sets the pool needs) comes first. Printed per pool
 size: the warm-up's threaded wall time, the median over rounds of the throughput of the
 threads against the sequential pass right before (plans per second, ratio), the median and
-p90 latency of one plan in the threads, how many sets the pool built, the memory the
+p90 latency of one plan in the threads, the cores the threads kept busy (the process's CPU
+seconds per wall second: on a machine other work keeps busy, this shows what the threads
+could use where the throughput cannot), how many sets the pool built, the memory the
 process gained (resident set, ``/proc/self/statm``) by building the planner and by the
 threads, and whether every plan was bit for bit the sequential one. Timings depend on the
 machine's load; each ratio compares two passes measured one right after the other.
@@ -92,18 +94,19 @@ def run_pool(robot: str, problems: list[GraspProblem], size: int, n_threads: int
         workers = [threading.Thread(target=work, args=(k,)) for k in range(n_threads)]
         for w in workers:
             w.start()
-        ratios, warmup_s = [], 0.0
+        ratios, cores, warmup_s = [], [], 0.0
         for r in range(rounds + 1):
             t0 = time.perf_counter()
             for p in problems:
                 planner.plan(p)
             sequential_s = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             start.wait()
             done.wait()
-            threaded_s = time.perf_counter() - t0
+            threaded_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
             if r:
                 ratios.append(n_threads * sequential_s / threaded_s)  # throughput threads / sequential
+                cores.append(cpu_s / threaded_s)  # CPU seconds per wall second: the cores the threads kept busy
             else:
                 warmup_s = threaded_s
         for w in workers:
@@ -113,6 +116,7 @@ def run_pool(robot: str, problems: list[GraspProblem], size: int, n_threads: int
     finally:
         threads.pool_size = None
     return {"size": size, "warmup_s": warmup_s, "throughput_ratio": statistics.median(ratios),
+            "cores": statistics.median(cores),
             "latency_median_ms": 1e3 * statistics.median(latencies),
             "latency_p90_ms": 1e3 * float(np.percentile(latencies, 90)), "sets": built,
             "rss_planner_mb": rss_built - rss0, "rss_threads_mb": rss_end - rss_built, "identical": same[0]}
@@ -130,11 +134,12 @@ def main(argv: list[str] | None = None) -> int:
     sizes = dict.fromkeys((1, threads.default_pool_size(), args.threads))
     print(f"{args.robot}: {len(problems)} problems; per round one sequential pass, then {args.threads} threads "
           f"each one pass; {args.rounds} rounds after a warm-up round")
-    print(f"{'pool size':>9s} {'warm-up':>8s} {'throughput':>11s} {'median':>9s} {'p90':>9s} {'sets':>5s} "
-          f"{'planner MB':>11s} {'threads MB':>11s} identical")
+    print(f"{'pool size':>9s} {'warm-up':>8s} {'throughput':>11s} {'cores':>6s} {'median':>9s} {'p90':>9s} "
+          f"{'sets':>5s} {'planner MB':>11s} {'threads MB':>11s} identical")
     for size in sizes:
         r = run_pool(args.robot, problems, size, args.threads, args.rounds)
-        print(f"{r['size']:9d} {r['warmup_s']:7.2f}s {r['throughput_ratio']:10.2f}x {r['latency_median_ms']:7.1f}ms "
+        print(f"{r['size']:9d} {r['warmup_s']:7.2f}s {r['throughput_ratio']:10.2f}x {r['cores']:6.2f} "
+              f"{r['latency_median_ms']:7.1f}ms "
               f"{r['latency_p90_ms']:7.1f}ms {r['sets']:5d} {r['rss_planner_mb']:11.0f} {r['rss_threads_mb']:11.0f} "
               f"{'yes' if r['identical'] else 'NO'}")
     return 0

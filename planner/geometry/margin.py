@@ -44,7 +44,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..transforms import as_transform
-from ..validation import as_friction, as_length
+from ..validation import as_friction, as_length, describe
 
 GRASPS = ("outside-in", "inside-out")
 """Accepted values of the ``grasp`` keyword (Theorem 4.1: front cones / rear cones)."""
@@ -124,7 +124,7 @@ def as_grasp(grasp: object) -> str:
         InputError: If ``grasp`` is not one of :data:`GRASPS`.
     """
     if not isinstance(grasp, str) or grasp not in GRASPS:
-        raise InputError("grasp", f"must be one of {list(GRASPS)}, got {grasp!r}")
+        raise InputError("grasp", f"must be one of {list(GRASPS)}, got {describe(grasp)}")
     return grasp
 
 
