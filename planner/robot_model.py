@@ -370,9 +370,10 @@ def _parse(setup: RobotSetup, copy: _Copy, visuals: bool, loader: coal.CachedMes
 
 def _candidates(name: str, pool: list[str], what: str) -> str:
     close = difflib.get_close_matches(name, pool, n=5, cutoff=0.5)
+    listed = ", ".join(n if n.isprintable() and len(n) <= 60 else short_repr(n) for n in pool)  # a URDF's names
     if close:
-        return f"did you mean {', '.join(map(repr, close))}? ({what}: {', '.join(pool)})"
-    return f"{what}: {', '.join(pool)}"
+        return f"did you mean {', '.join(map(repr, close))}? ({what}: {listed})"
+    return f"{what}: {listed}"
 
 
 def _movable_joints(model: pin.Model) -> list[str]:

@@ -356,6 +356,16 @@ def test_cpp_library_output_is_kept_off_stderr(tmp_path, capfd):
                         "not found")  # urdfdom's own message, in the one line
 
 
+def test_a_urdf_name_with_a_newline_stays_on_one_line(tmp_path):
+    """Found by the property campaign: the list of a URDF's joints printed its names as they were."""
+    urdf = two_arm_urdf(tmp_path)
+    urdf.write_text(urdf.read_text().replace('name="b_j2"', 'name="b_j\nx"'))
+    setup = write_setup(tmp_path, two_arm_setup(urdf))
+    with pytest.raises(RobotError, match=r"joint 'b_j2' is not in robot\.urdf") as info:
+        load_robot(setup)
+    assert "\n" not in str(info.value) and "'b_j\\nx'" in str(info.value)
+
+
 def test_a_huge_array_is_not_echoed(capsys):
     for call in (lambda: plan_grasp(CARTON, "baxter", q_start={"left": list(range(200_000)), "right": [0.0] * 7}),
                  lambda: Box(list(range(200_000))),
