@@ -15,6 +15,7 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -230,6 +231,15 @@ def test_html_to_a_full_disk_is_exit_2(capsys):
     status, _, err = cli(capsys, "check", "--html", "/dev/full")
     assert status == 2
     one_line_error(err, "cannot write /dev/full: No space left on device")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
+def test_output_to_a_full_disk_is_exit_2_with_one_line():
+    with open("/dev/full", "w") as full:
+        done = subprocess.run([sys.executable, "-m", "planner", "check"], stdout=full, stderr=subprocess.PIPE,
+                              text=True, timeout=120)
+    assert done.returncode == 2
+    one_line_error(done.stderr, "palmgrasp check: error: cannot write the output: No space left on device")
 
 
 @pytest.mark.parametrize(("kwargs", "fragment"), [

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import InputError
+from ..fields import did_you_mean
 from ..transforms import as_transform
 from ..validation import as_friction, as_length, describe
 
@@ -124,7 +125,8 @@ def as_grasp(grasp: object) -> str:
         InputError: If ``grasp`` is not one of :data:`GRASPS`.
     """
     if not isinstance(grasp, str) or grasp not in GRASPS:
-        raise InputError("grasp", f"must be one of {list(GRASPS)}, got {describe(grasp)}")
+        hint = did_you_mean(grasp, GRASPS) if isinstance(grasp, str) else ""
+        raise InputError("grasp", f"must be one of {list(GRASPS)}, got {describe(grasp)}{hint}")
     return grasp
 
 
