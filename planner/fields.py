@@ -50,10 +50,10 @@ from typing import Any, Final
 import numpy as np
 
 from .exceptions import InputError, PlannerError
-from .validation import as_integer, as_number, describe, short_repr
+from .validation import as_integer, as_number, clip, describe, short_repr
 
-__all__ = ["MAX_BYTES", "MAX_DEPTH", "REQUIRED", "Fields", "close_matches", "did_you_mean", "key_path", "make_error",
-           "parse_document", "read_document"]
+__all__ = ["MAX_BYTES", "MAX_DEPTH", "REQUIRED", "Fields", "close_matches", "did_you_mean", "is_dir", "is_file",
+           "key_path", "make_error", "parse_document", "read_document"]
 
 MAX_BYTES: Final = 1_000_000
 """Largest input file read [bytes] (the built-in files are a few kB)."""
@@ -79,7 +79,8 @@ def make_error(error: type[PlannerError], where: str, key: str, message: str) ->
     """The ``error`` for ``key`` (a key path, ``""`` for the whole file) of the file ``where``."""
     if len(key) > _PATH_CHARS:  # e.g. 32 levels of nesting: keep its start and its end
         key = f"{key[:_PATH_CHARS // 2 - 3]}...{key[-_PATH_CHARS // 2:]}"
-    field = f"{where}: {key}" if key else str(where)
+    where = clip(str(where))  # a path: on one line, at most 200 characters
+    field = f"{where}: {key}" if key else where
     if issubclass(error, InputError):
         return error(field, message)
     return error(f"{field}: {message}")
@@ -101,6 +102,22 @@ def key_path(prefix: str, key: str | int) -> str:
 
 # --------------------------------------------------------------------------------------
 # Documents
+
+
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, False (not an error) for a name the system refuses: too long, a NUL byte."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def is_dir(path: Path) -> bool:
+    """``path.is_dir()``, False (not an error) for a name the system refuses."""
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
 
 
 def read_document(path: str | os.PathLike, *, what: str = "input file",

@@ -55,7 +55,7 @@ import numpy as np
 from .box import FACE_NAMES, Box
 from .data import data_dir
 from .exceptions import InputError, RobotError
-from .fields import Fields, did_you_mean, parse_document, read_document
+from .fields import Fields, did_you_mean, is_file, parse_document, read_document
 from .obstacles import MAX_BOXES, Obstacles
 from .robot_setup import resolve_setup_file
 from .transforms import as_transform, matrix_to_rpy, pose_from_xyz_rpy
@@ -349,11 +349,11 @@ def problem_path(name_or_path: str | os.PathLike) -> Path:
         raise InputError("problem", f"expected a built-in problem name or a file path, got {describe(name_or_path)}")
     candidate = Path(text)
     if candidate.suffix in (".toml", ".json") or os.sep in text:
-        if not candidate.is_file():
+        if not is_file(candidate):
             raise InputError("problem", f"no such problem file: {clip(text)}")
         return candidate
     builtin = data_dir("problems") / f"{text}.toml"
-    if not builtin.is_file():
+    if not is_file(builtin):
         raise InputError("problem", f"unknown problem {short_repr(text)}{did_you_mean(text, available_problems())}; "
                                     f"built-in problems: {', '.join(available_problems())} (or give a path to a .toml "
                                     "file)")

@@ -66,9 +66,9 @@ import numpy as np
 
 from .data import data_dir
 from .exceptions import RobotError
-from .fields import Fields, close_matches, key_path, read_document
+from .fields import Fields, close_matches, is_dir, is_file, key_path, read_document
 from .transforms import as_transform, pose_from_xyz_rpy
-from .validation import describe, short_repr
+from .validation import clip, describe, short_repr
 
 __all__ = [
     "SOURCE_EXAMPLE_ROBOT_DATA",
@@ -306,8 +306,8 @@ def resolve_setup_file(name_or_path: str | os.PathLike) -> Path:
         raise RobotError(f"robot: expected a setup name or a path, got {type(name_or_path).__name__}")
     if _looks_like_path(name_or_path):
         path = Path(name_or_path).expanduser()
-        if not path.is_file():
-            raise RobotError(f"robot setup file not found: {path}")
+        if not is_file(path):
+            raise RobotError(f"robot setup file not found: {clip(str(path))}")
         return path.resolve()
     available = available_robots()
     if name_or_path not in available:
@@ -386,17 +386,18 @@ class _Parser:
                                            f"got the absolute path {short_repr(path)} (use source = \"file\")")
             root = example_robot_data_dir()
             file = root / path
-            if not file.is_file():
-                raise fields.error("path", f"URDF file not found: {file} (example-robot-data robots folder: {root})")
+            if not is_file(file):
+                raise fields.error("path", f"URDF file not found: {clip(str(file))} (example-robot-data robots folder: "
+                                           f"{root})")
         else:
             file = self.local_path(fields, "path", path)
-            if not file.is_file():
-                raise fields.error("path", f"URDF file not found: {file}")
+            if not is_file(file):
+                raise fields.error("path", f"URDF file not found: {clip(str(file))}")
         package_dirs = []
         for i, d in enumerate(fields.names("package_dirs", ())):
             folder = self.local_path(fields, ("package_dirs", i), d)
-            if not folder.is_dir():
-                raise fields.error(("package_dirs", i), f"folder not found: {folder}")
+            if not is_dir(folder):
+                raise fields.error(("package_dirs", i), f"folder not found: {clip(str(folder))}")
             package_dirs.append(folder.resolve())
         return UrdfSource(source, path, file.resolve(), tuple(package_dirs))
 

@@ -52,8 +52,11 @@ def short_repr(value: object) -> str:
 
 
 def clip(text: str, limit: int = 200) -> str:
-    """``text`` on one line, cut in the middle to at most ``limit`` characters (for file paths in messages)."""
-    text = " ".join(str(text).splitlines())
+    """``text`` on one line, control characters escaped, cut in the middle to at most ``limit``
+    characters (for file paths in messages)."""
+    text = str(text)
+    if not text.isprintable():
+        text = text.encode("unicode_escape").decode("ascii")
     if len(text) <= limit:
         return text
     half = (limit - 3) // 2

@@ -198,6 +198,16 @@ def test_files_that_cannot_be_read_are_one_line_errors(tmp_path, capsys, monkeyp
     one_line_error(err, str(path), fragment)
 
 
+@pytest.mark.parametrize("name", ["x" * 5000 + ".toml", "/" + "x" * 300 + "/p.toml", "a\0b.toml"])
+def test_file_names_the_system_refuses_are_one_line_errors(capsys, name):
+    """A name too long for the file system, or with a NUL byte: OSError / ValueError before."""
+    for argv in (["plan", name], ["robots", name], ["check", name], ["check", "--html", name[:-5] + ".html"]):
+        status, out, err = cli(capsys, *argv)
+        assert status == 2 and not out
+        one_line_error(err)
+        assert len(err) < 400
+
+
 @pytest.mark.parametrize(("argv", "fragment"), [
     (["check", "--mu", "1e-300"], "mu: must be in [1e-12, 1e+13], got 1e-300"),
     (["check", "--palm-radius", "1e300"], "palm_radius: must be in [0.0001, 1000] m, got 1e+300"),

@@ -174,7 +174,7 @@ def test_random_problems_plan_in_time_and_every_success_passes_the_audit_campaig
 _MUTATIONS = st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert", "swap"]), st.integers(0, 10**6),
                                 st.sampled_from([b"", b"0", b"-", b"1e999", b"nan", b"[", b"]", b"{", b"=", b'"',
                                                  b"\n", b"\xff", b"true", b"[[obstacles]]\n", b"9" * 400,
-                                                 b"\x00", b"#", b".", b"robot = 'x'\n", b"[box]\n"])),
+                                                 b"\x00", b"#", b".", b"robot = 'x'\n", b"[box]\n", b"x" * 300])),
                       min_size=1, max_size=4)
 
 

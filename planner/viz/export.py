@@ -40,13 +40,19 @@ def check_output_file(path: object, field: str = "path") -> Path:
     path = Path(path)
     name = clip(str(path))
     if "\0" in str(path):
-        raise InputError(field, f"cannot write {clip(repr(str(path)))}: the path holds a NUL character")
-    if path.is_dir():
-        raise InputError(field, f"{name} is a folder; give a file name, e.g. {clip(str(path / 'scene.html'))}")
-    if not path.parent.is_dir():
-        raise InputError(field, f"folder {clip(str(path.parent))!r} does not exist")
-    target, mode = (path, os.W_OK) if path.exists() else (path.parent, os.W_OK | os.X_OK)
-    if not os.access(target, mode):
+        raise InputError(field, f"cannot write {name}: a file name cannot hold a NUL character")
+    try:
+        if path.is_dir():
+            raise InputError(field, f"{name} is a folder; give a file name, e.g. {clip(str(path / 'scene.html'))}")
+        if not path.parent.is_dir():
+            raise InputError(field, f"folder {clip(str(path.parent))!r} does not exist")
+        target, mode = (path, os.W_OK) if path.exists() else (path.parent, os.W_OK | os.X_OK)
+        writable = os.access(target, mode)
+    except (OSError, ValueError) as e:  # a name too long, a NUL byte
+        if isinstance(e, InputError):
+            raise
+        raise InputError(field, f"cannot write {name}: {getattr(e, 'strerror', None) or e}") from e
+    if not writable:
         raise InputError(field, f"cannot write {name}: permission denied")
     return path
 
