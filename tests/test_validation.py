@@ -175,4 +175,4 @@ def test_clip_keeps_both_ends_of_a_long_path():
     path = "/a" * 300 + "/end.toml"
     text = clip(path, 50)
     assert len(text) <= 50 and text.startswith("/a/a") and text.endswith("end.toml") and "..." in text
-    assert clip("one\ntwo") == "one two"
+    assert clip("one\ntwo") == "one\\ntwo" and clip("a\0b.toml") == "a\\x00b.toml"  # escaped, on one line
