@@ -26,8 +26,8 @@ How the work is split:
   worker, ``--nthreads 1``).
 - **Nothing large crosses the wire.** A task is the robot's source (a built-in name or a
   setup file's absolute path), the options and a few problems, pickled (about 1 kB
-  each); a result is the plan without its problem (plain dataclasses, numpy arrays and
-  enums, about 4 kB), which gets back the caller's own problem object. Problems and
+  each); a result is the plan (plain dataclasses, numpy arrays and enums, about 5 kB)
+  with its problem as the planner resolved it (the robot's palm radius filled in). Problems and
   options hold read-only mappings (``types.MappingProxyType``), which the standard
   pickler refuses; this module's pickler sends them as dicts and rebuilds the read-only
   view, without changing pickling anywhere else.
@@ -55,7 +55,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import copyreg
-import dataclasses
 import io
 import itertools
 import multiprocessing
@@ -133,8 +132,8 @@ def plan_many(problems: Iterable[GraspProblem], robot: str | os.PathLike | Robot
     """Plan every problem on an executor; yield the plans as :meth:`GraspPlanner.plan` returns them.
 
     The plans equal those of a sequential ``GraspPlanner(robot, options).plan(problem)``
-    loop bit for bit (their ``time_s`` aside), and each holds the caller's own problem
-    object. The iterable is read lazily, a bounded number of tasks ahead
+    loop bit for bit (their ``time_s`` aside), each holding its problem as the planner
+    resolved it. The iterable is read lazily, a bounded number of tasks ahead
     (``max_in_flight``), so a generator of a million problems is fine.
 
     Args:
@@ -400,8 +399,7 @@ def _results(future: cf.Future,
         return
     for (index, blob), (_, problem) in zip(future.result(), chunk, strict=True):
         result = loads(blob)
-        yield index, (result.batch_error(index, problem) if isinstance(result, _Raised)
-                      else dataclasses.replace(result, problem=problem))
+        yield index, result.batch_error(index, problem) if isinstance(result, _Raised) else result
 
 
 # --------------------------------------------------------------------------------------
@@ -523,7 +521,7 @@ def _plan_one(robot_key: str | None, options_blob: bytes, problem_blob: bytes) -
         problem = loads(problem_blob)
         planner = worker_planner(robot_key if robot_key is not None else problem.robot, options_blob)
         plan = planner.plan(problem)
-        return dumps(dataclasses.replace(plan, problem=None))  # the caller has the problem
+        return dumps(plan)  # with its problem as the planner resolved it (the robot's palm radius filled in)
     except Exception as e:
         return dumps(_raised(e))
 

@@ -118,6 +118,7 @@ def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Cand
         InputError: The problem's forced faces name other arms than the robot's.
     """
     arms = robot.arms
+    problem = problem.for_robot(robot)  # no-op for a planner's problem: its palm radius is resolved
     forced = problem.forced_faces(arms)
     mu, a, inset = problem.mu, problem.palm_radius, problem.inset_m
     face = {f.name: f for f in problem.box.faces()}

@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .exceptions import InputError
-from .validation import as_vector
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel
@@ -58,15 +57,22 @@ def wrap_continuous(robot: RobotModel, theta: Any) -> np.ndarray:
     return theta
 
 
-def start_vector(robot: RobotModel, q_start: Mapping[str, Any] | None) -> np.ndarray | None:
+def start_vector(robot: RobotModel, q_start: Mapping[str, Any] | None, *,
+                 limit_tolerance: float | None = None) -> np.ndarray | None:
     """The full joint vector of a starting posture ``{arm: joint vector}``; None for None.
 
     An arm that ``q_start`` leaves out starts at its rest posture.
 
+    Args:
+        robot: The robot.
+        q_start: The posture, or None.
+        limit_tolerance: If given, a value beyond its joint's limits by more than this
+            [rad] / [m] is refused.
+
     Raises:
-        InputError: ``q_start`` is not a mapping, names an arm the robot does not have, or
-            holds a vector of the wrong length or with non-finite values (field
-            ``q_start`` or ``q_start['<arm>']``).
+        InputError: ``q_start`` is not a mapping, names an arm the robot does not have,
+            holds a vector of the wrong length or with non-finite values, or a value
+            outside the joint limits (field ``q_start`` or ``q_start['<arm>']...``).
     """
     if q_start is None:
         return None
@@ -76,8 +82,5 @@ def start_vector(robot: RobotModel, q_start: Mapping[str, Any] | None) -> np.nda
     unknown = [arm for arm in q_start if arm not in robot.arms]
     if unknown:
         raise InputError("q_start", f"unknown arm(s) {unknown}; this robot's arms are {list(robot.arms)}")
-    theta = np.array(robot.rest, dtype=float)
-    for arm, values in q_start.items():
-        idx = robot.arm_joint_indices[arm]
-        theta[idx] = as_vector(values, idx.size, f"q_start[{arm!r}]")
-    return theta
+    full = {arm: q_start[arm] if arm in q_start else robot.rest[robot.arm_joint_indices[arm]] for arm in robot.arms}
+    return robot.joint_vector(full, field="q_start", limit_tolerance=limit_tolerance)

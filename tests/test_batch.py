@@ -25,7 +25,7 @@ import pytest
 from batch_helpers import die_on, record, worker_planner_ids
 from palm_scenes import pid_gone
 
-from planner import GraspPlanner, InputError, PlannerError, RobotError, batch, load_problem
+from planner import GraspPlanner, InputError, PlannerError, RobotError, batch, load_problem, load_robot
 from planner.batch import BatchError, plan_many
 from planner.benchmarks.suite import load_subset
 from planner.nlp import NLPOptions
@@ -72,7 +72,8 @@ def test_two_processes_give_the_plans_of_a_sequential_loop(sequential):
     assert len(started) == 2
     plans = [first, *plans]
     assert [record(p) for p in plans] == sequential
-    assert all(plan.problem is problem for plan, problem in zip(plans, SUBSET, strict=True))
+    assert all(plan.problem == problem.for_robot(load_robot(problem.robot))
+               for plan, problem in zip(plans, SUBSET, strict=True))
     assert all_gone(started)
 
 
@@ -93,7 +94,8 @@ def cluster():
 def test_local_cluster_gives_the_plans_of_a_sequential_loop(cluster, sequential):
     plans = list(plan_many(SUBSET, None, cluster, progress=False))
     assert [record(p) for p in plans] == sequential
-    assert all(plan.problem is problem for plan, problem in zip(plans, SUBSET, strict=True))
+    assert all(plan.problem == problem.for_robot(load_robot(problem.robot))
+               for plan, problem in zip(plans, SUBSET, strict=True))
     unordered = list(plan_many(SUBSET[:6], None, cluster, ordered=False, progress=False))
     assert sorted(i for i, _ in unordered) == list(range(6))
     assert all(record(plan) == sequential[i] for i, plan in unordered)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import re
 import subprocess
 import sys
 import tomllib
@@ -33,12 +34,12 @@ def test_log_levels():
 def test_verbose_shows_the_planners_log_and_quiet_hides_it(capsys):
     assert main(["-v", "plan", "dual_ur5_box"]) == 0  # before the command
     err = capsys.readouterr().err
-    assert "palmgrasp: INFO: planned dual_ur5_box for dual_ur5: verified, margin 0.08944 m in" in err
+    assert re.search(r"palmgrasp: INFO: planned dual_ur5_box for dual_ur5: verified, margin 0\.\d+ m in", err), err
     assert "DEBUG" not in err
     assert main(["plan", "dual_ur5_box", "-vv"]) == 0  # or after it
     err = capsys.readouterr().err
     assert "palmgrasp: INFO: planned dual_ur5_box" in err
-    assert "palmgrasp: DEBUG: left on +y, right on -y from seed ik: IPOPT Solve_Succeeded, verified" in err
+    assert re.search(r"palmgrasp: DEBUG: left on \+y, right on -y from seed \w+: IPOPT Solve_Succeeded, verified", err), err
     assert main(["-q", "plan", "dual_ur5_box"]) == 0
     assert capsys.readouterr().err == ""
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import weakref
 
 import numpy as np
 import pinocchio as pin
@@ -189,9 +190,13 @@ def test_obstacle_layouts_share_an_nlp_and_are_bounded():
     table = planner.nlp(Obstacles(table_height_m=0.0))
     assert planner.nlp(Obstacles(table_height_m=-0.3)) is table  # the height is a parameter
     assert planner.nlp(Obstacles(boxes=(block,))) is not table
-    for n in range(OBSTACLE_LAYOUTS + 2):
-        planner.nlp(Obstacles(boxes=(block,) * n))
+    assert planner.nlp(Obstacles(boxes=(block,) * 3)) is planner.nlp(Obstacles(boxes=(block,) * 4))  # 4 slots
+    first = weakref.ref(planner.nlp(Obstacles(boxes=(block,) * 2)))
+    for n in (0, 1, 4, 8):  # with the ones above, 9 layouts: one more than are kept
+        for table_height in (None, 0.0):
+            planner.nlp(Obstacles(table_height_m=table_height, boxes=(block,) * n))
     assert len(planner._nlps) == OBSTACLE_LAYOUTS
+    assert first() is None  # evicted and freed at once (no reference cycle waits for the garbage collector)
 
 
 def test_plan_grasp_keeps_a_bounded_cache_of_planners():

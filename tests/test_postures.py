@@ -82,7 +82,8 @@ def test_targets_of_continuous_joints_are_wrapped(continuous_setup):
     recomputed from the targets are the plan's)."""
     planner = GraspPlanner(continuous_setup)
     robot = planner.robot
-    problem = dataclasses.replace(load_problem("dual_ur5_box"), robot=str(continuous_setup))
+    problem = dataclasses.replace(load_problem("dual_ur5_box"), robot=str(continuous_setup),
+                                  mass_kg=None)  # no load: the user's start is the first seed
     first = planner.plan(problem)
     assert first.success
     start = {arm: q.copy() for arm, q in first.q.items()}

@@ -58,6 +58,9 @@ def add_viewer_arguments(parser: argparse.ArgumentParser, what: str, *, meshes: 
     parser.add_argument("--view", action="store_true", help=f"show {what} in meshcat (served on 127.0.0.1) "
                                                              "until Ctrl-C")
     parser.add_argument("--port", type=int, default=None, help="port of the --view server (default: a free one)")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the --view server binds to (default 127.0.0.1: this machine only; "
+                             "0.0.0.0: every interface, anyone on the network can open the scene)")
     parser.add_argument("--html", metavar="FILE", help=f"write {what} as a self-contained HTML page")
     if meshes:
         from ..viz.primitives import MESHES
@@ -66,3 +69,19 @@ def add_viewer_arguments(parser: argparse.ArgumentParser, what: str, *, meshes: 
         parser.add_argument("--meshes", choices=MESHES, default=None,
                             help=f"robot geometry drawn by --view (default {VIEW_MESHES}) and --html (default "
                                  f"{HTML_MESHES}: a small page; visual: the real meshes, tens of MB for Baxter)")
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """``--html FILE`` writable, ``--port`` valid and free on ``--host``: checked before anything is computed.
+
+    Raises:
+        InputError: The first output target that cannot work.
+    """
+    if args.html:
+        from ..viz.export import check_output_file
+
+        check_output_file(args.html, "--html")
+    if args.view or args.port is not None or args.host != "127.0.0.1":
+        from ..viz.server import check_port_free
+
+        check_port_free(args.port, args.host)

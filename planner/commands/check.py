@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..fields import Fields, read_document
-from ._output import add_viewer_arguments, json_errors
+from ._output import add_viewer_arguments, check_outputs, json_errors
 
 HELP = "check whether two palm poses form a force-closure grasp configuration (FCGC)"
 
@@ -134,10 +134,7 @@ def run(args: argparse.Namespace) -> int:
     if args.print_example:
         print(EXAMPLE_TOML, end="")
         return 0
-    if args.port is not None:
-        from ..viz.server import check_port
-
-        check_port(args.port)  # bad input fails before anything runs
+    check_outputs(args)  # bad output targets and ports fail before anything runs
     inputs = build_inputs(args)
     outcome = evaluate(inputs)
     print(json.dumps(outcome.to_dict(), indent=2) if args.json else format_text(outcome))
@@ -155,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
 
         announce = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else \
             (lambda line: print(line, flush=True))
-        view_check(*scene, grasp=inputs.grasp, port=args.port, announce=announce)
+        view_check(*scene, grasp=inputs.grasp, port=args.port, host=args.host, announce=announce)
     return 0
 
 

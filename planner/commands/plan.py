@@ -26,7 +26,7 @@ import json
 import logging
 import sys
 
-from ._output import add_viewer_arguments, json_errors
+from ._output import add_viewer_arguments, check_outputs, json_errors
 
 HELP = "plan a verified force-closure grasp for a problem (default: the built-in carton for Baxter)"
 
@@ -93,10 +93,7 @@ def run(args: argparse.Namespace) -> int:
     if problem.robot is None:
         where = problem.source_file or problem.name or "problem"
         raise InputError(f"{where}: robot", "missing: name the robot setup the problem is for (or --robot)")
-    if args.port is not None:
-        from ..viz.server import check_port
-
-        check_port(args.port)  # bad input fails before planning
+    check_outputs(args)  # bad output targets and ports fail before planning
     planner = GraspPlanner(problem.robot)
     for warning in palm_mount_warnings(planner.robot):
         logger.warning("%s", warning.message)
@@ -117,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     if args.view:
         from ..viz.scene import VIEW_MESHES, view_plan
 
-        view_plan(plan, port=args.port, meshes=args.meshes or VIEW_MESHES,
+        view_plan(plan, port=args.port, host=args.host, meshes=args.meshes or VIEW_MESHES,
                   announce=(lambda line: print(line, file=sys.stderr, flush=True)) if args.json else print)
     return 0 if plan.success else 1
 

@@ -18,7 +18,7 @@ import json
 import math
 from typing import Any
 
-from ._output import add_viewer_arguments, json_errors
+from ._output import add_viewer_arguments, check_outputs, json_errors
 
 HELP = "list the robot setups, or show one (joints, limits, rest posture, palm mounts; --view/--html draw it)"
 
@@ -42,10 +42,7 @@ def run(args: argparse.Namespace) -> int:
         info = list_setups()
         print(json.dumps(info, indent=2) if args.json else format_list(info))
         return 0
-    if args.port is not None:
-        from ..viz.server import check_port
-
-        check_port(args.port)
+    check_outputs(args)  # bad output targets and ports fail before anything is drawn
     info = describe_robot(args.robot)
     print(json.dumps(info, indent=2) if args.json else format_robot(info))
     if args.html:
@@ -59,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
         from ..viz.scene import VIEW_MESHES, view_setup
 
-        view_setup(args.robot, port=args.port, meshes=args.meshes or VIEW_MESHES,
+        view_setup(args.robot, port=args.port, host=args.host, meshes=args.meshes or VIEW_MESHES,
                    announce=(lambda line: print(line, file=sys.stderr, flush=True)) if args.json else
                    (lambda line: print(line, flush=True)))
     return 0

@@ -77,7 +77,7 @@ PAGE_SCRIPT = """<script>
   function aim(v, r) {
     const t = node(r, TARGET);
     if (!t || !v.controls) return;
-    t.object.updateMatrixWorld(true);
+    t.object.updateWorldMatrix(true, false);  // its parents too: the z-up root may have moved since
     const e = t.object.matrixWorld.elements, c = [e[12], e[13], e[14]];
     if (aimed && c.every((x, i) => x === aimed[i])) return;
     v.controls.target.set(c[0], c[1], c[2]);
