@@ -1,20 +1,25 @@
-"""Collision check of a grasp posture against the box and between the two arms (coal).
+"""Collision check of a grasp posture: the box, the robot against itself, and the obstacles (coal).
 
 Used by the verification post-step, on the robot's real collision geometry (pinocchio
 ``GeometryModel`` with coal shapes and meshes):
 
 - every robot geometry (arms, torso, base, ...) against the box, except the two palm
   disks, whose contact with their faces is the grasp itself;
-- every geometry of one arm (its palm disk included) against every geometry of the
-  other arm;
+- the robot against itself: every checked pair of :attr:`RobotModel.collision_pairs
+  <planner.robot_model.RobotModel.collision_pairs>` (the setup's SRDF, or the rule without
+  one: :mod:`planner.collision_pairs`), i.e. one arm against the other, an arm against
+  itself, and an arm against the robot's fixed body (torso, pelvis, legs, head, pedestal);
 - every arm geometry, the palms included, against the obstacles: a table (the
   half-space below its plane) and obstacle boxes (the fixed base is not checked against
   them: the robot stands where it stands).
 
-The palm disks are drawn at the problem's palm radius and each arm's own palm thickness
-(the collision model's own disks have the setup's radius), as ``coal.Cylinder`` whose
-contact face is the palm frame's z = 0 plane and whose body lies behind it.
-Self-collision within one arm is not checked here.
+The pairs without a palm are checked in one call of pinocchio's ``computeCollisions`` on
+a copy of the collision model that holds exactly those pairs; the pairs with a palm, with
+coal directly, because the palm disks are drawn at the problem's palm radius and each
+arm's own palm thickness (the collision model's own disks have the setup's radius), as
+``coal.Cylinder`` whose contact face is the palm frame's z = 0 plane and whose body lies
+behind it, at the palm poses given. A pair found in collision is reported with its
+penetration (a negative distance, from coal's contacts).
 """
 
 from __future__ import annotations
@@ -27,10 +32,14 @@ import numpy as np
 import pinocchio as pin
 
 from .box import Box
+from .collision_pairs import GeometryPair, PairKind
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
     from .robot_model import RobotModel
+
+_DEPTH_REQUEST_CONTACTS = 1000
+"""Contacts asked of coal when measuring how deep a colliding pair interpenetrates."""
 
 
 def fixed_body_contacts(robot: RobotModel, box: Box) -> tuple[str, ...]:
@@ -40,11 +49,43 @@ def fixed_body_contacts(robot: RobotModel, box: Box) -> tuple[str, ...]:
                  if _collide(geometry, T, shape, box.pose, request))
 
 
+def _transform(T: np.ndarray) -> coal.Transform3s:
+    return coal.Transform3s(T[:3, :3], T[:3, 3])
+
+
 def _collide(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray,
              request: coal.CollisionRequest) -> bool:
-    tf1 = coal.Transform3s(T1[:3, :3], T1[:3, 3])
-    tf2 = coal.Transform3s(T2[:3, :3], T2[:3, 3])
-    return coal.collide(g1, tf1, g2, tf2, request, coal.CollisionResult()) > 0
+    return coal.collide(g1, _transform(T1), g2, _transform(T2), request, coal.CollisionResult()) > 0
+
+
+def penetration_m(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray) -> float:
+    """How far two colliding geometries interpenetrate, as a signed distance [m] (<= 0; 0 if they do not).
+
+    The deepest of coal's contact points (meshes: one per pair of intersecting triangles).
+    """
+    request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, _DEPTH_REQUEST_CONTACTS)
+    result = coal.CollisionResult()
+    if not coal.collide(g1, _transform(T1), g2, _transform(T2), request, result):
+        return 0.0
+    return -max(abs(result.getContact(i).penetration_depth) for i in range(result.numContacts()))
+
+
+@dataclass(frozen=True)
+class PairContact:
+    """A checked pair of the robot's geometry found in collision.
+
+    Attributes:
+        pair: The pair (its names and kind: arms, self or body).
+        distance_m: Signed distance [m], <= 0: minus how deep the two interpenetrate.
+    """
+
+    pair: GeometryPair
+    distance_m: float
+
+    @property
+    def label(self) -> str:
+        """``"arm_right_5_link_0 / base_link_0, distance -0.004 m"``."""
+        return f"{self.pair.label}, distance {self.distance_m:.3f} m"
 
 
 @dataclass(frozen=True)
@@ -53,18 +94,28 @@ class CollisionReport:
 
     Attributes:
         box_contacts: Names of robot geometries that intersect the box.
-        arm_contacts: Pairs of geometry names, one per arm, that intersect.
+        robot_contacts: Checked pairs of the robot's own geometry that intersect (arm
+            against arm, against itself, against the fixed body).
         obstacle_contacts: Pairs (robot geometry, ``"table"`` or ``"obstacle <i>"``) that intersect.
     """
 
     box_contacts: tuple[str, ...]
-    arm_contacts: tuple[tuple[str, str], ...]
+    robot_contacts: tuple[PairContact, ...] = ()
     obstacle_contacts: tuple[tuple[str, str], ...] = ()
+
+    def contacts(self, kind: PairKind) -> tuple[PairContact, ...]:
+        """The robot's colliding pairs of one kind."""
+        return tuple(c for c in self.robot_contacts if c.pair.kind is kind)
+
+    @property
+    def arm_contacts(self) -> tuple[tuple[str, str], ...]:
+        """Pairs of geometry names, one per arm (the first arm's first), that intersect."""
+        return tuple((c.pair.first, c.pair.second) for c in self.contacts(PairKind.ARMS))
 
     @property
     def collision_free(self) -> bool:
-        """No contact with the box, none between the arms, none with an obstacle or the table."""
-        return not self.box_contacts and not self.arm_contacts and not self.obstacle_contacts
+        """No contact with the box, none of the robot with itself, none with an obstacle or the table."""
+        return not self.box_contacts and not self.robot_contacts and not self.obstacle_contacts
 
 
 class CollisionChecker:
@@ -72,29 +123,40 @@ class CollisionChecker:
 
     Args:
         robot: The robot model (its ``collision_model`` holds a disk per palm, named
-            ``robot.palms[arm].frame``).
+            ``robot.palms[arm].frame``; its ``collision_pairs`` say which pairs to check).
     """
 
     def __init__(self, robot: RobotModel) -> None:
         self.robot = robot
-        self._geom_model = robot.collision_model
+        geom = robot.collision_model
+        self._objects = list(geom.geometryObjects)
+        self._palm_of = {palm.frame: arm for arm, palm in robot.palms.items()}
+        arm_of_joint = {j: arm for arm in robot.arms for j in robot.arm_chain[arm]}
+        self._body = [gid for gid, obj in enumerate(self._objects) if obj.name not in self._palm_of]
+        self._by_arm = {arm: [gid for gid in self._body if arm_of_joint.get(int(self._objects[gid].parentJoint)) == arm]
+                        for arm in robot.arms}
+        gid = {obj.name: k for k, obj in enumerate(self._objects)}
+        self._palm_pairs: list[tuple[GeometryPair, str, int | str]] = []  # (pair, palm's arm, other gid or arm)
+        self._pairs: list[GeometryPair] = []  # without a palm, in the order of the copy's collision pairs
+        # The pairs without a palm go to pinocchio, on a copy of the model that holds exactly them.
+        self._geom_model = geom.copy()
+        self._geom_model.removeAllCollisionPairs()
+        for pair in robot.collision_pairs.checked:
+            first, second = self._palm_of.get(pair.first), self._palm_of.get(pair.second)
+            if first is not None:
+                self._palm_pairs.append((pair, first, second if second is not None else gid[pair.second]))
+            elif second is not None:
+                self._palm_pairs.append((pair, second, gid[pair.first]))
+            else:
+                self._geom_model.addCollisionPair(pin.CollisionPair(gid[pair.first], gid[pair.second]))
+                self._pairs.append(pair)
         self._geom_data = pin.GeometryData(self._geom_model)
         self._data = robot.model.createData()
-        joint_arm = {j: arm for arm in robot.arms for j in robot.arm_chain[arm]}
-        palm_names = {palm.frame for palm in robot.palms.values()}
-        self._body: list[int] = []          # every non-palm geometry: checked against the box
-        self._by_arm: dict[str, list[int]] = {arm: [] for arm in robot.arms}
-        for gid, obj in enumerate(self._geom_model.geometryObjects):
-            if obj.name in palm_names:
-                continue
-            self._body.append(gid)
-            arm = joint_arm.get(int(obj.parentJoint))
-            if arm is not None:
-                self._by_arm[arm].append(gid)
         self._request = coal.CollisionRequest()
 
     def check(self, theta: np.ndarray, problem: GraspProblem, palm_poses: dict[str, np.ndarray]) -> CollisionReport:
-        """Collisions of the posture ``theta`` with the problem's box, between the arms, and with its obstacles.
+        """Collisions of the posture ``theta`` with the problem's box, of the robot with itself, and with
+        the problem's obstacles.
 
         Args:
             theta: Joint vector of both arms.
@@ -104,31 +166,33 @@ class CollisionChecker:
             palm_poses: World pose of each palm at ``theta`` (from pinocchio).
         """
         robot, box, obstacles = self.robot, problem.box, problem.obstacles
-        pin.updateGeometryPlacements(robot.model, self._data, self._geom_model, self._geom_data,
-                                     robot.configuration(theta))
-        placements = {gid: self._geom_data.oMg[gid].homogeneous for gid in self._body}
-        objects = self._geom_model.geometryObjects
+        gdata = self._geom_data
+        pin.computeCollisions(robot.model, self._data, self._geom_model, gdata, robot.configuration(theta), False)
+        objects = self._objects
+        placements = {gid: gdata.oMg[gid].homogeneous for gid in self._body}
         box_shape = coal.Box(*box.size)
         box_contacts = tuple(
             objects[gid].name for gid in self._body
             if _collide(objects[gid].geometry, placements[gid], box_shape, box.pose, self._request)
         )
-        parts: dict[str, list[tuple[str, coal.CollisionGeometry, np.ndarray]]] = {}
+        palms = {}
         for arm in robot.arms:
             # The palm disk at the problem's radius: contact face at z = 0, body behind it.
             palm = robot.palms[arm]
             offset = np.eye(4)
             offset[2, 3] = -0.5 * palm.thickness_m
-            parts[arm] = [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]]
-            parts[arm].append((palm.frame, coal.Cylinder(problem.palm_radius, palm.thickness_m),
-                               palm_poses[arm] @ offset))
-        first, second = robot.arms
-        arm_contacts = tuple(
-            (n1, n2)
-            for n1, g1, T1 in parts[first]
-            for n2, g2, T2 in parts[second]
-            if _collide(g1, T1, g2, T2, self._request)
-        )
+            palms[arm] = (coal.Cylinder(problem.palm_radius, palm.thickness_m), palm_poses[arm] @ offset)
+        contacts = []
+        for k, pair in enumerate(self._pairs):
+            if gdata.collisionResults[k].isCollision():
+                a, b = (self._geom_model.collisionPairs[k].first, self._geom_model.collisionPairs[k].second)
+                depth = penetration_m(objects[a].geometry, placements[a], objects[b].geometry, placements[b])
+                contacts.append(PairContact(pair, depth))
+        for pair, arm, other in self._palm_pairs:
+            g1, T1 = palms[arm]
+            g2, T2 = palms[other] if isinstance(other, str) else (objects[other].geometry, placements[other])
+            if _collide(g1, T1, g2, T2, self._request):
+                contacts.append(PairContact(pair, penetration_m(g1, T1, g2, T2)))
         obstacle_contacts: list[tuple[str, str]] = []
         if obstacles.boxes or obstacles.table_height_m is not None:
             shapes = [(f"obstacle {i}", coal.Box(*b.size), b.pose) for i, b in enumerate(obstacles.boxes)]
@@ -137,9 +201,11 @@ class CollisionChecker:
                                np.eye(4)))
             # The arms and palms only: the robot's fixed base stands where it stands (a table
             # plane, being infinite, would otherwise cut through Baxter's pedestal).
-            robot_parts = [p for arm in robot.arms for p in parts[arm]]
+            robot_parts = [part for arm in robot.arms for part in
+                           [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]]
+                           + [(robot.palms[arm].frame, *palms[arm])]]
             for label, shape, T in shapes:
                 obstacle_contacts += [(name, label) for name, g, Tg in robot_parts
                                       if _collide(g, Tg, shape, T, self._request)]
-        return CollisionReport(box_contacts=box_contacts, arm_contacts=arm_contacts,
+        return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
                                obstacle_contacts=tuple(obstacle_contacts))

@@ -15,7 +15,9 @@
 5. a frame ``"<arm>_palm"`` (``OP_FRAME``) is added on each palm's parent frame with the
    mount transform, the links the palm replaces leave the geometry models, and the palm
    disk joins them: a ``coal.Cylinder`` of the palm's radius and thickness whose contact
-   face is the palm frame's ``z = 0`` plane, body behind it (``z`` in ``[-thickness, 0]``).
+   face is the palm frame's ``z = 0`` plane, body behind it (``z`` in ``[-thickness, 0]``);
+6. what each copy's URDF tree and SRDF say about self-collision pairs is kept
+   (:mod:`planner.collision_pairs`), read on the copy's own model before step 3.
 
 Joint vector ``theta``: one coordinate per DOF (length ``model.nv``, ordered by
 ``idx_v``) -- an angle [rad] for revolute joints, continuous ones included, or a
@@ -30,7 +32,7 @@ import difflib
 import functools
 import os
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
@@ -38,6 +40,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from .collision_pairs import CollisionPairs, PairRules, collision_pairs, copy_rules, merge_rules
 from .data import data_dir
 from .exceptions import InputError, RobotError
 from .kinematics import build_frame_kinematics, configuration_from_angles, supported_joint_types
@@ -119,6 +122,8 @@ class RobotModel:
         lower: (nv,) lower joint limits [rad] / [m]; -inf for continuous joints.
         upper: (nv,) upper joint limits [rad] / [m]; +inf for continuous joints.
         rest: (nv,) rest posture [rad] / [m].
+        pair_rules: What the URDF trees and SRDFs say about self-collision pairs (read
+            :attr:`collision_pairs`, the pairs they select).
     """
 
     setup: RobotSetup
@@ -134,6 +139,7 @@ class RobotModel:
     lower: np.ndarray
     upper: np.ndarray
     rest: np.ndarray
+    pair_rules: PairRules = field(default_factory=PairRules)
 
     @property
     def nv(self) -> int:
@@ -236,6 +242,12 @@ class RobotModel:
         return {arm: reach_sphere(self, arm) for arm in self.arms}
 
     @functools.cached_property
+    def collision_pairs(self) -> CollisionPairs:
+        """The self-collision pairs: checked (arm against arm, itself, the fixed body) and allowed,
+        by the setup's SRDF or the rule without one (:mod:`planner.collision_pairs`); computed once."""
+        return collision_pairs(self, self.pair_rules)
+
+    @functools.cached_property
     def fixed_geometry(self) -> tuple[tuple[str, object, np.ndarray], ...]:
         """The collision geometry that no arm joint moves (torso, pedestal, ...), as
         ``(name, coal geometry, T_world_geometry)``; its placement is the same in every posture."""
@@ -294,6 +306,7 @@ class _Copy:
     T_world_root: np.ndarray
     arms: list[ArmSetup]
     locked: dict[str, tuple[str, float]]  # URDF joint name -> (setup key, value)
+    srdf: UrdfSource | None = None
     model: pin.Model | None = None
     collision: pin.GeometryModel | None = None
     visual: pin.GeometryModel | None = None
@@ -305,10 +318,10 @@ def _copies(setup: RobotSetup) -> list[_Copy]:
         locked = {j: ("locked", v) for j, v in setup.locked.items()}
         for arm in setup.arms:
             locked.update({j: (f"arms.{arm.name}.locked", v) for j, v in arm.locked.items()})
-        return [_Copy(a.urdf, "", a.T_world_base, list(setup.arms), locked)]
+        return [_Copy(a.urdf, "", a.T_world_base, list(setup.arms), locked, a.srdf)]
     return [
         _Copy(arm.urdf, arm.prefix, arm.T_world_base, [arm],
-              {j: (f"arms.{arm.name}.locked", v) for j, v in arm.locked.items()})
+              {j: (f"arms.{arm.name}.locked", v) for j, v in arm.locked.items()}, arm.srdf)
         for arm in setup.arms
     ]
 
@@ -554,9 +567,14 @@ def _palm_geometry(setup: RobotSetup, model: pin.Model, geom: pin.GeometryModel,
 def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
     copies = _copies(setup)
     loader = coal.CachedMeshLoader()  # two copies of one URDF read each mesh file once
-    for c in copies:
+    rules = []
+    for k, c in enumerate(copies):
         _parse(setup, c, visuals, loader)
         _check_names(setup, c)
+        rules.append(copy_rules(c.model, c.collision, index=k, prefix=c.prefix,
+                                srdf=None if c.srdf is None else c.srdf.file,
+                                palms={palm_frame_name(arm.name): arm.palm.parent for arm in c.arms},
+                                where=f"{setup.file}: URDF {c.urdf.file}"))
         _prefix(c)
     _check_unique(setup, copies)
     merged, collision, visual = _merge(copies, visuals)
@@ -620,6 +638,7 @@ def _build(setup: RobotSetup, visuals: bool) -> RobotModel:
         lower=lower,
         upper=upper,
         rest=rest,
+        pair_rules=merge_rules(rules),
     )
 
 

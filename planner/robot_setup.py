@@ -15,6 +15,8 @@ allowed, no other; the file is read by :func:`planner.fields.read_document`)::
 
     # Either ONE URDF that holds both arms (e.g. Baxter) ...
     urdf = { source = "example-robot-data", path = "baxter_description/urdf/baxter.urdf" }
+    srdf = { source = "example-robot-data", path = "baxter_description/srdf/baxter_manipulation.srdf" }
+                                        # optional: the robot's SRDF (its disable_collisions pairs)
     base = { xyz = [0, 0, 0], rpy = [0, 0, 0] }   # optional: pose of the URDF root in the world
     locked = { head_pan = 0.0 }                   # optional: joints that belong to no arm
 
@@ -25,6 +27,7 @@ allowed, no other; the file is read by :func:`planner.fields.read_document`)::
     [arms.left]                         # exactly two arms; the key is the arm's name
     # ... OR one URDF copy per arm (then no top-level urdf/base/locked):
     # urdf = { source = "example-robot-data", path = "ur_description/urdf/ur5_robot.urdf" }
+    # srdf = { source = "example-robot-data", path = "ur_description/srdf/ur5.srdf" }  # optional
     # prefix = "left_"                  # prepended to every joint, frame and geometry name
     # base = { xyz = [0, 0.4, 0], rpy = [0, 0, 0] }  # pose of this copy's root in the world
     joints = ["left_s0", "left_s1", ...]          # arm joints, names as in the URDF file
@@ -46,6 +49,10 @@ URDF sources: ``source = "example-robot-data"`` takes ``path`` relative to
 example-robot-data's installed ``robots`` folder; ``source = "file"`` takes an absolute
 path or one relative to the setup file's folder. ``package_dirs`` (optional, list of
 folders, relative to the setup file) helps resolve a user URDF's ``package://`` meshes.
+An SRDF is named the same way (``source`` and ``path``), next to the URDF it describes:
+its ``disable_collisions`` pairs are the self-collision pairs the robot never checks
+(:attr:`planner.robot_model.RobotModel.collision_pairs`; in a two-copy setup each arm's
+SRDF speaks of its own copy's links, without the prefix).
 
 Angles are radians, lengths metres; ``rpy`` follows the URDF convention
 ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (see :func:`planner.transforms.rpy_to_matrix`).
@@ -91,10 +98,11 @@ SOURCE_FILE = "file"
 
 _SOURCES = (SOURCE_EXAMPLE_ROBOT_DATA, SOURCE_FILE)
 _ARM_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-_TOP_KEYS = ("description", "urdf", "base", "locked", "palm", "arms")
+_TOP_KEYS = ("description", "urdf", "srdf", "base", "locked", "palm", "arms")
 _URDF_KEYS = ("source", "path", "package_dirs")
+_SRDF_KEYS = ("source", "path")
 _PALM_DEFAULT_KEYS = ("radius_m", "thickness_m")
-_ARM_KEYS = ("urdf", "prefix", "base", "joints", "rest", "locked", "limits", "palm")
+_ARM_KEYS = ("urdf", "srdf", "prefix", "base", "joints", "rest", "locked", "limits", "palm")
 _PALM_KEYS = ("parent", "mount", "replaces", "radius_m", "thickness_m")
 _PLACEMENT_KEYS = ("xyz", "rpy", "matrix")
 
@@ -132,13 +140,13 @@ class Placement:
 
 @dataclass(frozen=True)
 class UrdfSource:
-    """Where a URDF file comes from.
+    """Where a URDF (or SRDF) file comes from.
 
     Attributes:
         source: ``"example-robot-data"`` or ``"file"`` (see the module docstring).
         path: The path as written in the setup file.
         file: The resolved absolute path (checked to exist when the setup is loaded).
-        package_dirs: Extra folders searched for ``package://`` meshes (absolute).
+        package_dirs: Extra folders searched for ``package://`` meshes (absolute; a URDF's only).
     """
 
     source: str
@@ -183,6 +191,7 @@ class ArmSetup:
     Attributes:
         name: Arm name (the ``[arms.<name>]`` key), e.g. ``"left"``.
         urdf: The URDF this arm belongs to (the shared one in a one-URDF setup).
+        srdf: The SRDF of that URDF, or None (the shared one in a one-URDF setup).
         prefix: Prefix of this arm's URDF copy in the merged model (``""`` for a shared URDF).
         base: Pose of the URDF copy's root link in the setup's world frame.
         joints: Arm joint names as in the URDF file, in the order of the arm's joint vector.
@@ -201,6 +210,7 @@ class ArmSetup:
     locked: Mapping[str, float]
     limits: Mapping[str, tuple[float, float]]
     palm: PalmMount
+    srdf: UrdfSource | None = None
 
     @property
     def T_world_base(self) -> np.ndarray:  # noqa: N802 (T_a_b convention)
@@ -376,8 +386,9 @@ class _Parser:
 
     # structure ------------------------------------------------------------------------
 
-    def urdf(self, fields: Fields) -> UrdfSource:
-        fields.allowed(_URDF_KEYS)
+    def urdf(self, fields: Fields, kind: str = "URDF") -> UrdfSource:
+        """A URDF (or, ``kind="SRDF"``, an SRDF: no ``package_dirs``) source table."""
+        fields.allowed(_URDF_KEYS if kind == "URDF" else _SRDF_KEYS)
         source = fields.choice("source", _SOURCES)
         path = fields.string("path")
         if source == SOURCE_EXAMPLE_ROBOT_DATA:
@@ -387,11 +398,11 @@ class _Parser:
             root = example_robot_data_dir()
             file = root / path
             if not file.is_file():
-                raise fields.error("path", f"URDF file not found: {file} (example-robot-data robots folder: {root})")
+                raise fields.error("path", f"{kind} file not found: {file} (example-robot-data robots folder: {root})")
         else:
             file = self.local_path(fields, "path", path)
             if not file.is_file():
-                raise fields.error("path", f"URDF file not found: {file}")
+                raise fields.error("path", f"{kind} file not found: {file}")
         package_dirs = []
         for i, d in enumerate(fields.names("package_dirs", ())):
             folder = self.local_path(fields, ("package_dirs", i), d)
@@ -409,11 +420,12 @@ class _Parser:
 
         shared = "urdf" in doc
         if not shared:
-            for k in ("base", "locked"):
+            for k in ("srdf", "base", "locked"):
                 if k in doc:
                     raise doc.error(k, "only allowed with a top-level urdf (a URDF shared by both arms); "
                                        "with one URDF per arm put it in [arms.<name>]")
         shared_urdf = self.urdf(doc.table("urdf")) if shared else None
+        shared_srdf = self.urdf(doc.table("srdf"), "SRDF") if "srdf" in doc else None
         shared_base = self.placement(doc.table("base")) if "base" in doc else Placement.identity()
         shared_locked = self.joint_values(doc, "locked")
 
@@ -421,7 +433,7 @@ class _Parser:
         if len(arms_fields) != 2:
             names = ", ".join(key_path("", name) for name in arms_fields)
             raise doc.error("arms", f"expected exactly 2 arms, got {len(arms_fields)} ({names})")
-        arms = tuple(self.arm(arms_fields, name, shared_urdf, shared_base, radius, thickness)
+        arms = tuple(self.arm(arms_fields, name, shared_urdf, shared_srdf, shared_base, radius, thickness)
                      for name in arms_fields)
         self.cross_check(doc, arms, shared, shared_locked)
         return RobotSetup(
@@ -435,24 +447,25 @@ class _Parser:
             arms=arms,  # type: ignore[arg-type]
         )
 
-    def arm(self, arms: Fields, name: str, shared_urdf: UrdfSource | None, shared_base: Placement,
-            radius: float, thickness: float) -> ArmSetup:
+    def arm(self, arms: Fields, name: str, shared_urdf: UrdfSource | None, shared_srdf: UrdfSource | None,
+            shared_base: Placement, radius: float, thickness: float) -> ArmSetup:
         if not _ARM_NAME.match(name):
             raise arms.error(name, "an arm name must start with a letter and contain only letters, digits "
                                    "and '_' (it names the palm frame '<arm>_palm')")
         fields = arms.table(name).allowed(_ARM_KEYS)
         if shared_urdf is not None:
-            for k in ("urdf", "prefix", "base"):
+            for k in ("urdf", "srdf", "prefix", "base"):
                 if k in fields:
                     raise fields.error(k, "not allowed when the setup has a top-level urdf shared "
                                           "by both arms (remove it, or give every arm its own urdf)")
-            urdf, prefix, base = shared_urdf, "", shared_base
+            urdf, srdf, prefix, base = shared_urdf, shared_srdf, "", shared_base
         else:
             for k in ("urdf", "prefix"):
                 if k not in fields:
                     raise fields.error(k, "missing (required when the setup has no top-level urdf: "
                                           "each arm then has its own URDF copy and name prefix)")
             urdf = self.urdf(fields.table("urdf"))
+            srdf = self.urdf(fields.table("srdf"), "SRDF") if "srdf" in fields else None
             prefix = fields.string("prefix", allow_empty=True)
             base = self.placement(fields.table("base")) if "base" in fields else Placement.identity()
 
@@ -488,7 +501,7 @@ class _Parser:
         )
         return ArmSetup(
             name=name, urdf=urdf, prefix=prefix, base=base, joints=joints, rest=rest,
-            locked=MappingProxyType(locked), limits=MappingProxyType(limits), palm=palm,
+            locked=MappingProxyType(locked), limits=MappingProxyType(limits), palm=palm, srdf=srdf,
         )
 
     def cross_check(self, doc: Fields, arms: tuple[ArmSetup, ...], shared: bool,

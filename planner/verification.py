@@ -12,10 +12,18 @@ numeric forward kinematics (not the NLP's CasADi expressions):
   (:func:`planner.geometry.margin.closure_margin`);
 - ``paper_algorithm``: the corrected 3-D algorithm of the paper agrees
   (:func:`planner.geometry.paper3d.check_fcgc`);
-- ``collision_box`` and ``collision_arms``: the robot's collision geometry is clear of
-  the box (palms excepted: their contact is the grasp) and the arms of each other
-  (:mod:`planner.collision`); ``collision_obstacles`` (when there are obstacles): clear
-  of the table and the obstacle boxes. These use the real meshes, not the NLP's spheres.
+- ``collision_box``: the robot's collision geometry is clear of the box (palms excepted:
+  their contact is the grasp);
+- the robot clear of itself, on every checked pair of ``robot.collision_pairs`` (its
+  SRDF's, or the rule without one: :mod:`planner.collision_pairs`): ``collision_arms``
+  (one arm against the other), ``collision_self`` (an arm against itself) and
+  ``collision_body`` (an arm against the robot's fixed body: torso, pelvis, legs, head,
+  pedestal); a failed check names each pair with its penetration
+  (``arm_right_5_link_0 / base_link_0, distance -0.004 m``);
+- ``collision_obstacles`` (when there are obstacles): clear of the table and the obstacle
+  boxes.
+
+The collision checks use the real meshes (:mod:`planner.collision`), not the NLP's spheres.
 
 A plan is a grasp only if every check passes.
 """
@@ -29,6 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .collision import CollisionChecker
+from .collision_pairs import PairKind
 from .geometry.margin import closure_margin_details
 from .geometry.paper3d import check_fcgc
 from .jsonable import plain_json
@@ -36,6 +45,15 @@ from .jsonable import plain_json
 if TYPE_CHECKING:
     from .problem import GraspProblem
     from .robot_model import RobotModel
+
+
+_ROBOT_CHECKS = {
+    PairKind.ARMS: ("collision_arms", "geometry pairs of the two arms that intersect"),
+    PairKind.SELF: ("collision_self", "geometry pairs of one arm that intersect"),
+    PairKind.BODY: ("collision_body", "arm geometry intersecting the robot's fixed body"),
+}
+SELF_COLLISION_CHECKS = ("collision_self", "collision_body")
+"""The checks of the robot against itself besides arm against arm: what the benchmark counts as self-collision."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +124,13 @@ class VerificationReport:
 
     @property
     def collisions(self) -> tuple[str, ...]:
-        """Names of the failed collision checks (real meshes: box, other arm, obstacles)."""
+        """Names of the failed collision checks (real meshes: box, the robot with itself, obstacles)."""
         return tuple(c.name for c in self.failures if c.name.startswith("collision_"))
+
+    @property
+    def self_collisions(self) -> tuple[str, ...]:
+        """Names of the failed checks of an arm against itself or the robot's fixed body."""
+        return tuple(name for name in self.collisions if name in SELF_COLLISION_CHECKS)
 
     def check(self, name: str) -> Check:
         """The check called ``name`` (KeyError if there is none)."""
@@ -178,9 +201,10 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
     report = collisions.check(theta, problem, poses)
     checks.append(Check("collision_box", float(len(report.box_contacts)), 0.0, not report.box_contacts,
                         "robot geometries intersecting the box: " + (", ".join(report.box_contacts) or "none")))
-    checks.append(Check("collision_arms", float(len(report.arm_contacts)), 0.0, not report.arm_contacts,
-                        "geometry pairs of the two arms that intersect: "
-                        + (", ".join(f"{a}/{b}" for a, b in report.arm_contacts) or "none")))
+    for kind, (name, what) in _ROBOT_CHECKS.items():
+        contacts = report.contacts(kind)
+        checks.append(Check(name, float(len(contacts)), 0.0, not contacts,
+                            f"{what}: " + ("; ".join(c.label for c in contacts) or "none")))
     if obstacles.boxes or obstacles.table_height_m is not None:
         checks.append(Check("collision_obstacles", float(len(report.obstacle_contacts)), 0.0,
                             not report.obstacle_contacts, "robot geometries touching the table or an obstacle: "

@@ -2,10 +2,12 @@
 
 The reference places every collision geometry itself (pinocchio joint placements
 ``oMi[parentJoint] * placement``, not ``updateGeometryPlacements``) and asks
-``coal.collide`` about every geometry against the box and every pair of one left and
-one right geometry (palm disks at the plan's radius, contact face at the palm frame's
-z = 0 plane). ``coal.distance`` on the primitive shapes confirms the verdicts where the
-shapes are clearly apart or clearly overlapping (|distance| > 1e-6 m).
+``coal.collide`` about every geometry against the box, every pair of one left and
+one right geometry, and every checked pair of ``robot.collision_pairs`` (palm disks at the
+plan's radius, contact face at the palm frame's z = 0 plane), one pair at a time.
+``coal.distance`` on the primitive shapes confirms the verdicts where the shapes are
+clearly apart or clearly overlapping (|distance| > 1e-6 m). Which pairs are checked is
+tested in test_collision_pairs.py.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import pytest
 
 from planner.box import Box
 from planner.collision import CollisionChecker, CollisionReport
+from planner.collision_pairs import PairKind
 from planner.data import data_dir
 from planner.obstacles import Obstacles
 from planner.plan import plan_grasp
@@ -103,6 +106,15 @@ class Reference:
                 hits.add(o.name)
         return hits
 
+    def robot_contacts(self, theta, palm_poses, radius: float) -> set[tuple[str, str]]:
+        """Every checked pair of the robot's own geometry that intersects, by coal, one pair at a time."""
+        where = self.placements(theta)
+        objs = {o.name: (o.geometry, where[o.name]) for o in self.objects}
+        for arm in self.robot.arms:
+            objs[f"{arm}_palm"] = self.disk(palm_poses[arm], radius)
+        return {(p.first, p.second) for p in self.robot.collision_pairs.checked
+                if self.collide(*objs[p.first], *objs[p.second])}
+
     def arm_contacts(self, theta, palm_poses, radius: float) -> set[tuple[str, str]]:
         where = self.placements(theta)
         parts = {arm: [] for arm in self.robot.arms}
@@ -150,8 +162,12 @@ def agreement_counts(robot, reference, carton: Box, n: int, seed: int) -> tuple[
         assert isinstance(report, CollisionReport)
         assert set(report.box_contacts) == reference.box_contacts(theta, box)
         assert len(set(report.box_contacts)) == len(report.box_contacts)
-        assert set(report.arm_contacts) == reference.arm_contacts(theta, poses, A)
-        assert report.collision_free == (not report.box_contacts and not report.arm_contacts)
+        robot_contacts = reference.robot_contacts(theta, poses, A)
+        assert {(c.pair.first, c.pair.second) for c in report.robot_contacts} == robot_contacts
+        checked_arms = {(p.first, p.second) for p in robot.collision_pairs.of_kind(PairKind.ARMS)}
+        assert set(report.arm_contacts) == reference.arm_contacts(theta, poses, A) & checked_arms
+        assert all(c.distance_m <= 0.0 for c in report.robot_contacts)
+        assert report.collision_free == (not report.box_contacts and not robot_contacts)
         seen_box += bool(report.box_contacts)
         seen_arm += bool(report.arm_contacts)
     return seen_box, seen_arm
@@ -190,21 +206,19 @@ def test_box_around_a_forearm_collides_and_far_box_does_not(robot, checker, refe
 
 
 def crossing_posture(robot, reference) -> tuple[np.ndarray, tuple[str, str]]:
-    """A posture (seed 32 search) where a left and a right link overlap, and that pair (by coal.distance < 0)."""
+    """A posture (seed 32 search) where a left and a right link of a checked pair overlap, and that pair
+    (by coal.distance < 0)."""
     rng = np.random.default_rng(32)
+    objs = {o.name: o for o in reference.objects}
+    pairs = [(p.first, p.second) for p in robot.collision_pairs.of_kind(PairKind.ARMS)
+             if not p.first.endswith("_palm") and not p.second.endswith("_palm")]
     for _ in range(2000):
         theta = rng.uniform(robot.lower, robot.upper)
         where = reference.placements(theta)
-        objs = {o.name: o for o in reference.objects}
-        for n1, arm1 in reference.arm_of.items():
-            if arm1 != robot.arms[0] or n1.endswith("_palm"):
-                continue
-            for n2, arm2 in reference.arm_of.items():
-                if arm2 != robot.arms[1] or n2.endswith("_palm"):
-                    continue
-                d = reference.distance(objs[n1].geometry, where[n1], objs[n2].geometry, where[n2])
-                if d < -1e-3:  # clearly interpenetrating [m]
-                    return theta, (n1, n2)
+        for n1, n2 in pairs:
+            d = reference.distance(objs[n1].geometry, where[n1], objs[n2].geometry, where[n2])
+            if d < -1e-3:  # clearly interpenetrating [m]
+                return theta, (n1, n2)
     raise AssertionError("no crossing posture found")
 
 

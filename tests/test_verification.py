@@ -26,7 +26,8 @@ from planner.verification import Check, Tolerances, VerificationReport, verify_g
 A = 0.06  # palm radius and inset [m]
 MU = 0.5
 ALL = {"solver", "joint_limits", "contact_plane_left", "normal_left", "inside_face_left", "contact_plane_right",
-       "normal_right", "inside_face_right", "closure_margin", "paper_algorithm", "collision_box", "collision_arms"}
+       "normal_right", "inside_face_right", "closure_margin", "paper_algorithm", "collision_box", "collision_arms",
+       "collision_self", "collision_body"}
 
 
 @pytest.fixture(scope="module")
