@@ -1,7 +1,10 @@
 """Smooth, conservative clearance constraints for the grasp NLP (collision avoidance).
 
-The arms are modelled by the spheres of :mod:`planner.spheres` (each sphere union
-contains its link's collision geometry). With ``c`` the required clearance [m]:
+The robot is modelled by the spheres of :mod:`planner.spheres` (each sphere union contains
+its link's collision geometry), each palm disk by seven spheres at the problem's palm
+radius (:func:`planner.spheres.palm_spheres`); the fixed body's spheres stay where they are
+(its blunt parts are boxes).
+With ``c`` the required clearance [m]:
 
 - **box and obstacle boxes**: for a sphere (centre ``p``, radius ``R``) and a box (pose
   ``(B, o)``, half sizes ``h``), ``q = B^T (p - o)`` and the six face-plane distances
@@ -11,14 +14,22 @@ contains its link's collision geometry). With ``c`` the required clearance [m]:
   from below by ``LSE_k(a) - log(6)/k <= max(a)`` (``k`` = :attr:`ClearanceOptions.sharpness`),
   which keeps the bound conservative and twice differentiable: a signed distance with
   a plain ``max`` or ``|.|`` is not, and IPOPT's Hessian would jump across box edges.
-- **table** (the plane ``z = height``): ``p_z - height - R >= c`` for every sphere whose
+  Arm spheres only: the fixed body cannot move away (a box inside it is refused before any
+  solve), and the palms are held on their faces exactly.
+- **table** (the plane ``z = height``): ``p_z - height - R >= c`` for every arm sphere whose
   height can change (not those on a vertical first joint, whose height is fixed), and for
   each palm disk (radius ``a``, normal ``n``, thickness ``t``) its lowest rim point
   ``c_z - a sqrt(1 - n_z^2)`` (front face) and the same for its back face ``c - t n``.
-- **the other arm and the same arm**: ``|p_i - p_j| - R_i - R_j >= c`` for every pair of
-  spheres on the two arms, and on links of one arm at least two joints apart (link pairs
-  whose geometry or spheres are within ``c`` at the rest posture are left out: such links
-  overlap by design, as an SRDF's "Default" pairs).
+- **the robot against itself**: ``|p_i - p_j| - R_i - R_j >= c`` for the spheres of every
+  pair of geometries the robot checks, and the box bound above against the fixed body's
+  boxes (:attr:`RobotModel.collision_pairs
+  <planner.robot_model.RobotModel.collision_pairs>`: its SRDF, or adjacent links and pairs
+  touching at rest left out, decided on the real geometry with coal, never on the
+  spheres), one row per kind: ``clear_arms`` (one arm against the other), ``clear_self``
+  (an arm against itself) and ``clear_body`` (an arm against the fixed body). Sphere pairs
+  that no posture brings within the clearance are left out: each arm sphere stays within a
+  proven distance of its arm's first joint (the link offsets up to its joint plus its own
+  offset).
 
 Each family is aggregated into one constraint with the smooth minimum
 ``softmin_k(d) = -log(sum exp(-k d_i))/k <= min(d)`` (evaluated with the usual shift for
@@ -38,12 +49,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import casadi as ca
-import coal
 import numpy as np
-import pinocchio as pin
 
+from .collision_pairs import PairKind
 from .exceptions import InputError
-from .spheres import SphereModel
+from .spheres import SphereModel, palm_spheres
 from .validation import as_finite, as_positive
 
 if TYPE_CHECKING:
@@ -62,7 +72,8 @@ class ClearanceOptions:
         sharpness: ``k`` [1/m] of the smooth max / min; the aggregate is at most
             ``log(N)/k`` more conservative than the hard minimum over ``N`` terms
             (N = 900 arm pairs: 6.8 mm if all were equally close; a few mm in practice).
-        self_collision: Also keep links of the same arm apart.
+        self_collision: Also keep each arm clear of itself and of the robot's fixed body
+            (``clear_self``, ``clear_body``); the two arms are kept apart either way.
     """
 
     clearance_m: float = 0.005
@@ -105,42 +116,77 @@ def box_distance_lower_numeric(p: np.ndarray, B: np.ndarray, o: np.ndarray, half
 
 @dataclass(frozen=True)
 class ClearanceLayout:
-    """Which sphere pairs and exemptions a robot's clearance constraints use (computed once)."""
+    """Which sphere pairs and exemptions a robot's clearance constraints use (computed once).
+
+    Indices run over the arm spheres (``robot.spheres.spheres``, ``0 .. n_arm - 1``), then
+    the fixed body's boxes (``robot.spheres.fixed``, ``n_fixed`` of them), then its spheres
+    (``robot.spheres.fixed_spheres``), then :data:`PALM_SPHERES` spheres per palm disk in
+    the robot's arm order (:func:`planner.spheres.palm_spheres`); a body pair is (sphere,
+    box) or (sphere, sphere).
+
+    Attributes:
+        arm_pairs: Sphere pairs of one arm against the other (palms included).
+        self_pairs: Sphere pairs of an arm against itself.
+        palm_exempt: Arm spheres exempt from the object box (rigidly behind a palm).
+        table_exempt: Arm spheres whose height no joint changes.
+        body_pairs: (Sphere, box or sphere) pairs of an arm against the fixed body.
+        n_arm: Number of arm spheres.
+        n_fixed: Number of fixed-body boxes.
+    """
 
     arm_pairs: tuple[tuple[int, int], ...]
     self_pairs: tuple[tuple[int, int], ...]
     palm_exempt: frozenset[int]
     table_exempt: frozenset[int] = frozenset()
+    body_pairs: tuple[tuple[int, int], ...] = ()
+    n_arm: int = 0
+    n_fixed: int = 0
+
+
+PALM_SPHERES = 7
+"""Spheres per palm disk (:func:`planner.spheres.palm_spheres`)."""
 
 
 def clearance_layout(robot: RobotModel, spheres: SphereModel, options: ClearanceOptions) -> ClearanceLayout:
     """Sphere pairs to keep apart and the spheres exempt from the object box, for ``robot``."""
     model = robot.model
-    centres = spheres.world_centres(robot, robot.rest)
-    radii = np.array([s.radius for s in spheres.spheres])
-    first, second = robot.arms
-    index = range(len(spheres.spheres))
-    arm_pairs = tuple((i, j) for i in index for j in index
-                      if spheres.spheres[i].arm == first and spheres.spheres[j].arm == second)
-    self_pairs = []
-    if options.self_collision:
-        candidates: dict[tuple[str, str], list[tuple[int, int]]] = {}
-        for i in index:
-            for j in index:
-                si, sj = spheres.spheres[i], spheres.spheres[j]
-                if j <= i or si.arm != sj.arm or si.geometry == sj.geometry:
-                    continue
-                if abs(spheres.chain_index[si.joint] - spheres.chain_index[sj.joint]) < 2:
-                    continue  # adjacent links touch at their joint
-                candidates.setdefault((si.geometry, sj.geometry), []).append((i, j))
-        rest_distance = _geometry_distances(robot, list(candidates))
-        for pair, sphere_pairs in candidates.items():
-            gaps = [np.linalg.norm(centres[i] - centres[j]) - radii[i] - radii[j] for i, j in sphere_pairs]
-            # Links whose geometry (or cover) is within the clearance at rest overlap by design
-            # (e.g. Baxter's long elbow and forearm cylinders): keeping them would make every
-            # posture infeasible. The same rule as an SRDF's "Default" collision pairs.
-            if rest_distance[pair] > options.clearance_m and min(gaps) > options.clearance_m:
-                self_pairs += sphere_pairs
+    n_arm, n_fixed = len(spheres.spheres), len(spheres.fixed)
+    parts = (*spheres.spheres, *spheres.fixed, *spheres.fixed_spheres)
+    index: dict[str, list[int]] = {}
+    for i, s in enumerate(parts):
+        index.setdefault(s.geometry, []).append(i)
+    n_robot = len(parts)
+    for k, arm in enumerate(robot.arms):
+        first = n_robot + PALM_SPHERES * k
+        index[robot.palms[arm].frame] = list(range(first, first + PALM_SPHERES))
+    # Per part, where it is and how far it reaches around that point (a box: its circumscribed ball).
+    radius = [s.radius for s in spheres.spheres] + [float(np.linalg.norm(b.half_size)) for b in spheres.fixed] \
+        + [s.radius for s in spheres.fixed_spheres]
+    fixed_at = [b.T_world_box[:3, 3] for b in spheres.fixed] + [s.centre for s in spheres.fixed_spheres]
+    arm_of = [s.arm for s in spheres.spheres]
+    reach, origin, c = spheres.reach_m, spheres.reach_origin, options.clearance_m
+
+    def reachable(i: int, j: int) -> bool:
+        """Whether some posture may bring arm sphere i within the clearance of part j (palm spheres: always)."""
+        if i >= n_robot or j >= n_robot:
+            return True
+        if j >= n_arm:  # a part of the fixed body
+            near = float(np.linalg.norm(fixed_at[j - n_arm] - origin[arm_of[i]]))
+        else:
+            near = float(np.linalg.norm(origin[arm_of[j]] - origin[arm_of[i]])) - reach[j]
+        return near - reach[i] - radius[i] - radius[j] <= c
+
+    palm_frames = {palm.frame for palm in robot.palms.values()}
+    pairs: dict[PairKind, list[tuple[int, int]]] = {kind: [] for kind in PairKind}
+    for pair in robot.collision_pairs.checked:
+        if pair.kind is not PairKind.ARMS and not options.self_collision:
+            continue
+        if pair.kind is PairKind.ARMS and {pair.first, pair.second} & palm_frames:
+            # The palms hold opposite faces of the box: the other arm reaches a palm only past the
+            # box, which its own rows keep clear (the verification checks the pair on the meshes).
+            continue
+        pairs[pair.kind] += [(i, j) for i in index.get(pair.first, ()) for j in index.get(pair.second, ())
+                             if reachable(i, j)]
     exempt = set()
     geometries = {obj.name: obj for obj in robot.collision_model.geometryObjects}
     for arm in robot.arms:
@@ -167,25 +213,11 @@ def clearance_layout(robot: RobotModel, spheres: SphereModel, options: Clearance
         theta = robot.rest.copy()
         theta[[robot.model.joints[robot.arm_chain[arm][0]].idx_v for arm in robot.arms]] += delta
         heights.append(spheres.world_centres(robot, theta)[:, 2])
-    table_exempt = {i for i in index if spheres.chain_index[spheres.spheres[i].joint] == 0
+    table_exempt = {i for i in range(n_arm) if spheres.chain_index[spheres.spheres[i].joint] == 0
                     and np.ptp([h[i] for h in heights]) < 1e-9}
-    return ClearanceLayout(tuple(arm_pairs), tuple(self_pairs), frozenset(exempt), frozenset(table_exempt))
-
-
-def _geometry_distances(robot: RobotModel, pairs: list[tuple[str, str]]) -> dict[tuple[str, str], float]:
-    """coal distances [m] between named collision geometries at the rest posture."""
-    model, geom = robot.model, robot.collision_model
-    data, gdata = model.createData(), pin.GeometryData(geom)
-    pin.updateGeometryPlacements(model, data, geom, gdata, robot.configuration(robot.rest))
-    out = {}
-    for a, b in pairs:
-        ia, ib = geom.getGeometryId(a), geom.getGeometryId(b)
-        Ta, Tb = gdata.oMg[ia], gdata.oMg[ib]
-        ga, gb = geom.geometryObjects[ia].geometry, geom.geometryObjects[ib].geometry
-        out[(a, b)] = float(coal.distance(ga, coal.Transform3s(Ta.rotation, Ta.translation),
-                                          gb, coal.Transform3s(Tb.rotation, Tb.translation),
-                                          coal.DistanceRequest(), coal.DistanceResult()))
-    return out
+    return ClearanceLayout(arm_pairs=tuple(pairs[PairKind.ARMS]), self_pairs=tuple(pairs[PairKind.SELF]),
+                           palm_exempt=frozenset(exempt), table_exempt=frozenset(table_exempt),
+                           body_pairs=tuple(pairs[PairKind.BODY]), n_arm=n_arm, n_fixed=n_fixed)
 
 
 def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_poses: dict[int, ca.SX],
@@ -212,6 +244,14 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
         T = joint_poses[s.joint]
         centres.append(ca.mtimes(T[:3, :3], ca.DM(s.centre)) + T[:3, 3])
         radii.append(s.radius)
+    n_arm = len(centres)
+    robot_centres, robot_radii = list(centres), list(radii)  # + None per fixed box, the fixed spheres, the palms
+    robot_centres += [None] * len(spheres.fixed) + [ca.DM(s.centre) for s in spheres.fixed_spheres]
+    robot_radii += [None] * len(spheres.fixed) + [s.radius for s in spheres.fixed_spheres]
+    for T, thickness in zip(palms, palm_thickness, strict=True):
+        for offset, r in palm_spheres(palm_radius, thickness):
+            robot_centres.append(ca.mtimes(T[:3, :3], ca.vertcat(*offset)) + T[:3, 3])
+            robot_radii.append(r)
     out = []
     B, o, half = box
     terms = [box_distance_lower(c, B, o, half, k) - r for i, (c, r) in enumerate(zip(centres, radii, strict=True))
@@ -230,10 +270,25 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
         out.append(("clear_table", softmin(ca.vertcat(*terms), k)))
 
     def pair_terms(pairs):
-        return [ca.sqrt(ca.sumsqr(centres[i] - centres[j]) + 1e-12) - radii[i] - radii[j] for i, j in pairs]
+        return [ca.sqrt(ca.sumsqr(robot_centres[i] - robot_centres[j]) + 1e-12) - robot_radii[i] - robot_radii[j]
+                for i, j in pairs]
 
-    if layout.arm_pairs:
-        out.append(("clear_arms", softmin(ca.vertcat(*pair_terms(layout.arm_pairs)), k)))
-    if layout.self_pairs:
-        out.append(("clear_self", softmin(ca.vertcat(*pair_terms(layout.self_pairs)), k)))
+    n_boxes = len(spheres.fixed)
+
+    def body_terms(pairs):
+        out = pair_terms([(i, j) for i, j in pairs if j >= n_arm + n_boxes])
+        for i, j in pairs:
+            if j < n_arm + n_boxes:
+                box = spheres.fixed[j - n_arm]
+                T = box.T_world_box
+                out.append(box_distance_lower(robot_centres[i], ca.DM(T[:3, :3]), ca.DM(T[:3, 3]),
+                                              ca.DM(box.half_size), k) - robot_radii[i])
+        return out
+
+    if n_arm != layout.n_arm or len(spheres.fixed) != layout.n_fixed:
+        raise InputError("layout", "was computed for another sphere model")
+    for name, terms in (("clear_arms", pair_terms(layout.arm_pairs)), ("clear_self", pair_terms(layout.self_pairs)),
+                        ("clear_body", body_terms(layout.body_pairs))):
+        if terms:
+            out.append((name, softmin(ca.vertcat(*terms), k)))
     return out

@@ -2,8 +2,10 @@
 
 The NLP without the clearance rows (the *relaxation*) is solved first. If its optimum
 keeps every clearance, it is feasible for the full NLP, whose feasible set is a subset,
-and so optimal for it too: no second solve. Otherwise the full NLP (exact Hessian) is
-solved from that optimum, and from the seed if that fails; if both fail, the relaxed
+and so optimal for it too: no second solve. If it breaks a clearance row but the real
+meshes show it collision-free (the spheres are conservative: they reject some free
+postures), it is kept as well: the rows could only lower its margin. Otherwise the full
+NLP (exact Hessian) is solved from that optimum, and from the seed if that fails; if both fail, the relaxed
 optimum is still offered to the verification, which checks the real meshes (the spheres
 are conservative: a posture they reject may be free), marked as not keeping the
 clearance. A relaxation that did not converge is returned as it is.
@@ -14,6 +16,7 @@ entered it); it never rewrites a solver's result.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING
@@ -40,6 +43,8 @@ class ClearanceUse(StrEnum):
     """The clearance NLP failed; the optimum without the rows went to the verification, whose meshes decide."""
     NOT_REACHED = "not reached"
     """The NLP without the rows did not converge, so the rows were never tried."""
+    MESH_CLEAR = "mesh clear"
+    """The optimum without the rows breaks a sphere clearance, but the real meshes show it collision-free."""
 
 
 @dataclass(frozen=True)
@@ -73,7 +78,7 @@ class LazySolve:
 
 
 def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face],
-                 seed: np.ndarray) -> LazySolve:
+                 seed: np.ndarray, mesh_clear: Callable[[np.ndarray], bool] | None = None) -> LazySolve:
     """Solve ``problem`` on ``faces`` from ``seed``, with the clearance rows of ``nlp`` only if needed.
 
     Args:
@@ -83,6 +88,8 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
         problem: The problem.
         faces: The faces of the first and second arm.
         seed: Initial joint vector.
+        mesh_clear: Whether a joint vector is collision-free on the real meshes (box, the
+            robot itself, obstacles); None: never asked.
     """
     if nlp.options.clearance is None:
         solution = nlp.solve(problem, faces, seed)
@@ -92,6 +99,8 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
         return LazySolve((Solved(relaxed, ClearanceUse.NOT_REACHED, "the relaxation failed"),), 1, relaxed.iterations)
     if nlp.clearance_satisfied(relaxed.theta, problem, faces):
         return LazySolve((Solved(relaxed, ClearanceUse.INACTIVE),), 1, relaxed.iterations)
+    if mesh_clear is not None and mesh_clear(relaxed.theta):
+        return LazySolve((Solved(relaxed, ClearanceUse.MESH_CLEAR),), 1, relaxed.iterations)
     full = nlp.solve(problem, faces, relaxed.theta)
     solves, iterations = 2, relaxed.iterations + full.iterations
     if not full.converged:  # the relaxed optimum may sit inside an obstacle: start over from the seed

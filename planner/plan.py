@@ -241,8 +241,11 @@ class GraspPlanner:
         face_pair = self._face_pair(problem, candidate)
         nlp = self.nlp(problem.obstacles)
         out = _Solves()
+        def mesh_clear(theta: np.ndarray) -> bool:
+            return self.collisions.check(theta, problem, self.robot.palm_poses(theta)).collision_free
+
         for seed_name, seed in self._seeds(ik_theta, theta_start):
-            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed)
+            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed, mesh_clear)
             out.solves += lazy.solves
             out.iterations += lazy.iterations
             for solved in lazy.solved:

@@ -81,8 +81,9 @@ class IndependentSelfCollision:
     joint, and pairs between two geometries that no arm joint moves. Where no SRDF speaks
     (a copy without one, the palm disks, two copies against each other) the issue's rule:
     adjacent links (one joint apart) and pairs touching at the setup's rest posture are
-    not checked. The palm disks are cylinders (the setup's radius and thickness) on their
-    parent links. Two copies of one URDF each get their own model.
+    not checked. The palm disks are cylinders (the setup's radius, or a problem's, and the
+    setup's thickness) on their parent links; which pairs a palm has is decided at the
+    setup's. Two copies of one URDF each get their own model.
     """
 
     def __init__(self, setup_file: str | Path) -> None:
@@ -169,10 +170,16 @@ class IndependentSelfCollision:
         return [(i, j) for i in range(a.geom.ngeoms) for j in range(b.geom.ngeoms)
                 if (a.moving[i] or b.moving[j]) and not _collide(a, i, b, j)]
 
-    def collisions(self, joint_targets: Mapping[str, float]) -> list[str]:
-        """The colliding pairs (``"name_a / name_b"``) at ``joint_targets`` (names as in the plan)."""
+    def collisions(self, joint_targets: Mapping[str, float], palm_radius: float | None = None) -> list[str]:
+        """The colliding pairs (``"name_a / name_b"``) at ``joint_targets`` (names as in the plan), the palm
+        disks at ``palm_radius`` [m] (a problem's, as the planner checks them; None: the setup's)."""
         out = []
         for c in self.copies:
+            if palm_radius is not None:
+                for g in c.palms:
+                    obj = c.geom.geometryObjects[g]
+                    obj.geometry = coal.Cylinder(palm_radius, obj.geometry.halfLength * 2.0)
+                c.gdata = pin.GeometryData(c.geom)
             pin.computeCollisions(c.model, c.data, c.geom, c.gdata, self._configuration(c, joint_targets), False)
             out += [f"{c.name(cp.first)} / {c.name(cp.second)}" for k, cp in enumerate(c.geom.collisionPairs)
                     if c.gdata.collisionResults[k].isCollision()]

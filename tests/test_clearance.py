@@ -10,9 +10,11 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from custom_robots import TALOS
 
 from planner import Box, ClearanceUse, GraspProblem, InputError, plan_grasp
 from planner.clearance import ClearanceOptions, box_distance_lower_numeric, clearance_layout, softmin
+from planner.collision_pairs import PairKind
 from planner.nlp import GraspNLP, NLPOptions
 from planner.obstacles import Obstacles
 from planner.plan import GraspPlanner, PlannerOptions
@@ -68,7 +70,9 @@ def coal_distance(g1, M1: pin.SE3, g2, T2: np.ndarray | pin.SE3) -> float:
 
 
 def test_clearance_rows_never_exceed_coal_distances(baxter_scene):
-    """At random postures each row is <= the true (coal) distance of the geometry it guards, when separated."""
+    """At random postures each row is <= the true (coal) distance of the geometry it guards, when separated:
+    the box (arm links not exempt), the obstacle, and the checked pairs of each kind (palm disks at the
+    problem's radius; the arm rows leave the palms to the box rows and the verification)."""
     robot, box, obstacles, nlp = baxter_scene
     faces = (box.face("+y"), box.face("-y"))
     spheres = robot.spheres
@@ -78,47 +82,165 @@ def test_clearance_rows_never_exceed_coal_distances(baxter_scene):
     arm_geometries = {s.geometry for s in spheres.spheres}
     fully_guarded = {g for g in arm_geometries
                      if all(i not in layout.palm_exempt for i, s in enumerate(spheres.spheres) if s.geometry == g)}
-    left = {s.geometry for s in spheres.spheres if s.arm == "left"}
-    right = arm_geometries - left
+    palms = {palm.frame: palm for palm in robot.palms.values()}
+    pairs = {kind: [p for p in robot.collision_pairs.of_kind(kind)
+                    if kind is not PairKind.ARMS or not {p.first, p.second} & set(palms)] for kind in PairKind}
     obstacle = obstacles.boxes[0]
+    problem = GraspProblem(box=box, mu=0.5, palm_radius=0.06, obstacles=obstacles)
     rng = np.random.default_rng(3)
     checked = 0
     for _ in range(40):
         theta = rng.uniform(robot.lower, robot.upper)
-        rows = nlp.clearances(theta, GraspProblem(box=box, mu=0.5, palm_radius=0.06, obstacles=obstacles), faces)
+        rows = nlp.clearances(theta, problem, faces)
         pin.updateGeometryPlacements(robot.model, data, gm, gd, robot.configuration(theta))
+        poses = robot.palm_poses(theta)
 
-        def geom(name):
+        def geom(name, poses=poses):
+            if name in palms:  # the disk at the problem's radius, its body behind the contact face
+                T = poses[palms[name].arm] @ make_transform(None, (0.0, 0.0, -0.5 * palms[name].thickness_m))
+                return coal.Cylinder(0.06, palms[name].thickness_m), pin.SE3(T)
             gid = gm.getGeometryId(name)
             return gm.geometryObjects[gid].geometry, gd.oMg[gid]
 
-        box_true = min(coal_distance(*geom(g), coal.Box(*box.size), box.pose) for g in fully_guarded)
-        obstacle_true = min(coal_distance(*geom(g), coal.Box(*obstacle.size), obstacle.pose) for g in arm_geometries)
-        arms_true = min(coal_distance(*geom(a), *geom(b)) for a in left for b in right)
-        for row, true in (("clear_box", box_true), ("clear_obstacle_0", obstacle_true), ("clear_arms", arms_true)):
+        truth = {"clear_box": min(coal_distance(*geom(g), coal.Box(*box.size), box.pose) for g in fully_guarded),
+                 "clear_obstacle_0": min(coal_distance(*geom(g), coal.Box(*obstacle.size), obstacle.pose)
+                                         for g in arm_geometries)}
+        for kind, row in ((PairKind.ARMS, "clear_arms"), (PairKind.SELF, "clear_self"), (PairKind.BODY, "clear_body")):
+            truth[row] = min(coal_distance(*geom(p.first), *geom(p.second)) for p in pairs[kind])
+        for row, true in truth.items():
             if true > 0:
                 assert rows[row] <= true + 1e-9, (row, rows[row], true)
                 checked += 1
             else:
                 assert rows[row] <= 0.0, (row, rows[row], true)
-    assert checked > 60
+    assert checked > 120
 
 
-def test_clearance_rows_are_smooth_enough_for_ipopt(baxter_scene):
-    """IPOPT's constraint Jacobian of the clearance rows vs central finite differences at random points."""
-    robot, box, obstacles, nlp = baxter_scene
-    faces = (box.face("+y"), box.face("-y"))
-    p = nlp.parameter_vector(GraspProblem(box=box, mu=0.5, palm_radius=0.06, obstacles=obstacles), faces)
-    jac_g = nlp._solver.get_function("nlp_jac_g")
-    n_rows = len(nlp.clearance_names)
-    rng = np.random.default_rng(4)
-    for _ in range(4):
-        x = np.r_[rng.uniform(robot.lower, robot.upper), 0.0]
-        _, J = (np.asarray(v) for v in jac_g(x, p))
-        h = 1e-6
-        fd = np.column_stack([(np.asarray(jac_g(x + h * e, p)[0]) - np.asarray(jac_g(x - h * e, p)[0])).ravel()
-                              / (2 * h) for e in np.eye(len(x))])
-        np.testing.assert_allclose(J[-n_rows:], fd[-n_rows:], atol=1e-5)  # h = 1e-6, curvature ~k = 1000/m
+# --------------------------------------------------------------------------------------
+# The rows the NLP uses, against an independent numpy implementation of the same formulas
+
+
+def np_softmin(values: np.ndarray, k: float) -> float:
+    m = values.min()
+    return float(m - np.log(np.exp(-k * (values - m)).sum()) / k)
+
+
+def np_box_lower(p: np.ndarray, R: np.ndarray, o: np.ndarray, half: np.ndarray, k: float) -> float:
+    """LSE_k of the six face-plane distances, less log(6)/k (a smooth lower bound of the distance to the box)."""
+    q = R.T @ (p - o)
+    a = np.r_[q - half, -q - half]
+    m = a.max()
+    return float(m + np.log(np.exp(k * (a - m)).sum()) / k - math.log(6.0) / k)
+
+
+def np_palm_spheres(T: np.ndarray, a: float, t: float) -> list[tuple[np.ndarray, float]]:
+    """Seven spheres of radius sqrt(a^2 + t^2)/2 on the palm's mid-plane: the centre and a ring at sqrt(3)/2 a."""
+    r = 0.5 * math.hypot(a, t)
+    ring = 0.5 * math.sqrt(3.0) * a
+    offsets = [(0.0, 0.0)] + [(ring * math.cos(f), ring * math.sin(f)) for f in np.arange(6) * math.pi / 3.0]
+    return [(T[:3, :3] @ np.array([x, y, -0.5 * t]) + T[:3, 3], r) for x, y in offsets]
+
+
+def numpy_rows(robot, nlp, layout, theta: np.ndarray, problem: GraspProblem, faces) -> dict[str, float]:
+    """Every clearance row at ``theta``, from pinocchio's forward kinematics and numpy (no CasADi)."""
+    k, spheres = nlp.options.clearance.sharpness, robot.spheres
+    centres = spheres.world_centres(robot, theta)
+    radii = np.array([s.radius for s in spheres.spheres])
+    poses = robot.palm_poses(theta)
+    a = problem.palm_radius
+    parts = [(c, r) for c, r in zip(centres, radii, strict=True)] + [None] * len(spheres.fixed) + \
+        [(s.centre, s.radius) for s in spheres.fixed_spheres]
+    for arm in robot.arms:
+        parts += np_palm_spheres(poses[arm], a, robot.palms[arm].thickness_m)
+    face = faces[0]
+    F = face.T_world_face
+    half = np.r_[face.half_extents, 0.5 * face.width]
+    o = F[:3, 3] + half[2] * F[:3, 2]
+    rows = {"clear_box": np_softmin(np.array([np_box_lower(centres[i], F[:3, :3], o, half, k) - radii[i]
+                                              for i in range(len(centres)) if i not in layout.palm_exempt]), k)}
+    for n, b in enumerate(problem.obstacles.boxes):
+        rows[f"clear_obstacle_{n}"] = np_softmin(np.array([np_box_lower(c, b.pose[:3, :3], b.pose[:3, 3],
+                                                                        b.half_size, k) - r
+                                                           for c, r in zip(centres, radii, strict=True)]), k)
+    if problem.obstacles.table_height_m is not None:
+        h = problem.obstacles.table_height_m
+        terms = [centres[i][2] - h - radii[i] for i in range(len(centres)) if i not in layout.table_exempt]
+        for arm in robot.arms:
+            T, thickness = poses[arm], robot.palms[arm].thickness_m
+            rim = a * math.sqrt(1.0 - T[2, 2] ** 2 + 1e-12)
+            terms += [T[2, 3] - rim - h, T[2, 3] - thickness * T[2, 2] - rim - h]
+        rows["clear_table"] = np_softmin(np.array(terms), k)
+
+    def distance(i: int, j: int) -> float:
+        if parts[j] is None:  # a box of the fixed body
+            b = spheres.fixed[j - len(centres)]
+            return np_box_lower(parts[i][0], b.T_world_box[:3, :3], b.T_world_box[:3, 3], b.half_size, k) - parts[i][1]
+        return float(math.sqrt(np.sum((parts[i][0] - parts[j][0]) ** 2) + 1e-12) - parts[i][1] - parts[j][1])
+
+    for name, pairs in (("clear_arms", layout.arm_pairs), ("clear_self", layout.self_pairs),
+                        ("clear_body", layout.body_pairs)):
+        if pairs:
+            rows[name] = np_softmin(np.array([distance(i, j) for i, j in pairs]), k)
+    return rows
+
+
+@pytest.fixture(scope="module", params=["baxter", "dual_ur5", str(TALOS)])
+def scene(request):
+    """A robot, a problem with a table and an obstacle near its palms, and the NLP the planner solves for it."""
+    robot = load_robot(request.param)
+    poses = robot.palm_poses(robot.rest)
+    mid = 0.5 * (poses[robot.arms[0]][:3, 3] + poses[robot.arms[1]][:3, 3])
+    box = Box((0.3, 0.3, 0.25), make_transform(rot_z(0.2), mid))
+    obstacle = Box((0.1, 0.1, 0.1), make_transform(None, mid + np.array([0.0, 0.3, 0.25])))
+    problem = GraspProblem(box=box, mu=0.5, palm_radius=0.05,
+                           obstacles=Obstacles(table_height_m=float(mid[2]) - 0.3, boxes=(obstacle,)))
+    nlp = GraspPlanner(robot).nlp(problem.obstacles)
+    return robot, problem, nlp, clearance_layout(robot, robot.spheres, nlp.options.clearance)
+
+
+def nlp_rows(nlp, problem, faces, theta):
+    """The clearance rows (and their Jacobian) out of the NLP's own constraint function ``nlp_jac_g``."""
+    x = np.r_[theta, 0.0]
+    g, J = (np.asarray(v) for v in nlp._solver.get_function("nlp_jac_g")(x, nlp.parameter_vector(problem, faces)))
+    n = len(nlp.clearance_names)
+    return dict(zip(nlp.clearance_names, g.ravel()[-n:], strict=True)), J[-n:]
+
+
+def test_the_nlps_rows_are_the_formulas(scene):
+    """At 15 random postures (seed 11), the NLP's clearance rows equal the numpy formulas to 1e-9 m: box,
+    obstacle, table, the arms, each arm against itself and against the fixed body."""
+    robot, problem, nlp, layout = scene
+    faces = (problem.box.face("+y"), problem.box.face("-y"))
+    assert set(nlp.clearance_names) == {"clear_box", "clear_obstacle_0", "clear_table", "clear_arms", "clear_self",
+                                        "clear_body"}
+    rng = np.random.default_rng(11)
+    for _ in range(15):
+        theta = np.clip(robot.rest + rng.normal(scale=0.6, size=robot.nv), robot.lower, robot.upper)
+        rows, _ = nlp_rows(nlp, problem, faces, theta)
+        expected = numpy_rows(robot, nlp, layout, theta, problem, faces)
+        for name, value in rows.items():
+            assert value == pytest.approx(expected[name], abs=1e-9), name
+        assert nlp.clearances(theta, problem, faces) == pytest.approx(rows, abs=1e-12)
+
+
+def test_the_nlps_row_gradients_match_finite_differences_of_the_formulas(scene):
+    """IPOPT's Jacobian of the clearance rows against central differences (h = 1e-6 rad) of the numpy formulas,
+    at 3 random postures (seed 12): agreement to 1e-5 (the rows' curvature is about k = 1000/m)."""
+    robot, problem, nlp, layout = scene
+    faces = (problem.box.face("+y"), problem.box.face("-y"))
+    rng = np.random.default_rng(12)
+    h = 1e-6
+    for _ in range(3):
+        theta = np.clip(robot.rest + rng.normal(scale=0.4, size=robot.nv), robot.lower + 1e-3, robot.upper - 1e-3)
+        _, J = nlp_rows(nlp, problem, faces, theta)
+        for col in range(robot.nv):
+            e = np.zeros(robot.nv)
+            e[col] = h
+            up = numpy_rows(robot, nlp, layout, theta + e, problem, faces)
+            down = numpy_rows(robot, nlp, layout, theta - e, problem, faces)
+            fd = np.array([(up[n] - down[n]) / (2 * h) for n in nlp.clearance_names])
+            np.testing.assert_allclose(J[:, col], fd, atol=1e-5, err_msg=f"joint {robot.joint_names[col]}")
+        np.testing.assert_allclose(J[:, -1], 0.0)  # the rows do not depend on the margin variable
 
 
 @pytest.mark.parametrize("name", ["baxter_on_table", "baxter_elbow_obstacle", "dual_ur5_crossed"])
