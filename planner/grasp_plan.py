@@ -5,21 +5,39 @@ passed), the exact margin and the bound of its face pair, the joint targets with
 URDF names, the palm poses and mounts, the solver's report, every verification check,
 and every face-pair candidate with its outcome; ``summary()`` for people, ``to_dict()``
 for machines (plain JSON types), ``raise_for_failure()`` for scripts.
+
+A plan is also a file: ``to_dict()`` (what ``palmgrasp plan --json`` prints) carries a
+``format_version`` and the palmgrasp version that wrote it, and :meth:`GraspPlan.from_dict`
+/ :func:`load_plan` read it back, so that ``palmgrasp verify PLAN.json`` can check it again
+later or on another machine (:mod:`planner.commands.verify`).
 """
 
 from __future__ import annotations
 
+import math
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .candidates import Candidate
-from .exceptions import SolverError, VerificationError
+from .box import FACE_NAMES
+from .candidates import Candidate, CandidateOutcome
+from .exceptions import InputError, SolverError, VerificationError
+from .fields import Fields, read_document
 from .jsonable import plain_json
 from .lazy_clearance import ClearanceUse
 from .problem import GraspProblem
-from .verification import VerificationReport
+from .transforms import as_transform
+from .verification import Tolerances, VerificationReport
+
+if TYPE_CHECKING:
+    from .robot_model import RobotModel
+
+PLAN_FORMAT_VERSION = 1
+"""Version of the plan file format (:meth:`GraspPlan.to_dict`); this palmgrasp reads versions up to it."""
 
 
 class PlanStatus(StrEnum):
@@ -78,6 +96,28 @@ class SolverReport:
     def to_dict(self) -> dict:
         """Plain JSON types."""
         return {k: plain_json(v) for k, v in self.__dict__.items()}
+
+    @classmethod
+    def from_dict(cls, fields: Fields) -> SolverReport:
+        """The report :meth:`to_dict` wrote (errors name the key path of ``fields``)."""
+        fields.allowed(_SOLVER_KEYS)
+        return cls(status=fields.string("status"), converged=fields.boolean("converged"),
+                   iterations=fields.integer("iterations", minimum=0), time_s=fields.number("time_s", nonnegative=True),
+                   seed=fields.string("seed"), margin_lower_bound=_number_or_nan(fields, "margin_lower_bound"),
+                   max_violation=_number_or_nan(fields, "max_violation"),
+                   clearance=ClearanceUse(fields.choice("clearance", [str(c) for c in ClearanceUse])),
+                   clearance_detail=fields.string("clearance_detail", allow_empty=True),
+                   total_iterations=fields.integer("total_iterations", minimum=0),
+                   total_solves=fields.integer("total_solves", minimum=0))
+
+
+_SOLVER_KEYS = ("status", "converged", "iterations", "time_s", "seed", "margin_lower_bound", "max_violation",
+                "clearance", "clearance_detail", "total_iterations", "total_solves")
+
+
+def _number_or_nan(fields: Fields, key: str) -> float:
+    """A number, or NaN where :func:`planner.jsonable.plain_json` wrote a non-finite one as null."""
+    return math.nan if fields.raw(key) is None else fields.number(key)
 
 
 @dataclass(frozen=True)
@@ -154,6 +194,44 @@ class GraspPlan:
                               status=None if self.solver is None else self.solver.status, result=self)
         raise VerificationError(f"no verified grasp: {self.reason}", result=self)
 
+    def verify(self, robot: str | os.PathLike | RobotModel | None = None,
+               tolerances: Tolerances | None = None) -> VerificationReport:
+        """Run the whole verification again on this plan, from its joint targets alone.
+
+        The robot is rebuilt from where the plan says it came from (:attr:`robot`), or taken
+        from ``robot`` (a setup moved to another machine, or changed since); the joint vector
+        is read from :attr:`joint_targets` by the robot's joint names; the palm poses, the
+        margin and every collision are computed again (pinocchio, coal), as for a new plan.
+        The ``solver`` check repeats the recorded solver status.
+
+        Raises:
+            InputError: The plan holds no joint targets or faces, or its joint targets or
+                arms are not the robot's (the message names them).
+            RobotError: The robot cannot be loaded.
+        """
+        from .collision import CollisionChecker
+        from .robot_model import RobotModel, load_robot
+        from .verification import verify_grasp
+
+        model = robot if isinstance(robot, RobotModel) else load_robot(self.robot if robot is None else robot)
+        if not self.joint_targets or not self.faces:
+            raise InputError("joint_targets", f"the plan holds no posture to verify ({self.status.headline})")
+        missing = [n for n in model.joint_names if n not in self.joint_targets]
+        extra = sorted(set(self.joint_targets) - set(model.joint_names))
+        if missing or extra:
+            raise InputError("joint_targets", f"are not those of robot {model.source!r}: "
+                                              + "; ".join(part for part in (
+                                                  f"missing {', '.join(missing)}" if missing else "",
+                                                  f"unknown {', '.join(extra)}" if extra else "") if part))
+        if set(self.faces) != set(model.arms):
+            raise InputError("faces", f"name the arms {sorted(self.faces)}; robot {model.source!r} has "
+                                      f"{list(model.arms)}")
+        theta = np.array([self.joint_targets[n] for n in model.joint_names])
+        status, converged = ((self.solver.status, self.solver.converged) if self.solver is not None
+                             else ("not recorded", False))
+        return verify_grasp(model, self.problem, self.faces, theta, status, converged, CollisionChecker(model),
+                            tolerances)
+
     def summary(self) -> str:
         """A readable multi-line report: verdict, faces, margin, joint targets, checks."""
         lines = []
@@ -203,8 +281,13 @@ class GraspPlan:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """Plain JSON types (lists, floats, strings; non-finite numbers become None)."""
+        """Plain JSON types (lists, floats, strings; non-finite numbers become None), with the file
+        format's version and the palmgrasp version; :meth:`from_dict` and :func:`load_plan` read it."""
+        from . import __version__
+
         return {
+            "format_version": PLAN_FORMAT_VERSION,
+            "palmgrasp_version": __version__,
             "success": self.success,
             "status": str(self.status),
             "reason": self.reason,
@@ -225,6 +308,96 @@ class GraspPlan:
             "candidates": [c.to_dict() for c in self.candidates],
             "time_s": self.time_s,
         }
+
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, where: str = "plan") -> GraspPlan:
+        """Read a plan that :meth:`to_dict` wrote (``palmgrasp plan --json``).
+
+        Everything is read back as written (``required_friction`` null is infinite where the
+        plan has palm poses); nothing is recomputed: :mod:`planner.commands.verify` re-checks.
+
+        Args:
+            data: The parsed document.
+            where: What to call it in error messages (a file path).
+
+        Raises:
+            InputError: Not a plan, a newer format, or a key missing, unknown or malformed
+                (the message names ``where`` and the key).
+        """
+        doc = Fields(data, where)
+        if "format_version" not in doc:
+            raise doc.error("format_version", "missing: not a palmgrasp plan (GraspPlan.to_dict writes it)")
+        version = doc.integer("format_version", minimum=1)
+        if version > PLAN_FORMAT_VERSION:
+            raise doc.error("format_version", f"{version} is newer than this palmgrasp reads "
+                                              f"({PLAN_FORMAT_VERSION}); upgrade palmgrasp")
+        doc.allowed(_PLAN_KEYS)
+        arms = doc.table("arm_joints")
+        arm_joints = {arm: arms.names(arm) for arm in arms}
+        q_fields = doc.table("q")
+        q = {arm: np.array(q_fields.vector(arm, len(arm_joints.get(arm, ())))) for arm in q_fields}
+        if q and set(q) != set(arm_joints):
+            raise doc.error("q", f"must have the arms of arm_joints ({', '.join(arm_joints)}), got {', '.join(q)}")
+        targets = doc.table("joint_targets")
+        joint_targets = {name: targets.number(name) for name in targets}
+        poses_fields = doc.table("palm_poses")
+        palm_poses = {arm: poses_fields.validate(arm, as_transform, poses_fields.matrix(arm, 4, 4))
+                      for arm in poses_fields}
+        mounts_fields = doc.table("palm_mounts")
+        mounts = {}
+        for arm in mounts_fields:
+            m = mounts_fields.table(arm).allowed(("parent_frame", "T_parent_palm"))
+            mounts[arm] = PalmMountInfo(m.string("parent_frame"),
+                                        m.validate("T_parent_palm", as_transform, m.matrix("T_parent_palm", 4, 4)))
+        faces_fields = doc.table("faces")
+        faces = {arm: faces_fields.choice(arm, FACE_NAMES) for arm in faces_fields}
+        solver = None if doc.raw("solver") is None else SolverReport.from_dict(doc.table("solver"))
+        verification = (None if doc.raw("verification") is None else
+                        VerificationReport.from_dict(doc.table("verification"), palm_poses))
+        friction = doc.raw("required_friction")
+        return cls(
+            success=doc.boolean("success"),
+            status=PlanStatus(doc.choice("status", [str(s) for s in PlanStatus])),
+            reason=doc.string("reason", allow_empty=True),
+            problem=GraspProblem.from_dict(doc.raw("problem"), where=f"{where}: problem"),
+            robot=doc.string("robot"),
+            faces=faces,
+            margin=None if doc.raw("margin") is None else doc.number("margin"),
+            margin_bound=None if doc.raw("margin_bound") is None else doc.number("margin_bound"),
+            required_friction=(None if friction is None and not palm_poses else math.inf if friction is None
+                               else doc.number("required_friction", nonnegative=True)),
+            q=q, arm_joints=arm_joints, joint_targets=joint_targets, palm_poses=palm_poses, palm_mounts=mounts,
+            solver=solver, verification=verification,
+            candidates=tuple(_candidate(c) for c in doc.tables("candidates")),
+            time_s=doc.number("time_s", nonnegative=True),
+        )
+
+
+_PLAN_KEYS = ("format_version", "palmgrasp_version", "success", "status", "reason", "robot", "problem", "faces",
+              "margin", "margin_bound", "required_friction", "q", "arm_joints", "joint_targets", "palm_poses",
+              "palm_mounts", "solver", "verification", "candidates", "time_s")
+
+
+def _candidate(fields: Fields) -> Candidate:
+    """A candidate as :meth:`planner.candidates.Candidate.to_dict` wrote it."""
+    fields.allowed(("faces", "width_m", "bound_m", "outcome", "reason", "margin"))
+    faces = fields.table("faces")
+    return Candidate(faces={arm: faces.choice(arm, FACE_NAMES) for arm in faces},
+                     width_m=fields.number("width_m", nonnegative=True), bound_m=fields.number("bound_m"),
+                     outcome=CandidateOutcome(fields.choice("outcome", [str(o) for o in CandidateOutcome])),
+                     reason=fields.string("reason", "", allow_empty=True),
+                     margin=None if fields.raw("margin", None) is None else fields.number("margin"))
+
+
+def load_plan(path: str | os.PathLike) -> GraspPlan:
+    """Read a plan file (the JSON of ``palmgrasp plan --json`` or :meth:`GraspPlan.to_dict`).
+
+    Raises:
+        InputError: Missing or unreadable file, not JSON/TOML, or not a plan (see
+            :meth:`GraspPlan.from_dict`).
+    """
+    return GraspPlan.from_dict(read_document(path, what="plan file"), where=os.fspath(path))
 
 
 def faces_label(faces: dict[str, str]) -> str:

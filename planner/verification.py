@@ -30,6 +30,7 @@ A plan is a grasp only if every check passes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -38,6 +39,7 @@ import numpy as np
 
 from .collision import CollisionChecker
 from .collision_pairs import PairKind
+from .fields import Fields
 from .geometry.margin import closure_margin_details
 from .geometry.paper3d import check_fcgc
 from .jsonable import plain_json
@@ -140,8 +142,35 @@ class VerificationReport:
         raise KeyError(name)
 
     def to_dict(self) -> dict:
-        """Plain JSON types."""
-        return {"passed": self.passed, "checks": [c.to_dict() for c in self.checks]}
+        """Plain JSON types (the palm poses are the plan's); :meth:`from_dict` reads it back."""
+        return {"passed": self.passed, "checks": [c.to_dict() for c in self.checks],
+                "margin": plain_json(self.margin), "critical_point": [float(v) for v in self.critical_point]}
+
+    @classmethod
+    def from_dict(cls, fields: Fields, palm_poses: dict[str, np.ndarray]) -> VerificationReport:
+        """The report :meth:`to_dict` wrote, read by a :class:`planner.fields.Fields` reader.
+
+        Args:
+            fields: The report's table (errors name its key path).
+            palm_poses: The plan's palm poses (the report's own).
+
+        Raises:
+            InputError: A key is missing, unknown or malformed.
+        """
+        fields.allowed(("passed", "checks", "margin", "critical_point"))
+        checks = []
+        for entry in fields.tables("checks"):
+            entry.allowed(("name", "value", "tolerance", "passed", "detail"))
+            raw = entry.raw("value")
+            value = raw if isinstance(raw, str) else math.nan if raw is None else entry.number("value")
+            tolerance = None if entry.raw("tolerance", None) is None else entry.number("tolerance")
+            checks.append(Check(entry.string("name"), value, tolerance, entry.boolean("passed"),
+                                entry.string("detail", "", allow_empty=True)))
+        report = cls(checks=tuple(checks), palm_poses=palm_poses, margin=fields.number("margin"),
+                     critical_point=np.array(fields.vector("critical_point", 3)))
+        if fields.boolean("passed") != report.passed:
+            raise fields.error("passed", f"says {fields.raw('passed')} but the checks say {report.passed}")
+        return report
 
 
 def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, str], theta: np.ndarray,

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from custom_robots import DUAL_KINOVA, TALOS, boxes_in_front
 
 from planner import GraspPlanner, InputError, available_robots, load_problem
 from planner.baselines import antipodal_grasp, sampling_grasp
@@ -24,6 +25,7 @@ from planner.benchmarks.report import PLOTS, markdown_table, text_table
 from planner.benchmarks.runner import (
     BenchConfig,
     add_arguments,
+    collided,
     config_from_args,
     method_names,
     problems_for,
@@ -269,6 +271,13 @@ def test_options():
     assert config_from_args(_args("--allow-stale-references")).allow_stale_references
     with pytest.raises(InputError, match="robot"):
         config_from_args(_args("--robot", "nope"))
+    with pytest.raises(InputError, match="not found"):
+        config_from_args(_args("--robot", "no/such/setup.toml"))
+    # A setup file: its path goes to the planner, its stem names its problems; quick mode generates a few.
+    config = config_from_args(_args("--robot", str(DUAL_KINOVA), "--quick"))
+    assert config.robots == (str(DUAL_KINOVA),)
+    assert [p.id for p in problems_for(config, str(DUAL_KINOVA))] == [f"dual_kinova-000{i}" for i in range(8)]
+    assert {p.robot for p in problems_for(config, str(DUAL_KINOVA))} == {str(DUAL_KINOVA)}
     with pytest.raises(InputError, match="problems"):
         config_from_args(_args("--problems", "0"))
     with pytest.raises(InputError, match="budget"):
@@ -285,7 +294,7 @@ def test_options():
 def test_cli_bad_option_is_a_one_line_error(capsys):
     assert main(["bench", "--robot", "nope"]) == 2
     captured = capsys.readouterr()
-    assert captured.out == "" and "unknown robot 'nope'" in captured.err
+    assert captured.out == "" and "unknown robot setup 'nope'" in captured.err
 
 
 def test_progress_bar_writes_lines_to_a_log():
@@ -337,3 +346,29 @@ def test_collision_failures_count_the_real_mesh_checks():
                           planner.collisions)
     assert collided(report)
     assert not collided(planner.plan(problem).verification)
+
+
+def test_self_collision_failures_are_the_srdf_pairs():
+    """Talos box 5 without collision avoidance: the forearm in the pelvis is a self-collision failure."""
+    from planner.benchmarks.runner import self_collided
+    from planner.nlp import NLPOptions
+    from planner.plan import PlannerOptions
+
+    assert not self_collided(None)
+    problem = boxes_in_front(TALOS, 6, 11, (0.38, 0.0, -0.1), (0.08, 0.1, 0.1))[5]
+    free = GraspPlanner(str(TALOS), PlannerOptions(nlp=NLPOptions(clearance=None))).plan(problem)
+    assert collided(free.verification) and self_collided(free.verification)
+    carton = GraspPlanner("baxter").plan(load_problem("baxter_carton"))
+    assert not self_collided(carton.verification)
+
+
+def test_a_tiny_run_on_a_setup_file(tmp_path):
+    """``palmgrasp bench --robot FILE``: the setup named by its stem, its collision column with self-collisions."""
+    config = BenchConfig(robots=(str(DUAL_KINOVA),), problems=1, budgets=(1.0,), reference=ReferenceParams(starts=0),
+                         budget_cap_s=0.05, out=tmp_path / "out", progress=False)
+    report = run_bench(config)
+    assert list(report["setups"]) == ["dual_kinova"] and report["robot_sources"] == {"dual_kinova": str(DUAL_KINOVA)}
+    stats = report["setups"]["dual_kinova"]["methods"]["planner"]
+    assert stats["self_collision_failures"] <= stats["collision_failures"]
+    assert {r["problem"] for r in report["records"]} == {"dual_kinova-0000"}
+    assert f"{stats['collision_failures']} ({stats['self_collision_failures']} self)" in text_table(report)

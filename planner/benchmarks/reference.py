@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..box import FACE_PAIRS
-from .suite import BenchProblem
+from .suite import BenchProblem, robot_label
 
 VERSION = 1
 """Bumped whenever the reference method changes (part of the cache key)."""
@@ -154,7 +154,7 @@ class ReferenceCache:
     """
 
     def __init__(self, folder: Path, robot: str, seed: int, suite_key: str, params: ReferenceParams) -> None:
-        self.path = Path(folder) / f"reference-{robot}-seed{seed}-{suite_key}-{params.key()}.json"
+        self.path = Path(folder) / f"reference-{robot_label(robot)}-seed{seed}-{suite_key}-{params.key()}.json"
         self.entries: dict[str, dict] = {}
         if self.path.is_file():
             try:

@@ -6,7 +6,8 @@ Columns, per setup and method:
   their fraction;
 - ``false``: claimed successes that failed the independent audit (must be 0);
 - ``collisions``: problems where the method's final posture failed a collision check of
-  the verification (real meshes), over all the setup's problems;
+  the verification (real meshes), over all the setup's problems, and in brackets those
+  where an arm hit itself or the robot's fixed body (``"7 (2 self)"``);
 - ``beyond ref``: audited successes on problems where the reference found none;
 - ``t median`` / ``t p90``: wall time per problem over all the setup's problems [ms];
 - ``t median (ref-feasible)``: the median over the reference-feasible problems only;
@@ -34,7 +35,7 @@ def _rows(report: dict) -> list[list[str]]:
             rows.append([
                 robot, m,
                 f"{s['successes_on_feasible']}/{setup['n_reference_feasible']} ({rate})",
-                str(s["false_successes"]), str(s.get("collision_failures", "-")), str(s["beyond_reference"]),
+                str(s["false_successes"]), _collisions(s), str(s["beyond_reference"]),
                 _ms(s["time_median_s"]), _ms(s["time_p90_s"]), _ms(s["time_median_feasible_s"]),
                 _num(s["margin_ratio_median"]), _num(s["margin_ratio_p10"]),
                 _num(s.get("planner_time_ratio"), "{:.2f}"), _num(s.get("planner_margin_ratio_median"), "{:.3f}"),
@@ -60,6 +61,15 @@ def text_table(report: dict) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(HEADER))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     return "\n".join([*lines, "", *_footer(report)]) + "\n"
+
+
+def _collisions(stats: dict) -> str:
+    """``"7 (2 self)"``: collision failures, of which self-collisions (older reports: the first only)."""
+    if "collision_failures" not in stats:
+        return "-"
+    if "self_collision_failures" not in stats:
+        return str(stats["collision_failures"])
+    return f"{stats['collision_failures']} ({stats['self_collision_failures']} self)"
 
 
 def _footer(report: dict) -> list[str]:

@@ -20,7 +20,10 @@ in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), th
 Every success a method claims is re-verified by the independent audit
 (:mod:`planner.benchmarks.audit`); one that fails it is a false success. A method's
 *collision failures* are the problems where the posture it ended with failed a collision
-check of the verification (real meshes: box, other arm). Run it as
+check of the verification (real meshes: box, the robot against itself, obstacles), and its
+*self-collision failures* those of them where an arm hit itself or the robot's fixed body
+(the SRDF's pairs). A robot is a built-in setup or a setup file (``--robot FILE``; named
+by its stem in the table). Run it as
 ``palmgrasp bench`` (:mod:`planner.commands.bench`) or ``python -m planner.benchmarks.runner``.
 """
 
@@ -40,11 +43,13 @@ import numpy as np
 from .audit import Auditor, joint_targets_of
 from .progress import Progress
 from .reference import Reference, ReferenceParams, planner_sources, references
-from .suite import BenchProblem, SuiteParams, generate_suite, load_subset
+from .suite import BenchProblem, SuiteParams, generate_suite, load_subset, robot_label
 
 DEFAULT_PROBLEMS = {"baxter": 300}
 """Suite size per robot in full mode (others: ``DEFAULT_OTHER``)."""
 DEFAULT_OTHER = 200
+QUICK_CUSTOM = 8
+"""Problems of a setup file in quick mode (it has no stored subset): the first of its generated suite."""
 QUICK_REFERENCE = ReferenceParams(starts=0)
 """Quick mode's cheap reference: the planner's defaults per forced face assignment."""
 
@@ -57,7 +62,7 @@ class BenchConfig:
     """What to run.
 
     Attributes:
-        robots: Robot setup names.
+        robots: Robot setup names or setup file paths.
         problems: Problems per robot (None: the full-mode defaults, or the stored subset
             in quick mode).
         seed: Suite seed.
@@ -99,7 +104,8 @@ class BenchConfig:
 def problems_for(config: BenchConfig, robot: str) -> list[BenchProblem]:
     """The problems of ``robot`` for ``config``."""
     if config.problems is None and config.quick:
-        return load_subset(robot)
+        return load_subset(robot) if robot_label(robot) == robot else generate_suite(robot, QUICK_CUSTOM, config.seed,
+                                                                                      config.suite)
     n = config.problems if config.problems is not None else DEFAULT_PROBLEMS.get(robot, DEFAULT_OTHER)
     return generate_suite(robot, n, config.seed, config.suite)
 
@@ -112,6 +118,11 @@ def method_names(budgets: tuple[float, ...]) -> list[str]:
 def collided(verification) -> bool:
     """Whether a verification report (or None) failed one of its collision checks."""
     return verification is not None and bool(verification.collisions)
+
+
+def self_collided(verification) -> bool:
+    """Whether a verification report (or None) found an arm against itself or the robot's fixed body."""
+    return verification is not None and bool(verification.self_collisions)
 
 
 def run_bench(config: BenchConfig) -> dict:
@@ -133,15 +144,16 @@ def run_bench(config: BenchConfig) -> dict:
     records: list[dict] = []
     setups: dict[str, dict] = {}
     with Progress(enabled=config.progress) as bar:
-        for robot_name in config.robots:
-            problems = problems_for(config, robot_name)
-            robot = load_robot(robot_name)
+        for robot_source in config.robots:
+            robot_name = robot_label(robot_source)
+            problems = problems_for(config, robot_source)
+            robot = load_robot(robot_source)
             t0 = time.perf_counter()
             planner = GraspPlanner(robot)  # the one-time build
             build_s = time.perf_counter() - t0
             free_planner = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None)))
             collisions = CollisionChecker(robot)
-            refs = references(problems, robot_name, config.seed, config.suite.key(), ref_params, out, bar.update,
+            refs = references(problems, robot_source, config.seed, config.suite.key(), ref_params, out, bar.update,
                               allow_stale=config.allow_stale_references)
             auditor = Auditor(robot.setup)
             if problems:  # warm-up, untimed
@@ -157,13 +169,15 @@ def run_bench(config: BenchConfig) -> dict:
                                                 {"reason": plan.reason,
                                                  "solves": plan.solver.total_solves if plan.solver else 0,
                                                  "collision_failure": collided(plan.verification),
+                                                 "self_collision_failure": self_collided(plan.verification),
                                                  "candidates": [c.to_dict() for c in plan.candidates]})
                 t0 = time.perf_counter()
                 free = free_planner.plan(p.problem)
                 elapsed = time.perf_counter() - t0
                 rows[p.id]["planner_no_clearance"] = _record(
                     auditor, p, free.success, free.margin, free.faces, free.joint_targets, elapsed, free.palm_mounts,
-                    {"reason": free.reason, "collision_failure": collided(free.verification)})
+                    {"reason": free.reason, "collision_failure": collided(free.verification),
+                     "self_collision_failure": self_collided(free.verification)})
                 base = antipodal_grasp(robot, p.problem, collisions=collisions)
                 rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
                 bar.update(i + 1, len(problems), f"planner+antipodal {robot_name}")
@@ -191,7 +205,8 @@ def run_bench(config: BenchConfig) -> dict:
                 ref = refs[p.id]
                 for method, row in rows[p.id].items():
                     records.append({"problem": p.id, "robot": robot_name, "method": method,
-                                    "reference_feasible": ref.feasible, "reference_margin": ref.margin, **row})
+                                    "reference_feasible": ref.feasible, "reference_margin": ref.margin,
+                                    "robot_source": robot_source, **row})
             setups[robot_name] = summarize_setup(robot_name, problems, refs, rows, method_names(config.budgets))
             setups[robot_name].update(build_s=build_s, planner_median_time_s=planner_median,
                                       budget_base_s=budget_base, sampling_budgets_s=budgets_s,
@@ -208,6 +223,7 @@ def run_bench(config: BenchConfig) -> dict:
         "methods": method_names(config.budgets),
         "setups": setups,
         "problems": [p.to_dict() for r in config.robots for p in problems_for(config, r)],
+        "robot_sources": {robot_label(r): r for r in config.robots},
         "records": records,
         "total_time_s": time.perf_counter() - t_start,
     }
@@ -241,7 +257,8 @@ def _record(auditor: Auditor, p: BenchProblem, success: bool, margin, faces, joi
 def _baseline_record(auditor: Auditor, robot, p: BenchProblem, base) -> dict:
     targets = {} if base.theta is None else joint_targets_of(robot, base.theta)
     return _record(auditor, p, base.success, base.margin, base.faces, targets, base.time_s,
-                   extra={"attempts": base.attempts, "collision_failure": collided(base.verification)})
+                   extra={"attempts": base.attempts, "collision_failure": collided(base.verification),
+                          "self_collision_failure": self_collided(base.verification)})
 
 
 def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Reference],
@@ -260,6 +277,7 @@ def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Re
             "successes": len(ok),
             "false_successes": sum(r["false_success"] for r in recs.values()),
             "collision_failures": sum(bool(r.get("collision_failure")) for r in recs.values()),
+            "self_collision_failures": sum(bool(r.get("self_collision_failure")) for r in recs.values()),
             "beyond_reference": len(ok - set(feasible)),
             "time_median_s": _quantile(times, 0.5),
             "time_p90_s": _quantile(times, 0.9),
@@ -330,8 +348,9 @@ def _plain(value):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``palmgrasp bench`` (and ``python -m planner.benchmarks.runner``)."""
-    parser.add_argument("--robot", action="append", metavar="NAME",
-                        help="robot setup to benchmark (repeatable; default: every built-in setup)")
+    parser.add_argument("--robot", action="append", metavar="NAME_OR_FILE",
+                        help="robot setup to benchmark: a built-in name or a setup file (repeatable; default: every "
+                             "built-in setup)")
     parser.add_argument("--problems", type=int, metavar="N",
                         help="problems per robot (default: 300 for baxter, 200 for the others; "
                              "--quick: the stored subset problems/bench/)")
@@ -362,13 +381,17 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
         InputError: An unknown robot, a negative problem count, a bad budget list or a
             negative number of reference starts.
     """
-    from ..exceptions import InputError
-    from ..robot_setup import available_robots
+    from ..exceptions import InputError, RobotError
+    from ..robot_setup import available_robots, resolve_setup_file
 
-    robots = tuple(args.robot) if args.robot else available_robots()
-    for name in robots:
-        if name not in available_robots():
-            raise InputError("robot", f"unknown robot {name!r}; built-in setups: {', '.join(available_robots())}")
+    robots = []
+    for name in args.robot or available_robots():
+        try:
+            file = resolve_setup_file(name)
+        except RobotError as e:
+            raise InputError("robot", str(e)) from e
+        robots.append(name if name in available_robots() else str(file))
+    robots = tuple(robots)
     if args.problems is not None and args.problems < 1:
         raise InputError("problems", f"must be an integer >= 1, got {args.problems}")
     if args.budget is None:

@@ -179,6 +179,11 @@ def beyond_reach(box: Box, space: Workspace) -> bool:
     return any(box_distance(box, space.shoulders[arm]) > space.reach_m[arm] for arm in space.shoulders)
 
 
+def robot_label(robot: str) -> str:
+    """How a robot is named in ids, tables and cache files: a built-in setup's name, a setup file's stem."""
+    return robot if robot in available_robots() else Path(robot).stem
+
+
 def generate_suite(robot_name: str, n: int, seed: int = 0, params: SuiteParams | None = None,
                    space: Workspace | None = None) -> list[BenchProblem]:
     """Draw ``n`` problems for ``robot_name`` (see the module docstring).
@@ -186,7 +191,7 @@ def generate_suite(robot_name: str, n: int, seed: int = 0, params: SuiteParams |
     Problem ``i`` does not depend on ``n``: a longer suite extends a shorter one.
 
     Args:
-        robot_name: A built-in robot setup name.
+        robot_name: A built-in robot setup name or a setup file path (ids then use its stem).
         n: Number of problems (>= 0).
         seed: Seed of the suite.
         params: The distribution (defaults: :class:`SuiteParams`).
@@ -199,7 +204,7 @@ def generate_suite(robot_name: str, n: int, seed: int = 0, params: SuiteParams |
     out = []
     for i in range(n):
         rng = np.random.default_rng((seed, index, i))
-        out.append(_draw(rng, f"{robot_name}-{i:04d}", robot_name, params, space, seed))
+        out.append(_draw(rng, f"{robot_label(robot_name)}-{i:04d}", robot_name, params, space, seed))
     return out
 
 
