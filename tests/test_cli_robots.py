@@ -111,3 +111,31 @@ def test_the_installed_script_runs():
                             timeout=60, check=False)
     assert result.returncode == 0, result.stderr
     assert "dual_panda" in result.stdout
+
+
+def test_a_setup_without_srdf_lists_the_pairs_it_does_not_check(capsys):
+    """The two-Kinova file has no SRDF: the adjacent links (and any pair touching at rest) are listed by name."""
+    from custom_robots import DUAL_KINOVA
+
+    code, out, _ = run(capsys, str(DUAL_KINOVA))
+    assert code == 0
+    assert "no SRDF: every pair is checked but adjacent links and pairs in contact at the rest posture" in out
+    assert "left_j2s6s200_link_1_0 / left_j2s6s200_link_base_0: adjacent links" in out
+    robot = load_robot(DUAL_KINOVA)
+    listed = [line for line in out.splitlines() if line.startswith("    ") and line.rstrip().endswith(
+        ("adjacent links", "in contact at the rest posture"))]
+    assert len(listed) == len(robot.collision_pairs.allowed)
+
+
+def test_a_setup_with_an_srdf_names_it_and_counts_the_pairs(capsys):
+    _, out, _ = run(capsys, "baxter", "--json")
+    pairs = json.loads(out)["collision_pairs"]
+    robot = load_robot("baxter")
+    assert [p.split("/")[-1] for p in pairs["srdf"]] == ["baxter_manipulation.srdf"]
+    assert pairs["counts"] == robot.collision_pairs.counts()
+    assert len(pairs["allowed"]) == len(robot.collision_pairs.allowed) and pairs["rest_collisions"] == []
+    assert {p["reason"] for p in pairs["allowed"]} == {"disabled by the SRDF", "adjacent links"}
+    assert run(capsys, "baxter")[0] == 0
+    out = run(capsys, "baxter")[1]
+    assert "self-collision: 174 geometry pairs checked (68 arm against arm, 28 an arm against itself, 78 an arm " \
+           "against the fixed body)" in out and "baxter_manipulation.srdf (199 pairs disabled there)" in out

@@ -3,8 +3,12 @@
 ``palmgrasp robots`` lists the built-in setups (arms, joint counts, palm frames) from
 their setup files; ``palmgrasp robots NAME`` (or ``palmgrasp robots path/to/setup.toml``)
 builds the model, so every name and limit is checked against the URDF, and shows the
-joints with their limits and rest posture and the palm mounts. ``--json`` prints the
-same information as JSON.
+joints with their limits and rest posture, the palm mounts, and the self-collision pairs:
+how many are checked (arm against arm, against itself, against the fixed body), the SRDF
+that chose them, and every pair that is *not* checked by the rule without an SRDF
+(adjacent links, pairs in contact at the rest posture), so a user sees what the
+verification allows. ``--json`` prints the same information as JSON, every allowed pair
+(the SRDF's too) with its reason.
 """
 
 from __future__ import annotations
@@ -119,6 +123,7 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
                 "rest_normal": [float(v) for v in T[:3, 2]],
             },
         })
+    pairs = robot.collision_pairs
     return {
         "name": setup.name,
         "description": setup.description,
@@ -127,6 +132,12 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
         "locked": dict(setup.locked),
         "nv": robot.nv,
         "arms": arms,
+        "collision_pairs": {
+            "srdf": [str(f) for f in pairs.srdf_files],
+            "counts": pairs.counts(),
+            "allowed": [p.to_dict() for p in pairs.allowed],
+            "rest_collisions": [p.to_dict() for p in pairs.rest_collisions],
+        },
     }
 
 
@@ -187,4 +198,24 @@ def format_robot(info: dict[str, Any]) -> str:
             lines.append(f"  palm replaces: {', '.join(p['replaces'])}")
         lines.append(f"  palm at rest (world): centre {_vec(p['rest_position'])} m, "
                      f"normal {_vec(p['rest_normal'])}")
+    lines += ["", *_format_pairs(info["collision_pairs"])]
     return "\n".join(lines)
+
+
+def _format_pairs(pairs: dict[str, Any]) -> list[str]:
+    """The self-collision pairs: counts, the SRDF, and each pair allowed without one."""
+    n = pairs["counts"]
+    checked = n["checked_arms"] + n["checked_self"] + n["checked_body"]
+    lines = [f"self-collision: {checked} geometry pairs checked ({n['checked_arms']} arm against arm, "
+             f"{n['checked_self']} an arm against itself, {n['checked_body']} an arm against the fixed body)"]
+    if pairs["srdf"]:
+        lines.append(f"  SRDF: {', '.join(dict.fromkeys(pairs['srdf']))} ({n['allowed_srdf']} pairs disabled there)")
+    else:
+        lines.append("  no SRDF: every pair is checked but adjacent links and pairs in contact at the rest posture")
+    others = [p for p in pairs["allowed"] if p["reason"] != "disabled by the SRDF"]
+    if others:
+        lines.append(f"  not checked ({len(others)}; no SRDF speaks of them):")
+        lines += [f"    {p['first']} / {p['second']}: {p['reason']}" for p in others]
+    for p in pairs["rest_collisions"]:
+        lines.append(f"  WARNING: checked pair {p['first']} / {p['second']} is in collision at the rest posture")
+    return lines
