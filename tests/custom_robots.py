@@ -193,3 +193,17 @@ def _collide(a: _Copy, i: int, b: _Copy, j: int) -> bool:
     """Geometry ``i`` of copy ``a`` and ``j`` of copy ``b`` intersect, at their last placements."""
     return coal.collide(a.geom.geometryObjects[i].geometry, a.world(i), b.geom.geometryObjects[j].geometry,
                         b.world(j), coal.CollisionRequest(), coal.CollisionResult()) > 0
+
+
+def grasp_campaign(planner, checker, problems) -> tuple[int, list[str]]:
+    """Plan each problem; the verified ones, and any whose joint targets the independent checker finds in
+    collision (palm disks at the problem's radius, as the planner checks them)."""
+    verified, colliding = 0, []
+    for problem in problems:
+        plan = planner.plan(problem)
+        if plan.success:
+            verified += 1
+            hits = checker.collisions(plan.joint_targets, problem.palm_radius)
+            if hits:
+                colliding.append(f"{problem.name}: {hits}")
+    return verified, colliding

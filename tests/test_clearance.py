@@ -287,3 +287,26 @@ def test_bad_obstacles():
         GraspPlanner("baxter", PlannerOptions(nlp=NLPOptions(clearance=None))).plan(
             GraspProblem(box=Box((0.3, 0.4, 0.3)), mu=0.5, palm_radius=0.06,
                          obstacles=Obstacles(table_height_m=0.0)))
+
+
+def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
+    """Issue 12's dual_panda-0002 on +y/-y: the grasp NLP's optimum breaks a sphere row, but the real meshes show
+    it collision-free, so it is kept without a second solve (before: the rows cut it to 0.0417 m)."""
+    import dataclasses
+
+    from planner.benchmarks.suite import generate_suite
+    from planner.lazy_clearance import solve_lazily
+
+    problem = dataclasses.replace(generate_suite("dual_panda", 3, 0)[2].problem, faces=("+y", "-y"))
+    planner = GraspPlanner("dual_panda")
+    plan = planner.plan(problem)
+    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(problem)
+    assert plan.success and plan.solver.clearance is ClearanceUse.MESH_CLEAR and plan.solver.total_solves == 1
+    assert plan.margin == pytest.approx(free.margin, abs=1e-9) and plan.margin > 0.18
+    theta = planner.robot.joint_vector(plan.q)
+    faces = tuple(problem.box.face(plan.faces[arm]) for arm in planner.robot.arms)
+    nlp = planner.nlp(problem.obstacles)
+    assert not nlp.clearance_satisfied(theta, problem, faces)
+    # Without the mesh check the rows are solved for, and cost margin.
+    lazy = solve_lazily(nlp, planner._relaxation, problem, faces, theta)
+    assert lazy.solved[0].clearance is ClearanceUse.ENFORCED and lazy.solves >= 2

@@ -29,7 +29,7 @@ none with an SRDF pair in collision. The default run plans the first 20 Talos bo
 from __future__ import annotations
 
 import pytest
-from custom_robots import DUAL_KINOVA, TALOS, IndependentSelfCollision, boxes_in_front
+from custom_robots import DUAL_KINOVA, TALOS, IndependentSelfCollision, boxes_in_front, grasp_campaign
 
 from planner import Box, GraspPlanner, GraspProblem, PlannerOptions, load_robot
 from planner.candidates import CandidateOutcome
@@ -114,20 +114,6 @@ def test_a_box_inside_the_fixed_body_is_refused_before_any_solve(talos_planner):
     assert plan.status is PlanStatus.NO_CANDIDATE and plan.solver is None
     assert all(c.outcome is CandidateOutcome.SKIPPED for c in plan.candidates)
     assert "intersects the robot's fixed body" in plan.reason and "base_link_0" in plan.reason
-
-
-def grasp_campaign(planner, checker, problems) -> tuple[int, list[str]]:
-    """Plan each problem; the verified ones, and any whose joint targets the independent checker finds in
-    collision (palm disks at the problem's radius, as the planner checks them)."""
-    verified, colliding = 0, []
-    for problem in problems:
-        plan = planner.plan(problem)
-        if plan.success:
-            verified += 1
-            hits = checker.collisions(plan.joint_targets, problem.palm_radius)
-            if hits:
-                colliding.append(f"{problem.name}: {hits}")
-    return verified, colliding
 
 
 def test_talos_boxes_are_grasped_collision_free(talos_planner, talos_checker):
