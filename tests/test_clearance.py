@@ -310,3 +310,17 @@ def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
     # Without the mesh check the rows are solved for, and cost margin.
     lazy = solve_lazily(nlp, planner._relaxation, problem, faces, theta)
     assert lazy.solved[0].clearance is ClearanceUse.ENFORCED and lazy.solves >= 2
+
+
+def test_a_layout_of_another_robot_is_refused():
+    import casadi as ca
+
+    from planner.clearance import clearance_expressions
+
+    baxter, ur5 = load_robot("baxter"), load_robot("dual_ur5")
+    layout = clearance_layout(ur5, ur5.spheres, ClearanceOptions())
+    poses = {s.joint: ca.SX.eye(4) for s in baxter.spheres.spheres}
+    box = (ca.SX.eye(3), ca.SX.zeros(3), ca.SX.ones(3))
+    with pytest.raises(InputError, match="layout"):
+        clearance_expressions(baxter.spheres, layout, poses, [ca.SX.eye(4)] * 2, box, None, [], ca.SX(0.05),
+                              [0.02, 0.02], ClearanceOptions())

@@ -520,3 +520,40 @@ def test_example_robot_data_without_its_robots_folder(monkeypatch, tmp_path):
     monkeypatch.setattr(importlib.metadata, "distribution", lambda name: FakeDistribution())
     with pytest.raises(RobotError, match=r"its robots folder .* is missing"):
         example_robot_data_dir.__wrapped__()
+
+
+# --------------------------------------------------------------------------------------
+# The SRDF (issue 11)
+
+SRDF = {"source": "example-robot-data", "path": "ur_description/srdf/ur5.srdf"}
+
+
+def test_an_srdf_is_read_next_to_its_urdf(tmp_path):
+    cfg = ur5_setup()
+    for arm in ("left", "right"):
+        cfg["arms"][arm]["srdf"] = dict(SRDF)
+    setup = load(tmp_path, cfg)
+    assert all(arm.srdf.file == (example_robot_data_dir() / SRDF["path"]).resolve() for arm in setup.arms)
+    local = tmp_path / "mine.srdf"
+    local.write_text("<robot name='ur5'/>")
+    cfg = baxter_setup()
+    cfg["srdf"] = {"source": "file", "path": "mine.srdf"}  # relative to the setup file's folder
+    setup = load(tmp_path, cfg, "with_srdf")
+    assert setup.arms[0].srdf is setup.arms[1].srdf and setup.arms[0].srdf.file == local.resolve()
+    assert load(tmp_path, baxter_setup(), "no_srdf").arms[0].srdf is None
+
+
+def test_srdf_errors_name_the_key(tmp_path):
+    cfg = baxter_setup()
+    cfg["srdf"] = {"source": "file", "path": "gone.srdf"}
+    raises(tmp_path, cfg, "srdf.path: SRDF file not found", "gone.srdf")
+    cfg["srdf"] = {"source": "example-robot-data", "path": "ur_description/srdf/ur6.srdf"}
+    raises(tmp_path, cfg, "srdf.path: SRDF file not found", "ur6.srdf")
+    cfg["srdf"] = dict(SRDF, package_dirs=["x"])
+    raises(tmp_path, cfg, "srdf.package_dirs: unknown key")
+    cfg = baxter_setup()
+    cfg["arms"]["left"]["srdf"] = dict(SRDF)
+    raises(tmp_path, cfg, "arms.left.srdf: not allowed when the setup has a top-level urdf")
+    cfg = ur5_setup()
+    cfg["srdf"] = dict(SRDF)
+    raises(tmp_path, cfg, "srdf: only allowed with a top-level urdf")
