@@ -11,19 +11,22 @@ instead). Each geometry is covered by spheres whose union *contains* it:
   axis, sphere radius ``sqrt(r^2 + (L/2n)^2)`` (plus the capsule's end caps);
 - ``coal.Box``, meshes (``BVHModel``) and other shapes (their bounding box): the surface,
   cut into *rods*: a grid of cells over the geometry's two longest extents, each cell
-  spanning the whole third, shortest extent. Each rod gets the smallest ball (to a few
-  per cent, Badoiu-Clarkson) around its part of the surface: the triangle vertices in it,
-  the points where triangle edges cross its four side planes, and the points where the
-  triangles meet its four edge lines. A rod's part of the solid lies in the convex hull
-  of its part of the surface (every line through the solid along the free axis stays in
-  the rod and ends on the surface), so the ball holds that part of the solid too.
+  spanning the whole third, shortest extent; or into slabs along the longest extent (one
+  rod across the whole cross-section), which fit round links better: rods are kept when
+  their union takes at most :data:`RODS_VOLUME_RATIO` of the slabs' volume. Each rod gets
+  a nearly smallest ball (Badoiu-Clarkson) around its part of the surface: the triangle
+  vertices in it, the points where triangle edges cross its side planes, and the points
+  where the triangles meet its edge lines. A rod's part of the solid lies in the convex
+  hull of its part of the surface (every line through the solid along the free axis stays
+  in the rod and ends on the surface), so the ball holds that part of the solid too.
 
-The rods follow the real geometry: for a link that is flat or wider than it is thick, a
-sphere per rod is far tighter than one per cross-section (the earlier slabs along the
-longest axis bulged out of Panda's links by 3-5 cm at the median, the rods by about
-1.5 cm; :func:`bulge_m` measures it, the tests bound it). So a sphere clearance is a
-lower bound on the true clearance (tested against coal's distances) that rejects few
-postures the real geometry allows.
+The covers follow the real geometry: for a link that is flat or wider than it is thick, a
+sphere per rod is far tighter than one per cross-section. The median distance from an arm
+link to its cover's surface (:func:`bulge_m`; the tests bound it) is 10 mm on the UR5, 22
+mm on the Panda and 16 mm on Talos's arms, against 17 and 32 mm for the slabs of the first
+version. So a sphere clearance is a lower bound on the true clearance (tested against
+coal's distances) that rejects fewer postures the real geometry allows; the planner keeps
+a posture the meshes show free however the spheres overlap (:mod:`planner.lazy_clearance`).
 
 A fixed-body geometry whose boxes (:func:`cover_boxes`: a few slabs along the longest axis
 of its own frame or of its principal axes, whichever makes the smaller boxes, each slab's
@@ -130,7 +133,7 @@ class SphereModel:
         return np.array([data.oMi[s.joint].act(s.centre) for s in self.spheres])
 
 
-def palm_spheres(radius_m: float, thickness_m: float) -> list[tuple[np.ndarray, float]]:
+def palm_spheres(radius_m, thickness_m: float) -> list[tuple[tuple, object]]:
     """Spheres ``(centre in the palm frame, radius)`` holding a palm disk of ``radius_m`` whose body lies
     behind its contact face (``z`` in ``[-thickness_m, 0]``): the centre one and six on a ring at
     ``sqrt(3)/2`` of the radius, each of radius ``sqrt((a/2)^2 + (t/2)^2)`` (seven disks of radius a/2
