@@ -44,7 +44,7 @@ from .geometry.margin import required_friction
 from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, faces_label
 from .lazy_clearance import Solved, solve_lazily
 from .load.analysis import LoadAnalysis
-from .load.selection import better, carry_check, com_seed_offsets, ties
+from .load.selection import better, com_seed_offsets, ties
 from .nlp import GraspNLP, NLPOptions, obstacle_layout
 from .obstacles import Obstacles
 from .postures import start_vector, wrap_continuous
@@ -284,6 +284,9 @@ class GraspPlanner:
         face_pair = self._face_pair(problem, candidate)
         nlp = self.nlp(problem.obstacles)
         out = _Solves()
+        def mesh_clear(theta: np.ndarray) -> bool:
+            return self.collisions.check(theta, problem, self.robot.palm_poses(theta)).collision_free
+
         seeds = list(self._seeds(ik_theta, theta_start))
         if problem.mass_kg is not None:  # issue 15: first the grasp axis through the centre of mass (least squeeze)
             start = self.robot.rest if theta_start is None else theta_start
@@ -291,16 +294,15 @@ class GraspPlanner:
                                             max_iter=self.options.ik_iterations,
                                             offsets_m=com_seed_offsets(problem, face_pair)).theta))
         for seed_name, seed in seeds:
-            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed)
+            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed, mesh_clear)
             out.solves += lazy.solves
             out.iterations += lazy.iterations
             for solved in lazy.solved:
                 sol = solved.solution
+                # with a mass, the verification also checks the arms carry it (its joint_effort check)
                 report = verify_grasp(self.robot, problem, candidate.faces, sol.theta, sol.status, sol.converged,
                                       self.collisions, self.options.tolerances)
-                # issue 15: with a mass, the posture must carry it within the effort limits (planner.load.selection)
-                report, load = carry_check(self.robot, problem, sol.theta, report)
-                out.attempts.append(_Attempt(candidate, seed_name, solved, report, load))
+                out.attempts.append(_Attempt(candidate, seed_name, solved, report))
                 logger.debug("%s from seed %s: IPOPT %s, %s", faces_label(candidate.faces), seed_name, sol.status,
                              "verified" if report.passed else "failed " + ", ".join(c.name for c in report.failures))
                 if report.passed and (problem.mass_kg is None or seed_name == "com"):  # else compare the seeds
@@ -365,11 +367,15 @@ class _Attempt:
     seed: str
     solved: Solved
     report: VerificationReport
-    load: LoadAnalysis | None = None  # issue 15: with a mass, the load analysis of a verified posture
 
     @property
     def margin(self) -> float:
         return self.report.margin
+
+    @property
+    def load(self) -> LoadAnalysis | None:
+        """With a mass, the load analysis of a posture that passed the geometric checks."""
+        return self.report.load
 
     @property
     def rank(self) -> tuple[bool, int, float]:

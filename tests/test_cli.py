@@ -39,7 +39,8 @@ def test_verbose_shows_the_planners_log_and_quiet_hides_it(capsys):
     assert main(["plan", "dual_ur5_box", "-vv"]) == 0  # or after it
     err = capsys.readouterr().err
     assert "palmgrasp: INFO: planned dual_ur5_box" in err
-    assert re.search(r"palmgrasp: DEBUG: left on \+y, right on -y from seed \w+: IPOPT Solve_Succeeded, verified", err), err
+    assert re.search(r"palmgrasp: DEBUG: left on \+y, right on -y from seed \w+: IPOPT Solve_Succeeded, verified",
+                     err), err
     assert main(["-q", "plan", "dual_ur5_box"]) == 0
     assert capsys.readouterr().err == ""
 

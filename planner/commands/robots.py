@@ -4,11 +4,15 @@
 their setup files; ``palmgrasp robots NAME`` (or ``palmgrasp robots path/to/setup.toml``)
 builds the model, so every name and limit is checked against the URDF, and shows the
 joints with their limits (``continuous`` for a joint without any) and rest posture, the
-palm mounts, and a warning for each palm whose normal points back into its own arm at
-rest (:func:`planner.setup_check.palm_mount_warnings`). ``--json`` prints the same
-information as JSON. ``--view`` serves the setup at rest in meshcat (palm frames,
-normals, reach spheres; :func:`planner.viz.scene.show_setup`) until Ctrl-C, ``--html FILE``
-writes it as a page; ``--meshes`` chooses the robot geometry.
+palm mounts, a warning for each palm whose normal points back into its own arm at rest
+(:func:`planner.setup_check.palm_mount_warnings`), and the self-collision pairs: how many
+are checked (arm against arm, against itself, against the fixed body), the SRDF that chose
+them, and every pair that is *not* checked by the rule without an SRDF (adjacent links,
+pairs in contact at the rest posture), so a user sees what the verification allows.
+``--json`` prints the same information as JSON, every allowed pair (the SRDF's too) with
+its reason. ``--view`` serves the setup at rest in meshcat (palm frames, normals, reach
+spheres; :func:`planner.viz.scene.show_setup`) until Ctrl-C, ``--html FILE`` writes it as
+a page; ``--meshes`` chooses the robot geometry.
 """
 
 from __future__ import annotations
@@ -150,6 +154,7 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
                 "rest_normal": [float(v) for v in T[:3, 2]],
             },
         })
+    pairs = robot.collision_pairs
     return {
         "name": setup.name,
         "description": setup.description,
@@ -159,6 +164,12 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
         "nv": robot.nv,
         "arms": arms,
         "warnings": [w.message for w in palm_mount_warnings(robot)],
+        "collision_pairs": {
+            "srdf": [str(f) for f in pairs.srdf_files],
+            "counts": pairs.counts(),
+            "allowed": [p.to_dict() for p in pairs.allowed],
+            "rest_collisions": [p.to_dict() for p in pairs.rest_collisions],
+        },
     }
 
 
@@ -225,7 +236,27 @@ def format_robot(info: dict[str, Any]) -> str:
             lines.append(f"  palm replaces: {', '.join(p['replaces'])}")
         lines.append(f"  palm at rest (world): centre {_vec(p['rest_position'])} m, "
                      f"normal {_vec(p['rest_normal'])}")
+    lines += ["", *_format_pairs(info["collision_pairs"])]
     if info.get("warnings"):
         lines.append("")
         lines += [f"warning: {w}" for w in info["warnings"]]
     return "\n".join(lines)
+
+
+def _format_pairs(pairs: dict[str, Any]) -> list[str]:
+    """The self-collision pairs: counts, the SRDF, and each pair allowed without one."""
+    n = pairs["counts"]
+    checked = n["checked_arms"] + n["checked_self"] + n["checked_body"]
+    lines = [f"self-collision: {checked} geometry pairs checked ({n['checked_arms']} arm against arm, "
+             f"{n['checked_self']} an arm against itself, {n['checked_body']} an arm against the fixed body)"]
+    if pairs["srdf"]:
+        lines.append(f"  SRDF: {', '.join(dict.fromkeys(pairs['srdf']))} ({n['allowed_srdf']} pairs disabled there)")
+    else:
+        lines.append("  no SRDF: every pair is checked but adjacent links and pairs in contact at the rest posture")
+    others = [p for p in pairs["allowed"] if p["reason"] != "disabled by the SRDF"]
+    if others:
+        lines.append(f"  not checked ({len(others)}; no SRDF speaks of them):")
+        lines += [f"    {p['first']} / {p['second']}: {p['reason']}" for p in others]
+    for p in pairs["rest_collisions"]:
+        lines.append(f"  WARNING: checked pair {p['first']} / {p['second']} is in collision at the rest posture")
+    return lines

@@ -16,6 +16,7 @@ answers with the contact model of :mod:`planner.load.contact` and the LPs of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -148,6 +149,47 @@ class LoadAnalysis:
                               "affine_pressure": self.contact_model.affine_pressure,
                               "friction_margin": self.contact_model.friction_margin},
         }
+
+
+_LOAD_KEYS = ("status", "within_limits", "mass_kg", "safety_factor", "com_world", "load", "contact_radius_m",
+              "squeeze_n", "free_squeeze_n", "wrenches", "joint_torques", "effort_limits", "effort_use",
+              "limiting_joint", "max_effort_use", "payload_kg", "payload_limiting_joint", "contact_model")
+
+
+def load_from_fields(fields) -> LoadAnalysis:
+    """A :class:`LoadAnalysis` as :meth:`LoadAnalysis.to_dict` wrote it (``fields``: a
+    :class:`planner.fields.Fields` reader of that table; ``within_limits`` and ``effort_use``
+    are derived and only checked for presence by the key list).
+
+    Raises:
+        InputError: A key missing, unknown or malformed (named with its path).
+    """
+    fields.allowed(_LOAD_KEYS)
+
+    def numbers(key: str, *, allow_none: bool = False) -> dict[str, float]:
+        table = fields.table(key)
+        return {k: (math.inf if allow_none and table.raw(k) is None else table.number(k)) for k in table}
+
+    wrenches = fields.table("wrenches")
+    model = fields.table("contact_model").allowed(("rim_points", "affine_pressure", "friction_margin"))
+    payload = fields.raw("payload_kg")
+    return LoadAnalysis(
+        status=LoadStatus(fields.choice("status", [str(s) for s in LoadStatus])),
+        mass_kg=fields.number("mass_kg", nonnegative=True),
+        safety_factor=fields.number("safety_factor", within=(1.0, math.inf)),
+        com_world=np.array(fields.vector("com_world", 3)),
+        load=np.array(fields.vector("load", 6)),
+        contact_radius_m=fields.number("contact_radius_m", positive=True),
+        squeeze_n=numbers("squeeze_n"), free_squeeze_n=numbers("free_squeeze_n"),
+        wrenches={arm: np.array(wrenches.vector(arm, 6)) for arm in wrenches},
+        joint_torques=numbers("joint_torques"), effort_limits=numbers("effort_limits", allow_none=True),
+        limiting_joint=fields.string("limiting_joint", allow_empty=True),
+        max_effort_use=fields.number("max_effort_use", nonnegative=True, allow_inf=True),
+        payload_kg=math.inf if payload is None else fields.number("payload_kg", nonnegative=True),
+        payload_limiting_joint=fields.string("payload_limiting_joint", allow_empty=True),
+        contact_model=ContactModel(rim_points=model.integer("rim_points", minimum=3),
+                                   affine_pressure=model.boolean("affine_pressure"),
+                                   friction_margin=model.number("friction_margin", within=(1.0, math.inf))))
 
 
 def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = None,

@@ -1,8 +1,9 @@
 """What the planner asks of the load analysis when a problem gives a mass.
 
-The search of :mod:`planner.plan` calls these at a few marked places ("issue 15"):
+The verification and the search of :mod:`planner.plan` call these:
 
-- :func:`carry_check` after the verification of every posture: with a mass, a posture
+- :func:`carry_check` at the end of :func:`planner.verification.verify_grasp` (so a saved
+  plan's re-verification runs it too): with a mass, a posture
   that passed every geometric check must also hold the load with every joint within its
   URDF effort limit; the verdict joins the report as the check ``joint_effort`` (value:
   the largest ``|tau| / limit``, tolerance 1), so a posture that cannot carry the load is
@@ -41,19 +42,19 @@ def carry_check(robot, problem, theta: np.ndarray, report):
         report: Its :class:`~planner.verification.VerificationReport`.
 
     Returns:
-        ``(report, load)``: the report unchanged and None without a mass or when a
-        geometric check already failed; otherwise the report with the check appended and
-        the :class:`LoadAnalysis`.
+        The report unchanged without a mass or when a geometric check already failed;
+        otherwise the report with the check appended and its ``load`` (the
+        :class:`LoadAnalysis`).
     """
     if problem.mass_kg is None or not report.passed:
-        return report, None
+        return report
     from ..verification import Check
 
     load = analyze_load(robot, problem, theta)
     detail = load.reason() or (f"{problem.mass_kg:g} kg x{problem.safety_factor:g}: largest use at "
                                f"{load.limiting_joint}")
     check = Check(LOAD_CHECK, load.max_effort_use, 1.0, load.within_limits, detail)
-    return dataclasses.replace(report, checks=(*report.checks, check)), load
+    return dataclasses.replace(report, checks=(*report.checks, check), load=load)
 
 
 def com_seed_offsets(problem, faces) -> tuple[tuple[float, float], tuple[float, float]]:
