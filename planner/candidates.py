@@ -19,6 +19,7 @@ solve, from the problem and the robot model alone:
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING
@@ -49,7 +50,7 @@ class CandidateOutcome(StrEnum):
     NOT_NEEDED = "not needed"
     """A verified margin already reaches its bound: it cannot do better."""
     NOT_TRIED = "not tried"
-    """Its face IK did not reach the faces and a plan had verified (``PlannerOptions.defer_unreached``)."""
+    """The plan's time budget (``PlannerOptions.time_budget_s``) ran out before the search reached it."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +107,14 @@ def reach_sphere(robot: RobotModel, arm: str) -> tuple[np.ndarray, float]:
     return centre, radius
 
 
-def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Candidate], list[Candidate]]:
+def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, Face] | None = None
+                    ) -> tuple[list[Candidate], list[Candidate]]:
     """The candidates of ``problem`` for ``robot``: ``(to solve, best bound first; skipped, with reasons)``.
+
+    Args:
+        robot: The robot model.
+        problem: The problem.
+        faces: The box's faces by name, if the caller already built them (``problem.box.faces()``).
 
     Raises:
         InputError: The problem's forced faces name other arms than the robot's.
@@ -115,7 +122,7 @@ def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Cand
     arms = robot.arms
     forced = problem.forced_faces(arms)
     mu, a, inset = problem.mu, problem.palm_radius, problem.inset_m
-    face = {f.name: f for f in problem.box.faces()}
+    face = faces if faces is not None else {f.name: f for f in problem.box.faces()}
     inside_robot = fixed_body_contacts(robot, problem.box)
     pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
     to_solve, skipped = [], []
@@ -142,14 +149,26 @@ def face_candidates(robot: RobotModel, problem: GraspProblem) -> tuple[list[Cand
                                   outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
             (skipped if why else to_solve).append(candidate)
 
-    rest_palms = robot.palm_poses(robot.rest)
+    rest_palms = _rest_palm_centres(robot)
 
     def reach(candidate: Candidate) -> float:
-        return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3] - rest_palms[arm][:3, 3]))
+        return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3] - rest_palms[arm]))
                    for arm in arms)
 
     to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
     return to_solve, skipped
+
+
+_REST_PALMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _rest_palm_centres(robot: RobotModel) -> dict[str, np.ndarray]:
+    """The palm centres at the rest posture (computed once per model: the tie-break of every plan)."""
+    centres = _REST_PALMS.get(robot)
+    if centres is None:
+        centres = {arm: T[:3, 3].copy() for arm, T in robot.palm_poses(robot.rest).items()}
+        _REST_PALMS[robot] = centres
+    return centres
 
 
 def out_of_reach(robot: RobotModel, faces: dict[str, Face], inset: float) -> str:

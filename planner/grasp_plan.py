@@ -31,6 +31,8 @@ class PlanStatus(StrEnum):
     """Every face pair was proven hopeless before any solve (too narrow, out of reach, ...)."""
     NOT_VERIFIED = "not verified"
     """Face pairs were solved, and no posture passed verification."""
+    TIME_BUDGET = "time budget"
+    """The plan's time budget ran out before a posture passed verification (``PlannerOptions.time_budget_s``)."""
 
     @property
     def headline(self) -> str:
@@ -42,6 +44,7 @@ _HEADLINES = {
     PlanStatus.VERIFIED: "verified grasp",
     PlanStatus.NO_CANDIDATE: "no face pair can be grasped",
     PlanStatus.NOT_VERIFIED: "no candidate passed verification",
+    PlanStatus.TIME_BUDGET: "the time budget ran out before a grasp verified",
 }
 
 

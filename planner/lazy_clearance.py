@@ -2,18 +2,25 @@
 
 The NLP without the clearance rows (the *relaxation*) is solved first. If its optimum
 keeps every clearance, it is feasible for the full NLP, whose feasible set is a subset,
-and so optimal for it too: no second solve. Otherwise the full NLP (exact Hessian) is
-solved from that optimum, and from the seed if that fails; if both fail, the relaxed
-optimum is still offered to the verification, which checks the real meshes (the spheres
-are conservative: a posture they reject may be free), marked as not keeping the
-clearance. A relaxation that did not converge is returned as it is.
+and so optimal for it too: no second solve. Otherwise that optimum goes to the
+verification first: the spheres are conservative, so a posture they reject may be free on
+the real meshes, and then it is a verified grasp at the relaxation's margin (at least
+what the full NLP reaches from it) for the price of a collision check instead of a solve
+of the full NLP (about 10x the relaxation's cost per iteration: its Hessian is large).
+Only if the meshes reject it is the full NLP (exact Hessian) solved from it (the caller
+decides whether to ask: :class:`planner.plan.GraspPlanner` first tries its other seeds
+without the rows). A relaxation that did not converge is returned as it is.
 
-:func:`solve_lazily` returns what it did (each solution with how collision avoidance
-entered it); it never rewrites a solver's result.
+:func:`solve_lazily` yields the solutions to verify one at a time, each with how
+collision avoidance entered it, and solves the next only when asked for it (the caller
+stops at the first that verifies); it never rewrites a solver's result.
 """
 
 from __future__ import annotations
 
+import math
+import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING
@@ -34,12 +41,18 @@ class ClearanceUse(StrEnum):
     """The planner's NLP has no clearance rows (``NLPOptions(clearance=None)``)."""
     INACTIVE = "inactive"
     """The optimum without the rows already keeps every clearance."""
+    MESHES = "meshes"
+    """The optimum without the rows breaks a sphere clearance; offered to the verification, whose meshes decide."""
     ENFORCED = "enforced"
     """Solved with the clearance rows."""
     NOT_KEPT = "not kept"
-    """The clearance NLP failed; the optimum without the rows went to the verification, whose meshes decide."""
+    """The clearance NLP failed; the optimum without the rows went to the verification (recorded by plans made
+    before :attr:`MESHES` took its place: the relaxed optimum is now offered to the meshes first)."""
     NOT_REACHED = "not reached"
     """The NLP without the rows did not converge, so the rows were never tried."""
+    NO_SOLVE = "no solve"
+    """No NLP was solved: the face IK put the palms coaxially on their faces (the pair's
+    bound, the best it admits) and the meshes verified that posture."""
 
 
 @dataclass(frozen=True)
@@ -50,31 +63,21 @@ class Solved:
         solution: The solver's result.
         clearance: How the clearance rows entered it.
         detail: For people: why the clearance was not kept or not reached ("" otherwise).
+        solves: NLP solves run to produce it (0: no NLP, 1: its own solve).
     """
 
     solution: NLPSolution
     clearance: ClearanceUse
     detail: str = ""
-
-
-@dataclass(frozen=True)
-class LazySolve:
-    """What :func:`solve_lazily` did for one seed.
-
-    Attributes:
-        solved: The solutions to verify, in order (the first is the preferred one).
-        solves: NLP solves run.
-        iterations: IPOPT iterations over those solves.
-    """
-
-    solved: tuple[Solved, ...]
-    solves: int
-    iterations: int
+    solves: int = 1
 
 
 def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face],
-                 seed: np.ndarray) -> LazySolve:
+                 seed: np.ndarray, *, deadline: float = math.inf, max_iter: int | None = None) -> Iterator[Solved]:
     """Solve ``problem`` on ``faces`` from ``seed``, with the clearance rows of ``nlp`` only if needed.
+
+    A generator: each solution to verify, in order; the next solve runs only when the
+    caller asks for the next solution (and not after ``deadline``).
 
     Args:
         nlp: The NLP with the clearance rows for the problem's obstacle layout (or without
@@ -83,23 +86,21 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
         problem: The problem.
         faces: The faces of the first and second arm.
         seed: Initial joint vector.
+        deadline: ``time.perf_counter()`` value [s] at which every solve stops
+            (:meth:`GraspNLP.solve`); no further solve starts after it.
+        max_iter: Iteration cap of each solve (None: the NLP options' limit).
     """
     if nlp.options.clearance is None:
-        solution = nlp.solve(problem, faces, seed)
-        return LazySolve((Solved(solution, ClearanceUse.OFF),), 1, solution.iterations)
-    relaxed = relaxation.solve(problem, faces, seed)
+        yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.OFF)
+        return
+    relaxed = relaxation.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter)
     if not relaxed.converged:
-        return LazySolve((Solved(relaxed, ClearanceUse.NOT_REACHED, "the relaxation failed"),), 1, relaxed.iterations)
+        yield Solved(relaxed, ClearanceUse.NOT_REACHED, "the relaxation failed")
+        return
     if nlp.clearance_satisfied(relaxed.theta, problem, faces):
-        return LazySolve((Solved(relaxed, ClearanceUse.INACTIVE),), 1, relaxed.iterations)
-    full = nlp.solve(problem, faces, relaxed.theta)
-    solves, iterations = 2, relaxed.iterations + full.iterations
-    if not full.converged:  # the relaxed optimum may sit inside an obstacle: start over from the seed
-        again = nlp.solve(problem, faces, seed)
-        solves, iterations = solves + 1, iterations + again.iterations
-        full = again if again.converged else full
-    solved = [Solved(full, ClearanceUse.ENFORCED)]
-    if not full.converged:
-        solved.append(Solved(relaxed, ClearanceUse.NOT_KEPT,
-                             f"the clearance NLP ended {full.status}; the meshes decide"))
-    return LazySolve(tuple(solved), solves, iterations)
+        yield Solved(relaxed, ClearanceUse.INACTIVE)
+        return
+    yield Solved(relaxed, ClearanceUse.MESHES, "a sphere clearance row does not hold; the meshes decide")
+    if time.perf_counter() >= deadline:
+        return
+    yield Solved(nlp.solve(problem, faces, relaxed.theta, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)

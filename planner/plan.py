@@ -25,6 +25,7 @@ takes the planner from a small bounded cache.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import threading
 import time
@@ -41,14 +42,25 @@ from .collision import CollisionChecker
 from .exceptions import InputError
 from .geometry.margin import required_friction
 from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, faces_label
-from .lazy_clearance import Solved, solve_lazily
-from .nlp import GraspNLP, NLPOptions, obstacle_layout
+from .lazy_clearance import ClearanceUse, Solved, solve_lazily
+from .nlp import DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, obstacle_layout
 from .obstacles import Obstacles
 from .problem import GraspProblem
 from .robot_model import RobotModel, load_robot
 from .robot_setup import resolve_setup_file
-from .seeds import face_ik
+from .seeds import IKResult, face_ik
+from .validation import as_nonnegative, as_positive
 from .verification import Tolerances, VerificationReport, verify_grasp
+
+TIME_BUDGET_S = 2.0
+"""Default per-plan time budget [s] (:attr:`PlannerOptions.time_budget_s`). On the benchmark suite
+(``palmgrasp bench``) the plans that verify take a median of a few milliseconds and 99 % of
+them under a quarter of this; the rest of the budget goes to proving a "no" as far as it can."""
+
+ALIGNED_STATUS = "Aligned_Face_IK"
+"""The solver status of a posture that needed no NLP: the face IK put both palm centres on the
+face centres with the normals along the faces' (coaxial palms: the pair's bound, the best it
+admits), and the verification passed it."""
 
 
 @dataclass(frozen=True)
@@ -60,25 +72,52 @@ class PlannerOptions:
         tolerances: Verification tolerances.
         stop_tolerance_m: A verified margin within this of the best remaining bound
             ends the search [m].
-        ik_iterations: Iteration limit of the face-centre inverse kinematics seed.
-        defer_unreached: Solve first the candidates whose face IK puts both palms on their
-            faces (best bound first, with the stop rule), and the others only if none of
-            those verifies. On the benchmark suite this cut Baxter's median planning time
-            from 86 ms to about 23 ms with the same successes and margins; the price is
-            that a higher-bound pair the IK cannot reach is not tried once a lower one has
-            verified (it is listed as "not tried" with that reason). False: every
-            candidate in bound order, the exhaustive search.
+        ik_iterations: Iteration limit of the face inverse kinematics.
+        ik_starts: Extra deterministic starting postures of the face IK (besides the
+            user's start, the previous plan's posture and the rest posture), tried on a
+            candidate whose first postures did not verify: the rest posture plus fixed
+            pseudo-random offsets of ``start_spread_rad`` (the same for every plan).
+        start_spread_rad: Standard deviation of those offsets [rad].
+        aligned_shortcut: Verify the face IK's posture directly when it puts the palms
+            coaxially on their faces: its margin is the pair's bound, the most any posture
+            on that pair reaches, so the NLP could not do better. False: always solve the NLP.
+        clearance_solves: Most solves of the NLP with the clearance rows per candidate, run
+            only after every seed's optimum without them was rejected by the meshes.
+        screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
+            their faces (a face IK that did not reach them, the rest posture). On the
+            benchmark suite the solves from such seeds that converge take 5-25 iterations
+            and the ones that fail 20-200, so the cap costs little and saves much.
+        time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
+            the plan stops: verified if a grasp was found by then, otherwise
+            ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
     """
 
     nlp: NLPOptions = field(default_factory=NLPOptions)
     tolerances: Tolerances = field(default_factory=Tolerances)
     stop_tolerance_m: float = 1e-6
     ik_iterations: int = 30
-    defer_unreached: bool = True
+    ik_starts: int = 2
+    start_spread_rad: float = 0.5
+    aligned_shortcut: bool = True
+    clearance_solves: int = 1
+    screen_iterations: int = 30
+    time_budget_s: float | None = TIME_BUDGET_S
+
+    def __post_init__(self) -> None:
+        as_positive(self.stop_tolerance_m, "stop_tolerance_m", unit="m")
+        for name in ("ik_iterations", "ik_starts", "clearance_solves", "screen_iterations"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < (1 if name == "ik_iterations" else 0):
+                raise InputError(name, f"must be an integer >= {1 if name == 'ik_iterations' else 0}, got {value!r}")
+        as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
+        if self.time_budget_s is not None:
+            as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built planners."""
-        return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.defer_unreached)
+        return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
+                self.start_spread_rad, self.aligned_shortcut, self.clearance_solves,
+                self.screen_iterations, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -146,6 +185,15 @@ def _cached_planner(robot: str | os.PathLike | RobotModel, options: PlannerOptio
     return planner
 
 
+def ik_starts(robot: RobotModel, count: int, spread_rad: float) -> tuple[np.ndarray, ...]:
+    """The extra starting postures of the face IK: the rest posture plus Gaussian offsets of
+    ``spread_rad``, clipped into the joint limits, from a fixed seed (every plan the same)."""
+    rng = np.random.default_rng(0x9A1B)
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    return tuple(np.clip(robot.rest + rng.normal(0.0, spread_rad, robot.nv), lower, upper) for _ in range(count))
+
+
 OBSTACLE_LAYOUTS = 8
 """How many obstacle layouts (table or not, number of boxes) a planner keeps an NLP for."""
 
@@ -170,6 +218,7 @@ class GraspPlanner:
         self._relaxation = nlp if self.options.nlp.clearance is None else GraspNLP(
             self.robot, dataclasses.replace(self.options.nlp, clearance=None))
         self._nlps: OrderedDict[tuple[bool, int], GraspNLP] = OrderedDict({obstacle_layout(Obstacles()): nlp})
+        self.ik_starts = ik_starts(self.robot, self.options.ik_starts, self.options.start_spread_rad)
 
     def nlp(self, obstacles: Obstacles) -> GraspNLP:
         """The grasp NLP (with the planner's clearance options) for the layout of ``obstacles``,
@@ -184,16 +233,22 @@ class GraspPlanner:
         self._nlps.move_to_end(layout)
         return nlp
 
-    def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None) -> GraspPlan:
+    def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None,
+             warm_start: GraspPlan | None = None, time_budget_s: float | None = None) -> GraspPlan:
         """Plan a grasp for ``problem``.
 
         Args:
             problem: The problem; if it names a robot, it must be this planner's.
             q_start: Optional starting posture ``{arm: joint vector}`` (setup joint order), tried first.
+            warm_start: A previous plan of this robot, for a box that has moved a little
+                (tracking): its face pair is solved first, from its posture. The result is
+                the one a cold plan reaches (the same search, started nearer).
+            time_budget_s: This plan's time budget [s] (default: ``options.time_budget_s``).
 
         Raises:
             InputError: ``problem`` is not a :class:`GraspProblem`, is meant for another
-                robot, forces faces on arms this robot does not have, or ``q_start`` is malformed.
+                robot, forces faces on arms this robot does not have, ``q_start`` is
+                malformed, ``warm_start`` is not a plan of this robot, or the budget is not positive.
         """
         if not isinstance(problem, GraspProblem):
             raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
@@ -202,74 +257,68 @@ class GraspPlanner:
                                       f"{self.robot.source!r}")
         problem.forced_faces(self.robot.arms)
         theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
-        return self._search(problem, theta_start)
+        if warm_start is not None:
+            if not isinstance(warm_start, GraspPlan):
+                raise InputError("warm_start", f"expected a planner.GraspPlan, got {type(warm_start).__name__}")
+            if resolve_setup_file(warm_start.robot) != self.robot.setup.file:
+                raise InputError("warm_start", f"the plan is for robot {warm_start.robot!r}; this planner plans "
+                                               f"for {self.robot.source!r}")
+        if time_budget_s is not None:
+            time_budget_s = as_positive(time_budget_s, "time_budget_s", unit="s")
+        return self._search(problem, theta_start, warm_start, time_budget_s)
 
-    def _search(self, problem: GraspProblem, theta_start: np.ndarray | None) -> GraspPlan:
+    def _search(self, problem: GraspProblem, theta_start: np.ndarray | None, warm: GraspPlan | None,
+                budget_s: float | None) -> GraspPlan:
         t0 = time.perf_counter()
-        robot, opts = self.robot, self.options
-        self.nlp(problem.obstacles)  # built (or refused: obstacles need clearance rows) before any candidate
-        to_solve, skipped = face_candidates(robot, problem)
-        start = robot.rest if theta_start is None else theta_start
-        ik: dict[int, Any] = {}  # a candidate's face IK, computed when the search reaches it
-
-        def ik_of(k: int):
-            if k not in ik:
-                ik[k] = face_ik(robot, self._face_pair(problem, to_solve[k]), start, problem.inset_m,
-                                max_iter=opts.ik_iterations)
-            return ik[k]
-
-        search = _Search(opts.stop_tolerance_m)
-        unreached = []
-        for k, candidate in enumerate(to_solve):  # best bound first
-            if search.reaches(candidate):  # so does it for the rest: none has a higher bound
-                search.leave_out(to_solve[k:], CandidateOutcome.NOT_NEEDED)
-                break
-            if opts.defer_unreached and not ik_of(k).converged:
-                unreached.append(k)
-                continue
-            search.record(candidate, self._attempts(problem, candidate, ik_of(k).theta, theta_start))
-        for n, k in enumerate(unreached):  # only while nothing the face IK reached has verified
-            if search.best is not None:
-                search.leave_out([to_solve[j] for j in unreached[n:]], CandidateOutcome.NOT_TRIED)
-                break
-            search.record(to_solve[k], self._attempts(problem, to_solve[k], ik_of(k).theta, theta_start))
-        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0)
-
-    def _attempts(self, problem: GraspProblem, candidate: Candidate, ik_theta: np.ndarray,
-                  theta_start: np.ndarray | None) -> _Solves:
-        """Solve and verify one candidate from each seed in turn, until a posture verifies."""
-        face_pair = self._face_pair(problem, candidate)
-        nlp = self.nlp(problem.obstacles)
-        out = _Solves()
-        for seed_name, seed in self._seeds(ik_theta, theta_start):
-            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed)
-            out.solves += lazy.solves
-            out.iterations += lazy.iterations
-            for solved in lazy.solved:
-                sol = solved.solution
-                report = verify_grasp(self.robot, problem, candidate.faces, sol.theta, sol.status, sol.converged,
-                                      self.collisions, self.options.tolerances)
-                out.attempts.append(_Attempt(candidate, seed_name, solved, report))
-                if report.passed:
-                    return out
-        return out
-
-    def _face_pair(self, problem: GraspProblem, candidate: Candidate) -> tuple[Face, Face]:
-        return tuple(problem.box.face(candidate.faces[arm]) for arm in self.robot.arms)
-
-    def _seeds(self, ik_theta: np.ndarray, theta_start: np.ndarray | None) -> Iterator[tuple[str, np.ndarray]]:
-        """Deterministic starting points: the user's, the face IK's (from the user's or the rest posture), the rest."""
-        if theta_start is not None:
-            yield "start", theta_start
-        yield "ik", ik_theta
-        yield "rest", self.robot.rest
+        budget = self.options.time_budget_s if budget_s is None else budget_s
+        budget = math.inf if budget is None else budget
+        nlp = self.nlp(problem.obstacles)  # built (or refused: obstacles need clearance rows) before any candidate
+        deadline = time.perf_counter() + budget  # a first plan with new obstacles builds its NLP outside the budget
+        faces = {f.name: f for f in problem.box.faces()}
+        to_solve, skipped = face_candidates(self.robot, problem, faces)
+        run = _Run(self, problem, nlp, faces, theta_start, warm, deadline)
+        search = _Search(self.options.stop_tolerance_m)
+        # The screen: each candidate's face IK from the first starting posture (milliseconds).
+        # Candidates it puts on their faces are solved first (best bound first), then the others:
+        # every candidate whose bound exceeds the best verified margin is solved, in that order.
+        order = to_solve
+        if warm is not None and warm.faces:  # the previous plan's pair first: it most likely holds again
+            order = sorted(to_solve, key=lambda c: c.faces != warm.faces)
+        try:
+            deferred = []
+            for candidate in order:  # best bound first
+                if search.reaches(candidate):
+                    continue
+                if run.first_ik(candidate).converged:
+                    search.record(candidate, run.attempts(candidate))
+                else:
+                    deferred.append(candidate)
+            for candidate in deferred:  # the face IK did not reach these: solved while their bound can win
+                if not search.reaches(candidate):
+                    search.record(candidate, run.attempts(candidate))
+        except _OutOfTime as stop:
+            if stop.solves is not None:
+                search.record(stop.candidate, stop.solves, out_of_time=True)
+            search.out_of_time = True
+        decided = {faces_label(c.faces) for c in search.done}
+        rest = [c for c in to_solve if faces_label(c.faces) not in decided]
+        search.leave_out([c for c in rest if search.reaches(c)], CandidateOutcome.NOT_NEEDED)
+        search.leave_out([c for c in rest if not search.reaches(c)], CandidateOutcome.NOT_TRIED, budget)
+        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget)
 
     def _assemble(self, problem: GraspProblem, search: _Search, to_solve: list[Candidate],
-                  skipped: list[Candidate], elapsed: float) -> GraspPlan:
+                  skipped: list[Candidate], elapsed: float, budget_s: float) -> GraspPlan:
         robot = self.robot
         candidates = tuple(search.done + skipped)
         if search.best is not None:
             status, reason = PlanStatus.VERIFIED, ""
+        elif search.out_of_time:
+            status = PlanStatus.TIME_BUDGET
+            tried = [f"{faces_label(c.faces)}: {c.reason}" for c in candidates if c.outcome is CandidateOutcome.FAILED]
+            untried = sum(c.outcome is CandidateOutcome.NOT_TRIED for c in candidates)
+            reason = (f"{status.headline} ({1e3 * budget_s:.0f} ms) after {search.solves} NLP solve(s) on "
+                      f"{len(tried)} face pair(s), {untried} not tried"
+                      + (": " + "; ".join(tried) if tried else ""))
         elif not to_solve:
             status = PlanStatus.NO_CANDIDATE
             reason = f"{status.headline}: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
@@ -339,6 +388,143 @@ class _Solves:
     iterations: int = 0
 
 
+class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
+    """The plan's time budget ran out (carries the candidate being solved and what it got, if any)."""
+
+    def __init__(self, candidate: Candidate | None = None, solves: _Solves | None = None) -> None:
+        super().__init__("time budget")
+        self.candidate, self.solves = candidate, solves
+
+
+_SAME_POSTURE_RAD = 1e-3
+"""Two IK postures closer than this (max norm) are the same seed."""
+
+
+class _Run:
+    """One plan's search context: the problem, its faces, the starting postures, the deadline,
+    and each candidate's face IK results (computed when the search reaches them)."""
+
+    def __init__(self, planner: GraspPlanner, problem: GraspProblem, nlp: GraspNLP, faces: dict[str, Face],
+                 theta_start: np.ndarray | None, warm: GraspPlan | None, deadline: float) -> None:
+        self.planner, self.robot, self.opts = planner, planner.robot, planner.options
+        self.problem, self.nlp, self.faces, self.deadline = problem, nlp, faces, deadline
+        self.theta_start = theta_start
+        self.warm_faces = dict(warm.faces) if warm is not None and warm.q else None
+        self.warm_theta = self.robot.joint_vector(dict(warm.q)) if self.warm_faces else None
+        self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
+
+    def check_time(self) -> None:
+        if time.perf_counter() >= self.deadline:
+            raise _OutOfTime()
+
+    def pair(self, candidate: Candidate) -> tuple[Face, Face]:
+        return tuple(self.faces[candidate.faces[arm]] for arm in self.robot.arms)
+
+    def _ik(self, candidate: Candidate, start: np.ndarray) -> IKResult:
+        self.check_time()
+        return face_ik(self.robot, self.pair(candidate), start, self.problem.inset_m, max_iter=self.opts.ik_iterations)
+
+    def _first_start(self, candidate: Candidate) -> tuple[str, np.ndarray]:
+        if self.warm_faces == candidate.faces:
+            return "warm", self.warm_theta
+        return ("ik", self.robot.rest) if self.theta_start is None else ("ik", self.theta_start)
+
+    def first_ik(self, candidate: Candidate) -> IKResult:
+        """The screen: the candidate's face IK from its first starting posture."""
+        key = tuple(candidate.faces.values())
+        if key not in self.iks:
+            name, start = self._first_start(candidate)
+            self.iks[key] = [(name, self._ik(candidate, start))]
+        return self.iks[key][0][1]
+
+    def _more_iks(self, candidate: Candidate) -> Iterator[tuple[str, IKResult]]:
+        """The face IK from the other starting postures, each computed when asked for; only the
+        ones that reach the faces at a posture not seen yet."""
+        key = tuple(candidate.faces.values())
+        starts = [] if self._first_start(candidate)[1] is self.robot.rest else [("ik_rest", self.robot.rest)]
+        starts += [(f"ik_{k + 1}", theta) for k, theta in enumerate(self.planner.ik_starts)]
+        seen = [ik.theta for _, ik in self.iks[key]]
+        for name, start in starts:
+            ik = self._ik(candidate, start)
+            if ik.converged and all(np.max(np.abs(ik.theta - t)) > _SAME_POSTURE_RAD for t in seen):
+                seen.append(ik.theta)
+                yield name, ik
+
+    def attempts(self, candidate: Candidate) -> _Solves:
+        """Solve and verify one candidate from each seed in turn until a posture verifies: the
+        user's start, the face IK (verified directly when it is aligned), the face IK from the
+        other starting postures where it reaches the faces, the rest posture; each seed by the
+        grasp NLP without the clearance rows first. Only when none of those verifies is the NLP
+        with the clearance rows solved, from the first seed whose optimum the meshes rejected
+        (it costs about ten times as much, and on the benchmark it rarely rescues a candidate)."""
+        out = _Solves()
+        pending: list[tuple[str, Iterator[Solved]]] = []
+        try:
+            if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, out, pending):
+                return out
+            first = self.first_ik(candidate)
+            if self._seed(candidate, self.iks[tuple(candidate.faces.values())][0][0], first, out, pending,
+                          always=True):
+                return out
+            for name, ik in self._more_iks(candidate):
+                if self._seed(candidate, name, ik, out, pending):
+                    return out
+            if self._solve(candidate, "rest", self.robot.rest, out, pending, capped=True):
+                return out
+            for name, solutions in pending[:self.opts.clearance_solves]:
+                if self._verify_all(candidate, name, solutions, out, pending=None):
+                    return out
+        except _OutOfTime as stop:
+            raise _OutOfTime(candidate, out if out.attempts else None) from stop
+        return out
+
+    def _seed(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves, pending: list,
+              always: bool = False) -> bool:
+        """Try one IK posture: verified as it is when aligned, else (or if that fails) the NLP's start."""
+        if ik.centred and self.opts.aligned_shortcut:
+            self.check_time()
+            solution = NLPSolution(theta=ik.theta, margin_lower_bound=candidate.bound_m, status=ALIGNED_STATUS,
+                                   converged=True, iterations=0, time_s=0.0, max_violation=ik.position_error_m)
+            if self._verify(candidate, name, Solved(solution, ClearanceUse.NO_SOLVE, solves=0), out):
+                return True
+        if not (ik.converged or always):
+            return False
+        return self._solve(candidate, name, ik.theta, out, pending, capped=not ik.converged)
+
+    def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, pending: list,
+               capped: bool = False) -> bool:
+        """Solve from one seed; ``capped``: a seed off the faces, whose solves stop at
+        ``options.screen_iterations`` (from such seeds the solves that converge do it early)."""
+        self.check_time()
+        solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
+                                 deadline=self.deadline, max_iter=self.opts.screen_iterations if capped else None)
+        return self._verify_all(candidate, name, solutions, out, pending)
+
+    def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,
+                    pending: list | None) -> bool:
+        """Verify each solution in turn; a relaxed optimum that the meshes reject pauses the
+        seed (in ``pending``: its clearance NLP is solved later, if at all)."""
+        for solved in solutions:
+            out.solves += solved.solves
+            out.iterations += solved.solution.iterations
+            if solved.solution.status == DEADLINE_STATUS:  # stopped, not a result: nothing to verify
+                break
+            if self._verify(candidate, name, solved, out):
+                return True
+            if solved.clearance is ClearanceUse.MESHES and pending is not None:
+                pending.append((name, solutions))
+                break
+        self.check_time()
+        return False
+
+    def _verify(self, candidate: Candidate, name: str, solved: Solved, out: _Solves) -> bool:
+        sol = solved.solution
+        report = verify_grasp(self.robot, self.problem, candidate.faces, sol.theta, sol.status, sol.converged,
+                              self.planner.collisions, self.opts.tolerances)
+        out.attempts.append(_Attempt(candidate, name, solved, report))
+        return report.passed
+
+
 class _Search:
     """The state of one search: the candidates decided so far, the best verified attempt and
     the best unverified one (shown when nothing verifies)."""
@@ -349,13 +535,15 @@ class _Search:
         self.best: _Attempt | None = None
         self.fallback: _Attempt | None = None
         self.solves = self.iterations = 0
+        self.out_of_time = False
 
     def reaches(self, candidate: Candidate) -> bool:
         """A verified margin reaches the candidate's bound: solving it cannot do better."""
         return self.best is not None and self.best.margin >= candidate.bound_m - self.stop_tolerance_m
 
-    def record(self, candidate: Candidate, solves: _Solves) -> None:
-        """The candidate was solved: keep its outcome, and its attempt if it is the best so far."""
+    def record(self, candidate: Candidate, solves: _Solves, *, out_of_time: bool = False) -> None:
+        """The candidate was solved (or the budget ran out while it was): keep its outcome, and
+        its attempt if it is the best so far."""
         self.solves += solves.solves
         self.iterations += solves.iterations
         attempts = solves.attempts
@@ -366,19 +554,23 @@ class _Search:
             if self.best is None or top.margin > self.best.margin:
                 self.best = top
             return
+        if not attempts:  # every solve of it stopped at the deadline
+            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED,
+                                                 reason="the time budget ran out while it was solved"))
+            return
         top = max(attempts, key=lambda t: t.rank)
-        self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED,
-                                             reason=top.describe_failure(), margin=top.margin))
+        reason = top.describe_failure() + ("; then the time budget ran out" if out_of_time else "")
+        self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED, reason=reason,
+                                             margin=top.margin))
         if self.fallback is None or top.rank > self.fallback.rank:
             self.fallback = top
 
-    def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome) -> None:
-        """Candidates the search does not solve: not needed (a verified margin reaches their bound), or
-        not tried (higher bound, but the face IK did not reach them and a plan had verified)."""
-        margin = self.best.margin
-        enough = f"the verified margin {margin:.4g} m reaches this pair's bound"
-        untried = "the face IK did not put the palms on these faces and a plan had verified"
+    def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome, budget_s: float = math.inf) -> None:
+        """Candidates the search does not solve: not needed (a verified margin reaches their bound),
+        or not tried (the time budget ran out first)."""
         for c in candidates:
-            higher = outcome is CandidateOutcome.NOT_TRIED and c.bound_m > margin + self.stop_tolerance_m
-            self.done.append(dataclasses.replace(c, outcome=outcome if higher else CandidateOutcome.NOT_NEEDED,
-                                                 reason=untried if higher else enough))
+            if outcome is CandidateOutcome.NOT_NEEDED:
+                reason = f"the verified margin {self.best.margin:.4g} m reaches this pair's bound"
+            else:
+                reason = f"the time budget ({1e3 * budget_s:.0f} ms) ran out before the search reached it"
+            self.done.append(dataclasses.replace(c, outcome=outcome, reason=reason))

@@ -17,6 +17,7 @@ feasible for the NLP. It is a seed, not a plan: the NLP and the verification dec
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -88,31 +89,29 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         The final joint vector and its errors.
     """
     evaluate = robot.palm_ik_terms
-    n = robot.nv
     offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
-    frames = [(f.T_world_face[:3, :3], f.T_world_face[:3, 3], f.T_world_face[:3, :3] @ np.r_[offset, 0.0],
-               np.array(f.half_extents) - inset) for f, offset in zip(faces, offsets, strict=True)]
+    R = [f.T_world_face[:3, :3] for f in faces]
+    origin = [f.T_world_face[:3, 3] for f in faces]
+    aim = np.concatenate([o + Rk @ np.r_[offset, 0.0] for o, Rk, offset in zip(origin, R, offsets, strict=True)])
+    normals = np.concatenate([Rk[:, 2] for Rk in R])
+    half = [np.maximum(np.array(f.half_extents) - inset, 0.0) for f in faces]
     theta = np.clip(np.asarray(theta_start, dtype=float).copy(), robot.lower, robot.upper)
+    eye = np.eye(12)
     relaxed = False
 
     def residual(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
-        out = evaluate(theta)
-        r = np.empty(12)
-        J = np.empty((12, n))
-        pos_err = nrm_err = 0.0
-        for k, (R, o, offset, half) in enumerate(frames):
-            c, z, dc, dz = out[4 * k:4 * k + 4]
-            c, z = c.ravel(), z.ravel()
-            target = o + offset
-            if relaxed:  # the nearest point of the inset face rectangle
-                uv = np.clip((R.T @ (c - o))[:2], -np.maximum(half, 0.0), np.maximum(half, 0.0))
-                target = o + R[:, :2] @ uv
-            r[6 * k:6 * k + 3] = c - target
-            r[6 * k + 3:6 * k + 6] = z - R[:, 2]
-            J[6 * k:6 * k + 3] = dc
-            J[6 * k + 3:6 * k + 6] = dz
-            pos_err = max(pos_err, float(np.linalg.norm(r[6 * k:6 * k + 3])))
-            nrm_err = max(nrm_err, float(np.linalg.norm(r[6 * k + 3:6 * k + 6])))
+        c0, z0, dc0, dz0, c1, z1, dc1, dz1 = evaluate(theta)
+        centres = np.concatenate([c0.ravel(), c1.ravel()])
+        target = aim
+        if relaxed:  # the nearest point of each inset face rectangle
+            target = np.concatenate([o + Rk[:, :2] @ np.clip((Rk.T @ (c - o))[:2], -h, h)
+                                     for o, Rk, h, c in zip(origin, R, half, (centres[:3], centres[3:]), strict=True)])
+        dp = centres - target
+        dz = np.concatenate([z0.ravel(), z1.ravel()]) - normals
+        r = np.concatenate([dp[:3], dz[:3], dp[3:], dz[3:]])
+        J = np.concatenate([dc0, dz0, dc1, dz1])
+        pos_err = math.sqrt(max(dp[:3] @ dp[:3], dp[3:] @ dp[3:]))
+        nrm_err = math.sqrt(max(dz[:3] @ dz[:3], dz[3:] @ dz[3:]))
         return r, J, pos_err, nrm_err
 
     r, J, pos_err, nrm_err = residual(theta)
@@ -123,8 +122,8 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
     for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
         if pos_err < tolerance and nrm_err < tolerance:
             break
-        step = -J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(12), r)
-        norm = float(np.linalg.norm(step))
+        step = -J.T @ np.linalg.solve(J @ J.T + lam**2 * eye, r)
+        norm = math.sqrt(step @ step)
         if norm > max_step_rad:
             step *= max_step_rad / norm
         candidate = np.clip(theta + step, robot.lower, robot.upper)

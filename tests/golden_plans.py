@@ -45,12 +45,13 @@ _PLANNERS: dict = {}
 
 
 def plan_file(path: Path):
-    """Plan the problem in ``path`` with the planner's defaults (one planner per robot)."""
-    from planner import GraspPlanner, load_problem
+    """Plan the problem in ``path`` with the planner's defaults but no time budget (one planner per
+    robot): a budget that runs out on a loaded machine must not change a stored plan."""
+    from planner import GraspPlanner, PlannerOptions, load_problem
 
     problem = load_problem(path)
     if problem.robot not in _PLANNERS:
-        _PLANNERS[problem.robot] = GraspPlanner(problem.robot)
+        _PLANNERS[problem.robot] = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None))
     return _PLANNERS[problem.robot].plan(problem)
 
 

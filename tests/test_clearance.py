@@ -125,9 +125,9 @@ def test_clearance_rows_are_smooth_enough_for_ipopt(baxter_scene):
 def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     """The grasp NLP alone collides (real meshes); with collision avoidance the plan is verified and different."""
     problem = load_problem(name)
-    planner = GraspPlanner(problem.robot)
+    planner = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None))  # no outcome that hangs on load
     robot = planner.robot
-    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(
+    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None)).plan(
         dataclasses.replace(problem, obstacles=None))
     assert free.q, "the unconstrained planner reached a posture"
     report = verify_grasp(robot, problem, free.faces, robot.joint_vector(free.q), "n/a", True, planner.collisions)

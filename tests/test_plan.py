@@ -31,23 +31,25 @@ from planner import (
 )
 from planner.benchmarks.planning import random_boxes
 from planner.candidates import CandidateOutcome, face_pair_bound, reach_sphere
-from planner.plan import _PLANNERS, CACHED_PLANNERS, OBSTACLE_LAYOUTS, GraspPlanner, PlannerOptions
+from planner.plan import _PLANNERS, ALIGNED_STATUS, CACHED_PLANNERS, OBSTACLE_LAYOUTS, GraspPlanner, PlannerOptions
 from planner.robot_model import load_robot
 from planner.transforms import make_transform, rot_z
 
 PROBLEMS = available_problems()
 FEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success")]
 INFEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success") is False]
+UNTIMED = PlannerOptions(time_budget_s=None)
 
 
 @pytest.fixture(scope="module")
 def plans():
-    """One plan per built-in problem (planning is deterministic, so computed once), one planner per robot."""
+    """One plan per built-in problem (planning is deterministic, so computed once), one planner per robot;
+    without a time budget, so that the outcome cannot depend on the machine's speed or load."""
     out, planners = {}, {}
     for name in PROBLEMS:
         problem = load_problem(name)
         if problem.robot not in planners:
-            planners[problem.robot] = GraspPlanner(problem.robot)
+            planners[problem.robot] = GraspPlanner(problem.robot, UNTIMED)
         out[name] = (problem, planners[problem.robot].plan(problem))
     return out
 
@@ -153,7 +155,9 @@ def test_stop_rule_and_candidate_order(plans):
     assert bounds == sorted(bounds, reverse=True)
     assert plan.candidates[0].outcome is CandidateOutcome.VERIFIED and plan.status is PlanStatus.VERIFIED
     assert all(c.outcome is CandidateOutcome.NOT_NEEDED for c in plan.candidates[1:])
-    assert plan.solver.total_solves == 1
+    # the face IK put the palms coaxially on the faces: the bound, verified without an NLP solve
+    assert plan.solver.total_solves == 0 and plan.solver.status == ALIGNED_STATUS
+    assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-9)
 
 
 def test_plan_is_deterministic_and_json(plans):
@@ -274,15 +278,16 @@ def test_bad_box_and_robot():
         plan_grasp(Box((0.3, 0.4, 0.3)), "no_such_robot")
 
 
-def test_deferred_candidates_are_reported_and_the_exhaustive_search_agrees():
-    """A box deeper and taller than wide: the higher-bound +-x/+-z pairs are out of the face IK's reach."""
+def test_candidates_the_face_ik_misses_are_solved_and_the_search_agrees_with_the_nlp_everywhere():
+    """A box deeper and taller than wide: the higher-bound +-x/+-z pairs are out of the face IK's reach;
+    the search still solves them (no pair whose bound beats the verified margin is left out)."""
     box = Box((0.36, 0.32, 0.36), make_transform(None, (0.72, 0.0, 0.12)))
     fast = plan_grasp(box, "baxter", 0.6, 0.05)
-    exhaustive = plan_grasp(box, "baxter", 0.6, 0.05, options=PlannerOptions(defer_unreached=False))
-    assert fast.success and exhaustive.success
-    assert fast.faces == exhaustive.faces and fast.margin == pytest.approx(exhaustive.margin, abs=1e-9)
-    not_tried = [c for c in fast.candidates if c.outcome == "not tried"]
-    assert not_tried and all(c.bound_m > fast.margin for c in not_tried)
-    assert "face IK" in not_tried[0].reason
-    assert not any(c.outcome == "not tried" for c in exhaustive.candidates)
-    assert fast.solver.total_solves < exhaustive.solver.total_solves
+    slow = plan_grasp(box, "baxter", 0.6, 0.05, options=PlannerOptions(aligned_shortcut=False, time_budget_s=None))
+    assert fast.success and slow.success
+    assert fast.faces == slow.faces and fast.margin == pytest.approx(slow.margin, abs=1e-6)
+    assert not any(c.outcome == "not tried" for c in fast.candidates)
+    assert all(c.outcome in ("failed", "verified") for c in fast.candidates if c.bound_m > fast.margin + 1e-6)
+    assert fast.solver.total_solves < slow.solver.total_solves
+
+

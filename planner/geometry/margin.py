@@ -424,14 +424,38 @@ def _front_clearance(A: np.ndarray, B: np.ndarray, a: float) -> float:
     return out
 
 
+_PARALLEL_COS = 1.0 - 1e-9
+"""Palm normals with ``n1 . n2 <= -_PARALLEL_COS`` (within about 4.5e-5 rad of antiparallel) get
+the closed-form first guess of :func:`required_friction`."""
+
+
+def _parallel_friction(A: np.ndarray, B: np.ndarray, a: float) -> float | None:
+    """``(2a + |delta|) / w`` for palms facing each other ``w`` apart with lateral offset ``delta``
+    (None if they are not nearly antiparallel or not in front of each other)."""
+    n = A[:3, 2]
+    if float(n @ B[:3, 2]) > -_PARALLEL_COS:
+        return None
+    d = B[:3, 3] - A[:3, 3]
+    w = float(n @ d)
+    if w <= 0.0:
+        return None
+    delta = math.sqrt(max(float(d @ d) - w * w, 0.0))
+    return (2.0 * a + delta) / w
+
+
 def required_friction(T1: object, T2: object, palm_radius: float, *, grasp: str = "outside-in") -> float:
     """Smallest friction coefficient for which the palms are in an FCGC.
 
     FCGC is monotone in mu (every palm cone grows with mu: all pass through the palm's
     rim and widen), so the configuration holds for every mu above the returned mu*.
-    Bracketing by doubling from 1, then bisection in log(mu) on the exact verdict
-    ``closure_margin > 0``, to a bracket ``[lo, hi]`` with ``hi / lo - 1 <= 1e-9``
-    (:data:`FRICTION_RTOL`); ``hi`` (an FCGC) is returned.
+    The answer is a bracket ``[lo, hi]`` with ``hi / lo - 1 <= 1e-9`` (:data:`FRICTION_RTOL`)
+    on the exact verdict ``closure_margin > 0``: ``lo`` not an FCGC, ``hi`` an FCGC, and
+    ``hi`` is returned. Where the palms are (nearly) parallel, facing each other ``w``
+    apart with lateral offset ``delta``, the margin is ``(mu w - 2a - |delta|) / sqrt(1 + mu^2)``
+    (:func:`planner.candidates.face_pair_bound` with the offset), so ``mu* = (2a + |delta|) / w``:
+    that closed form is tried first and kept if the exact verdict confirms the bracket
+    around it (two margin evaluations instead of about forty); otherwise, and for any other
+    pose, bracketing by doubling from 1, then bisection in log(mu).
 
     Args:
         T1: Pose of palm 1 (4x4). T2: Pose of palm 2 (4x4).
@@ -454,6 +478,13 @@ def required_friction(T1: object, T2: object, palm_radius: float, *, grasp: str 
         (m21, _), (m12, _) = _margins_pair(A, B, a, mu)
         return min(m21, m12) > 0.0
 
+    guess = _parallel_friction(A, B, a)
+    if guess is not None:
+        # the exact verdict at the boundary is decided to ~1e-10 relative: a bracket a little above
+        lo = guess * (1.0 - 0.1 * FRICTION_RTOL)
+        hi = lo * (1.0 + FRICTION_RTOL)
+        if ok(hi) and not ok(lo):
+            return hi
     lo, hi = 1.0, 1.0
     if ok(1.0):
         lo = 0.5
