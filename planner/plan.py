@@ -219,6 +219,7 @@ class GraspPlanner:
             self.robot, dataclasses.replace(self.options.nlp, clearance=None))
         self._nlps: OrderedDict[tuple[bool, int], GraspNLP] = OrderedDict({obstacle_layout(Obstacles()): nlp})
         self.ik_starts = ik_starts(self.robot, self.options.ik_starts, self.options.start_spread_rad)
+        self._source = self.robot.source  # a path resolution: once, not per plan
 
     def nlp(self, obstacles: Obstacles) -> GraspNLP:
         """The grasp NLP (with the planner's clearance options) for the layout of ``obstacles``,
@@ -252,20 +253,24 @@ class GraspPlanner:
         """
         if not isinstance(problem, GraspProblem):
             raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
-        if problem.robot is not None and resolve_setup_file(problem.robot) != self.robot.setup.file:
+        if self._other_robot(problem.robot):
             raise InputError("robot", f"the problem is meant for robot {problem.robot!r}; this planner plans for "
-                                      f"{self.robot.source!r}")
+                                      f"{self._source!r}")
         problem.forced_faces(self.robot.arms)
         theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
         if warm_start is not None:
             if not isinstance(warm_start, GraspPlan):
                 raise InputError("warm_start", f"expected a planner.GraspPlan, got {type(warm_start).__name__}")
-            if resolve_setup_file(warm_start.robot) != self.robot.setup.file:
+            if self._other_robot(warm_start.robot):
                 raise InputError("warm_start", f"the plan is for robot {warm_start.robot!r}; this planner plans "
-                                               f"for {self.robot.source!r}")
+                                               f"for {self._source!r}")
         if time_budget_s is not None:
             time_budget_s = as_positive(time_budget_s, "time_budget_s", unit="s")
         return self._search(problem, theta_start, warm_start, time_budget_s)
+
+    def _other_robot(self, robot: str | None) -> bool:
+        """Whether ``robot`` (a problem's or a plan's) names another setup than this planner's."""
+        return robot is not None and robot != self._source and resolve_setup_file(robot) != self.robot.setup.file
 
     def _search(self, problem: GraspProblem, theta_start: np.ndarray | None, warm: GraspPlan | None,
                 budget_s: float | None) -> GraspPlan:
@@ -329,7 +334,7 @@ class GraspPlanner:
             if skipped:
                 reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
         mounts = {arm: PalmMountInfo(palm.parent_frame, palm.T_parent_palm.copy()) for arm, palm in robot.palms.items()}
-        common = dict(status=status, reason=reason, problem=problem, robot=robot.source, palm_mounts=mounts,
+        common = dict(status=status, reason=reason, problem=problem, robot=self._source, palm_mounts=mounts,
                       arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed)
         attempt = search.best or search.fallback
         if attempt is None:

@@ -8,6 +8,7 @@ plan's palm mounts; then the exact closure margin is recomputed from them.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -291,3 +292,42 @@ def test_candidates_the_face_ik_misses_are_solved_and_the_search_agrees_with_the
     assert fast.solver.total_solves < slow.solver.total_solves
 
 
+
+
+def test_a_tiny_time_budget_returns_failure_with_the_budget_reason():
+    planner = GraspPlanner("baxter")
+    plan = planner.plan(load_problem("baxter_carton"), time_budget_s=1e-6)
+    assert not plan.success and plan.status is PlanStatus.TIME_BUDGET
+    assert "time budget" in plan.reason and plan.reason.startswith(PlanStatus.TIME_BUDGET.headline)
+    solvable = [c for c in plan.candidates if c.outcome is not CandidateOutcome.SKIPPED]
+    assert solvable and all(c.outcome in (CandidateOutcome.NOT_TRIED, CandidateOutcome.FAILED) for c in solvable)
+    assert all("time budget" in c.reason for c in solvable)
+    with pytest.raises(InputError, match="time_budget_s"):
+        planner.plan(load_problem("baxter_carton"), time_budget_s=0.0)
+    with pytest.raises(InputError, match="time_budget_s"):
+        PlannerOptions(time_budget_s=-1.0)
+
+
+@pytest.mark.parametrize(("name", "move_m", "turn_rad"), [
+    ("baxter_carton", (0.02, -0.01, 0.01), 0.05),
+    ("baxter_edge_of_reach", (-0.01, 0.015, 0.0), -0.04),
+    ("dual_ur5_box", (0.01, 0.01, -0.02), 0.05),
+    ("dual_panda_box", (-0.015, 0.0, 0.01), 0.03),
+])
+def test_warm_start_gives_the_cold_result(name, move_m, turn_rad):
+    """A box moved by up to 2 cm and 3 degrees: re-planned from the previous plan, the verified
+    result is the cold plan's (same faces, margin within 1e-6 m)."""
+    problem = load_problem(name)
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    previous = planner.plan(problem)
+    assert previous.success
+    moved = dataclasses.replace(problem, box=Box(problem.box.size,
+                                                 problem.box.pose @ make_transform(rot_z(turn_rad), move_m)))
+    warm = planner.plan(moved, warm_start=previous)
+    cold = planner.plan(moved)
+    assert warm.success and cold.success, (warm.reason, cold.reason)
+    assert warm.faces == cold.faces
+    assert warm.margin == pytest.approx(cold.margin, abs=1e-6)
+    assert warm.solver.seed == "warm"
+    with pytest.raises(InputError, match="warm_start"):
+        planner.plan(moved, warm_start="previous plan")  # type: ignore[arg-type]

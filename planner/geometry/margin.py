@@ -439,8 +439,8 @@ def _parallel_friction(A: np.ndarray, B: np.ndarray, a: float) -> float | None:
     w = float(n @ d)
     if w <= 0.0:
         return None
-    delta = math.sqrt(max(float(d @ d) - w * w, 0.0))
-    return (2.0 * a + delta) / w
+    perp = d - w * n  # not sqrt(|d|^2 - w^2): that loses half the digits of a small offset
+    return (2.0 * a + math.sqrt(float(perp @ perp))) / w
 
 
 def required_friction(T1: object, T2: object, palm_radius: float, *, grasp: str = "outside-in") -> float:

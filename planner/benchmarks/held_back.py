@@ -1,0 +1,53 @@
+"""Problems held back from tuning the search, and the ones where a better grasp is known.
+
+The suite's problems (:func:`planner.benchmarks.suite.generate_suite` with seed 0) are the
+ones the search was tuned on. The *held-back* set is the same distribution drawn from
+another seed (:data:`HELD_BACK_SEED`): ``palmgrasp bench --seed 1`` measures the planner on
+it against the same references (every method's best verified margin, Drake's included).
+
+:data:`KNOWN_BETTER` lists suite problems where an earlier planner returned a clearly
+smaller margin than another method verified (issue 12: Drake's ``InverseKinematics`` and
+forced faces with random starts), with that better grasp; ``tests/test_held_back.py``
+checks that the default plan reaches 99 % of it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .suite import BenchProblem, generate_suite
+
+HELD_BACK_SEED = 1
+"""Suite seed of the held-back problems (the search was tuned on seed 0)."""
+
+
+@dataclass(frozen=True)
+class KnownGrasp:
+    """A suite problem with a verified grasp better than an earlier planner's.
+
+    Attributes:
+        problem_id: ``"<robot>-<index>"`` of ``generate_suite(robot, n, seed=0)``.
+        faces: The arms' faces of the better grasp.
+        margin_m: Its verified margin [m].
+        earlier_margin_m: What the planner returned before issue 12 [m].
+    """
+
+    problem_id: str
+    faces: tuple[str, str]
+    margin_m: float
+    earlier_margin_m: float
+
+    def problem(self) -> BenchProblem:
+        """The suite problem (regenerated: problem ``i`` does not depend on the suite's length)."""
+        robot, index = self.problem_id.rsplit("-", 1)
+        return generate_suite(robot, int(index) + 1, 0)[int(index)]
+
+
+KNOWN_BETTER = (
+    KnownGrasp("baxter-0059", ("-z", "+z"), 0.1011, 0.0275),
+    KnownGrasp("dual_panda-0003", ("+z", "-z"), 0.0943, 0.0677),
+    KnownGrasp("dual_ur5-0068", ("+y", "-y"), 0.1811, 0.1557),
+    KnownGrasp("dual_ur5-0017", ("+x", "-x"), 0.0234, 0.0063),
+    KnownGrasp("dual_panda-0002", ("+y", "-y"), 0.1843, 0.0875),
+)
+"""The better grasps issue 12 names (the first three) and two more its peer planner found."""
