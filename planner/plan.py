@@ -283,27 +283,47 @@ class GraspPlanner:
         to_solve, skipped = face_candidates(self.robot, problem, faces)
         run = _Run(self, problem, nlp, faces, theta_start, warm, deadline)
         search = _Search(self.options.stop_tolerance_m)
-        # The screen: each candidate's face IK from the first starting posture (milliseconds).
-        # Candidates it puts on their faces are solved first (best bound first), then the others:
-        # every candidate whose bound exceeds the best verified margin is solved, in that order.
+        # The screen: each candidate's face IK from its first starting posture (milliseconds).
+        # Two passes, best bound first, the candidates the IK puts on their faces before the others:
+        # the cheap seeds of every candidate (the user's start, the IK posture: verified as it is
+        # when aligned, else the NLP's start), then the costly ones of those still undecided (more
+        # IK starts, the rest posture, the NLP with the clearance rows). Every candidate whose
+        # bound exceeds the best verified margin is solved.
         order = to_solve
         if warm is not None and warm.faces:  # the previous plan's pair first: it most likely holds again
             order = sorted(to_solve, key=lambda c: c.faces != warm.faces)
+        states: dict[tuple[str, ...], _Solves] = {}
+
+        def attempt(candidate: Candidate, cheap: bool) -> None:
+            nonlocal current
+            key = tuple(candidate.faces.values())
+            if (key in states and states[key].decided) or search.reaches(candidate):
+                return
+            state = states.setdefault(key, _Solves())
+            current = candidate
+            if run.attempts(candidate, state, cheap=cheap) or not cheap:
+                state.decided = True
+                search.record(candidate, state)
+
+        current = None
         try:
             deferred = []
-            for candidate in order:  # best bound first
+            for candidate in order:  # the face IK only where the search gets to (it costs up to 2 ms)
                 if search.reaches(candidate):
                     continue
                 if run.first_ik(candidate).converged:
-                    search.record(candidate, run.attempts(candidate))
+                    attempt(candidate, cheap=True)
                 else:
                     deferred.append(candidate)
-            for candidate in deferred:  # the face IK did not reach these: solved while their bound can win
-                if not search.reaches(candidate):
-                    search.record(candidate, run.attempts(candidate))
-        except _OutOfTime as stop:
-            if stop.solves is not None:
-                search.record(stop.candidate, stop.solves, out_of_time=True)
+            for candidate in deferred:
+                attempt(candidate, cheap=True)
+            for candidate in [c for c in order if c not in deferred] + deferred:
+                attempt(candidate, cheap=False)
+        except _OutOfTime:
+            state = states.get(tuple(current.faces.values())) if current is not None else None
+            if state is not None and not state.decided and state.attempts:
+                state.decided = True
+                search.record(current, state, out_of_time=True)
             search.out_of_time = True
         decided = {faces_label(c.faces) for c in search.done}
         rest = [c for c in to_solve if faces_label(c.faces) not in decided]
@@ -386,19 +406,18 @@ class _Attempt:
 
 @dataclass
 class _Solves:
-    """A candidate's attempts, in order, and the NLP solves and IPOPT iterations they took."""
+    """A candidate's attempts, in order, the NLP solves and IPOPT iterations they took, the seeds
+    paused before their clearance NLP, and whether the candidate is decided."""
 
     attempts: list[_Attempt] = field(default_factory=list)
     solves: int = 0
     iterations: int = 0
+    pending: list[tuple[str, Iterator[Solved]]] = field(default_factory=list)
+    decided: bool = False
 
 
 class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
-    """The plan's time budget ran out (carries the candidate being solved and what it got, if any)."""
-
-    def __init__(self, candidate: Candidate | None = None, solves: _Solves | None = None) -> None:
-        super().__init__("time budget")
-        self.candidate, self.solves = candidate, solves
+    """The plan's time budget ran out."""
 
 
 _SAME_POSTURE_RAD = 1e-3
@@ -455,36 +474,31 @@ class _Run:
                 seen.append(ik.theta)
                 yield name, ik
 
-    def attempts(self, candidate: Candidate) -> _Solves:
-        """Solve and verify one candidate from each seed in turn until a posture verifies: the
-        user's start, the face IK (verified directly when it is aligned), the face IK from the
-        other starting postures where it reaches the faces, the rest posture; each seed by the
-        grasp NLP without the clearance rows first. Only when none of those verifies is the NLP
-        with the clearance rows solved, from the first seed whose optimum the meshes rejected
-        (it costs about ten times as much, and on the benchmark it rarely rescues a candidate)."""
-        out = _Solves()
-        pending: list[tuple[str, Iterator[Solved]]] = []
-        try:
-            if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, out, pending):
-                return out
+    def attempts(self, candidate: Candidate, state: _Solves, *, cheap: bool) -> bool:
+        """Solve and verify one candidate from its seeds until a posture verifies (True); what it
+        did accumulates in ``state``. ``cheap``: the user's start and the face IK's posture
+        (verified directly when it is aligned, else the start of the grasp NLP without the
+        clearance rows). Otherwise: the face IK from the other starting postures where it reaches
+        the faces, the rest posture, and only then the NLP with the clearance rows, from the first
+        seed whose optimum the meshes rejected (it costs about ten times as much per iteration,
+        and on the benchmark suite it rarely rescues a candidate)."""
+        if cheap:
+            if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, state):
+                return True
             first = self.first_ik(candidate)
-            if self._seed(candidate, self.iks[tuple(candidate.faces.values())][0][0], first, out, pending,
-                          always=True):
-                return out
-            for name, ik in self._more_iks(candidate):
-                if self._seed(candidate, name, ik, out, pending):
-                    return out
-            if self._solve(candidate, "rest", self.robot.rest, out, pending, capped=True):
-                return out
-            for name, solutions in pending[:self.opts.clearance_solves]:
-                if self._verify_all(candidate, name, solutions, out, pending=None):
-                    return out
-        except _OutOfTime as stop:
-            raise _OutOfTime(candidate, out if out.attempts else None) from stop
-        return out
+            return self._seed(candidate, self.iks[tuple(candidate.faces.values())][0][0], first, state,
+                              always=True)
+        for name, ik in self._more_iks(candidate):
+            if self._seed(candidate, name, ik, state):
+                return True
+        if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
+            return True
+        for name, solutions in state.pending[:self.opts.clearance_solves]:
+            if self._verify_all(candidate, name, solutions, state, keep=False):
+                return True
+        return False
 
-    def _seed(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves, pending: list,
-              always: bool = False) -> bool:
+    def _seed(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves, always: bool = False) -> bool:
         """Try one IK posture: verified as it is when aligned, else (or if that fails) the NLP's start."""
         if ik.centred and self.opts.aligned_shortcut:
             self.check_time()
@@ -494,21 +508,20 @@ class _Run:
                 return True
         if not (ik.converged or always):
             return False
-        return self._solve(candidate, name, ik.theta, out, pending, capped=not ik.converged)
+        return self._solve(candidate, name, ik.theta, out, capped=not ik.converged)
 
-    def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, pending: list,
-               capped: bool = False) -> bool:
+    def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False) -> bool:
         """Solve from one seed; ``capped``: a seed off the faces, whose solves stop at
         ``options.screen_iterations`` (from such seeds the solves that converge do it early)."""
         self.check_time()
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
                                  deadline=self.deadline, max_iter=self.opts.screen_iterations if capped else None)
-        return self._verify_all(candidate, name, solutions, out, pending)
+        return self._verify_all(candidate, name, solutions, out)
 
     def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,
-                    pending: list | None) -> bool:
+                    keep: bool = True) -> bool:
         """Verify each solution in turn; a relaxed optimum that the meshes reject pauses the
-        seed (in ``pending``: its clearance NLP is solved later, if at all)."""
+        seed (``keep``: in ``out.pending``, its clearance NLP is solved later, if at all)."""
         for solved in solutions:
             out.solves += solved.solves
             out.iterations += solved.solution.iterations
@@ -516,8 +529,8 @@ class _Run:
                 break
             if self._verify(candidate, name, solved, out):
                 return True
-            if solved.clearance is ClearanceUse.MESHES and pending is not None:
-                pending.append((name, solutions))
+            if solved.clearance is ClearanceUse.MESHES and keep:
+                out.pending.append((name, solutions))
                 break
         self.check_time()
         return False

@@ -8,6 +8,7 @@ non-opposite faces, a joint beyond its URDF limit, a missing joint.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import json
 import time
@@ -209,21 +210,30 @@ def test_tiny_run_writes_every_field(tmp_path):
                          out=tmp_path / "out", figures=tmp_path / "figs", progress=False)
     report = run_bench(config)
     data = json.loads((tmp_path / "out" / "bench.json").read_text())
-    assert data["methods"] == method_names((2.0, 3.0)) == ["planner", "planner_no_clearance", "antipodal",
-                                                            "sampling_2x", "sampling_3x"]
+    assert data["config"]["drake"] is True  # the test extra installs drake: CI runs the baseline
+    assert data["methods"] == method_names((2.0, 3.0), drake=True) == ["planner", "planner_no_clearance", "antipodal",
+                                                                        "drake", "sampling_2x", "sampling_3x"]
     setup = data["setups"]["baxter"]
-    assert setup["n_problems"] == 3 and len(data["records"]) == 15 and len(data["problems"]) == 3
+    assert setup["n_problems"] == 3 and len(data["records"]) == 18 and len(data["problems"]) == 3
     for m in data["methods"]:
         stats = setup["methods"][m]
         for key in ("success_rate", "successes_on_feasible", "false_successes", "collision_failures",
-                    "beyond_reference", "time_median_s", "time_p90_s", "time_median_feasible_s",
+                    "beyond_reference", "best_found", "time_median_s", "time_p90_s", "time_median_feasible_s",
                     "margin_ratio_median", "margin_ratio_p10"):
             assert key in stats
         assert stats["false_successes"] == 0
         if m != "planner":
             assert "planner_time_ratio" in stats and "planner_margin_ratio_median" in stats
-    assert set(setup["targets"]) == {"success_rate", "more_than_antipodal", "margin_ratio_median",
-                                     "time_median_s", "false_successes"}
+    assert set(setup["targets"]) == {"success_rate", "more_than_antipodal", "margin_ratio_median", "margin_ratio_p10",
+                                     "time_median_s", "time_p90_s", "drake_time_ratio", "over_budget",
+                                     "false_successes"}
+    assert setup["over_budget"] == 0 and setup["budget_s"] > 0
+    # The reference is the best audited margin of every method: none beats it, and it names who found it.
+    refs = {r["problem"]: r["reference_margin"] for r in data["records"]}
+    for r in data["records"]:
+        if r["margin"] is not None:
+            assert r["reference_feasible"] and r["margin"] <= refs[r["problem"]] + 1e-12
+    assert sum(setup["reference_methods"].values()) == setup["n_reference_feasible"]
     feasible = {r["problem"] for r in data["records"] if r["reference_feasible"]}
     planner_times = [r["time_s"] for r in data["records"] if r["method"] == "planner" and r["problem"] in feasible]
     assert setup["budget_base_s"] == pytest.approx(float(np.median(planner_times)))
@@ -331,9 +341,11 @@ def test_collision_failures_count_the_real_mesh_checks():
 
     assert not collided(None)
     problem = load_problem("dual_ur5_crossed")  # the grasp NLP alone crosses the arms through the box
-    planner = GraspPlanner(problem.robot)
-    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(problem)
-    report = verify_grasp(planner.robot, problem, free.faces, planner.robot.joint_vector(free.q), "n/a", True,
+    planner = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None))
+    faces = {"left": "+y", "right": "-y"}
+    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None)).plan(
+        dataclasses.replace(problem, faces=faces))
+    report = verify_grasp(planner.robot, problem, faces, planner.robot.joint_vector(free.q), "n/a", True,
                           planner.collisions)
     assert collided(report)
     assert not collided(planner.plan(problem).verification)

@@ -31,8 +31,11 @@ import numpy as np
 from ..box import FACE_PAIRS
 from .suite import BenchProblem
 
-VERSION = 1
+VERSION = 2
 """Bumped whenever the reference method changes (part of the cache key)."""
+
+REFERENCE_BUDGET_S = 10.0
+"""Time budget [s] of each plan of the reference search."""
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,8 @@ class Reference:
         plans: Number of ``plan_grasp`` calls made.
         time_s: Wall time of the search [s].
         planner_sources: Hash of the planner's source files it ran with (:func:`planner_sources`).
+        method: Where the margin came from: ``"search"`` (this forced-face search) or, in a
+            benchmark run's combined reference, the method whose audited margin was better.
     """
 
     feasible: bool
@@ -73,6 +78,7 @@ class Reference:
     plans: int
     time_s: float
     planner_sources: str = ""
+    method: str = "search"
 
     def to_dict(self) -> dict:
         """Plain JSON types."""
@@ -204,7 +210,7 @@ def references(problems: list[BenchProblem], robot_name: str, seed: int, suite_k
         progress: Optional callable ``progress(done, total, label)``.
         allow_stale: Use cached references computed with other planner sources.
     """
-    from ..plan import GraspPlanner
+    from ..plan import GraspPlanner, PlannerOptions
 
     cache = ReferenceCache(folder, robot_name, seed, suite_key, params)
     planner = None  # built only when a reference is not cached
@@ -212,7 +218,8 @@ def references(problems: list[BenchProblem], robot_name: str, seed: int, suite_k
     for i, problem in enumerate(problems):
         ref = cache.get(problem, allow_stale=allow_stale)
         if ref is None:
-            planner = planner or GraspPlanner(robot_name)
+            # a generous budget: the reference may be slow, not endless
+            planner = planner or GraspPlanner(robot_name, PlannerOptions(time_budget_s=REFERENCE_BUDGET_S))
             ref = reference(problem, planner, seed, params)
             cache.put(problem, ref)
             if time.perf_counter() - last_save > 30.0:  # a killed run keeps most of its work

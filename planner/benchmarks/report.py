@@ -7,11 +7,15 @@ Columns, per setup and method:
 - ``false``: claimed successes that failed the independent audit (must be 0);
 - ``collisions``: problems where the method's final posture failed a collision check of
   the verification (real meshes), over all the setup's problems;
-- ``beyond ref``: audited successes on problems where the reference found none;
+- ``best``: reference-feasible problems where the method's audited margin is the reference
+  (the best any method or the forced-face search verified, to 1e-6 m);
+- ``beyond search``: audited successes on problems where the forced-face search
+  (:mod:`planner.benchmarks.reference`) found none;
 - ``t median`` / ``t p90``: wall time per problem over all the setup's problems [ms];
 - ``t median (ref-feasible)``: the median over the reference-feasible problems only;
 - ``margin/ref median`` / ``p10``: the audited margin as a fraction of the reference
-  margin, over the method's successes on reference-feasible problems;
+  margin (the best over every method in the run and the forced-face search), over the
+  method's successes on reference-feasible problems;
 - ``planner/this time``: the planner's median time over this method's;
 - ``planner/this margin``: the median per-problem ratio of the planner's margin to this
   method's, where both succeeded.
@@ -34,7 +38,8 @@ def _rows(report: dict) -> list[list[str]]:
             rows.append([
                 robot, m,
                 f"{s['successes_on_feasible']}/{setup['n_reference_feasible']} ({rate})",
-                str(s["false_successes"]), str(s.get("collision_failures", "-")), str(s["beyond_reference"]),
+                str(s["false_successes"]), str(s.get("collision_failures", "-")), str(s.get("best_found", "-")),
+                str(s["beyond_reference"]),
                 _ms(s["time_median_s"]), _ms(s["time_p90_s"]), _ms(s["time_median_feasible_s"]),
                 _num(s["margin_ratio_median"]), _num(s["margin_ratio_p10"]),
                 _num(s.get("planner_time_ratio"), "{:.2f}"), _num(s.get("planner_margin_ratio_median"), "{:.3f}"),
@@ -42,7 +47,8 @@ def _rows(report: dict) -> list[list[str]]:
     return rows
 
 
-HEADER = ["setup", "method", "success (ref-feasible)", "false", "collisions", "beyond ref", "t median", "t p90",
+HEADER = ["setup", "method", "success (ref-feasible)", "false", "collisions", "best", "beyond search", "t median",
+          "t p90",
           "t median (ref-feasible)", "margin/ref median", "margin/ref p10", "planner/this time", "planner/this margin"]
 
 
@@ -75,6 +81,10 @@ def _footer(report: dict) -> list[str]:
                      f" targets: {marks}; sampling budgets {budgets}; one-time build {setup['build_s']:.2f} s;"
                      f" planner solves per problem median {setup['planner_solves']['median']:g},"
                      f" p90 {setup['planner_solves']['p90']:g}"
+                     + (f"; planner budget {1e3 * setup['budget_s']:.0f} ms, longest plan {_ms(setup['max_time_s'])}, "
+                        f"{setup['over_budget']} over 110 % of it" if setup.get("budget_s") else "")
+                     + "; references from: " + ", ".join(f"{k} {v}" for k, v in setup.get("reference_methods",
+                                                                                           {}).items())
                      + (f"; {setup['stale_references']} references from other planner sources"
                         if setup.get("stale_references") else ""))
     if cfg.get("budget_cap_s") is not None:
@@ -82,8 +92,11 @@ def _footer(report: dict) -> list[str]:
     if len(cfg["budgets"]) > 1:
         lines.append("- the longer sampling budgets run on the reference-feasible problems only (their times too)")
     ref = cfg["reference"]
-    lines.append(f"- suite seed {cfg['seed']} (params {cfg['suite_key']}), reference: plan_grasp per forced face "
-                 f"assignment, defaults + {ref['starts']} random starts; total run {report['total_time_s']:.0f} s")
+    lines.append(f"- suite seed {cfg['seed']} (params {cfg['suite_key']}), reference: the best audited margin of "
+                 f"every method and of the search (plan_grasp per forced face assignment, defaults + {ref['starts']} "
+                 f"random starts); total run {report['total_time_s']:.0f} s")
+    if cfg.get("drake_requested") and not cfg.get("drake"):
+        lines.append("- the Drake baseline did not run: pydrake is not installed (pip install 'palmgrasp[bench]')")
     return lines
 
 

@@ -7,8 +7,10 @@ in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), th
    build (the planner is built and warmed up on the first problem before timing), and
    ``planner_no_clearance``: the same without its collision-avoidance rows (the cost and
    the effect of collision avoidance, issue 7);
-2. ``antipodal``: :func:`planner.baselines.antipodal_grasp`, interleaved with 1 so load
-   changes hit both alike;
+2. ``antipodal``: :func:`planner.baselines.antipodal_grasp`, and ``drake``: Drake's
+   ``InverseKinematics`` with SNOPT (:mod:`planner.benchmarks.drake_baseline`, when PyPI
+   ``drake`` is installed: the ``bench`` extra), interleaved with 1 so load changes hit
+   all alike;
 3. ``sampling_<X>x``: :func:`planner.baselines.sampling_grasp` with a time budget of X
    times the planner's median time on this setup's reference-feasible problems (the
    time it takes to find a grasp that exists; its time to give up on the others would
@@ -18,7 +20,10 @@ in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), th
    spends its whole budget by construction), which keeps a full run affordable.
 
 Every success a method claims is re-verified by the independent audit
-(:mod:`planner.benchmarks.audit`); one that fails it is a false success. A method's
+(:mod:`planner.benchmarks.audit`); one that fails it is a false success. The *reference*
+margin of a problem is the best audited margin that any method verified in the run, or
+the expensive forced-face search (:mod:`planner.benchmarks.reference`) found: the
+planner is judged against every method, so it can fall short and the table shows it. A method's
 *collision failures* are the problems where the posture it ended with failed a collision
 check of the verification (real meshes: box, other arm). Run it as
 ``palmgrasp bench`` (:mod:`planner.commands.bench`) or ``python -m planner.benchmarks.runner``.
@@ -27,11 +32,13 @@ check of the verification (real meshes: box, other arm). Run it as
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import platform
 import statistics
 import time
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -48,8 +55,12 @@ DEFAULT_OTHER = 200
 QUICK_REFERENCE = ReferenceParams(starts=0)
 """Quick mode's cheap reference: the planner's defaults per forced face assignment."""
 
-TARGETS = {"success_rate": 0.99, "margin_ratio_median": 0.99, "time_median_s": 0.020, "false_successes": 0}
-"""Issue 6's targets for the planner (judged on Baxter; reported for every setup)."""
+TARGETS = {"success_rate": 0.99, "margin_ratio_median": 0.99, "margin_ratio_p10": 0.99, "time_median_s": 0.005,
+           "time_p90_s": 0.100, "drake_time_ratio": 0.5, "over_budget": 0, "false_successes": 0}
+"""Issues 6 and 12's targets for the planner (the 5 ms median is Baxter's; reported for every setup)."""
+
+BUDGET_SLACK = 1.10
+"""A plan may overrun its time budget by 10 % (issue 12); more counts in ``over_budget``."""
 
 
 @dataclass(frozen=True)
@@ -74,6 +85,7 @@ class BenchConfig:
             sources (the report counts them).
         budget_cap_s: Largest sampling budget per problem [s] (None: no cap); the
             budgets in effect are in the report.
+        drake: Run the Drake baseline (if pydrake is installed; the report says whether it ran).
     """
 
     robots: tuple[str, ...]
@@ -88,6 +100,7 @@ class BenchConfig:
     suite: SuiteParams = field(default_factory=SuiteParams)
     allow_stale_references: bool = False
     budget_cap_s: float | None = None
+    drake: bool = True
 
     def reference_params(self) -> ReferenceParams:
         """The reference effort in effect."""
@@ -104,9 +117,10 @@ def problems_for(config: BenchConfig, robot: str) -> list[BenchProblem]:
     return generate_suite(robot, n, config.seed, config.suite)
 
 
-def method_names(budgets: tuple[float, ...]) -> list[str]:
+def method_names(budgets: tuple[float, ...], drake: bool = False) -> list[str]:
     """Method labels in report order."""
-    return ["planner", "planner_no_clearance", "antipodal"] + [f"sampling_{_label(b)}x" for b in budgets]
+    return (["planner", "planner_no_clearance", "antipodal"] + (["drake"] if drake else [])
+            + [f"sampling_{_label(b)}x" for b in budgets])
 
 
 def collided(verification) -> bool:
@@ -125,6 +139,10 @@ def run_bench(config: BenchConfig) -> dict:
     from ..nlp import NLPOptions
     from ..plan import GraspPlanner, PlannerOptions
     from ..robot_model import load_robot
+    from .drake_baseline import DrakeBaseline, drake_available
+
+    use_drake = config.drake and drake_available()
+    methods = method_names(config.budgets, use_drake)
 
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -141,6 +159,7 @@ def run_bench(config: BenchConfig) -> dict:
             build_s = time.perf_counter() - t0
             free_planner = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None)))
             collisions = CollisionChecker(robot)
+            drake = DrakeBaseline(robot, collisions) if use_drake else None
             refs = references(problems, robot_name, config.seed, config.suite.key(), ref_params, out, bar.update,
                               allow_stale=config.allow_stale_references)
             auditor = Auditor(robot.setup)
@@ -166,7 +185,10 @@ def run_bench(config: BenchConfig) -> dict:
                     {"reason": free.reason, "collision_failure": collided(free.verification)})
                 base = antipodal_grasp(robot, p.problem, collisions=collisions)
                 rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
-                bar.update(i + 1, len(problems), f"planner+antipodal {robot_name}")
+                if drake is not None:
+                    index = int(p.id.rsplit("-", 1)[1])
+                    rows[p.id]["drake"] = _baseline_record(auditor, robot, p, drake.solve(p.problem, seed=index))
+                bar.update(i + 1, len(problems), f"planner+baselines {robot_name}")
             planner_median = statistics.median(r["planner"]["time_s"] for r in rows.values()) if rows else 0.0
             feasible = [p for p in problems if refs[p.id].feasible]
             budget_base = (statistics.median(rows[p.id]["planner"]["time_s"] for p in feasible) if feasible
@@ -187,25 +209,29 @@ def run_bench(config: BenchConfig) -> dict:
                                           collisions=collisions)
                     rows[p.id][name] = _baseline_record(auditor, robot, p, base)
                     bar.update(i + 1, len(todo), f"{name} {robot_name}")
+            searched = refs
+            refs = {p.id: best_reference(refs[p.id], rows[p.id]) for p in problems}
             for p in problems:
                 ref = refs[p.id]
                 for method, row in rows[p.id].items():
                     records.append({"problem": p.id, "robot": robot_name, "method": method,
                                     "reference_feasible": ref.feasible, "reference_margin": ref.margin, **row})
-            setups[robot_name] = summarize_setup(robot_name, problems, refs, rows, method_names(config.budgets))
+            setups[robot_name] = summarize_setup(robot_name, problems, refs, rows, methods, searched,
+                                                 planner.options.time_budget_s)
             setups[robot_name].update(build_s=build_s, planner_median_time_s=planner_median,
                                       budget_base_s=budget_base, sampling_budgets_s=budgets_s,
                                       stale_references=sum(r.planner_sources != planner_sources()
-                                                           for r in refs.values()))
+                                                           for r in searched.values()))
     report = {
         "config": {"robots": list(config.robots), "problems": config.problems, "seed": config.seed,
                    "budget_cap_s": config.budget_cap_s,
                    "budgets": list(config.budgets), "quick": config.quick, "reference": asdict(ref_params),
+                   "drake": use_drake, "drake_requested": config.drake,
                    "suite": asdict(config.suite), "suite_key": config.suite.key()},
         "environment": {"python": platform.python_version(), "machine": platform.machine(),
                         "planner_sources": planner_sources()},
         "targets": TARGETS,
-        "methods": method_names(config.budgets),
+        "methods": methods,
         "setups": setups,
         "problems": [p.to_dict() for r in config.robots for p in problems_for(config, r)],
         "records": records,
@@ -244,9 +270,27 @@ def _baseline_record(auditor: Auditor, robot, p: BenchProblem, base) -> dict:
                    extra={"attempts": base.attempts, "collision_failure": collided(base.verification)})
 
 
+def best_reference(searched: Reference, rows: dict[str, dict]) -> Reference:
+    """The reference of one problem: the best audited margin over every method's record and the
+    forced-face search ``searched`` (its ``method`` says which found it)."""
+    best = searched if searched.feasible else None
+    for method, row in rows.items():
+        if row.get("margin") is not None and (best is None or row["margin"] > best.margin):
+            best = dataclasses.replace(searched, feasible=True, margin=float(row["margin"]), faces=dict(row["faces"]),
+                                       method=method)
+    return best or searched
+
+
 def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Reference],
-                    rows: dict[str, dict[str, dict]], methods: list[str]) -> dict:
-    """Per-method statistics of one setup (see :mod:`planner.benchmarks.report` for their meaning)."""
+                    rows: dict[str, dict[str, dict]], methods: list[str],
+                    searched: dict[str, Reference] | None = None, budget_s: float | None = None) -> dict:
+    """Per-method statistics of one setup (see :mod:`planner.benchmarks.report` for their meaning).
+
+    ``refs`` are the references (the best of every method and the search), ``searched`` the
+    forced-face search's alone (``beyond ref`` counts the successes it did not find), and
+    ``budget_s`` the planner's time budget (``over_budget``: plans longer than 110 % of it).
+    """
+    searched = searched or refs
     feasible = [p.id for p in problems if refs[p.id].feasible]
     out = {"n_problems": len(problems), "n_reference_feasible": len(feasible), "methods": {}}
     for m in methods:
@@ -260,7 +304,8 @@ def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Re
             "successes": len(ok),
             "false_successes": sum(r["false_success"] for r in recs.values()),
             "collision_failures": sum(bool(r.get("collision_failure")) for r in recs.values()),
-            "beyond_reference": len(ok - set(feasible)),
+            "beyond_reference": len(ok - {p.id for p in problems if searched[p.id].feasible}),
+            "best_found": sum(pid in ok and recs[pid]["margin"] >= refs[pid].margin - 1e-6 for pid in feasible),
             "time_median_s": _quantile(times, 0.5),
             "time_p90_s": _quantile(times, 0.9),
             "time_median_feasible_s": _quantile([recs[pid]["time_s"] for pid in feasible], 0.5),
@@ -277,11 +322,23 @@ def summarize_setup(robot: str, problems: list[BenchProblem], refs: dict[str, Re
                                        if stats["time_median_s"] else None)
         stats["planner_margin_ratio_median"] = _quantile(
             [rows[pid]["planner"]["margin"] / rows[pid][m]["margin"] for pid in both], 0.5)
+    times = [rows[pid]["planner"]["time_s"] for pid in rows]
+    out["reference_methods"] = dict(Counter(refs[pid].method for pid in feasible).most_common())
+    out["over_budget"] = (None if budget_s is None else
+                          sum(t > BUDGET_SLACK * budget_s for t in times))
+    out["budget_s"] = budget_s
+    out["max_time_s"] = max(times, default=None)
+    drake = out["methods"].get("drake")
     out["targets"] = {
         "success_rate": _meets(planner["success_rate"], TARGETS["success_rate"], ">="),
         "more_than_antipodal": planner["successes_on_feasible"] > out["methods"]["antipodal"]["successes_on_feasible"],
         "margin_ratio_median": _meets(planner["margin_ratio_median"], TARGETS["margin_ratio_median"], ">="),
+        "margin_ratio_p10": _meets(planner["margin_ratio_p10"], TARGETS["margin_ratio_p10"], ">="),
         "time_median_s": _meets(planner["time_median_s"], TARGETS["time_median_s"], "<="),
+        "time_p90_s": _meets(planner["time_p90_s"], TARGETS["time_p90_s"], "<="),
+        "drake_time_ratio": None if drake is None else _meets(drake["planner_time_ratio"],
+                                                              TARGETS["drake_time_ratio"], "<="),
+        "over_budget": None if out["over_budget"] is None else out["over_budget"] == 0,
         "false_successes": all(out["methods"][m]["false_successes"] == 0 for m in methods),
     }
     out["planner_misses"] = [
@@ -351,6 +408,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figures", metavar="DIR", help="also write the two PNGs into DIR (e.g. examples/images)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="suite seed (default 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    parser.add_argument("--no-drake", action="store_true",
+                        help="leave out the Drake InverseKinematics baseline (it runs when PyPI drake is installed)")
     parser.add_argument("--allow-stale-references", action="store_true",
                         help="reuse cached references computed with other planner sources (counted in the report)")
 
@@ -392,6 +451,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
                        reference=reference, out=Path(args.out),
                        figures=None if args.figures is None else Path(args.figures),
                        progress=not args.no_progress, allow_stale_references=args.allow_stale_references,
+                       drake=not args.no_drake,
                        budget_cap_s=args.budget_cap if args.budget_cap is not None else (1.0 if args.quick else None))
 
 
