@@ -73,7 +73,8 @@ class Solved:
 
 
 def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face],
-                 seed: np.ndarray, *, deadline: float = math.inf, max_iter: int | None = None) -> Iterator[Solved]:
+                 seed: np.ndarray, *, deadline: float = math.inf, max_iter: int | None = None,
+                 enforce: bool = False) -> Iterator[Solved]:
     """Solve ``problem`` on ``faces`` from ``seed``, with the clearance rows of ``nlp`` only if needed.
 
     A generator: each solution to verify, in order; the next solve runs only when the
@@ -89,7 +90,12 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
         deadline: ``time.perf_counter()`` value [s] at which every solve stops
             (:meth:`GraspNLP.solve`); no further solve starts after it.
         max_iter: Iteration cap of each solve (None: the NLP options' limit).
+        enforce: Solve the NLP with the clearance rows directly from ``seed`` (a seed known
+            to keep the clearance, such as the previous plan of a box that moved a little).
     """
+    if enforce and nlp.options.clearance is not None:
+        yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)
+        return
     if nlp.options.clearance is None:
         yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.OFF)
         return

@@ -83,6 +83,9 @@ class PlannerOptions:
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
         clearance_solves: Most solves of the NLP with the clearance rows per candidate, run
             only after every seed's optimum without them was rejected by the meshes.
+        clearance_iterations: Iteration cap of those solves. One iteration costs about ten
+            times one of the NLP without the rows (its Hessian is large); on the benchmark
+            suite the ones that converge take 7-80 iterations, the others up to 200.
         screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations
@@ -100,12 +103,13 @@ class PlannerOptions:
     start_spread_rad: float = 0.5
     aligned_shortcut: bool = True
     clearance_solves: int = 1
+    clearance_iterations: int = 80
     screen_iterations: int = 30
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
         as_positive(self.stop_tolerance_m, "stop_tolerance_m", unit="m")
-        for name in ("ik_iterations", "ik_starts", "clearance_solves", "screen_iterations"):
+        for name in ("ik_iterations", "ik_starts", "clearance_solves", "clearance_iterations", "screen_iterations"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < (1 if name == "ik_iterations" else 0):
                 raise InputError(name, f"must be an integer >= {1 if name == 'ik_iterations' else 0}, got {value!r}")
@@ -117,7 +121,7 @@ class PlannerOptions:
         """Hashable identity, for caching built planners."""
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
                 self.start_spread_rad, self.aligned_shortcut, self.clearance_solves,
-                self.screen_iterations, self.time_budget_s)
+                self.clearance_iterations, self.screen_iterations, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -283,12 +287,11 @@ class GraspPlanner:
         to_solve, skipped = face_candidates(self.robot, problem, faces)
         run = _Run(self, problem, nlp, faces, theta_start, warm, deadline)
         search = _Search(self.options.stop_tolerance_m)
-        # The screen: each candidate's face IK from its first starting posture (milliseconds).
-        # Two passes, best bound first, the candidates the IK puts on their faces before the others:
-        # the cheap seeds of every candidate (the user's start, the IK posture: verified as it is
-        # when aligned, else the NLP's start), then the costly ones of those still undecided (more
-        # IK starts, the rest posture, the NLP with the clearance rows). Every candidate whose
-        # bound exceeds the best verified margin is solved.
+        # The screen: each candidate's face IK from its first starting posture (milliseconds), best
+        # bound first, its posture verified as it is where aligned (its margin is the bound: no NLP).
+        # Then the NLP seeds of those still undecided, the candidates the IK put on their faces
+        # first (best bound first). Every candidate whose bound exceeds the best verified margin
+        # is solved.
         order = to_solve
         if warm is not None and warm.faces:  # the previous plan's pair first: it most likely holds again
             order = sorted(to_solve, key=lambda c: c.faces != warm.faces)
@@ -307,17 +310,11 @@ class GraspPlanner:
 
         current = None
         try:
-            deferred = []
             for candidate in order:  # the face IK only where the search gets to (it costs up to 2 ms)
-                if search.reaches(candidate):
-                    continue
-                if run.first_ik(candidate).converged:
+                if not search.reaches(candidate):
                     attempt(candidate, cheap=True)
-                else:
-                    deferred.append(candidate)
-            for candidate in deferred:
-                attempt(candidate, cheap=True)
-            for candidate in [c for c in order if c not in deferred] + deferred:
+            for candidate in sorted(order, key=lambda c: tuple(c.faces.values()) in run.iks
+                                    and not run.first_ik(c).converged):
                 attempt(candidate, cheap=False)
         except _OutOfTime:
             state = states.get(tuple(current.faces.values())) if current is not None else None
@@ -412,7 +409,7 @@ class _Solves:
     attempts: list[_Attempt] = field(default_factory=list)
     solves: int = 0
     iterations: int = 0
-    pending: list[tuple[str, Iterator[Solved]]] = field(default_factory=list)
+    pending: list[tuple[str, np.ndarray]] = field(default_factory=list)
     decided: bool = False
 
 
@@ -435,6 +432,9 @@ class _Run:
         self.theta_start = theta_start
         self.warm_faces = dict(warm.faces) if warm is not None and warm.q else None
         self.warm_theta = self.robot.joint_vector(dict(warm.q)) if self.warm_faces else None
+        # the previous posture kept the clearance rows: they start from it, not from a relaxed optimum
+        self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
+                              and warm.solver.clearance is ClearanceUse.ENFORCED)
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
 
     def check_time(self) -> None:
@@ -476,52 +476,68 @@ class _Run:
 
     def attempts(self, candidate: Candidate, state: _Solves, *, cheap: bool) -> bool:
         """Solve and verify one candidate from its seeds until a posture verifies (True); what it
-        did accumulates in ``state``. ``cheap``: the user's start and the face IK's posture
-        (verified directly when it is aligned, else the start of the grasp NLP without the
-        clearance rows). Otherwise: the face IK from the other starting postures where it reaches
-        the faces, the rest posture, and only then the NLP with the clearance rows, from the first
-        seed whose optimum the meshes rejected (it costs about ten times as much per iteration,
-        and on the benchmark suite it rarely rescues a candidate)."""
-        if cheap:
-            if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, state):
-                return True
-            first = self.first_ik(candidate)
-            return self._seed(candidate, self.iks[tuple(candidate.faces.values())][0][0], first, state,
-                              always=True)
+        did accumulates in ``state``. ``cheap``: the face IK's posture, verified as it is if it
+        is aligned (no NLP). Otherwise: the grasp NLP without the clearance rows from the user's
+        start and the face IK's posture, then the face IK from the other starting postures
+        (verified as they are when aligned, else the NLP's start) where it reaches the faces,
+        the rest posture, and only then the NLP with the clearance rows, from the first seed whose
+        optimum the meshes rejected (it costs about ten times as much per iteration, and on the
+        benchmark suite it rarely rescues a candidate)."""
+        first = self.first_ik(candidate)
+        name = self.iks[tuple(candidate.faces.values())][0][0]
+        if cheap:  # the aligned posture alone: it needs no NLP
+            return bool(first.centred) and self._aligned(candidate, name, first, state)
+        if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, state):
+            return True
+        if (self.warm_enforced and candidate.faces == self.warm_faces
+                and self._solve(candidate, "warm", self.warm_theta, state, enforce=True,
+                                max_iter=self.opts.clearance_iterations)):
+            return True
+        if self._seed(candidate, name, first, state, always=True, aligned=False):
+            return True
         for name, ik in self._more_iks(candidate):
             if self._seed(candidate, name, ik, state):
                 return True
         if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
             return True
-        for name, solutions in state.pending[:self.opts.clearance_solves]:
-            if self._verify_all(candidate, name, solutions, state, keep=False):
+        for name, seed in state.pending[:self.opts.clearance_solves]:
+            if self._solve(candidate, name, seed, state, enforce=True, max_iter=self.opts.clearance_iterations):
                 return True
         return False
 
-    def _seed(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves, always: bool = False) -> bool:
-        """Try one IK posture: verified as it is when aligned, else (or if that fails) the NLP's start."""
-        if ik.centred and self.opts.aligned_shortcut:
-            self.check_time()
-            solution = NLPSolution(theta=ik.theta, margin_lower_bound=candidate.bound_m, status=ALIGNED_STATUS,
-                                   converged=True, iterations=0, time_s=0.0, max_violation=ik.position_error_m)
-            if self._verify(candidate, name, Solved(solution, ClearanceUse.NO_SOLVE, solves=0), out):
-                return True
+    def _aligned(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves) -> bool:
+        """Verify an aligned IK posture as it is (its margin is the pair's bound: no NLP can do better)."""
+        if not self.opts.aligned_shortcut:
+            return False
+        self.check_time()
+        solution = NLPSolution(theta=ik.theta, margin_lower_bound=candidate.bound_m, status=ALIGNED_STATUS,
+                               converged=True, iterations=0, time_s=0.0, max_violation=ik.position_error_m)
+        return self._verify(candidate, name, Solved(solution, ClearanceUse.NO_SOLVE, solves=0), out)
+
+    def _seed(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves, always: bool = False,
+              aligned: bool = True) -> bool:
+        """Try one IK posture: verified as it is when aligned (``aligned``: not done yet), else (or if
+        that fails) the NLP's start."""
+        if aligned and ik.centred and self._aligned(candidate, name, ik, out):
+            return True
         if not (ik.converged or always):
             return False
         return self._solve(candidate, name, ik.theta, out, capped=not ik.converged)
 
-    def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False) -> bool:
+    def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False,
+               enforce: bool = False, max_iter: int | None = None) -> bool:
         """Solve from one seed; ``capped``: a seed off the faces, whose solves stop at
         ``options.screen_iterations`` (from such seeds the solves that converge do it early)."""
         self.check_time()
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
-                                 deadline=self.deadline, max_iter=self.opts.screen_iterations if capped else None)
+                                 deadline=self.deadline,
+                                 max_iter=self.opts.screen_iterations if capped else max_iter, enforce=enforce)
         return self._verify_all(candidate, name, solutions, out)
 
     def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,
                     keep: bool = True) -> bool:
-        """Verify each solution in turn; a relaxed optimum that the meshes reject pauses the
-        seed (``keep``: in ``out.pending``, its clearance NLP is solved later, if at all)."""
+        """Verify each solution in turn; a relaxed optimum that the meshes reject ends the seed
+        (``keep``: it goes to ``out.pending``, the start of a clearance NLP solved later, if at all)."""
         for solved in solutions:
             out.solves += solved.solves
             out.iterations += solved.solution.iterations
@@ -529,8 +545,8 @@ class _Run:
                 break
             if self._verify(candidate, name, solved, out):
                 return True
-            if solved.clearance is ClearanceUse.MESHES and keep:
-                out.pending.append((name, solutions))
+            if solved.clearance is ClearanceUse.MESHES and keep:  # its clearance NLP: later, if at all
+                out.pending.append((name, solved.solution.theta))
                 break
         self.check_time()
         return False

@@ -10,7 +10,10 @@ Then the one-time build cost (a fresh subprocess: import, ``load_robot``, NLP bu
 first plan) and the success rate of both methods on random boxes in front of Baxter
 (fixed seed; the boxes of ``tests/test_plan.py``), and the cost of collision avoidance:
 each built-in problem planned with and without the clearance rows, with the collisions
-(real meshes) of the plan made without them.
+(real meshes) of the plan made without them. Last, warm re-plans (issue 12): each verified
+built-in problem's box moved ``--moves`` times by up to 2 cm and 3 degrees (fixed seed),
+re-planned from the previous plan (``warm_start=``) and cold, interleaved in one process:
+the median times and the largest difference of the verified margins.
 """
 
 from __future__ import annotations
@@ -74,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15, help="timed plans per problem (default 15)")
     parser.add_argument("--random", type=int, default=50, help="random Baxter boxes (default 50)")
+    parser.add_argument("--moves", type=int, default=20, help="moved boxes per problem for the warm re-plans "
+                                                              "(default 20; 0: skip)")
     args = parser.parse_args(argv)
 
     print(f"{'problem':22s} {'planner':>10s} {'margin':>8s} {'ok':>3s} | {'antipodal':>10s} {'margin':>8s} "
@@ -127,7 +132,66 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  margin planner / antipodal where both verified: median {statistics.median(ratios):.4f}, "
                   f"min {min(ratios):.4f}")
     collision_avoidance_cost(args.repeats)
+    if args.moves:
+        warm_replans(args.moves)
     return 0
+
+
+def moved_boxes(problem: GraspProblem, n: int, seed: int = 12, move_m: float = 0.02,
+                turn_rad: float = np.deg2rad(3.0)) -> list[GraspProblem]:
+    """``problem`` with its box moved ``n`` times by up to ``move_m`` (each axis, then scaled into a
+    ball of that radius) and turned by up to ``turn_rad`` about a random axis (fixed seed)."""
+    from ..transforms import make_transform
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        shift = rng.uniform(-1.0, 1.0, 3)
+        shift *= move_m * rng.uniform() / max(float(np.linalg.norm(shift)), 1e-12)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = rng.uniform(-turn_rad, turn_rad)
+        K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+        R = np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * K @ K
+        pose = make_transform(R @ problem.box.pose[:3, :3], problem.box.pose[:3, 3] + shift)
+        out.append(dataclasses.replace(problem, box=Box(problem.box.size, pose)))
+    return out
+
+
+def warm_replans(moves: int) -> None:
+    """Warm re-plans vs cold plans of moved boxes, per verified built-in problem (module docstring)."""
+    print(f"\nwarm re-plans: {moves} moves of <= 2 cm / 3 deg per problem, warm vs cold (same process)")
+    print(f"{'problem':26s} {'warm':>9s} {'cold':>9s} {'same':>9s} {'max |dm| [m]':>13s}")
+    planners: dict[str, GraspPlanner] = {}
+    all_warm, all_cold, worst = [], [], 0.0
+    for name in available_problems():
+        p = load_problem(name)
+        if p.robot not in planners:
+            planners[p.robot] = GraspPlanner(p.robot)
+        planner = planners[p.robot]
+        previous = planner.plan(p)
+        if not previous.success:
+            continue
+        t_warm, t_cold, same, diff = [], [], 0, 0.0
+        for moved in moved_boxes(p, moves):
+            t0 = time.perf_counter()
+            warm = planner.plan(moved, warm_start=previous)
+            t1 = time.perf_counter()
+            cold = planner.plan(moved)
+            t2 = time.perf_counter()
+            t_warm.append(t1 - t0)
+            t_cold.append(t2 - t1)
+            if warm.success == cold.success and (not warm.success or warm.faces == cold.faces):
+                same += 1
+            if warm.success and cold.success:
+                diff = max(diff, abs(warm.margin - cold.margin))
+        all_warm += t_warm
+        all_cold += t_cold
+        worst = max(worst, diff)
+        print(f"{name:26s} {1e3 * statistics.median(t_warm):7.2f}ms {1e3 * statistics.median(t_cold):7.2f}ms "
+              f"{same:>4d}/{moves:<4d} {diff:13.2e}")
+    print(f"median over all moves: warm {1e3 * statistics.median(all_warm):.2f} ms, "
+          f"cold {1e3 * statistics.median(all_cold):.2f} ms; largest margin difference {worst:.2e} m")
 
 
 def collision_avoidance_cost(repeats: int) -> None:
