@@ -32,42 +32,19 @@ import dataclasses
 import math
 import re
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..baselines import BaselineResult
 from ..candidates import face_candidates
 from ..collision import CollisionChecker
 from ..problem import GraspProblem
 from ..robot_model import RobotModel
-from ..verification import VerificationReport, verify_grasp
+from ..verification import verify_grasp
 
 SEEDS = 3
 """Random starting postures after the rest posture (the issue's "rest + a few random seeds")."""
-
-
-@dataclass(frozen=True)
-class DrakeResult:
-    """Result of :meth:`DrakeBaseline.solve` (the fields of :class:`planner.baselines.BaselineResult`).
-
-    Attributes:
-        success: A posture passed every verification check.
-        margin: Exact margin [m] of the returned posture (None if nothing was solved).
-        faces: Face of each arm of the returned posture.
-        theta: Joint vector of both arms in the planner's order (None if nothing was solved).
-        verification: The verification of that posture.
-        time_s: Wall time [s].
-        attempts: SNOPT solves run.
-    """
-
-    success: bool
-    margin: float | None
-    faces: dict[str, str]
-    theta: np.ndarray | None
-    verification: VerificationReport | None
-    time_s: float
-    attempts: int = 0
 
 
 def drake_available() -> bool:
@@ -195,8 +172,9 @@ class DrakeBaseline:
         q[self._index] = theta
         return np.clip(q, self._lower, self._upper)
 
-    def solve(self, problem: GraspProblem, *, seed: int = 0, stop_tolerance_m: float = 1e-6) -> DrakeResult:
-        """The best verified grasp of ``problem`` over its candidates and starting postures (module docstring).
+    def solve(self, problem: GraspProblem, *, seed: int = 0, stop_tolerance_m: float = 1e-6) -> BaselineResult:
+        """The best verified grasp of ``problem`` over its candidates and starting postures (module docstring);
+        ``attempts`` of the result counts the SNOPT solves.
 
         Args:
             problem: The problem (forced faces are not used: every candidate is tried).
@@ -231,6 +209,6 @@ class DrakeBaseline:
                     break
         elapsed = time.perf_counter() - t0
         if last is None:
-            return DrakeResult(False, None, {}, None, None, elapsed, attempts)
+            return BaselineResult(False, None, {}, None, None, elapsed, attempts)
         faces, theta, report = best or last
-        return DrakeResult(best is not None, report.margin, dict(faces), theta, report, elapsed, attempts)
+        return BaselineResult(best is not None, report.margin, dict(faces), theta, report, elapsed, attempts)
