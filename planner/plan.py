@@ -82,14 +82,20 @@ class PlannerOptions:
             coaxially on their faces: its margin is the pair's bound, the most any posture
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
         clearance_solves: Most solves of the NLP with the clearance rows per candidate, run
-            only after every seed's optimum without them was rejected by the meshes.
+            only after every seed's optimum without them was rejected by the meshes: from the
+            first rejected optimum, then from that seed itself, then from the other optima.
         clearance_iterations: Iteration cap of those solves. One iteration costs about ten
             times one of the NLP without the rows (its Hessian is large); on the benchmark
-            suite the ones that converge take 7-80 iterations, the others up to 200.
+            suite the ones that converge take 7-140 iterations, the others up to 200.
         screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations
             and the ones that fail 20-200, so the cap costs little and saves much.
+        screen_distance_m: A candidate whose face IK, from every starting posture, ends with a
+            palm farther than this from its face [m] gets no NLP solve (it fails, "screened
+            out"). On the first 60 suite problems of every built-in robot, the NLP from such
+            seeds converged only where the IK had come within 0.076 m, and never beyond, in
+            about 230 candidates.
         time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
             the plan stops: verified if a grasp was found by then, otherwise
             ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
@@ -102,9 +108,10 @@ class PlannerOptions:
     ik_starts: int = 2
     start_spread_rad: float = 0.5
     aligned_shortcut: bool = True
-    clearance_solves: int = 1
-    clearance_iterations: int = 80
+    clearance_solves: int = 2
+    clearance_iterations: int = 150
     screen_iterations: int = 30
+    screen_distance_m: float = 0.10
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
@@ -114,6 +121,7 @@ class PlannerOptions:
             if not isinstance(value, int) or isinstance(value, bool) or value < (1 if name == "ik_iterations" else 0):
                 raise InputError(name, f"must be an integer >= {1 if name == 'ik_iterations' else 0}, got {value!r}")
         as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
+        as_positive(self.screen_distance_m, "screen_distance_m", unit="m")
         if self.time_budget_s is not None:
             as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
@@ -121,7 +129,7 @@ class PlannerOptions:
         """Hashable identity, for caching built planners."""
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
                 self.start_spread_rad, self.aligned_shortcut, self.clearance_solves,
-                self.clearance_iterations, self.screen_iterations, self.time_budget_s)
+                self.clearance_iterations, self.screen_iterations, self.screen_distance_m, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -409,8 +417,9 @@ class _Solves:
     attempts: list[_Attempt] = field(default_factory=list)
     solves: int = 0
     iterations: int = 0
-    pending: list[tuple[str, np.ndarray]] = field(default_factory=list)
+    pending: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)  # seed, rejected optimum, start
     decided: bool = False
+    screened: str = ""
 
 
 class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
@@ -436,6 +445,7 @@ class _Run:
         self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
                               and warm.solver.clearance is ClearanceUse.ENFORCED)
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
+        self.nearest: dict[tuple[str, ...], float] = {}  # the face IK's smallest palm distance from its faces [m]
 
     def check_time(self) -> None:
         if time.perf_counter() >= self.deadline:
@@ -470,6 +480,7 @@ class _Run:
         seen = [ik.theta for _, ik in self.iks[key]]
         for name, start in starts:
             ik = self._ik(candidate, start)
+            self.nearest[key] = min(self.nearest.get(key, math.inf), ik.position_error_m)
             if ik.converged and all(np.max(np.abs(ik.theta - t)) > _SAME_POSTURE_RAD for t in seen):
                 seen.append(ik.theta)
                 yield name, ik
@@ -493,15 +504,33 @@ class _Run:
                 and self._solve(candidate, "warm", self.warm_theta, state, enforce=True,
                                 max_iter=self.opts.clearance_iterations)):
             return True
-        if self._seed(candidate, name, first, state, always=True, aligned=False):
-            return True
-        for name, ik in self._more_iks(candidate):
-            if self._seed(candidate, name, ik, state):
+        key = tuple(candidate.faces.values())
+        if first.converged:
+            if self._seed(candidate, name, first, state, always=True, aligned=False):
+                return True
+            for more, ik in self._more_iks(candidate):
+                if self._seed(candidate, more, ik, state):
+                    return True
+        else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
+            self.nearest[key] = first.position_error_m
+            for more, ik in self._more_iks(candidate):
+                if self._seed(candidate, more, ik, state):
+                    return True
+            if self.nearest[key] > self.opts.screen_distance_m and not state.attempts:
+                state.screened = (f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting "
+                                  f"postures ended {self.nearest[key]:.3f} m or more from the faces (beyond "
+                                  f"{self.opts.screen_distance_m:g} m no NLP from such a seed has converged on "
+                                  "the benchmark suite)")
+                return False
+            if self._seed(candidate, name, first, state, always=True, aligned=False):
                 return True
         if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
             return True
-        for name, seed in state.pending[:self.opts.clearance_solves]:
-            if self._solve(candidate, name, seed, state, enforce=True, max_iter=self.opts.clearance_iterations):
+        # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
+        starts = [(name, start) for name, optimum, seed in state.pending[:1] for start in (optimum, seed)]
+        starts += [(name, optimum) for name, optimum, _ in state.pending[1:]]
+        for name, start in starts[:self.opts.clearance_solves]:
+            if self._solve(candidate, name, start, state, enforce=True, max_iter=self.opts.clearance_iterations):
                 return True
         return False
 
@@ -532,10 +561,10 @@ class _Run:
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
                                  deadline=self.deadline,
                                  max_iter=self.opts.screen_iterations if capped else max_iter, enforce=enforce)
-        return self._verify_all(candidate, name, solutions, out)
+        return self._verify_all(candidate, name, solutions, out, seed)
 
     def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,
-                    keep: bool = True) -> bool:
+                    seed: np.ndarray, keep: bool = True) -> bool:
         """Verify each solution in turn; a relaxed optimum that the meshes reject ends the seed
         (``keep``: it goes to ``out.pending``, the start of a clearance NLP solved later, if at all)."""
         for solved in solutions:
@@ -546,7 +575,7 @@ class _Run:
             if self._verify(candidate, name, solved, out):
                 return True
             if solved.clearance is ClearanceUse.MESHES and keep:  # its clearance NLP: later, if at all
-                out.pending.append((name, solved.solution.theta))
+                out.pending.append((name, solved.solution.theta, seed))
                 break
         self.check_time()
         return False
@@ -588,9 +617,9 @@ class _Search:
             if self.best is None or top.margin > self.best.margin:
                 self.best = top
             return
-        if not attempts:  # every solve of it stopped at the deadline
-            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED,
-                                                 reason="the time budget ran out while it was solved"))
+        if not attempts:  # screened out, or every solve of it stopped at the deadline
+            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED, reason=solves.screened
+                                                 or "the time budget ran out while it was solved"))
             return
         top = max(attempts, key=lambda t: t.rank)
         reason = top.describe_failure() + ("; then the time budget ran out" if out_of_time else "")

@@ -12,7 +12,8 @@ with the palm centres ``c_k`` and normals ``z_k`` and their exact Jacobians from
 CasADi kinematics, joint limits enforced by clipping, and steps accepted only when they
 lower ``|r|``. The target ``t_k`` is the face centre (aligned palms, the best margin) and,
 once that stalls, the nearest point of the face's inset rectangle: any such posture is
-feasible for the NLP. It is a seed, not a plan: the NLP and the verification decide.
+feasible for the NLP. It stops when that stalls too (5 steps without 10 % progress). It
+is a seed, not a plan: the NLP and the verification decide.
 """
 
 from __future__ import annotations
@@ -136,6 +137,8 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
         else:
             stalled += 1
             lam = min(lam * 10.0, 1e2)
+        if relaxed and stalled >= 5:  # no progress towards the faces either: more iterations will not help
+            break
         if relax and stalled >= 3 and not relaxed:
             relaxed = True  # the centres are out of reach: settle for anywhere on the faces
             r, J, pos_err, nrm_err = residual(theta)

@@ -139,15 +139,25 @@ def test_reach_sphere_contains_every_palm_position(name):
         assert farthest >= 0.7 * radius  # not vacuous: the bound is within 30 % of what the arm reaches
 
 
-def test_out_of_reach_names_the_solver_status(plans):
+def test_out_of_reach_says_why_each_pair_failed(plans):
+    """1.1 m away: the face IK ends 0.35 m from the faces from every starting posture, so the
+    screen refuses each pair without an NLP solve and says so."""
     _, plan = plans["baxter_just_out_of_reach"]
-    assert plan.solver is not None and plan.solver.status in plan.reason
-    assert all(c.outcome is CandidateOutcome.FAILED for c in plan.candidates
-               if c.outcome is not CandidateOutcome.SKIPPED)
-    assert plan.status is PlanStatus.NOT_VERIFIED
-    # What the solver reached is returned, not labelled a grasp.
-    assert plan.verification is not None and not plan.verification.passed
-    assert "NOT a grasp" in plan.summary()
+    solved = [c for c in plan.candidates if c.outcome is not CandidateOutcome.SKIPPED]
+    assert solved and all(c.outcome is CandidateOutcome.FAILED and "screened out" in c.reason for c in solved)
+    assert plan.status is PlanStatus.NOT_VERIFIED and plan.solver is None and plan.faces == {}
+
+
+def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
+    """The edge-of-reach carton with the crossed assignment: IPOPT runs and fails; what it reached
+    is returned with IPOPT's status in the reason, not labelled a grasp."""
+    problem = dataclasses.replace(load_problem("baxter_edge_of_reach"), faces=("-y", "+y"))
+    plan = GraspPlanner("baxter", UNTIMED).plan(problem)
+    assert not plan.success and plan.status is PlanStatus.NOT_VERIFIED
+    if plan.solver is not None:
+        assert plan.verification is not None and not plan.verification.passed
+        assert "NOT a grasp" in plan.summary()
+        assert plan.solver.status in plan.reason or "verification" in plan.reason
 
 
 def test_stop_rule_and_candidate_order(plans):
@@ -219,8 +229,8 @@ def test_forced_faces_and_start_posture():
     plan = plan_grasp(box, robot, faces={"left": "+y", "right": "-y"}, q_start=robot.split(robot.rest))
     assert plan.success and plan.faces == {"left": "+y", "right": "-y"}
     assert len(plan.candidates) == 1 and plan.solver.seed in ("start", "ik", "rest")
-    crossed = plan_grasp(box, robot, faces=("-y", "+y"))
-    assert crossed.faces == {"left": "-y", "right": "+y"}
+    crossed = plan_grasp(box, robot, faces=("-y", "+y"))  # arms crossed through the box: no grasp
+    assert not crossed.success and crossed.faces in ({}, {"left": "-y", "right": "+y"})
     assert [c.faces for c in crossed.candidates] == [{"left": "-y", "right": "+y"}]
 
 

@@ -70,7 +70,7 @@ def test_out_of_reach_returns_unconverged_within_limits(robot):
     faces = faces_of("baxter_out_of_reach")
     ik = face_ik(robot, faces, robot.rest, A, max_iter=25)
     assert not ik.converged and not ik.centred
-    assert ik.iterations == 25
+    assert ik.iterations <= 25  # it stops once no step makes progress towards the faces either
     assert within_limits(robot, ik.theta)
     assert np.all(np.isfinite(ik.theta))
     to_centre, to_rect, normal = measured_errors(robot, faces, ik.theta)
