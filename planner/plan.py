@@ -52,10 +52,12 @@ from .seeds import IKResult, face_ik
 from .validation import as_nonnegative, as_positive
 from .verification import Tolerances, VerificationReport, verify_grasp
 
-TIME_BUDGET_S = 2.0
-"""Default per-plan time budget [s] (:attr:`PlannerOptions.time_budget_s`). On the benchmark suite
-(``palmgrasp bench``) the plans that verify take a median of a few milliseconds and 99 % of
-them under a quarter of this; the rest of the budget goes to proving a "no" as far as it can."""
+TIME_BUDGET_S = 5.0
+"""Default per-plan time budget [s] (:attr:`PlannerOptions.time_budget_s`), sized from the
+benchmark (``palmgrasp bench``, 40-60 suite problems per robot, measured on a loaded 2-core
+machine): the successful plans took a median of 3-35 ms and at most about 2.5 s, so the
+budget is twice the slowest success; a "no" takes at most this long (before issue 12, up
+to 17 s)."""
 
 ALIGNED_STATUS = "Aligned_Face_IK"
 """The solver status of a posture that needed no NLP: the face IK put both palm centres on the
