@@ -107,7 +107,7 @@ class PlannerOptions:
     tolerances: Tolerances = field(default_factory=Tolerances)
     stop_tolerance_m: float = 1e-6
     ik_iterations: int = 30
-    ik_starts: int = 2
+    ik_starts: int = 4
     start_spread_rad: float = 0.5
     aligned_shortcut: bool = True
     clearance_solves: int = 2
