@@ -6,20 +6,27 @@ collision checker), it plans many problems. For one problem:
 1. The candidates (:mod:`planner.candidates`): each assignment of the arms to a pair of
    opposite faces, the hopeless ones skipped with their reason before any solve, the
    others in order of their *bound* (the best margin the pair admits).
-2. Each candidate is solved by the grasp NLP (:mod:`planner.nlp`, with collision
-   avoidance used lazily: :mod:`planner.lazy_clearance`) from deterministic seeds: the
-   user's start posture if given, an inverse kinematics of both palms onto the face
-   centres (:mod:`planner.seeds`), and the rest posture. Every solver result is checked
-   by the independent verification (:mod:`planner.verification`); the first verified
-   result of a candidate ends its seeds.
-3. The search stops as soon as a verified plan reaches the bound of every remaining
-   candidate (within ``stop_tolerance_m``). With ``defer_unreached`` the candidates whose
-   face IK does not reach their faces are solved only if no other candidate verified.
+2. The screen, best bound first: each candidate's face IK (:mod:`planner.seeds`) from its
+   first starting posture (the previous plan's for its own pair when re-planning, else the
+   user's or the rest posture). Where it puts the palms coaxially on the faces, that
+   posture's margin is the bound, the most the pair admits: it is verified as it is
+   (:mod:`planner.verification`) and no NLP runs.
+3. The candidates still open, those the IK reached first: the grasp NLP (:mod:`planner.nlp`,
+   collision avoidance used lazily: :mod:`planner.lazy_clearance`) from the user's start
+   and the IK posture, then the IK and the NLP from more fixed starting postures, the rest
+   posture, and last the NLP with the clearance rows. Seeds off the faces get a capped
+   solve; a candidate whose IK ends far from its faces from every start gets none
+   ("screened out"). The first verified posture ends a candidate.
+4. Every candidate whose bound exceeds the best verified margin is solved; the search stops
+   as soon as a verified plan reaches the bound of every remaining candidate (within
+   ``stop_tolerance_m``), or when the time budget runs out (``PlanStatus.TIME_BUDGET`` if
+   nothing verified by then; every IPOPT solve is stopped at the deadline).
 
-The result is a :class:`~planner.grasp_plan.GraspPlan`; ``success`` is True only when
-verification passed. A plan that failed still carries what the solver reached and says
-why it failed. :func:`plan_grasp` is the friendly entry point: it builds the problem and
-takes the planner from a small bounded cache.
+Everything is deterministic (the budget aside: ``time_budget_s=None`` makes a plan
+independent of the machine's speed). The result is a :class:`~planner.grasp_plan.GraspPlan`;
+``success`` is True only when verification passed. A plan that failed still carries what
+the solver reached and says why it failed. :func:`plan_grasp` is the friendly entry point:
+it builds the problem and takes the planner from a small bounded cache.
 """
 
 from __future__ import annotations
@@ -327,10 +334,11 @@ class GraspPlanner:
                                     and not run.first_ik(c).converged):
                 attempt(candidate, cheap=False)
         except _OutOfTime:
-            state = states.get(tuple(current.faces.values())) if current is not None else None
-            if state is not None and not state.decided and state.attempts:
-                state.decided = True
-                search.record(current, state, out_of_time=True)
+            for candidate in to_solve:  # what the budget interrupted: failed with what it reached
+                state = states.get(tuple(candidate.faces.values()))
+                if state is not None and not state.decided and (state.attempts or candidate is current):
+                    state.decided = True
+                    search.record(candidate, state, out_of_time=True)
             search.out_of_time = True
         decided = {faces_label(c.faces) for c in search.done}
         rest = [c for c in to_solve if faces_label(c.faces) not in decided]
