@@ -63,6 +63,7 @@ def antipodal_grasp(robot: RobotModel, problem: GraspProblem, *, ik_iterations: 
         collisions: The robot's collision checker (built here when None).
     """
     t0 = time.perf_counter()
+    problem = problem.for_robot(robot)  # the robot's palm radius when the problem gives none (one palm)
     collisions = collisions or CollisionChecker(robot)
     to_solve, _ = face_candidates(robot, dataclasses.replace(problem, faces=None))  # the planner's order
     last = None
@@ -115,6 +116,7 @@ def sampling_grasp(robot: RobotModel, problem: GraspProblem, *, budget_s: float,
     """
     budget_s = as_positive(budget_s, "budget_s", unit="s")
     t0 = time.perf_counter()
+    problem = problem.for_robot(robot)  # the robot's palm radius when the problem gives none (one palm)
     collisions = collisions or CollisionChecker(robot)
     to_solve, _ = face_candidates(robot, dataclasses.replace(problem, faces=None))
     if not to_solve:

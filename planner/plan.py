@@ -6,26 +6,34 @@ collision checker), it plans many problems. For one problem:
 1. The candidates (:mod:`planner.candidates`): each assignment of the arms to a pair of
    opposite faces, the hopeless ones skipped with their reason before any solve, the
    others in order of their *bound* (the best margin the pair admits).
-2. Each candidate is solved by the grasp NLP (:mod:`planner.nlp`, with collision
-   avoidance used lazily: :mod:`planner.lazy_clearance`) from deterministic seeds: the
-   user's start posture if given, an inverse kinematics of both palms onto the face
-   centres (:mod:`planner.seeds`), and the rest posture. Every solver result is checked
-   by the independent verification (:mod:`planner.verification`); the first verified
-   result of a candidate ends its seeds.
-3. The search stops as soon as a verified plan reaches the bound of every remaining
-   candidate (within ``stop_tolerance_m``). With ``defer_unreached`` the candidates whose
-   face IK does not reach their faces are solved only if no other candidate verified.
+2. The screen, best bound first: each candidate's face IK (:mod:`planner.seeds`) from its
+   first starting posture (the previous plan's for its own pair when re-planning, else the
+   user's or the rest posture). Where it puts the palms coaxially on the faces, that
+   posture's margin is the bound, the most the pair admits: it is verified as it is
+   (:mod:`planner.verification`) and no NLP runs.
+3. The candidates still open, those the IK reached first: the grasp NLP (:mod:`planner.nlp`,
+   collision avoidance used lazily: :mod:`planner.lazy_clearance`) from the user's start
+   and the IK posture, then the IK and the NLP from more fixed starting postures, the rest
+   posture, and last the NLP with the clearance rows. Seeds off the faces get a capped
+   solve; a candidate whose IK ends far from its faces from every start gets none
+   ("screened out"). The first verified posture ends a candidate.
+4. Every candidate whose bound exceeds the best verified margin is solved; the search stops
+   as soon as a verified plan reaches the bound of every remaining candidate (within
+   ``stop_tolerance_m``), or when the time budget runs out (``PlanStatus.TIME_BUDGET`` if
+   nothing verified by then; every IPOPT solve is stopped at the deadline).
 
-The result is a :class:`~planner.grasp_plan.GraspPlan`; ``success`` is True only when
-verification passed. A plan that failed still carries what the solver reached and says
-why it failed. :func:`plan_grasp` is the friendly entry point: it builds the problem and
-takes the planner from a small bounded cache.
+Everything is deterministic (the budget aside: ``time_budget_s=None`` makes a plan
+independent of the machine's speed). The result is a :class:`~planner.grasp_plan.GraspPlan`;
+``success`` is True only when verification passed. A plan that failed still carries what
+the solver reached and says why it failed. :func:`plan_grasp` is the friendly entry point:
+it builds the problem and takes the planner from a small bounded cache.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import os
 import threading
 import time
@@ -42,20 +50,32 @@ from .collision import CollisionChecker
 from .exceptions import InputError
 from .geometry.margin import required_friction
 from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, faces_label
-from .lazy_clearance import Solved, solve_lazily
+from .lazy_clearance import ClearanceUse, Solved, solve_lazily
 from .load.analysis import LoadAnalysis
 from .load.selection import better, com_seed_offsets, ties
-from .nlp import GraspNLP, NLPOptions, obstacle_layout
+from .nlp import DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, obstacle_layout
 from .obstacles import Obstacles
 from .postures import start_vector, wrap_continuous
 from .problem import GraspProblem
 from .robot_model import RobotModel, load_robot
 from .robot_setup import resolve_setup_file
-from .seeds import face_ik
-from .validation import as_integer, as_nonnegative, describe
+from .seeds import IKResult, face_ik
+from .validation import as_integer, as_nonnegative, as_positive, describe
 from .verification import Tolerances, VerificationReport, verify_grasp
 
 logger = logging.getLogger(__name__)
+
+TIME_BUDGET_S = 5.0
+"""Default per-plan time budget [s] (:attr:`PlannerOptions.time_budget_s`), sized from the
+benchmark (``palmgrasp bench``, 40-60 suite problems per robot, measured on a loaded 2-core
+machine): the successful plans took a median of 3-35 ms and at most about 2.5 s, so the
+budget is twice the slowest success; a "no" takes at most this long (before issue 12, up
+to 17 s)."""
+
+ALIGNED_STATUS = "Aligned_Face_IK"
+"""The solver status of a posture that needed no NLP: the face IK put both palm centres on the
+face centres with the normals along the faces' (coaxial palms: the pair's bound, the best it
+admits), and the verification passed it."""
 
 
 @dataclass(frozen=True)
@@ -67,36 +87,68 @@ class PlannerOptions:
         tolerances: Verification tolerances.
         stop_tolerance_m: A verified margin within this of the best remaining bound
             ends the search [m].
-        ik_iterations: Iteration limit of the face-centre inverse kinematics seed.
-        defer_unreached: Solve first the candidates whose face IK puts both palms on their
-            faces (best bound first, with the stop rule), and the others only if none of
-            those verifies. On the benchmark suite this cut Baxter's median planning time
-            from 86 ms to about 23 ms with the same successes and margins; the price is
-            that a higher-bound pair the IK cannot reach is not tried once a lower one has
-            verified (it is listed as "not tried" with that reason). False: every
-            candidate in bound order, the exhaustive search.
+        ik_iterations: Iteration limit of the face inverse kinematics.
+        ik_starts: Extra deterministic starting postures of the face IK (besides the
+            user's start, the previous plan's posture and the rest posture), tried on a
+            candidate whose first postures did not verify: the rest posture plus fixed
+            pseudo-random offsets of ``start_spread_rad`` (the same for every plan).
+        start_spread_rad: Standard deviation of those offsets [rad].
+        aligned_shortcut: Verify the face IK's posture directly when it puts the palms
+            coaxially on their faces: its margin is the pair's bound, the most any posture
+            on that pair reaches, so the NLP could not do better. False: always solve the NLP.
+        clearance_solves: Most solves of the NLP with the clearance rows per candidate, run
+            only after every seed's optimum without them was rejected by the meshes: from the
+            first rejected optimum, then from that seed itself, then from the other optima.
+        clearance_iterations: Iteration cap of those solves. One iteration costs about ten
+            times one of the NLP without the rows (its Hessian is large); on the benchmark
+            suite the ones that converge take 7-140 iterations, the others up to 200.
+        screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
+            their faces (a face IK that did not reach them, the rest posture). On the
+            benchmark suite the solves from such seeds that converge take 5-25 iterations
+            and the ones that fail 20-200, so the cap costs little and saves much.
+        screen_distance_m: A candidate whose face IK, from every starting posture, ends with a
+            palm farther than this from its face [m] gets no NLP solve (it fails, "screened
+            out"). On the first 60 suite problems of every built-in robot, the NLP from such
+            seeds converged only where the IK had come within 0.076 m, and never beyond, in
+            about 230 candidates.
+        time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
+            the plan stops: verified if a grasp was found by then, otherwise
+            ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
     """
 
     nlp: NLPOptions = field(default_factory=NLPOptions)
     tolerances: Tolerances = field(default_factory=Tolerances)
     stop_tolerance_m: float = 1e-6
     ik_iterations: int = 30
-    defer_unreached: bool = True
+    ik_starts: int = 4
+    start_spread_rad: float = 0.5
+    aligned_shortcut: bool = True
+    clearance_solves: int = 2
+    clearance_iterations: int = 150
+    screen_iterations: int = 30
+    screen_distance_m: float = 0.10
+    time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
         if not isinstance(self.nlp, NLPOptions):
             raise InputError("nlp", f"expected planner.NLPOptions, got {describe(self.nlp)}")
         if not isinstance(self.tolerances, Tolerances):
             raise InputError("tolerances", f"expected planner.Tolerances, got {describe(self.tolerances)}")
-        object.__setattr__(self, "stop_tolerance_m", as_nonnegative(self.stop_tolerance_m, "stop_tolerance_m",
-                                                                    unit="m"))
-        as_integer(self.ik_iterations, "ik_iterations", minimum=0)
-        if not isinstance(self.defer_unreached, bool):
-            raise InputError("defer_unreached", f"expected True or False, got {describe(self.defer_unreached)}")
+        if not isinstance(self.aligned_shortcut, bool):
+            raise InputError("aligned_shortcut", f"expected True or False, got {describe(self.aligned_shortcut)}")
+        as_positive(self.stop_tolerance_m, "stop_tolerance_m", unit="m")
+        for name in ("ik_iterations", "ik_starts", "clearance_solves", "clearance_iterations", "screen_iterations"):
+            as_integer(getattr(self, name), name, minimum=1 if name == "ik_iterations" else 0)
+        as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
+        as_positive(self.screen_distance_m, "screen_distance_m", unit="m")
+        if self.time_budget_s is not None:
+            as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built planners."""
-        return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.defer_unreached)
+        return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
+                self.start_spread_rad, self.aligned_shortcut, self.clearance_solves,
+                self.clearance_iterations, self.screen_iterations, self.screen_distance_m, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -174,6 +226,15 @@ def _options(options: object) -> PlannerOptions:
     return options
 
 
+def ik_starts(robot: RobotModel, count: int, spread_rad: float) -> tuple[np.ndarray, ...]:
+    """The extra starting postures of the face IK: the rest posture plus Gaussian offsets of
+    ``spread_rad``, clipped into the joint limits, from a fixed seed (every plan the same)."""
+    rng = np.random.default_rng(0x9A1B)
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    return tuple(np.clip(robot.rest + rng.normal(0.0, spread_rad, robot.nv), lower, upper) for _ in range(count))
+
+
 OBSTACLE_LAYOUTS = 8
 """How many obstacle layouts (table or not, obstacle slots: :data:`planner.nlp.OBSTACLE_SLOTS`) a
 planner keeps an NLP for, least recently used first out."""
@@ -194,12 +255,14 @@ class GraspPlanner:
     def __init__(self, robot: str | os.PathLike | RobotModel, options: PlannerOptions | None = None) -> None:
         self.robot = robot if isinstance(robot, RobotModel) else load_robot(robot)
         self.options = _options(options)
+        self._nlps_lock = threading.Lock()  # the planner may be shared between threads
         self.collisions = CollisionChecker(self.robot)
         nlp = GraspNLP(self.robot, self.options.nlp)
         self._relaxation = nlp if self.options.nlp.clearance is None else GraspNLP(
             self.robot, dataclasses.replace(self.options.nlp, clearance=None))
         self._nlps: OrderedDict[tuple[bool, int], GraspNLP] = OrderedDict({obstacle_layout(Obstacles()): nlp})
-        self._nlps_lock = threading.Lock()  # the planner may be shared between threads
+        self.ik_starts = ik_starts(self.robot, self.options.ik_starts, self.options.start_spread_rad)
+        self._source = self.robot.source  # a path resolution: once, not per plan
 
     def nlp(self, obstacles: Obstacles) -> GraspNLP:
         """The grasp NLP (with the planner's clearance options) for the layout of ``obstacles``,
@@ -215,116 +278,122 @@ class GraspPlanner:
             self._nlps.move_to_end(layout)
         return nlp
 
-    def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None) -> GraspPlan:
+    def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None,
+             warm_start: GraspPlan | None = None, time_budget_s: float | None = None) -> GraspPlan:
         """Plan a grasp for ``problem``.
 
         Args:
             problem: The problem; if it names a robot, it must be this planner's.
             q_start: Optional starting posture ``{arm: joint vector}`` (setup joint order), tried
                 first; an arm left out starts at its rest posture.
+            warm_start: A previous plan of this robot, for a box that has moved a little
+                (tracking): its face pair is solved first, from its posture. The result is
+                the one a cold plan reaches (the same search, started nearer).
+            time_budget_s: This plan's time budget [s] (default: ``options.time_budget_s``).
 
         Raises:
             InputError: ``problem`` is not a :class:`GraspProblem`, is meant for another
                 robot, asks for a contact radius larger than the robot's palm, forces faces
-                on arms this robot does not have, or ``q_start`` is not a mapping
+                on arms this robot does not have, ``q_start`` is not a mapping
                 ``{arm: joint vector}`` of finite numbers within the joint limits (to the
-                verification's ``joint_limit_rad``; an arm left out starts at rest).
+                verification's ``joint_limit_rad``), ``warm_start`` is not a plan of this
+                robot, or the budget is not positive.
 
         The returned plan holds the problem with its palm radius resolved
         (:meth:`GraspProblem.for_robot`).
         """
         if not isinstance(problem, GraspProblem):
             raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
-        if problem.robot is not None and resolve_setup_file(problem.robot) != self.robot.setup.file:
+        if self._other_robot(problem.robot):
             raise InputError("robot", f"the problem is meant for robot {problem.robot!r}; this planner plans for "
-                                      f"{self.robot.source!r}")
+                                      f"{self._source!r}")
         problem = problem.for_robot(self.robot)  # one palm: every later stage reads this radius
         problem.forced_faces(self.robot.arms)
         theta_start = start_vector(self.robot, q_start, limit_tolerance=self.options.tolerances.joint_limit_rad)
-        plan = self._search(problem, theta_start)
-        logger.info("planned %s for %s: %s%s in %.1f ms", problem.name or "a problem", self.robot.source,
+        if warm_start is not None:
+            if not isinstance(warm_start, GraspPlan):
+                raise InputError("warm_start", f"expected a planner.GraspPlan, got {type(warm_start).__name__}")
+            if self._other_robot(warm_start.robot):
+                raise InputError("warm_start", f"the plan is for robot {warm_start.robot!r}; this planner plans "
+                                               f"for {self._source!r}")
+        if time_budget_s is not None:
+            time_budget_s = as_positive(time_budget_s, "time_budget_s", unit="s")
+        plan = self._search(problem, theta_start, warm_start, time_budget_s)
+        logger.info("planned %s for %s: %s%s in %.1f ms", problem.name or "a problem", self._source,
                     plan.status, f", margin {plan.margin:.4g} m" if plan.success else f" ({plan.reason})",
                     1e3 * plan.time_s)
         return plan
 
-    def _search(self, problem: GraspProblem, theta_start: np.ndarray | None) -> GraspPlan:
+    def _other_robot(self, robot: str | None) -> bool:
+        """Whether ``robot`` (a problem's or a plan's) names another setup than this planner's."""
+        return robot is not None and robot != self._source and resolve_setup_file(robot) != self.robot.setup.file
+
+    def _search(self, problem: GraspProblem, theta_start: np.ndarray | None, warm: GraspPlan | None,
+                budget_s: float | None) -> GraspPlan:
         t0 = time.perf_counter()
-        robot, opts = self.robot, self.options
-        self.nlp(problem.obstacles)  # built (or refused: obstacles need clearance rows) before any candidate
-        to_solve, skipped = face_candidates(robot, problem)
-        start = robot.rest if theta_start is None else theta_start
-        ik: dict[int, Any] = {}  # a candidate's face IK, computed when the search reaches it
+        budget = self.options.time_budget_s if budget_s is None else budget_s
+        budget = math.inf if budget is None else budget
+        nlp = self.nlp(problem.obstacles)  # built (or refused: obstacles need clearance rows) before any candidate
+        deadline = time.perf_counter() + budget  # a first plan with new obstacles builds its NLP outside the budget
+        faces = {f.name: f for f in problem.box.faces()}
+        to_solve, skipped = face_candidates(self.robot, problem, faces)
+        run = _Run(self, problem, nlp, faces, theta_start, warm, deadline)
+        search = _Search(self.options.stop_tolerance_m, problem)
+        # The screen: each candidate's face IK from its first starting posture (milliseconds), best
+        # bound first, its posture verified as it is where aligned (its margin is the bound: no NLP).
+        # Then the NLP seeds of those still undecided, the candidates the IK put on their faces
+        # first (best bound first). Every candidate whose bound exceeds the best verified margin
+        # is solved.
+        order = to_solve
+        if warm is not None and warm.faces:  # the previous plan's pair first: it most likely holds again
+            order = sorted(to_solve, key=lambda c: c.faces != warm.faces)
+        states: dict[tuple[str, ...], _Solves] = {}
 
-        def ik_of(k: int):
-            if k not in ik:
-                ik[k] = face_ik(robot, self._face_pair(problem, to_solve[k]), start, problem.inset_m,
-                                max_iter=opts.ik_iterations)
-            return ik[k]
+        def attempt(candidate: Candidate, cheap: bool) -> None:
+            nonlocal current
+            key = tuple(candidate.faces.values())
+            if (key in states and states[key].decided) or search.reaches(candidate):
+                return
+            state = states.setdefault(key, _Solves())
+            current = candidate
+            if run.attempts(candidate, state, cheap=cheap) or not cheap:
+                state.decided = True
+                search.record(candidate, state)
 
-        search = _Search(opts.stop_tolerance_m, problem)
-        unreached = []
-        for k, candidate in enumerate(to_solve):  # best bound first
-            if search.reaches(candidate):  # so does it for the rest: none has a higher bound
-                search.leave_out(to_solve[k:], CandidateOutcome.NOT_NEEDED)
-                break
-            if opts.defer_unreached and not ik_of(k).converged:
-                unreached.append(k)
-                continue
-            search.record(candidate, self._attempts(problem, candidate, ik_of(k).theta, theta_start))
-        for n, k in enumerate(unreached):  # only while nothing the face IK reached has verified
-            if search.best is not None:
-                search.leave_out([to_solve[j] for j in unreached[n:]], CandidateOutcome.NOT_TRIED)
-                break
-            search.record(to_solve[k], self._attempts(problem, to_solve[k], ik_of(k).theta, theta_start))
-        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0)
-
-    def _attempts(self, problem: GraspProblem, candidate: Candidate, ik_theta: np.ndarray,
-                  theta_start: np.ndarray | None) -> _Solves:
-        """Solve and verify one candidate from each seed in turn, until a posture verifies."""
-        face_pair = self._face_pair(problem, candidate)
-        nlp = self.nlp(problem.obstacles)
-        out = _Solves()
-        def mesh_clear(theta: np.ndarray) -> bool:
-            return self.collisions.check(theta, problem, self.robot.palm_poses(theta)).collision_free
-
-        seeds = list(self._seeds(ik_theta, theta_start))
-        if problem.mass_kg is not None:  # issue 15: first the grasp axis through the centre of mass (least squeeze)
-            start = self.robot.rest if theta_start is None else theta_start
-            seeds.insert(0, ("com", face_ik(self.robot, face_pair, start, problem.inset_m,
-                                            max_iter=self.options.ik_iterations,
-                                            offsets_m=com_seed_offsets(problem, face_pair)).theta))
-        for seed_name, seed in seeds:
-            lazy = solve_lazily(nlp, self._relaxation, problem, face_pair, seed, mesh_clear)
-            out.solves += lazy.solves
-            out.iterations += lazy.iterations
-            for solved in lazy.solved:
-                sol = solved.solution
-                # with a mass, the verification also checks the arms carry it (its joint_effort check)
-                report = verify_grasp(self.robot, problem, candidate.faces, sol.theta, sol.status, sol.converged,
-                                      self.collisions, self.options.tolerances)
-                out.attempts.append(_Attempt(candidate, seed_name, solved, report))
-                logger.debug("%s from seed %s: IPOPT %s, %s", faces_label(candidate.faces), seed_name, sol.status,
-                             "verified" if report.passed else "failed " + ", ".join(c.name for c in report.failures))
-                if report.passed and (problem.mass_kg is None or seed_name == "com"):  # else compare the seeds
-                    return out
-        return out
-
-    def _face_pair(self, problem: GraspProblem, candidate: Candidate) -> tuple[Face, Face]:
-        return tuple(problem.box.face(candidate.faces[arm]) for arm in self.robot.arms)
-
-    def _seeds(self, ik_theta: np.ndarray, theta_start: np.ndarray | None) -> Iterator[tuple[str, np.ndarray]]:
-        """Deterministic starting points: the user's, the face IK's (from the user's or the rest posture), the rest."""
-        if theta_start is not None:
-            yield "start", theta_start
-        yield "ik", ik_theta
-        yield "rest", self.robot.rest
+        current = None
+        try:
+            for candidate in order:  # the face IK only where the search gets to (it costs up to 2 ms)
+                if not search.reaches(candidate):
+                    attempt(candidate, cheap=True)
+            for candidate in sorted(order, key=lambda c: tuple(c.faces.values()) in run.iks
+                                    and not run.first_ik(c).converged):
+                attempt(candidate, cheap=False)
+        except _OutOfTime:
+            for candidate in to_solve:  # what the budget interrupted: failed with what it reached
+                state = states.get(tuple(candidate.faces.values()))
+                if state is not None and not state.decided and (state.attempts or candidate is current):
+                    state.decided = True
+                    search.record(candidate, state, out_of_time=True)
+            search.out_of_time = True
+        decided = {faces_label(c.faces) for c in search.done}
+        rest = [c for c in to_solve if faces_label(c.faces) not in decided]
+        search.leave_out([c for c in rest if search.reaches(c)], CandidateOutcome.NOT_NEEDED)
+        search.leave_out([c for c in rest if not search.reaches(c)], CandidateOutcome.NOT_TRIED, budget)
+        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget)
 
     def _assemble(self, problem: GraspProblem, search: _Search, to_solve: list[Candidate],
-                  skipped: list[Candidate], elapsed: float) -> GraspPlan:
+                  skipped: list[Candidate], elapsed: float, budget_s: float) -> GraspPlan:
         robot = self.robot
         candidates = tuple(search.done + skipped)
         if search.best is not None:
             status, reason = PlanStatus.VERIFIED, ""
+        elif search.out_of_time:
+            status = PlanStatus.TIME_BUDGET
+            tried = [f"{faces_label(c.faces)}: {c.reason}" for c in candidates if c.outcome is CandidateOutcome.FAILED]
+            untried = sum(c.outcome is CandidateOutcome.NOT_TRIED for c in candidates)
+            reason = (f"{status.headline} ({1e3 * budget_s:.0f} ms) after {search.solves} NLP solve(s) on "
+                      f"{len(tried)} face pair(s), {untried} not tried"
+                      + (": " + "; ".join(tried) if tried else ""))
         elif not to_solve:
             status = PlanStatus.NO_CANDIDATE
             reason = f"{status.headline}: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
@@ -335,16 +404,16 @@ class GraspPlanner:
             if skipped:
                 reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
         mounts = {arm: PalmMountInfo(palm.parent_frame, palm.T_parent_palm.copy()) for arm, palm in robot.palms.items()}
-        common = dict(status=status, reason=reason, problem=problem, robot=robot.source, palm_mounts=mounts,
+        common = dict(status=status, reason=reason, problem=problem, robot=self._source, palm_mounts=mounts,
                       arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed)
         attempt = search.best or search.fallback
         if attempt is None:
             return GraspPlan(success=False, faces={}, margin=None, margin_bound=None, required_friction=None, q={},
                              joint_targets={}, palm_poses={}, solver=None, verification=None, **common)
         sol, report = attempt.solved.solution, attempt.report
-        theta = wrap_continuous(robot, sol.theta)  # targets of continuous joints in (-pi, pi]
         poses = report.palm_poses
         first, second = robot.arms
+        theta = wrap_continuous(robot, sol.theta)  # targets of continuous joints in (-pi, pi]
         solver = SolverReport(status=sol.status, converged=sol.converged, iterations=sol.iterations,
                               time_s=sol.time_s, seed=attempt.seed, margin_lower_bound=sol.margin_lower_bound,
                               max_violation=sol.max_violation, clearance=attempt.solved.clearance,
@@ -393,11 +462,204 @@ class _Attempt:
 
 @dataclass
 class _Solves:
-    """A candidate's attempts, in order, and the NLP solves and IPOPT iterations they took."""
+    """A candidate's attempts, in order, the NLP solves and IPOPT iterations they took, the seeds
+    paused before their clearance NLP, and whether the candidate is decided."""
 
     attempts: list[_Attempt] = field(default_factory=list)
     solves: int = 0
     iterations: int = 0
+    pending: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)  # seed, rejected optimum, start
+    decided: bool = False
+    screened: str = ""
+
+
+class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
+    """The plan's time budget ran out."""
+
+
+_SAME_POSTURE_RAD = 1e-3
+"""Two IK postures closer than this (max norm) are the same seed."""
+
+
+class _Run:
+    """One plan's search context: the problem, its faces, the starting postures, the deadline,
+    and each candidate's face IK results (computed when the search reaches them)."""
+
+    def __init__(self, planner: GraspPlanner, problem: GraspProblem, nlp: GraspNLP, faces: dict[str, Face],
+                 theta_start: np.ndarray | None, warm: GraspPlan | None, deadline: float) -> None:
+        self.planner, self.robot, self.opts = planner, planner.robot, planner.options
+        self.problem, self.nlp, self.faces, self.deadline = problem, nlp, faces, deadline
+        self.theta_start = theta_start
+        self.warm_faces = dict(warm.faces) if warm is not None and warm.q else None
+        self.warm_theta = self.robot.joint_vector(dict(warm.q)) if self.warm_faces else None
+        # the previous posture kept the clearance rows: they start from it, not from a relaxed optimum
+        self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
+                              and warm.solver.clearance is ClearanceUse.ENFORCED)
+        self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
+        self.nearest: dict[tuple[str, ...], float] = {}  # the face IK's smallest palm distance from its faces [m]
+
+    def check_time(self) -> None:
+        if time.perf_counter() >= self.deadline:
+            raise _OutOfTime()
+
+    def pair(self, candidate: Candidate) -> tuple[Face, Face]:
+        return tuple(self.faces[candidate.faces[arm]] for arm in self.robot.arms)
+
+    def _ik(self, candidate: Candidate, start: np.ndarray) -> IKResult:
+        self.check_time()
+        return face_ik(self.robot, self.pair(candidate), start, self.problem.inset_m, max_iter=self.opts.ik_iterations)
+
+    def _first_start(self, candidate: Candidate) -> tuple[str, np.ndarray]:
+        if self.warm_faces == candidate.faces:
+            return "warm", self.warm_theta
+        return ("ik", self.robot.rest) if self.theta_start is None else ("ik", self.theta_start)
+
+    def com_ik(self, candidate: Candidate) -> IKResult | None:
+        """With a mass: the face IK aiming both palms at the centre of mass projected onto their faces
+        (coaxial palms: the pair's bound, with the least squeeze); None without a mass."""
+        if self.problem.mass_kg is None:
+            return None
+        key = ("com", *candidate.faces.values())
+        if key not in self.iks:
+            self.check_time()
+            start = self.robot.rest if self.theta_start is None else self.theta_start
+            pair = self.pair(candidate)
+            self.iks[key] = [("com", face_ik(self.robot, pair, start, self.problem.inset_m,
+                                             max_iter=self.opts.ik_iterations,
+                                             offsets_m=com_seed_offsets(self.problem, pair)))]
+        return self.iks[key][0][1]
+
+    def first_ik(self, candidate: Candidate) -> IKResult:
+        """The screen: the candidate's face IK from its first starting posture."""
+        key = tuple(candidate.faces.values())
+        if key not in self.iks:
+            name, start = self._first_start(candidate)
+            self.iks[key] = [(name, self._ik(candidate, start))]
+        return self.iks[key][0][1]
+
+    def _more_iks(self, candidate: Candidate) -> Iterator[tuple[str, IKResult]]:
+        """The face IK from the other starting postures, each computed when asked for; only the
+        ones that reach the faces at a posture not seen yet."""
+        key = tuple(candidate.faces.values())
+        starts = [] if self._first_start(candidate)[1] is self.robot.rest else [("ik_rest", self.robot.rest)]
+        starts += [(f"ik_{k + 1}", theta) for k, theta in enumerate(self.planner.ik_starts)]
+        seen = [ik.theta for _, ik in self.iks[key]]
+        for name, start in starts:
+            ik = self._ik(candidate, start)
+            self.nearest[key] = min(self.nearest.get(key, math.inf), ik.position_error_m)
+            if ik.converged and all(np.max(np.abs(ik.theta - t)) > _SAME_POSTURE_RAD for t in seen):
+                seen.append(ik.theta)
+                yield name, ik
+
+    def attempts(self, candidate: Candidate, state: _Solves, *, cheap: bool) -> bool:
+        """Solve and verify one candidate from its seeds until a posture verifies (True); what it
+        did accumulates in ``state``. ``cheap``: the face IK's posture, verified as it is if it
+        is aligned (no NLP). Otherwise: the grasp NLP without the clearance rows from the user's
+        start and the face IK's posture, then the face IK from the other starting postures
+        (verified as they are when aligned, else the NLP's start) where it reaches the faces,
+        the rest posture, and only then the NLP with the clearance rows, from the first seed whose
+        optimum the meshes rejected (it costs about ten times as much per iteration, and on the
+        benchmark suite it rarely rescues a candidate)."""
+        first = self.first_ik(candidate)
+        name = self.iks[tuple(candidate.faces.values())][0][0]
+        if cheap:  # the aligned posture alone: it needs no NLP
+            com = None if name == "warm" else self.com_ik(candidate)  # with a mass: the axis through the centre
+            if com is not None:  # of mass, the least squeeze: its aligned posture, else its NLP seed (below)
+                return bool(com.centred) and self._aligned(candidate, "com", com, state)
+            return bool(first.centred) and self._aligned(candidate, name, first, state)
+        com = None if name == "warm" else self.com_ik(candidate)
+        if com is not None and com.converged and self._solve(candidate, "com", com.theta, state):
+            return True
+        if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, state):
+            return True
+        if (self.warm_enforced and candidate.faces == self.warm_faces
+                and self._solve(candidate, "warm", self.warm_theta, state, enforce=True,
+                                max_iter=self.opts.clearance_iterations)):
+            return True
+        key = tuple(candidate.faces.values())
+        if first.converged:
+            if self._seed(candidate, name, first, state, always=True, aligned=False):
+                return True
+            for more, ik in self._more_iks(candidate):
+                if self._seed(candidate, more, ik, state):
+                    return True
+        else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
+            self.nearest[key] = first.position_error_m
+            for more, ik in self._more_iks(candidate):
+                if self._seed(candidate, more, ik, state):
+                    return True
+            if self.nearest[key] > self.opts.screen_distance_m and not state.attempts:
+                state.screened = (f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting "
+                                  f"postures ended {self.nearest[key]:.3f} m or more from the faces (beyond "
+                                  f"{self.opts.screen_distance_m:g} m no NLP from such a seed has converged on "
+                                  "the benchmark suite)")
+                return False
+            if self._seed(candidate, name, first, state, always=True, aligned=False):
+                return True
+        if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
+            return True
+        # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
+        starts = [(name, start) for name, optimum, seed in state.pending[:1] for start in (optimum, seed)]
+        starts += [(name, optimum) for name, optimum, _ in state.pending[1:]]
+        for name, start in starts[:self.opts.clearance_solves]:
+            if self._solve(candidate, name, start, state, enforce=True, max_iter=self.opts.clearance_iterations):
+                return True
+        return False
+
+    def _aligned(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves) -> bool:
+        """Verify an aligned IK posture as it is (its margin is the pair's bound: no NLP can do better)."""
+        if not self.opts.aligned_shortcut:
+            return False
+        self.check_time()
+        solution = NLPSolution(theta=ik.theta, margin_lower_bound=candidate.bound_m, status=ALIGNED_STATUS,
+                               converged=True, iterations=0, time_s=0.0, max_violation=ik.position_error_m)
+        return self._verify(candidate, name, Solved(solution, ClearanceUse.NO_SOLVE, solves=0), out)
+
+    def _seed(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves, always: bool = False,
+              aligned: bool = True) -> bool:
+        """Try one IK posture: verified as it is when aligned (``aligned``: not done yet), else (or if
+        that fails) the NLP's start."""
+        if aligned and ik.centred and self._aligned(candidate, name, ik, out):
+            return True
+        if not (ik.converged or always):
+            return False
+        return self._solve(candidate, name, ik.theta, out, capped=not ik.converged)
+
+    def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False,
+               enforce: bool = False, max_iter: int | None = None) -> bool:
+        """Solve from one seed; ``capped``: a seed off the faces, whose solves stop at
+        ``options.screen_iterations`` (from such seeds the solves that converge do it early)."""
+        self.check_time()
+        solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
+                                 deadline=self.deadline,
+                                 max_iter=self.opts.screen_iterations if capped else max_iter, enforce=enforce)
+        return self._verify_all(candidate, name, solutions, out, seed)
+
+    def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,
+                    seed: np.ndarray, keep: bool = True) -> bool:
+        """Verify each solution in turn; a relaxed optimum that the meshes reject ends the seed
+        (``keep``: it goes to ``out.pending``, the start of a clearance NLP solved later, if at all)."""
+        for solved in solutions:
+            out.solves += solved.solves
+            out.iterations += solved.solution.iterations
+            if solved.solution.status == DEADLINE_STATUS:  # stopped, not a result: nothing to verify
+                break
+            if self._verify(candidate, name, solved, out):
+                return True
+            if solved.clearance is ClearanceUse.MESHES and keep:  # its clearance NLP: later, if at all
+                out.pending.append((name, solved.solution.theta, seed))
+                break
+        self.check_time()
+        return False
+
+    def _verify(self, candidate: Candidate, name: str, solved: Solved, out: _Solves) -> bool:
+        sol = solved.solution
+        report = verify_grasp(self.robot, self.problem, candidate.faces, sol.theta, sol.status, sol.converged,
+                              self.planner.collisions, self.opts.tolerances)
+        out.attempts.append(_Attempt(candidate, name, solved, report))
+        logger.debug("%s from seed %s: %s, %s", faces_label(candidate.faces), name, sol.status,
+                     "verified" if report.passed else "failed " + ", ".join(c.name for c in report.failures))
+        return report.passed
 
 
 class _Search:
@@ -411,14 +673,20 @@ class _Search:
         self.best: _Attempt | None = None
         self.fallback: _Attempt | None = None
         self.solves = self.iterations = 0
+        self.out_of_time = False
 
     def reaches(self, candidate: Candidate) -> bool:
         """A verified margin reaches the candidate's bound: solving it cannot do better."""
         return (self.best is not None and self.best.margin >= candidate.bound_m - self.stop_tolerance_m
-                and not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m))  # issue 15
+                and not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m))
 
-    def record(self, candidate: Candidate, solves: _Solves) -> None:
-        """The candidate was solved: keep its outcome, and its attempt if it is the best so far."""
+    def _better(self, a: _Attempt, b: _Attempt) -> bool:
+        """Larger margin; with a mass, as good a margin and less squeeze (:mod:`planner.load.selection`)."""
+        return better(a.margin, a.load, b.margin, b.load, self.stop_tolerance_m)
+
+    def record(self, candidate: Candidate, solves: _Solves, *, out_of_time: bool = False) -> None:
+        """The candidate was solved (or the budget ran out while it was): keep its outcome, and
+        its attempt if it is the best so far."""
         self.solves += solves.solves
         self.iterations += solves.iterations
         attempts = solves.attempts
@@ -431,23 +699,23 @@ class _Search:
             if self.best is None or self._better(top, self.best):
                 self.best = top
             return
+        if not attempts:  # screened out, or every solve of it stopped at the deadline
+            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED, reason=solves.screened
+                                                 or "the time budget ran out while it was solved"))
+            return
         top = max(attempts, key=lambda t: t.rank)
-        self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED,
-                                             reason=top.describe_failure(), margin=top.margin))
+        reason = top.describe_failure() + ("; then the time budget ran out" if out_of_time else "")
+        self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED, reason=reason,
+                                             margin=top.margin))
         if self.fallback is None or top.rank > self.fallback.rank:
             self.fallback = top
 
-    def _better(self, a: _Attempt, b: _Attempt) -> bool:
-        """Larger margin; with a mass, as good a margin and less squeeze (issue 15: planner.load.selection)."""
-        return better(a.margin, a.load, b.margin, b.load, self.stop_tolerance_m)
-
-    def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome) -> None:
-        """Candidates the search does not solve: not needed (a verified margin reaches their bound), or
-        not tried (higher bound, but the face IK did not reach them and a plan had verified)."""
-        margin = self.best.margin
-        enough = f"the verified margin {margin:.4g} m reaches this pair's bound"
-        untried = "the face IK did not put the palms on these faces and a plan had verified"
+    def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome, budget_s: float = math.inf) -> None:
+        """Candidates the search does not solve: not needed (a verified margin reaches their bound),
+        or not tried (the time budget ran out first)."""
         for c in candidates:
-            higher = outcome is CandidateOutcome.NOT_TRIED and c.bound_m > margin + self.stop_tolerance_m
-            self.done.append(dataclasses.replace(c, outcome=outcome if higher else CandidateOutcome.NOT_NEEDED,
-                                                 reason=untried if higher else enough))
+            if outcome is CandidateOutcome.NOT_NEEDED:
+                reason = f"the verified margin {self.best.margin:.4g} m reaches this pair's bound"
+            else:
+                reason = f"the time budget ({1e3 * budget_s:.0f} ms) ran out before the search reached it"
+            self.done.append(dataclasses.replace(c, outcome=outcome, reason=reason))

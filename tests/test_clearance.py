@@ -247,10 +247,10 @@ def test_the_nlps_row_gradients_match_finite_differences_of_the_formulas(scene):
 def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     """The grasp NLP alone collides (real meshes); with collision avoidance the plan is verified and different."""
     problem = load_problem(name)
-    planner = GraspPlanner(problem.robot)
+    planner = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None))  # no outcome that hangs on load
     robot = planner.robot
     problem = problem.for_robot(robot)  # the robot's palm radius (one palm), as the planner resolves it
-    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(
+    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None)).plan(
         dataclasses.replace(problem, obstacles=None))
     assert free.q, "the unconstrained planner reached a posture"
     report = verify_grasp(robot, problem, free.faces, robot.joint_vector(free.q), "n/a", True, planner.collisions)
@@ -299,18 +299,21 @@ def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
     from planner.lazy_clearance import solve_lazily
 
     problem = dataclasses.replace(generate_suite("dual_panda", 3, 0)[2].problem, faces=("+y", "-y"))
-    planner = GraspPlanner("dual_panda")
+    planner = GraspPlanner("dual_panda", PlannerOptions(time_budget_s=None))
     plan = planner.plan(problem)
-    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None))).plan(problem)
-    assert plan.success and plan.solver.clearance is ClearanceUse.MESH_CLEAR and plan.solver.total_solves == 1
+    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None)).plan(
+        problem)
+    assert plan.success and plan.solver.clearance is ClearanceUse.MESHES
     assert plan.margin == pytest.approx(free.margin, abs=1e-9) and plan.margin > 0.18
     theta = planner.robot.joint_vector(plan.q)
+    problem = plan.problem
     faces = tuple(problem.box.face(plan.faces[arm]) for arm in planner.robot.arms)
     nlp = planner.nlp(problem.obstacles)
     assert not nlp.clearance_satisfied(theta, problem, faces)
-    # Without the mesh check the rows are solved for, and cost margin.
-    lazy = solve_lazily(nlp, planner._relaxation, problem, faces, theta)
-    assert lazy.solved[0].clearance is ClearanceUse.ENFORCED and lazy.solves >= 2
+    # The lazy scheme offers that optimum to the meshes first; only then would it solve the rows.
+    solutions = solve_lazily(nlp, planner._relaxation, problem, faces, theta)
+    assert next(solutions).clearance is ClearanceUse.MESHES
+    assert next(solutions).clearance is ClearanceUse.ENFORCED
 
 
 def test_a_layout_of_another_robot_is_refused():

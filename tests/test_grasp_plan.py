@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from golden_plans import plan_file
 
-from planner import __version__
+from planner import GraspPlanner, PlannerOptions, __version__, load_problem
 from planner.data import data_dir
 from planner.exceptions import InputError, RobotError
 from planner.grasp_plan import PLAN_FORMAT_VERSION, GraspPlan, PlanStatus, load_plan
@@ -33,7 +33,11 @@ def refused():
 
 @pytest.fixture(scope="module")
 def unverified():
-    return plan_file(data_dir("problems") / "baxter_just_out_of_reach.toml")
+    """Just out of reach, with the IK screen off: the NLP runs and its posture fails the verification."""
+    problem = load_problem("baxter_just_out_of_reach")
+    plan = GraspPlanner(problem.robot, PlannerOptions(screen_distance_m=1e9, time_budget_s=None)).plan(problem)
+    assert plan.status is PlanStatus.NOT_VERIFIED and plan.q
+    return plan
 
 
 def round_trip(plan: GraspPlan) -> GraspPlan:

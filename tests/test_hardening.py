@@ -292,7 +292,7 @@ def test_q_start_must_be_a_mapping_of_vectors(q_start, fragment):
     (lambda: plan_grasp(CARTON, "baxter", options={}), "options: expected planner.PlannerOptions or None, got dict"),
     (lambda: PlannerOptions(nlp={}), "nlp: expected planner.NLPOptions, got dict"),
     (lambda: PlannerOptions(ik_iterations=2.5), "ik_iterations: expected an integer, got float 2.5"),
-    (lambda: PlannerOptions(defer_unreached="no"), "defer_unreached: expected True or False, got str 'no'"),
+    (lambda: PlannerOptions(aligned_shortcut="no"), "aligned_shortcut: expected True or False, got str 'no'"),
     (lambda: load_problem(5), "problem: expected a built-in problem name or a file path, got int 5"),
 ])
 def test_wrong_types_are_input_errors(call, fragment):

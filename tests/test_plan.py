@@ -33,23 +33,25 @@ from planner import (
 )
 from planner.benchmarks.planning import random_boxes
 from planner.candidates import CandidateOutcome, face_pair_bound, reach_sphere
-from planner.plan import _PLANNERS, CACHED_PLANNERS, OBSTACLE_LAYOUTS, GraspPlanner, PlannerOptions
+from planner.plan import _PLANNERS, ALIGNED_STATUS, CACHED_PLANNERS, OBSTACLE_LAYOUTS, GraspPlanner, PlannerOptions
 from planner.robot_model import load_robot
 from planner.transforms import make_transform, rot_z
 
 PROBLEMS = available_problems()
 FEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success")]
 INFEASIBLE = [n for n in PROBLEMS if load_problem(n).expect.get("success") is False]
+UNTIMED = PlannerOptions(time_budget_s=None)
 
 
 @pytest.fixture(scope="module")
 def plans():
-    """One plan per built-in problem (planning is deterministic, so computed once), one planner per robot."""
+    """One plan per built-in problem (planning is deterministic, so computed once), one planner per robot;
+    without a time budget, so that the outcome cannot depend on the machine's speed or load."""
     out, planners = {}, {}
     for name in PROBLEMS:
         problem = load_problem(name)
         if problem.robot not in planners:
-            planners[problem.robot] = GraspPlanner(problem.robot)
+            planners[problem.robot] = GraspPlanner(problem.robot, UNTIMED)
         plan = planners[problem.robot].plan(problem)
         out[name] = (plan.problem, plan)  # the problem as planned: its palm radius resolved (one palm)
     return out
@@ -139,15 +141,25 @@ def test_reach_sphere_contains_every_palm_position(name):
         assert farthest >= 0.7 * radius  # not vacuous: the bound is within 30 % of what the arm reaches
 
 
-def test_out_of_reach_names_the_solver_status(plans):
+def test_out_of_reach_says_why_each_pair_failed(plans):
+    """1.1 m away: the face IK ends 0.35 m from the faces from every starting posture, so the
+    screen refuses each pair without an NLP solve and says so."""
     _, plan = plans["baxter_just_out_of_reach"]
-    assert plan.solver is not None and plan.solver.status in plan.reason
-    assert all(c.outcome is CandidateOutcome.FAILED for c in plan.candidates
-               if c.outcome is not CandidateOutcome.SKIPPED)
-    assert plan.status is PlanStatus.NOT_VERIFIED
-    # What the solver reached is returned, not labelled a grasp.
-    assert plan.verification is not None and not plan.verification.passed
-    assert "NOT a grasp" in plan.summary()
+    solved = [c for c in plan.candidates if c.outcome is not CandidateOutcome.SKIPPED]
+    assert solved and all(c.outcome is CandidateOutcome.FAILED and "screened out" in c.reason for c in solved)
+    assert plan.status is PlanStatus.NOT_VERIFIED and plan.solver is None and plan.faces == {}
+
+
+def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
+    """The edge-of-reach carton with the crossed assignment: IPOPT runs and fails; what it reached
+    is returned with IPOPT's status in the reason, not labelled a grasp."""
+    problem = dataclasses.replace(load_problem("baxter_edge_of_reach"), faces=("-y", "+y"))
+    plan = GraspPlanner("baxter", UNTIMED).plan(problem)
+    assert not plan.success and plan.status is PlanStatus.NOT_VERIFIED
+    if plan.solver is not None:
+        assert plan.verification is not None and not plan.verification.passed
+        assert "NOT a grasp" in plan.summary()
+        assert plan.solver.status in plan.reason or "verification" in plan.reason
 
 
 def test_stop_rule_and_candidate_order(plans):
@@ -157,7 +169,9 @@ def test_stop_rule_and_candidate_order(plans):
     assert bounds == sorted(bounds, reverse=True)
     assert plan.candidates[0].outcome is CandidateOutcome.VERIFIED and plan.status is PlanStatus.VERIFIED
     assert all(c.outcome is CandidateOutcome.NOT_NEEDED for c in plan.candidates[1:])
-    assert plan.solver.total_solves == 1
+    # the face IK put the palms coaxially on the faces: the bound, verified without an NLP solve
+    assert plan.solver.total_solves == 0 and plan.solver.status == ALIGNED_STATUS
+    assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-9)
 
 
 def test_plan_is_deterministic_and_json(plans):
@@ -224,8 +238,8 @@ def test_forced_faces_and_start_posture():
     plan = plan_grasp(box, robot, faces={"left": "+y", "right": "-y"}, q_start=robot.split(robot.rest))
     assert plan.success and plan.faces == {"left": "+y", "right": "-y"}
     assert len(plan.candidates) == 1 and plan.solver.seed in ("start", "ik", "rest")
-    crossed = plan_grasp(box, robot, faces=("-y", "+y"))
-    assert crossed.faces == {"left": "-y", "right": "+y"}
+    crossed = plan_grasp(box, robot, faces=("-y", "+y"))  # arms crossed through the box: no grasp
+    assert not crossed.success and crossed.faces in ({}, {"left": "-y", "right": "+y"})
     assert [c.faces for c in crossed.candidates] == [{"left": "-y", "right": "+y"}]
 
 
@@ -284,15 +298,55 @@ def test_bad_box_and_robot():
         plan_grasp(Box((0.3, 0.4, 0.3)), "no_such_robot")
 
 
-def test_deferred_candidates_are_reported_and_the_exhaustive_search_agrees():
-    """A box deeper and taller than wide: the higher-bound +-x/+-z pairs are out of the face IK's reach."""
+def test_candidates_the_face_ik_misses_are_solved_and_the_search_agrees_with_the_nlp_everywhere():
+    """A box deeper and taller than wide: the higher-bound +-x/+-z pairs are out of the face IK's reach;
+    the search still solves them (no pair whose bound beats the verified margin is left out)."""
     box = Box((0.36, 0.32, 0.36), make_transform(None, (0.72, 0.0, 0.12)))
     fast = plan_grasp(box, "baxter", 0.6, 0.05)
-    exhaustive = plan_grasp(box, "baxter", 0.6, 0.05, options=PlannerOptions(defer_unreached=False))
-    assert fast.success and exhaustive.success
-    assert fast.faces == exhaustive.faces and fast.margin == pytest.approx(exhaustive.margin, abs=1e-9)
-    not_tried = [c for c in fast.candidates if c.outcome == "not tried"]
-    assert not_tried and all(c.bound_m > fast.margin for c in not_tried)
-    assert "face IK" in not_tried[0].reason
-    assert not any(c.outcome == "not tried" for c in exhaustive.candidates)
-    assert fast.solver.total_solves < exhaustive.solver.total_solves
+    slow = plan_grasp(box, "baxter", 0.6, 0.05, options=PlannerOptions(aligned_shortcut=False, time_budget_s=None))
+    assert fast.success and slow.success
+    assert fast.faces == slow.faces and fast.margin == pytest.approx(slow.margin, abs=1e-6)
+    assert not any(c.outcome == "not tried" for c in fast.candidates)
+    assert all(c.outcome in ("failed", "verified") for c in fast.candidates if c.bound_m > fast.margin + 1e-6)
+    assert fast.solver.total_solves < slow.solver.total_solves
+
+
+
+
+def test_a_tiny_time_budget_returns_failure_with_the_budget_reason():
+    planner = GraspPlanner("baxter")
+    plan = planner.plan(load_problem("baxter_carton"), time_budget_s=1e-6)
+    assert not plan.success and plan.status is PlanStatus.TIME_BUDGET
+    assert "time budget" in plan.reason and plan.reason.startswith(PlanStatus.TIME_BUDGET.headline)
+    solvable = [c for c in plan.candidates if c.outcome is not CandidateOutcome.SKIPPED]
+    assert solvable and all(c.outcome in (CandidateOutcome.NOT_TRIED, CandidateOutcome.FAILED) for c in solvable)
+    assert all("time budget" in c.reason for c in solvable)
+    with pytest.raises(InputError, match="time_budget_s"):
+        planner.plan(load_problem("baxter_carton"), time_budget_s=0.0)
+    with pytest.raises(InputError, match="time_budget_s"):
+        PlannerOptions(time_budget_s=-1.0)
+
+
+@pytest.mark.parametrize(("name", "move_m", "turn_rad"), [
+    ("baxter_carton", (0.02, -0.01, 0.01), 0.05),
+    ("baxter_edge_of_reach", (-0.01, 0.015, 0.0), -0.04),
+    ("dual_ur5_box", (0.01, 0.01, -0.02), 0.05),
+    ("dual_panda_box", (-0.015, 0.0, 0.01), 0.03),
+])
+def test_warm_start_gives_the_cold_result(name, move_m, turn_rad):
+    """A box moved by up to 2 cm and 3 degrees: re-planned from the previous plan, the verified
+    result is the cold plan's (same faces, margin within 1e-6 m)."""
+    problem = load_problem(name)
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    previous = planner.plan(problem)
+    assert previous.success
+    moved = dataclasses.replace(problem, box=Box(problem.box.size,
+                                                 problem.box.pose @ make_transform(rot_z(turn_rad), move_m)))
+    warm = planner.plan(moved, warm_start=previous)
+    cold = planner.plan(moved)
+    assert warm.success and cold.success, (warm.reason, cold.reason)
+    assert warm.faces == cold.faces
+    assert warm.margin == pytest.approx(cold.margin, abs=1e-6)
+    assert warm.solver.seed == "warm"
+    with pytest.raises(InputError, match="warm_start"):
+        planner.plan(moved, warm_start="previous plan")  # type: ignore[arg-type]

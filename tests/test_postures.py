@@ -83,13 +83,13 @@ def test_targets_of_continuous_joints_are_wrapped(continuous_setup):
     planner = GraspPlanner(continuous_setup)
     robot = planner.robot
     problem = dataclasses.replace(load_problem("dual_ur5_box"), robot=str(continuous_setup),
-                                  mass_kg=None)  # no load: the user's start is the first seed
+                                  mass_kg=None)  # no load: the user's start is where the search starts
     first = planner.plan(problem)
     assert first.success
     start = {arm: q.copy() for arm, q in first.q.items()}
     start["left"][[3, 5]] += [-2 * math.pi, 2 * math.pi]
     plan = planner.plan(problem, q_start=start)
-    assert plan.success and plan.solver.seed == "start"
+    assert plan.success and plan.solver.seed in ("start", "ik")  # the NLP from it, or the face IK from it
     for side in ("left", "right"):
         for joint in CONTINUOUS:
             assert -math.pi < plan.joint_targets[f"{side}_{joint}"] <= math.pi

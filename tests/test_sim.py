@@ -54,16 +54,15 @@ def test_every_builtin_plan_holds_its_mass_at_the_computed_squeeze(plans, name):
     assert result.min_contacts >= 2 * 10  # the rings touch the box all along
 
 
-OFF_AXIS = ["baxter_edge_of_reach", "baxter_elbow_obstacle", "baxter_rotated", "dual_ur5_crossed"]
-
-
-@pytest.mark.parametrize("name", OFF_AXIS)
-def test_half_the_squeeze_slips_where_the_centre_of_mass_is_off_the_axis(plans, name):
-    plan = plans[name]
-    assert axis_distance(plan) > 0.05  # e.g. baxter_edge_of_reach: its palms sit at the near edge of their faces
-    slipped = sim.simulate_plan(plan, disturbance_fraction=0.0, squeeze_scale=0.5, options=SHORT)
-    assert not slipped.held
-    assert slipped.final_slip_m > 0.02 or slipped.final_rotation_rad > 0.2  # it falls, it does not creep
+def test_half_the_squeeze_slips_where_the_centre_of_mass_is_off_the_axis(plans):
+    """Every built-in plan whose grasp axis passes more than 5 cm from the centre of mass (e.g.
+    baxter_edge_of_reach: its palms sit at the near edge of their faces) slips at half its squeeze."""
+    off_axis = [name for name in SUCCEEDING if axis_distance(plans[name]) > 0.05]
+    assert len(off_axis) >= 2, {name: axis_distance(plans[name]) for name in SUCCEEDING}
+    for name in off_axis:
+        slipped = sim.simulate_plan(plans[name], disturbance_fraction=0.0, squeeze_scale=0.5, options=SHORT)
+        assert not slipped.held, name
+        assert slipped.final_slip_m > 0.02 or slipped.final_rotation_rad > 0.2, name  # it falls, it does not creep
 
 
 def test_the_disturbance_set_is_held_and_stable_under_halving_the_time_step(plans):

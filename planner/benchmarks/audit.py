@@ -139,7 +139,13 @@ class Auditor:
             palm_mounts: The plan's palm mounts (``arm -> object with parent_frame and
                 T_parent_palm``), checked against the setup file; None to skip.
         """
-        box, inset = problem.box, problem.inset_m
+        # The contact radius: the problem's, else the palm's as the setup file gives it (one palm), read here
+        # from the setup rather than from the planner's resolution of it.
+        radius = problem.palm_radius
+        if radius is None:
+            radius = max(arm.palm.radius_m for arm in self.setup.arms)
+        box = problem.box
+        inset = radius if problem.face_inset_m is None else problem.face_inset_m
         poses, failures = self.palm_poses(joint_targets)
         if palm_mounts is not None:
             for arm in self.arms:
@@ -171,7 +177,7 @@ class Auditor:
                     if outside > self.contact_tol_m:
                         failures.append(f"inside_face:{arm.name}={outside:.3g}")
         first, second = (poses[arm.name] for arm in self.arms)
-        margin = float(closure_margin(first, second, problem.palm_radius, problem.mu))
+        margin = float(closure_margin(first, second, radius, problem.mu))
         if not margin > 0.0:
             failures.append(f"margin_positive={margin:.3g}")
         if claimed_margin is None or not abs(claimed_margin - margin) <= self.margin_tol_m:
