@@ -252,6 +252,12 @@ class GraspNLP:
         self.ubx = np.r_[robot.upper, np.inf]
         self.build_time_s = time.perf_counter() - t0
 
+    @property
+    def function(self) -> ca.Function:
+        """The NLP as a CasADi Function ``(x, p) -> (f, g)``, ``x = (theta, s)``: what IPOPT solves, for
+        composing it into a larger problem (the pick's key postures, :mod:`planner.pick.postures`)."""
+        return self._solver.oracle()
+
     @staticmethod
     def parameters(faces: tuple[Face, Face], mu: float, palm_radius: float, rest: np.ndarray) -> np.ndarray:
         """The NLP parameter vector for two faces (in the robot's arm order)."""

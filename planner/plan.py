@@ -204,6 +204,27 @@ class GraspPlanner:
         theta_start = None if q_start is None else self.robot.joint_vector(dict(q_start))
         return self._search(problem, theta_start)
 
+    def plan_pick(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None, **parameters: Any):
+        """Plan a pick of ``problem``: reach, approach, squeeze, lift, then hold (or place and retreat),
+        as timed joint trajectories of both arms, verified (:mod:`planner.pick`).
+
+        Args:
+            problem: The problem.
+            q_start: The start posture ``{arm: joint vector}`` (default: the robot's home posture).
+            **parameters: :class:`planner.pick.PickParameters` fields (``standoff_m=0.08``,
+                ``min_standoff_m``, ``squeeze_m=0.005``, ``lift_m=0.10``, ``retreat=False``, ``hold_s=1.0``).
+
+        Returns:
+            A :class:`planner.pick.PickPlan`.
+
+        Raises:
+            InputError: A bad problem, start posture or parameter.
+        """
+        from .pick.planner import pick_planner
+        from .pick.stages import PickParameters
+
+        return pick_planner(self).plan(problem, q_start=q_start, params=PickParameters(**parameters))
+
     def _search(self, problem: GraspProblem, theta_start: np.ndarray | None) -> GraspPlan:
         t0 = time.perf_counter()
         robot, opts = self.robot, self.options

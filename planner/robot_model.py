@@ -228,6 +228,53 @@ class RobotModel:
         return palm_ik_terms(self)
 
     @functools.cached_property
+    def home(self) -> np.ndarray:
+        """(nv,) where a pick starts by default: each arm's setup ``home``, or its rest posture.
+
+        Raises:
+            RobotError: A home value outside its joint's limits.
+        """
+        home = self.rest.copy()
+        for arm in self.setup.arms:
+            if arm.home is None:
+                continue
+            idx = self.arm_joint_indices[arm.name]
+            for k, (value, i) in enumerate(zip(arm.home, idx, strict=True)):
+                if not self.lower[i] <= value <= self.upper[i]:
+                    raise RobotError(f"{self.setup.file}: arms.{arm.name}.home[{k}]: {value!r} of joint "
+                                     f"{arm.joints[k]!r} is outside its limits [{self.lower[i]:g}, {self.upper[i]:g}]")
+                home[i] = value
+        home.setflags(write=False)
+        return home
+
+    @functools.cached_property
+    def velocity_limits(self) -> np.ndarray:
+        """(nv,) joint velocity limits [rad/s] / [m/s]: the URDF's ``<limit velocity>``.
+
+        Raises:
+            RobotError: A joint whose URDF gives no (or a zero) velocity limit.
+        """
+        limits = np.array([self.model.velocityLimit[self.model.joints[j].idx_v] for j in range(1, self.model.njoints)])
+        if not np.all(np.isfinite(limits) & (limits > 0.0)):
+            bad = [n for n, v in zip(self.joint_names, limits, strict=True) if not (np.isfinite(v) and v > 0.0)]
+            raise RobotError(f"{self.setup.file}: joint(s) {', '.join(bad)} have no velocity limit in their URDF "
+                             "(<limit velocity=...>), which timed trajectories need")
+        limits.setflags(write=False)
+        return limits
+
+    @functools.cached_property
+    def acceleration_limits(self) -> np.ndarray:
+        """(nv,) joint acceleration limits [rad/s^2] / [m/s^2]: the setup's ``[motion] max_acceleration``,
+        or an arm's ``accelerations`` override."""
+        limits = np.full(self.nv, self.setup.max_acceleration)
+        for arm in self.setup.arms:
+            for k, joint in enumerate(arm.joints):
+                if joint in arm.accelerations:
+                    limits[self.arm_joint_indices[arm.name][k]] = arm.accelerations[joint]
+        limits.setflags(write=False)
+        return limits
+
+    @functools.cached_property
     def reach_spheres(self) -> dict[str, tuple[np.ndarray, float]]:
         """Per arm, a sphere ``(centre, radius [m])`` holding every position of its palm centre
         (:func:`planner.candidates.reach_sphere`)."""

@@ -32,11 +32,18 @@ allowed, no other; the file is read by :func:`planner.fields.read_document`)::
     locked = { l_gripper_l_finger_joint = 0.0 }   # optional: this arm's locked joints
     limits = { left_s0 = [-1.0, 1.0] }            # optional: narrower limits [rad] / [m]
 
+    home = [0.5, -0.55, ...]                      # optional: where a pick starts (default: rest)
+    accelerations = { left_s0 = 1.0 }             # optional: per-joint acceleration limits [rad/s^2]
+
     [arms.left.palm]
     parent = "left_hand_link"           # URDF frame (link) the palm is mounted on
     mount = { xyz = [0, 0, 0.02], rpy = [0, 0, 0] }  # T_parent_palm (or matrix = 4x4 rows)
     replaces = ["left_gripper_base_link"]            # optional: links removed from collision
     # radius_m / thickness_m: optional per-arm overrides of [palm]
+
+    [motion]                            # optional: the limits of timed trajectories (``palmgrasp pick``)
+    max_acceleration = 1.5              # [rad/s^2] (or m/s^2) of every arm joint (default 1.5)
+                                        # joint velocities are limited by the URDF's <limit velocity>
 
 Names inside an arm (joints, locked, limits, palm parent, replaces) are the names
 written in that arm's URDF file; the prefix of a two-copy setup is added when the
@@ -57,7 +64,7 @@ import importlib.metadata
 import os
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from types import MappingProxyType
@@ -91,10 +98,14 @@ SOURCE_FILE = "file"
 
 _SOURCES = (SOURCE_EXAMPLE_ROBOT_DATA, SOURCE_FILE)
 _ARM_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-_TOP_KEYS = ("description", "urdf", "base", "locked", "palm", "arms")
+_TOP_KEYS = ("description", "urdf", "base", "locked", "palm", "arms", "motion")
 _URDF_KEYS = ("source", "path", "package_dirs")
 _PALM_DEFAULT_KEYS = ("radius_m", "thickness_m")
-_ARM_KEYS = ("urdf", "prefix", "base", "joints", "rest", "locked", "limits", "palm")
+_ARM_KEYS = ("urdf", "prefix", "base", "joints", "rest", "locked", "limits", "palm", "home", "accelerations")
+_MOTION_KEYS = ("max_acceleration",)
+DEFAULT_MAX_ACCELERATION = 1.5
+"""Joint acceleration limit [rad/s^2] (or [m/s^2]) of a setup without ``[motion] max_acceleration``: a
+moderate value for carrying a box (the arms' own peak accelerations are several times higher)."""
 _PALM_KEYS = ("parent", "mount", "replaces", "radius_m", "thickness_m")
 _PLACEMENT_KEYS = ("xyz", "rpy", "matrix")
 
@@ -190,6 +201,9 @@ class ArmSetup:
         locked: This arm's locked joints (URDF names) and their values [rad] / [m].
         limits: Joint-limit overrides ``name -> (lower, upper)`` [rad] / [m].
         palm: The palm mount.
+        home: Where a pick starts by default, one value per joint [rad] / [m]; None: ``rest``.
+        accelerations: Per-joint acceleration limits [rad/s^2] / [m/s^2] overriding the
+            setup's ``max_acceleration``.
     """
 
     name: str
@@ -201,6 +215,8 @@ class ArmSetup:
     locked: Mapping[str, float]
     limits: Mapping[str, tuple[float, float]]
     palm: PalmMount
+    home: tuple[float, ...] | None = None
+    accelerations: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
 
     @property
     def T_world_base(self) -> np.ndarray:  # noqa: N802 (T_a_b convention)
@@ -231,6 +247,7 @@ class RobotSetup:
         palm_radius_m: Default palm radius [m].
         palm_thickness_m: Default palm thickness [m].
         arms: The two arms, in file order.
+        max_acceleration: Acceleration limit of every arm joint [rad/s^2] / [m/s^2] (``[motion]``).
     """
 
     name: str
@@ -241,6 +258,7 @@ class RobotSetup:
     palm_radius_m: float
     palm_thickness_m: float
     arms: tuple[ArmSetup, ArmSetup]
+    max_acceleration: float = DEFAULT_MAX_ACCELERATION
 
     @property
     def arm_names(self) -> tuple[str, str]:
@@ -366,6 +384,14 @@ class _Parser:
                 raise table.error(joint, "a joint name must not be empty")
         return {joint: table.number(joint) for joint in table}
 
+    def per_joint(self, fields: Fields, key: str, joints: tuple[str, ...]) -> dict[str, float]:
+        """A table ``{joint: value > 0}`` over the arm's joints (e.g. acceleration limits)."""
+        table = fields.table(key, {}, what=" joint = value")
+        for joint in table:
+            if joint not in joints:
+                raise table.error(joint, f"{short_repr(joint)} is not an arm joint; allowed: {', '.join(joints)}")
+        return {joint: table.number(joint, positive=True) for joint in table}
+
     def local_path(self, fields: Fields, key: str | tuple[str | int, ...], text: str) -> Path:
         """``text`` as a path, ``~`` expanded, relative to the setup file's folder."""
         try:
@@ -433,6 +459,8 @@ class _Parser:
             palm_radius_m=radius,
             palm_thickness_m=thickness,
             arms=arms,  # type: ignore[arg-type]
+            max_acceleration=doc.table("motion", {}).allowed(_MOTION_KEYS).number(
+                "max_acceleration", DEFAULT_MAX_ACCELERATION, positive=True, unit="rad/s^2"),
         )
 
     def arm(self, arms: Fields, name: str, shared_urdf: UrdfSource | None, shared_base: Placement,
@@ -489,6 +517,8 @@ class _Parser:
         return ArmSetup(
             name=name, urdf=urdf, prefix=prefix, base=base, joints=joints, rest=rest,
             locked=MappingProxyType(locked), limits=MappingProxyType(limits), palm=palm,
+            home=fields.vector("home", len(joints), None, what=f" (one per joint of {fields.path('joints')})"),
+            accelerations=MappingProxyType(self.per_joint(fields, "accelerations", joints)),
         )
 
     def cross_check(self, doc: Fields, arms: tuple[ArmSetup, ...], shared: bool,

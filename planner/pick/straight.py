@@ -1,0 +1,119 @@
+"""The straight stages of a pick as joint paths: approach, squeeze and lift, from a verified grasp.
+
+:func:`straight_stages` first tracks the stages from the grasp's own posture (the palms
+back along their normals to the pre-grasp, forward into the squeeze, then up); when an
+arm cannot make them there (stretched to the edge of its reach, at a joint limit, near a
+singularity), it places the grasp for the pick with :class:`planner.pick.postures.PostureNLP`
+(a shift along the faces, turns about the normals, the standoff as large as the arms allow;
+the margin unchanged) and tracks the stages through its knots, with one knot per stage and
+then with :data:`FINE_KNOTS`. Every path is a :class:`planner.pick.cartesian.PalmPath` whose
+waypoints lie on the straight lines to 1e-9.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..box import Face
+from .cartesian import PalmPath, PalmPoseTerms, track, track_through
+from .postures import KeyPostures, PostureNLP
+from .stages import PalmTargets, PickParameters, Stage, shifted
+
+FINE_KNOTS = 3
+"""Knots per stage of the second, finer placement solve."""
+
+
+@dataclass(frozen=True)
+class StraightStages:
+    """The joint paths of the straight stages (or why there are none).
+
+    Attributes:
+        approach: Pre-grasp to contact (the palms straight along their normals).
+        squeeze: Contact to the squeezed palms.
+        lift: Squeezed to lifted.
+        targets: The palm poses between the stages.
+        placement: The placement solve behind them, or None when the grasp's own posture served.
+        reason: Why there are no paths ("" when there are).
+        failed: The stage the last attempt could not make (None when there are paths).
+        attempts: What was tried, in order, for people (``"grasp posture: ..."``, ``"placement (1 knot): ..."``).
+    """
+
+    approach: PalmPath | None
+    squeeze: PalmPath | None
+    lift: PalmPath | None
+    targets: PalmTargets | None
+    placement: KeyPostures | None
+    reason: str
+    attempts: tuple[str, ...]
+    failed: Stage | None = None
+
+    @property
+    def found(self) -> bool:
+        """All three paths are complete."""
+        return not self.reason
+
+
+def _paths(terms: PalmPoseTerms, theta_c: np.ndarray, targets: PalmTargets, key: KeyPostures | None,
+           params: PickParameters) -> tuple[tuple[PalmPath, PalmPath, PalmPath] | None, str, Stage | None]:
+    """The three paths from the contact posture ``theta_c`` (through the knots of ``key``, if given)."""
+    arms = terms.robot.arms
+    if key is None:
+        back = track(terms, theta_c, targets.pre_grasp)
+    else:
+        K = len(key.approach)
+        legs = [({a: shifted(targets.contact[a], -(j / K) * key.standoff_m * targets.contact[a][:3, 2]) for a in arms},
+                 key.approach[j - 1]) for j in range(1, K + 1)]
+        back = track_through(terms, theta_c, legs)
+    if not back.complete:
+        return None, f"approach: {back.reason}", Stage.APPROACH
+    squeeze = track(terms, theta_c, targets.squeezed, toward=None if key is None else key.lift[0])
+    if not squeeze.complete:
+        return None, f"squeeze: {squeeze.reason}", Stage.SQUEEZE
+    if key is None:
+        lift = track(terms, squeeze.end, targets.lifted)
+    else:
+        K = len(key.lift) - 1
+        legs = [({a: shifted(targets.squeezed[a], (j / K) * params.lift_vector) for a in arms}, key.lift[j])
+                for j in range(1, K + 1)]
+        lift = track_through(terms, squeeze.end, legs)
+    if not lift.complete:
+        return None, f"lift: {lift.reason}", Stage.LIFT
+    return (back.reversed(), squeeze, lift), "", None
+
+
+class StraightStagePlanner:
+    """Plans the straight stages for one robot (its pose terms and placement NLPs, built once)."""
+
+    def __init__(self, terms: PalmPoseTerms) -> None:
+        self.terms = terms
+        self._placements = {k: PostureNLP(terms.robot, k) for k in (1, FINE_KNOTS)}
+
+    def plan(self, theta_grasp: np.ndarray, face: Face, inset_m: float, params: PickParameters) -> StraightStages:
+        """The straight stages of a pick from the verified grasp posture ``theta_grasp``.
+
+        Args:
+            theta_grasp: The grasp's joint vector (palms on the faces).
+            face: The first arm's face.
+            inset_m: The problem's face inset [m] (bounds the placement's shift).
+            params: The standoff, squeeze and lift.
+        """
+        grasp_poses = dict(zip(self.terms.robot.arms, self.terms(theta_grasp)[0], strict=True))
+        targets = PalmTargets.of(grasp_poses, params)
+        paths, why, failed = _paths(self.terms, theta_grasp, targets, None, params)
+        attempts = [f"grasp posture: {why or 'made'}"]
+        if paths is not None:
+            return StraightStages(*paths, targets, None, "", tuple(attempts))
+        for knots, nlp in self._placements.items():
+            key = nlp.solve(grasp_poses, face, inset_m, params, theta_grasp)
+            label = f"placement ({knots} knot{'s' if knots > 1 else ''})"
+            if not key.converged:
+                attempts.append(f"{label}: IPOPT {key.status} after {key.iterations} iterations")
+                continue
+            targets = nlp.targets(key, params)
+            paths, why, failed = _paths(self.terms, key.contact, targets, key, params)
+            attempts.append(f"{label}: {why or 'made'}")
+            if paths is not None:
+                return StraightStages(*paths, targets, key, "", tuple(attempts))
+        return StraightStages(None, None, None, None, None, "; ".join(attempts), tuple(attempts), failed)
