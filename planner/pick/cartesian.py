@@ -22,8 +22,6 @@ one :mod:`planner.pick.postures` solved for). A waypoint that does not converge 
 again at half the distance; below ``min_step_m`` (a singularity, the joint limits, the
 edge of the workspace) the path stops there, with the reason and how far it got.
 
-:func:`solve_poses` is the same residual solved from a distant seed (Levenberg-Marquardt),
-for the postures where a path starts.
 """
 
 from __future__ import annotations
@@ -49,9 +47,9 @@ STEP_M = 0.002
 """Palm travel between waypoints of the stages [m]: the cubic curve a controller runs between two
 waypoints leaves the straight line by about the path's curvature times the step squared (below 1e-6 m
 at 2 mm on the benchmark's picks; 3e-6 m at 5 mm)."""
-JOINT_STEP_RAD = 0.004
-"""Largest joint motion between waypoints [rad] (down to a tenth of ``min_step_m`` of palm travel): where the
-joints turn fast for the palm's motion (near a singularity), the waypoints come closer."""
+CHORD_TOLERANCE = 1e-5
+"""Largest pose error [m] / [rad] of the joint-space midpoint of two waypoints (down to a tenth of
+``min_step_m`` of palm travel): the controller's curve between two waypoints stays that close to the path."""
 END_GRADING = 8
 """The steps next to a path's ends are this many times shorter than ``step_m``."""
 MIN_WAYPOINTS = 8
@@ -229,10 +227,15 @@ def track(terms: PalmPoseTerms, theta0: np.ndarray, targets: Mapping[str, np.nda
         theta, err, why = solve(thetas[-1], s)
         if theta is None and s == 1.0 and toward is not None:
             theta, err = _at_goal(terms, toward, ends, thetas[-1], max_step_rad)
-        fine = theta is not None and np.max(np.abs(theta - thetas[-1])) > JOINT_STEP_RAD
-        if fine and h * travel > 0.1 * min_step_m:  # a joint turns fast here: closer waypoints
-            h *= 0.5
-            continue
+        if theta is not None and h * travel > 0.1 * min_step_m:
+            # The joint-space chord's midpoint must keep the palms on the path: where it does not
+            # (the joints turning fast for the palm's motion), the waypoints come closer.
+            middle = terms(0.5 * (theta + thetas[-1]))[0]
+            off = max(float(np.max(np.abs(pose_error(T, Tt)))) for T, Tt in
+                      zip(middle, waypoint(0.5 * (s + fractions[-1])), strict=True))
+            if off > CHORD_TOLERANCE:
+                h *= 0.5
+                continue
         if theta is None:
             if h * travel <= min_step_m:
                 where = f"after {fractions[-1] * travel * 100:.1f} of {travel * 100:.1f} cm"
@@ -250,47 +253,13 @@ def _at_goal(terms: PalmPoseTerms, theta: np.ndarray, goals: list[np.ndarray], p
              max_step_rad: float) -> tuple[np.ndarray | None, float]:
     """``theta`` (a solved knot) as the path's last waypoint, if its palms are at ``goals`` and the
     step from ``previous`` is small (a last waypoint whose Gauss-Newton steps stall at a joint limit)."""
+    robot = terms.robot
+    theta = np.clip(theta, robot.lower, robot.upper)  # an NLP's knot may sit a hair outside a bound
     poses, _ = terms(theta)
     err = max(float(np.max(np.abs(pose_error(T, Tt)))) for T, Tt in zip(poses, goals, strict=True))
     if err < TOLERANCE and np.max(np.abs(theta - previous)) <= max_step_rad:
         return np.array(theta, dtype=float), err
     return None, err
-
-
-def solve_poses(terms: PalmPoseTerms, goals: Mapping[str, np.ndarray], seed: np.ndarray, *,
-                max_iter: int = 60, damping: float = 1e-2, max_step_rad: float = 0.5) -> np.ndarray | None:
-    """Joint vector putting both palms at the poses ``goals`` (4x4 per arm), from ``seed``; None if not found.
-
-    Levenberg-Marquardt on the pose residual of :func:`track`: the damping falls after a
-    step that lowers the residual and rises after one that does not; joint limits clip
-    every step. Converged when the residual is below :data:`TOLERANCE`.
-    """
-    robot = terms.robot
-    goal = [np.asarray(goals[arm], dtype=float) for arm in robot.arms]
-    lower, upper = robot.lower, robot.upper
-
-    def residual(theta):
-        poses, J = terms(theta)
-        return np.concatenate([pose_error(T, Tt) for T, Tt in zip(poses, goal, strict=True)]), J
-
-    theta = np.clip(np.asarray(seed, dtype=float), lower, upper)
-    r, J = residual(theta)
-    cost, lam = float(r @ r), damping
-    for _ in range(max_iter):
-        if np.max(np.abs(r)) < TOLERANCE:
-            return theta
-        step = -J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(J.shape[0]), r)
-        norm = float(np.max(np.abs(step)))
-        if norm > max_step_rad:
-            step *= max_step_rad / norm
-        candidate = np.clip(theta + step, lower, upper)
-        r_new, J_new = residual(candidate)
-        cost_new = float(r_new @ r_new)
-        if cost_new < cost:
-            theta, r, J, cost, lam = candidate, r_new, J_new, cost_new, max(lam * 0.3, 1e-9)
-        else:
-            lam = min(lam * 10.0, 1e3)
-    return theta if np.max(np.abs(r)) < TOLERANCE else None
 
 
 def track_through(terms: PalmPoseTerms, theta0: np.ndarray, legs: list[tuple[Mapping[str, np.ndarray],

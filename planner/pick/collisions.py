@@ -90,6 +90,7 @@ class _Part:
     lever: np.ndarray
     centre: np.ndarray             # bounding sphere centre in the part's own frame
     radius: float
+    cover: tuple[np.ndarray, np.ndarray] | None = None  # spheres holding it: centres (k, 3) in its frame, radii
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,9 @@ class PickCollisions:
         palm_names = {p.frame for p in robot.palms.values()}
         joint_arm = {j: arm for arm in robot.arms for j in robot.arm_chain[arm]}
         self._body = []
+        covers: dict[str, list] = {}
+        for sphere in robot.spheres.spheres:  # the arms' covering spheres (in their joints' frames)
+            covers.setdefault(sphere.geometry, []).append(sphere)
         for gid, obj in enumerate(geom.geometryObjects):
             if obj.name in palm_names:
                 continue
@@ -141,8 +145,13 @@ class PickCollisions:
             joint, arm = int(obj.parentJoint), joint_arm.get(int(obj.parentJoint))
             rho = float(np.linalg.norm(obj.placement.act(centre)) + obj.geometry.aabb_radius)
             lever = self._lever(joint, rho) if arm is not None else np.zeros(robot.nv)
+            cover = None
+            if obj.name in covers:  # into the geometry's own frame
+                inverse = obj.placement.inverse()
+                cover = (np.array([inverse.act(sp.centre) for sp in covers[obj.name]]),
+                         np.array([sp.radius for sp in covers[obj.name]]))
             self._body.append((_Part(obj.name, "body", obj.geometry, ("geometry", gid, None), arm, lever, centre,
-                                     float(obj.geometry.aabb_radius)), joint))
+                                     float(obj.geometry.aabb_radius), cover), joint))
 
     # ----------------------------------------------------------------------------------
     # Postures
@@ -215,9 +224,12 @@ class PickCollisions:
             radius = float(np.hypot(problem.palm_radius, 0.5 * thickness))
             # the palm frame is rigid in its joint's frame: its distance from that joint's origin is fixed
             M = model.frames[palm.frame_id].placement.homogeneous @ offset
-            parts.append(_Part(palm.frame, "palm", coal.Cylinder(problem.palm_radius, thickness), ("palm", arm, offset),
-                               arm, self._lever(palm.joint_id, float(np.linalg.norm(M[:3, 3])) + radius), np.zeros(3),
-                               radius))
+            a = problem.palm_radius  # seven spheres hold the disk (centre, six at a sqrt(3)/2: the thinnest cover)
+            ring = np.array([[0.0, 0.0, 0.0]] + [[0.5 * np.sqrt(3) * a * np.cos(k * np.pi / 3),
+                                                  0.5 * np.sqrt(3) * a * np.sin(k * np.pi / 3), 0.0] for k in range(6)])
+            parts.append(_Part(palm.frame, "palm", coal.Cylinder(a, thickness), ("palm", arm, offset), arm,
+                               self._lever(palm.joint_id, float(np.linalg.norm(M[:3, 3])) + radius), np.zeros(3),
+                               radius, (ring, np.full(7, float(np.hypot(0.5 * a, 0.5 * thickness))))))
         box, half = problem.box, float(np.linalg.norm(problem.box.half_size))
         if carried is None:
             parts.append(_Part("box", "box", coal.Box(*box.size), ("fixed", None, box.pose), None,
@@ -293,6 +305,8 @@ class PickCollisions:
         worst = None
         for k in open_pairs:
             p, q = scene.parts[i[k]], scene.parts[j[k]]
+            if p.cover is not None and sum(_cover_gap(p, s.poses[i[k]], q, s.poses[j[k]]) for s in (a, b)) > bound[k]:
+                continue  # the covering spheres prove it (much cheaper than coal's distance to a mesh)
             d = sum(_distance(p.shape, s.poses[i[k]], q.shape, s.poses[j[k]]) for s in (a, b))
             if d <= bound[k] and (worst is None or d - bound[k] < worst[0]):
                 worst = (d - bound[k], f"{p.name}/{q.name}: {1000 * d / 2:.1f} mm apart on average, step "
@@ -349,6 +363,24 @@ class PickCollisions:
 def _lowest(box: Box) -> float:
     """Height [m] of a box's lowest corner."""
     return float(box.pose[2, 3] - np.abs(box.pose[2, :3]) @ box.half_size)
+
+
+def _cover_gap(p: _Part, Tp: np.ndarray, q: _Part, Tq: np.ndarray) -> float:
+    """A lower bound [m] of the distance from ``p`` (by its covering spheres) to ``q`` (by its covering
+    spheres, its box shape or its plane); -inf when ``q`` is none of those."""
+    centres, radii = p.cover
+    world = centres @ Tp[:3, :3].T + Tp[:3, 3]
+    if q.cover is not None:
+        other = q.cover[0] @ Tq[:3, :3].T + Tq[:3, 3]
+        gaps = np.linalg.norm(world[:, None, :] - other[None, :, :], axis=2) - radii[:, None] - q.cover[1][None, :]
+        return float(gaps.min())
+    if isinstance(q.shape, coal.Halfspace):
+        return float(np.min(world[:, 2] - radii) - q.centre[2])
+    if isinstance(q.shape, coal.Box):
+        local = (world - Tq[:3, 3]) @ Tq[:3, :3]
+        outside = np.linalg.norm(np.maximum(np.abs(local) - np.asarray(q.shape.halfSide), 0.0), axis=1)
+        return float(np.min(outside - radii))
+    return -np.inf
 
 
 def _distance(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray) -> float:

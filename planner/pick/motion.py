@@ -6,7 +6,11 @@ pick benchmark, :mod:`planner.benchmarks.pick`):
 - ``straight``: the straight joint-space segment, if it is clear;
 - ``ompl``: the straight segment if it is clear, else OMPL's RRT-Connect in the joint
   space of both arms (one state: both arms, so they are planned together and never meet),
-  then OMPL's path simplifier (shortcuts, then smoothing-free corner removal);
+  then OMPL's path simplifier. OMPL's states are screened by a fast conservative test
+  (:class:`_SphereScreen`: the arms' covering spheres of :mod:`planner.spheres` and seven
+  spheres covering each palm disk against the box, the obstacles, the table and the other
+  arm; near the start and the pre-grasp the real test); the path found is then checked with
+  the real geometry;
 - ``trajopt``: the straight segment if it is clear, else a trajectory optimization with
   the grasp NLP's machinery: ``N`` knots between the start and the pre-grasp, the squared
   joint steps minimized subject to the joint limits and, at every knot, the grasp NLP's
@@ -43,6 +47,9 @@ if TYPE_CHECKING:
 
 CHECK_STEP_RAD = 0.02
 """Largest joint motion between two posture checks of a planned segment [rad]."""
+SCREEN_STEP_RAD = 0.05
+"""OMPL's motion-check resolution with the sphere screen [rad] (the path found is checked at
+:data:`CHECK_STEP_RAD` with the real geometry)."""
 
 
 class ReachEngine(StrEnum):
@@ -190,14 +197,19 @@ class ReachPlanner:
         space.setBounds(bounds)
         setup = og.SimpleSetup(space)
         checks = [0]
+        screen = _SphereScreen(robot, problem)
 
         def valid(state) -> bool:
             checks[0] += 1
-            return bool(self.valid(np.array([state[i] for i in range(n)]), problem))
+            theta = np.array([state[i] for i in range(n)])
+            if screen(theta):
+                return True
+            near = min(np.max(np.abs(theta - start)), np.max(np.abs(theta - goal))) < _NEAR_END_RAD
+            return bool(near and self.valid(theta, problem))  # the screen is conservative: ends by the real test
 
         setup.setStateValidityChecker(valid)
         info = setup.getSpaceInformation()
-        info.setStateValidityCheckingResolution(CHECK_STEP_RAD / space.getMaximumExtent())
+        info.setStateValidityCheckingResolution(SCREEN_STEP_RAD / space.getMaximumExtent())
         a, b = space.allocState(), space.allocState()
         for i in range(n):
             a[i], b[i] = float(start[i]), float(goal[i])
@@ -235,6 +247,74 @@ class ReachPlanner:
             if not clear:
                 return None, "the optimized path collides between its knots", checks
         return corners, "", checks
+
+
+_NEAR_END_RAD = 0.05
+
+
+class _SphereScreen:
+    """A fast, conservative validity test: no sphere covering the arms or the palm disks touches
+    the box, an obstacle box, the table or a sphere of the other arm (and the joints in their limits).
+
+    The arms' spheres are :attr:`planner.robot_model.RobotModel.spheres` (each link inside its
+    spheres); each palm disk (radius ``a``, thickness ``t``) is covered by seven spheres of
+    radius ``hypot(a/2, t/2)``, one at its centre and six ``a sqrt(3)/2`` out (the thinnest
+    covering of a disk by seven disks). Spheres whose height no joint changes (the shoulders)
+    are left out against the table, as in the NLP's table rows.
+    """
+
+    def __init__(self, robot, problem: GraspProblem) -> None:
+        import pinocchio as pin
+
+        self.robot, self.problem, self._pin = robot, problem, pin
+        self.data = robot.model.createData()
+        spheres = robot.spheres.spheres
+        self.joints = np.array([s.joint for s in spheres], dtype=int)
+        self.local = np.array([s.centre for s in spheres])
+        self.radii = np.array([s.radius for s in spheres])
+        first = robot.arms[0]
+        self.arm = np.array([s.arm == first for s in spheres])
+        heights = []
+        for delta in (0.0, 0.7, -1.3):
+            theta = robot.rest.copy()
+            theta[[robot.model.joints[robot.arm_chain[a][0]].idx_v for a in robot.arms]] += delta
+            heights.append(robot.spheres.world_centres(robot, theta)[:, 2])
+        self.fixed_height = np.ptp(np.array(heights), axis=0) < 1e-9
+        a = problem.palm_radius
+        ring = [np.array([0.0, 0.0])] + [0.5 * np.sqrt(3) * a * np.array([np.cos(k * np.pi / 3), np.sin(k * np.pi / 3)])
+                                         for k in range(6)]
+        self.palm_local = {arm: np.array([[x, y, -0.5 * robot.palms[arm].thickness_m] for x, y in ring])
+                           for arm in robot.arms}
+        self.palm_radius = {arm: float(np.hypot(0.5 * a, 0.5 * robot.palms[arm].thickness_m)) for arm in robot.arms}
+        self.boxes = [problem.box, *problem.obstacles.boxes]
+
+    def __call__(self, theta: np.ndarray) -> bool:
+        robot, pin = self.robot, self._pin
+        if np.any(theta < robot.lower) or np.any(theta > robot.upper):
+            return False
+        pin.framesForwardKinematics(robot.model, self.data, robot.configuration(theta))
+        R = np.array([self.data.oMi[j].rotation for j in range(robot.model.njoints)])
+        p = np.array([self.data.oMi[j].translation for j in range(robot.model.njoints)])
+        centres = np.einsum("nij,nj->ni", R[self.joints], self.local) + p[self.joints]
+        radii, arm, fixed = self.radii, self.arm, self.fixed_height
+        for k, name in enumerate(robot.arms):
+            M = self.data.oMf[robot.palms[name].frame_id]
+            palm = self.palm_local[name] @ M.rotation.T + M.translation
+            centres = np.vstack([centres, palm])
+            radii = np.r_[radii, np.full(len(palm), self.palm_radius[name])]
+            arm = np.r_[arm, np.full(len(palm), k == 0)]
+            fixed = np.r_[fixed, np.zeros(len(palm), dtype=bool)]
+        for box in self.boxes:
+            local = (centres - box.pose[:3, 3]) @ box.pose[:3, :3]
+            outside = np.linalg.norm(np.maximum(np.abs(local) - box.half_size, 0.0), axis=1)
+            if np.any(outside <= radii):
+                return False
+        table = self.problem.obstacles.table_height_m
+        if table is not None and np.any((centres[:, 2] - radii <= table) & ~fixed):
+            return False
+        a, b = centres[arm], centres[~arm]
+        gaps = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2) - radii[arm][:, None] - radii[~arm][None, :]
+        return bool(np.all(gaps > 0.0))
 
 
 class _TrajOpt:

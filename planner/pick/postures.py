@@ -175,7 +175,7 @@ class PostureNLP:
         stats = self._solver.stats()
         status = str(stats.get("return_status", "unknown"))
         x = np.asarray(result["x"]).ravel()
-        knots = x[:n * self._n_knots].reshape(self._n_knots, n)
+        knots = np.clip(x[:n * self._n_knots].reshape(self._n_knots, n), robot.lower, robot.upper)
         shift, turns = x[-5:-3], x[-3:-1]
         contact = {}
         for k, arm in enumerate(arms):

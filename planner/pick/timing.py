@@ -31,6 +31,7 @@ import itertools
 import logging
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from ..exceptions import SolverError
 from .trajectory import JointTrajectory
@@ -76,11 +77,14 @@ def time_path(joint_names: tuple[str, ...], waypoints: np.ndarray, fractions: np
         raise SolverError("toppra found no time parametrization of the path (from rest to rest)")
     sd = np.maximum(sd, 0.0)
     times = np.r_[0.0, np.cumsum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:]))]
-    positions = q  # the waypoints themselves: exact postures (the spline passes through them)
-    velocities = path(grid, 1) * sd[:, None]
+    trajectory = JointTrajectory.from_seconds(joint_names, times, q, np.zeros_like(q))
+    # The velocities at the points: those of the C2 cubic spline in time through them, at rest at
+    # both ends (what the cubic curve between points then follows: the path to fourth order).
+    spline = CubicSpline(trajectory.times_s, q, bc_type="clamped")
+    velocities = spline(trajectory.times_s, 1)
     velocities[0] = velocities[-1] = 0.0
-    return within_limits(JointTrajectory.from_seconds(joint_names, times, positions, velocities),
-                         velocity_limits, acceleration_limits)
+    return within_limits(JointTrajectory(joint_names, trajectory.times_ns, q, velocities), velocity_limits,
+                         acceleration_limits)
 
 
 def within_limits(trajectory: JointTrajectory, velocity_limits: np.ndarray,
@@ -103,7 +107,7 @@ def within_limits(trajectory: JointTrajectory, velocity_limits: np.ndarray,
     k = max(ratio_v, np.sqrt(ratio_a))
     if k <= 1.0:
         return trajectory
-    k *= 1.0 + 1e-6
+    k *= 1.0 + 1e-4  # clear of the whole-nanosecond rounding of the times
     return JointTrajectory.from_seconds(trajectory.joint_names, trajectory.times_s * k, trajectory.positions,
                                         trajectory.velocities / k)
 

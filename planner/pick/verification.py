@@ -207,6 +207,7 @@ class _Samples:
         if len(trajectory) == 1:
             self.candidates, self.samples = [(0, 0.0)], [0]
             self.q, self.travels = trajectory.positions.copy(), np.zeros((0, robot.nv))
+            self.times = np.zeros(1)
             self.poses = [robot.palm_poses(self.q[0])]
             return
         places, travels = [], []
@@ -220,7 +221,15 @@ class _Samples:
                 travels.append(_segment_bound(*segment, ua, ub))
         places.append((len(trajectory) - 2, 1.0))
         self.candidates = places
-        self.q = np.array([self.at(*c)[1] for c in places])
+        segments = np.array([c[0] for c in places])
+        fractions = np.array([c[1] for c in places])
+        self.q = np.empty((len(places), robot.nv))
+        self.times = np.empty(len(places))
+        for i in np.unique(segments):  # every candidate of a segment at once
+            rows = segments == i
+            q0, v0, q1, v1, dt = trajectory.segment(int(i))
+            self.q[rows] = hermite(q0, v0, q1, v1, dt, fractions[rows])[0]
+            self.times[rows] = trajectory.times_s[i] + fractions[rows] * dt
         self.poses = [robot.palm_poses(x) for x in self.q]
         centres = np.array([[T[:3, 3] for T in poses.values()] for poses in self.poses])
         chords = np.max(np.linalg.norm(np.diff(centres, axis=0), axis=2), axis=1)
@@ -246,7 +255,7 @@ class _Samples:
 
     def time(self, k: int) -> float:
         """Time [s] of candidate ``k``."""
-        return self.at(*self.candidates[k])[0]
+        return float(self.times[k])
 
     def travel(self, a: int, b: int) -> np.ndarray:
         """(nv,) joint travel bound from candidate ``a`` to candidate ``b`` (b > a)."""
@@ -379,8 +388,11 @@ def _verify_stage(v: PickVerifier, stage: Stage, trajectory: JointTrajectory, ch
     contacts: list[str] = []
     unproven: list[str] = []
 
+    index = {c: k for k, c in enumerate(places.candidates)}
+
     def posture(place: tuple[int, float]):
-        t, q = places.at(*place)
+        k = index.get(place)
+        t, q = (places.time(k), places.q[k]) if k is not None else places.at(*place)
         poses = robot.palm_poses(q)
         found = collisions.contacts(q, problem, box_pose=box_at(poses), palms_vs_box=reach, palm_poses=poses)
         if found:
