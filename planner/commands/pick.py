@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from ..pick import PickOptions, PickParameters, ReachOptions, pick_planner
     from ..plan import GraspPlanner
     from ..problem import load_problem
+    from ..robot_model import load_robot
 
     problem = load_problem(args.problem)
     if args.faces:
@@ -76,8 +77,8 @@ def run(args: argparse.Namespace) -> int:
         from ..viz.server import check_port
 
         check_port(args.port)
+    start = _start(args, load_robot(problem.robot))  # a bad start file fails before anything is built
     grasp_planner = GraspPlanner(problem.robot)
-    start = _start(args, grasp_planner.robot)
     picker = pick_planner(grasp_planner, PickOptions(reach=ReachOptions(engine=args.engine)))
     plan = picker.plan(problem, q_start=start, params=params)
     if args.json:

@@ -1,17 +1,18 @@
 """The straight stages of a pick as joint paths: approach, squeeze and lift, from a verified grasp.
 
-:func:`straight_stages` first tracks the stages from the grasp's own posture (the palms
+:meth:`StraightStagePlanner.plan` first tracks the stages from the grasp's own posture (the palms
 back along their normals to the pre-grasp, forward into the squeeze, then up); when an
 arm cannot make them there (stretched to the edge of its reach, at a joint limit, near a
 singularity), it places the grasp for the pick with :class:`planner.pick.postures.PostureNLP`
 (a shift along the faces, turns about the normals, the standoff as large as the arms allow;
-the margin unchanged) and tracks the stages through its knots, with one knot per stage and
-then with :data:`FINE_KNOTS`. Every path is a :class:`planner.pick.cartesian.PalmPath` whose
+the margin unchanged) and tracks the stages through its knots (:meth:`StraightStagePlanner.plan`
+says which placements it tries). Every path is a :class:`planner.pick.cartesian.PalmPath` whose
 waypoints lie on the straight lines to 1e-9.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,14 +85,25 @@ def _paths(terms: PalmPoseTerms, theta_c: np.ndarray, targets: PalmTargets, key:
 
 
 class StraightStagePlanner:
-    """Plans the straight stages for one robot (its pose terms and placement NLPs, built once)."""
+    """Plans the straight stages for one robot (its pose terms; the placement NLPs are built on first use)."""
 
     def __init__(self, terms: PalmPoseTerms) -> None:
         self.terms = terms
-        self._placements = {k: PostureNLP(terms.robot, k) for k in (1, FINE_KNOTS)}
+        self._placements: dict[int, PostureNLP] = {}
+
+    def placement(self, knots: int) -> PostureNLP:
+        """The placement NLP with ``knots`` knots per stage (built once)."""
+        if knots not in self._placements:
+            self._placements[knots] = PostureNLP(self.terms.robot, knots)
+        return self._placements[knots]
 
     def plan(self, theta_grasp: np.ndarray, face: Face, inset_m: float, params: PickParameters) -> StraightStages:
         """The straight stages of a pick from the verified grasp posture ``theta_grasp``.
+
+        The placements tried, in order, until one gives paths: one knot per stage with the
+        standoff free in [min, desired]; one knot with the standoff fixed at half the desired
+        one, then at the minimum (IPOPT converges more often with the standoff fixed, at the
+        price of a standoff chosen for it); :data:`FINE_KNOTS` knots, the standoff free.
 
         Args:
             theta_grasp: The grasp's joint vector (palms on the faces).
@@ -105,9 +117,15 @@ class StraightStagePlanner:
         attempts = [f"grasp posture: {why or 'made'}"]
         if paths is not None:
             return StraightStages(*paths, targets, None, "", tuple(attempts))
-        for knots, nlp in self._placements.items():
-            key = nlp.solve(grasp_poses, face, inset_m, params, theta_grasp)
-            label = f"placement ({knots} knot{'s' if knots > 1 else ''})"
+        half = max(params.min_standoff_m, 0.5 * params.standoff_m)
+        tries = [(1, params), (1, dataclasses.replace(params, standoff_m=half, min_standoff_m=half)),
+                 (1, dataclasses.replace(params, standoff_m=params.min_standoff_m)), (FINE_KNOTS, params)]
+        for knots, fixed in tries:
+            nlp = self.placement(knots)
+            key = nlp.solve(grasp_poses, face, inset_m, fixed, theta_grasp)
+            label = (f"placement ({knots} knot{'s' if knots > 1 else ''}, standoff "
+                     + (f"{100 * fixed.min_standoff_m:.1f}-" if fixed.min_standoff_m < fixed.standoff_m else "")
+                     + f"{100 * fixed.standoff_m:.1f} cm)")
             if not key.converged:
                 attempts.append(f"{label}: IPOPT {key.status} after {key.iterations} iterations")
                 continue

@@ -56,22 +56,20 @@ class PickAnimation:
 
 
 def pick_timeline(plan: PickPlan, fps: int = FPS) -> tuple[np.ndarray, np.ndarray, list[bool]]:
-    """The pick sampled every ``1 / fps`` s: times [s], joint vectors (both arms), and whether the
-    palms carry the box at each sample."""
-    times, thetas, carried = [], [], []
-    offset = 0.0
-    for stage_plan in plan.stages:
-        traj = stage_plan.trajectory
-        if traj is None:
-            continue
-        t = np.linspace(0.0, traj.duration_s, max(2, int(np.ceil(traj.duration_s * fps)) + 1))
-        q, _ = traj.sample(t)
-        start = 1 if times else 0  # each stage starts where the one before ended
-        times += list(offset + t[start:])
-        thetas += list(q[start:])
-        carried += [stage_plan.stage.carries_box] * (len(t) - start)
-        offset += traj.duration_s
-    return np.array(times), np.array(thetas), carried
+    """The pick at the keyframes ``k / fps`` s (the last one at the pick's end): times [s], joint vectors
+    (both arms), and whether the palms carry the box at each."""
+    stages = [s for s in plan.stages if s.trajectory is not None]
+    ends = np.cumsum([s.trajectory.duration_s for s in stages])
+    total = float(ends[-1])
+    times = np.minimum(np.arange(int(np.ceil(total * fps - 1e-9)) + 1) / fps, total)
+    thetas, carried = [], []
+    for t in times:
+        k = min(int(np.searchsorted(ends, t, side="left")), len(stages) - 1)
+        start = ends[k] - stages[k].trajectory.duration_s
+        q, _ = stages[k].trajectory.sample(t - start)
+        thetas.append(q[0])
+        carried.append(stages[k].stage.carries_box)
+    return times, np.array(thetas), carried
 
 
 def animate_pick(plan: PickPlan, vis: Any, *, robot_model: Any = None, meshes: str = "visual",
