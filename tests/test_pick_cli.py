@@ -55,7 +55,7 @@ def test_a_start_in_collision_exits_1_naming_the_reach(capsys):
     (["no_such_problem"], "unknown problem 'no_such_problem'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
-    status, out, err = run(capsys, *argv)
+    status, _, err = run(capsys, *argv)
     assert status == 2
     assert message in err and "Traceback" not in err
 

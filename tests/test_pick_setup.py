@@ -39,7 +39,8 @@ def test_home_and_accelerations_are_read(tmp_path):
     setup["arms"]["right"]["accelerations"] = {"elbow_joint": 0.7}
     robot = load_robot(write_setup(tmp_path, setup))
     assert robot.home[robot.arm_joint_indices["left"][0]] == 0.5
-    np.testing.assert_array_equal(robot.home[robot.arm_joint_indices["right"]], robot.rest[robot.arm_joint_indices["right"]])
+    right = robot.arm_joint_indices["right"]
+    np.testing.assert_array_equal(robot.home[right], robot.rest[right])
     limits = robot.acceleration_limits
     assert limits[robot.arm_joint_indices["right"][UR5_JOINTS.index("elbow_joint")]] == 0.7
     assert np.count_nonzero(limits == 2.5) == robot.nv - 1
@@ -49,7 +50,8 @@ def test_home_and_accelerations_are_read(tmp_path):
     (("motion", "max_acceleration"), 0.0, "motion.max_acceleration: must be > 0"),
     (("motion", "max_jerk"), 1.0, "motion.max_jerk: unknown key"),
     (("arms", "left", "home"), [0.0, 1.0], "arms.left.home: expected 6 values"),
-    (("arms", "left", "accelerations"), {"wrist_9": 1.0}, "arms.left.accelerations.wrist_9: 'wrist_9' is not an arm joint"),
+    (("arms", "left", "accelerations"), {"wrist_9": 1.0},
+     "arms.left.accelerations.wrist_9: 'wrist_9' is not an arm joint"),
     (("arms", "left", "accelerations"), {"elbow_joint": -1.0}, "arms.left.accelerations.elbow_joint: must be > 0"),
 ])
 def test_malformed_motion_keys_name_the_key(tmp_path, key, value, fragment):
