@@ -81,21 +81,15 @@ def run(args: argparse.Namespace) -> int:
     grasp_planner = GraspPlanner(problem.robot)
     picker = pick_planner(grasp_planner, PickOptions(reach=ReachOptions(engine=args.engine)))
     plan = picker.plan(problem, q_start=start, params=params)
-    if args.json:
-        print(json.dumps(plan.to_dict(), indent=1))
-    else:
-        print(f"problem {problem.name}: {problem.description}")
-        print(plan.summary())
+    said = [f"problem {problem.name}: {problem.description}", plan.summary()]  # what a person reads
     if args.save:
         plan.save(args.save)
-        if not args.json:
-            print(f"wrote {args.save}")
+        said.append(f"wrote {args.save}")
     if args.html:
         from ..viz.animation import save_pick_html
 
-        size = save_pick_html(plan, args.html)
-        if not args.json:
-            print(f"wrote {args.html} ({size / 1e6:.1f} MB)")
+        said.append(f"wrote {args.html} ({save_pick_html(plan, args.html) / 1e6:.1f} MB)")
+    print(json.dumps(plan.to_dict(), indent=1) if args.json else "\n".join(said))
     if args.view:
         from ..viz.animation import view_pick
 

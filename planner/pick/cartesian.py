@@ -72,21 +72,23 @@ class PalmPoseTerms:
         self.robot = robot
         theta = ca.SX.sym("theta", robot.nv)
         poses = frame_pose_expressions(robot.model, [robot.palms[a].frame_id for a in robot.arms], theta)
-        outputs = []
+        rows = []
         for T in poses:
-            outputs += [T, ca.jacobian(T[:3, 3], theta), ca.jacobian(T[:3, 0], theta), ca.jacobian(T[:3, 2], theta)]
+            x, y, z = T[:3, 0], T[:3, 1], T[:3, 2]
+            dx, dz = ca.jacobian(x, theta), ca.jacobian(z, theta)
+            w = -ca.mtimes(x, ca.mtimes(y.T, dz)) + ca.mtimes(y, ca.mtimes(x.T, dz)) + ca.mtimes(z, ca.mtimes(y.T, dx))
+            rows += [ca.jacobian(T[:3, 3], theta), w]
+        outputs = [*poses, ca.vertcat(*rows)]
         self._evaluate = FramePoseEvaluator(ca.Function("palm_pose_terms", [theta], [ca.densify(o) for o in outputs]))
+        self._poses = FramePoseEvaluator(ca.Function("palm_poses", [theta], [ca.densify(T) for T in poses]))
 
     def __call__(self, theta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-        out = self._evaluate(theta)
-        poses, J = [], np.empty((12, self.robot.nv))
-        for k in range(2):
-            T, dc, dx, dz = out[4 * k:4 * k + 4]
-            x, y, z = T[:3, 0], T[:3, 1], T[:3, 2]
-            poses.append(T.copy())
-            J[6 * k:6 * k + 3] = dc
-            J[6 * k + 3:6 * k + 6] = np.outer(y, x @ dz) + np.outer(z, y @ dx) - np.outer(x, y @ dz)
-        return poses, J
+        T0, T1, J = self._evaluate(theta)
+        return [T0.copy(), T1.copy()], J.copy()
+
+    def poses(self, theta: np.ndarray) -> list[np.ndarray]:
+        """Both palms' poses only (cheaper)."""
+        return [T.copy() for T in self._poses(theta)]
 
 
 def pose_error(T: np.ndarray, T_target: np.ndarray) -> np.ndarray:
@@ -230,7 +232,7 @@ def track(terms: PalmPoseTerms, theta0: np.ndarray, targets: Mapping[str, np.nda
         if theta is not None and h * travel > 0.1 * min_step_m:
             # The joint-space chord's midpoint must keep the palms on the path: where it does not
             # (the joints turning fast for the palm's motion), the waypoints come closer.
-            middle = terms(0.5 * (theta + thetas[-1]))[0]
+            middle = terms.poses(0.5 * (theta + thetas[-1]))
             off = max(float(np.max(np.abs(pose_error(T, Tt)))) for T, Tt in
                       zip(middle, waypoint(0.5 * (s + fractions[-1])), strict=True))
             if off > CHORD_TOLERANCE:

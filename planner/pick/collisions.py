@@ -42,6 +42,7 @@ import pinocchio as pin
 
 from ..box import Box
 from ..collision import CollisionChecker
+from ..spheres import cover_geometry
 
 if TYPE_CHECKING:
     from ..problem import GraspProblem
@@ -134,9 +135,6 @@ class PickCollisions:
         palm_names = {p.frame for p in robot.palms.values()}
         joint_arm = {j: arm for arm in robot.arms for j in robot.arm_chain[arm]}
         self._body = []
-        covers: dict[str, list] = {}
-        for sphere in robot.spheres.spheres:  # the arms' covering spheres (in their joints' frames)
-            covers.setdefault(sphere.geometry, []).append(sphere)
         for gid, obj in enumerate(geom.geometryObjects):
             if obj.name in palm_names:
                 continue
@@ -145,11 +143,8 @@ class PickCollisions:
             joint, arm = int(obj.parentJoint), joint_arm.get(int(obj.parentJoint))
             rho = float(np.linalg.norm(obj.placement.act(centre)) + obj.geometry.aabb_radius)
             lever = self._lever(joint, rho) if arm is not None else np.zeros(robot.nv)
-            cover = None
-            if obj.name in covers:  # into the geometry's own frame
-                inverse = obj.placement.inverse()
-                cover = (np.array([inverse.act(sp.centre) for sp in covers[obj.name]]),
-                         np.array([sp.radius for sp in covers[obj.name]]))
+            spheres = cover_geometry(obj.geometry)  # spheres holding it, in its own frame
+            cover = (np.array([c for c, _ in spheres]), np.array([r for _, r in spheres]))
             self._body.append((_Part(obj.name, "body", obj.geometry, ("geometry", gid, None), arm, lever, centre,
                                      float(obj.geometry.aabb_radius), cover), joint))
 
@@ -254,7 +249,8 @@ class PickCollisions:
             h = problem.obstacles.table_height_m
             parts.append(_Part("table", "environment", coal.Halfspace(np.array([0.0, 0.0, 1.0]), h),
                                ("fixed", None, np.eye(4)), None, np.zeros(robot.nv), np.array([0.0, 0.0, h]), 0.0))
-        pairs = self._pairs(parts, relative, carried, palms_vs_box)
+        # Two parts that do not move against each other keep their distance: the posture checks see it.
+        pairs = [(i, j, b) for i, j, b in self._pairs(parts, relative, carried, palms_vs_box) if np.any(b > 0.0)]
         first = np.array([i for i, _, _ in pairs], dtype=int)
         second = np.array([j for _, j, _ in pairs], dtype=int)
         bounds = np.array([b for _, _, b in pairs]).reshape(len(pairs), robot.nv)
@@ -264,8 +260,7 @@ class PickCollisions:
     def snapshot(self, scene: StageScene, theta: np.ndarray) -> Snapshot:
         """Every part of ``scene`` at ``theta`` (one per checked posture)."""
         robot, model = self.robot, self.robot.model
-        pin.updateGeometryPlacements(model, self._data, robot.collision_model, self._gdata,
-                                     robot.configuration(theta))
+        pin.updateGeometryPlacements(model, self._data, robot.collision_model, self._gdata, configuration(robot, theta))
         pin.updateFramePlacements(model, self._data)
         oMf = self._data.oMf
         palms = {arm: oMf[robot.palms[arm].frame_id].homogeneous for arm in robot.arms}
@@ -359,6 +354,20 @@ class PickCollisions:
                 lever[model.joints[j].idx_v] = 1.0 if prismatic else reach
             reach += float(np.linalg.norm(model.jointPlacements[j].translation))
         return lever
+
+def configuration(robot: RobotModel, theta: np.ndarray) -> np.ndarray:
+    """Pinocchio's configuration of ``theta``: ``theta`` itself when no joint is continuous (the common
+    case, and a hot path here), else :meth:`planner.robot_model.RobotModel.configuration`."""
+    if robot.model.nq == robot.model.nv:
+        return np.asarray(theta, dtype=float)
+    return robot.configuration(theta)
+
+
+def palm_poses(robot: RobotModel, data: pin.Data, theta: np.ndarray) -> dict[str, np.ndarray]:
+    """The palms' world poses at ``theta`` by pinocchio's forward kinematics (into ``data``)."""
+    pin.framesForwardKinematics(robot.model, data, configuration(robot, theta))
+    return {arm: data.oMf[robot.palms[arm].frame_id].homogeneous for arm in robot.arms}
+
 
 def _lowest(box: Box) -> float:
     """Height [m] of a box's lowest corner."""

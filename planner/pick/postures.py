@@ -143,7 +143,7 @@ class PostureNLP:
         self._n_knots = 2 + 2 * K
 
     def solve(self, grasp_poses: dict[str, np.ndarray], face: Face, inset_m: float, params: PickParameters,
-              theta: np.ndarray) -> KeyPostures:
+              theta: np.ndarray, seeds: np.ndarray | None = None) -> KeyPostures:
         """Place the grasp with palm poses ``grasp_poses`` for a pick, starting from the posture ``theta``.
 
         Args:
@@ -152,6 +152,7 @@ class PostureNLP:
             inset_m: How far the palm centres keep inside the face edges [m].
             params: The standoff, squeeze and lift.
             theta: A joint vector with the palms at ``grasp_poses`` (the start of every knot).
+            seeds: (2 K + 2, nv) starting knots instead (contact, approach 1..K, lift 0..K).
         """
         robot, n, arms = self.robot, self.robot.nv, self.robot.arms
         F = face.T_world_face
@@ -164,8 +165,8 @@ class PostureNLP:
         shift_hi = np.maximum(0.0, np.min(room - offsets, axis=0))
         lo = np.r_[np.tile(robot.lower, self._n_knots), shift_lo, -np.pi, -np.pi, params.min_standoff_m]
         hi = np.r_[np.tile(robot.upper, self._n_knots), shift_hi, np.pi, np.pi, params.standoff_m]
-        theta = np.clip(theta, robot.lower, robot.upper)
-        x0 = np.r_[np.tile(theta, self._n_knots), 0.0, 0.0, 0.0, 0.0, params.standoff_m]
+        start = np.tile(theta, (self._n_knots, 1)) if seeds is None else np.asarray(seeds, dtype=float)
+        x0 = np.r_[np.clip(start, robot.lower, robot.upper).ravel(), 0.0, 0.0, 0.0, 0.0, params.standoff_m]
         n_blocks = 2 * self._n_knots
         t0 = time.perf_counter()
         result = self._solver(x0=x0, p=p, lbx=lo, ubx=hi,

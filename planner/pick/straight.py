@@ -23,7 +23,9 @@ from .postures import KeyPostures, PostureNLP
 from .stages import PalmTargets, PickParameters, Stage, shifted
 
 FINE_KNOTS = 3
-"""Knots per stage of the second, finer placement solve."""
+"""Knots per stage of the finer placement solve."""
+PROBE_LIFT_M = 0.005
+"""The lift of the placement solved, when none was found, to tell a lift out of reach from the rest [m]."""
 
 
 @dataclass(frozen=True)
@@ -57,8 +59,11 @@ class StraightStages:
 
 
 def _paths(terms: PalmPoseTerms, theta_c: np.ndarray, targets: PalmTargets, key: KeyPostures | None,
-           params: PickParameters) -> tuple[tuple[PalmPath, PalmPath, PalmPath] | None, str, Stage | None]:
-    """The three paths from the contact posture ``theta_c`` (through the knots of ``key``, if given)."""
+           params: PickParameters, tried: dict[str, PalmPath] | None = None
+           ) -> tuple[tuple[PalmPath, PalmPath, PalmPath] | None, str, Stage | None]:
+    """The three paths from the contact posture ``theta_c`` (through the knots of ``key``, if given);
+    the paths tracked, complete or not, go into ``tried`` (``"approach"`` backwards, ``"lift"``)."""
+    tried = {} if tried is None else tried
     arms = terms.robot.arms
     if key is None:
         back = track(terms, theta_c, targets.pre_grasp)
@@ -67,6 +72,7 @@ def _paths(terms: PalmPoseTerms, theta_c: np.ndarray, targets: PalmTargets, key:
         legs = [({a: shifted(targets.contact[a], -(j / K) * key.standoff_m * targets.contact[a][:3, 2]) for a in arms},
                  key.approach[j - 1]) for j in range(1, K + 1)]
         back = track_through(terms, theta_c, legs)
+    tried["approach"] = back
     if not back.complete:
         return None, f"approach: {back.reason}", Stage.APPROACH
     squeeze = track(terms, theta_c, targets.squeezed, toward=None if key is None else key.lift[0])
@@ -79,9 +85,23 @@ def _paths(terms: PalmPoseTerms, theta_c: np.ndarray, targets: PalmTargets, key:
         legs = [({a: shifted(targets.squeezed[a], (j / K) * params.lift_vector) for a in arms}, key.lift[j])
                 for j in range(1, K + 1)]
         lift = track_through(terms, squeeze.end, legs)
+    tried["lift"] = lift
     if not lift.complete:
         return None, f"lift: {lift.reason}", Stage.LIFT
     return (back.reversed(), squeeze, lift), "", None
+
+
+def _seeds(theta: np.ndarray, tried: dict[str, PalmPath], knots: int) -> np.ndarray:
+    """Starting knots of a placement: the contact at the grasp posture, and along each stage as far
+    as the grasp posture's own attempt got (beyond it, where that attempt stopped)."""
+    def along(path: PalmPath | None, fractions: np.ndarray) -> np.ndarray:
+        if path is None:
+            return np.tile(theta, (len(fractions), 1))
+        f = np.minimum(fractions, path.fractions[-1])
+        return np.array([[np.interp(x, path.fractions, path.thetas[:, i]) for i in range(theta.size)] for x in f])
+
+    u = np.arange(1, knots + 1) / knots
+    return np.vstack([theta, along(tried.get("approach"), u), theta, along(tried.get("lift"), u)])
 
 
 class StraightStagePlanner:
@@ -113,7 +133,8 @@ class StraightStagePlanner:
         """
         grasp_poses = dict(zip(self.terms.robot.arms, self.terms(theta_grasp)[0], strict=True))
         targets = PalmTargets.of(grasp_poses, params)
-        paths, why, failed = _paths(self.terms, theta_grasp, targets, None, params)
+        tried: dict[str, PalmPath] = {}
+        paths, why, failed = _paths(self.terms, theta_grasp, targets, None, params, tried)
         attempts = [f"grasp posture: {why or 'made'}"]
         if paths is not None:
             return StraightStages(*paths, targets, None, "", tuple(attempts))
@@ -122,7 +143,7 @@ class StraightStagePlanner:
                  (1, dataclasses.replace(params, standoff_m=params.min_standoff_m)), (FINE_KNOTS, params)]
         for knots, fixed in tries:
             nlp = self.placement(knots)
-            key = nlp.solve(grasp_poses, face, inset_m, fixed, theta_grasp)
+            key = nlp.solve(grasp_poses, face, inset_m, fixed, theta_grasp, seeds=_seeds(theta_grasp, tried, knots))
             label = (f"placement ({knots} knot{'s' if knots > 1 else ''}, standoff "
                      + (f"{100 * fixed.min_standoff_m:.1f}-" if fixed.min_standoff_m < fixed.standoff_m else "")
                      + f"{100 * fixed.standoff_m:.1f} cm)")
@@ -134,4 +155,11 @@ class StraightStagePlanner:
             attempts.append(f"{label}: {why or 'made'}")
             if paths is not None:
                 return StraightStages(*paths, targets, key, "", tuple(attempts))
-        return StraightStages(None, None, None, None, None, "; ".join(attempts), tuple(attempts), failed)
+        # Why: does a placement exist with (almost) no lift? Then the lift is what the arms cannot make.
+        low = dataclasses.replace(params, standoff_m=params.min_standoff_m, lift_m=min(params.lift_m, PROBE_LIFT_M))
+        if self.placement(1).solve(grasp_poses, face, inset_m, low, theta_grasp).converged:
+            failed = Stage.LIFT
+            attempts.append(f"a placement with a {1000 * low.lift_m:.0f} mm lift exists: the arms cannot lift the "
+                            f"box {100 * params.lift_m:.1f} cm from this grasp")
+        return StraightStages(None, None, None, None, None, "; ".join(attempts[-1:] if failed is Stage.LIFT else
+                                                                     attempts), tuple(attempts), failed)

@@ -57,7 +57,7 @@ import numpy as np
 
 from ..geometry.margin import closure_margin
 from ..verification import Check, VerificationReport, verify_grasp
-from .collisions import MAX_SPLITS, RESTING_M, Carried, PickCollisions, _lowest
+from .collisions import MAX_SPLITS, RESTING_M, Carried, PickCollisions, _lowest, palm_poses
 from .stages import PickParameters, Stage, shifted
 from .trajectory import JointTrajectory, hermite, segment_speed_bound
 
@@ -102,14 +102,14 @@ class StageReport:
     samples: int
 
     @property
-    def passed(self) -> bool:
-        """Every check passed."""
-        return all(c.passed for c in self.checks)
+    def failures(self) -> tuple[Check, ...]:
+        """The checks that failed, in order."""
+        return tuple(c for c in self.checks if not c.passed)
 
     @property
-    def failures(self) -> tuple[Check, ...]:
-        """The checks that failed."""
-        return tuple(c for c in self.checks if not c.passed)
+    def passed(self) -> bool:
+        """No check failed."""
+        return not self.failures
 
     @property
     def reason(self) -> str:
@@ -118,10 +118,10 @@ class StageReport:
 
     def check(self, name: str) -> Check:
         """The check called ``name`` (KeyError if there is none)."""
-        for c in self.checks:
-            if c.name == name:
-                return c
-        raise KeyError(name)
+        found = {c.name: c for c in self.checks}
+        if name not in found:
+            raise KeyError(name)
+        return found[name]
 
     def to_dict(self) -> dict:
         """Plain JSON types."""
@@ -224,13 +224,14 @@ class _Samples:
         segments = np.array([c[0] for c in places])
         fractions = np.array([c[1] for c in places])
         self.q = np.empty((len(places), robot.nv))
+        data = robot.model.createData()
         self.times = np.empty(len(places))
         for i in np.unique(segments):  # every candidate of a segment at once
             rows = segments == i
             q0, v0, q1, v1, dt = trajectory.segment(int(i))
             self.q[rows] = hermite(q0, v0, q1, v1, dt, fractions[rows])[0]
             self.times[rows] = trajectory.times_s[i] + fractions[rows] * dt
-        self.poses = [robot.palm_poses(x) for x in self.q]
+        self.poses = [palm_poses(robot, data, x) for x in self.q]
         centres = np.array([[T[:3, 3] for T in poses.values()] for poses in self.poses])
         chords = np.max(np.linalg.norm(np.diff(centres, axis=0), axis=2), axis=1)
         self.travels = np.array(travels)
