@@ -103,6 +103,7 @@ class StageScene:
         first, second: (P,) the part indices of each pair kept apart.
         bounds: (P, nv) the pairs' combined step-bound coefficients (``bounds @ travel`` [m]).
         table: (P,) the pair's second part is the table plane.
+        radii: (parts,) the parts' bounding-sphere radii [m].
     """
 
     parts: tuple[_Part, ...]
@@ -110,6 +111,7 @@ class StageScene:
     second: np.ndarray
     bounds: np.ndarray
     table: np.ndarray
+    radii: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -255,7 +257,7 @@ class PickCollisions:
         second = np.array([j for _, j, _ in pairs], dtype=int)
         bounds = np.array([b for _, _, b in pairs]).reshape(len(pairs), robot.nv)
         table = np.array([parts[j].name == "table" for j in second], dtype=bool)
-        return StageScene(tuple(parts), first, second, bounds, table)
+        return StageScene(tuple(parts), first, second, bounds, table, np.array([p.radius for p in parts]))
 
     def snapshot(self, scene: StageScene, theta: np.ndarray) -> Snapshot:
         """Every part of ``scene`` at ``theta`` (one per checked posture)."""
@@ -288,8 +290,7 @@ class PickCollisions:
             ``(proven, detail)``; the detail names the closest unproven pair.
         """
         bound = scene.bounds @ travel
-        radii = np.array([p.radius for p in scene.parts])
-        i, j = scene.first, scene.second
+        radii, i, j = scene.radii, scene.first, scene.second
 
         def gaps(snap: Snapshot) -> np.ndarray:
             sphere = np.linalg.norm(snap.centres[i] - snap.centres[j], axis=1) - radii[i] - radii[j]
