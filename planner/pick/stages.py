@@ -12,7 +12,8 @@ was, in named stages (:class:`Stage`), each a joint trajectory of both arms:
    (geometrically the palms sink ``squeeze_m`` into its faces: the compression a
    compliant controller turns into the grip force);
 4. ``lift``: box and palms straight up by ``lift_m`` together, the palm-to-box poses
-   fixed, so the closure margin of the squeezed palms is that of every instant;
+   fixed, so the closure margin of the contacts (each palm where its face is, the
+   squeeze being the controller's compression) is the grasp's at every instant;
 5. ``hold``: the lifted posture held for ``hold_s``; or, with ``retreat=True``,
    ``place`` (the lift backwards: the box set down where it was) and ``retreat`` (the
    squeeze and the approach backwards: the palms released and back at the pre-grasp).
