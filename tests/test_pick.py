@@ -256,3 +256,20 @@ def test_subset_picks_recheck_clean():
         plan = planner.plan_pick(problem)
         if plan.success:
             assert Recheck(planner.robot).check(_saved(plan)) == [], bench.id
+
+
+@pytest.mark.campaign
+@pytest.mark.parametrize("robot", ["baxter", "dual_ur5", "dual_panda"])
+def test_suite_picks_recheck_clean(robot):
+    """The picks of the benchmark suite's first 40 problems per setup that verify, re-checked independently
+    (``python -m pytest -m campaign tests/test_pick.py``; a few minutes)."""
+    from planner.benchmarks.suite import generate_suite
+
+    planner = GraspPlanner(robot)
+    checker, checked = Recheck(planner.robot), 0
+    for bench in generate_suite(robot, 40, 0):
+        plan = planner.plan_pick(bench.problem)
+        if plan.success:
+            assert checker.check(_saved(plan)) == [], bench.id
+            checked += 1
+    assert checked >= 10
