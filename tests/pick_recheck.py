@@ -9,6 +9,10 @@ until consecutive samples are at most 5 mm of palm travel apart. What is checked
 sample of every stage:
 
 - joint positions within the limits (1e-9 rad) and speeds within the URDF velocity limits;
+- no contact of the robot with itself: an arm against itself and against the fixed body, by
+  the pairs of the setup's URDF and SRDF as pinocchio reads them
+  (:class:`custom_robots.IndependentSelfCollision`, which shares nothing with the project's
+  collision pairs), the palm disks at the problem's radius;
 - no contact: every non-palm robot geometry against the box (where the box is: at rest, or
   carried with the first palm from the lift's start), each arm (palm disk at the problem's
   radius included) against the other, the arms and palms against the obstacles and the
@@ -30,6 +34,7 @@ import math
 import coal
 import numpy as np
 import pinocchio as pin
+from custom_robots import IndependentSelfCollision
 
 from planner.benchmarks.audit import Auditor
 
@@ -69,6 +74,7 @@ class Recheck:
     def __init__(self, robot) -> None:
         self.robot = robot
         self.auditor = Auditor(robot.setup)
+        self.self_collision = IndependentSelfCollision(robot.setup.file)
         self.data = robot.model.createData()
         self.gdata = pin.GeometryData(robot.collision_model)
         palms = {p.frame for p in robot.palms.values()}
@@ -126,6 +132,8 @@ class Recheck:
                     problems.append(f"{name}: velocity limits")
                 box_pose = poses[robot.arms[0]] @ T_palm_box[robot.arms[0]] if carried else problem.box.pose
                 problems += [f"{name}: {c}" for c in self._contacts(q, poses, problem, box_pose, name, carried)]
+                targets = dict(zip(robot.joint_names, (float(x) for x in q), strict=True))
+                problems += [f"{name}: {c}" for c in self.self_collision.collisions(targets, problem.palm_radius)]
                 if name in ("approach", "squeeze", "retreat") and contact is not None:
                     for arm in robot.arms:
                         d = poses[arm][:3, 3] - contact[arm][:3, 3]

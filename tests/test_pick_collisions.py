@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from planner import load_problem
+from planner.box import Box
 from planner.pick.collisions import Carried, PickCollisions
 from planner.robot_model import load_robot
+from planner.transforms import pose_from_xyz_rpy
 
 
 @pytest.fixture(scope="module")
@@ -123,3 +127,34 @@ def test_the_proof_covers_the_robots_own_pairs(baxter):
             assert bounds[model.joints[j].idx_v] == 0.0
         for j in chains[0] ^ chains[1]:
             assert bounds[model.joints[j].idx_v] > 0.0
+
+
+def test_a_posture_with_an_arm_in_the_body_is_not_clear(baxter):
+    """The posture check of every pick stage finds the robot against itself and its fixed body, by the
+    pairs an independent pinocchio model of the URDF and SRDF checks (a reach once ended with Baxter's
+    left forearm in its torso: the posture check saw only arm against arm)."""
+    from custom_robots import IndependentSelfCollision
+
+    from planner.data import data_dir
+
+    robot, collisions = baxter
+    independent = IndependentSelfCollision(data_dir("robots") / "baxter.toml")
+    problem = load_problem("baxter_carton")
+    far = dataclasses.replace(problem, box=Box(problem.box.size, pose_from_xyz_rpy([3.0, 0.0, 0.5])))
+
+    def across(pair: str) -> bool:  # one arm against the other
+        return {name.split("_")[0] for name in pair.replace(" / ", "/").split("/")} == {"left", "right"}
+
+    rng = np.random.default_rng(7)
+    found = 0
+    for _ in range(2000):
+        theta = rng.uniform(robot.lower, robot.upper)
+        hits = independent.collisions(dict(zip(robot.joint_names, theta, strict=True)), far.palm_radius)
+        if not hits or any(across(h) for h in hits):
+            continue  # wanted: postures where only an arm against itself or the body touches
+        found += 1
+        contacts = collisions.contacts(theta, far)
+        assert contacts and not any(across(c) for c in contacts), (hits, contacts)
+        if found == 10:
+            break
+    assert found == 10

@@ -172,7 +172,8 @@ class PickCollisions:
         poses = robot.palm_poses(theta) if palm_poses is None else palm_poses
         report = self.checker.check(theta, scene, poses)
         out = [f"{name}/box" for name in report.box_contacts]
-        out += [f"{a}/{b}" for a, b in report.arm_contacts]
+        # every checked pair of the robot's own: arm against arm, against itself, against the fixed body
+        out += [f"{c.pair.first}/{c.pair.second}" for c in report.robot_contacts]
         out += [f"{a}/{b}" for a, b in report.obstacle_contacts]
         box = scene.box
         request = coal.CollisionRequest()

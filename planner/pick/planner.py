@@ -134,6 +134,12 @@ class PickPlanner:
         best = None
         for candidate in self._grasps(problem, grasp, timings):
             outcome = self._attempt(problem, candidate, start, params, timings, attempts)
+            if not outcome.success and outcome.own_posture:
+                # The stages from the grasp's own posture failed (a pre-grasp or a lift in collision, say):
+                # the same grasp placed anew moves the arms elsewhere.
+                placed = self._attempt(problem, candidate, start, params, timings, attempts, own_posture=False)
+                if placed.success or _progress(placed) > _progress(outcome):
+                    outcome = placed
             if outcome.success:
                 best = outcome
                 break
@@ -167,14 +173,19 @@ class PickPlanner:
                 yield other
 
     def _attempt(self, problem: GraspProblem, grasp: GraspPlan, start: np.ndarray, params: PickParameters,
-                 timings: dict[str, float], attempts: list[str]) -> _Outcome:
-        """The whole pick on one grasp: straight stages, reach, timing, verification."""
+                 timings: dict[str, float], attempts: list[str], own_posture: bool = True) -> _Outcome:
+        """The whole pick on one grasp: straight stages, reach, timing, verification (``own_posture``:
+        see :meth:`StraightStagePlanner.plan`)."""
         robot = self.robot
         label = ", ".join(f"{arm} on {face}" for arm, face in grasp.faces.items())
         tic = time.perf_counter()
         theta = robot.joint_vector(dict(grasp.q))
-        straight = self.straight.plan(theta, problem.box.face(grasp.faces[robot.arms[0]]), problem.inset_m, params)
+        straight = self.straight.plan(theta, problem.box.face(grasp.faces[robot.arms[0]]), problem.inset_m, params,
+                                      own_posture=own_posture)
         timings["straight"] += time.perf_counter() - tic
+        if not own_posture:
+            label += " (placed anew)"
+        own = straight.found and straight.placement is None  # the stages come from the grasp's own posture
         if not straight.found:
             stage = straight.failed or Stage.APPROACH
             attempts.append(f"{label}: no straight stages ({straight.reason})")
@@ -203,7 +214,7 @@ class PickPlanner:
                 info = {"engine": reach.engine}
                 return _Outcome(False, grasp, straight.targets.contact, None,
                                 (StagePlan(Stage.REACH, trajectories[Stage.REACH], first, reach.reason, info),),
-                                Stage.REACH, reach.reason)
+                                Stage.REACH, reach.reason, own)
             tic = time.perf_counter()
             trajectories[Stage.REACH] = time_segments(robot.joint_names, reach.corners, robot.velocity_limits,
                                                       robot.acceleration_limits)
@@ -228,7 +239,7 @@ class PickPlanner:
             margin = float(lift.check("margin").value)
         attempts.append(f"{label}: " + ("verified" if failed is None else f"{failed.stage} failed ({failed.reason})"))
         return _Outcome(failed is None, grasp, straight.targets.contact, margin, stages,
-                        None if failed is None else failed.stage, "" if failed is None else failed.reason)
+                        None if failed is None else failed.stage, "" if failed is None else failed.reason, own)
 
     def _time(self, straight: StraightStages, corners: np.ndarray, params: PickParameters
               ) -> dict[Stage, JointTrajectory]:
@@ -269,6 +280,8 @@ class _Outcome:
     stages: tuple[StagePlan, ...]
     failed_stage: Stage | None
     reason: str
+    own_posture: bool = False
+    """The stages came from the grasp's own posture (a placement may still make them)."""
 
 
 _ORDER = {stage: k for k, stage in enumerate(Stage)}

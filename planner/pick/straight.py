@@ -117,7 +117,8 @@ class StraightStagePlanner:
             self._placements[knots] = PostureNLP(self.terms.robot, knots)
         return self._placements[knots]
 
-    def plan(self, theta_grasp: np.ndarray, face: Face, inset_m: float, params: PickParameters) -> StraightStages:
+    def plan(self, theta_grasp: np.ndarray, face: Face, inset_m: float, params: PickParameters, *,
+             own_posture: bool = True) -> StraightStages:
         """The straight stages of a pick from the verified grasp posture ``theta_grasp``.
 
         The placements tried, in order, until one gives paths: one knot per stage with the
@@ -130,13 +131,15 @@ class StraightStagePlanner:
             face: The first arm's face.
             inset_m: The problem's face inset [m] (bounds the placement's shift).
             params: The standoff, squeeze and lift.
+            own_posture: Accept the stages tracked from the grasp's own posture (False: only
+                placements, for a pick whose stages from the grasp's posture failed the verification).
         """
         grasp_poses = dict(zip(self.terms.robot.arms, self.terms(theta_grasp)[0], strict=True))
         targets = PalmTargets.of(grasp_poses, params)
         tried: dict[str, PalmPath] = {}
         paths, why, failed = _paths(self.terms, theta_grasp, targets, None, params, tried)
-        attempts = [f"grasp posture: {why or 'made'}"]
-        if paths is not None:
+        attempts = [f"grasp posture: {why or 'made'}" if own_posture else "grasp posture: not used"]
+        if paths is not None and own_posture:
             return StraightStages(*paths, targets, None, "", tuple(attempts))
         half = max(params.min_standoff_m, 0.5 * params.standoff_m)
         tries = [(1, params), (1, dataclasses.replace(params, standoff_m=half, min_standoff_m=half)),
