@@ -168,7 +168,9 @@ class DrakeBaseline:
         return self._options
 
     def _q_of(self, theta: np.ndarray) -> np.ndarray:
-        q = 0.5 * (self._lower + self._upper)
+        lower, upper = self._lower, self._upper
+        bounded = np.isfinite(lower) & np.isfinite(upper)  # a continuous joint has none: 0 there
+        q = np.where(bounded, 0.5 * (np.where(bounded, lower, 0.0) + np.where(bounded, upper, 0.0)), 0.0)
         q[self._index] = theta
         return np.clip(q, self._lower, self._upper)
 
