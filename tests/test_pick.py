@@ -246,6 +246,31 @@ def test_blocked_straight_reach_is_planned_by_ompl(planners):
     assert Recheck(planner.robot).check(_saved(plan)) == []
 
 
+def test_a_pre_grasp_in_collision_is_placed_anew(planners):
+    """Suite problem baxter-0034: the first straight stages the arms can make (a placement of the grasp) have
+    Baxter's left forearm in its torso at the pre-grasp (no reach can end there); the pick passes those paths
+    over for a later placement whose pre-grasp and lift are clear, and that pick verifies and re-checks
+    clean."""
+    from planner.benchmarks.suite import generate_suite
+
+    planner = planner_for(planners, "baxter")
+    problem = next(b.problem for b in generate_suite("baxter", 35, 0) if b.problem.name.endswith("0034"))
+    grasp = planner.plan(problem)
+    picker = pick_planner(planner)
+    robot = planner.robot
+    own = picker.straight.plan(robot.joint_vector(dict(grasp.q)), problem.box.face(grasp.faces["left"]),
+                               problem.inset_m, PickParameters())
+    assert own.found
+    hits = picker.collisions.contacts(own.approach.thetas[0], problem, palms_vs_box=True)
+    assert any("forearm" in h and "torso" in h for h in hits), hits
+    plan = picker.plan(problem, grasp=grasp)
+    assert plan.success, plan.summary()
+    pre_grasp = plan.stage(Stage.APPROACH).trajectory.positions[0]
+    assert not picker.collisions.contacts(pre_grasp, problem, palms_vs_box=True)
+    assert np.max(np.abs(pre_grasp - own.approach.thetas[0])) > 0.01
+    assert Recheck(robot).check(_saved(plan)) == []
+
+
 @pytest.mark.campaign
 def test_subset_picks_recheck_clean():
     """Every pick of the stored benchmark subset that verifies, re-checked independently."""

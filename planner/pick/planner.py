@@ -180,8 +180,24 @@ class PickPlanner:
         label = ", ".join(f"{arm} on {face}" for arm, face in grasp.faces.items())
         tic = time.perf_counter()
         theta = robot.joint_vector(dict(grasp.q))
+        def clear(paths) -> str:
+            """The pre-grasp (the reach's goal) and a few postures of the lift, carried box included."""
+            approach, _, lift = paths
+            why = self.collisions.contacts(approach.thetas[0], problem, palms_vs_box=True)
+            if why:
+                return f"the pre-grasp posture collides ({', '.join(why)})"
+            first = robot.arms[0]
+            T_palm_box = np.linalg.inv(robot.palm_poses(lift.thetas[0])[first]) @ problem.box.pose
+            for k in np.unique(np.linspace(0, len(lift.thetas) - 1, LIFT_LOOKS).round().astype(int)):
+                poses = robot.palm_poses(lift.thetas[k])
+                why = self.collisions.contacts(lift.thetas[k], problem, box_pose=poses[first] @ T_palm_box,
+                                               palm_poses=poses)
+                if why:
+                    return f"the lift collides ({', '.join(why)})"
+            return ""
+
         straight = self.straight.plan(theta, problem.box.face(grasp.faces[robot.arms[0]]), problem.inset_m, params,
-                                      own_posture=own_posture)
+                                      own_posture=own_posture, check=clear)
         timings["straight"] += time.perf_counter() - tic
         if not own_posture:
             label += " (placed anew)"
@@ -283,6 +299,9 @@ class _Outcome:
     own_posture: bool = False
     """The stages came from the grasp's own posture (a placement may still make them)."""
 
+
+LIFT_LOOKS = 5
+"""Postures of the lift looked at (evenly along it) before a placement's paths are accepted."""
 
 _ORDER = {stage: k for k, stage in enumerate(Stage)}
 

@@ -13,6 +13,7 @@ waypoints lie on the straight lines to 1e-9.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,7 +119,8 @@ class StraightStagePlanner:
         return self._placements[knots]
 
     def plan(self, theta_grasp: np.ndarray, face: Face, inset_m: float, params: PickParameters, *,
-             own_posture: bool = True) -> StraightStages:
+             own_posture: bool = True,
+             check: Callable[[tuple[PalmPath, PalmPath, PalmPath]], str] | None = None) -> StraightStages:
         """The straight stages of a pick from the verified grasp posture ``theta_grasp``.
 
         The placements tried, in order, until one gives paths: one knot per stage with the
@@ -133,11 +135,25 @@ class StraightStagePlanner:
             params: The standoff, squeeze and lift.
             own_posture: Accept the stages tracked from the grasp's own posture (False: only
                 placements, for a pick whose stages from the grasp's posture failed the verification).
+            check: ``check((approach, squeeze, lift)) -> reason`` ("" when fine), a quick look at
+                the paths (their postures in collision, say): paths it refuses are passed over for
+                the next placement (the verification of the pick stays the judge).
         """
         grasp_poses = dict(zip(self.terms.robot.arms, self.terms(theta_grasp)[0], strict=True))
         targets = PalmTargets.of(grasp_poses, params)
         tried: dict[str, PalmPath] = {}
-        paths, why, failed = _paths(self.terms, theta_grasp, targets, None, params, tried)
+        refusals: list[StraightStages] = []  # paths made but refused by ``check``, in order
+
+        def refused(made, targets: PalmTargets, key: KeyPostures | None):
+            paths, why, failed = made
+            reason = "" if paths is None or check is None else check(paths)
+            if reason:
+                refusals.append(StraightStages(*paths, targets, key, "", ()))
+                return None, reason, failed
+            return paths, why, failed
+
+        made = _paths(self.terms, theta_grasp, targets, None, params, tried)
+        paths, why, failed = refused(made, targets, None) if own_posture else made
         attempts = [f"grasp posture: {why or 'made'}" if own_posture else "grasp posture: not used"]
         if paths is not None and own_posture:
             return StraightStages(*paths, targets, None, "", tuple(attempts))
@@ -154,10 +170,12 @@ class StraightStagePlanner:
                 attempts.append(f"{label}: IPOPT {key.status} after {key.iterations} iterations")
                 continue
             targets = nlp.targets(key, params)
-            paths, why, failed = _paths(self.terms, key.contact, targets, key, params)
+            paths, why, failed = refused(_paths(self.terms, key.contact, targets, key, params), targets, key)
             attempts.append(f"{label}: {why or 'made'}")
             if paths is not None:
                 return StraightStages(*paths, targets, key, "", tuple(attempts))
+        if refusals:  # none clear: the first made goes to the verification, which names the fault
+            return dataclasses.replace(refusals[0], attempts=tuple(attempts))
         # Why: does a placement exist with (almost) no lift? Then the lift is what the arms cannot make.
         low = dataclasses.replace(params, standoff_m=params.min_standoff_m, lift_m=min(params.lift_m, PROBE_LIFT_M))
         if self.placement(1).solve(grasp_poses, face, inset_m, low, theta_grasp).converged:
