@@ -238,6 +238,8 @@ class SavedPick:
         stages: Each stage with its trajectory, in order (stages without one are left out).
         success: What the file says about itself (the verdict of the run that wrote it).
         source: The file.
+        reason: Why that run failed, as the file says ("" on success).
+        contact_poses: Per arm, the palm's pose on its face (4x4), as :attr:`PickPlan.contact_poses`.
     """
 
     problem: GraspProblem
@@ -248,6 +250,8 @@ class SavedPick:
     stages: tuple[tuple[Stage, JointTrajectory], ...]
     success: bool
     source: str = ""
+    reason: str = ""
+    contact_poses: dict[str, np.ndarray] = field(default_factory=dict)
 
     def trajectory(self, stage: Stage | str) -> JointTrajectory:
         """The trajectory of ``stage`` (KeyError if the file has none)."""
@@ -291,6 +295,9 @@ def load_pick(path: str | os.PathLike) -> SavedPick:
             stages.append((Stage(name), JointTrajectory.from_dict(entry.raw("trajectory"),
                                                                   where=f"{path}: stages[{k}].trajectory")))
     faces = doc.table("faces")
+    contact = doc.table("contact_poses", {})
     return SavedPick(problem=problem, robot=doc.string("robot"), parameters=parameters,
                      faces={arm: faces.string(arm) for arm in faces}, q_start=np.array(doc.vector("q_start")),
-                     stages=tuple(stages), success=doc.boolean("success"), source=os.fspath(path))
+                     stages=tuple(stages), success=doc.boolean("success"), source=os.fspath(path),
+                     reason=doc.string("reason", "", allow_empty=True),
+                     contact_poses={arm: np.array(contact.matrix(arm, 4, 4)) for arm in contact})
