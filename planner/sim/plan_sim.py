@@ -19,14 +19,14 @@ from ..load.statics import hold, load_wrench
 from .run import SimulationOptions, SimulationResult, disturbance_set, simulate
 from .scene import SceneSpec
 
-__all__ = ["plan_scene", "plan_squeeze", "simulate_plan"]
+__all__ = ["grasp_scene", "grasp_squeeze", "plan_scene", "plan_squeeze", "simulate_plan"]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 """Gravity in the setup's world frame [m/s^2] (the pinocchio models' too)."""
 
 
-def _mass(plan, mass_kg: float | None) -> float:
-    mass = plan.problem.mass_kg if mass_kg is None else mass_kg
+def _mass(problem, mass_kg: float | None) -> float:
+    mass = problem.mass_kg if mass_kg is None else mass_kg
     if mass is None or not mass > 0.0:
         raise InputError("mass_kg", f"the simulation needs a mass > 0 kg: the problem gives {mass!r} "
                                     "(set mass_kg in the problem, or --mass)")
@@ -41,10 +41,18 @@ def plan_scene(plan, *, mass_kg: float | None = None) -> SceneSpec:
     """
     if len(plan.palm_poses) != 2:
         raise InputError("plan", f"the plan has no palm poses to simulate ({plan.reason})")
-    problem = plan.problem
-    arms = tuple(plan.arm_joints)
-    return SceneSpec(palm_poses=tuple(np.asarray(plan.palm_poses[arm]) for arm in arms),
-                     contact_radius_m=problem.contact_radius_m, mu=problem.mu, mass_kg=_mass(plan, mass_kg),
+    return grasp_scene(plan.problem, {arm: plan.palm_poses[arm] for arm in plan.arm_joints}, mass_kg=mass_kg)
+
+
+def grasp_scene(problem, palm_poses: dict[str, np.ndarray], *, mass_kg: float | None = None) -> SceneSpec:
+    """The MuJoCo scene of ``problem``'s box held by palms at ``palm_poses`` (4x4 per arm, in
+    the robot's arm order): what :func:`plan_scene` and :func:`planner.sim.simulate_pick` share.
+
+    Raises:
+        InputError: No mass is given.
+    """
+    return SceneSpec(palm_poses=tuple(np.asarray(T, dtype=float) for T in palm_poses.values()),
+                     contact_radius_m=problem.contact_radius_m, mu=problem.mu, mass_kg=_mass(problem, mass_kg),
                      T_world_object=problem.box.pose, box_size_m=tuple(problem.box.size),
                      com_object_m=problem.com_box_m or (0.0, 0.0, 0.0))
 
@@ -56,11 +64,20 @@ def plan_squeeze(plan, disturbances: tuple[np.ndarray, ...] = (), *, mass_kg: fl
     Raises:
         InputError: No mass, or a disturbance that no squeeze resists in this grasp.
     """
-    problem = plan.problem
-    mass = _mass(plan, mass_kg)
+    return grasp_squeeze(plan.problem, {arm: plan.palm_poses[arm] for arm in plan.arm_joints}, disturbances,
+                         mass_kg=mass_kg)
+
+
+def grasp_squeeze(problem, palm_poses: dict[str, np.ndarray], disturbances: tuple[np.ndarray, ...] = (), *,
+                  mass_kg: float | None = None) -> float:
+    """:func:`plan_squeeze` of palms at ``palm_poses`` (4x4 per arm) holding ``problem``'s box.
+
+    Raises:
+        InputError: No mass, or a disturbance that no squeeze resists in this grasp.
+    """
+    mass = _mass(problem, mass_kg)
     model = ContactModel()
-    palms = {arm: palm_contacts(plan.palm_poses[arm], problem.contact_radius_m, problem.mu, model)
-             for arm in plan.arm_joints}
+    palms = {arm: palm_contacts(T, problem.contact_radius_m, problem.mu, model) for arm, T in palm_poses.items()}
     base = load_wrench(mass, GRAVITY, problem.disturbance_wrench, problem.safety_factor)
     best = 0.0
     for d in (np.zeros(6), *disturbances):

@@ -10,9 +10,14 @@ Model facts this follows (measured for issue 15):
 - **Elliptic** friction cones (exact Coulomb), the **Newton** solver, time step 0.5 ms.
 - Each palm is a body on a **slide joint along its normal** at the plan's palm pose
   (nothing else moves it: the arms are not simulated, their torques are the statics'
-  business). The squeeze is a force along each normal, ramped; because a pure force
-  squeeze cannot resist forces along the normals, the palms' common position along the
-  grasp axis is also held (a PD on the mean slider displacement, see :mod:`planner.sim.run`).
+  business). For a lift (``moving_palms``) each slider sits on a *carrier*, a heavy
+  free body whose pose and velocity :mod:`planner.sim.run` prescribes at every step
+  (the palm poses of the lift): a mocap body would not do, MuJoCo gives mocap bodies
+  zero velocity, and the friction cones act on velocities, so the object would be
+  dragged back by palms that the contact solver believes still. The squeeze is a force
+  along each normal, ramped; because a pure force squeeze cannot resist forces along the
+  normals, the palms' common position along the grasp axis is also held (a PD on the mean
+  slider displacement, see :mod:`planner.sim.run`).
 - The object is a free body: a box with the problem's mass, its centre of mass and the
   inertia of a uniform box about it; or, for the paper's worst-case object, two small
   spheres (one contact per palm) on a massless-looking rod that touches nothing.
@@ -27,7 +32,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["CONTACT_MARGIN_M", "SceneSpec", "build_model", "scene_xml"]
+__all__ = ["CARRIER_MASS_KG", "CONTACT_MARGIN_M", "SceneSpec", "build_model", "scene_xml"]
 
 CONTACT_MARGIN_M = 1e-3
 """MuJoCo's contact margin [m]: contacts act from this distance on, so the palm surfaces sit this far
@@ -53,6 +58,9 @@ class SceneSpec:
         sphere_radius_m: Their radius [m].
         palm_mass_kg: Mass of each palm body [kg].
         torsional: Torsional friction coefficient of the worst-case object's tips (condim 4) [m].
+        moving_palms: Put each palm's slider on a carrier body ``carrier{k}`` (free joint,
+            :data:`CARRIER_MASS_KG`) whose motion the simulation prescribes; False: the
+            sliders are fixed in the world.
     """
 
     palm_poses: tuple[np.ndarray, np.ndarray]
@@ -68,6 +76,12 @@ class SceneSpec:
     sphere_radius_m: float = 0.002
     palm_mass_kg: float = 0.5
     torsional: float = 0.002
+    moving_palms: bool = False
+
+
+CARRIER_MASS_KG = 1e3
+"""Mass of a palm carrier [kg]: its state is reset to the prescribed motion before every step, and this
+mass keeps what the contacts do to it within one step negligible (1e-5 m/s for 20 N in 0.5 ms)."""
 
 
 def _vec(v) -> str:
@@ -115,10 +129,15 @@ def scene_xml(spec: SceneSpec) -> str:
             a = spec.contact_radius_m
             surface = (f'<geom type="box" pos="0 0 {-0.005 - CONTACT_MARGIN_M}" size="{1.5 * a} {1.5 * a} 0.005" '
                        f'friction="{spec.mu} 0 0" condim="3" rgba="0.85 0.55 0.2 1"/>')
-        palms.append(f'<body name="palm{k}" pos="{_vec(P[:3, 3])}" quat="{_quat(P[:3, :3])}">'
-                     f'<joint name="palm{k}" type="slide" axis="0 0 1"/>'
-                     f'<inertial pos="0 0 0" mass="{spec.palm_mass_kg}" diaginertia="1e-3 1e-3 1e-3"/>'
-                     f'{surface}</body>')
+        frame = f'pos="{_vec(P[:3, 3])}" quat="{_quat(P[:3, :3])}"'
+        palm = (f'<joint name="palm{k}" type="slide" axis="0 0 1"/>'
+                f'<inertial pos="0 0 0" mass="{spec.palm_mass_kg}" diaginertia="1e-3 1e-3 1e-3"/>{surface}')
+        if spec.moving_palms:
+            palms.append(f'<body name="carrier{k}" {frame}><freejoint name="carrier{k}"/>'
+                         f'<inertial pos="0 0 0" mass="{CARRIER_MASS_KG}" diaginertia="10 10 10"/>'
+                         f'<body name="palm{k}">{palm}</body></body>')
+        else:
+            palms.append(f'<body name="palm{k}" {frame}>{palm}</body>')
     return (f'<mujoco model="palmgrasp"><option timestep="{spec.timestep_s}" gravity="0 0 0" cone="elliptic" '
             f'solver="Newton" iterations="100" tolerance="1e-10" impratio="10"/>'
             f'<default><geom solref="0.004 1" solimp="0.95 0.99 0.001" margin="{CONTACT_MARGIN_M}"/></default>'
