@@ -5,6 +5,11 @@ saved plan (the JSON of ``palmgrasp plan --json``: its problem and palm poses ar
 as they are). The scene, the squeeze and the phases are those of
 :func:`planner.sim.simulate_plan`.
 
+It may also be a saved pick (``palmgrasp pick --save``, recognised by its ``format`` key):
+its grasp is simulated, then its lift (:func:`planner.sim.simulate_pick`: the palms moved
+along the lift stage, phase ``lift``). ``--pick`` plans the pick of a problem (or of a saved
+plan's problem, for its robot) first and simulates it so. A pick that failed is an error.
+
 Exit status: 0 when the object held, 1 when it slipped, 2 for bad input (or without MuJoCo:
 one line naming the extra).
 """
@@ -27,8 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..problem import DEFAULT_PROBLEM
 
     parser.add_argument("target", nargs="?", default=DEFAULT_PROBLEM, metavar="PLAN_OR_PROBLEM",
-                        help=f"a built-in problem, a problem file, or a saved plan (.json of 'palmgrasp plan --json'); "
+                        help=f"a built-in problem, a problem file, a saved plan (.json of 'palmgrasp plan --json') or "
+                             f"a saved pick (.json of 'palmgrasp pick --save': its lift is simulated too); "
                              f"default {DEFAULT_PROBLEM}")
+    parser.add_argument("--pick", action="store_true",
+                        help="plan the pick (reach, approach, squeeze, lift, hold) first and simulate its lift too")
     parser.add_argument("--mass", metavar="KG", help="the object's mass [kg] (default: the problem's mass_kg)")
     parser.add_argument("--disturbances", metavar="FRACTION", default="0.2",
                         help="size of the 12 disturbance wrenches as a fraction of the weight (0: the load alone; "
@@ -49,6 +57,7 @@ class SavedGrasp:
     arm_joints: dict[str, list[str]]
     reason: str
     success: bool
+    robot: str = ""
 
 
 def _saved_plan(path: Path) -> SavedGrasp:
@@ -60,17 +69,30 @@ def _saved_plan(path: Path) -> SavedGrasp:
     problem = GraspProblem.from_dict(doc.raw("problem"), where=f"{path}: problem", source_file=path)
     poses = {arm: np.asarray(doc.table("palm_poses").matrix(arm, 4, 4)) for arm in doc.raw("palm_poses")}
     return SavedGrasp(problem=problem, palm_poses=poses, arm_joints={arm: [] for arm in doc.raw("arm_joints")},
-                      reason=doc.string("reason", "", allow_empty=True), success=bool(doc.raw("success", False)))
+                      reason=doc.string("reason", "", allow_empty=True), success=bool(doc.raw("success", False)),
+                      robot=doc.string("robot", "", allow_empty=True))
 
 
-def _is_saved_plan(target: str) -> bool:
+def _saved_kind(target: str) -> str | None:
+    """``"pick"`` for a saved pick (its format key), ``"plan"`` for a saved plan, None for anything else."""
+    from ..pick.pick_plan import FORMAT
+
     path = Path(target)
     if path.suffix != ".json" or not path.is_file():
-        return False
+        return None
     try:
-        return "palm_poses" in json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"))
     except (ValueError, OSError):
-        return False  # the problem reader reports it
+        return None  # the problem reader reports it
+    if not isinstance(data, dict):
+        return None
+    if data.get("format") == FORMAT:
+        return "pick"
+    return "plan" if "palm_poses" in data else None
+
+
+def _with_mass(problem, mass: float | None):
+    return problem if mass is None else dataclasses.replace(problem, mass_kg=mass)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,27 +107,57 @@ def run(args: argparse.Namespace) -> int:
     hold = parse_number(args.hold, "hold", nonnegative=True, unit="s")
     from ..sim import SimulationOptions, simulate_plan  # raises the one-line MissingExtraError without mujoco
 
-    if _is_saved_plan(args.target):
+    options = SimulationOptions(timestep_s=dt, hold_s=hold)
+    kind = _saved_kind(args.target)
+    if kind == "pick":
+        from ..pick.pick_plan import load_pick
+
+        return _simulate_pick(args, load_pick(args.target), f"saved pick {args.target}", mass, fraction, scale,
+                              options)
+    from ..plan import GraspPlanner
+
+    if kind == "plan":
         plan = _saved_plan(Path(args.target))
-        if mass is not None:
-            plan = dataclasses.replace(plan, problem=dataclasses.replace(plan.problem, mass_kg=mass))
+        plan = dataclasses.replace(plan, problem=_with_mass(plan.problem, mass))
+        robot = plan.robot or plan.problem.robot
         where = f"saved plan {args.target}"
     else:
-        from ..plan import GraspPlanner
         from ..problem import load_problem
 
-        problem = load_problem(args.target)
-        if mass is not None:
-            problem = dataclasses.replace(problem, mass_kg=mass)
+        problem = _with_mass(load_problem(args.target), mass)
         if problem.robot is None:
             raise InputError(f"{problem.source_file}: robot", "missing: name the robot setup the problem is for")
-        plan = GraspPlanner(problem.robot).plan(problem)
+        robot = problem.robot
+    if args.pick:
+        if not robot:
+            raise InputError(f"{args.target}: robot", "missing: the pick needs the robot the plan is for")
+        problem = plan.problem if kind == "plan" else problem
+        pick = GraspPlanner(robot).plan_pick(problem)
+        where = f"{'saved plan ' + args.target if kind == 'plan' else 'problem ' + problem.name}, pick planned"
+        return _simulate_pick(args, pick, where, mass, fraction, scale, options)
+    if kind != "plan":
+        plan = GraspPlanner(robot).plan(problem)
         where = f"problem {problem.name}, planned: {'verified' if plan.success else 'NOT VERIFIED'}"
-    result = simulate_plan(plan, disturbance_fraction=fraction, squeeze_scale=scale,
-                           options=SimulationOptions(timestep_s=dt, hold_s=hold))
+    result = simulate_plan(plan, disturbance_fraction=fraction, squeeze_scale=scale, options=options)
     if args.json:
         print(json.dumps({"target": args.target, "plan_success": plan.success, **result.to_dict()}, indent=2))
     else:
         print(f"palmgrasp simulate: {where}" + ("" if plan.success else f" ({plan.reason})"))
+        print(result.summary())
+    return 0 if result.held else 1
+
+
+def _simulate_pick(args: argparse.Namespace, pick, where: str, mass: float | None, fraction: float, scale: float,
+                   options) -> int:
+    """Simulate ``pick`` with its lift and print; a failed pick raises the one-line InputError."""
+    from ..sim import simulate_pick
+
+    result = simulate_pick(pick, mass_kg=mass, disturbance_fraction=fraction, squeeze_scale=scale, options=options)
+    lift = pick.parameters.lift_m
+    if args.json:
+        print(json.dumps({"target": args.target, "pick_success": pick.success, "lift_m": lift, **result.to_dict()},
+                         indent=2))
+    else:
+        print(f"palmgrasp simulate: {where}: verified, then the lift ({100 * lift:.1f} cm)")
         print(result.summary())
     return 0 if result.held else 1
