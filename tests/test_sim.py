@@ -153,3 +153,112 @@ def test_simulating_a_plan_without_palm_poses_or_without_a_mass_is_an_input_erro
     with pytest.raises(InputError) as info:
         sim.simulate_plan(massless)
     assert info.value.field == "mass_kg"
+
+
+# --- the lift of a pick (simulate_pick) ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def carton_pick():
+    problem = load_problem("baxter_carton")
+    pick = GraspPlanner(problem.robot).plan_pick(problem)
+    assert pick.success, pick.reason
+    return pick
+
+
+def peak_lift_acceleration(pick) -> float:
+    """The palms' largest upward acceleration during the lift [m/s^2], by finite differences of the motion."""
+    motion = sim.lift_motion(pick)
+    z, t = motion.poses[:, 0, 2, 3], motion.times_s
+    return float(np.max(np.gradient(np.gradient(z, t), t)))
+
+
+def test_the_carton_pick_holds_its_mass_through_the_lift_and_rises_with_the_palms(carton_pick):
+    result = sim.simulate_pick(carton_pick, disturbance_fraction=0.0, options=SHORT)
+    assert [p.name for p in result.phases] == ["load", "lift"]
+    lift = result.phases[-1]
+    assert result.held and lift.held, result.summary()
+    assert lift.slip_m < 1e-3 and lift.rotation_rad < 0.005, result.summary()  # drift bound: 1 mm, 0.3 deg
+    lift_m = carton_pick.parameters.lift_m
+    assert lift.palm_rise_m == pytest.approx(lift_m, abs=1e-3)  # the lift's own palm poses (IK to 1 mm)
+    assert lift.object_rise_m == pytest.approx(lift_m, abs=3e-3), result.summary()
+    assert result.min_contacts >= 2 * 10
+    assert result.squeeze_n == pytest.approx(sim.grasp_squeeze(carton_pick.problem, carton_pick.contact_poses))
+    assert "lift" in result.summary() and result.to_dict()["phases"][-1]["object_rise_m"] > 0.09
+
+
+def test_a_mass_beyond_the_squeezes_friction_slips_and_the_lifts_acceleration_matters(carton_pick):
+    """Coulomb, independently of the statics: two palms squeezed with S carry at most 2 mu S along their
+    faces. Three times that slips (in the load phase or the lift); 95 % of it holds still, and slides while
+    the lift accelerates it upwards by more than 5 % of g (m (g + a) > 2 mu S): briefly, a millimetre or so,
+    where the built-in mass drifts a third of that."""
+    squeeze = sim.grasp_squeeze(carton_pick.problem, carton_pick.contact_poses)
+    capacity_kg = 2.0 * carton_pick.problem.mu * squeeze / 9.81
+    heavy = sim.simulate_pick(carton_pick, mass_kg=3.0 * capacity_kg, squeeze_n=squeeze, disturbance_fraction=0.0,
+                              options=SHORT)
+    assert not heavy.held and not heavy.phases[-1].held and heavy.final_slip_m > 0.02, heavy.summary()
+    assert peak_lift_acceleration(carton_pick) > 0.05 * 9.81 * 1.2  # the premise, with room
+    near = sim.simulate_pick(carton_pick, mass_kg=0.95 * capacity_kg, squeeze_n=squeeze, disturbance_fraction=0.0,
+                             options=SHORT)
+    load, lift = near.phases
+    assert load.held and load.slip_m < 1e-4, near.summary()
+    assert lift.slip_m > 1e-3 and lift.slip_m > 100 * load.slip_m, near.summary()
+    assert lift.object_rise_m < lift.palm_rise_m - 5e-4, near.summary()  # it stays behind the palms
+
+
+def test_simulate_command_on_a_saved_pick_prints_the_lift(carton_pick, capsys, tmp_path):
+    saved = tmp_path / "pick.json"
+    carton_pick.save(saved)
+    assert main(["simulate", str(saved), "--disturbances", "0", "--hold", "0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "saved pick" in out and "HELD" in out
+    assert any(line.split()[:2] == ["held", "lift"] for line in out.splitlines()), out
+    assert main(["simulate", str(saved), "--disturbances", "0", "--hold", "0.1", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["pick_success"] is True and data["phases"][-1]["name"] == "lift"
+    assert data["phases"][-1]["object_rise_m"] == pytest.approx(0.10, abs=3e-3)
+
+
+def test_simulating_a_failed_pick_is_a_one_line_error(carton_pick, capsys, tmp_path):
+    assert main(["simulate", "baxter_too_narrow", "--pick"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "the pick failed" in lines[0] and "too narrow" in lines[0], lines
+    failed = carton_pick.to_dict() | {"success": False, "reason": "lift: a stand-in reason"}
+    saved = tmp_path / "failed.json"
+    saved.write_text(json.dumps(failed))
+    assert main(["simulate", str(saved)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "the pick failed" in lines[0] and "a stand-in reason" in lines[0], lines
+
+
+def test_palm_motion_and_simulate_pick_input_errors(carton_pick, tmp_path):
+    import dataclasses
+
+    from planner import InputError
+    from planner.pick import load_pick
+    from planner.robot_model import load_robot
+
+    still = np.repeat(np.eye(4)[None, None], 2, axis=1)
+    with pytest.raises(InputError, match="times_s"):
+        sim.PalmMotion([0.5, 1.0], np.repeat(still, 2, axis=0))
+    with pytest.raises(InputError, match="poses"):
+        sim.PalmMotion([0.0, 1.0], still)
+    up = np.repeat(still, 2, axis=0)
+    up[1, :, 2, 3] = 0.1
+    qpos, qvel = sim.PalmMotion([0.0, 2.0], up).state(0.5)
+    np.testing.assert_allclose(qpos[:, :3], [[0, 0, 0.025]] * 2, atol=1e-12)
+    np.testing.assert_allclose(qvel, [[0, 0, 0.05, 0, 0, 0]] * 2, atol=1e-12)
+    spec = sim.grasp_scene(carton_pick.problem, carton_pick.contact_poses)
+    with pytest.raises(InputError, match="motion"):
+        sim.simulate(spec, 10.0, np.zeros(6), motion=sim.PalmMotion([0.0, 2.0], up))
+    with pytest.raises(InputError, match="the pick failed"):
+        sim.simulate_pick(dataclasses.replace(carton_pick, success=False))
+    carton_pick.save(tmp_path / "pick.json")
+    saved = load_pick(tmp_path / "pick.json")
+    np.testing.assert_allclose(saved.contact_poses["left"], carton_pick.contact_poses["left"], atol=1e-12)
+    with pytest.raises(InputError, match="no lift"):
+        sim.lift_motion(dataclasses.replace(saved, stages=saved.stages[:2]))
+    with pytest.raises(InputError, match="contact_poses"):
+        sim.lift_motion(dataclasses.replace(saved, contact_poses={}))
+    with pytest.raises(InputError, match="joints"):
+        sim.lift_motion(saved, load_robot("dual_ur5"))
