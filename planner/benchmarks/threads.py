@@ -31,7 +31,7 @@ import numpy as np
 
 from .. import threads
 from ..box import Box
-from ..plan import GraspPlanner
+from ..plan import GraspPlanner, PlannerOptions
 from ..problem import GraspProblem, available_problems, load_problem
 from ..transforms import make_transform, rot_z
 
@@ -66,7 +66,9 @@ def run_pool(robot: str, problems: list[GraspProblem], size: int, n_threads: int
     threads.pool_size = size
     try:
         rss0 = _rss_mb()
-        planner = GraspPlanner(robot)
+        # No time budget: a plan stopped by the clock depends on the load, and every threaded plan
+        # must equal the sequential one bit for bit.
+        planner = GraspPlanner(robot, PlannerOptions(time_budget_s=None))
         reference = [_key(planner.plan(p)) for p in problems]  # also builds every obstacle layout's NLP
         rss_built = _rss_mb()
         latencies: list[float] = []
