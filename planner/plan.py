@@ -449,6 +449,10 @@ class GraspPlanner:
             palm_poses=poses, solver=solver, verification=report, load=attempt.load, **common)
 
 
+MAX_ITERATIONS_STATUS = "Maximum_Iterations_Exceeded"
+"""IPOPT's return status of a solve stopped by its iteration cap."""
+
+
 @dataclass(frozen=True)
 class _Attempt:
     """One verified (or not) solution of a candidate from one seed."""
@@ -619,6 +623,14 @@ class _Run:
                 return True
         if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
             return True
+        # A capped solve that its cap stopped while it was getting there: one uncapped solve from where it
+        # stopped (the best such iterate by its margin bound), before the clearance NLP.
+        stopped = [t for t in state.attempts if t.solved.solution.status == MAX_ITERATIONS_STATUS
+                   and t.solved.solution.iterations <= self.opts.screen_iterations]
+        if stopped:
+            last = max(stopped, key=lambda t: t.solved.solution.margin_lower_bound)
+            if self._solve(candidate, f"{last.seed}+", last.solved.solution.theta, state):
+                return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
         starts = [(name, start) for name, optimum, seed in state.pending[:1] for start in (optimum, seed)]
         starts += [(name, optimum) for name, optimum, _ in state.pending[1:]]
