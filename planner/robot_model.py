@@ -252,12 +252,12 @@ class RobotModel:
         return sphere_model(self)
 
     @functools.cached_property
-    def palm_ik_terms(self):
-        """Numeric evaluator ``theta -> (c, z, dc/dtheta, dz/dtheta)`` of both palms (arm order),
-        the terms of the face inverse kinematics (:mod:`planner.seeds`), built once."""
-        from .seeds import palm_ik_terms
+    def face_ik_step(self):
+        """Numeric evaluator of one iteration of the face inverse kinematics
+        (:func:`planner.seeds.face_ik_step`), built once."""
+        from .seeds import face_ik_step
 
-        return palm_ik_terms(self)
+        return face_ik_step(self)
 
     @functools.cached_property
     def home(self) -> np.ndarray:

@@ -14,11 +14,17 @@ lower ``|r|``. The target ``t_k`` is the face centre (aligned palms, the best ma
 once that stalls, the nearest point of the face's inset rectangle: any such posture is
 feasible for the NLP. It stops when that stalls too (5 steps without 10 % progress). It
 is a seed, not a plan: the NLP and the verification decide.
+
+Build and solve are split: one CasADi SX Function per robot model (:func:`face_ik_step`,
+read as ``robot.face_ik_step``) evaluates everything an iteration needs at a posture, the
+residual, its errors and the damped, bounded, clipped step, in one call; :func:`face_ik`
+keeps only the accept/reject logic in Python. Far from reach (most of the planner's
+candidates) the iteration amplifies rounding: a one-ulp change of the start moves the result
+by ~1e-6 rad, so its results are reproducible bit for bit only by the same arithmetic.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -55,16 +61,85 @@ class IKResult:
     centred: bool
 
 
+_PARAMETERS = 43
+"""Length of :func:`face_ik_step`'s parameter block: the aim points (6), inward normals (6), face
+origins (6) and rotations (18, column-major), inset half extents (4), the relaxed flag, ``lambda``
+and the step bound [rad]."""
+
+
 @symbolic
-def palm_ik_terms(robot: RobotModel) -> FramePoseEvaluator:
-    """Numeric evaluator of theta -> (c_0, z_0, dc_0, dz_0, c_1, z_1, dc_1, dz_1) (read it as
-    ``robot.palm_ik_terms``: built once per model)."""
+def face_ik_step(robot: RobotModel) -> FramePoseEvaluator:
+    """Numeric evaluator of one Levenberg-Marquardt iteration of :func:`face_ik` (read it as
+    ``robot.face_ik_step``: built once per model).
+
+    Its input is ``[theta; p]`` with the parameter block ``p`` of :data:`_PARAMETERS`; its output
+    is ``[|r|^2, pos_err, nrm_err, theta_new]`` at ``theta``: the squared residual, the larger
+    distance of a palm centre to its target [m], the larger ``|z_k - n_k|``, and the damped step
+    ``-J^T (J J^T + lambda^2 I)^-1 r`` scaled to the step bound, added to ``theta`` and clipped to
+    the joint limits. ``J`` is the Jacobian of the palm centres and normals, also when the target
+    follows the palm onto the inset rectangle (the target is held fixed for the step).
+    """
     theta = ca.SX.sym("theta", robot.nv)
-    outputs = []
-    for T in frame_pose_expressions(robot.model, [robot.palms[a].frame_id for a in robot.arms], theta):
+    aim, normal, origin = ca.SX.sym("aim", 6), ca.SX.sym("normal", 6), ca.SX.sym("origin", 6)
+    rotation, half = ca.SX.sym("R_world_face", 18), ca.SX.sym("half", 4)
+    relaxed, lam, max_step = ca.SX.sym("relaxed"), ca.SX.sym("lambda"), ca.SX.sym("max_step_rad")
+    residuals, palms, dp2, dz2 = [], [], [], []
+    frames = [robot.palms[a].frame_id for a in robot.arms]
+    for k, T in enumerate(frame_pose_expressions(robot.model, frames, theta)):
         c, z = T[:3, 3], T[:3, 2]
-        outputs += [c, z, ca.jacobian(c, theta), ca.jacobian(z, theta)]
-    return FramePoseEvaluator(ca.Function("palm_ik_terms", [theta], [ca.densify(o) for o in outputs]))
+        palms += [c, z]
+        o, R, h = origin[3 * k:3 * k + 3], ca.reshape(rotation[9 * k:9 * k + 9], 3, 3), half[2 * k:2 * k + 2]
+        nearest = o + R[:, :2] @ ca.fmin(ca.fmax((R.T @ (c - o))[:2], -h), h)  # of the inset face rectangle
+        dp = c - ca.if_else(relaxed, nearest, aim[3 * k:3 * k + 3])
+        dz = z - normal[3 * k:3 * k + 3]
+        residuals += [dp, dz]
+        dp2.append(ca.sumsqr(dp))
+        dz2.append(ca.sumsqr(dz))
+    # One Jacobian of all four vectors shares the kinematics' sweeps (2435 instead of 3795 SX
+    # instructions with the kinematics on Baxter).
+    r, J = ca.vertcat(*residuals), ca.jacobian(ca.vertcat(*palms), theta)
+    step = -J.T @ _cholesky_solve(J @ J.T + lam**2 * ca.SX.eye(r.numel()), r)
+    norm = ca.norm_2(step)
+    step = ca.if_else(norm > max_step, step * (max_step / norm), step)
+    theta_new = ca.fmin(ca.fmax(theta + step, robot.lower), robot.upper)
+    out = ca.vertcat(ca.sumsqr(r), ca.sqrt(ca.fmax(dp2[0], dp2[1])), ca.sqrt(ca.fmax(dz2[0], dz2[1])), theta_new)
+    x = ca.vertcat(theta, aim, normal, origin, rotation, half, relaxed, lam, max_step)
+    return FramePoseEvaluator(ca.Function("face_ik_step", [x], [ca.densify(out)]))
+
+
+def _cholesky_solve(A: ca.SX, b: ca.SX) -> ca.SX:
+    """``A^-1 b`` for a symmetric positive definite SX matrix ``A``, by Cholesky factorisation.
+
+    CasADi folds products with structural zeros, so the block-diagonal ``J J^T`` of two arms
+    without shared joints costs two 6x6 factorisations: about half the SX instructions of
+    ``ca.solve`` (QR), the same result to rounding.
+    """
+    n = A.shape[0]
+    L = [[ca.SX(0)] * n for _ in range(n)]
+    for j in range(n):
+        L[j][j] = ca.sqrt(A[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0)))
+        for i in range(j + 1, n):
+            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) / L[j][j]
+    y = [ca.SX(0)] * n
+    for i in range(n):  # L y = b
+        y[i] = (b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))) / L[i][i]
+    x = [ca.SX(0)] * n
+    for i in reversed(range(n)):  # L^T x = y
+        x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))) / L[i][i]
+    return ca.vertcat(*x)
+
+
+def _parameters(faces: tuple[Face, Face], inset: float, damping: float, max_step_rad: float,
+                offsets_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> np.ndarray:
+    """The parameter block of :func:`face_ik_step` (not relaxed, ``lambda = damping``); the
+    arguments are :func:`face_ik`'s."""
+    offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
+    R = [f.T_world_face[:3, :3] for f in faces]
+    origin = [f.T_world_face[:3, 3] for f in faces]
+    aim = [o + Rk @ np.r_[offset, 0.0] for o, Rk, offset in zip(origin, R, offsets, strict=True)]
+    half = [np.maximum(np.array(f.half_extents) - inset, 0.0) for f in faces]
+    return np.concatenate([*aim, *(Rk[:, 2] for Rk in R), *origin, *(Rk.ravel(order="F") for Rk in R), *half,
+                           [0.0, damping, max_step_rad]])
 
 
 def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray, inset: float, *,
@@ -91,61 +166,47 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
     Returns:
         The final joint vector and its errors.
     """
-    evaluate = robot.palm_ik_terms
-    offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
-    R = [f.T_world_face[:3, :3] for f in faces]
-    origin = [f.T_world_face[:3, 3] for f in faces]
-    aim = np.concatenate([o + Rk @ np.r_[offset, 0.0] for o, Rk, offset in zip(origin, R, offsets, strict=True)])
-    normals = np.concatenate([Rk[:, 2] for Rk in R])
-    half = [np.maximum(np.array(f.half_extents) - inset, 0.0) for f in faces]
+    evaluate = robot.face_ik_step
+    nv = robot.nv
     theta = np.clip(np.asarray(theta_start, dtype=float).copy(), robot.lower, robot.upper)
-    eye = np.eye(12)
+    x = np.concatenate([theta, _parameters(faces, inset, damping, max_step_rad, offsets_m)])
+    relaxed_at, lam_at = nv + _PARAMETERS - 3, nv + _PARAMETERS - 2
+
+    def iterate(theta: np.ndarray, lam: float) -> tuple[float, float, float, np.ndarray]:
+        """|r|^2, pos_err, nrm_err at theta, and where the step with damping lam leads."""
+        x[:nv] = theta
+        x[lam_at] = lam
+        out = evaluate(x)[0][:, 0]
+        cost, pos_err, nrm_err = out[:3].tolist()
+        return cost, pos_err, nrm_err, out[3:].copy()
+
     relaxed = False
-
-    def residual(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
-        c0, z0, dc0, dz0, c1, z1, dc1, dz1 = evaluate(theta)
-        centres = np.concatenate([c0.ravel(), c1.ravel()])
-        target = aim
-        if relaxed:  # the nearest point of each inset face rectangle
-            target = np.concatenate([o + Rk[:, :2] @ np.clip((Rk.T @ (c - o))[:2], -h, h)
-                                     for o, Rk, h, c in zip(origin, R, half, (centres[:3], centres[3:]), strict=True)])
-        dp = centres - target
-        dz = np.concatenate([z0.ravel(), z1.ravel()]) - normals
-        r = np.concatenate([dp[:3], dz[:3], dp[3:], dz[3:]])
-        J = np.concatenate([dc0, dz0, dc1, dz1])
-        pos_err = math.sqrt(max(dp[:3] @ dp[:3], dp[3:] @ dp[3:]))
-        nrm_err = math.sqrt(max(dz[:3] @ dz[:3], dz[3:] @ dz[3:]))
-        return r, J, pos_err, nrm_err
-
-    r, J, pos_err, nrm_err = residual(theta)
-    cost = float(r @ r)
     lam = damping
+    cost, pos_err, nrm_err, candidate = iterate(theta, lam)
     stalled = 0
     iterations = 0
     for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
         if pos_err < tolerance and nrm_err < tolerance:
             break
-        step = -J.T @ np.linalg.solve(J @ J.T + lam**2 * eye, r)
-        norm = math.sqrt(step @ step)
-        if norm > max_step_rad:
-            step *= max_step_rad / norm
-        candidate = np.clip(theta + step, robot.lower, robot.upper)
-        r_new, J_new, p_new, n_new = residual(candidate)
-        cost_new = float(r_new @ r_new)
+        if candidate is None:  # lambda changed at the same theta
+            _, _, _, candidate = iterate(theta, lam)
+        # The candidate's step is taken with the damping it gets if it is accepted.
+        lam_accepted = max(lam * 0.3, 1e-7)
+        cost_new, p_new, n_new, next_candidate = iterate(candidate, lam_accepted)
         if cost_new < cost:
             stalled = 0 if cost_new < 0.9 * cost else stalled + 1  # progress of 10 % or more
-            theta, r, J, pos_err, nrm_err, cost = candidate, r_new, J_new, p_new, n_new, cost_new
-            lam = max(lam * 0.3, 1e-7)
+            theta, pos_err, nrm_err, cost = candidate, p_new, n_new, cost_new
+            lam, candidate = lam_accepted, next_candidate
         else:
             stalled += 1
-            lam = min(lam * 10.0, 1e2)
+            lam, candidate = min(lam * 10.0, 1e2), None
         if relaxed and stalled >= 5:  # no progress towards the faces either: more iterations will not help
             break
         if relax and stalled >= 3 and not relaxed:
             relaxed = True  # the centres are out of reach: settle for anywhere on the faces
-            r, J, pos_err, nrm_err = residual(theta)
-            cost = float(r @ r)
+            x[relaxed_at] = 1.0
             lam, stalled = damping, 0
+            cost, pos_err, nrm_err, candidate = iterate(theta, lam)
     converged = bool(pos_err < tolerance and nrm_err < tolerance)
     return IKResult(theta=theta, position_error_m=pos_err, normal_error=nrm_err, iterations=iterations,
                     converged=converged, centred=converged and not relaxed)
