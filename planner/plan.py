@@ -53,7 +53,7 @@ from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, face
 from .lazy_clearance import ClearanceUse, Solved, solve_lazily
 from .load.analysis import LoadAnalysis
 from .load.selection import better, com_seed_offsets, ties
-from .nlp import DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, obstacle_layout
+from .nlp import CAP_STATUS, DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, obstacle_layout
 from .obstacles import Obstacles
 from .postures import start_vector, wrap_continuous
 from .problem import GraspProblem
@@ -449,10 +449,6 @@ class GraspPlanner:
             palm_poses=poses, solver=solver, verification=report, load=attempt.load, **common)
 
 
-MAX_ITERATIONS_STATUS = "Maximum_Iterations_Exceeded"
-"""IPOPT's return status of a solve stopped by its iteration cap."""
-
-
 @dataclass(frozen=True)
 class _Attempt:
     """One verified (or not) solution of a candidate from one seed."""
@@ -623,13 +619,13 @@ class _Run:
                 return True
         if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
             return True
-        # A capped solve that its cap stopped while it was getting there: one uncapped solve from where it
+        # A capped solve that its cap stopped while it was getting there: one more capped solve from where it
         # stopped (the best such iterate by its margin bound), before the clearance NLP.
-        stopped = [t for t in state.attempts if t.solved.solution.status == MAX_ITERATIONS_STATUS
+        stopped = [t for t in state.attempts if t.solved.solution.status == CAP_STATUS
                    and t.solved.solution.iterations <= self.opts.screen_iterations]
         if stopped:
             last = max(stopped, key=lambda t: t.solved.solution.margin_lower_bound)
-            if self._solve(candidate, f"{last.seed}+", last.solved.solution.theta, state):
+            if self._solve(candidate, f"{last.seed}+", last.solved.solution.theta, state, capped=True):
                 return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
         starts = [(name, start) for name, optimum, seed in state.pending[:1] for start in (optimum, seed)]
