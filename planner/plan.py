@@ -578,7 +578,8 @@ class _Run:
         is aligned (no NLP). Otherwise: the grasp NLP without the clearance rows from the user's
         start and the face IK's posture, then the face IK from the other starting postures
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
-        the rest posture, and only then the NLP with the clearance rows, from the first seed whose
+        the rest posture, a capped solve's continuation where only its cap failed it, and only
+        then the NLP with the clearance rows, from the first seed whose
         optimum the meshes rejected (it costs about ten times as much per iteration, and on the
         benchmark suite it rarely rescues a candidate)."""
         first = self.first_ik(candidate)
