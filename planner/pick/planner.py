@@ -181,14 +181,17 @@ class PickPlanner:
         tic = time.perf_counter()
         theta = robot.joint_vector(dict(grasp.q))
         def clear(paths) -> str:
-            """The pre-grasp (the reach's goal) and a few postures of the lift, carried box included."""
+            """A few postures of the approach (the pre-grasp, the reach's goal, first) and of the lift (the
+            carried box included) must not collide."""
             approach, _, lift = paths
-            why = self.collisions.contacts(approach.thetas[0], problem, palms_vs_box=True)
-            if why:
-                return f"the pre-grasp posture collides ({', '.join(why)})"
+            for k in _looks(approach):
+                why = self.collisions.contacts(approach.thetas[k], problem, palms_vs_box=k == 0)
+                if why:
+                    where = "the pre-grasp posture" if k == 0 else "the approach"
+                    return f"{where} collides ({', '.join(why)})"
             first = robot.arms[0]
             T_palm_box = np.linalg.inv(robot.palm_poses(lift.thetas[0])[first]) @ problem.box.pose
-            for k in np.unique(np.linspace(0, len(lift.thetas) - 1, LIFT_LOOKS).round().astype(int)):
+            for k in _looks(lift):
                 poses = robot.palm_poses(lift.thetas[k])
                 why = self.collisions.contacts(lift.thetas[k], problem, box_pose=poses[first] @ T_palm_box,
                                                palm_poses=poses)
@@ -300,8 +303,14 @@ class _Outcome:
     """The stages came from the grasp's own posture (a placement may still make them)."""
 
 
-LIFT_LOOKS = 5
-"""Postures of the lift looked at (evenly along it) before a placement's paths are accepted."""
+LOOKS = 5
+"""Postures of the approach and of the lift looked at (evenly along each) before a placement's paths are
+accepted."""
+
+
+def _looks(path) -> np.ndarray:
+    """The waypoint indices looked at: :data:`LOOKS` of them, evenly along the path, both ends included."""
+    return np.unique(np.linspace(0, len(path.thetas) - 1, LOOKS).round().astype(int))
 
 _ORDER = {stage: k for k, stage in enumerate(Stage)}
 
