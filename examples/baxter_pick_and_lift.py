@@ -50,4 +50,12 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    import sys
+
+    from planner.exceptions import PlannerError
+
+    try:
+        sys.exit(main())
+    except PlannerError as e:  # e.g. without the motion extra (toppra, OMPL): one line and status 2
+        print(f"baxter_pick_and_lift.py: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -3,7 +3,10 @@
 ``pip install palmgrasp`` (or ``pip install .``) brings everything that plans, checks and
 shows grasps. The figures (``palmgrasp bench`` and ``examples/paper_figure8.py``) need
 the ``plots`` extra (matplotlib); the screenshots need playwright, which the ``test``
-extra brings. :func:`require` imports such a module, or raises :class:`MissingExtraError`,
+extra brings; the physics check (``palmgrasp simulate``, :mod:`planner.sim`) the ``sim``
+extra (MuJoCo); the pick (``palmgrasp pick``, :mod:`planner.pick`) the ``motion`` extra
+(toppra, OMPL); a Dask scheduler (``palmgrasp map --scheduler``) the ``batch`` extra.
+:func:`require` imports such a module, or raises :class:`MissingExtraError`,
 a :class:`~planner.exceptions.PlannerError` whose one-line message names the extra to
 install (the CLI prints it and exits with status 2).
 """
@@ -17,8 +20,9 @@ from .exceptions import PlannerError
 
 __all__ = ["EXTRAS", "MissingExtraError", "require"]
 
-EXTRAS = {"matplotlib": "plots", "playwright": "test"}
-"""Optional module -> the extra of ``pyproject.toml`` that installs it."""
+EXTRAS = {"matplotlib": "plots", "playwright": "test", "mujoco": "sim", "toppra": "motion", "ompl": "motion",
+          "dask": "batch"}
+"""Optional top-level module -> the extra of ``pyproject.toml`` that installs it."""
 
 
 class MissingExtraError(PlannerError):
@@ -37,7 +41,8 @@ class MissingExtraError(PlannerError):
 
 
 def require(module: str, what: str) -> ModuleType:
-    """Import the optional ``module`` (a key of :data:`EXTRAS`) for ``what`` needs it.
+    """Import the optional ``module`` (its top-level package a key of :data:`EXTRAS`, e.g.
+    ``dask.distributed``) for ``what`` needs it.
 
     Raises:
         MissingExtraError: It cannot be imported; the message says what needs it and how
@@ -46,4 +51,5 @@ def require(module: str, what: str) -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError as e:
-        raise MissingExtraError(module, EXTRAS[module], what) from e
+        top = module.split(".")[0]
+        raise MissingExtraError(top, EXTRAS[top], what) from e

@@ -47,11 +47,12 @@ def run_without(missing: str, kind: str, target: str, *args: str, timeout: float
                           text=True, timeout=timeout, cwd=ROOT)
 
 
-def assert_one_line_naming_the_extra(proc: subprocess.CompletedProcess, prefix: str) -> None:
+def assert_one_line_naming_the_extra(proc: subprocess.CompletedProcess, prefix: str, module: str = "matplotlib",
+                                     extra: str = "plots") -> None:
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1 and proc.stderr.startswith(prefix), proc.stderr
-    assert "needs matplotlib, which is not installed: pip install 'palmgrasp[plots]'" in proc.stderr
+    assert f"needs {module}, which is not installed: pip install 'palmgrasp[{extra}]'" in proc.stderr
 
 
 def test_the_blocker_is_honest(tmp_path):
@@ -87,7 +88,7 @@ def test_the_other_commands_need_no_extra(argv):
 
 def test_require():
     assert require("matplotlib", "x").__name__ == "matplotlib"
-    assert set(EXTRAS) == {"matplotlib", "playwright"}
+    assert set(EXTRAS) == {"matplotlib", "playwright", "mujoco", "toppra", "ompl", "dask"}
     with pytest.raises(MissingExtraError) as e:
         EXTRAS["palmgrasp_no_such_module"] = "plots"
         try:
@@ -97,3 +98,27 @@ def test_require():
     assert e.value.extra == "plots" and e.value.module == "palmgrasp_no_such_module"
     assert str(e.value) == ("the test needs palmgrasp_no_such_module, which is not installed: "
                             "pip install 'palmgrasp[plots]' (or pip install palmgrasp_no_such_module)")
+
+
+@pytest.mark.parametrize("module", ["toppra", "ompl"])
+def test_pick_without_the_motion_extra_says_so_in_one_line_before_planning(module):
+    proc = run_without(module, "module", "planner", "pick", "--json")
+    assert_one_line_naming_the_extra(proc, "palmgrasp pick: error: planning a pick", module, "motion")
+    assert proc.stdout == ""
+
+
+def test_simulate_without_mujoco_says_so_in_one_line():
+    proc = run_without("mujoco", "module", "planner", "simulate", "baxter_carton")
+    assert_one_line_naming_the_extra(proc, "palmgrasp simulate: error: the physics check", "mujoco", "sim")
+
+
+def test_map_on_a_scheduler_without_dask_says_so_in_one_line(tmp_path):
+    proc = run_without("dask,distributed", "module", "planner", "map", "baxter", "--grid", "2", "--scheduler",
+                       "tcp://127.0.0.1:1", "--out", str(tmp_path / "out"))
+    assert_one_line_naming_the_extra(proc, "palmgrasp map: error: --scheduler needs dask", "dask", "batch")
+
+
+def test_the_pick_example_without_the_motion_extra_says_so_in_one_line(tmp_path):
+    proc = run_without("toppra", "script", "examples/baxter_pick_and_lift.py", "--out", str(tmp_path / "p.json"))
+    assert_one_line_naming_the_extra(proc, "baxter_pick_and_lift.py: error: planning a pick", "toppra", "motion")
+    assert not (tmp_path / "p.json").exists()

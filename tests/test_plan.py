@@ -162,6 +162,26 @@ def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
         assert plan.solver.status in plan.reason or "verification" in plan.reason
 
 
+def test_a_capped_solve_stopped_short_of_convergence_is_continued():
+    """Suite problem dual_panda-0089: every solve of its best pair starts off the faces and stops at the
+    30-iteration cap; from the rest posture it stops on an iterate that passes every check but convergence.
+    One more capped solve from there converges; the plan verifies at the pair's bound (it was lost to the cap),
+    and the independent audit agrees."""
+    from planner.benchmarks.audit import Auditor
+    from planner.benchmarks.suite import generate_suite
+
+    problem = next(b.problem for b in generate_suite("dual_panda", 90, 0) if b.problem.name.endswith("0089"))
+    planner = GraspPlanner("dual_panda")
+    plan = planner.plan(problem)
+    assert plan.success, plan.reason
+    assert plan.solver.seed == "rest+" and plan.solver.converged
+    assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6)
+    without = GraspPlanner("dual_panda", PlannerOptions(screen_iterations=1000)).plan(problem)
+    assert without.success and without.margin == pytest.approx(plan.margin, abs=1e-6)  # uncapped: the same grasp
+    audit = Auditor(planner.robot.setup).audit(plan.joint_targets, plan.faces, problem, plan.margin)
+    assert audit.passed, audit
+
+
 def test_stop_rule_and_candidate_order(plans):
     problem, _ = plans["baxter_carton"]
     plan = GraspPlanner("baxter").plan(dataclasses.replace(problem, mass_kg=None))  # a mass also solves ties

@@ -26,6 +26,7 @@ import sys
 from pathlib import Path
 
 from ..exceptions import InputError, PlannerError
+from ..extras import require
 
 HELP = "map where a robot can grasp a box over a grid of positions (JSON, CSV, PNG heat map, meshcat page)"
 
@@ -203,10 +204,7 @@ def _dask_client(address: str):
     Raises:
         PlannerError: dask.distributed is not installed, or the scheduler cannot be reached.
     """
-    try:
-        from dask.distributed import Client
-    except ImportError as e:
-        raise PlannerError("--scheduler needs dask.distributed: pip install 'palmgrasp[batch]'") from e
+    Client = require("dask.distributed", "--scheduler").Client
     try:
         return Client(address, timeout=SCHEDULER_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as e:

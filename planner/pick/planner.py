@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..exceptions import InputError
+from ..extras import require
 from ..problem import GraspProblem
 from .cartesian import PalmPath, PalmPoseTerms
 from .collisions import PickCollisions
@@ -80,9 +81,14 @@ class PickPlanner:
     Args:
         grasp_planner: The grasp planner of the robot (its grasps, NLPs and collision checker).
         options: Pick options.
+
+    Raises:
+        MissingExtraError: toppra or OMPL is not installed (the ``motion`` extra).
     """
 
     def __init__(self, grasp_planner: GraspPlanner, options: PickOptions | None = None) -> None:
+        for module in ("toppra", "ompl"):  # the timing of every stage, the planned reach: one line if missing
+            require(module, "planning a pick (palmgrasp pick, planner.pick)")
         self.grasp_planner = grasp_planner
         self.robot = grasp_planner.robot
         self.options = options or PickOptions()

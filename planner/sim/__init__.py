@@ -12,17 +12,9 @@ the extra), which ``palmgrasp simulate`` prints.
 
 from __future__ import annotations
 
-from ..exceptions import PlannerError
+from ..extras import MissingExtraError, require
 
-
-class MissingExtraError(PlannerError):
-    """An optional dependency is not installed (the message names the extra that brings it)."""
-
-
-try:
-    import mujoco  # noqa: F401
-except ModuleNotFoundError as e:  # pragma: no cover - exercised by a test that hides mujoco
-    raise MissingExtraError("the physics check needs MuJoCo: pip install 'palmgrasp[sim]' (the 'sim' extra)") from e
+require("mujoco", "the physics check (palmgrasp simulate, planner.sim)")
 
 from .pick_sim import lift_motion, simulate_pick  # noqa: E402
 from .plan_sim import grasp_scene, grasp_squeeze, plan_scene, plan_squeeze, simulate_plan  # noqa: E402
