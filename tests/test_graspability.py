@@ -216,7 +216,7 @@ def test_map_command_problem_without_robot_and_missing_dask(tmp_path, capsys, mo
     assert "robot: missing: name the robot setup" in capsys.readouterr().err
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
     assert main(["map", "baxter", "--scheduler", "tcp://127.0.0.1:9", "--quiet"]) == 2
-    assert "--scheduler needs dask.distributed: pip install 'palmgrasp[batch]'" in capsys.readouterr().err
+    assert "--scheduler needs dask, which is not installed: pip install 'palmgrasp[batch]'" in capsys.readouterr().err
 
 
 def test_map_command_workers_and_scheduler_exclude_each_other(capsys):
