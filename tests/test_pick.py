@@ -271,6 +271,64 @@ def test_a_pre_grasp_in_collision_is_placed_anew(planners):
     assert Recheck(robot).check(_saved(plan)) == []
 
 
+
+def _suite_problem(robot: str, name: str):
+    from planner.benchmarks.suite import generate_suite
+
+    index = int(name.rsplit("-", 1)[1])
+    return next(b for b in generate_suite(robot, index + 1, 0) if b.problem.name == name)
+
+
+def test_the_lift_from_the_grasp_posture_seeds_the_placement(planners):
+    """Suite problem baxter-0068: from the grasp's own posture the palms cannot back off (the left wrist at
+    its limit), and no placement converged from the grasp posture alone; seeded with the lift tracked from the
+    grasp posture, the placement makes every stage, and the pick verifies and re-checks clean."""
+    planner = planner_for(planners, "baxter")
+    problem = _suite_problem("baxter", "baxter-0068").problem
+    grasp = planner.plan(problem)
+    picker = pick_planner(planner)
+    own = picker.straight.plan(planner.robot.joint_vector(dict(grasp.q)), problem.box.face(grasp.faces["left"]),
+                               problem.inset_m, PickParameters())
+    assert own.found and own.placement is not None, own.attempts
+    assert own.attempts[0].startswith("grasp posture: approach: the palms cannot follow the line")
+    plan = picker.plan(problem, grasp=grasp)
+    assert plan.success, plan.summary()
+    assert Recheck(planner.robot).check(_saved(plan)) == []
+
+
+def test_a_pick_made_from_above(planners):
+    """Suite problem dual_ur5-0055: no straight stages from the grasp (not from its posture, not placed
+    anew); the grasp planned for the box where the lift ends, brought down, makes them: the pick verifies,
+    its lift keeps the palms on the box, and it re-checks clean."""
+    planner = planner_for(planners, "dual_ur5")
+    problem = _suite_problem("dual_ur5", "dual_ur5-0055").problem
+    plan = planner.plan_pick(problem)
+    assert plan.success, plan.summary()
+    assert plan.attempts[0].startswith("left on +y, right on -y: no straight stages"), plan.attempts
+    assert plan.attempts[-1] == "left on +y, right on -y (from above): verified", plan.attempts
+    lift = plan.stage(Stage.LIFT)
+    assert lift.success and float(lift.verification.check("margin").value) > 0.0
+    assert Recheck(planner.robot).check(_saved(plan)) == []
+
+
+def test_an_impossible_lift_is_named_and_proven(planners):
+    """Suite problem dual_ur5-0030: the arms hold the box but no grasp of it 10 cm higher verifies, neither
+    the pick planner's nor the benchmark's independent ones (the reference search with every face assignment
+    and random starts, Drake + SNOPT from 11 starts): the pick fails at the lift and says the lift is
+    impossible; a box the arms can lift (baxter-0068) passes the same check."""
+    from planner.benchmarks.drake_baseline import DrakeBaseline
+    from planner.benchmarks.pick import lift_exists
+
+    planner = planner_for(planners, "dual_ur5")
+    bench = _suite_problem("dual_ur5", "dual_ur5-0030")
+    assert planner.plan(bench.problem).success
+    plan = planner.plan_pick(bench.problem)
+    assert not plan.success and plan.failed_stage is Stage.LIFT
+    assert "the box lifted 10.0 cm has no verified grasp on the face pair(s) tried" in plan.reason, plan.reason
+    assert lift_exists(bench, planner, 0.10, DrakeBaseline(planner.robot, planner.collisions, seeds=10)) == ""
+    baxter = planner_for(planners, "baxter")
+    assert lift_exists(_suite_problem("baxter", "baxter-0068"), baxter, 0.10) == "reference"
+
 @pytest.mark.campaign
 def test_subset_picks_recheck_clean():
     """Every pick of the stored benchmark subset that verifies, re-checked independently."""

@@ -11,7 +11,11 @@ one-time build (the planner is built and warmed up on the first problem). Report
 robot: the picks that verify (and which stage failed otherwise), the median and p90 of the
 pick's planning time (the grasp included) next to the grasp's own in the same process,
 the time by part (grasp, straight stages, reach, timing, verification), and how the reach
-was made (the straight segment, or the engine's path).
+was made (the straight segment, or the engine's path). Each failed pick is then asked whether
+any pick could exist (:func:`lift_exists`): every pick ends holding the box ``lift_m`` higher,
+in a grasp of the lifted box; when neither the reference search nor the Drake baseline (both
+independent of the pick planner) verifies a grasp of it, the lift is impossible, and the rate
+is also reported over the verified grasps whose lifted box some method grasps.
 
 With several ``--engines``, each problem whose straight reach collides is also solved by
 each engine (the same straight stages, the same verification), for the evidence behind the
@@ -24,6 +28,7 @@ from the same run as the baseline.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import time
@@ -32,7 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .suite import generate_suite
+from .drake_baseline import drake_available
+from .suite import BenchProblem, generate_suite
 
 ROBOTS = ("baxter", "dual_ur5", "dual_panda")
 TARGET_SUCCESS = 0.95
@@ -56,6 +62,13 @@ class RobotResult:
     reduced_standoff: int = 0
     engines: dict[str, list[tuple[bool, float]]] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
+    unliftable: list[str] = field(default_factory=list)
+    """Failed picks whose box, lifted, no method grasps (:func:`lift_exists`): no pick can lift it."""
+
+    @property
+    def liftable(self) -> int:
+        """Verified grasps whose box some method also grasps lifted."""
+        return self.grasps - len(self.unliftable)
 
     def to_dict(self) -> dict:
         def q(values, p):
@@ -63,6 +76,8 @@ class RobotResult:
 
         return {"robot": self.robot, "problems": self.problems, "grasps_verified": self.grasps,
                 "picks_verified": self.picks, "success_rate": self.picks / self.grasps if self.grasps else None,
+                "unliftable": self.unliftable,
+                "success_rate_liftable": self.picks / self.liftable if self.liftable else None,
                 "failed_stages": dict(self.failed), "pick_time_median_s": q(self.pick_s, 0.5),
                 "pick_time_p90_s": q(self.pick_s, 0.9), "grasp_time_median_s": q(self.grasp_s, 0.5),
                 "parts_median_s": {k: q(v, 0.5) for k, v in self.parts_s.items()},
@@ -72,6 +87,32 @@ class RobotResult:
                 "failures": self.failures}
 
 
+def lift_exists(bench: BenchProblem, planner, lift_m: float, drake=None) -> str:
+    """Which method verifies a grasp of ``bench``'s box raised by ``lift_m`` ("" if none): every pick
+    that lifts the box ends in such a grasp, so without one no pick can exist. The methods, both
+    independent of the pick planner: the reference search (:func:`planner.benchmarks.reference.reference`:
+    every face assignment forced, :data:`LIFT_REFERENCE_STARTS` random starts each) and, when pydrake is
+    installed, the Drake baseline with :data:`LIFT_DRAKE_SEEDS` random seeds."""
+    from ..box import Box
+    from .reference import ReferenceParams, reference
+
+    pose = bench.problem.box.pose.copy()
+    pose[2, 3] += lift_m
+    lifted = dataclasses.replace(bench, problem=dataclasses.replace(bench.problem, box=Box(bench.problem.box.size,
+                                                                                            pose)))
+    if reference(lifted, planner, 0, ReferenceParams(starts=LIFT_REFERENCE_STARTS)).feasible:
+        return "reference"
+    if drake is not None and drake.solve(lifted.problem).success:
+        return "drake"
+    return ""
+
+
+LIFT_REFERENCE_STARTS = 6
+"""Random starts per face assignment of the lifted box's reference search."""
+LIFT_DRAKE_SEEDS = 10
+"""Random seeds of the Drake baseline on the lifted box."""
+
+
 def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool = True) -> RobotResult:
     """The benchmark on ``robot``'s first ``n`` suite problems."""
     from ..pick import PickOptions, ReachOptions, Stage, pick_planner
@@ -79,12 +120,18 @@ def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool 
 
     result = RobotResult(robot)
     planner = GraspPlanner(robot)
-    problems = [p.problem for p in generate_suite(robot, n, seed)]
+    benches = generate_suite(robot, n, seed)
+    drake = None
+    if drake_available():
+        from .drake_baseline import DrakeBaseline
+
+        drake = DrakeBaseline(planner.robot, planner.collisions, seeds=LIFT_DRAKE_SEEDS)
     picker = pick_planner(planner)
     others = {e: pick_planner(GraspPlanner(planner.robot), PickOptions(reach=ReachOptions(engine=e)))
               for e in engines if e != "auto"}
     warm = True
-    for k, problem in enumerate(problems):
+    for k, bench in enumerate(benches):
+        problem = bench.problem
         result.problems += 1
         t0 = time.perf_counter()
         grasp = planner.plan(problem)
@@ -111,6 +158,8 @@ def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool 
         else:
             result.failed[str(plan.failed_stage or plan.status)] += 1
             result.failures.append(f"{problem.name}: {plan.reason[:300]}")
+            if not lift_exists(bench, planner, plan.parameters.lift_m, drake):
+                result.unliftable.append(problem.name)
         reach = plan.stage(Stage.REACH) if any(s.stage is Stage.REACH for s in plan.stages) else None
         if others and reach is not None and reach.info.get("engine") != "straight":
             for engine, other in others.items():
@@ -121,7 +170,7 @@ def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool 
                 result.engines.setdefault(engine, []).append((ok, reach_s))
             result.engines.setdefault("auto", []).append((plan.success, plan.timings_s.get("reach", 0.0)))
         if progress:
-            print(f"\r{robot}: {k + 1}/{len(problems)} problems, {result.picks}/{result.grasps} picks verified",
+            print(f"\r{robot}: {k + 1}/{len(benches)} problems, {result.picks}/{result.grasps} picks verified",
                   end="", flush=True)
     if progress:
         print()
@@ -130,17 +179,20 @@ def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool 
 
 def table(results: list[RobotResult]) -> str:
     """A markdown table of the results."""
-    lines = ["| robot | grasps verified | picks verified | rate | pick median [ms] | p90 [ms] | grasp median [ms] | "
-             "failed stages | reach (straight / planned) | grasp placed anew | standoff reduced |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| robot | grasps verified | picks verified | rate | lift impossible | rate where a lift exists | "
+             "pick median [ms] | p90 [ms] | grasp median [ms] | failed stages | reach (straight / planned) | "
+             "grasp placed anew | standoff reduced |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         d = r.to_dict()
-        rate = f"{100 * d['success_rate']:.1f} %" if d["success_rate"] is not None else "-"
+        rate, liftable = (f"{100 * d[k]:.1f} %" if d[k] is not None else "-"
+                          for k in ("success_rate", "success_rate_liftable"))
         ms = [f"{1000 * d[k]:.0f}" if d[k] is not None else "-"
               for k in ("pick_time_median_s", "pick_time_p90_s", "grasp_time_median_s")]
         failed = ", ".join(f"{k} {v}" for k, v in d["failed_stages"].items()) or "none"
         reach = f"{r.reach.get('straight', 0)} / {sum(r.reach.values()) - r.reach.get('straight', 0)}"
-        lines.append(f"| {r.robot} | {r.grasps}/{r.problems} | {r.picks} | {rate} | {ms[0]} | {ms[1]} | {ms[2]} | "
+        lines.append(f"| {r.robot} | {r.grasps}/{r.problems} | {r.picks} | {rate} | {len(r.unliftable)} | "
+                     f"{liftable} | {ms[0]} | {ms[1]} | {ms[2]} | "
                      f"{failed} | {reach} | {r.placed} | {r.reduced_standoff} |")
     parts = ["", "Median time by part [ms]: " + "; ".join(
         f"{r.robot}: " + ", ".join(f"{k} {1000 * statistics.median(v):.1f}" for k, v in r.parts_s.items() if v)
@@ -168,6 +220,9 @@ def main(argv: list[str] | None = None) -> int:
     ok = all(r.grasps and r.picks / r.grasps >= TARGET_SUCCESS for r in results)
     print(f"target: >= {100 * TARGET_SUCCESS:.0f} % of the verified grasps picked on every robot: "
           f"{'met' if ok else 'NOT met'}")
+    lifts = all(r.liftable and r.picks / r.liftable >= TARGET_SUCCESS for r in results)
+    print(f"of the verified grasps whose box some method also grasps lifted: {'met' if lifts else 'NOT met'}"
+          + "".join(f"; {r.robot} lift impossible: {', '.join(r.unliftable)}" for r in results if r.unliftable))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump({"seed": args.seed, "problems": args.problems, "results": [r.to_dict() for r in results]}, f,

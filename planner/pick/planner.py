@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..box import Box
 from ..exceptions import InputError
 from ..extras import require
 from ..problem import GraspProblem
@@ -138,7 +139,10 @@ class PickPlanner:
                             timings_s=timings, **common)
         attempts: list[str] = []
         best = None
+        pairs: list[str] = []  # the face pairs tried
+        unliftable: list[str] = []  # those whose box, lifted, has no verified grasp
         for candidate in self._grasps(problem, grasp, timings):
+            pairs.append(", ".join(f"{arm} on {face}" for arm, face in candidate.faces.items()))
             outcome = self._attempt(problem, candidate, start, params, timings, attempts)
             if not outcome.success and outcome.own_posture:
                 # The stages from the grasp's own posture failed (a pre-grasp or a lift in collision, say):
@@ -146,6 +150,16 @@ class PickPlanner:
                 placed = self._attempt(problem, candidate, start, params, timings, attempts, own_posture=False)
                 if placed.success or _progress(placed) > _progress(outcome):
                     outcome = placed
+            if not outcome.success:
+                # The grasp of the lifted box, brought down by the lift: a posture that can lift (and
+                # another arm configuration for the approach and the reach).
+                above = self._from_above(problem, candidate, params, timings, attempts)
+                if above is None:
+                    unliftable.append(pairs[-1])
+                else:
+                    lowered = self._attempt(problem, candidate, start, params, timings, attempts, above=above)
+                    if lowered.success or _progress(lowered) >= _progress(outcome):
+                        outcome = lowered
             if outcome.success:
                 best = outcome
                 break
@@ -155,6 +169,9 @@ class PickPlanner:
         if best is None:  # no other face pair had a grasp either
             best = _Outcome(False, grasp, {}, None, (), Stage.APPROACH, "no face pair could be tried")
         reason = "" if best.success else f"{best.failed_stage}: {best.reason}"
+        if not best.success and unliftable == pairs:
+            reason += (f"; the box lifted {100 * params.lift_m:.1f} cm has no verified grasp on the face pair(s) "
+                       f"tried ({'; '.join(pairs)}): no pick from them can lift it that far")
         return PickPlan(success=best.success, status=PickStatus.VERIFIED if best.success else PickStatus.STAGE_FAILED,
                         reason=reason, faces=dict(best.grasp.faces), contact_poses=best.contact_poses,
                         margin=best.margin, stages=best.stages, failed_stage=best.failed_stage,
@@ -178,10 +195,30 @@ class PickPlanner:
                 tried += 1
                 yield other
 
+    def _from_above(self, problem: GraspProblem, grasp: GraspPlan, params: PickParameters,
+                    timings: dict[str, float], attempts: list[str]) -> np.ndarray | None:
+        """A grasp of ``grasp``'s faces planned for the box where the lift ends (its joint vector),
+        or None (with why in ``attempts``) when the lifted box has no verified grasp on them. Every
+        lift ends in such a grasp: without one on any face pair, no pick lifts the box ``lift_m``."""
+        pose = problem.box.pose.copy()
+        pose[:3, 3] += params.lift_vector
+        tic = time.perf_counter()
+        up = self.grasp_planner.plan(dataclasses.replace(problem, box=Box(problem.box.size, pose),
+                                                         faces=dict(grasp.faces)))
+        timings["grasp"] += time.perf_counter() - tic
+        if not up.success:
+            label = ", ".join(f"{arm} on {face}" for arm, face in grasp.faces.items())
+            attempts.append(f"{label} (from above): no verified grasp of the box lifted {100 * params.lift_m:.1f} cm "
+                            f"({up.reason})")
+            return None
+        return self.robot.joint_vector(dict(up.q))
+
     def _attempt(self, problem: GraspProblem, grasp: GraspPlan, start: np.ndarray, params: PickParameters,
-                 timings: dict[str, float], attempts: list[str], own_posture: bool = True) -> _Outcome:
+                 timings: dict[str, float], attempts: list[str], own_posture: bool = True,
+                 above: np.ndarray | None = None) -> _Outcome:
         """The whole pick on one grasp: straight stages, reach, timing, verification (``own_posture``:
-        see :meth:`StraightStagePlanner.plan`)."""
+        see :meth:`StraightStagePlanner.plan`; ``above``: a grasp of the faces' lifted box, the stages
+        from it by :meth:`StraightStagePlanner.plan_from_above`)."""
         robot = self.robot
         label = ", ".join(f"{arm} on {face}" for arm, face in grasp.faces.items())
         tic = time.perf_counter()
@@ -205,10 +242,15 @@ class PickPlanner:
                     return f"the lift collides ({', '.join(why)})"
             return ""
 
-        straight = self.straight.plan(theta, problem.box.face(grasp.faces[robot.arms[0]]), problem.inset_m, params,
-                                      own_posture=own_posture, check=clear)
+        face = problem.box.face(grasp.faces[robot.arms[0]])
+        if above is None:
+            straight = self.straight.plan(theta, face, problem.inset_m, params, own_posture=own_posture, check=clear)
+        else:
+            straight = self.straight.plan_from_above(above, face, problem.inset_m, params, check=clear)
         timings["straight"] += time.perf_counter() - tic
-        if not own_posture:
+        if above is not None:
+            label += " (from above)"
+        elif not own_posture:
             label += " (placed anew)"
         own = straight.found and straight.placement is None  # the stages come from the grasp's own posture
         if not straight.found:

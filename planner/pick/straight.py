@@ -105,6 +105,17 @@ def _seeds(theta: np.ndarray, tried: dict[str, PalmPath], knots: int) -> np.ndar
     return np.vstack([theta, along(tried.get("approach"), u), theta, along(tried.get("lift"), u)])
 
 
+def _refused(made, targets: PalmTargets, key: KeyPostures | None, check, refusals: list[StraightStages]):
+    """``made`` (paths, why, failed) with its paths refused when ``check`` finds fault with them (the
+    refused paths go into ``refusals``)."""
+    paths, why, failed = made
+    reason = "" if paths is None or check is None else check(paths)
+    if reason:
+        refusals.append(StraightStages(*paths, targets, key, "", ()))
+        return None, reason, failed
+    return paths, why, failed
+
+
 class StraightStagePlanner:
     """Plans the straight stages for one robot (its pose terms; the placement NLPs are built on first use)."""
 
@@ -143,26 +154,50 @@ class StraightStagePlanner:
         targets = PalmTargets.of(grasp_poses, params)
         tried: dict[str, PalmPath] = {}
         refusals: list[StraightStages] = []  # paths made but refused by ``check``, in order
-
-        def refused(made, targets: PalmTargets, key: KeyPostures | None):
-            paths, why, failed = made
-            reason = "" if paths is None or check is None else check(paths)
-            if reason:
-                refusals.append(StraightStages(*paths, targets, key, "", ()))
-                return None, reason, failed
-            return paths, why, failed
-
         made = _paths(self.terms, theta_grasp, targets, None, params, tried)
-        paths, why, failed = refused(made, targets, None) if own_posture else made
+        paths, why, failed = _refused(made, targets, None, check, refusals) if own_posture else made
         attempts = [f"grasp posture: {why or 'made'}" if own_posture else "grasp posture: not used"]
         if paths is not None and own_posture:
             return StraightStages(*paths, targets, None, "", tuple(attempts))
+        if "lift" not in tried:  # stopped before the lift: the lift from the grasp posture seeds the lift knots
+            tried["lift"] = track(self.terms, theta_grasp, targets.lifted)
+        return self._placed(grasp_poses, theta_grasp, face, inset_m, params, check, attempts, refusals, failed,
+                            lambda knots: _seeds(theta_grasp, tried, knots))
+
+    def plan_from_above(self, theta_above: np.ndarray, face: Face, inset_m: float, params: PickParameters, *,
+                        check: Callable[[tuple[PalmPath, PalmPath, PalmPath]], str] | None = None) -> StraightStages:
+        """The straight stages of a grasp found where the lift ends: ``theta_above`` has the palms on
+        the faces of the box raised by ``params.lift_m`` (a grasp of the lifted box). Its palm poses
+        lowered by the lift are the grasp; the palms are tracked down to them and the stages
+        planned from there as :meth:`plan` does; where they cannot come down, the placements
+        start with their lift knots at ``theta_above`` (so they begin with a lift the arms make).
+        The result has ``placement`` None only when the lowered posture's own stages served."""
+        arms = self.terms.robot.arms
+        lowered = {arm: shifted(T, -params.lift_vector) for arm, T in
+                   zip(arms, self.terms.poses(theta_above), strict=True)}
+        down = track(self.terms, theta_above, lowered)
+        if down.complete:
+            stages = self.plan(down.end, face, inset_m, params, check=check)
+            return dataclasses.replace(stages, attempts=("from above: the palms came down", *stages.attempts))
+
+        def seeds(knots: int) -> np.ndarray:
+            return np.vstack([np.tile(down.end, (knots + 2, 1)), np.tile(theta_above, (knots, 1))])
+
+        attempts = [f"from above: the palms cannot come down ({down.reason})"]
+        return self._placed(lowered, down.end, face, inset_m, params, check, attempts, [], Stage.LIFT, seeds)
+
+    def _placed(self, grasp_poses: dict[str, np.ndarray], theta: np.ndarray, face: Face, inset_m: float,
+                params: PickParameters, check, attempts: list[str], refusals: list[StraightStages],
+                failed: Stage | None, seeds: Callable[[int], np.ndarray]) -> StraightStages:
+        """The placements of the grasp with palm poses ``grasp_poses`` (``theta``: a posture near
+        them; ``seeds(knots)``: the starting knots), in the order :meth:`plan` says; ``failed``: the
+        stage the paths tried before could not make."""
         half = max(params.min_standoff_m, 0.5 * params.standoff_m)
         tries = [(1, params), (1, dataclasses.replace(params, standoff_m=half, min_standoff_m=half)),
                  (1, dataclasses.replace(params, standoff_m=params.min_standoff_m)), (FINE_KNOTS, params)]
         for knots, fixed in tries:
             nlp = self.placement(knots)
-            key = nlp.solve(grasp_poses, face, inset_m, fixed, theta_grasp, seeds=_seeds(theta_grasp, tried, knots))
+            key = nlp.solve(grasp_poses, face, inset_m, fixed, theta, seeds=seeds(knots))
             label = (f"placement ({knots} knot{'s' if knots > 1 else ''}, standoff "
                      + (f"{100 * fixed.min_standoff_m:.1f}-" if fixed.min_standoff_m < fixed.standoff_m else "")
                      + f"{100 * fixed.standoff_m:.1f} cm)")
@@ -170,7 +205,8 @@ class StraightStagePlanner:
                 attempts.append(f"{label}: IPOPT {key.status} after {key.iterations} iterations")
                 continue
             targets = nlp.targets(key, params)
-            paths, why, failed = refused(_paths(self.terms, key.contact, targets, key, params), targets, key)
+            paths, why, failed = _refused(_paths(self.terms, key.contact, targets, key, params), targets, key,
+                                          check, refusals)
             attempts.append(f"{label}: {why or 'made'}")
             if paths is not None:
                 return StraightStages(*paths, targets, key, "", tuple(attempts))
@@ -178,7 +214,7 @@ class StraightStagePlanner:
             return dataclasses.replace(refusals[0], attempts=tuple(attempts))
         # Why: does a placement exist with (almost) no lift? Then the lift is what the arms cannot make.
         low = dataclasses.replace(params, standoff_m=params.min_standoff_m, lift_m=min(params.lift_m, PROBE_LIFT_M))
-        if self.placement(1).solve(grasp_poses, face, inset_m, low, theta_grasp).converged:
+        if self.placement(1).solve(grasp_poses, face, inset_m, low, theta).converged:
             failed = Stage.LIFT
             attempts.append(f"a placement with a {1000 * low.lift_m:.0f} mm lift exists: the arms cannot lift the "
                             f"box {100 * params.lift_m:.1f} cm from this grasp")
