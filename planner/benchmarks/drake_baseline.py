@@ -29,6 +29,7 @@ fails the verification and the next seed is tried.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import re
 import time
@@ -92,7 +93,13 @@ class DrakeBaseline:
             # the file says: renamed, it is a root link like any other, placed at the setup's base.
             text = re.sub(r'(<link\s+name|<parent\s+link)\s*=\s*"world"', r'\1="urdf_world"',
                           Path(arm.urdf.file).read_text())
-            (instance,) = parser.AddModelsFromString(text, "urdf")
+            drake_log = logging.getLogger("drake")  # its parser warns of every URDF tag it ignores (the UR5's
+            level = drake_log.level                 # safety_controller): the planner reads those files itself
+            drake_log.setLevel(logging.ERROR)
+            try:
+                (instance,) = parser.AddModelsFromString(text, "urdf")
+            finally:
+                drake_log.setLevel(level)
             root = plant.get_body(plant.GetBodyIndices(instance)[0])
             plant.WeldFrames(plant.world_frame(), root.body_frame(), RigidTransform(arm.T_world_base))
             for a in setup.arms if setup.shared_urdf else [arm]:
