@@ -226,3 +226,21 @@ def test_a_solver_that_stops_without_a_verdict_is_a_solver_error(monkeypatch):
     monkeypatch.setattr(statics._Program, "solve", lambda self, q: ("MaxIterations", np.zeros(self.n + 1)))
     with pytest.raises(SolverError, match="MaxIterations"):
         hold(palms, np.zeros(3), load_wrench(1.0, np.array([0, 0, -G]), None, 1.0))
+
+
+def test_the_statics_build_the_same_sparse_matrix_as_scipy():
+    """The statics' own dense-to-CSC conversion (issue 12: a third of a solve's Python time) gives
+    scipy's matrix entry for entry, so clarabel solves the same program bit for bit."""
+    import scipy.sparse as sp
+
+    from planner.load.statics import _csc
+
+    rng = np.random.default_rng(7)
+    for shape in ((1, 1), (5, 3), (136, 71), (164, 71)):
+        A = rng.normal(size=shape) * (rng.uniform(size=shape) < 0.3)
+        A[0, :] = 0.0  # an empty row and an empty column
+        A[:, -1] = 0.0
+        ours, theirs = _csc(A), sp.csc_matrix(A)
+        assert np.array_equal(ours.indptr, theirs.indptr) and np.array_equal(ours.indices, theirs.indices)
+        assert np.array_equal(ours.data, theirs.data)
+        assert np.max(np.abs(ours.toarray() - A), initial=0.0) <= 1e-9

@@ -27,6 +27,7 @@ casadi's conic interface would tie the numpy-only load layer to casadi.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import clarabel
 import numpy as np
@@ -41,6 +42,31 @@ __all__ = ["ContactForces", "hold", "load_wrench", "max_payload"]
 _TIE = 1e-6  # weight of the total squeeze among equal maxima
 _SOLVED = ("Solved", "AlmostSolved")
 _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
+
+
+def _quiet_settings() -> clarabel.DefaultSettings:
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    return settings
+
+
+_SETTINGS = _quiet_settings()  # clarabel copies them into each solver: one object serves every solve
+
+
+@lru_cache(maxsize=8)
+def _zeros(size: int) -> sp.csc_matrix:
+    """The (size, size) zero cost Hessian (clarabel only reads it)."""
+    return sp.csc_matrix((size, size))
+
+
+def _csc(A: np.ndarray) -> sp.csc_matrix:
+    """``scipy.sparse.csc_matrix(A)`` of a dense ``A`` (the same entries in the same order, so clarabel
+    solves bit for bit the same program), built without scipy's COO round trip (a third of the
+    Python time of a solve)."""
+    cols, rows = np.nonzero(A.T)  # column-major order, rows ascending within a column
+    indptr = np.zeros(A.shape[1] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cols, minlength=A.shape[1]), out=indptr[1:])
+    return sp.csc_matrix((A.T[cols, rows], rows.astype(np.int32), indptr), shape=A.shape)
 
 
 @dataclass(frozen=True)
@@ -117,12 +143,9 @@ class _Program:
         cones = [clarabel.ZeroConeT(sum(a.shape[0] for a, _ in self.zero)),
                  clarabel.NonnegativeConeT(sum(a.shape[0] for a, _ in self.nonneg)),
                  *[clarabel.SecondOrderConeT(3)] * n_cones]
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
         size = self.n + self.extra
         try:
-            solution = clarabel.DefaultSolver(sp.csc_matrix((size, size)), q, sp.csc_matrix(A), b, cones,
-                                              settings).solve()
+            solution = clarabel.DefaultSolver(_zeros(size), q, _csc(A), b, cones, _SETTINGS).solve()
         except Exception as e:  # a malformed program is a bug, reported as the library's error
             raise SolverError(f"clarabel failed on the load statics: {e}") from e
         return str(solution.status), np.asarray(solution.x)
