@@ -86,7 +86,10 @@ def test_the_forces_balance_the_load_inside_their_cones(planners):
         assert np.all(tangential <= problem.mu / model.friction_margin * fn + 1e-6)
         arms = p.points - problem.com_world
         total += np.r_[f.sum(axis=0), np.cross(arms, f).sum(axis=0)]
-        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-6, atol=1e-6)
+        # the analysis solves the torque-limited program only where the least squeeze breaks a limit: here
+        # its forces are the free optimum's, the same squeeze, internal forces equal to the solver's accuracy
+        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-4, atol=1e-4)
+        assert forces.squeeze_n[arm] == pytest.approx(load.squeeze_n[arm], rel=1e-6)
     np.testing.assert_allclose(total, 0.0, atol=1e-6)
 
 

@@ -8,7 +8,9 @@ answers with the contact model of :mod:`planner.load.contact` and the LPs of
    the grasp itself needs);
 2. the least squeeze that holds it with every joint within its URDF effort limit
    (``squeeze_n``, the forces to command), its contact wrenches and joint torques; if no
-   such forces exist, the torques of step 1 and the joint that breaks its limit most;
+   such forces exist, the torques of step 1 and the joint that breaks its limit most
+   (no second solve where step 1's forces keep every joint within its limit: they are
+   this optimum too, the same objective minimised over a smaller set that contains them);
 3. the largest mass the posture holds within the limits (``payload_kg``, same centre of
    mass, safety factor and disturbance; the internal forces chosen for it), and the joint
    that limits it.
@@ -220,7 +222,9 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
     dist = None if problem.disturbance_wrench is None else np.asarray(problem.disturbance_wrench)
     load = load_wrench(mass, gravity, dist, problem.safety_factor)
     free = hold(palms, com, load, mass_kg=mass)
-    limited = hold(palms, com, load, statics, mass_kg=mass) if free.feasible else free
+    limited = free  # where the least squeeze keeps every joint within its limit it is the limited optimum too
+    if free.feasible and np.max(statics.use(statics.torques(free.wrenches)), initial=0.0) > 1.0:
+        limited = hold(palms, com, load, statics, mass_kg=mass)  # (the same objective on a smaller set)
     best = max_payload(palms, com, statics, gravity, dist, problem.safety_factor)
     if limited.feasible:
         status, chosen = LoadStatus.HOLDS, limited
