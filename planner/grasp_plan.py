@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any
 
@@ -167,6 +167,9 @@ class GraspPlan:
             (:class:`~planner.load.LoadAnalysis`: squeeze per palm, contact wrenches, joint
             torques and their use of the effort limits, payload); None otherwise, or when no
             posture passed the geometric checks.
+        search: What the search learned that a warm re-plan re-uses
+            (:class:`planner.plan.SearchMemo`; ``GraspPlanner.plan(..., warm_start=plan)``).
+            Not saved (:meth:`to_dict` leaves it out: a loaded plan has None), not compared.
     """
 
     success: bool
@@ -188,6 +191,7 @@ class GraspPlan:
     candidates: tuple[Candidate, ...]
     time_s: float
     load: LoadAnalysis | None = None
+    search: Any = field(default=None, compare=False, repr=False)
 
     def raise_for_failure(self) -> GraspPlan:
         """Return the plan if it succeeded; otherwise raise.

@@ -400,10 +400,11 @@ class GraspPlanner:
         rest = [c for c in to_solve if faces_label(c.faces) not in decided]
         search.leave_out([c for c in rest if search.reaches(c)], CandidateOutcome.NOT_NEEDED)
         search.leave_out([c for c in rest if not search.reaches(c)], CandidateOutcome.NOT_TRIED, budget)
-        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget)
+        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget,
+                              SearchMemo(screened=run.screened))
 
     def _assemble(self, problem: GraspProblem, search: _Search, to_solve: list[Candidate],
-                  skipped: list[Candidate], elapsed: float, budget_s: float) -> GraspPlan:
+                  skipped: list[Candidate], elapsed: float, budget_s: float, memo: SearchMemo) -> GraspPlan:
         robot = self.robot
         candidates = tuple(search.done + skipped)
         if search.best is not None:
@@ -426,7 +427,7 @@ class GraspPlanner:
                 reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
         mounts = {arm: PalmMountInfo(palm.parent_frame, palm.T_parent_palm.copy()) for arm, palm in robot.palms.items()}
         common = dict(status=status, reason=reason, problem=problem, robot=self._source, palm_mounts=mounts,
-                      arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed)
+                      arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed, search=memo)
         attempt = search.best or search.fallback
         if attempt is None:
             return GraspPlan(success=False, faces={}, margin=None, margin_bound=None, required_friction=None, q={},
@@ -501,6 +502,28 @@ class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
 _SAME_POSTURE_RAD = 1e-3
 """Two IK postures closer than this (max norm) are the same seed."""
 
+WARM_NEAR = "warm_near"
+"""The seed name of a candidate's face IK started, in a warm re-plan, from the posture at which the
+previous plan's face IK came nearest its faces (a candidate that plan screened out)."""
+
+
+@dataclass(frozen=True)
+class SearchMemo:
+    """What one plan's search learned, kept on the plan (:attr:`GraspPlan.search`, never saved) for
+    a warm re-plan of a box that moved a little.
+
+    Attributes:
+        screened: Each candidate the search screened out (its faces in the robot's arm order) ->
+            the posture at which its face IK came nearest its faces.
+
+    The warm rule (:meth:`GraspPlanner.plan`): a candidate the previous plan screened out is
+    screened again by one face IK from that posture; if it ends farther than
+    ``screen_distance_m`` from the faces, the candidate is screened out without the other
+    starting postures; if it comes nearer, the candidate gets the cold search (every start).
+    """
+
+    screened: Mapping[tuple[str, ...], np.ndarray] = field(default_factory=dict)
+
 
 class _Run:
     """One plan's search context: the problem, its faces, the starting postures, the deadline,
@@ -516,8 +539,12 @@ class _Run:
         # the previous posture kept the clearance rows: they start from it, not from a relaxed optimum
         self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
                               and warm.solver.clearance is ClearanceUse.ENFORCED)
+        memo = warm.search if warm is not None and isinstance(warm.search, SearchMemo) else None
+        self.rescreen = dict(memo.screened) if memo is not None else {}  # the warm rule (SearchMemo)
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
         self.nearest: dict[tuple[str, ...], float] = {}  # the face IK's smallest palm distance from its faces [m]
+        self.closest: dict[tuple[str, ...], np.ndarray] = {}  # the posture where it was reached
+        self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
 
     def check_time(self) -> None:
         if time.perf_counter() >= self.deadline:
@@ -533,6 +560,9 @@ class _Run:
     def _first_start(self, candidate: Candidate) -> tuple[str, np.ndarray]:
         if self.warm_faces == candidate.faces:
             return "warm", self.warm_theta
+        near = self.rescreen.get(tuple(candidate.faces.values()))
+        if near is not None:
+            return WARM_NEAR, near
         return ("ik", self.robot.rest) if self.theta_start is None else ("ik", self.theta_start)
 
     def com_ik(self, candidate: Candidate) -> IKResult | None:
@@ -567,10 +597,20 @@ class _Run:
         seen = [ik.theta for _, ik in self.iks[key]]
         for name, start in starts:
             ik = self._ik(candidate, start)
-            self.nearest[key] = min(self.nearest.get(key, math.inf), ik.position_error_m)
+            self._near(key, ik)
             if ik.converged and all(np.max(np.abs(ik.theta - t)) > _SAME_POSTURE_RAD for t in seen):
                 seen.append(ik.theta)
                 yield name, ik
+
+    def _near(self, key: tuple[str, ...], ik: IKResult) -> None:
+        """Keep the face IK's smallest distance from the candidate's faces and its posture."""
+        if ik.position_error_m < self.nearest.get(key, math.inf):
+            self.nearest[key], self.closest[key] = ik.position_error_m, ik.theta
+
+    def _screen_out(self, key: tuple[str, ...], state: _Solves, reason: str) -> bool:
+        state.screened = reason
+        self.screened[key] = self.closest[key]
+        return False
 
     def attempts(self, candidate: Candidate, state: _Solves, *, cheap: bool) -> bool:
         """Solve and verify one candidate from its seeds until a posture verifies (True); what it
@@ -585,10 +625,18 @@ class _Run:
         first = self.first_ik(candidate)
         name = self.iks[tuple(candidate.faces.values())][0][0]
         if cheap:  # the aligned posture alone: it needs no NLP
-            com = None if name == "warm" else self.com_ik(candidate)  # with a mass: the axis through the centre
-            if com is not None:  # of mass, the least squeeze: its aligned posture, else its NLP seed (below)
+            # with a mass: the axis through the centre of mass, the least squeeze: its aligned posture, else
+            com = None if name in ("warm", WARM_NEAR) else self.com_ik(candidate)  # its NLP seed (below)
+            if com is not None:
                 return bool(com.centred) and self._aligned(candidate, "com", com, state)
             return bool(first.centred) and self._aligned(candidate, name, first, state)
+        key = tuple(candidate.faces.values())
+        if name == WARM_NEAR and not first.converged and first.position_error_m > self.opts.screen_distance_m:
+            self._near(key, first)  # the warm rule (SearchMemo): screened out again, from one posture
+            return self._screen_out(key, state, (
+                f"screened out (warm re-plan): the face IK from the posture nearest its faces in the previous "
+                f"plan, which had screened it out from every starting posture, ended {first.position_error_m:.3f} "
+                f"m from them (beyond {self.opts.screen_distance_m:g} m)"))
         com = None if name == "warm" else self.com_ik(candidate)
         if com is not None and com.converged and self._solve(candidate, "com", com.theta, state):
             return True
@@ -598,7 +646,6 @@ class _Run:
                 and self._solve(candidate, "warm", self.warm_theta, state, enforce=True,
                                 max_iter=self.opts.clearance_iterations)):
             return True
-        key = tuple(candidate.faces.values())
         if first.converged:
             if self._seed(candidate, name, first, state, always=True, aligned=False):
                 return True
@@ -606,16 +653,15 @@ class _Run:
                 if self._seed(candidate, more, ik, state):
                     return True
         else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
-            self.nearest[key] = first.position_error_m
+            self._near(key, first)
             for more, ik in self._more_iks(candidate):
                 if self._seed(candidate, more, ik, state):
                     return True
             if self.nearest[key] > self.opts.screen_distance_m and not state.attempts:
-                state.screened = (f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting "
-                                  f"postures ended {self.nearest[key]:.3f} m or more from the faces (beyond "
-                                  f"{self.opts.screen_distance_m:g} m no NLP from such a seed has converged on "
-                                  "the benchmark suite)")
-                return False
+                return self._screen_out(key, state, (
+                    f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting postures ended "
+                    f"{self.nearest[key]:.3f} m or more from the faces (beyond {self.opts.screen_distance_m:g} m no "
+                    "NLP from such a seed has converged on the benchmark suite)"))
             if self._seed(candidate, name, first, state, always=True, aligned=False):
                 return True
         if self._solve(candidate, "rest", self.robot.rest, state, capped=True):

@@ -33,6 +33,7 @@ from planner import (
 )
 from planner.benchmarks.planning import random_boxes
 from planner.candidates import CandidateOutcome, face_pair_bound, reach_sphere
+from planner.grasp_plan import GraspPlan
 from planner.plan import _PLANNERS, ALIGNED_STATUS, CACHED_PLANNERS, OBSTACLE_LAYOUTS, GraspPlanner, PlannerOptions
 from planner.robot_model import load_robot
 from planner.transforms import make_transform, rot_z
@@ -370,3 +371,62 @@ def test_warm_start_gives_the_cold_result(name, move_m, turn_rad):
     assert warm.solver.seed == "warm"
     with pytest.raises(InputError, match="warm_start"):
         planner.plan(moved, warm_start="previous plan")  # type: ignore[arg-type]
+
+
+def _moved(problem, move_m=(0.015, -0.01, 0.005), turn_rad=0.04):
+    return dataclasses.replace(problem, box=Box(problem.box.size,
+                                                problem.box.pose @ make_transform(rot_z(turn_rad), move_m)))
+
+
+@pytest.mark.parametrize("name", ["baxter_carton", "baxter_rotated"])
+def test_a_warm_replan_screens_again_from_the_previous_plans_nearest_posture(name):
+    """The warm rule (SearchMemo): the candidate the previous plan screened out (the swapped pair, which
+    ties with a mass) is screened again by one face IK from where the IK came nearest its faces; the
+    verified result is the cold plan's, and the memo carries on to the next re-plan."""
+    problem = load_problem(name)
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    previous = planner.plan(problem)
+    screened = dict(previous.search.screened)
+    swapped = ("-y", "+y")
+    assert previous.success and swapped in screened
+    moved = _moved(problem)
+    warm, cold = planner.plan(moved, warm_start=previous), planner.plan(moved)
+    assert warm.success and cold.success and warm.faces == cold.faces
+    assert warm.margin == pytest.approx(cold.margin, abs=1e-6)
+    again = {tuple(c.faces.values()): c for c in warm.candidates}[swapped]
+    assert again.outcome is CandidateOutcome.FAILED and "warm re-plan" in again.reason
+    assert swapped in warm.search.screened  # tracking: the next re-plan re-uses it again
+    assert "warm re-plan" not in {tuple(c.faces.values()): c for c in cold.candidates}[swapped].reason
+
+
+def test_a_warm_replan_whose_rescreen_comes_near_gets_the_cold_search():
+    """A remembered posture from which the face IK comes near the faces: the candidate gets every start
+    (here dual_ur5_box's swapped pair, which the NLP fails, remembered at the rest posture)."""
+    from planner.plan import SearchMemo
+
+    problem = load_problem("dual_ur5_box")
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    previous = planner.plan(problem)
+    memo = SearchMemo(screened={("-y", "+y"): planner.robot.rest.copy()})
+    moved = _moved(problem, (0.01, 0.01, -0.02), 0.05)
+    warm = planner.plan(moved, warm_start=dataclasses.replace(previous, search=memo))
+    cold = planner.plan(moved)
+    by_faces = {tuple(c.faces.values()): c for c in warm.candidates}
+    cold_by_faces = {tuple(c.faces.values()): c for c in cold.candidates}
+    assert by_faces[("-y", "+y")].outcome is cold_by_faces[("-y", "+y")].outcome is CandidateOutcome.FAILED
+    assert "screened" not in by_faces[("-y", "+y")].reason
+    assert warm.faces == cold.faces and warm.margin == pytest.approx(cold.margin, abs=1e-6)
+
+
+def test_the_search_memo_is_neither_saved_nor_compared():
+    """A saved plan has no memo (to_dict leaves it out); a loaded plan still warm-starts, without it."""
+    problem = load_problem("baxter_carton")
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    plan = planner.plan(problem)
+    assert plan.search is not None and "search" not in plan.to_dict()
+    assert not {f.name: f for f in dataclasses.fields(plan)}["search"].compare
+    loaded = GraspPlan.from_dict(json.loads(json.dumps(plan.to_dict())))
+    assert loaded.search is None
+    moved = _moved(problem)
+    warm = planner.plan(moved, warm_start=loaded)
+    assert warm.success and warm.faces == planner.plan(moved).faces
