@@ -86,7 +86,10 @@ def test_the_forces_balance_the_load_inside_their_cones(planners):
         assert np.all(tangential <= problem.mu / model.friction_margin * fn + 1e-6)
         arms = p.points - problem.com_world
         total += np.r_[f.sum(axis=0), np.cross(arms, f).sum(axis=0)]
-        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-6, atol=1e-6)
+        # the analysis solves the torque-limited program only where the least squeeze breaks a limit: here
+        # its forces are the free optimum's, the same squeeze, internal forces equal to the solver's accuracy
+        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-4, atol=1e-4)
+        assert forces.squeeze_n[arm] == pytest.approx(load.squeeze_n[arm], rel=1e-6)
     np.testing.assert_allclose(total, 0.0, atol=1e-6)
 
 
@@ -226,3 +229,21 @@ def test_a_solver_that_stops_without_a_verdict_is_a_solver_error(monkeypatch):
     monkeypatch.setattr(statics._Program, "solve", lambda self, q: ("MaxIterations", np.zeros(self.n + 1)))
     with pytest.raises(SolverError, match="MaxIterations"):
         hold(palms, np.zeros(3), load_wrench(1.0, np.array([0, 0, -G]), None, 1.0))
+
+
+def test_the_statics_build_the_same_sparse_matrix_as_scipy():
+    """The statics' own dense-to-CSC conversion (issue 12: a third of a solve's Python time) gives
+    scipy's matrix entry for entry, so clarabel solves the same program bit for bit."""
+    import scipy.sparse as sp
+
+    from planner.load.statics import _csc
+
+    rng = np.random.default_rng(7)
+    for shape in ((1, 1), (5, 3), (136, 71), (164, 71)):
+        A = rng.normal(size=shape) * (rng.uniform(size=shape) < 0.3)
+        A[0, :] = 0.0  # an empty row and an empty column
+        A[:, -1] = 0.0
+        ours, theirs = _csc(A), sp.csc_matrix(A)
+        assert np.array_equal(ours.indptr, theirs.indptr) and np.array_equal(ours.indices, theirs.indices)
+        assert np.array_equal(ours.data, theirs.data)
+        assert np.max(np.abs(ours.toarray() - A), initial=0.0) <= 1e-9
