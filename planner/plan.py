@@ -111,6 +111,13 @@ class PlannerOptions:
             out"). On the first 60 suite problems of every built-in robot, the NLP from such
             seeds converged only where the IK had come within 0.076 m, and never beyond, in
             about 230 candidates.
+        screen_first_m: A candidate whose face IK from the rest posture (its first starting
+            posture when the plan has no ``q_start`` and no warm start) ends with a palm farther
+            than this from its face [m] is screened out without the other starting postures
+            (each costs a face IK run). On 390 suite problems of the built-in
+            robots (seeds 0 and 1), the other postures of the 131 candidates whose first face IK
+            ended beyond 0.3 m never came within ``screen_distance_m`` (of the 244 beyond 0.2 m,
+            two came within it, neither verified). None: always try every starting posture.
         time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
             the plan stops: verified if a grasp was found by then, otherwise
             ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
@@ -127,6 +134,7 @@ class PlannerOptions:
     clearance_iterations: int = 150
     screen_iterations: int = 30
     screen_distance_m: float = 0.10
+    screen_first_m: float | None = 0.30
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
@@ -141,6 +149,8 @@ class PlannerOptions:
             as_integer(getattr(self, name), name, minimum=1 if name == "ik_iterations" else 0)
         as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
         as_positive(self.screen_distance_m, "screen_distance_m", unit="m")
+        if self.screen_first_m is not None:
+            as_positive(self.screen_first_m, "screen_first_m", unit="m")
         if self.time_budget_s is not None:
             as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
@@ -148,7 +158,8 @@ class PlannerOptions:
         """Hashable identity, for caching built planners."""
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
                 self.start_spread_rad, self.aligned_shortcut, self.clearance_solves,
-                self.clearance_iterations, self.screen_iterations, self.screen_distance_m, self.time_budget_s)
+                self.clearance_iterations, self.screen_iterations, self.screen_distance_m, self.screen_first_m,
+                self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -654,6 +665,13 @@ class _Run:
                     return True
         else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
             self._near(key, first)
+            far = self.opts.screen_first_m  # from the rest posture (the evidence's start), not the user's
+            if (far is not None and name == "ik" and self.theta_start is None and first.position_error_m > far
+                    and not state.attempts):
+                return self._screen_out(key, state, (
+                    f"screened out: the face IK from its first starting posture ended {first.position_error_m:.3f} m "
+                    f"from the faces (beyond {far:g} m the other starting postures never came within "
+                    f"{self.opts.screen_distance_m:g} m on the benchmark suites)"))
             for more, ik in self._more_iks(candidate):
                 if self._seed(candidate, more, ik, state):
                     return True

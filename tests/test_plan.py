@@ -151,6 +151,28 @@ def test_out_of_reach_says_why_each_pair_failed(plans):
     assert plan.status is PlanStatus.NOT_VERIFIED and plan.solver is None and plan.faces == {}
 
 
+
+def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
+    """Suite problem baxter-0006 (a box beyond reach): the face IK from the rest posture ends more than
+    ``screen_first_m`` from the faces for some pairs, which are screened out on that run alone; with the
+    rule off they get every starting posture, and no verdict changes. From a user's start the rule does
+    not apply (the evidence behind it is from the rest posture)."""
+    from planner.benchmarks.suite import generate_suite
+
+    problem = next(b.problem for b in generate_suite("baxter", 7, 0) if b.problem.name == "baxter-0006")
+    alone = GraspPlanner("baxter", UNTIMED).plan(problem)
+    every = GraspPlanner("baxter", dataclasses.replace(UNTIMED, screen_first_m=None)).plan(problem)
+    first = [c for c in alone.candidates if "from its first starting posture" in c.reason]
+    assert first and all(float(c.reason.split("ended ")[1].split(" m")[0]) > 0.3 for c in first)
+    assert not alone.success and not every.success
+    assert all("from 5 starting postures" in c.reason for c in every.candidates if c.outcome is CandidateOutcome.FAILED)
+    by_faces = {tuple(c.faces.values()): c for c in every.candidates}
+    for c in first:  # every start ended beyond the screen distance too
+        assert float(by_faces[tuple(c.faces.values())].reason.split("ended ")[1].split(" m")[0]) > 0.1
+    planner = GraspPlanner("baxter", UNTIMED)
+    user = planner.plan(problem, q_start=planner.robot.split(planner.robot.rest))
+    assert not any("from its first starting posture" in c.reason for c in user.candidates)
+
 def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
     """The edge-of-reach carton with the crossed assignment: IPOPT runs and fails; what it reached
     is returned with IPOPT's status in the reason, not labelled a grasp."""
