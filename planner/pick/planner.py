@@ -12,10 +12,14 @@ collision queries and reach planner); :meth:`PickPlanner.plan` then, for a probl
    retreat: the lift, squeeze and approach backwards);
 5. verifies the whole pick from the trajectories (:mod:`planner.pick.verification`).
 
-When a stage cannot be made, or the pick fails its verification, the next face pair the
-grasp search verified (then the next one it did not need, planned with its faces forced)
-is tried, up to :attr:`PickOptions.face_pairs` pairs. The plan names the first stage that
-failed with its reason and keeps the stages before it.
+When a stage cannot be made, or the pick fails its verification, the same grasp is placed
+anew; then the grasp of the same faces planned for the box where the lift ends, its palms
+brought down by the lift (:meth:`StraightStagePlanner.plan_from_above`: a posture that makes
+the lift by construction, and often another arm configuration for the reach); then the next
+face pair the grasp search verified (then the next one it did not need, planned with its
+faces forced), up to :attr:`PickOptions.face_pairs` pairs. Every pick ends in a grasp of the
+lifted box: when none of the pairs tried has one, the reason says the lift is impossible.
+The plan names the first stage that failed with its reason and keeps the stages before it.
 """
 
 from __future__ import annotations
