@@ -313,7 +313,7 @@ def test_a_pick_made_from_above(planners):
 
 def test_an_impossible_lift_is_named_and_proven(planners):
     """Suite problem dual_ur5-0030: the arms hold the box but no grasp of it 10 cm higher verifies, neither
-    the pick planner's nor the benchmark's independent ones (the reference search with every face assignment
+    the pick planner's nor the benchmark's two searches (the reference search with every face assignment
     and random starts, Drake + SNOPT from 11 starts): the pick fails at the lift and says the lift is
     impossible; a box the arms can lift (baxter-0068) passes the same check."""
     from planner.benchmarks.drake_baseline import DrakeBaseline

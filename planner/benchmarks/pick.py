@@ -13,8 +13,9 @@ pick's planning time (the grasp included) next to the grasp's own in the same pr
 the time by part (grasp, straight stages, reach, timing, verification), and how the reach
 was made (the straight segment, or the engine's path). Each failed pick is then asked whether
 any pick could exist (:func:`lift_exists`): every pick ends holding the box ``lift_m`` higher,
-in a grasp of the lifted box; when neither the reference search nor the Drake baseline (both
-independent of the pick planner) verifies a grasp of it, the lift is impossible, and the rate
+in a grasp of the lifted box; when neither the reference search (the grasp planner with every
+face assignment forced and random starts) nor the Drake baseline (its own kinematics and solver)
+verifies a grasp of it, the lift is impossible, and the rate
 is also reported over the verified grasps whose lifted box some method grasps.
 
 With several ``--engines``, each problem whose straight reach collides is also solved by
@@ -89,10 +90,11 @@ class RobotResult:
 
 def lift_exists(bench: BenchProblem, planner, lift_m: float, drake=None) -> str:
     """Which method verifies a grasp of ``bench``'s box raised by ``lift_m`` ("" if none): every pick
-    that lifts the box ends in such a grasp, so without one no pick can exist. The methods, both
-    independent of the pick planner: the reference search (:func:`planner.benchmarks.reference.reference`:
-    every face assignment forced, :data:`LIFT_REFERENCE_STARTS` random starts each) and, when pydrake is
-    installed, the Drake baseline with :data:`LIFT_DRAKE_SEEDS` random seeds."""
+    that lifts the box ends in such a grasp, so without one no pick can exist. The methods, both outside
+    the pick planner: the reference search (:func:`planner.benchmarks.reference.reference`: the grasp
+    planner with every face assignment forced, :data:`LIFT_REFERENCE_STARTS` random starts each) and,
+    when pydrake is installed, the Drake baseline with :data:`LIFT_DRAKE_SEEDS` random seeds (its own
+    kinematics and SNOPT)."""
     from ..box import Box
     from .reference import ReferenceParams, reference
 
