@@ -122,3 +122,16 @@ def test_the_pick_example_without_the_motion_extra_says_so_in_one_line(tmp_path)
     proc = run_without("toppra", "script", "examples/baxter_pick_and_lift.py", "--out", str(tmp_path / "p.json"))
     assert_one_line_naming_the_extra(proc, "baxter_pick_and_lift.py: error: planning a pick", "toppra", "motion")
     assert not (tmp_path / "p.json").exists()
+
+
+def test_the_pick_benchmark_without_the_motion_extra_says_so_in_one_line():
+    proc = run_without("toppra", "module", "planner.benchmarks.pick", "--problems", "1", "--robots", "baxter")
+    assert_one_line_naming_the_extra(proc, "python -m planner.benchmarks.pick: error: planning a pick", "toppra",
+                                     "motion")
+
+
+def test_the_load_benchmark_plot_without_matplotlib_says_so_before_running(tmp_path):
+    proc = run_without("matplotlib", "module", "planner.benchmarks.load", "--plot", str(tmp_path / "m.png"))
+    assert_one_line_naming_the_extra(
+        proc, "python -m planner.benchmarks.load: error: the payload map figure (--plot) needs matplotlib")
+    assert proc.stdout == ""  # refused before the table, not after it

@@ -133,4 +133,6 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from . import run_main
+
+    raise SystemExit(run_main(main))

@@ -25,6 +25,7 @@ from collections import Counter
 
 import numpy as np
 
+from ..extras import require
 from ..plan import GraspPlanner
 from ..problem import GraspProblem, load_problem
 from ..transforms import make_transform
@@ -147,9 +148,7 @@ def payload_map(robot: str, steps: int = 7, span_m: float = 0.2) -> tuple[np.nda
 
 def plot_payload_maps(path: str, steps: int = 7) -> None:
     """Write the figure of :func:`payload_map` for each built-in robot to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    require("matplotlib", "the payload map figure (--plot)").use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(ROBOT_PROBLEMS), figsize=(4.2 * len(ROBOT_PROBLEMS), 3.8), constrained_layout=True)
@@ -176,6 +175,8 @@ def main() -> None:
     parser.add_argument("--plot", metavar="FILE", help="write the payload map figure")
     parser.add_argument("--steps", type=int, default=7, help="grid steps of the payload map per axis")
     args = parser.parse_args()
+    if args.plot:  # before the table, not after it
+        require("matplotlib", "the payload map figure (--plot)")
     print("| robot | problems | verified | payload median [kg] | payload p10 [kg] | limiting joints (plans) |")
     print("|---|---|---|---|---|---|")
     for row in payload_table(args.suite):
@@ -192,4 +193,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from . import run_main
+
+    raise SystemExit(run_main(main))

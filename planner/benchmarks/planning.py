@@ -239,4 +239,6 @@ def collision_avoidance_cost(repeats: int) -> None:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from . import run_main
+
+    raise SystemExit(run_main(main))

@@ -39,6 +39,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..extras import require
+
 TARGET_SPEEDUP = 1.7
 """Two workers must plan at least this many times as fast as one (the issue's target)."""
 
@@ -85,7 +87,8 @@ def _configs(robot: str, modes: list[str], workers: list[int], scheduler: str | 
             out.append(Config("pool", n, lambda problems, pool=pool: list(
                 plan_many(problems, robot, pool, progress=False)), close=pool.shutdown))
     if "dask" in modes or scheduler:
-        from dask.distributed import Client, LocalCluster
+        distributed = require("dask.distributed", "the Dask modes of the throughput benchmark")
+        Client, LocalCluster = distributed.Client, distributed.LocalCluster
 
         clusters = [(n, LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"))
                     for n in (workers if "dask" in modes else [])]
@@ -208,4 +211,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from . import run_main
+
+    raise SystemExit(run_main(main))
