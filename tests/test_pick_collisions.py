@@ -100,6 +100,33 @@ def test_a_carried_box_is_checked_against_the_obstacles(baxter):
     assert any(scene.parts[j].name == "obstacle 0" for j in scene.second)
 
 
+
+def test_the_carried_box_drift_is_a_slack_in_metres(baxter):
+    """While the box is carried, each arm part against the box gets the box's drift relative to the palms as a
+    constant slack (4 e: the distance may change by 2 e in each half of a stretch), not as a lever arm that a
+    joint's travel would scale; nothing else gets one. With no joint travel a stretch is proven only if the
+    two end distances exceed that slack."""
+    robot, collisions = baxter
+    problem = load_problem("baxter_carton")
+    palms = robot.palm_poses(robot.home)
+    carried = Carried({arm: np.linalg.inv(T) @ problem.box.pose for arm, T in palms.items()}, False)
+    scene = collisions.scene(problem, carried=carried, drift_m=1e-3)
+    names = [p.name for p in scene.parts]
+    box = names.index("box")
+    arm_part = np.array([scene.parts[i].kind == "body" and scene.parts[i].arm is not None for i in scene.first])
+    to_box = (scene.second == box) & arm_part  # the fixed body has no palm to drift from
+    assert to_box.sum() > 10
+    np.testing.assert_array_equal(scene.slack[to_box], 4e-3)
+    np.testing.assert_array_equal(scene.slack[~to_box], 0.0)
+
+    def proven(drift_m: float) -> bool:
+        scene = collisions.scene(problem, carried=carried, drift_m=drift_m)
+        snap = collisions.snapshot(scene, robot.home)
+        return collisions.certify(scene, snap, snap, np.zeros(robot.nv))[0]
+
+    assert proven(1e-9)  # the home posture is clear of the box: no travel, a tiny drift, proven
+    assert not proven(1.0)  # a 1 m drift: the parts near the box are not
+
 def test_the_proof_covers_the_robots_own_pairs(baxter):
     """Every pair the posture check checks (the robot's SRDF pairs: an arm against itself and against the
     fixed body too) is kept apart between checks, moved only by the joints that move one part against the

@@ -19,10 +19,12 @@ motion of either body, so if two parts are ``d_a`` and ``d_b`` apart at the stre
 ends and ``d_a + d_b > delta_1 + delta_2``, they are apart all along it
 (``d(t) >= (d_a + d_b - delta_1 - delta_2) / 2 > 0``). For the carried box and a part of
 arm ``k``, the bound is that of their relative motion: the box moves rigidly with palm
-``k`` (to 1e-6, which the verification checks), so only the joints between the part and
-the palm count. Distances are lower-bounded first by bounding spheres (vectorised), and
-only pairs that those do not clear go to coal's exact distance; a stretch that is still
-not proven is split in two, up to :data:`MAX_SPLITS` times.
+``k`` up to a drift ``e`` (what the verification allows of the palms relative to the box), so
+only the joints between the part and the palm count, plus a slack of ``4 e`` for the pair (the
+distance can change by ``2 e`` in each half of the stretch). Distances are lower-bounded
+first by bounding spheres (vectorised), and only pairs that those do not clear go to coal's
+exact distance; a stretch that is still not proven is split in two, up to :data:`MAX_SPLITS`
+times.
 
 The pairs are those of the posture check (the robot against the box, arm against arm, an
 arm against itself and against the fixed body as the robot's SRDF pairs say, arms and palms
@@ -54,7 +56,8 @@ MAX_SPLITS = 8
 RESTING_M = 1e-3
 """A box whose lowest corner is within this of the table [m] rests on it (checked by height)."""
 DRIFT_M = 1e-6
-"""Largest drift of the carried box relative to a palm [m] (what the verification allows)."""
+"""Default largest drift of the carried box relative to a palm [m] (:meth:`PickCollisions.scene`: the
+verification passes its own tolerances)."""
 
 
 def _tf(T: np.ndarray) -> coal.Transform3s:
@@ -103,6 +106,8 @@ class StageScene:
         parts: Every part.
         first, second: (P,) the part indices of each pair kept apart.
         bounds: (P, nv) the pairs' combined step-bound coefficients (``bounds @ travel`` [m]).
+        slack: (P,) what a pair's distance may change besides the step bound [m] (the carried
+            box's drift relative to the palms; 0 elsewhere).
         table: (P,) the pair's second part is the table plane.
         radii: (parts,) the parts' bounding-sphere radii [m].
     """
@@ -111,6 +116,7 @@ class StageScene:
     first: np.ndarray
     second: np.ndarray
     bounds: np.ndarray
+    slack: np.ndarray
     table: np.ndarray
     radii: np.ndarray
 
@@ -204,13 +210,14 @@ class PickCollisions:
     # Between postures
 
     def scene(self, problem: GraspProblem, *, carried: Carried | None = None,
-              palms_vs_box: bool = False) -> StageScene:
+              palms_vs_box: bool = False, drift_m: float = DRIFT_M) -> StageScene:
         """The parts and pairs of a stage (see the module docstring).
 
         Args:
             problem: The problem (the box where the problem has it, unless carried).
             carried: The carried box, if any (its pose follows the palms).
             palms_vs_box: The reach: the palm disks against the box too.
+            drift_m: How far the carried box may drift relative to the palms [m].
         """
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
         robot, model = self.robot, self.robot.model
@@ -260,8 +267,10 @@ class PickCollisions:
         first = np.array([i for i, _, _ in pairs], dtype=int)
         second = np.array([j for _, j, _ in pairs], dtype=int)
         bounds = np.array([b for _, _, b in pairs]).reshape(len(pairs), robot.nv)
+        box = {part.name: k for k, part in enumerate(parts)}["box"]  # as _pairs finds it
+        slack = np.array([4.0 * drift_m if j == box and i in relative else 0.0 for i, j, _ in pairs])
         table = np.array([parts[j].name == "table" for j in second], dtype=bool)
-        return StageScene(tuple(parts), first, second, bounds, table, np.array([p.radius for p in parts]))
+        return StageScene(tuple(parts), first, second, bounds, slack, table, np.array([p.radius for p in parts]))
 
     def snapshot(self, scene: StageScene, theta: np.ndarray) -> Snapshot:
         """Every part of ``scene`` at ``theta`` (one per checked posture)."""
@@ -293,7 +302,7 @@ class PickCollisions:
         Returns:
             ``(proven, detail)``; the detail names the closest unproven pair.
         """
-        bound = scene.bounds @ travel
+        bound = scene.bounds @ travel + scene.slack
         radii, i, j = scene.radii, scene.first, scene.second
 
         def gaps(snap: Snapshot) -> np.ndarray:
@@ -326,7 +335,7 @@ class PickCollisions:
         lever = [p.lever for p in parts]
         pairs = []
         for k in body:  # the robot against the box: by their relative motion when the box is carried
-            pairs.append((k, box, relative[k] + DRIFT_M if k in relative else lever[k] + lever[box]))
+            pairs.append((k, box, relative[k] if k in relative else lever[k] + lever[box]))
         if palms_vs_box:
             pairs += [(palms[arm], box, lever[palms[arm]] + lever[box]) for arm in robot.arms]
         first, second = robot.arms

@@ -373,7 +373,8 @@ def _verify_stage(v: PickVerifier, stage: Stage, trajectory: JointTrajectory, ch
         state.resting = table is not None and _lowest(problem.box) - table <= RESTING_M
     carried = Carried(state.T_palm_box, state.resting) if stage.carries_box and state.T_palm_box else None
     reach = stage is Stage.REACH
-    scene = collisions.scene(problem, carried=carried, palms_vs_box=reach)
+    drift = tol.pose_m + tol.pose_rad * float(np.linalg.norm(problem.box.size))  # the box's drift from the palms
+    scene = collisions.scene(problem, carried=carried, palms_vs_box=reach, drift_m=drift)
 
     def box_at(poses: dict) -> np.ndarray | None:
         return poses[arms[0]] @ carried.T_palm_box[arms[0]] if carried is not None else None
