@@ -112,7 +112,7 @@ class PlannerOptions:
             seeds converged only where the IK had come within 0.076 m, and never beyond, in
             about 230 candidates.
         screen_first_m: A candidate whose face IK from the rest posture (its first starting
-            posture when the plan has no ``q_start`` and no warm start) ends with a palm farther
+            posture when the plan has no ``q_start`` and it is not a warm start's pair) ends with a palm farther
             than this from its face [m] is screened out without the other starting postures
             (each costs a face IK run). On 390 suite problems of the built-in
             robots (seeds 0 and 1), the other postures of the 131 candidates whose first face IK
@@ -618,9 +618,12 @@ class _Run:
         if ik.position_error_m < self.nearest.get(key, math.inf):
             self.nearest[key], self.closest[key] = ik.position_error_m, ik.theta
 
-    def _screen_out(self, key: tuple[str, ...], state: _Solves, reason: str) -> bool:
+    def _screen_out(self, key: tuple[str, ...], state: _Solves, reason: str, every_start: bool = True) -> bool:
+        """Screen the candidate out (False); one screened from every starting posture goes into the plan's
+        memo (the warm rule re-screens it from one posture: its evidence is that every start failed)."""
         state.screened = reason
-        self.screened[key] = self.closest[key]
+        if every_start:
+            self.screened[key] = self.closest[key]
         return False
 
     def attempts(self, candidate: Candidate, state: _Solves, *, cheap: bool) -> bool:
@@ -671,7 +674,7 @@ class _Run:
                 return self._screen_out(key, state, (
                     f"screened out: the face IK from its first starting posture ended {first.position_error_m:.3f} m "
                     f"from the faces (beyond {far:g} m the other starting postures never came within "
-                    f"{self.opts.screen_distance_m:g} m on the benchmark suites)"))
+                    f"{self.opts.screen_distance_m:g} m on the benchmark suites)"), every_start=False)
             for more, ik in self._more_iks(candidate):
                 if self._seed(candidate, more, ik, state):
                     return True

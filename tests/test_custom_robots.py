@@ -131,5 +131,6 @@ def test_sixty_boxes_each_campaign(robot):
     setup = TALOS if robot == "talos" else DUAL_KINOVA
     problems = talos_boxes(60) if robot == "talos" else boxes_in_front(DUAL_KINOVA, 60, 11, KINOVA_CENTRE)
     verified, colliding = grasp_campaign(GraspPlanner(str(setup)), IndependentSelfCollision(setup), problems)
+    print(f"\n{robot}: {verified} of {len(problems)} verified, {len(colliding)} with an SRDF pair in collision")
     assert colliding == []
     assert verified >= 0.9 * BEFORE[robot][60]

@@ -3,7 +3,9 @@
 Joint torques are checked against an independent computation, pinocchio's ``rnea`` on the
 same posture with the contact wrenches as external forces on the palms' joints (1e-9);
 the statics against closed-form cases (solver tolerance 1e-6 relative); equilibrium and
-friction-cone residuals to 1e-6 N.
+friction-cone residuals to 1e-6 N; the contact wrenches of two optima of the same program (the
+least squeeze and the torque-limited one that contains it) to 1e-4 N, the squeeze to 1e-6
+relative (clarabel's gap tolerance 1e-8 and the 1e-6 tie weight of the objective).
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ def test_the_forces_balance_the_load_inside_their_cones(planners):
         total += np.r_[f.sum(axis=0), np.cross(arms, f).sum(axis=0)]
         # the analysis solves the torque-limited program only where the least squeeze breaks a limit: here
         # its forces are the free optimum's, the same squeeze, internal forces equal to the solver's accuracy
-        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=0.0, atol=1e-4)  # measured 2.6e-5 N
         assert forces.squeeze_n[arm] == pytest.approx(load.squeeze_n[arm], rel=1e-6)
     np.testing.assert_allclose(total, 0.0, atol=1e-6)
 

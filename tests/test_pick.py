@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from pick_recheck import Recheck
 
-from planner import Box, GraspPlanner, InputError, Obstacles, load_problem
+from planner import Box, GraspPlanner, InputError, Obstacles, VerificationError, load_problem
 from planner.benchmarks.suite import load_subset
 from planner.pick import (
     PickParameters,
@@ -55,7 +55,7 @@ def picks(planners):
 
 
 @pytest.mark.parametrize("name", PROBLEMS)
-def test_built_in_picks_verify(picks, name):
+def test_built_in_picks_verify(picks, planners, name):
     plan = picks[name]
     assert plan.success, plan.summary()
     assert plan.status is PickStatus.VERIFIED
@@ -63,7 +63,7 @@ def test_built_in_picks_verify(picks, name):
     assert all(s.success for s in plan.stages)
     assert plan.margin is not None and plan.margin > 0.0
     # the stages join: each starts where the one before ends, from the home posture, at rest
-    robot = planner_for({}, plan.problem.robot).robot
+    robot = planner_for(planners, plan.problem.robot).robot
     np.testing.assert_allclose(plan.stages[0].trajectory.start, robot.home, atol=1e-12)
     for before, after in zip(plan.stages[:-1], plan.stages[1:], strict=True):
         np.testing.assert_allclose(after.trajectory.start, before.trajectory.end, atol=1e-12)
@@ -71,20 +71,20 @@ def test_built_in_picks_verify(picks, name):
 
 
 @pytest.mark.parametrize("name", PROBLEMS)
-def test_independent_dense_recheck_finds_nothing(picks, name, tmp_path):
+def test_independent_dense_recheck_finds_nothing(picks, planners, name, tmp_path):
     """The saved file, re-read and re-checked by code that shares nothing with the verifier."""
     plan = picks[name]
     path = tmp_path / "pick.json"
     plan.save(path)
     saved = load_pick(path)
-    robot = planner_for({}, plan.problem.robot).robot
+    robot = planner_for(planners, plan.problem.robot).robot
     assert Recheck(robot).check(saved) == []
 
 
-def test_pick_geometry(picks):
+def test_pick_geometry(picks, planners):
     """The stages do what they are named for, measured from the trajectories."""
     plan = picks["baxter_carton"]
-    robot = planner_for({}, "baxter").robot
+    robot = planner_for(planners, "baxter").robot
     params = plan.parameters
     approach, squeeze, lift = (plan.stage(s).trajectory for s in (Stage.APPROACH, Stage.SQUEEZE, Stage.LIFT))
     pre, contact = robot.palm_poses(approach.start), robot.palm_poses(approach.end)
@@ -104,12 +104,12 @@ def test_pick_geometry(picks):
     assert hold.duration_s == pytest.approx(params.hold_s) and not np.any(hold.positions - hold.positions[0])
 
 
-def test_to_dict_is_ros_joint_trajectory_shaped(picks):
+def test_to_dict_is_ros_joint_trajectory_shaped(picks, planners):
     plan = picks["dual_ur5_box"]
     data = json.loads(json.dumps(plan.to_dict()))
     names = [s["name"] for s in data["stages"]]
     assert names == ["reach", "approach", "squeeze", "lift", "hold"]
-    robot = planner_for({}, "dual_ur5").robot
+    robot = planner_for(planners, "dual_ur5").robot
     for stage in data["stages"]:
         traj = stage["trajectory"]
         assert traj["joint_names"] == list(robot.joint_names)  # prefixed URDF names, the controller's
@@ -189,7 +189,7 @@ def test_start_outside_the_limits_is_a_typed_error(planners):
     start["left"][0] = 3.0  # left_s0 is limited to +-1.70 rad
     with pytest.raises(InputError, match=r"q_start.*left_s0"):
         planner.plan_pick(load_problem("baxter_carton"), q_start=start)
-    with pytest.raises(InputError, match="q_by_arm"):
+    with pytest.raises(InputError, match=r"^q_start: expected a dict with exactly the arms"):
         planner.plan_pick(load_problem("baxter_carton"), q_start={"left": [0.0] * 7})
 
 
@@ -201,8 +201,9 @@ def test_start_in_collision_fails_the_reach_with_its_reason(planners):
     assert plan.failed_stage is Stage.REACH
     assert "start posture collides" in plan.reason and "box" in plan.reason
     assert not any(s.success for s in plan.stages)
-    with pytest.raises(Exception, match="reach"):
-        plan.raise_for_failure()
+    with pytest.raises(VerificationError, match=r"^pick not verified: reach: the start posture collides") as e:
+        plan.raise_for_failure()  # the reach was planned (a trajectory), and it fails its verification
+    assert e.value.result is plan
 
 
 def test_lift_into_an_obstacle_fails_the_lift_with_its_reason(planners):
@@ -311,7 +312,7 @@ def test_a_pick_made_from_above(planners):
     assert Recheck(planner.robot).check(_saved(plan)) == []
 
 
-def test_an_impossible_lift_is_named_and_proven(planners):
+def test_a_lift_no_search_can_make_is_named(planners):
     """Suite problem dual_ur5-0030: the arms hold the box but no grasp of it 10 cm higher verifies, neither
     the pick planner's nor the benchmark's two searches (the reference search with every face assignment
     and random starts, Drake + SNOPT from 11 starts): the pick fails at the lift and says the lift is

@@ -58,6 +58,7 @@ def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     status, _, err = run(capsys, *argv)
     assert status == 2
     assert message in err and "Traceback" not in err
+    assert err.count("\n") == 1, err
 
 
 def test_example_prints_the_stages_and_writes_the_json(tmp_path, monkeypatch, capsys):

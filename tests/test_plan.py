@@ -164,6 +164,9 @@ def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
     every = GraspPlanner("baxter", dataclasses.replace(UNTIMED, screen_first_m=None)).plan(problem)
     first = [c for c in alone.candidates if "from its first starting posture" in c.reason]
     assert first and all(float(c.reason.split("ended ")[1].split(" m")[0]) > 0.3 for c in first)
+    # the warm rule's memo keeps only pairs screened from every start (its evidence)
+    assert not set(alone.search.screened) & {tuple(c.faces.values()) for c in first}
+    assert set(every.search.screened) >= {tuple(c.faces.values()) for c in first}
     assert not alone.success and not every.success
     assert all("from 5 starting postures" in c.reason for c in every.candidates if c.outcome is CandidateOutcome.FAILED)
     by_faces = {tuple(c.faces.values()): c for c in every.candidates}

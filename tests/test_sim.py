@@ -180,7 +180,7 @@ def test_the_carton_pick_holds_its_mass_through_the_lift_and_rises_with_the_palm
     assert result.held and lift.held, result.summary()
     assert lift.slip_m < 1e-3 and lift.rotation_rad < 0.005, result.summary()  # drift bound: 1 mm, 0.3 deg
     lift_m = carton_pick.parameters.lift_m
-    assert lift.palm_rise_m == pytest.approx(lift_m, abs=1e-3)  # the lift's own palm poses (IK to 1 mm)
+    assert lift.palm_rise_m == pytest.approx(lift_m, abs=1e-6)  # the lift's own palm poses (tracked to 1e-9)
     assert lift.object_rise_m == pytest.approx(lift_m, abs=3e-3), result.summary()
     assert result.min_contacts >= 2 * 10
     assert result.squeeze_n == pytest.approx(sim.grasp_squeeze(carton_pick.problem, carton_pick.contact_poses))

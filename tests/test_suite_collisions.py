@@ -26,5 +26,6 @@ def test_the_suite_is_grasped_as_often_and_collision_free(robot):
     problems = [p.problem for p in generate_suite(robot, 300 if robot == "baxter" else 200, 0)]
     verified, colliding = grasp_campaign(GraspPlanner(robot), IndependentSelfCollision(data_dir("robots") /
                                                                                        f"{robot}.toml"), problems)
+    print(f"\n{robot}: {verified} of {len(problems)} verified, {len(colliding)} with an SRDF pair in collision")
     assert colliding == []
     assert verified >= 0.99 * BEFORE[robot]

@@ -15,8 +15,9 @@ was made (the straight segment, or the engine's path). Each failed pick is then 
 any pick could exist (:func:`lift_exists`): every pick ends holding the box ``lift_m`` higher,
 in a grasp of the lifted box; when neither the reference search (the grasp planner with every
 face assignment forced and random starts) nor the Drake baseline (its own kinematics and solver)
-verifies a grasp of it, the lift is impossible, and the rate
-is also reported over the verified grasps whose lifted box some method grasps.
+verifies a grasp of it, no lifted grasp was found (strong evidence that no pick can lift that
+box, not a proof: both searches are local, from finitely many starts), and the rate is also
+reported over the verified grasps whose lifted box a search grasps.
 
 With several ``--engines``, each problem whose straight reach collides is also solved by
 each engine (the same straight stages, the same verification), for the evidence behind the
@@ -64,7 +65,9 @@ class RobotResult:
     engines: dict[str, list[tuple[bool, float]]] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)
     unliftable: list[str] = field(default_factory=list)
-    """Failed picks whose box, lifted, no method grasps (:func:`lift_exists`): no pick can lift it."""
+    """Failed picks whose box, lifted, neither search grasps (:func:`lift_exists`): no lifted grasp found."""
+    drake_ran: bool = False
+    """The Drake baseline was one of the lift searches (pydrake installed)."""
 
     @property
     def liftable(self) -> int:
@@ -77,7 +80,7 @@ class RobotResult:
 
         return {"robot": self.robot, "problems": self.problems, "grasps_verified": self.grasps,
                 "picks_verified": self.picks, "success_rate": self.picks / self.grasps if self.grasps else None,
-                "unliftable": self.unliftable,
+                "unliftable": self.unliftable, "lift_search_drake": self.drake_ran,
                 "success_rate_liftable": self.picks / self.liftable if self.liftable else None,
                 "failed_stages": dict(self.failed), "pick_time_median_s": q(self.pick_s, 0.5),
                 "pick_time_p90_s": q(self.pick_s, 0.9), "grasp_time_median_s": q(self.grasp_s, 0.5),
@@ -90,7 +93,8 @@ class RobotResult:
 
 def lift_exists(bench: BenchProblem, planner, lift_m: float, drake=None) -> str:
     """Which method verifies a grasp of ``bench``'s box raised by ``lift_m`` ("" if none): every pick
-    that lifts the box ends in such a grasp, so without one no pick can exist. The methods, both outside
+    that lifts the box ends in such a grasp, so when neither search finds one the lift is most likely
+    out of reach (evidence, not a proof: both searches are local). The methods, both outside
     the pick planner: the reference search (:func:`planner.benchmarks.reference.reference`: the grasp
     planner with every face assignment forced, :data:`LIFT_REFERENCE_STARTS` random starts each) and,
     when pydrake is installed, the Drake baseline with :data:`LIFT_DRAKE_SEEDS` random seeds (its own
@@ -117,7 +121,7 @@ LIFT_DRAKE_SEEDS = 10
 
 def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool = True) -> RobotResult:
     """The benchmark on ``robot``'s first ``n`` suite problems."""
-    from ..pick import PickOptions, ReachOptions, Stage, pick_planner
+    from ..pick import PickOptions, PickPlanner, ReachOptions, Stage, pick_planner
     from ..plan import GraspPlanner
 
     result = RobotResult(robot)
@@ -128,9 +132,9 @@ def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool 
         from .drake_baseline import DrakeBaseline
 
         drake = DrakeBaseline(planner.robot, planner.collisions, seeds=LIFT_DRAKE_SEEDS)
+    result.drake_ran = drake is not None
     picker = pick_planner(planner)
-    others = {e: pick_planner(GraspPlanner(planner.robot), PickOptions(reach=ReachOptions(engine=e)))
-              for e in engines if e != "auto"}
+    others = {e: PickPlanner(planner, PickOptions(reach=ReachOptions(engine=e))) for e in engines if e != "auto"}
     warm = True
     for k, bench in enumerate(benches):
         problem = bench.problem
@@ -181,7 +185,7 @@ def run(robot: str, n: int, seed: int, engines: tuple[str, ...], progress: bool 
 
 def table(results: list[RobotResult]) -> str:
     """A markdown table of the results."""
-    lines = ["| robot | grasps verified | picks verified | rate | lift impossible | rate where a lift exists | "
+    lines = ["| robot | grasps verified | picks verified | rate | no lifted grasp found | rate where one is | "
              "pick median [ms] | p90 [ms] | grasp median [ms] | failed stages | reach (straight / planned) | "
              "grasp placed anew | standoff reduced |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -223,8 +227,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"target: >= {100 * TARGET_SUCCESS:.0f} % of the verified grasps picked on every robot: "
           f"{'met' if ok else 'NOT met'}")
     lifts = all(r.liftable and r.picks / r.liftable >= TARGET_SUCCESS for r in results)
-    print(f"of the verified grasps whose box some method also grasps lifted: {'met' if lifts else 'NOT met'}"
-          + "".join(f"; {r.robot} lift impossible: {', '.join(r.unliftable)}" for r in results if r.unliftable))
+    print(f"of the verified grasps whose box a search also grasps lifted: {'met' if lifts else 'NOT met'}"
+          + "".join(f"; {r.robot}: no lifted grasp found for {', '.join(r.unliftable)}"
+                    for r in results if r.unliftable)
+          + ("" if all(r.drake_ran for r in results) else " (the lift searches ran without Drake: pydrake is not "
+                                                           "installed, pip install 'palmgrasp[bench]')"))
+    for r in results:
+        if r.robot == "baxter" and r.pick_s:
+            median = statistics.median(r.pick_s)
+            print(f"target: Baxter's pick median <= {1000 * TARGET_MEDIAN_S:.0f} ms: {1000 * median:.0f} ms, "
+                  f"{'met' if median <= TARGET_MEDIAN_S else 'NOT met'}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump({"seed": args.seed, "problems": args.problems, "results": [r.to_dict() for r in results]}, f,

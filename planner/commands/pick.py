@@ -43,7 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _start(args: argparse.Namespace, robot) -> dict | None:
-    from ..exceptions import InputError
     from ..fields import Fields, read_document
 
     if args.start == "home":
@@ -52,10 +51,7 @@ def _start(args: argparse.Namespace, robot) -> dict | None:
         return robot.split(robot.rest)
     doc = Fields(read_document(args.start, what="start posture"), args.start)
     doc.allowed(robot.arms)
-    out = {arm: doc.vector(arm, len(robot.arm_joints[arm])) for arm in robot.arms}
-    if set(out) != set(robot.arms):
-        raise InputError(f"{args.start}", f"expected the arms {list(robot.arms)}")
-    return out
+    return {arm: doc.vector(arm, len(robot.arm_joints[arm])) for arm in robot.arms}
 
 
 def run(args: argparse.Namespace) -> int:

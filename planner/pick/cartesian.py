@@ -80,7 +80,7 @@ class PalmPoseTerms:
             rows += [ca.jacobian(T[:3, 3], theta), w]
         outputs = [*poses, ca.vertcat(*rows)]
         self._evaluate = FramePoseEvaluator(ca.Function("palm_pose_terms", [theta], [ca.densify(o) for o in outputs]))
-        self._poses = FramePoseEvaluator(ca.Function("palm_poses", [theta], [ca.densify(T) for T in poses]))
+        self._poses = FramePoseEvaluator(robot.palm_kinematics)  # the robot's own palm kinematics
 
     def __call__(self, theta: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
         T0, T1, J = self._evaluate(theta)

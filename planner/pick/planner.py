@@ -124,12 +124,8 @@ class PickPlanner:
         if not isinstance(problem, GraspProblem):
             raise InputError("problem", f"expected a planner.GraspProblem, got {type(problem).__name__}")
         problem = problem.for_robot(robot)  # one palm: every stage reads this radius
-        start = robot.home.copy() if q_start is None else robot.joint_vector(dict(q_start))
-        outside = np.maximum(robot.lower - start, start - robot.upper)
-        if np.max(outside) > 0.0:
-            j = int(np.argmax(outside))
-            raise InputError("q_start", f"joint {robot.joint_names[j]} = {start[j]:.4g} is outside its limits "
-                                        f"[{robot.lower[j]:.4g}, {robot.upper[j]:.4g}]")
+        start = robot.home.copy() if q_start is None else robot.joint_vector(q_start, field="q_start",
+                                                                              limit_tolerance=0.0)
         timings = {"grasp": 0.0, "straight": 0.0, "reach": 0.0, "timing": 0.0, "verification": 0.0}
         tic = time.perf_counter()
         if grasp is None:
@@ -175,7 +171,7 @@ class PickPlanner:
         reason = "" if best.success else f"{best.failed_stage}: {best.reason}"
         if not best.success and unliftable == pairs:
             reason += (f"; the box lifted {100 * params.lift_m:.1f} cm has no verified grasp on the face pair(s) "
-                       f"tried ({'; '.join(pairs)}): no pick from them can lift it that far")
+                       f"tried ({'; '.join(pairs)}): the lift is most likely beyond the arms' reach")
         return PickPlan(success=best.success, status=PickStatus.VERIFIED if best.success else PickStatus.STAGE_FAILED,
                         reason=reason, faces=dict(best.grasp.faces), contact_poses=best.contact_poses,
                         margin=best.margin, stages=best.stages, failed_stage=best.failed_stage,

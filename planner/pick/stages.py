@@ -56,11 +56,6 @@ class Stage(StrEnum):
         """The box moves with the palms in this stage (or is held up by them)."""
         return self in (Stage.LIFT, Stage.HOLD, Stage.PLACE)
 
-    @property
-    def touches_box(self) -> bool:
-        """The palms touch (or press into) the box somewhere in this stage."""
-        return self is not Stage.REACH
-
 
 MAX_SQUEEZE_M = 0.05
 """Largest squeeze accepted [m]: beyond a few centimetres it is no longer a squeeze."""
