@@ -85,6 +85,11 @@ class Box:
         """Half edge lengths [m]."""
         return 0.5 * np.asarray(self.size)
 
+    @property
+    def lowest_z(self) -> float:
+        """Height [m] of the box's lowest corner (world z)."""
+        return float(self.pose[2, 3] - np.abs(self.pose[2, :3]) @ self.half_size)
+
     def face(self, name: str) -> Face:
         """The face called ``name`` (one of :data:`FACE_NAMES`).
 

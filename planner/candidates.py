@@ -216,9 +216,7 @@ def table_screen(robot: RobotModel, problem: GraspProblem) -> dict[str, dict[str
     if height is None:
         return {}
     box = problem.box
-    corners = box.pose[:3, :3] @ (np.array(np.meshgrid(*[(-1.0, 1.0)] * 3)).reshape(3, -1) *
-                                  box.half_size[:, None]) + box.pose[:3, 3:4]
-    lowest = float(corners[2].min())
+    lowest = box.lowest_z
     depth = height - lowest
     if depth > TABLE_TOLERANCE_M:
         why = (f"the box passes {depth:.3f} m through the table: its lowest corner is at z = {lowest:.3f} m, "

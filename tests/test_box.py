@@ -190,3 +190,21 @@ def test_to_dict_is_json_and_round_trips():
     again = Box(size=back["size"], pose=np.array(back["pose"]))
     assert again.size == box.size
     np.testing.assert_array_equal(again.pose, box.pose)  # JSON floats round-trip exactly
+
+
+def test_lowest_z_is_the_lowest_corner():
+    """``Box.lowest_z`` against the eight corners, on random sizes and poses."""
+    from planner.transforms import make_transform
+
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        w, x, y, z = q
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        box = Box(tuple(rng.uniform(0.01, 1.0, 3)), make_transform(R, rng.uniform(-1.0, 1.0, 3)))
+        signs = np.array(np.meshgrid(*[(-1.0, 1.0)] * 3)).reshape(3, -1)
+        corners = box.pose[:3, :3] @ (signs * box.half_size[:, None]) + box.pose[:3, 3:4]
+        assert box.lowest_z == pytest.approx(float(corners[2].min()), abs=1e-12)

@@ -44,6 +44,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..box import Box
+from ..candidates import TABLE_TOLERANCE_M
 from ..collision import CollisionChecker
 from ..spheres import cover_geometry
 
@@ -53,8 +54,9 @@ if TYPE_CHECKING:
 
 MAX_SPLITS = 8
 """How many times a stretch between two checks may be halved before it counts as unproven."""
-RESTING_M = 1e-3
-"""A box whose lowest corner is within this of the table [m] rests on it (checked by height)."""
+RESTING_M = TABLE_TOLERANCE_M
+"""A box whose lowest corner is within this of the table [m] rests on it (checked by height): the grasp
+planner's table tolerance, so that both agree on a box resting on the table."""
 DRIFT_M = 1e-6
 """Default largest drift of the carried box relative to a palm [m] (:meth:`PickCollisions.scene`: the
 verification passes its own tolerances)."""
@@ -134,11 +136,12 @@ class PickCollisions:
 
     Args:
         robot: The robot model.
+        checker: Its collision checker (a grasp planner's, :attr:`GraspPlanner.collisions`; built when None).
     """
 
-    def __init__(self, robot: RobotModel) -> None:
+    def __init__(self, robot: RobotModel, checker: CollisionChecker | None = None) -> None:
         self.robot = robot
-        self.checker = CollisionChecker(robot)
+        self.checker = checker if checker is not None else CollisionChecker(robot)
         model, geom = robot.model, robot.collision_model
         self._data, self._gdata = model.createData(), pin.GeometryData(geom)
         palm_names = {p.frame for p in robot.palms.values()}
@@ -194,7 +197,7 @@ class PickCollisions:
                                 coal.CollisionResult()):
                     out.append(f"box/obstacle {i}")
             table = problem.obstacles.table_height_m
-            if table is not None and _lowest(box) < table - DRIFT_M:
+            if table is not None and box.lowest_z < table - DRIFT_M:
                 out.append("box/table")
         return tuple(out)
 
@@ -401,11 +404,6 @@ def palm_poses(robot: RobotModel, data: pin.Data, theta: np.ndarray) -> dict[str
     """The palms' world poses at ``theta`` by pinocchio's forward kinematics (into ``data``)."""
     pin.framesForwardKinematics(robot.model, data, configuration(robot, theta))
     return {arm: data.oMf[robot.palms[arm].frame_id].homogeneous for arm in robot.arms}
-
-
-def _lowest(box: Box) -> float:
-    """Height [m] of a box's lowest corner."""
-    return float(box.pose[2, 3] - np.abs(box.pose[2, :3]) @ box.half_size)
 
 
 def _cover_gap(p: _Part, Tp: np.ndarray, q: _Part, Tq: np.ndarray) -> float:

@@ -99,7 +99,7 @@ class PickPlanner:
         self.options = options or PickOptions()
         self.terms = PalmPoseTerms(self.robot)
         self.straight = StraightStagePlanner(self.terms)
-        self.collisions = PickCollisions(self.robot)
+        self.collisions = PickCollisions(self.robot, grasp_planner.collisions)
         self.reach = ReachPlanner(self.collisions, self.options.reach)
 
     def plan(self, problem: GraspProblem, *, q_start: Mapping[str, Any] | None = None,

@@ -57,7 +57,7 @@ import numpy as np
 
 from ..geometry.margin import closure_margin
 from ..verification import Check, VerificationReport, verify_grasp
-from .collisions import MAX_SPLITS, RESTING_M, Carried, PickCollisions, _lowest, palm_poses
+from .collisions import MAX_SPLITS, RESTING_M, Carried, PickCollisions, palm_poses
 from .stages import PickParameters, Stage, shifted
 from .trajectory import JointTrajectory, hermite, segment_speed_bound
 
@@ -370,7 +370,7 @@ def _verify_stage(v: PickVerifier, stage: Stage, trajectory: JointTrajectory, ch
     if stage is Stage.LIFT:
         state.T_palm_box = {arm: np.linalg.inv(poses0[arm]) @ problem.box.pose for arm in arms}
         table = problem.obstacles.table_height_m
-        state.resting = table is not None and _lowest(problem.box) - table <= RESTING_M
+        state.resting = table is not None and problem.box.lowest_z - table <= RESTING_M
     carried = Carried(state.T_palm_box, state.resting) if stage.carries_box and state.T_palm_box else None
     reach = stage is Stage.REACH
     drift = tol.pose_m + tol.pose_rad * float(np.linalg.norm(problem.box.size))  # the box's drift from the palms
