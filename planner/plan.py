@@ -114,10 +114,10 @@ class PlannerOptions:
         screen_first_m: A candidate whose face IK from the rest posture (its first starting
             posture when the plan has no ``q_start`` and it is not a warm start's pair) ends with a palm farther
             than this from its face [m] is screened out without the other starting postures
-            (each costs a face IK run). On 390 suite problems of the built-in
-            robots (seeds 0 and 1), the other postures of the 131 candidates whose first face IK
-            ended beyond 0.3 m never came within ``screen_distance_m`` (of the 244 beyond 0.2 m,
-            two came within it, neither verified). None: always try every starting posture.
+            (each costs a face IK run). On 390 suite problems of the built-in robots (seeds 0
+            and 1), of the 187 candidates whose first face IK ended beyond 0.25 m the other
+            postures brought two within ``screen_distance_m`` and neither verified (beyond 0.3 m:
+            131 candidates, none came within it). None: always try every starting posture.
         time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
             the plan stops: verified if a grasp was found by then, otherwise
             ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
@@ -134,7 +134,7 @@ class PlannerOptions:
     clearance_iterations: int = 150
     screen_iterations: int = 30
     screen_distance_m: float = 0.10
-    screen_first_m: float | None = 0.30
+    screen_first_m: float | None = 0.25
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:

@@ -163,7 +163,7 @@ def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
     alone = GraspPlanner("baxter", UNTIMED).plan(problem)
     every = GraspPlanner("baxter", dataclasses.replace(UNTIMED, screen_first_m=None)).plan(problem)
     first = [c for c in alone.candidates if "from its first starting posture" in c.reason]
-    assert first and all(float(c.reason.split("ended ")[1].split(" m")[0]) > 0.3 for c in first)
+    assert first and all(float(c.reason.split("ended ")[1].split(" m")[0]) > 0.25 for c in first)
     # the warm rule's memo keeps only pairs screened from every start (its evidence)
     assert not set(alone.search.screened) & {tuple(c.faces.values()) for c in first}
     assert set(every.search.screened) >= {tuple(c.faces.values()) for c in first}
