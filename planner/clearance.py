@@ -74,11 +74,18 @@ class ClearanceOptions:
             (N = 900 arm pairs: 6.8 mm if all were equally close; a few mm in practice).
         self_collision: Also keep each arm clear of itself and of the robot's fixed body
             (``clear_self``, ``clear_body``); the two arms are kept apart either way.
+        elastic_weight: ``rho`` [1/m] of the elastic clearance NLP the planner solves where the
+            optimum without the rows collides (:meth:`planner.nlp.GraspNLP.solve_elastic`):
+            each clearance row may fall short by a slack ``sigma >= 0`` at a cost of
+            ``rho sigma`` in the objective (the margin counts in palm radii, so at 100 one
+            centimetre of slack costs as much as one palm radius of margin), and the real
+            meshes decide. None: the hard clearance NLP (every row must hold) instead.
     """
 
     clearance_m: float = 0.005
     sharpness: float = 1000.0
     self_collision: bool = True
+    elastic_weight: float | None = 100.0
 
     def __post_init__(self) -> None:
         if as_finite(self.clearance_m, "clearance_m") < 0.0:
@@ -86,6 +93,8 @@ class ClearanceOptions:
         as_positive(self.sharpness, "sharpness", unit="1/m")
         if not isinstance(self.self_collision, bool):
             raise InputError("self_collision", f"must be True or False, got {self.self_collision!r}")
+        if self.elastic_weight is not None:
+            as_positive(self.elastic_weight, "elastic_weight", unit="1/m")
 
 
 def softmin(values: ca.SX, k: float) -> ca.SX:

@@ -9,7 +9,10 @@ what the full NLP reaches from it) for the price of a collision check instead of
 of the full NLP (about 10x the relaxation's cost per iteration: its Hessian is large).
 Only if the meshes reject it is the full NLP (exact Hessian) solved from it (the caller
 decides whether to ask: :class:`planner.plan.GraspPlanner` first tries its other seeds
-without the rows). A relaxation that did not converge is returned as it is.
+without the rows), in its elastic form by default (:meth:`GraspNLP.solve_elastic`: each
+clearance row may fall short by a penalized slack, so a seed deep in a collision is not
+declared infeasible and the conservative spheres do not reject what the meshes allow).
+A relaxation that did not converge is returned as it is.
 
 :func:`solve_lazily` yields the solutions to verify one at a time, each with how
 collision avoidance entered it, and solves the next only when asked for it (the caller
@@ -28,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .box import Face
-from .nlp import GraspNLP, NLPSolution
+from .nlp import DEADLINE_STATUS, GraspNLP, NLPSolution
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
@@ -44,7 +47,10 @@ class ClearanceUse(StrEnum):
     MESHES = "meshes"
     """The optimum without the rows breaks a sphere clearance; offered to the verification, whose meshes decide."""
     ENFORCED = "enforced"
-    """Solved with the clearance rows."""
+    """Solved with the clearance rows, and every row holds."""
+    ELASTIC = "elastic"
+    """Solved with the clearance rows in elastic form (:meth:`planner.nlp.GraspNLP.solve_elastic`), some
+    row short of its clearance by a penalized slack: the spheres overlap a little, the meshes decide."""
     NOT_KEPT = "not kept"
     """The clearance NLP failed; the optimum without the rows went to the verification (recorded by plans made
     before :attr:`MESHES` took its place: the relaxed optimum is now offered to the meshes first)."""
@@ -94,7 +100,7 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
             to keep the clearance, such as the previous plan of a box that moved a little).
     """
     if enforce and nlp.options.clearance is not None:
-        yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)
+        yield from _with_rows(nlp, problem, faces, seed, deadline, max_iter)
         return
     if nlp.options.clearance is None:
         yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.OFF)
@@ -109,4 +115,27 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
     yield Solved(relaxed, ClearanceUse.MESHES, "a sphere clearance row does not hold; the meshes decide")
     if time.perf_counter() >= deadline:
         return
-    yield Solved(nlp.solve(problem, faces, relaxed.theta, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)
+    yield from _with_rows(nlp, problem, faces, relaxed.theta, deadline, max_iter)
+
+
+def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], seed: np.ndarray, deadline: float,
+               max_iter: int | None) -> Iterator[Solved]:
+    """The solves with the clearance rows from ``seed``: the elastic one where the NLP has that form,
+    then, if the caller asks for more (the meshes rejected it), the hard one from the same seed
+    (what the planner solved before the elastic form existed); without an elastic form, the hard one."""
+    if nlp.elastic:
+        solution = nlp.solve_elastic(problem, faces, seed, deadline=deadline, max_iter=max_iter)
+        if solution.clearance_slack_m <= ELASTIC_HOLDS_M:
+            yield Solved(solution, ClearanceUse.ENFORCED)
+        else:
+            short = f"{1e3 * solution.clearance_slack_m:.1f} mm"
+            yield Solved(solution, ClearanceUse.ELASTIC, f"a sphere clearance row is short by up to {short}; "
+                                                         "the meshes decide")
+        if time.perf_counter() >= deadline or solution.status == DEADLINE_STATUS:
+            return
+    yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)
+
+
+ELASTIC_HOLDS_M = 1e-8
+"""An elastic solve whose slacks are all below this [m] kept every clearance row (IPOPT's interior
+point leaves a slack at its lower bound 0 about ``tol`` above it)."""

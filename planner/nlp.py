@@ -187,7 +187,10 @@ class NLPSolution:
         converged: ``status`` is one of :data:`SUCCESS_STATUSES`.
         iterations: IPOPT iterations.
         time_s: Wall time of the solve [s].
-        max_violation: Largest constraint violation at the final point [m or rad].
+        max_violation: Largest constraint violation at the final point [m or rad] (of the
+            elastic rows, slack included, for :meth:`GraspNLP.solve_elastic`).
+        clearance_slack_m: The largest clearance slack of an elastic solve [m] (0: every
+            clearance row holds; always 0 for :meth:`GraspNLP.solve`).
     """
 
     theta: np.ndarray
@@ -197,6 +200,7 @@ class NLPSolution:
     iterations: int
     time_s: float
     max_violation: float
+    clearance_slack_m: float = 0.0
 
 
 class GraspNLP:
@@ -305,13 +309,33 @@ class GraspNLP:
         except RuntimeError as e:
             raise SolverError(f"could not build the IPOPT solver: {e}") from e
         closure_f, clearance_f = self._closure, getattr(self, "_clearance", None)
+        n_clear = len(self.clearance_names)
+        weight = clearance.elastic_weight if clearance is not None and n_clear else None
+        self._elastic_deadline = None
+        elastic, elastic_options = None, None
+        if weight is not None:  # the same rows, each clearance row short by a penalized slack (solve_elastic)
+            sigma = ca.SX.sym("sigma", n_clear)
+            n_hard = g.numel() - n_clear
+            elastic = {"x": ca.vertcat(theta, s, sigma), "p": params, "f": objective + weight * ca.sum1(sigma),
+                       "g": g + ca.vertcat(ca.SX(n_hard, 1), sigma)}
+            self._elastic_deadline = Deadline(x.numel() + n_clear, g.numel(), params.numel())
+            elastic_options = {**solver_options, "iteration_callback": self._elastic_deadline}
+
+        def build_elastic():
+            if elastic is None:
+                return None
+            try:
+                return ca.nlpsol("grasp_elastic", "ipopt", elastic, elastic_options)
+            except RuntimeError as e:
+                raise SolverError(f"could not build the elastic IPOPT solver: {e}") from e
+
         self._functions = FunctionPool(  # one nlpsol must never run twice at once: copies for threads
-            (self._solver, closure_f, clearance_f),  # (no reference to self: no cycle keeps an NLP alive)
+            (self._solver, closure_f, clearance_f, build_elastic()),  # (no reference to self: no cycle)
             lambda: (ca.nlpsol("grasp", "ipopt", nlp, solver_options), closure_f.expand(),
-                     clearance_f and clearance_f.expand()))
+                     clearance_f and clearance_f.expand(), build_elastic()))
         self._n_contact = len(contact)
         self._n_closure = len(closure)
-        self._n_clearance = len(self.clearance_names)
+        self._n_clearance = n_clear
         self.lbx = np.r_[robot.lower, -np.inf]
         self.ubx = np.r_[robot.upper, np.inf]
         self.build_time_s = time.perf_counter() - t0
@@ -360,7 +384,7 @@ class GraspNLP:
         """Values of the clearance rows (:attr:`clearance_names`) at ``theta`` [m]."""
         if not self.clearance_names:
             return {}
-        with self._functions.checkout() as (_, _, clearance):
+        with self._functions.checkout() as (_, _, clearance, _):
             values = np.asarray(clearance(theta, self.parameter_vector(problem, faces))).ravel()
         return dict(zip(self.clearance_names, (float(v) for v in values), strict=True))
 
@@ -406,21 +430,62 @@ class GraspNLP:
             InputError: The inset leaves no room for the palm centre on a face, or the
                 obstacles do not match the NLP's layout.
         """
+        return self._solve(problem, faces, theta0, deadline, max_iter, elastic=False)
+
+    @property
+    def elastic(self) -> bool:
+        """Whether :meth:`solve_elastic` is available (clearance rows and ``elastic_weight`` set)."""
+        return self._elastic_deadline is not None
+
+    def solve_elastic(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, *,
+                      deadline: float = math.inf, max_iter: int | None = None) -> NLPSolution:
+        """:meth:`solve` with each clearance row allowed to fall short by a slack ``sigma_r >= 0``,
+        at a cost of ``elastic_weight * sum(sigma)`` (the elastic mode of an exact-penalty method).
+
+        Always feasible, so IPOPT does not stop at "infeasible" from a seed deep in a collision:
+        it trades the margin against the slack, and the sphere rows, conservative by design,
+        no longer reject a posture the meshes show is free. The verification's meshes decide.
+        Measured on the benchmark problems whose optimum without the rows collides, it
+        verified grasps the hard clearance NLP stopped on as infeasible, in fewer iterations.
+        The result's ``clearance_slack_m`` is the largest slack (0: every row holds).
+
+        Raises:
+            InputError: As :meth:`solve`; or the NLP has no elastic form (:attr:`elastic`).
+        """
+        if not self.elastic:
+            raise InputError("elastic_weight", "this NLP has no clearance rows or was built with "
+                                               "elastic_weight=None: it has no elastic form")
+        return self._solve(problem, faces, theta0, deadline, max_iter, elastic=True)
+
+    def _solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, deadline: float,
+               max_iter: int | None, *, elastic: bool) -> NLPSolution:
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
         base = self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest)
         p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
         lbg, ubg = self.bounds(faces, problem.inset_m)
         theta0 = np.clip(np.asarray(theta0, dtype=float), self.robot.lower, self.robot.upper)
-        with self._functions.checkout() as (solver, closure, _):
+        m = self._n_clearance
+        with self._functions.checkout() as (solver, closure, clearance, elastic_solver):
             s0 = float(np.min(np.asarray(closure(theta0, base)).ravel()))
-            x0 = np.r_[theta0, s0]
+            if elastic:  # each slack starts where its row stands: the seed is feasible
+                short = self.options.clearance.clearance_m - np.asarray(clearance(theta0, p)).ravel()
+                args = dict(x0=np.r_[theta0, s0, np.maximum(short, 0.0)], lbx=np.r_[self.lbx, np.zeros(m)],
+                            ubx=np.r_[self.ubx, np.full(m, np.inf)])
+                solver, callback = elastic_solver, self._elastic_deadline
+            else:
+                args = dict(x0=np.r_[theta0, s0], lbx=self.lbx, ubx=self.ubx)
+                callback = self._deadline
             t0 = time.perf_counter()
-            self._deadline.set(deadline, max_iter)
-            result = solver(x0=x0, p=p, lbx=self.lbx, ubx=self.ubx, lbg=lbg, ubg=ubg)
+            callback.set(deadline, max_iter)
+            result = solver(p=p, lbg=lbg, ubg=ubg, **args)
             elapsed = time.perf_counter() - t0
             stats = solver.stats()
         x = np.asarray(result["x"]).ravel()
         g = np.asarray(result["g"]).ravel()
+        slack = 0.0
+        if elastic:
+            slack = float(max(np.max(x[self.nv + 1:], initial=0.0), 0.0))
+            x = x[:self.nv + 1]
         violation = float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         status = str(stats.get("return_status", "unknown"))
         if status == DEADLINE_STATUS and time.perf_counter() <= deadline:  # the callback's iteration cap
@@ -433,6 +498,7 @@ class GraspNLP:
             iterations=int(stats.get("iter_count", 0)),
             time_s=elapsed,
             max_violation=violation,
+            clearance_slack_m=slack,
         )
 
 

@@ -96,9 +96,12 @@ class PlannerOptions:
         aligned_shortcut: Verify the face IK's posture directly when it puts the palms
             coaxially on their faces: its margin is the pair's bound, the most any posture
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
-        clearance_solves: Most solves of the NLP with the clearance rows per candidate, run
+        clearance_solves: Most starts of the NLP with the clearance rows per candidate, run
             only after every seed's optimum without them was rejected by the meshes: from the
             first rejected optimum, then from that seed itself, then from the other optima.
+            Each start solves the elastic form first (:attr:`ClearanceOptions.elastic_weight
+            <planner.clearance.ClearanceOptions.elastic_weight>`) and, if the meshes reject its
+            optimum, the hard rows from the same start.
         clearance_iterations: Iteration cap of those solves. One iteration costs about ten
             times one of the NLP without the rows (its Hessian is large); on the benchmark
             suite the ones that converge take 7-140 iterations, the others up to 200.
@@ -549,7 +552,7 @@ class _Run:
         self.warm_theta = self.robot.joint_vector(dict(warm.q)) if self.warm_faces else None
         # the previous posture kept the clearance rows: they start from it, not from a relaxed optimum
         self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
-                              and warm.solver.clearance is ClearanceUse.ENFORCED)
+                              and warm.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC))
         memo = warm.search if warm is not None and isinstance(warm.search, SearchMemo) else None
         self.rescreen = dict(memo.screened) if memo is not None else {}  # the warm rule (SearchMemo)
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}

@@ -259,7 +259,7 @@ def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     plan = planner.plan(problem)
     assert plan.success, plan.reason
     assert all(plan.verification.check(c).passed for c in collided)
-    assert plan.solver.clearance is ClearanceUse.ENFORCED
+    assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)
     assert plan.joint_targets != free.joint_targets
 
 
@@ -268,6 +268,10 @@ def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     ({"clearance_m": math.nan}, "clearance_m"),
     ({"sharpness": 0.0}, "sharpness"),
     ({"self_collision": "yes"}, "self_collision"),
+    ({"elastic_weight": 0.0}, "elastic_weight"),
+    ({"elastic_weight": -1.0}, "elastic_weight"),
+    ({"elastic_weight": math.inf}, "elastic_weight"),
+    ({"elastic_weight": "high"}, "elastic_weight"),
 ])
 def test_bad_clearance_options(kwargs, field):
     with pytest.raises(InputError) as info:
@@ -313,7 +317,9 @@ def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
     # The lazy scheme offers that optimum to the meshes first; only then would it solve the rows.
     solutions = solve_lazily(nlp, planner._relaxation, problem, faces, theta)
     assert next(solutions).clearance is ClearanceUse.MESHES
-    assert next(solutions).clearance is ClearanceUse.ENFORCED
+    assert next(solutions).clearance is ClearanceUse.ELASTIC  # then the rows, elastic first
+    assert next(solutions).clearance is ClearanceUse.ENFORCED  # then hard, from the same seed
+    assert next(solutions, None) is None
 
 
 def test_a_layout_of_another_robot_is_refused():
@@ -328,3 +334,57 @@ def test_a_layout_of_another_robot_is_refused():
     with pytest.raises(InputError, match="layout"):
         clearance_expressions(baxter.spheres, layout, poses, [ca.SX.eye(4)] * 2, box, None, [], ca.SX(0.05),
                               [0.02, 0.02], ClearanceOptions())
+
+
+@pytest.fixture(scope="module")
+def held_back_panda():
+    """Held-back dual_panda-0029 on +z/-z (issue 12): its optimum without the rows runs the right arm
+    through the box; random postures verified 0.2154 m there, the hard clearance NLP stopped as infeasible."""
+    from planner.benchmarks.held_back import HELD_BACK_SEED
+    from planner.benchmarks.suite import generate_suite
+
+    problem = dataclasses.replace(generate_suite("dual_panda", 30, HELD_BACK_SEED)[29].problem, faces=("+z", "-z"))
+    planner = GraspPlanner("dual_panda", PlannerOptions(time_budget_s=None))
+    problem = problem.for_robot(planner.robot)
+    faces = tuple(problem.box.face(f) for f in ("+z", "-z"))
+    relaxed = planner._relaxation.solve(problem, faces, planner.robot.rest)
+    return planner, problem, faces, relaxed
+
+
+def test_the_elastic_clearance_nlp_frees_a_posture_deep_in_the_box(held_back_panda):
+    from planner.geometry.margin import closure_margin
+
+    planner, problem, faces, relaxed = held_back_panda
+    robot, nlp = planner.robot, planner.nlp(problem.obstacles)
+    face_names = dict(zip(robot.arms, ("+z", "-z"), strict=True))
+    assert relaxed.converged
+    before = verify_grasp(robot, problem, face_names, relaxed.theta, relaxed.status, True, planner.collisions)
+    assert before.collisions, "the optimum without the rows collides"
+    assert nlp.elastic
+    sol = nlp.solve_elastic(problem, faces, relaxed.theta)
+    assert sol.converged, sol.status
+    report = verify_grasp(robot, problem, face_names, sol.theta, sol.status, sol.converged, planner.collisions)
+    assert report.passed, [c.name for c in report.failures]
+    assert report.margin >= 0.2154  # at least what the random postures verified
+    # The slack it reports is what the rows (their own CasADi function) fall short by there.
+    rows = nlp.clearances(sol.theta, problem, faces)
+    short = max(0.0, max(nlp.options.clearance.clearance_m - v for v in rows.values()))
+    assert sol.clearance_slack_m == pytest.approx(short, abs=1e-6) and sol.clearance_slack_m > 1e-3
+    # Its margin variable never over-states the exact margin (independent geometry).
+    poses = robot.palm_poses(sol.theta)
+    exact = closure_margin(poses[robot.arms[0]], poses[robot.arms[1]], problem.palm_radius, problem.mu)
+    assert sol.margin_lower_bound <= exact + 1e-9 and exact == pytest.approx(report.margin, abs=1e-9)
+
+
+def test_the_elastic_form_can_be_turned_off(held_back_panda):
+    from planner.lazy_clearance import solve_lazily
+
+    planner, problem, faces, relaxed = held_back_panda
+    hard = GraspNLP(planner.robot, NLPOptions(clearance=ClearanceOptions(elastic_weight=None)))
+    assert not hard.elastic
+    with pytest.raises(InputError, match="elastic_weight"):
+        hard.solve_elastic(problem, faces, relaxed.theta)
+    solutions = list(solve_lazily(hard, planner._relaxation, problem, faces, relaxed.theta, enforce=True))
+    assert [s.clearance for s in solutions] == [ClearanceUse.ENFORCED]
+    assert solutions[0].solution.clearance_slack_m == 0.0
+    assert planner.plan(dataclasses.replace(problem, faces=("+z", "-z"))).margin >= 0.2154

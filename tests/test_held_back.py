@@ -10,7 +10,7 @@ from planner.benchmarks.held_back import KNOWN_BETTER
 _PLANNERS: dict[str, GraspPlanner] = {}
 
 
-@pytest.mark.parametrize("known", KNOWN_BETTER, ids=lambda k: k.problem_id)
+@pytest.mark.parametrize("known", KNOWN_BETTER, ids=lambda k: f"{k.problem_id}-seed{k.seed}")
 def test_default_plan_reaches_the_known_better_grasp(known):
     problem = known.problem().problem
     if problem.robot not in _PLANNERS:  # no budget: the outcome must not hang on the machine's load

@@ -5,10 +5,10 @@ ones the search was tuned on. The *held-back* set is the same distribution drawn
 another seed (:data:`HELD_BACK_SEED`): ``palmgrasp bench --seed 1`` measures the planner on
 it against the same references (every method's best verified margin, Drake's included).
 
-:data:`KNOWN_BETTER` lists suite problems where an earlier planner returned a clearly
-smaller margin than another method verified (issue 12: Drake's ``InverseKinematics`` and
-forced faces with random starts), with that better grasp; ``tests/test_held_back.py``
-checks that the default plan reaches 99 % of it.
+:data:`KNOWN_BETTER` lists suite problems (and held-back ones) where an earlier planner
+returned a clearly smaller margin than another method verified (issue 12: Drake's
+``InverseKinematics``, forced faces with random starts, random postures), with that
+better grasp; ``tests/test_held_back.py`` checks that the default plan reaches 99 % of it.
 """
 
 from __future__ import annotations
@@ -29,18 +29,21 @@ class KnownGrasp:
         problem_id: ``"<robot>-<index>"`` of ``generate_suite(robot, n, seed=0)``.
         faces: The arms' faces of the better grasp.
         margin_m: Its verified margin [m].
-        earlier_margin_m: What the planner returned before issue 12 [m].
+        earlier_margin_m: What the planner returned before issue 12 [m] (for the held-back
+            problems: before the elastic clearance NLP).
+        seed: The suite seed (0: the suite, :data:`HELD_BACK_SEED`: held back).
     """
 
     problem_id: str
     faces: tuple[str, str]
     margin_m: float
     earlier_margin_m: float
+    seed: int = 0
 
     def problem(self) -> BenchProblem:
         """The suite problem (regenerated: problem ``i`` does not depend on the suite's length)."""
         robot, index = self.problem_id.rsplit("-", 1)
-        return generate_suite(robot, int(index) + 1, 0)[int(index)]
+        return generate_suite(robot, int(index) + 1, self.seed)[int(index)]
 
 
 KNOWN_BETTER = (
@@ -49,5 +52,11 @@ KNOWN_BETTER = (
     KnownGrasp("dual_ur5-0068", ("+y", "-y"), 0.1811, 0.1557),
     KnownGrasp("dual_ur5-0017", ("+x", "-x"), 0.0234, 0.0063),
     KnownGrasp("dual_panda-0002", ("+y", "-y"), 0.1843, 0.0875),
+    KnownGrasp("dual_panda-0029", ("+z", "-z"), 0.2154, 0.1375, HELD_BACK_SEED),  # random postures
+    KnownGrasp("dual_panda-0001", ("+z", "-z"), 0.0264, 0.0010, HELD_BACK_SEED),  # forced faces, random starts
+    KnownGrasp("dual_ur5-0006", ("-z", "+z"), 0.2100, 0.1206, HELD_BACK_SEED),  # forced faces, random starts
+    KnownGrasp("dual_ur5-0017", ("+y", "-y"), 0.1902, 0.1773, HELD_BACK_SEED),  # Drake
 )
-"""The better grasps issue 12 names (the first three) and two more its peer planner found."""
+"""The better grasps issue 12 names (the first three), two more its peer planner found, and the
+held-back problems where another method verified a clearly better grasp than the planner did
+before its elastic clearance NLP (``palmgrasp bench --seed 1``)."""
