@@ -118,6 +118,11 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
     yield from _with_rows(nlp, problem, faces, relaxed.theta, deadline, max_iter)
 
 
+ELASTIC_HOLDS_M = 1e-8
+"""An elastic solve whose slacks are all below this [m] kept every clearance row (IPOPT's interior
+point leaves a slack at its lower bound 0 about ``tol`` above it)."""
+
+
 def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], seed: np.ndarray, deadline: float,
                max_iter: int | None) -> Iterator[Solved]:
     """The solves with the clearance rows from ``seed``: the elastic one where the NLP has that form,
@@ -135,7 +140,3 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
             return
     yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)
 
-
-ELASTIC_HOLDS_M = 1e-8
-"""An elastic solve whose slacks are all below this [m] kept every clearance row (IPOPT's interior
-point leaves a slack at its lower bound 0 about ``tol`` above it)."""

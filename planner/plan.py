@@ -550,7 +550,8 @@ class _Run:
         self.theta_start = theta_start
         self.warm_faces = dict(warm.faces) if warm is not None and warm.q else None
         self.warm_theta = self.robot.joint_vector(dict(warm.q)) if self.warm_faces else None
-        # the previous posture kept the clearance rows: they start from it, not from a relaxed optimum
+        # the previous posture came from the clearance rows (hard or elastic): they start from it, not from a
+        # relaxed optimum
         self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
                               and warm.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC))
         memo = warm.search if warm is not None and isinstance(warm.search, SearchMemo) else None

@@ -188,6 +188,22 @@ class IndependentSelfCollision:
             out += [f"{a.name(i)} / {b.name(j)}" for i, j in self.cross_pairs if _collide(a, i, b, j)]
         return out
 
+    def box_distance(self, joint_targets: Mapping[str, float], box) -> tuple[float, str]:
+        """The smallest distance [m] (coal; <= 0 where they touch) from any geometry an arm joint moves,
+        the palm disks left out (they lie on the box), to the ``box`` (a :class:`planner.Box`), and
+        that geometry's name."""
+        shape = coal.Box(*box.size)
+        where = coal.Transform3s(np.asarray(box.pose)[:3, :3].copy(), np.asarray(box.pose)[:3, 3].copy())
+        best = (np.inf, "")
+        for c in self.copies:
+            self._place(c, joint_targets)
+            for g, obj in enumerate(c.geom.geometryObjects):
+                if c.moving[g] and g not in c.palms:
+                    d = coal.distance(obj.geometry, c.world(g), shape, where, coal.DistanceRequest(),
+                                      coal.DistanceResult())
+                    best = min(best, (float(d), c.name(g)))
+        return best
+
 
 def _collide(a: _Copy, i: int, b: _Copy, j: int) -> bool:
     """Geometry ``i`` of copy ``a`` and ``j`` of copy ``b`` intersect, at their last placements."""

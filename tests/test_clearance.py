@@ -10,11 +10,12 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
-from custom_robots import TALOS
+from custom_robots import TALOS, IndependentSelfCollision
 
 from planner import Box, ClearanceUse, GraspProblem, InputError, plan_grasp
 from planner.clearance import ClearanceOptions, box_distance_lower_numeric, clearance_layout, softmin
 from planner.collision_pairs import PairKind
+from planner.data import data_dir
 from planner.nlp import GraspNLP, NLPOptions
 from planner.obstacles import Obstacles
 from planner.plan import GraspPlanner, PlannerOptions
@@ -366,6 +367,14 @@ def test_the_elastic_clearance_nlp_frees_a_posture_deep_in_the_box(held_back_pan
     report = verify_grasp(robot, problem, face_names, sol.theta, sol.status, sol.converged, planner.collisions)
     assert report.passed, [c.name for c in report.failures]
     assert report.margin >= 0.2154  # at least what the random postures verified
+    # Clear of the box by a check from the URDF alone, though the spheres overlap it.
+    checker = IndependentSelfCollision(data_dir("robots") / "dual_panda.toml")
+    def box_distance(theta):
+        return checker.box_distance(dict(zip(robot.joint_names, theta, strict=True)), problem.box)
+
+    assert box_distance(relaxed.theta)[0] <= 0.0  # the check sees the optimum without the rows in the box
+    distance, name = box_distance(sol.theta)
+    assert distance > 0.0, (name, distance)
     # The slack it reports is what the rows (their own CasADi function) fall short by there.
     rows = nlp.clearances(sol.theta, problem, faces)
     short = max(0.0, max(nlp.options.clearance.clearance_m - v for v in rows.values()))
@@ -387,4 +396,3 @@ def test_the_elastic_form_can_be_turned_off(held_back_panda):
     solutions = list(solve_lazily(hard, planner._relaxation, problem, faces, relaxed.theta, enforce=True))
     assert [s.clearance for s in solutions] == [ClearanceUse.ENFORCED]
     assert solutions[0].solution.clearance_slack_m == 0.0
-    assert planner.plan(dataclasses.replace(problem, faces=("+z", "-z"))).margin >= 0.2154

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import pytest
+from custom_robots import IndependentSelfCollision
 
 from planner import GraspPlanner, PlannerOptions
 from planner.benchmarks.held_back import KNOWN_BETTER
+from planner.data import data_dir
 
 _PLANNERS: dict[str, GraspPlanner] = {}
+_CHECKERS: dict[str, IndependentSelfCollision] = {}
 
 
 @pytest.mark.parametrize("known", KNOWN_BETTER, ids=lambda k: f"{k.problem_id}-seed{k.seed}")
@@ -19,3 +22,11 @@ def test_default_plan_reaches_the_known_better_grasp(known):
     assert plan.success, plan.reason
     assert plan.margin >= 0.99 * known.margin_m, (plan.faces, plan.margin, known)
     assert plan.margin > known.earlier_margin_m + 0.005
+    # Collision-free by a re-check from the URDF and SRDF alone (these grasps need the clearance rows,
+    # elastic ones included: the plan may bring an arm close to the box).
+    if problem.robot not in _CHECKERS:
+        _CHECKERS[problem.robot] = IndependentSelfCollision(data_dir("robots") / f"{problem.robot}.toml")
+    checker = _CHECKERS[problem.robot]
+    assert checker.collisions(plan.joint_targets, plan.problem.palm_radius) == []
+    distance, name = checker.box_distance(plan.joint_targets, plan.problem.box)
+    assert distance > 0.0, (name, distance)
