@@ -80,7 +80,7 @@ class Solved:
 
 def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face],
                  seed: np.ndarray, *, deadline: float = math.inf, max_iter: int | None = None,
-                 enforce: bool = False) -> Iterator[Solved]:
+                 enforce: bool = False, margin_bound: float | None = None) -> Iterator[Solved]:
     """Solve ``problem`` on ``faces`` from ``seed``, with the clearance rows of ``nlp`` only if needed.
 
     A generator: each solution to verify, in order; the next solve runs only when the
@@ -98,9 +98,13 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
         max_iter: Iteration cap of each solve (None: the NLP options' limit).
         enforce: Solve the NLP with the clearance rows directly from ``seed`` (a seed known
             to keep the clearance, such as the previous plan of a box that moved a little).
+        margin_bound: With ``enforce``: the margin [m] of the relaxation's optimum at or from
+            ``seed`` (a start the meshes rejected earlier), where the clearance solves may stop
+            (:data:`planner.nlp.BOUND_STATUS`). Without ``enforce`` the relaxation's own optimum
+            gives it.
     """
     if enforce and nlp.options.clearance is not None:
-        yield from _with_rows(nlp, problem, faces, seed, deadline, max_iter)
+        yield from _with_rows(nlp, problem, faces, seed, deadline, max_iter, margin_bound)
         return
     if nlp.options.clearance is None:
         yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.OFF)
@@ -115,7 +119,7 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
     yield Solved(relaxed, ClearanceUse.MESHES, "a sphere clearance row does not hold; the meshes decide")
     if time.perf_counter() >= deadline:
         return
-    yield from _with_rows(nlp, problem, faces, relaxed.theta, deadline, max_iter)
+    yield from _with_rows(nlp, problem, faces, relaxed.theta, deadline, max_iter, relaxed.margin_lower_bound)
 
 
 ELASTIC_HOLDS_M = 1e-8
@@ -123,13 +127,24 @@ ELASTIC_HOLDS_M = 1e-8
 point leaves a slack at its lower bound 0 about ``tol`` above it)."""
 
 
+HARD_AFTER_ELASTIC_ITERATIONS = 60
+"""The iteration cap of the hard clearance solve after an elastic one that converged (or stopped at the
+relaxation's margin) and whose optimum the meshes rejected. On the benchmark suites (dual_panda and
+dual_ur5, seeds 0 and 1) 32 such solves ran; one verified (dual_panda-0025, after 55 iterations, at the
+elastic optimum's margin), the others ran 20-149 iterations (7-8 s in all) to IPOPT's "infeasible" or
+its iteration limit. After an elastic solve that did not converge, the hard one keeps the caller's cap
+(there it verified twice in three, after 9 and 41 iterations)."""
+
+
 def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], seed: np.ndarray, deadline: float,
-               max_iter: int | None) -> Iterator[Solved]:
+               max_iter: int | None, bound: float | None) -> Iterator[Solved]:
     """The solves with the clearance rows from ``seed``: the elastic one where the NLP has that form,
     then, if the caller asks for more (the meshes rejected it), the hard one from the same seed
-    (what the planner solved before the elastic form existed); without an elastic form, the hard one."""
+    (what the planner solved before the elastic form existed); without an elastic form, the hard one.
+    ``bound``: the margin of the relaxation's optimum ``seed`` is, where each solve may stop
+    (:data:`planner.nlp.BOUND_STATUS`)."""
     if nlp.elastic:
-        solution = nlp.solve_elastic(problem, faces, seed, deadline=deadline, max_iter=max_iter)
+        solution = nlp.solve_elastic(problem, faces, seed, deadline=deadline, max_iter=max_iter, margin_bound=bound)
         if solution.clearance_slack_m <= ELASTIC_HOLDS_M:
             yield Solved(solution, ClearanceUse.ENFORCED)
         else:
@@ -138,5 +153,8 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
                                                          "the meshes decide")
         if time.perf_counter() >= deadline or solution.status == DEADLINE_STATUS:
             return
-    yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.ENFORCED)
+        if solution.converged:
+            max_iter = min(max_iter or HARD_AFTER_ELASTIC_ITERATIONS, HARD_AFTER_ELASTIC_ITERATIONS)
+    yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter, margin_bound=bound),
+                 ClearanceUse.ENFORCED)
 

@@ -75,12 +75,53 @@ CAP_STATUS = "Maximum_Iterations_Exceeded"
 """The status of a solve stopped by its ``max_iter`` cap (:meth:`GraspNLP.solve`): IPOPT's own name."""
 
 
+BOUND_STATUS = "Relaxation_Bound_Reached"
+"""The status of a clearance solve that :class:`Deadline` stopped at an iterate that keeps every row
+(to ``constr_viol_tol``, each elastic slack at most :data:`BOUND_SLACK_M`) with a margin within
+:data:`BOUND_TOLERANCE_M` of the optimum of the same NLP without the clearance rows, from which it
+started (:meth:`GraspNLP.solve`'s ``margin_bound``). That NLP's feasible set contains this one's, so a
+larger margin would need a larger local optimum of it than the one IPOPT found from the same start: the
+solve is done (a local rule, as IPOPT's own convergence is), and counts as converged
+(:data:`CONVERGED_STATUSES`)."""
+
+CONVERGED_STATUSES = SUCCESS_STATUSES | {BOUND_STATUS}
+"""The statuses of a solve whose result is an optimum (:attr:`NLPSolution.converged`)."""
+
+BOUND_TOLERANCE_M = 1e-9
+"""How far below the relaxation's margin a bound-reached iterate may be [m]."""
+
+BOUND_SLACK_M = 1e-9
+"""The largest elastic slack of a bound-reached iterate [m]: every clearance row holds."""
+
+
+@dataclass(frozen=True)
+class _Bound:
+    """What :class:`Deadline` checks for the bound stop: the margin variable's index, the margin to
+    reach, the constraint bounds and their tolerance, and where the elastic slacks are in ``x``."""
+
+    s_index: int
+    margin_m: float
+    lbg: np.ndarray
+    ubg: np.ndarray
+    violation: float
+    slack_from: int | None = None
+
+    def reached(self, x: np.ndarray, g: np.ndarray) -> bool:
+        if x[self.s_index] < self.margin_m - BOUND_TOLERANCE_M:
+            return False
+        if self.slack_from is not None and np.max(x[self.slack_from:], initial=0.0) > BOUND_SLACK_M:
+            return False
+        return bool(np.all(g >= self.lbg - self.violation) and np.all(g <= self.ubg + self.violation))
+
+
 class Deadline(ca.Callback):
-    """IPOPT's iteration callback that stops a solve at a wall-clock deadline or an iteration cap.
+    """IPOPT's iteration callback that stops a solve at a wall-clock deadline, an iteration cap or a
+    margin bound.
 
     IPOPT calls it after every iteration; it returns 1 (stop: ``User_Requested_Stop``)
-    once ``time.perf_counter()`` has passed the deadline of the calling thread, or once
-    the solve has run its iteration cap (:meth:`set`; by default neither). One IPOPT
+    once ``time.perf_counter()`` has passed the deadline of the calling thread, once
+    the solve has run its iteration cap, or once the iterate reaches a margin bound while keeping
+    every constraint (:meth:`set`; by default none of them); :attr:`reason` says which. One IPOPT
     iteration of the grasp NLP takes about 0.5 ms, so a solve ends at most one iteration
     past its deadline. The options of a built casadi solver cannot change between calls,
     so IPOPT's own ``max_wall_time`` and ``max_iter`` cannot follow a per-plan budget or a
@@ -91,17 +132,27 @@ class Deadline(ca.Callback):
         n_params: Number of parameters (the callback's inputs are casadi's nlpsol outputs).
     """
 
+    _X, _G = ca.nlpsol_out().index("x"), ca.nlpsol_out().index("g")
+
     def __init__(self, nx: int, ng: int, n_params: int) -> None:
         ca.Callback.__init__(self)
         self._sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": n_params, "f": 1}
         self._local = threading.local()
         self.construct("deadline", {})
 
-    def set(self, deadline: float, max_iter: int | None = None) -> None:
-        """Stop this thread's next solve once ``time.perf_counter()`` passes ``deadline`` [s] or
-        after ``max_iter`` iterations (None: IPOPT's own limit)."""
-        self._local.deadline = float(deadline)
-        self._local.calls_left = math.inf if max_iter is None else int(max_iter) + 1  # iteration 0 is a call
+    def set(self, deadline: float, max_iter: int | None = None, bound: _Bound | None = None) -> None:
+        """Stop this thread's next solve once ``time.perf_counter()`` passes ``deadline`` [s], after
+        ``max_iter`` iterations (None: IPOPT's own limit), or at an iterate that reaches ``bound``."""
+        local = self._local
+        local.deadline = float(deadline)
+        local.calls_left = math.inf if max_iter is None else int(max_iter) + 1  # iteration 0 is a call
+        local.bound = bound
+        local.reason = None
+
+    @property
+    def reason(self) -> str | None:
+        """Why this thread's last solve was stopped: "deadline", "cap", "bound" or None (IPOPT ended it)."""
+        return getattr(self._local, "reason", None)
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -122,7 +173,16 @@ class Deadline(ca.Callback):
     def eval(self, arg: list) -> list:
         local = self._local
         local.calls_left = getattr(local, "calls_left", math.inf) - 1
-        return [1.0 if local.calls_left <= 0 or time.perf_counter() > getattr(local, "deadline", math.inf) else 0.0]
+        bound = getattr(local, "bound", None)
+        if bound is not None and bound.reached(np.asarray(arg[self._X]).ravel(), np.asarray(arg[self._G]).ravel()):
+            local.reason = "bound"  # a result, even at the deadline
+        elif time.perf_counter() > getattr(local, "deadline", math.inf):
+            local.reason = "deadline"
+        elif local.calls_left <= 0:
+            local.reason = "cap"
+        else:
+            return [0.0]
+        return [1.0]
 
 
 @dataclass(frozen=True)
@@ -184,7 +244,8 @@ class NLPSolution:
         margin_lower_bound: The margin variable ``s`` [m] (a lower bound on the exact
             margin at the solver's palm poses when the constraints hold).
         status: IPOPT's return status.
-        converged: ``status`` is one of :data:`SUCCESS_STATUSES`.
+        converged: ``status`` is one of :data:`CONVERGED_STATUSES` (IPOPT converged, or the
+            bound stop of :data:`BOUND_STATUS`).
         iterations: IPOPT iterations.
         time_s: Wall time of the solve [s].
         max_violation: Largest constraint violation at the final point [m or rad] (of the
@@ -411,7 +472,8 @@ class GraspNLP:
         return np.asarray(lb), np.asarray(ub)
 
     def solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, *,
-              deadline: float = math.inf, max_iter: int | None = None) -> NLPSolution:
+              deadline: float = math.inf, max_iter: int | None = None,
+              margin_bound: float | None = None) -> NLPSolution:
         """Maximize the closure margin of ``problem`` with the palms on ``faces``, starting from ``theta0``.
 
         Args:
@@ -422,6 +484,11 @@ class GraspNLP:
                 (:data:`DEADLINE_STATUS`); default: none.
             max_iter: Stop after this many iterations (:data:`CAP_STATUS`; None: the
                 options' ``max_iter``): a cheap try from a doubtful start.
+            margin_bound: The optimal margin [m] of this problem on ``faces`` without the
+                clearance rows, from the optimum ``theta0`` is (or None): a clearance solve
+                stops (:data:`BOUND_STATUS`, converged) at the first iterate that keeps every
+                row and reaches it. Measured on the benchmark suite, such iterates came
+                after 17-42 of the 50-150 iterations IPOPT took to converge, at the same margin.
 
         Returns:
             The solver's result, converged or not (a failed solve is a result, not an error).
@@ -430,7 +497,7 @@ class GraspNLP:
             InputError: The inset leaves no room for the palm centre on a face, or the
                 obstacles do not match the NLP's layout.
         """
-        return self._solve(problem, faces, theta0, deadline, max_iter, elastic=False)
+        return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=False)
 
     @property
     def elastic(self) -> bool:
@@ -438,7 +505,8 @@ class GraspNLP:
         return self._elastic_deadline is not None
 
     def solve_elastic(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, *,
-                      deadline: float = math.inf, max_iter: int | None = None) -> NLPSolution:
+                      deadline: float = math.inf, max_iter: int | None = None,
+                      margin_bound: float | None = None) -> NLPSolution:
         """:meth:`solve` with each clearance row allowed to fall short by a slack ``sigma_r >= 0``,
         at a cost of ``elastic_weight * sum(sigma)`` (the elastic mode of an exact-penalty method).
 
@@ -455,10 +523,10 @@ class GraspNLP:
         if not self.elastic:
             raise InputError("elastic_weight", "this NLP has no clearance rows or was built with "
                                                "elastic_weight=None: it has no elastic form")
-        return self._solve(problem, faces, theta0, deadline, max_iter, elastic=True)
+        return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=True)
 
     def _solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, deadline: float,
-               max_iter: int | None, *, elastic: bool) -> NLPSolution:
+               max_iter: int | None, margin_bound: float | None, *, elastic: bool) -> NLPSolution:
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
         base = self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest)
         p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
@@ -475,11 +543,16 @@ class GraspNLP:
             else:
                 args = dict(x0=np.r_[theta0, s0], lbx=self.lbx, ubx=self.ubx)
                 callback = self._deadline
+            bound = None
+            if margin_bound is not None and m:  # (without clearance rows the solve is that optimum)
+                bound = _Bound(self.nv, float(margin_bound), lbg, ubg, self.options.constr_viol_tol,
+                               self.nv + 1 if elastic else None)
             t0 = time.perf_counter()
-            callback.set(deadline, max_iter)
+            callback.set(deadline, max_iter, bound)
             result = solver(p=p, lbg=lbg, ubg=ubg, **args)
             elapsed = time.perf_counter() - t0
             stats = solver.stats()
+            reason = callback.reason
         x = np.asarray(result["x"]).ravel()
         g = np.asarray(result["g"]).ravel()
         slack = 0.0
@@ -488,13 +561,13 @@ class GraspNLP:
             x = x[:self.nv + 1]
         violation = float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         status = str(stats.get("return_status", "unknown"))
-        if status == DEADLINE_STATUS and time.perf_counter() <= deadline:  # the callback's iteration cap
-            status = CAP_STATUS
+        if status == DEADLINE_STATUS and reason != "deadline":  # the callback's iteration cap or bound
+            status = BOUND_STATUS if reason == "bound" else CAP_STATUS
         return NLPSolution(
             theta=x[:-1].copy(),
             margin_lower_bound=float(x[-1]),
             status=status,
-            converged=status in SUCCESS_STATUSES,
+            converged=status in CONVERGED_STATUSES,
             iterations=int(stats.get("iter_count", 0)),
             time_s=elapsed,
             max_violation=violation,

@@ -504,7 +504,8 @@ class _Solves:
     attempts: list[_Attempt] = field(default_factory=list)
     solves: int = 0
     iterations: int = 0
-    pending: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)  # seed, rejected optimum, start
+    # seed, rejected optimum, start, the optimum's margin [m]
+    pending: list[tuple[str, np.ndarray, np.ndarray, float]] = field(default_factory=list)
     decided: bool = False
     screened: str = ""
 
@@ -701,10 +702,12 @@ class _Run:
             if self._solve(candidate, f"{last.seed}+", last.solved.solution.theta, state, capped=True):
                 return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
-        starts = [(name, start) for name, optimum, seed in state.pending[:1] for start in (optimum, seed)]
-        starts += [(name, optimum) for name, optimum, _ in state.pending[1:]]
-        for name, start in starts[:self.opts.clearance_solves]:
-            if self._solve(candidate, name, start, state, enforce=True, max_iter=self.opts.clearance_iterations):
+        # (each solve may stop where it keeps every row at that optimum's margin: no larger one is in reach)
+        starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1] for start in (optimum, seed)]
+        starts += [(name, optimum, s) for name, optimum, _, s in state.pending[1:]]
+        for name, start, bound in starts[:self.opts.clearance_solves]:
+            if self._solve(candidate, name, start, state, enforce=True, max_iter=self.opts.clearance_iterations,
+                           margin_bound=bound):
                 return True
         return False
 
@@ -728,13 +731,14 @@ class _Run:
         return self._solve(candidate, name, ik.theta, out, capped=not ik.converged)
 
     def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False,
-               enforce: bool = False, max_iter: int | None = None) -> bool:
+               enforce: bool = False, max_iter: int | None = None, margin_bound: float | None = None) -> bool:
         """Solve from one seed; ``capped``: a seed off the faces, whose solves stop at
         ``options.screen_iterations`` (from such seeds the solves that converge do it early)."""
         self.check_time()
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
                                  deadline=self.deadline,
-                                 max_iter=self.opts.screen_iterations if capped else max_iter, enforce=enforce)
+                                 max_iter=self.opts.screen_iterations if capped else max_iter, enforce=enforce,
+                                 margin_bound=margin_bound)
         return self._verify_all(candidate, name, solutions, out, seed)
 
     def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,
@@ -749,7 +753,7 @@ class _Run:
             if self._verify(candidate, name, solved, out):
                 return True
             if solved.clearance is ClearanceUse.MESHES and keep:  # its clearance NLP: later, if at all
-                out.pending.append((name, solved.solution.theta, seed))
+                out.pending.append((name, solved.solution.theta, seed, solved.solution.margin_lower_bound))
                 break
         self.check_time()
         return False

@@ -44,6 +44,7 @@ from .geometry.margin import closure_margin_details
 from .geometry.paper3d import check_fcgc
 from .jsonable import plain_json
 from .load.selection import carry_check
+from .nlp import BOUND_STATUS
 from .validation import as_nonnegative
 
 if TYPE_CHECKING:
@@ -207,8 +208,11 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
     inset, obstacles = problem.inset_m, problem.obstacles
     faces = {arm: problem.box.face(faces[arm]) for arm in robot.arms}
     theta = np.asarray(theta, dtype=float)
-    checks = [Check("solver", solver_status, None, bool(solver_converged),
-                    "IPOPT converged" if solver_converged else "IPOPT did not converge")]
+    if solver_status == BOUND_STATUS:
+        said = "stopped at an iterate that keeps every row at the margin of the optimum without the clearance rows"
+    else:
+        said = "IPOPT converged" if solver_converged else "IPOPT did not converge"
+    checks = [Check("solver", solver_status, None, bool(solver_converged), said)]
 
     excess = np.maximum(robot.lower - theta, theta - robot.upper)
     worst = int(np.argmax(excess))

@@ -396,3 +396,94 @@ def test_the_elastic_form_can_be_turned_off(held_back_panda):
     solutions = list(solve_lazily(hard, planner._relaxation, problem, faces, relaxed.theta, enforce=True))
     assert [s.clearance for s in solutions] == [ClearanceUse.ENFORCED]
     assert solutions[0].solution.clearance_slack_m == 0.0
+
+
+@pytest.fixture(scope="module")
+def panda_at_its_bound():
+    """Suite problem dual_panda-0041 on +y/-y (seed 0): the optimum without the rows (from the face IK, the
+    planner's first seed) breaks a sphere row, and postures that keep every row reach its margin (from
+    another seed the planner's elastic NLP ran into its iteration cap there)."""
+    from planner.benchmarks.suite import generate_suite
+    from planner.seeds import face_ik
+
+    problem = dataclasses.replace(generate_suite("dual_panda", 42, 0)[41].problem, faces=("+y", "-y"))
+    planner = GraspPlanner("dual_panda", PlannerOptions(time_budget_s=None))
+    problem = problem.for_robot(planner.robot)
+    faces = tuple(problem.box.face(f) for f in ("+y", "-y"))
+    ik = face_ik(planner.robot, faces, planner.robot.rest, problem.inset_m)
+    relaxed = planner._relaxation.solve(problem, faces, ik.theta)
+    return planner, problem, faces, relaxed
+
+
+@pytest.mark.parametrize("elastic", [True, False])
+def test_a_clearance_solve_stops_where_it_keeps_every_row_at_the_relaxations_margin(panda_at_its_bound, elastic):
+    from planner.geometry.margin import closure_margin
+    from planner.nlp import BOUND_STATUS, SUCCESS_STATUSES
+
+    planner, problem, faces, relaxed = panda_at_its_bound
+    robot, nlp = planner.robot, planner.nlp(problem.obstacles)
+    assert relaxed.converged and not nlp.clearance_satisfied(relaxed.theta, problem, faces)
+    solve = nlp.solve_elastic if elastic else nlp.solve
+    full = solve(problem, faces, relaxed.theta)  # IPOPT to its own end
+    stopped = solve(problem, faces, relaxed.theta, margin_bound=relaxed.margin_lower_bound)
+    assert stopped.status == BOUND_STATUS and stopped.converged
+    # Never later than IPOPT's own end; the elastic solve stopped 10 of its 28 iterations earlier when measured.
+    assert stopped.iterations <= full.iterations, (stopped.iterations, full.iterations, full.status)
+    if elastic:
+        assert stopped.iterations < full.iterations, (stopped.iterations, full.iterations, full.status)
+    # The margin IPOPT reaches when it goes on, and the relaxation's: nothing was given up.
+    assert stopped.margin_lower_bound >= relaxed.margin_lower_bound - 1e-9
+    if full.status in SUCCESS_STATUSES:
+        assert stopped.margin_lower_bound >= full.margin_lower_bound - 1e-9
+    # Every row holds (the rows' own CasADi function), every slack is zero.
+    assert stopped.clearance_slack_m <= 1e-9 and nlp.clearance_satisfied(stopped.theta, problem, faces)
+    # Independent checks: the exact margin from the palm poses, and the URDF's meshes clear of the box.
+    poses = robot.palm_poses(stopped.theta)
+    exact = closure_margin(poses[robot.arms[0]], poses[robot.arms[1]], problem.palm_radius, problem.mu)
+    assert stopped.margin_lower_bound <= exact + 1e-9
+    checker = IndependentSelfCollision(data_dir("robots") / "dual_panda.toml")
+    joints = dict(zip(robot.joint_names, stopped.theta, strict=True))
+    distance, name = checker.box_distance(joints, problem.box)
+    assert distance > 0.0, (name, distance)
+    assert checker.collisions(joints, problem.palm_radius) == []  # no SRDF pair of the URDF in collision
+    report = verify_grasp(robot, problem, dict(zip(robot.arms, ("+y", "-y"), strict=True)), stopped.theta,
+                          stopped.status, stopped.converged, planner.collisions)
+    assert report.passed, [c.name for c in report.failures]
+
+
+def test_the_bound_stop_needs_every_row_and_the_margin():
+    from planner.nlp import BOUND_SLACK_M, _Bound
+
+    lbg, ubg = np.array([0.0, 0.005]), np.array([0.0, np.inf])
+    bound = _Bound(s_index=2, margin_m=0.1, lbg=lbg, ubg=ubg, violation=1e-9, slack_from=3)
+    at = np.array([0.3, -0.2, 0.1, 0.0])
+    assert bound.reached(at, np.array([0.0, 0.006]))
+    assert not bound.reached(at - np.array([0, 0, 1e-6, 0]), np.array([0.0, 0.006]))  # below the margin
+    assert not bound.reached(at + np.array([0, 0, 0, 2 * BOUND_SLACK_M]), np.array([0.0, 0.006]))  # a slack left
+    assert not bound.reached(at, np.array([1e-6, 0.006]))  # an equality row off
+    assert not bound.reached(at, np.array([0.0, 0.0049]))  # a clearance row short
+    hard = dataclasses.replace(bound, slack_from=None)
+    assert hard.reached(at[:3], np.array([0.0, 0.006]))
+
+
+def test_the_hard_solve_after_a_converged_elastic_one_is_capped(panda_at_its_bound, monkeypatch):
+    from planner.lazy_clearance import HARD_AFTER_ELASTIC_ITERATIONS, solve_lazily
+    from planner.nlp import BOUND_STATUS
+
+    planner, problem, faces, relaxed = panda_at_its_bound
+    nlp = planner.nlp(problem.obstacles)
+    caps = []
+    solve = nlp.solve
+
+    def spy(*args, **kwargs):  # the real solve, its cap recorded
+        caps.append(kwargs.get("max_iter"))
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(nlp, "solve", spy)
+    solutions = solve_lazily(nlp, planner._relaxation, problem, faces, relaxed.theta, max_iter=150)
+    assert next(solutions).clearance is ClearanceUse.MESHES
+    elastic = next(solutions)  # stops at the relaxation's margin, every row kept: ENFORCED
+    assert elastic.solution.status == BOUND_STATUS and elastic.clearance is ClearanceUse.ENFORCED
+    hard = next(solutions)  # asked for only if the meshes rejected the elastic optimum
+    assert caps == [HARD_AFTER_ELASTIC_ITERATIONS] and hard.solution.iterations <= HARD_AFTER_ELASTIC_ITERATIONS
+    assert next(solutions, None) is None
