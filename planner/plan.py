@@ -702,7 +702,7 @@ class _Run:
             if self._solve(candidate, f"{last.seed}+", last.solved.solution.theta, state, capped=True):
                 return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
-        # (each solve may stop where it keeps every row at that optimum's margin: no larger one is in reach)
+        # (each solve may stop where it keeps every row at that optimum's margin: planner.nlp.BOUND_STATUS)
         starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1] for start in (optimum, seed)]
         starts += [(name, optimum, s) for name, optimum, _, s in state.pending[1:]]
         for name, start, bound in starts[:self.opts.clearance_solves]:
@@ -733,7 +733,8 @@ class _Run:
     def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False,
                enforce: bool = False, max_iter: int | None = None, margin_bound: float | None = None) -> bool:
         """Solve from one seed; ``capped``: a seed off the faces, whose solves stop at
-        ``options.screen_iterations`` (from such seeds the solves that converge do it early)."""
+        ``options.screen_iterations`` (from such seeds the solves that converge do it early);
+        ``margin_bound``: with ``enforce``, the margin of the relaxed optimum at or from ``seed``."""
         self.check_time()
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
                                  deadline=self.deadline,
