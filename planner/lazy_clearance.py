@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .box import Face
-from .nlp import DEADLINE_STATUS, GraspNLP, NLPSolution
+from .nlp import DEADLINE_STATUS, SLACK_HOLDS_M, GraspNLP, NLPSolution
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
@@ -122,11 +122,6 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
     yield from _with_rows(nlp, problem, faces, relaxed.theta, deadline, max_iter, relaxed.margin_lower_bound)
 
 
-ELASTIC_HOLDS_M = 1e-8
-"""An elastic solve whose slacks are all below this [m] kept every clearance row (IPOPT's interior
-point leaves a slack at its lower bound 0 about ``tol`` above it)."""
-
-
 HARD_AFTER_ELASTIC_ITERATIONS = 60
 """The iteration cap of the hard clearance solve after an elastic one that converged (or stopped at the
 relaxation's margin) and whose optimum the meshes rejected. On the benchmark suites (dual_panda and
@@ -145,7 +140,7 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
     (:data:`planner.nlp.BOUND_STATUS`)."""
     if nlp.elastic:
         solution = nlp.solve_elastic(problem, faces, seed, deadline=deadline, max_iter=max_iter, margin_bound=bound)
-        if solution.clearance_slack_m <= ELASTIC_HOLDS_M:
+        if solution.clearance_slack_m <= SLACK_HOLDS_M:  # every row held
             yield Solved(solution, ClearanceUse.ENFORCED)
         else:
             short = f"{1e3 * solution.clearance_slack_m:.1f} mm"

@@ -77,7 +77,7 @@ CAP_STATUS = "Maximum_Iterations_Exceeded"
 
 BOUND_STATUS = "Relaxation_Bound_Reached"
 """The status of a clearance solve that :class:`Deadline` stopped at an iterate that keeps every row
-(to ``constr_viol_tol``, each elastic slack at most :data:`BOUND_SLACK_M`) with a margin within
+(to ``constr_viol_tol``, each elastic slack at most :data:`SLACK_HOLDS_M`) with a margin within
 :data:`BOUND_TOLERANCE_M` of the optimum of the same NLP without the clearance rows, from which it
 started (:meth:`GraspNLP.solve`'s ``margin_bound``). That NLP's feasible set contains this one's, so a
 larger margin would need a larger local optimum of it than the one IPOPT found from the same start: the
@@ -90,8 +90,15 @@ CONVERGED_STATUSES = SUCCESS_STATUSES | {BOUND_STATUS}
 BOUND_TOLERANCE_M = 1e-9
 """How far below the relaxation's margin a bound-reached iterate may be [m]."""
 
-BOUND_SLACK_M = 1e-9
-"""The largest elastic slack of a bound-reached iterate [m]: every clearance row holds."""
+SLACK_HOLDS_M = 1e-8
+"""An elastic slack at most this [m] counts as zero: its clearance row holds to within it (IPOPT's
+interior point leaves a slack at its lower bound 0 about ``tol`` above it). Both the bound stop and the planner's
+reading of an elastic solve (:class:`planner.lazy_clearance.ClearanceUse`) use it."""
+
+
+def _violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
+    """The largest amount [m or rad] by which the rows ``g`` leave their bounds (0: every row holds)."""
+    return float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
 
 
 @dataclass(frozen=True)
@@ -109,9 +116,9 @@ class _Bound:
     def reached(self, x: np.ndarray, g: np.ndarray) -> bool:
         if x[self.s_index] < self.margin_m - BOUND_TOLERANCE_M:
             return False
-        if self.slack_from is not None and np.max(x[self.slack_from:], initial=0.0) > BOUND_SLACK_M:
+        if self.slack_from is not None and np.max(x[self.slack_from:], initial=0.0) > SLACK_HOLDS_M:
             return False
-        return bool(np.all(g >= self.lbg - self.violation) and np.all(g <= self.ubg + self.violation))
+        return _violation(g, self.lbg, self.ubg) <= self.violation
 
 
 class Deadline(ca.Callback):
@@ -559,7 +566,7 @@ class GraspNLP:
         if elastic:
             slack = float(max(np.max(x[self.nv + 1:], initial=0.0), 0.0))
             x = x[:self.nv + 1]
-        violation = float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
+        violation = _violation(g, lbg, ubg)
         status = str(stats.get("return_status", "unknown"))
         if status == DEADLINE_STATUS and reason != "deadline":  # the callback's iteration cap or bound
             status = BOUND_STATUS if reason == "bound" else CAP_STATUS

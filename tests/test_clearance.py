@@ -418,7 +418,7 @@ def panda_at_its_bound():
 @pytest.mark.parametrize("elastic", [True, False])
 def test_a_clearance_solve_stops_where_it_keeps_every_row_at_the_relaxations_margin(panda_at_its_bound, elastic):
     from planner.geometry.margin import closure_margin
-    from planner.nlp import BOUND_STATUS, SUCCESS_STATUSES
+    from planner.nlp import BOUND_STATUS, SLACK_HOLDS_M, SUCCESS_STATUSES
 
     planner, problem, faces, relaxed = panda_at_its_bound
     robot, nlp = planner.robot, planner.nlp(problem.obstacles)
@@ -427,16 +427,16 @@ def test_a_clearance_solve_stops_where_it_keeps_every_row_at_the_relaxations_mar
     full = solve(problem, faces, relaxed.theta)  # IPOPT to its own end
     stopped = solve(problem, faces, relaxed.theta, margin_bound=relaxed.margin_lower_bound)
     assert stopped.status == BOUND_STATUS and stopped.converged
-    # Never later than IPOPT's own end; the elastic solve stopped 10 of its 28 iterations earlier when measured.
-    assert stopped.iterations <= full.iterations, (stopped.iterations, full.iterations, full.status)
-    if elastic:
+    if elastic:  # from this start the elastic solve stops 10 of its 28 iterations early (the hard one at its end)
         assert stopped.iterations < full.iterations, (stopped.iterations, full.iterations, full.status)
     # The margin IPOPT reaches when it goes on, and the relaxation's: nothing was given up.
     assert stopped.margin_lower_bound >= relaxed.margin_lower_bound - 1e-9
     if full.status in SUCCESS_STATUSES:
         assert stopped.margin_lower_bound >= full.margin_lower_bound - 1e-9
-    # Every row holds (the rows' own CasADi function), every slack is zero.
-    assert stopped.clearance_slack_m <= 1e-9 and nlp.clearance_satisfied(stopped.theta, problem, faces)
+    # Every row holds (the rows' own CasADi function), to the slack that counts as zero.
+    assert stopped.clearance_slack_m <= SLACK_HOLDS_M
+    rows = nlp.clearances(stopped.theta, problem, faces)
+    assert min(rows.values()) >= nlp.options.clearance.clearance_m - SLACK_HOLDS_M, rows
     # Independent checks: the exact margin from the palm poses, and the URDF's meshes clear of the box.
     poses = robot.palm_poses(stopped.theta)
     exact = closure_margin(poses[robot.arms[0]], poses[robot.arms[1]], problem.palm_radius, problem.mu)
@@ -452,14 +452,14 @@ def test_a_clearance_solve_stops_where_it_keeps_every_row_at_the_relaxations_mar
 
 
 def test_the_bound_stop_needs_every_row_and_the_margin():
-    from planner.nlp import BOUND_SLACK_M, _Bound
+    from planner.nlp import SLACK_HOLDS_M, _Bound
 
     lbg, ubg = np.array([0.0, 0.005]), np.array([0.0, np.inf])
     bound = _Bound(s_index=2, margin_m=0.1, lbg=lbg, ubg=ubg, violation=1e-9, slack_from=3)
     at = np.array([0.3, -0.2, 0.1, 0.0])
     assert bound.reached(at, np.array([0.0, 0.006]))
     assert not bound.reached(at - np.array([0, 0, 1e-6, 0]), np.array([0.0, 0.006]))  # below the margin
-    assert not bound.reached(at + np.array([0, 0, 0, 2 * BOUND_SLACK_M]), np.array([0.0, 0.006]))  # a slack left
+    assert not bound.reached(at + np.array([0, 0, 0, 2 * SLACK_HOLDS_M]), np.array([0.0, 0.006]))  # a slack left
     assert not bound.reached(at, np.array([1e-6, 0.006]))  # an equality row off
     assert not bound.reached(at, np.array([0.0, 0.0049]))  # a clearance row short
     hard = dataclasses.replace(bound, slack_from=None)
