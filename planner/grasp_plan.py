@@ -72,8 +72,9 @@ class SolverReport:
     """How the NLP solve behind a plan went.
 
     Attributes:
-        status: IPOPT's return status.
-        converged: Whether IPOPT reported convergence.
+        status: IPOPT's return status, or the planner's own stop (:data:`planner.nlp.BOUND_STATUS`,
+            :data:`planner.nlp.CAP_STATUS`).
+        converged: Whether the solve converged (:data:`planner.nlp.CONVERGED_STATUSES`).
         iterations: IPOPT iterations of this solve.
         time_s: Wall time of this solve [s].
         seed: Which starting point it came from (``"start"``, ``"ik"`` or ``"rest"``).

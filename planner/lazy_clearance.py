@@ -122,15 +122,6 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
     yield from _with_rows(nlp, problem, faces, relaxed.theta, deadline, max_iter, relaxed.margin_lower_bound)
 
 
-HARD_AFTER_ELASTIC_ITERATIONS = 60
-"""The iteration cap of the hard clearance solve after an elastic one that converged (or stopped at the
-relaxation's margin) and whose optimum the meshes rejected. On the benchmark suites (dual_panda and
-dual_ur5, seeds 0 and 1) 32 such solves ran; one verified (dual_panda-0025, after 55 iterations, at the
-elastic optimum's margin), the others ran 20-149 iterations (7-8 s in all) to IPOPT's "infeasible" or
-its iteration limit. After an elastic solve that did not converge, the hard one keeps the caller's cap
-(there it verified twice in three, after 9 and 41 iterations)."""
-
-
 def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], seed: np.ndarray, deadline: float,
                max_iter: int | None, bound: float | None) -> Iterator[Solved]:
     """The solves with the clearance rows from ``seed``: the elastic one where the NLP has that form,
@@ -148,8 +139,6 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
                                                          "the meshes decide")
         if time.perf_counter() >= deadline or solution.status == DEADLINE_STATUS:
             return
-        if solution.converged:
-            max_iter = min(max_iter or HARD_AFTER_ELASTIC_ITERATIONS, HARD_AFTER_ELASTIC_ITERATIONS)
     yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter, margin_bound=bound),
                  ClearanceUse.ENFORCED)
 

@@ -104,9 +104,7 @@ class PlannerOptions:
             optimum, the hard rows from the same start.
         clearance_iterations: Iteration cap of those solves. One iteration costs about ten
             times one of the NLP without the rows (its Hessian is large); on the benchmark
-            suite the ones that converge take 7-140 iterations, the others up to 200. The hard
-            solve after an elastic one that converged is capped lower still
-            (:data:`planner.lazy_clearance.HARD_AFTER_ELASTIC_ITERATIONS`).
+            suite the ones that converge take 7-140 iterations, the others up to 200.
         screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations

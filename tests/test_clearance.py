@@ -466,24 +466,17 @@ def test_the_bound_stop_needs_every_row_and_the_margin():
     assert hard.reached(at[:3], np.array([0.0, 0.006]))
 
 
-def test_the_hard_solve_after_a_converged_elastic_one_is_capped(panda_at_its_bound, monkeypatch):
-    from planner.lazy_clearance import HARD_AFTER_ELASTIC_ITERATIONS, solve_lazily
+
+def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_one():
+    """The crossed UR5 arms, box moved (the planning benchmark's 4th move): the elastic solve on -z/+z converges
+    with a slack the meshes reject, and the hard rows from the same start reach the relaxation's margin only after
+    65-70 iterations. A cap of 60 on that hard solve (tried, measured on the suites) lost the grasp to -x/+x."""
+    from planner.benchmarks.planning import moved_boxes
     from planner.nlp import BOUND_STATUS
 
-    planner, problem, faces, relaxed = panda_at_its_bound
-    nlp = planner.nlp(problem.obstacles)
-    caps = []
-    solve = nlp.solve
-
-    def spy(*args, **kwargs):  # the real solve, its cap recorded
-        caps.append(kwargs.get("max_iter"))
-        return solve(*args, **kwargs)
-
-    monkeypatch.setattr(nlp, "solve", spy)
-    solutions = solve_lazily(nlp, planner._relaxation, problem, faces, relaxed.theta, max_iter=150)
-    assert next(solutions).clearance is ClearanceUse.MESHES
-    elastic = next(solutions)  # stops at the relaxation's margin, every row kept: ENFORCED
-    assert elastic.solution.status == BOUND_STATUS and elastic.clearance is ClearanceUse.ENFORCED
-    hard = next(solutions)  # asked for only if the meshes rejected the elastic optimum
-    assert caps == [HARD_AFTER_ELASTIC_ITERATIONS] and hard.solution.iterations <= HARD_AFTER_ELASTIC_ITERATIONS
-    assert next(solutions, None) is None
+    problem = load_problem("dual_ur5_crossed")
+    planner = GraspPlanner(problem.robot)
+    plan = planner.plan(list(moved_boxes(problem, 10))[3])
+    assert plan.success and dict(plan.faces) == {"left": "-z", "right": "+z"}, (plan.faces, plan.margin)
+    assert plan.margin >= 0.0643
+    assert plan.solver.clearance is ClearanceUse.ENFORCED and plan.solver.status == BOUND_STATUS
