@@ -80,12 +80,16 @@ class ClearanceOptions:
             ``rho sigma`` in the objective (the margin counts in palm radii, so at 100 one
             centimetre of slack costs as much as one palm radius of margin), and the real
             meshes decide. None: the hard clearance NLP (every row must hold) instead.
+        pruned_hessian: IPOPT's Hessian evaluates each clearance row's terms only near the row's
+            minimum (:mod:`planner.clearance_hessian`: the terms left out weigh under ``exp(-40)``);
+            False: casadi's Hessian of every term (the reference it is tested against).
     """
 
     clearance_m: float = 0.005
     sharpness: float = 1000.0
     self_collision: bool = True
     elastic_weight: float | None = 100.0
+    pruned_hessian: bool = True
 
     def __post_init__(self) -> None:
         if as_finite(self.clearance_m, "clearance_m") < 0.0:
@@ -95,6 +99,8 @@ class ClearanceOptions:
             raise InputError("self_collision", f"must be True or False, got {self.self_collision!r}")
         if self.elastic_weight is not None:
             as_positive(self.elastic_weight, "elastic_weight", unit="1/m")
+        if not isinstance(self.pruned_hessian, bool):
+            raise InputError("pruned_hessian", f"must be True or False, got {self.pruned_hessian!r}")
 
 
 def softmin(values: ca.SX, k: float) -> ca.SX:
@@ -233,7 +239,18 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
                           palms: list[ca.SX], box: tuple[ca.SX, ca.SX, ca.SX], table_height: ca.SX | None,
                           obstacles: list[tuple[ca.SX, ca.SX, ca.SX]], palm_radius: ca.SX,
                           palm_thickness: Sequence[float], options: ClearanceOptions) -> list[tuple[str, ca.SX]]:
-    """Named constraint expressions ``g >= clearance`` (one per family).
+    """Named constraint expressions ``g >= clearance`` (one per family): the smooth minimum
+    :func:`softmin` of each family of :func:`clearance_terms` (the same arguments)."""
+    return [(name, softmin(ca.vertcat(*terms), options.sharpness))
+            for name, terms in clearance_terms(spheres, layout, joint_poses, palms, box, table_height, obstacles,
+                                               palm_radius, palm_thickness, options)]
+
+
+def clearance_terms(spheres: SphereModel, layout: ClearanceLayout, joint_poses: dict[int, ca.SX],
+                    palms: list[ca.SX], box: tuple[ca.SX, ca.SX, ca.SX], table_height: ca.SX | None,
+                    obstacles: list[tuple[ca.SX, ca.SX, ca.SX]], palm_radius: ca.SX,
+                    palm_thickness: Sequence[float], options: ClearanceOptions) -> list[tuple[str, list[ca.SX]]]:
+    """Per family, its name and its terms: lower bounds of the distances [m] whose smooth minimum is the row.
 
     Args:
         spheres: The robot's sphere model.
@@ -265,10 +282,10 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
     B, o, half = box
     terms = [box_distance_lower(c, B, o, half, k) - r for i, (c, r) in enumerate(zip(centres, radii, strict=True))
              if i not in layout.palm_exempt]
-    out.append(("clear_box", softmin(ca.vertcat(*terms), k)))
+    out.append(("clear_box", terms))
     for n, (Bo, oo, ho) in enumerate(obstacles):
         terms = [box_distance_lower(c, Bo, oo, ho, k) - r for c, r in zip(centres, radii, strict=True)]
-        out.append((f"clear_obstacle_{n}", softmin(ca.vertcat(*terms), k)))
+        out.append((f"clear_obstacle_{n}", terms))
     if table_height is not None:
         terms = [c[2] - table_height - r for i, (c, r) in enumerate(zip(centres, radii, strict=True))
                  if i not in layout.table_exempt]
@@ -276,7 +293,7 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
             c, n = T[:3, 3], T[:3, 2]
             rim = palm_radius * ca.sqrt(1.0 - n[2] ** 2 + 1e-12)
             terms += [c[2] - rim - table_height, c[2] - thickness * n[2] - rim - table_height]
-        out.append(("clear_table", softmin(ca.vertcat(*terms), k)))
+        out.append(("clear_table", terms))
 
     def pair_terms(pairs):
         return [ca.sqrt(ca.sumsqr(robot_centres[i] - robot_centres[j]) + 1e-12) - robot_radii[i] - robot_radii[j]
@@ -299,5 +316,5 @@ def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_p
     for name, terms in (("clear_arms", pair_terms(layout.arm_pairs)), ("clear_self", pair_terms(layout.self_pairs)),
                         ("clear_body", body_terms(layout.body_pairs))):
         if terms:
-            out.append((name, softmin(ca.vertcat(*terms), k)))
+            out.append((name, terms))
     return out

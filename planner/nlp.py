@@ -52,7 +52,8 @@ import numpy as np
 import pinocchio as pin
 
 from .box import Face
-from .clearance import ClearanceOptions, clearance_expressions, clearance_layout
+from .clearance import ClearanceOptions, clearance_layout, clearance_terms, softmin
+from .clearance_hessian import RowCurvature, pruned_lagrangian_hessian
 from .exceptions import InputError, SolverError
 from .kinematics import frame_pose_expressions
 from .obstacles import MAX_BOXES, Obstacles
@@ -347,10 +348,13 @@ class GraspNLP:
                 return ca.reshape(v[:9], 3, 3), v[9:12], v[12:15]
 
             layout = clearance_layout(robot, spheres, clearance)
-            named = clearance_expressions(spheres, layout, joint_poses, palms, box_of(box_p), table_p,
-                                          [box_of(v) for v in obstacle_p], a,
-                                          [robot.palms[arm].thickness_m for arm in robot.arms], clearance)
+            families = clearance_terms(spheres, layout, joint_poses, palms, box_of(box_p), table_p,
+                                       [box_of(v) for v in obstacle_p], a,
+                                       [robot.palms[arm].thickness_m for arm in robot.arms], clearance)
+            named = [(name, softmin(ca.vertcat(*terms), clearance.sharpness)) for name, terms in families]
             self.clearance_names = tuple(name for name, _ in named)
+            first_row = sum(r.numel() for r in rows)
+            clearance_rows = {first_row + i: terms for i, (_, terms) in enumerate(families)}
             rows += [expr for _, expr in named]
             params = ca.vertcat(params, box_p, *([table_p] if table_p is not None else []), *obstacle_p)
             self._clearance = ca.Function("clearances", [theta, params], [ca.vertcat(*(e for _, e in named))])
@@ -372,6 +376,11 @@ class GraspNLP:
         self._deadline = Deadline(x.numel(), g.numel(), params.numel())  # per calling thread: shared by the copies
         solver_options: dict = {"print_time": False, "error_on_fail": False, "ipopt": ipopt,
                                 "iteration_callback": self._deadline}
+        pruned = clearance is not None and clearance.pruned_hessian and bool(self.clearance_names)
+        curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness) if pruned else None
+        if pruned:  # the rows' curvature is built once per set of solvers, for the hard and the elastic form
+            solver_options["hess_lag"] = pruned_lagrangian_hessian(x, params, objective, g, theta, curvature,
+                                                                   "grasp_hess_lag")
         try:
             self._solver = ca.nlpsol("grasp", "ipopt", nlp, solver_options)
         except RuntimeError as e:
@@ -388,19 +397,38 @@ class GraspNLP:
                        "g": g + ca.vertcat(ca.SX(n_hard, 1), sigma)}
             self._elastic_deadline = Deadline(x.numel() + n_clear, g.numel(), params.numel())
             elastic_options = {**solver_options, "iteration_callback": self._elastic_deadline}
+            if pruned:
+                elastic_options["hess_lag"] = pruned_lagrangian_hessian(
+                    elastic["x"], params, elastic["f"], elastic["g"], theta, curvature, "grasp_elastic_hess_lag")
 
-        def build_elastic():
+        def copied():
+            """A second set of solvers sharing no Function with the first: its own row curvature (a serialized
+            copy of the first set's planned baxter_on_table differently in the last bits, tests/test_threads.py)."""
+            hard, soft = dict(solver_options), elastic_options and dict(elastic_options)
+            if pruned:
+                own = RowCurvature(theta, params, clearance_rows, clearance.sharpness)
+                hard["hess_lag"] = pruned_lagrangian_hessian(x, params, objective, g, theta, own, "grasp_hess_lag")
+                if soft is not None:
+                    soft["hess_lag"] = pruned_lagrangian_hessian(elastic["x"], params, elastic["f"], elastic["g"],
+                                                                 theta, own, "grasp_elastic_hess_lag")
+            return hard, soft
+
+        def build_elastic(options):
             if elastic is None:
                 return None
             try:
-                return ca.nlpsol("grasp_elastic", "ipopt", elastic, elastic_options)
+                return ca.nlpsol("grasp_elastic", "ipopt", elastic, options)
             except RuntimeError as e:
                 raise SolverError(f"could not build the elastic IPOPT solver: {e}") from e
 
+        def copy():
+            hard, soft = copied()
+            return (ca.nlpsol("grasp", "ipopt", nlp, hard), closure_f.expand(), clearance_f and clearance_f.expand(),
+                    build_elastic(soft))
+
         self._functions = FunctionPool(  # one nlpsol must never run twice at once: copies for threads
-            (self._solver, closure_f, clearance_f, build_elastic()),  # (no reference to self: no cycle)
-            lambda: (ca.nlpsol("grasp", "ipopt", nlp, solver_options), closure_f.expand(),
-                     clearance_f and clearance_f.expand(), build_elastic()))
+            (self._solver, closure_f, clearance_f, build_elastic(elastic_options)),  # (no reference to self: no cycle)
+            copy)
         self._n_contact = len(contact)
         self._n_closure = len(closure)
         self._n_clearance = n_clear

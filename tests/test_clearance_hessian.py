@@ -1,0 +1,130 @@
+"""The pruned Hessian of the clearance rows against casadi's exact Hessian of every term.
+
+References: ``ca.hessian`` of the full expression (the plain smooth minimum of every term, no
+grouping, no switch), and the NLP built with ``ClearanceOptions(pruned_hessian=False)``, whose
+``hess_lag`` casadi generates from the whole graph.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planner.benchmarks.suite import generate_suite
+from planner.clearance import ClearanceOptions, softmin
+from planner.clearance_hessian import PRUNE_GAP, RowCurvature, pruned_lagrangian_hessian
+from planner.nlp import GraspNLP, NLPOptions
+from planner.robot_model import load_robot
+
+K = 1000.0  # [1/m], the default sharpness
+
+
+def synthetic_rows(theta: ca.SX, p: ca.SX, far_m: float, poison: bool = True):
+    """One row of 2 x 20 terms: a near group on joints (0, 1) and a group ``far_m`` above it on joint 2.
+    With ``poison`` the far terms' values are finite but their derivatives NaN (``sqrt`` at 0 times a
+    zero slope), so a far group that is evaluated shows in the Hessian."""
+    near = [0.02 + 0.01 * ca.sin(theta[0] + 0.1 * i) * ca.cos(theta[1] - 0.05 * i) + 0.001 * p for i in range(20)]
+    extra = ca.sqrt(ca.fmax(theta[2] - 10.0, 0.0)) if poison else 0.0
+    far = [0.02 + far_m + 0.01 * ca.cos(theta[2] + 0.1 * i) + extra for i in range(20)]
+    return near, far
+
+
+@pytest.mark.parametrize("far_m", [0.08, 0.5])
+def test_a_group_far_above_the_minimum_is_not_evaluated_and_the_rest_is_exact(far_m):
+    theta, s, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("p")
+    near, far = synthetic_rows(theta, p, far_m)
+    x = ca.vertcat(theta, s)
+    f = -s + 0.1 * ca.sumsqr(theta)
+    g = ca.vertcat(ca.sin(theta[0]) * s, softmin(ca.vertcat(*near, *far), K) + s)
+    H = pruned_lagrangian_hessian(x, p, f, g, theta, RowCurvature(theta, p, {1: [*near, *far]}, K))
+    # The reference: the far group's weights are exp(-k * far_m) <= exp(-80) of the near ones: in
+    # floating point they vanish from the exact Hessian, which is taken without the poisoned terms.
+    g_near = ca.vertcat(g[0], softmin(ca.vertcat(*near), K) + s)
+    lam_f, lam_g = ca.SX.sym("lf"), ca.SX.sym("lg", 2)
+    exact = ca.Function("exact", [x, p, lam_f, lam_g], [ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g_near), x)[0])])
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        xv = rng.uniform(-1, 1, 4)
+        args = (xv, rng.uniform(-1, 1), rng.uniform(0.5, 2), rng.uniform(-3, 3, 2))
+        got, want = np.array(H(*args).full()), np.array(exact(*args).full())
+        assert np.all(np.isfinite(got))
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9 * np.abs(want).max())
+
+
+def test_a_group_within_the_gap_is_evaluated():
+    theta, s, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("p")
+    x = ca.vertcat(theta, s)
+    xv = np.r_[0.3, -0.2, 0.5, 0.0]
+    near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K)  # 2 cm above: weights ~exp(-20), kept
+    H = pruned_lagrangian_hessian(x, p, -s, softmin(ca.vertcat(*near, *far), K), theta,
+                                  RowCurvature(theta, p, {0: [*near, *far]}, K))
+    assert np.isnan(np.array(H(xv, 0.1, 1.0, 1.0).full())).any()  # the poisoned group was evaluated
+    near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K, poison=False)
+    g = softmin(ca.vertcat(*near, *far), K)
+    H = pruned_lagrangian_hessian(x, p, -s, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
+    lam = ca.SX.sym("lg")
+    exact = ca.Function("exact", [x, p, lam], [ca.triu(ca.hessian(lam * g, x)[0])])
+    want = np.array(exact(xv, 0.1, 2.0).full())
+    assert np.abs(want[2, 2]) > 1e-6  # the far group's curvature counts here
+    np.testing.assert_allclose(np.array(H(xv, 0.1, 0.0, 2.0).full()), want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def dual_panda():
+    return load_robot("dual_panda")
+
+
+@pytest.fixture(scope="module")
+def panda_nlps(dual_panda):
+    return GraspNLP(dual_panda), GraspNLP(dual_panda, NLPOptions(clearance=ClearanceOptions(pruned_hessian=False)))
+
+
+def postures(robot, nlp, n, seed):
+    """Parameters of suite problems and postures near rest, near the limits and between."""
+    rng = np.random.default_rng(seed)
+    for i, case in enumerate(generate_suite("dual_panda", n, seed=seed)):
+        problem = case.problem.for_robot(robot)
+        faces = problem.box.faces()
+        pair = (faces[2 * (i % 3)], faces[2 * (i % 3) + 1])
+        p = np.r_[nlp.parameters(pair, problem.mu, problem.palm_radius, robot.rest),
+                  nlp.environment_parameters(pair, problem.obstacles)]
+        spread = (0.1, 0.6, 1.5)[i % 3]
+        theta = np.clip(robot.rest + spread * rng.uniform(-1, 1, robot.model.nv), robot.lower, robot.upper)
+        yield theta, p, rng
+
+
+@pytest.mark.parametrize("form", ["hard", "elastic"])
+def test_the_nlps_hessian_is_casadis_exact_one(panda_nlps, dual_panda, form):
+    pruned, exact = panda_nlps
+    index = 0 if form == "hard" else 3
+    with pruned._functions.checkout() as a, exact._functions.checkout() as b:
+        Ha, Hb = a[index].get_function("nlp_hess_l"), b[index].get_function("nlp_hess_l")
+    assert Ha.sparsity_out(0).is_triu() and Ha.size_out(0) == Hb.size_out(0)
+    n_clear = len(pruned.clearance_names)
+    for theta, p, rng in postures(dual_panda, pruned, 12, seed=5):
+        x = np.r_[theta, 0.05, rng.uniform(0, 0.01, n_clear)] if form == "elastic" else np.r_[theta, 0.05]
+        lam_g = rng.uniform(-2, 2, Ha.size1_in(3))
+        got, want = np.array(Ha(x, p, 1.0, lam_g).full()), np.array(Hb(x, p, 1.0, lam_g).full())
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+
+
+def test_a_plan_with_the_pruned_hessian_is_the_exact_hessians_plan(dual_panda):
+    from planner.plan import GraspPlanner, PlannerOptions
+
+    problem = next(c.problem for c in generate_suite("dual_panda", 60, seed=0) if c.problem.name == "dual_panda-0041")
+    exact = GraspPlanner(dual_panda, PlannerOptions(nlp=NLPOptions(
+        clearance=ClearanceOptions(pruned_hessian=False)))).plan(problem)
+    pruned = GraspPlanner(dual_panda).plan(problem)
+    assert pruned.success and exact.success
+    assert pruned.faces == exact.faces
+    assert pruned.solver.clearance == exact.solver.clearance  # the clearance NLP decided both
+    assert abs(pruned.margin - exact.margin) <= 1e-9
+    np.testing.assert_allclose(dual_panda.joint_vector(pruned.q), dual_panda.joint_vector(exact.q), atol=1e-6)
+
+
+def test_the_option_is_checked():
+    from planner.exceptions import InputError
+
+    with pytest.raises(InputError, match="pruned_hessian"):
+        ClearanceOptions(pruned_hessian="yes")
