@@ -235,17 +235,6 @@ def clearance_layout(robot: RobotModel, spheres: SphereModel, options: Clearance
                            body_pairs=tuple(pairs[PairKind.BODY]), n_arm=n_arm, n_fixed=n_fixed)
 
 
-def clearance_expressions(spheres: SphereModel, layout: ClearanceLayout, joint_poses: dict[int, ca.SX],
-                          palms: list[ca.SX], box: tuple[ca.SX, ca.SX, ca.SX], table_height: ca.SX | None,
-                          obstacles: list[tuple[ca.SX, ca.SX, ca.SX]], palm_radius: ca.SX,
-                          palm_thickness: Sequence[float], options: ClearanceOptions) -> list[tuple[str, ca.SX]]:
-    """Named constraint expressions ``g >= clearance`` (one per family): the smooth minimum
-    :func:`softmin` of each family of :func:`clearance_terms` (the same arguments)."""
-    return [(name, softmin(ca.vertcat(*terms), options.sharpness))
-            for name, terms in clearance_terms(spheres, layout, joint_poses, palms, box, table_height, obstacles,
-                                               palm_radius, palm_thickness, options)]
-
-
 def clearance_terms(spheres: SphereModel, layout: ClearanceLayout, joint_poses: dict[int, ca.SX],
                     palms: list[ca.SX], box: tuple[ca.SX, ca.SX, ca.SX], table_height: ca.SX | None,
                     obstacles: list[tuple[ca.SX, ca.SX, ca.SX]], palm_radius: ca.SX,

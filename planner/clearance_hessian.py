@@ -24,6 +24,7 @@ is one MX Function IPOPT calls as ``hess_lag``.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
 
 import casadi as ca
@@ -84,7 +85,7 @@ class RowCurvature:
         self.k = float(sharpness)
         self.nv = theta.numel()
         self.rows = {r: terms for r, terms in rows.items() if len(terms) >= PRUNE_MIN_TERMS}
-        self._values, self._groups = {}, {}
+        self._values, self._groups, far = {}, {}, []
         for r, terms in self.rows.items():
             self._values[r] = ca.Function(f"{name}_terms_{r}", [theta, params], [ca.vertcat(*terms)])
             groups = []
@@ -94,6 +95,26 @@ class RowCurvature:
                                    [ca.SX(f.sparsity_out(i), 0.0) for i in range(3)])  # (ca.SX(sp) is all ones)
                 groups.append((members, ca.Function.conditional(f"{f.name()}_switch", [f], skip)))
             self._groups[r] = groups
+            d = ca.vertcat(*terms)
+            m = ca.mmin(d)
+            far.append(ca.vertcat(*[self._far(d, m, members) for members, _ in groups]))
+        self._far_groups = ca.Function(f"{name}_far_groups", [theta, params], far)  # (for evaluated_groups)
+        self._lock = threading.Lock()
+
+    def _far(self, d, m, members: list[int]):
+        """1 where the group ``members`` of the row's terms ``d`` (their minimum ``m``) is skipped (the
+        switch's default branch), else 0."""
+        return ca.mmin(d[members]) - m > PRUNE_GAP / self.k
+
+    def evaluated_groups(self, theta: np.ndarray, params: np.ndarray) -> dict[int, tuple[int, int]]:
+        """Row index -> (groups the Hessian evaluates at ``theta``, groups): how much the pruning saves there."""
+        if not self.rows:
+            return {}
+        with self._lock:  # (a diagnostic: its own Function, called from any thread)
+            far = self._far_groups(theta, params)
+        far = [far] if len(self.rows) == 1 else far
+        return {r: (int(np.sum(np.asarray(f) < 0.5)), len(self._groups[r]))
+                for r, f in zip(self.rows, far, strict=True)}
 
     def hessian(self, r: int, theta: ca.MX, params: ca.MX) -> ca.MX:
         """(nv, nv) the Hessian of row ``r``'s smooth minimum at ``theta`` (see the module docstring)."""
@@ -104,8 +125,7 @@ class RowCurvature:
         w = e / ca.sum1(e)
         hw, gw, gg = ca.MX(self.nv, self.nv), ca.MX(self.nv, 1), ca.MX(self.nv, self.nv)
         for members, switch in self._groups[r]:
-            far = ca.mmin(d[members]) - m > PRUNE_GAP / k  # 1: skip (the default), 0: evaluate the group
-            out = switch(far, theta, params, w[members])
+            out = switch(self._far(d, m, members), theta, params, w[members])
             hw, gw, gg = hw + out[0], gw + out[1], gg + out[2]
         return hw - k * (gg - ca.mtimes(gw, gw.T))
 

@@ -111,7 +111,7 @@ class _Bound:
     margin_m: float
     lbg: np.ndarray
     ubg: np.ndarray
-    violation: float
+    tolerance: float
     slack_from: int | None = None
 
     def reached(self, x: np.ndarray, g: np.ndarray) -> bool:
@@ -119,7 +119,7 @@ class _Bound:
             return False
         if self.slack_from is not None and np.max(x[self.slack_from:], initial=0.0) > SLACK_HOLDS_M:
             return False
-        return _violation(g, self.lbg, self.ubg) <= self.violation
+        return _violation(g, self.lbg, self.ubg) <= self.tolerance
 
 
 class Deadline(ca.Callback):
@@ -376,59 +376,47 @@ class GraspNLP:
         self._deadline = Deadline(x.numel(), g.numel(), params.numel())  # per calling thread: shared by the copies
         solver_options: dict = {"print_time": False, "error_on_fail": False, "ipopt": ipopt,
                                 "iteration_callback": self._deadline}
-        pruned = clearance is not None and clearance.pruned_hessian and bool(self.clearance_names)
-        curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness) if pruned else None
-        if pruned:  # the rows' curvature is built once per set of solvers, for the hard and the elastic form
-            solver_options["hess_lag"] = pruned_lagrangian_hessian(x, params, objective, g, theta, curvature,
-                                                                   "grasp_hess_lag")
-        try:
-            self._solver = ca.nlpsol("grasp", "ipopt", nlp, solver_options)
-        except RuntimeError as e:
-            raise SolverError(f"could not build the IPOPT solver: {e}") from e
         closure_f, clearance_f = self._closure, getattr(self, "_clearance", None)
         n_clear = len(self.clearance_names)
         weight = clearance.elastic_weight if clearance is not None and n_clear else None
-        self._elastic_deadline = None
-        elastic, elastic_options = None, None
+        elastic, elastic_deadline = None, None
         if weight is not None:  # the same rows, each clearance row short by a penalized slack (solve_elastic)
             sigma = ca.SX.sym("sigma", n_clear)
             n_hard = g.numel() - n_clear
             elastic = {"x": ca.vertcat(theta, s, sigma), "p": params, "f": objective + weight * ca.sum1(sigma),
                        "g": g + ca.vertcat(ca.SX(n_hard, 1), sigma)}
-            self._elastic_deadline = Deadline(x.numel() + n_clear, g.numel(), params.numel())
-            elastic_options = {**solver_options, "iteration_callback": self._elastic_deadline}
-            if pruned:
-                elastic_options["hess_lag"] = pruned_lagrangian_hessian(
-                    elastic["x"], params, elastic["f"], elastic["g"], theta, curvature, "grasp_elastic_hess_lag")
+            elastic_deadline = Deadline(x.numel() + n_clear, g.numel(), params.numel())
+        self._elastic_deadline = elastic_deadline
+        pruned = clearance is not None and clearance.pruned_hessian and bool(self.clearance_names)
 
-        def copied():
-            """A second set of solvers sharing no Function with the first: its own row curvature (a serialized
-            copy of the first set's planned baxter_on_table differently in the last bits, tests/test_threads.py)."""
-            hard, soft = dict(solver_options), elastic_options and dict(elastic_options)
+        def solvers() -> tuple[ca.Function, ca.Function | None, RowCurvature | None]:
+            """The IPOPT solver of the NLP, that of its elastic form (None without one) and, with the pruned
+            Hessian, the row curvature both share, built here: no two sets of solvers share a Function (a
+            serialized copy of the first set's Hessian planned baxter_on_table differently in the last bits,
+            tests/test_threads.py)."""
+            hard = dict(solver_options)
+            soft = None if elastic is None else {**solver_options, "iteration_callback": elastic_deadline}
+            curvature = None
             if pruned:
-                own = RowCurvature(theta, params, clearance_rows, clearance.sharpness)
-                hard["hess_lag"] = pruned_lagrangian_hessian(x, params, objective, g, theta, own, "grasp_hess_lag")
+                curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness)
+                hard["hess_lag"] = pruned_lagrangian_hessian(x, params, objective, g, theta, curvature,
+                                                             "grasp_hess_lag")
                 if soft is not None:
                     soft["hess_lag"] = pruned_lagrangian_hessian(elastic["x"], params, elastic["f"], elastic["g"],
-                                                                 theta, own, "grasp_elastic_hess_lag")
-            return hard, soft
-
-        def build_elastic(options):
-            if elastic is None:
-                return None
+                                                                 theta, curvature, "grasp_elastic_hess_lag")
             try:
-                return ca.nlpsol("grasp_elastic", "ipopt", elastic, options)
+                return (ca.nlpsol("grasp", "ipopt", nlp, hard),
+                        None if soft is None else ca.nlpsol("grasp_elastic", "ipopt", elastic, soft), curvature)
             except RuntimeError as e:
-                raise SolverError(f"could not build the elastic IPOPT solver: {e}") from e
+                raise SolverError(f"could not build the IPOPT solver: {e}") from e
 
         def copy():
-            hard, soft = copied()
-            return (ca.nlpsol("grasp", "ipopt", nlp, hard), closure_f.expand(), clearance_f and clearance_f.expand(),
-                    build_elastic(soft))
+            solver, elastic_solver, _ = solvers()
+            return solver, closure_f.expand(), clearance_f and clearance_f.expand(), elastic_solver
 
+        self._solver, first_elastic, self._curvature = solvers()
         self._functions = FunctionPool(  # one nlpsol must never run twice at once: copies for threads
-            (self._solver, closure_f, clearance_f, build_elastic(elastic_options)),  # (no reference to self: no cycle)
-            copy)
+            (self._solver, closure_f, clearance_f, first_elastic), copy)  # (no reference to self: no cycle)
         self._n_contact = len(contact)
         self._n_closure = len(closure)
         self._n_clearance = n_clear
@@ -475,6 +463,16 @@ class GraspNLP:
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
         return np.r_[self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest),
                      self.environment_parameters(faces, problem.obstacles)]
+
+    def pruned_groups(self, theta: np.ndarray, problem: GraspProblem,
+                      faces: tuple[Face, Face]) -> dict[str, tuple[int, int]]:
+        """Per clearance row whose Hessian is pruned (:mod:`planner.clearance_hessian`): how many of its term
+        groups IPOPT's Hessian evaluates at ``theta``, and how many it has (empty: no pruned row)."""
+        if self._curvature is None:
+            return {}
+        first = self._n_contact + self._n_closure  # the clearance rows follow the contact and closure rows
+        counts = self._curvature.evaluated_groups(theta, self.parameter_vector(problem, faces))
+        return {self.clearance_names[r - first]: n for r, n in counts.items()}
 
     def clearances(self, theta: np.ndarray, problem: GraspProblem, faces: tuple[Face, Face]) -> dict[str, float]:
         """Values of the clearance rows (:attr:`clearance_names`) at ``theta`` [m]."""

@@ -326,15 +326,15 @@ def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
 def test_a_layout_of_another_robot_is_refused():
     import casadi as ca
 
-    from planner.clearance import clearance_expressions
+    from planner.clearance import clearance_terms
 
     baxter, ur5 = load_robot("baxter"), load_robot("dual_ur5")
     layout = clearance_layout(ur5, ur5.spheres, ClearanceOptions())
     poses = {s.joint: ca.SX.eye(4) for s in baxter.spheres.spheres}
     box = (ca.SX.eye(3), ca.SX.zeros(3), ca.SX.ones(3))
     with pytest.raises(InputError, match="layout"):
-        clearance_expressions(baxter.spheres, layout, poses, [ca.SX.eye(4)] * 2, box, None, [], ca.SX(0.05),
-                              [0.02, 0.02], ClearanceOptions())
+        clearance_terms(baxter.spheres, layout, poses, [ca.SX.eye(4)] * 2, box, None, [], ca.SX(0.05),
+                        [0.02, 0.02], ClearanceOptions())
 
 
 @pytest.fixture(scope="module")
@@ -455,7 +455,7 @@ def test_the_bound_stop_needs_every_row_and_the_margin():
     from planner.nlp import SLACK_HOLDS_M, _Bound
 
     lbg, ubg = np.array([0.0, 0.005]), np.array([0.0, np.inf])
-    bound = _Bound(s_index=2, margin_m=0.1, lbg=lbg, ubg=ubg, violation=1e-9, slack_from=3)
+    bound = _Bound(s_index=2, margin_m=0.1, lbg=lbg, ubg=ubg, tolerance=1e-9, slack_from=3)
     at = np.array([0.3, -0.2, 0.1, 0.0])
     assert bound.reached(at, np.array([0.0, 0.006]))
     assert not bound.reached(at - np.array([0, 0, 1e-6, 0]), np.array([0.0, 0.006]))  # below the margin
@@ -464,7 +464,6 @@ def test_the_bound_stop_needs_every_row_and_the_margin():
     assert not bound.reached(at, np.array([0.0, 0.0049]))  # a clearance row short
     hard = dataclasses.replace(bound, slack_from=None)
     assert hard.reached(at[:3], np.array([0.0, 0.006]))
-
 
 
 def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_one():

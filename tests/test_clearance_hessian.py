@@ -14,6 +14,7 @@ import pytest
 from planner.benchmarks.suite import generate_suite
 from planner.clearance import ClearanceOptions, softmin
 from planner.clearance_hessian import PRUNE_GAP, RowCurvature, pruned_lagrangian_hessian
+from planner.lazy_clearance import ClearanceUse
 from planner.nlp import GraspNLP, NLPOptions
 from planner.robot_model import load_robot
 
@@ -37,7 +38,8 @@ def test_a_group_far_above_the_minimum_is_not_evaluated_and_the_rest_is_exact(fa
     x = ca.vertcat(theta, s)
     f = -s + 0.1 * ca.sumsqr(theta)
     g = ca.vertcat(ca.sin(theta[0]) * s, softmin(ca.vertcat(*near, *far), K) + s)
-    H = pruned_lagrangian_hessian(x, p, f, g, theta, RowCurvature(theta, p, {1: [*near, *far]}, K))
+    curvature = RowCurvature(theta, p, {1: [*near, *far]}, K)
+    H = pruned_lagrangian_hessian(x, p, f, g, theta, curvature)
     # The reference: the far group's weights are exp(-k * far_m) <= exp(-80) of the near ones: in
     # floating point they vanish from the exact Hessian, which is taken without the poisoned terms.
     g_near = ca.vertcat(g[0], softmin(ca.vertcat(*near), K) + s)
@@ -50,6 +52,7 @@ def test_a_group_far_above_the_minimum_is_not_evaluated_and_the_rest_is_exact(fa
         got, want = np.array(H(*args).full()), np.array(exact(*args).full())
         assert np.all(np.isfinite(got))
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9 * np.abs(want).max())
+        assert curvature.evaluated_groups(xv[:3], args[1]) == {1: (1, 2)}  # what the diagnostic reports
 
 
 def test_a_group_within_the_gap_is_evaluated():
@@ -57,9 +60,10 @@ def test_a_group_within_the_gap_is_evaluated():
     x = ca.vertcat(theta, s)
     xv = np.r_[0.3, -0.2, 0.5, 0.0]
     near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K)  # 2 cm above: weights ~exp(-20), kept
-    H = pruned_lagrangian_hessian(x, p, -s, softmin(ca.vertcat(*near, *far), K), theta,
-                                  RowCurvature(theta, p, {0: [*near, *far]}, K))
+    curvature = RowCurvature(theta, p, {0: [*near, *far]}, K)
+    H = pruned_lagrangian_hessian(x, p, -s, softmin(ca.vertcat(*near, *far), K), theta, curvature)
     assert np.isnan(np.array(H(xv, 0.1, 1.0, 1.0).full())).any()  # the poisoned group was evaluated
+    assert curvature.evaluated_groups(xv[:3], 0.1) == {0: (2, 2)}
     near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K, poison=False)
     g = softmin(ca.vertcat(*near, *far), K)
     H = pruned_lagrangian_hessian(x, p, -s, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
@@ -80,18 +84,16 @@ def panda_nlps(dual_panda):
     return GraspNLP(dual_panda), GraspNLP(dual_panda, NLPOptions(clearance=ClearanceOptions(pruned_hessian=False)))
 
 
-def postures(robot, nlp, n, seed):
-    """Parameters of suite problems and postures near rest, near the limits and between."""
+def postures(robot, n, seed):
+    """Suite problems (a face pair each) and postures near rest, near the limits and between."""
     rng = np.random.default_rng(seed)
     for i, case in enumerate(generate_suite("dual_panda", n, seed=seed)):
         problem = case.problem.for_robot(robot)
         faces = problem.box.faces()
         pair = (faces[2 * (i % 3)], faces[2 * (i % 3) + 1])
-        p = np.r_[nlp.parameters(pair, problem.mu, problem.palm_radius, robot.rest),
-                  nlp.environment_parameters(pair, problem.obstacles)]
         spread = (0.1, 0.6, 1.5)[i % 3]
         theta = np.clip(robot.rest + spread * rng.uniform(-1, 1, robot.model.nv), robot.lower, robot.upper)
-        yield theta, p, rng
+        yield theta, problem, pair, rng
 
 
 @pytest.mark.parametrize("form", ["hard", "elastic"])
@@ -102,11 +104,18 @@ def test_the_nlps_hessian_is_casadis_exact_one(panda_nlps, dual_panda, form):
         Ha, Hb = a[index].get_function("nlp_hess_l"), b[index].get_function("nlp_hess_l")
     assert Ha.sparsity_out(0).is_triu() and Ha.size_out(0) == Hb.size_out(0)
     n_clear = len(pruned.clearance_names)
-    for theta, p, rng in postures(dual_panda, pruned, 12, seed=5):
+    skipped = 0
+    for theta, problem, pair, rng in postures(dual_panda, 12, seed=5):
+        p = pruned.parameter_vector(problem, pair)
+        groups = pruned.pruned_groups(theta, problem, pair)
+        assert set(groups) == {"clear_box", "clear_arms", "clear_self", "clear_body"}
+        assert all(1 <= evaluated <= total for evaluated, total in groups.values())
+        skipped += sum(total - evaluated for evaluated, total in groups.values())
         x = np.r_[theta, 0.05, rng.uniform(0, 0.01, n_clear)] if form == "elastic" else np.r_[theta, 0.05]
         lam_g = rng.uniform(-2, 2, Ha.size1_in(3))
         got, want = np.array(Ha(x, p, 1.0, lam_g).full()), np.array(Hb(x, p, 1.0, lam_g).full())
         np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
+    assert skipped > 0  # the comparison covers skipped groups, not only a full evaluation
 
 
 def test_a_plan_with_the_pruned_hessian_is_the_exact_hessians_plan(dual_panda):
@@ -118,7 +127,8 @@ def test_a_plan_with_the_pruned_hessian_is_the_exact_hessians_plan(dual_panda):
     pruned = GraspPlanner(dual_panda).plan(problem)
     assert pruned.success and exact.success
     assert pruned.faces == exact.faces
-    assert pruned.solver.clearance == exact.solver.clearance  # the clearance NLP decided both
+    assert pruned.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # the clearance NLP decided
+    assert pruned.solver.clearance == exact.solver.clearance
     assert abs(pruned.margin - exact.margin) <= 1e-9
     np.testing.assert_allclose(dual_panda.joint_vector(pruned.q), dual_panda.joint_vector(exact.q), atol=1e-6)
 
