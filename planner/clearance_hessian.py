@@ -14,8 +14,10 @@ group's share ``(sum w_i hess d_i, sum w_i grad d_i, sum w_i grad d_i grad d_i^T
 SX function, and a casadi switch evaluates a group only when its closest term lies within
 :data:`PRUNE_GAP` ``/ k`` of the row's minimum (the weights of every term still count in
 ``w``). On ``dual_ur5`` the full Hessian is about 785k SX instructions, nearly all of them in
-the 1681 sphere-pair terms of the self-collision rows; the planner's postures leave a few of
-their groups near the minimum.
+the 1681 sphere-pair terms of ``clear_arms``, ``clear_self`` and ``clear_body``. How many groups a
+posture leaves to evaluate: :meth:`RowCurvature.evaluated_groups`
+(:meth:`planner.nlp.GraspNLP.pruned_groups`); at dual_panda's rest posture 3 of the 45 groups of
+``clear_arms`` but 4 of the 6 (large) groups of ``clear_self``.
 
 The rest of the Lagrangian (objective, contact and closure rows, the clearance rows with few
 terms) keeps casadi's own exact Hessian. No casadi Callback, no Python in the solve: the result

@@ -118,6 +118,47 @@ def test_the_nlps_hessian_is_casadis_exact_one(panda_nlps, dual_panda, form):
     assert skipped > 0  # the comparison covers skipped groups, not only a full evaluation
 
 
+@pytest.mark.parametrize("form", ["hard", "elastic"])
+def test_the_hessians_agree_on_every_iterate_of_a_clearance_solve(panda_nlps, dual_panda, form, monkeypatch):
+    """dual_panda-0041 on +y/-y from the optimum without the rows (which breaks a sphere row): the
+    planner's clearance solve, with casadi's full Hessian, its iterates and multipliers recorded."""
+    import dataclasses
+
+    import planner.nlp as nlp_module
+    from planner.seeds import face_ik
+
+    pruned, exact = panda_nlps
+    problem = dataclasses.replace(generate_suite("dual_panda", 42, 0)[41].problem, faces=("+y", "-y"))
+    problem = problem.for_robot(dual_panda)
+    faces = tuple(problem.box.face(f) for f in ("+y", "-y"))
+    relaxation = GraspNLP(dual_panda, NLPOptions(clearance=None))
+    relaxed = relaxation.solve(problem, faces, face_ik(dual_panda, faces, dual_panda.rest, problem.inset_m).theta)
+    assert not exact.clearance_satisfied(relaxed.theta, problem, faces)
+    iterates = []
+    lam_g = ca.nlpsol_out().index("lam_g")
+    evaluate = nlp_module.Deadline.eval
+
+    def spy(self, arg):
+        iterates.append((np.asarray(arg[0]).ravel().copy(), np.asarray(arg[lam_g]).ravel().copy()))
+        return evaluate(self, arg)
+
+    monkeypatch.setattr(nlp_module.Deadline, "eval", spy)
+    solve = exact.solve_elastic if form == "elastic" else exact.solve
+    solution = solve(problem, faces, relaxed.theta)
+    assert solution.converged and len(iterates) == solution.iterations + 1  # (iteration 0 is a call)
+    index = 3 if form == "elastic" else 0
+    with pruned._functions.checkout() as a, exact._functions.checkout() as b:
+        Ha, Hb = a[index].get_function("nlp_hess_l"), b[index].get_function("nlp_hess_l")
+    p, skipped = pruned.parameter_vector(problem, faces), 0
+    for x, lam in iterates:
+        want = np.array(Hb(x, p, 1.0, lam).full())
+        np.testing.assert_allclose(np.array(Ha(x, p, 1.0, lam).full()), want, rtol=1e-10,
+                                   atol=1e-10 * np.abs(want).max())
+        groups = pruned.pruned_groups(x[:dual_panda.nv], problem, faces)
+        skipped += sum(total - evaluated for evaluated, total in groups.values())
+    assert skipped > 0
+
+
 def test_a_plan_with_the_pruned_hessian_is_the_exact_hessians_plan(dual_panda):
     from planner.plan import GraspPlanner, PlannerOptions
 

@@ -3,12 +3,15 @@
 Run: ``python -m planner.benchmarks.solver_options --robot baxter --problems 40``.
 
 The planner's NLP solves on the first ``--problems`` of the benchmark suite are recorded
-(problem, faces, starting posture, with or without the clearance rows); each option set
-then solves every recorded instance again, in the same process, and the table shows how
-many converge, the median and p90 time, the IPOPT iterations and the time per iteration.
-Option sets: the planner's (MUMPS, ``mu_strategy=adaptive``), ``monotone``, a looser
-``tol``, a limited-memory Hessian, and SPRAL; ``--fatrop`` adds casadi's fatrop plugin
-(general NLP, no stage structure) for the NLP without the clearance rows.
+(problem, faces, starting posture, iteration cap and margin bound; without the clearance rows,
+with them hard, or elastic); each option set then solves every recorded instance again, in the
+same process, and the table shows how many converge, the median and p90 time, the IPOPT
+iterations, the time per iteration, and the largest margin difference from the planner's own
+options where both converged. Option sets: the planner's (MUMPS, ``mu_strategy=adaptive``),
+``monotone``, a looser ``tol``, a limited-memory Hessian, and SPRAL; for the solves with the
+clearance rows also casadi's Hessian of every clearance term in place of the pruned one
+(``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`); ``--fatrop``
+adds casadi's fatrop plugin (general NLP, no stage structure) for the NLP without the rows.
 """
 
 from __future__ import annotations
@@ -29,15 +32,24 @@ OPTION_SETS = {
 }
 """Name -> IPOPT options on top of the planner's (``linear_solver`` selects :class:`NLPOptions`'s)."""
 
+EXACT_CLEARANCE_HESSIAN = "exact clearance Hessian"
+"""The option set (solves with the clearance rows only) with casadi's Hessian of every clearance term."""
+
+KINDS = ("grasp", "clearance", "elastic")
+"""The recorded solves: without the clearance rows, with them (hard), in elastic form."""
+
 
 @dataclass(frozen=True)
 class Instance:
-    """One NLP solve the planner ran: its problem, faces, start and NLP kind."""
+    """One NLP solve the planner ran: its problem, faces, start, NLP kind (:data:`KINDS`), iteration
+    cap and margin bound (the deadline is left out: a re-solve must not depend on the machine)."""
 
     problem: object
     faces: tuple
     theta0: np.ndarray
-    clearance: bool
+    kind: str
+    max_iter: int | None = None
+    margin_bound: float | None = None
 
 
 def record(robot: str, problems: int, limit: int) -> list[Instance]:
@@ -47,61 +59,85 @@ def record(robot: str, problems: int, limit: int) -> list[Instance]:
     from .suite import generate_suite
 
     out: list[Instance] = []
-    original = nlp_module.GraspNLP.solve
+    originals = {name: getattr(nlp_module.GraspNLP, name) for name in ("solve", "solve_elastic")}
 
-    def spy(self, problem, faces, theta0, **kwargs):
-        if len(out) < limit:
-            out.append(Instance(problem, faces, np.array(theta0, dtype=float), bool(self.clearance_names)))
-        return original(self, problem, faces, theta0, **kwargs)
+    def spy(name):
+        def solve(self, problem, faces, theta0, **kwargs):
+            if len(out) < limit:
+                kind = "elastic" if name == "solve_elastic" else "clearance" if self.clearance_names else "grasp"
+                out.append(Instance(problem, faces, np.array(theta0, dtype=float), kind, kwargs.get("max_iter"),
+                                    kwargs.get("margin_bound")))
+            return originals[name](self, problem, faces, theta0, **kwargs)
+        return solve
 
-    nlp_module.GraspNLP.solve = spy
+    for name in originals:
+        setattr(nlp_module.GraspNLP, name, spy(name))
     try:
         planner = GraspPlanner(robot)
         for p in generate_suite(robot, problems, 0):
             planner.plan(p.problem)
     finally:
-        nlp_module.GraspNLP.solve = original
+        for name, original in originals.items():
+            setattr(nlp_module.GraspNLP, name, original)
     return out
 
 
-def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list[tuple[str, bool, dict]]:
-    """Solve every instance with each option set; rows ``(name, clearance, stats)``."""
+def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list[tuple[str, str, dict]]:
+    """Solve every instance with each option set; rows ``(name, kind, stats)``."""
+    from ..clearance import ClearanceOptions
     from ..nlp import GraspNLP, NLPOptions
     from ..robot_model import load_robot
 
     model = load_robot(robot)
     rows = []
-    for clearance in (False, True):
-        todo = [i for i in instances if i.clearance == clearance]
+    for kind in KINDS:
+        todo = [i for i in instances if i.kind == kind]
         if not todo:
             continue
-        sets = dict(OPTION_SETS)
-        if fatrop and not clearance:
+        sets: dict[str, dict | None] = dict(OPTION_SETS)
+        if kind != "grasp":
+            sets[EXACT_CLEARANCE_HESSIAN] = {}
+        if fatrop and kind == "grasp":
             sets["fatrop (casadi plugin)"] = None
+        solvers = {}
         for name, ipopt in sets.items():
-            base = NLPOptions() if clearance else NLPOptions(clearance=None)
+            clearance = None if kind == "grasp" else ClearanceOptions(pruned_hessian=name != EXACT_CLEARANCE_HESSIAN)
+            base = NLPOptions(clearance=clearance)
             if ipopt is None:
-                solve = _fatrop(model, base)
-            else:
-                solver = dict(ipopt)
-                linear = solver.pop("linear_solver", base.linear_solver)
-                nlps: dict[tuple, GraspNLP] = {}
+                solvers[name] = _fatrop(model, base)
+                continue
+            solver = dict(ipopt)
+            linear = solver.pop("linear_solver", base.linear_solver)
+            nlps: dict[tuple, GraspNLP] = {}
 
-                def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base):
-                    layout = (inst.problem.obstacles.table_height_m is not None, len(inst.problem.obstacles.boxes))
-                    if layout not in nlps:
-                        options = NLPOptions(linear_solver=linear, ipopt=solver,
-                                             clearance=base.clearance)
-                        nlps[layout] = GraspNLP(model, options, table=layout[0], n_obstacles=layout[1])
-                    s = nlps[layout].solve(inst.problem, inst.faces, inst.theta0)
-                    return s.converged, s.iterations, s.time_s
-            results = [solve(i) for i in todo]
-            times = [r[2] for r in results]
-            iters = sum(r[1] for r in results)
-            rows.append((name, clearance, {"n": len(todo), "converged": sum(r[0] for r in results),
-                                           "median_s": statistics.median(times),
-                                           "p90_s": float(np.quantile(times, 0.9)),
-                                           "iterations": iters, "per_iteration_s": sum(times) / max(iters, 1)}))
+            def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base):
+                layout = (inst.problem.obstacles.table_height_m is not None, len(inst.problem.obstacles.boxes))
+                if layout not in nlps:
+                    options = NLPOptions(linear_solver=linear, ipopt=solver, clearance=base.clearance)
+                    nlps[layout] = GraspNLP(model, options, table=layout[0], n_obstacles=layout[1])
+                nlp = nlps[layout]
+                run = nlp.solve_elastic if inst.kind == "elastic" else nlp.solve
+                s = run(inst.problem, inst.faces, inst.theta0, max_iter=inst.max_iter, margin_bound=inst.margin_bound)
+                return s.converged, s.iterations, s.time_s, s.margin_lower_bound
+
+            for layout_of in {(i.problem.obstacles.table_height_m is not None, len(i.problem.obstacles.boxes)): i
+                              for i in todo}.values():
+                solve(layout_of)  # build every NLP before the timed solves
+            solvers[name] = solve
+        results: dict[str, list] = {name: [] for name in solvers}
+        for inst in todo:  # interleaved: a change of the machine's load hits every option set alike
+            for name, solve in solvers.items():
+                results[name].append(solve(inst))
+        reference = results[next(iter(results))]  # the planner's option set
+        for name, res in results.items():
+            times = [r[2] for r in res]
+            iters = sum(r[1] for r in res)
+            both = [abs(r[3] - q[3]) for r, q in zip(res, reference, strict=True) if r[0] and q[0]]
+            rows.append((name, kind, {"n": len(todo), "converged": sum(r[0] for r in res),
+                                      "median_s": statistics.median(times),
+                                      "p90_s": float(np.quantile(times, 0.9)),
+                                      "iterations": iters, "per_iteration_s": sum(times) / max(iters, 1),
+                                      "max_margin_diff_m": max(both, default=0.0)}))
     return rows
 
 
@@ -125,9 +161,9 @@ def _fatrop(model, base):
 
     def solve(inst):
         t0 = time.perf_counter()
-        s = nlp.solve(inst.problem, inst.faces, inst.theta0)
+        s = nlp.solve(inst.problem, inst.faces, inst.theta0, max_iter=inst.max_iter)
         verdict = s.max_violation < 1e-6 and s.status in ("0", "Solve_Succeeded")
-        return verdict, s.iterations, time.perf_counter() - t0
+        return verdict, s.iterations, time.perf_counter() - t0, s.margin_lower_bound
 
     return solve
 
@@ -141,13 +177,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fatrop", action="store_true", help="also casadi's fatrop plugin (no clearance rows)")
     args = parser.parse_args(argv)
     instances = record(args.robot, args.problems, args.limit)
-    print(f"{args.robot}: {len(instances)} recorded solves ({sum(i.clearance for i in instances)} with the "
-          "clearance rows)")
-    print(f"{'options':28s} {'rows':>9s} {'converged':>10s} {'median':>9s} {'p90':>9s} {'iters':>6s} {'per iter':>9s}")
-    for name, clearance, s in measure(args.robot, instances, args.fatrop):
-        print(f"{name:28s} {'clearance' if clearance else 'grasp':>9s} {s['converged']:>4d}/{s['n']:<5d} "
+    counts = ", ".join(f"{sum(i.kind == kind for i in instances)} {kind}" for kind in KINDS)
+    print(f"{args.robot}: {len(instances)} recorded solves ({counts})")
+    print(f"{'options':28s} {'rows':>9s} {'converged':>10s} {'median':>9s} {'p90':>9s} {'iters':>6s} {'per iter':>9s} "
+          f"{'max |ds| [m]':>12s}")
+    for name, kind, s in measure(args.robot, instances, args.fatrop):
+        print(f"{name:28s} {kind:>9s} {s['converged']:>4d}/{s['n']:<5d} "
               f"{1e3 * s['median_s']:7.2f}ms {1e3 * s['p90_s']:7.1f}ms {s['iterations']:6d} "
-              f"{1e3 * s['per_iteration_s']:7.3f}ms")
+              f"{1e3 * s['per_iteration_s']:7.3f}ms {s['max_margin_diff_m']:12.1e}")
     return 0
 
 

@@ -1,0 +1,25 @@
+"""The solver-options benchmark, end to end on a few suite problems that need the clearance rows."""
+
+from __future__ import annotations
+
+from planner.benchmarks import solver_options
+
+
+def test_it_re_solves_the_planners_clearance_solves_with_the_exact_hessian(monkeypatch, capsys):
+    # Only the planner's own IPOPT options (the others cost minutes, not what this test is about).
+    monkeypatch.setattr(solver_options, "OPTION_SETS", {"planner (mumps, adaptive)": {}})
+    assert solver_options.main(["--robot", "dual_panda", "--problems", "3", "--limit", "60"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "elastic" in lines[0]  # dual_panda-0002's relaxed optimum collides: the elastic clearance NLP ran
+    rows = {}
+    for line in lines[2:]:
+        name, kind = line[:28].strip(), line[28:38].strip()
+        converged, n = line[38:49].split("/")
+        rows[(name, kind)] = (int(converged), int(n), float(line.split()[-1]))
+    assert set(rows) == {("planner (mumps, adaptive)", "grasp"), ("planner (mumps, adaptive)", "elastic"),
+                         (solver_options.EXACT_CLEARANCE_HESSIAN, "elastic")}
+    planner, exact = rows[("planner (mumps, adaptive)", "elastic")], rows[(solver_options.EXACT_CLEARANCE_HESSIAN,
+                                                                             "elastic")]
+    assert planner[1] == exact[1] >= 1 and planner[0] == exact[0]
+    # The pruned Hessian and casadi's Hessian of every term reach the same margins.
+    assert exact[2] <= 1e-8
