@@ -210,6 +210,7 @@ def test_clarabel_and_highs_agree_on_the_least_squeeze():
 
     s = solver_comparison(repeats=1)
     assert s["clarabel_squeeze_n"] <= s["highs_squeeze_n"] <= s["clarabel_squeeze_n"] / np.cos(np.pi / 16) + 1e-6
+    assert np.isfinite(s["analyze_load_ms"]) and s["analyze_load_ms"] > 0.0  # (timed, never compared here)
 
 
 def test_plan_command_takes_a_mass_and_a_centre_of_mass(capsys):

@@ -17,9 +17,11 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_hessian(monke
         converged, n = line[38:49].split("/")
         rows[(name, kind)] = (int(converged), int(n), float(line.split()[-1]))
     assert set(rows) == {("planner (mumps, adaptive)", "grasp"), ("planner (mumps, adaptive)", "elastic"),
-                         (solver_options.EXACT_CLEARANCE_HESSIAN, "elastic")}
+                         (solver_options.EXACT_CLEARANCE_HESSIAN, "elastic"), (solver_options.NO_BOUND_STOP, "elastic")}
     planner, exact = rows[("planner (mumps, adaptive)", "elastic")], rows[(solver_options.EXACT_CLEARANCE_HESSIAN,
                                                                              "elastic")]
     assert planner[1] == exact[1] >= 1 and planner[0] == exact[0]
-    # The pruned Hessian and casadi's Hessian of every term reach the same margins.
+    # The pruned Hessian and casadi's Hessian of every term reach the same margins; so does IPOPT run to its end.
     assert exact[2] <= 1e-8
+    unbounded = rows[(solver_options.NO_BOUND_STOP, "elastic")]
+    assert unbounded[1] == planner[1] and unbounded[2] <= 1e-8

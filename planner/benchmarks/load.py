@@ -9,7 +9,8 @@ Run: ``python -m planner.benchmarks.load`` (options below). Prints:
   centre): median, p10, and the joints that limit it;
 - ``--solvers``: the least-squeeze problem of ``baxter_carton`` solved by clarabel (the
   exact-cone SOCP the package uses) and by scipy's HiGHS (the same problem with 16-facet
-  inscribed pyramids, an LP), median time over ``--repeats`` and the squeeze each finds;
+  inscribed pyramids, an LP), median time over ``--repeats`` and the squeeze each finds, and
+  the median time of the whole :func:`~planner.load.analyze_load` of the carton's plan;
 - ``--plot FILE``: payload against box position for each built-in robot (the robot's
   built-in box moved over a grid in x (forward) and z (height) at y = 0), a figure
   (matplotlib, the ``plots`` extra).
@@ -80,12 +81,20 @@ def solver_comparison(repeats: int = 20) -> dict:
     """clarabel (exact cones) against HiGHS (16-facet pyramids) on the least squeeze of baxter_carton."""
     from scipy.optimize import linprog
 
+    from ..load import analyze_load
     from ..load.contact import ContactModel, palm_contacts
     from ..load.statics import _equilibrium, hold, load_wrench
 
     problem = load_problem("baxter_carton")
     planner = GraspPlanner(problem.robot)
     plan = planner.plan(problem)
+    theta = planner.robot.joint_vector(plan.q)
+    times = []
+    for _ in range(repeats):  # the whole analysis a verification with a mass runs (two or three SOCPs)
+        t = time.perf_counter()
+        analyze_load(planner.robot, plan.problem, theta)
+        times.append(time.perf_counter() - t)
+    analysis_s = statistics.median(times)
     problem = dataclasses.replace(plan.problem, com_box_m=(0.05, 0.0, 0.05))
     model = ContactModel()
     palms = {arm: palm_contacts(plan.palm_poses[arm], problem.palm_radius, problem.mu, model) for arm in plan.faces}
@@ -125,7 +134,7 @@ def solver_comparison(repeats: int = 20) -> dict:
         lp = linprog(c, A_ub=np.array(rows), b_ub=np.zeros(len(rows)), A_eq=A_eq1, b_eq=-load,
                      bounds=[(None, None)] * n + [(0.0, None)], method="highs")
         times.append(time.perf_counter() - t)
-    return {"clarabel_ms": 1e3 * clarabel_s, "clarabel_squeeze_n": clarabel_n,
+    return {"analyze_load_ms": 1e3 * analysis_s, "clarabel_ms": 1e3 * clarabel_s, "clarabel_squeeze_n": clarabel_n,
             "highs_ms": 1e3 * statistics.median(times), "highs_squeeze_n": float(lp.x[-1]), "variables": n}
 
 
@@ -186,7 +195,8 @@ def main() -> None:
         s = solver_comparison(args.repeats)
         print(f"\nleast squeeze of baxter_carton (2 kg, centre of mass off the axis; {s['variables']} variables): "
               f"clarabel SOCP {s['clarabel_ms']:.2f} ms -> {s['clarabel_squeeze_n']:.3f} N; "
-              f"HiGHS LP (16-facet pyramids) {s['highs_ms']:.2f} ms -> {s['highs_squeeze_n']:.3f} N")
+              f"HiGHS LP (16-facet pyramids) {s['highs_ms']:.2f} ms -> {s['highs_squeeze_n']:.3f} N; "
+              f"the whole load analysis of its plan (analyze_load) {s['analyze_load_ms']:.2f} ms")
     if args.plot:
         plot_payload_maps(args.plot, args.steps)
         print(f"\nwrote {args.plot}")

@@ -10,7 +10,8 @@ iterations, the time per iteration, and the largest margin difference from the p
 options where both converged. Option sets: the planner's (MUMPS, ``mu_strategy=adaptive``),
 ``monotone``, a looser ``tol``, a limited-memory Hessian, and SPRAL; for the solves with the
 clearance rows also casadi's Hessian of every clearance term in place of the pruned one
-(``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`); ``--fatrop``
+(``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`) and the solves without
+their margin bound (IPOPT to its own end, no ``Relaxation_Bound_Reached``); ``--fatrop``
 adds casadi's fatrop plugin (general NLP, no stage structure) for the NLP without the rows.
 """
 
@@ -34,6 +35,10 @@ OPTION_SETS = {
 
 EXACT_CLEARANCE_HESSIAN = "exact clearance Hessian"
 """The option set (solves with the clearance rows only) with casadi's Hessian of every clearance term."""
+
+NO_BOUND_STOP = "no bound stop"
+"""The option set (solves with the clearance rows only) that leaves out the margin bound: IPOPT runs to its own end
+(:data:`planner.nlp.BOUND_STATUS`)."""
 
 KINDS = ("grasp", "clearance", "elastic")
 """The recorded solves: without the clearance rows, with them (hard), in elastic form."""
@@ -97,6 +102,7 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
         sets: dict[str, dict | None] = dict(OPTION_SETS)
         if kind != "grasp":
             sets[EXACT_CLEARANCE_HESSIAN] = {}
+            sets[NO_BOUND_STOP] = {}
         if fatrop and kind == "grasp":
             sets["fatrop (casadi plugin)"] = None
         solvers = {}
@@ -110,14 +116,15 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
             linear = solver.pop("linear_solver", base.linear_solver)
             nlps: dict[tuple, GraspNLP] = {}
 
-            def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base):
+            def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base, bound=name != NO_BOUND_STOP):
                 layout = (inst.problem.obstacles.table_height_m is not None, len(inst.problem.obstacles.boxes))
                 if layout not in nlps:
                     options = NLPOptions(linear_solver=linear, ipopt=solver, clearance=base.clearance)
                     nlps[layout] = GraspNLP(model, options, table=layout[0], n_obstacles=layout[1])
                 nlp = nlps[layout]
                 run = nlp.solve_elastic if inst.kind == "elastic" else nlp.solve
-                s = run(inst.problem, inst.faces, inst.theta0, max_iter=inst.max_iter, margin_bound=inst.margin_bound)
+                s = run(inst.problem, inst.faces, inst.theta0, max_iter=inst.max_iter,
+                        margin_bound=inst.margin_bound if bound else None)
                 return s.converged, s.iterations, s.time_s, s.margin_lower_bound
 
             for layout_of in {(i.problem.obstacles.table_height_m is not None, len(i.problem.obstacles.boxes)): i
