@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from planner.benchmarks import solver_options
 
 
@@ -10,7 +12,8 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_hessian(monke
     monkeypatch.setattr(solver_options, "OPTION_SETS", {"planner (mumps, adaptive)": {}})
     assert solver_options.main(["--robot", "dual_panda", "--problems", "3", "--limit", "60"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert "elastic" in lines[0]  # dual_panda-0002's relaxed optimum collides: the elastic clearance NLP ran
+    elastic = int(re.search(r"(\d+) elastic", lines[0]).group(1))
+    assert elastic >= 1  # dual_panda-0002's relaxed optimum collides: the elastic clearance NLP ran
     rows = {}
     for line in lines[2:]:
         name, kind = line[:28].strip(), line[28:38].strip()
@@ -20,7 +23,7 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_hessian(monke
                          (solver_options.EXACT_CLEARANCE_HESSIAN, "elastic"), (solver_options.NO_BOUND_STOP, "elastic")}
     planner, exact = rows[("planner (mumps, adaptive)", "elastic")], rows[(solver_options.EXACT_CLEARANCE_HESSIAN,
                                                                              "elastic")]
-    assert planner[1] == exact[1] >= 1 and planner[0] == exact[0]
+    assert planner[1] == exact[1] == elastic and planner[0] == exact[0]
     # The pruned Hessian and casadi's Hessian of every term reach the same margins; so does IPOPT run to its end.
     assert exact[2] <= 1e-8
     unbounded = rows[(solver_options.NO_BOUND_STOP, "elastic")]
