@@ -82,7 +82,9 @@ class ClearanceOptions:
             meshes decide. None: the hard clearance NLP (every row must hold) instead.
         pruned_hessian: IPOPT's Hessian evaluates each clearance row's terms only near the row's
             minimum (:mod:`planner.clearance_hessian`: the terms left out weigh under ``exp(-40)``);
-            False: casadi's Hessian of every term (the reference it is tested against).
+            False: casadi's Hessian of every term (the reference it is tested against). The two agree to
+            rounding, but the last bits can send IPOPT down another path in an ill-conditioned clearance
+            solve, either way (``python -m planner.benchmarks.clearance_hessian``).
     """
 
     clearance_m: float = 0.005

@@ -179,3 +179,16 @@ def test_the_option_is_checked():
 
     with pytest.raises(InputError, match="pruned_hessian"):
         ClearanceOptions(pruned_hessian="yes")
+
+
+def test_the_plan_comparison_benchmark_runs_both_hessians(capsys):
+    from planner.benchmarks import clearance_hessian
+
+    assert clearance_hessian.main(["--problems", "baxter_elbow_obstacle", "--moves", "2", "--seed", "31"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2 and out[1].startswith("baxter_elbow_obstacle")
+    fields = out[1].split()
+    verified_pruned, moves = (int(v) for v in fields[1].split("/"))
+    verified_full, better, worse = int(fields[2]), int(fields[3]), int(fields[4])
+    assert moves == 2 and 1 <= verified_pruned <= 2 and 1 <= verified_full <= 2
+    assert better + worse <= 2 and verified_pruned - verified_full <= better
