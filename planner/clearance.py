@@ -85,6 +85,8 @@ class ClearanceOptions:
             False: casadi's Hessian of every term (the reference it is tested against). The two agree to
             rounding, but the last bits can send IPOPT down another path in an ill-conditioned clearance
             solve, either way (``python -m planner.benchmarks.clearance_hessian``).
+        pruned_jacobian: The same for the rows' Jacobian (IPOPT's ``jac_g``): each row's gradient sums the
+            terms near its minimum only; False: casadi's Jacobian of every term.
     """
 
     clearance_m: float = 0.005
@@ -92,6 +94,7 @@ class ClearanceOptions:
     self_collision: bool = True
     elastic_weight: float | None = 100.0
     pruned_hessian: bool = True
+    pruned_jacobian: bool = True
 
     def __post_init__(self) -> None:
         if as_finite(self.clearance_m, "clearance_m") < 0.0:
@@ -101,8 +104,9 @@ class ClearanceOptions:
             raise InputError("self_collision", f"must be True or False, got {self.self_collision!r}")
         if self.elastic_weight is not None:
             as_positive(self.elastic_weight, "elastic_weight", unit="1/m")
-        if not isinstance(self.pruned_hessian, bool):
-            raise InputError("pruned_hessian", f"must be True or False, got {self.pruned_hessian!r}")
+        for name in ("pruned_hessian", "pruned_jacobian"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
 
 
 def softmin(values: ca.SX, k: float) -> ca.SX:

@@ -22,6 +22,13 @@ posture leaves to evaluate: :meth:`RowCurvature.evaluated_groups`
 The rest of the Lagrangian (objective, contact and closure rows, the clearance rows with few
 terms) keeps casadi's own exact Hessian. No casadi Callback, no Python in the solve: the result
 is one MX Function IPOPT calls as ``hess_lag``.
+
+The rows' Jacobian (IPOPT's ``jac_g``, :func:`pruned_constraint_jacobian`) is pruned the same way:
+each row's gradient ``sum_i w_i grad d_i`` sums the same groups near its minimum, each group's share
+one reverse sweep of ``sum_i w_i d_i`` (not the terms' Jacobian), the rest casadi's own Jacobian.
+On dual_ur5's clearance solves it takes 0.34 ms per iteration against casadi's 0.57 (a one-off:
+casadi's solver statistics summed over the clearance solves of the first 30 suite problems); the whole
+iteration: ``python -m planner.benchmarks.solver_options``, its "exact clearance Jacobian" row.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ from collections.abc import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-__all__ = ["PRUNE_GAP", "PRUNE_MIN_TERMS", "RowCurvature", "pruned_lagrangian_hessian"]
+__all__ = ["PRUNE_GAP", "PRUNE_MIN_TERMS", "RowCurvature", "pruned_constraint_jacobian", "pruned_lagrangian_hessian"]
 
 PRUNE_GAP = 40.0
 """A group of terms is skipped when its closest term is more than ``PRUNE_GAP / k`` above the
@@ -51,6 +58,22 @@ def _groups(terms: Sequence[ca.SX], theta: ca.SX) -> list[tuple[tuple[int, ...],
     return sorted(by_joints.items())
 
 
+def _embedding(joints: Sequence[int], n: int) -> ca.DM:
+    """The (|joints|, n) matrix that picks ``joints`` of an n-vector (its transpose places them back)."""
+    return ca.DM(ca.Sparsity.triplet(len(joints), n, list(range(len(joints))), list(joints)), 1.0)
+
+
+def _gradient_function(name: str, terms: Sequence[ca.SX], joints: tuple[int, ...], theta: ca.SX,
+                       params: ca.SX) -> ca.Function:
+    """``(theta, p, w) -> sum w_i grad d_i`` of one group, over all of ``theta`` (nonzero on ``joints`` only)."""
+    d = ca.vertcat(*terms)
+    w = ca.SX.sym("w", d.numel())
+    sub = ca.vertcat(*[theta[j] for j in joints])
+    gw = ca.gradient(ca.dot(w, d), sub)  # one reverse sweep, not the terms' Jacobian
+    return ca.Function(name, [theta, params, w], [ca.mtimes(_embedding(joints, theta.numel()).T, gw)],
+                       ["theta", "p", "w"], ["gw"])
+
+
 def _group_function(name: str, terms: Sequence[ca.SX], joints: tuple[int, ...], theta: ca.SX,
                     params: ca.SX) -> ca.Function:
     """``(theta, p, w) -> (sum w_i hess d_i, sum w_i grad d_i, sum w_i grad d_i grad d_i^T)`` of one group,
@@ -62,11 +85,17 @@ def _group_function(name: str, terms: Sequence[ca.SX], joints: tuple[int, ...], 
     H = ca.hessian(ca.dot(w, d), sub)[0]
     gw = ca.mtimes(J.T, w)
     GG = ca.mtimes(J.T, ca.mtimes(ca.diag(w), J))
-    n = theta.numel()
-    rows = ca.DM(ca.Sparsity.triplet(len(joints), n, list(range(len(joints))), list(joints)), 1.0)  # embed
+    rows = _embedding(joints, theta.numel())
     return ca.Function(name, [theta, params, w],
                        [ca.mtimes(rows.T, ca.mtimes(H, rows)), ca.mtimes(rows.T, gw),
                         ca.mtimes(rows.T, ca.mtimes(GG, rows))], ["theta", "p", "w"], ["hw", "gw", "gg"])
+
+
+def _switch(f: ca.Function) -> ca.Function:
+    """``(skip, *f's inputs) -> f(...)`` if ``skip`` is 0, else zeros of ``f``'s output sparsity."""
+    skip = ca.Function(f"{f.name()}_skip", [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())],
+                       [ca.SX(f.sparsity_out(i), 0.0) for i in range(f.n_out())])  # (ca.SX(sp) is all ones)
+    return ca.Function.conditional(f"{f.name()}_switch", [f], skip)
 
 
 class RowCurvature:
@@ -87,16 +116,17 @@ class RowCurvature:
         self.k = float(sharpness)
         self.nv = theta.numel()
         self.rows = {r: terms for r, terms in rows.items() if len(terms) >= PRUNE_MIN_TERMS}
-        self._values, self._groups, far = {}, {}, []
+        self._values, self._groups, self._slopes, far = {}, {}, {}, []
         for r, terms in self.rows.items():
             self._values[r] = ca.Function(f"{name}_terms_{r}", [theta, params], [ca.vertcat(*terms)])
-            groups = []
+            groups, slopes = [], []
             for n, (joints, members) in enumerate(_groups(terms, theta)):
-                f = _group_function(f"{name}_row{r}_group{n}", [terms[i] for i in members], joints, theta, params)
-                skip = ca.Function(f"{f.name()}_skip", [theta, params, ca.SX.sym("w", len(members))],
-                                   [ca.SX(f.sparsity_out(i), 0.0) for i in range(3)])  # (ca.SX(sp) is all ones)
-                groups.append((members, ca.Function.conditional(f"{f.name()}_switch", [f], skip)))
-            self._groups[r] = groups
+                group = [terms[i] for i in members]
+                f = _group_function(f"{name}_row{r}_group{n}", group, joints, theta, params)
+                groups.append((members, _switch(f)))
+                slopes.append((members, _switch(_gradient_function(f"{name}_row{r}_slope{n}", group, joints, theta,
+                                                                   params))))
+            self._groups[r], self._slopes[r] = groups, slopes
             d = ca.vertcat(*terms)
             m = ca.mmin(d)
             far.append(ca.vertcat(*[self._far(d, m, members) for members, _ in groups]))
@@ -118,13 +148,27 @@ class RowCurvature:
         return {r: (int(np.sum(np.asarray(f) < 0.5)), len(self._groups[r]))
                 for r, f in zip(self.rows, far, strict=True)}
 
+    def _weights(self, r: int, theta: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
+        """Row ``r``'s terms ``d``, their minimum ``m``, the softmin's weights ``w`` and the row's value."""
+        d = self._values[r](theta, params)
+        m = ca.mmin(d)
+        e = ca.exp(-self.k * (d - m))
+        total = ca.sum1(e)
+        return d, m, e / total, m - ca.log(total) / self.k
+
+    def slope(self, r: int, theta: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """Row ``r``'s smooth minimum at ``theta`` and its gradient (nv, 1), ``sum_i w_i grad d_i`` over the
+        groups near the minimum."""
+        d, m, w, value = self._weights(r, theta, params)
+        gw = ca.MX(self.nv, 1)
+        for members, switch in self._slopes[r]:
+            gw = gw + switch(self._far(d, m, members), theta, params, w[members])
+        return value, gw
+
     def hessian(self, r: int, theta: ca.MX, params: ca.MX) -> ca.MX:
         """(nv, nv) the Hessian of row ``r``'s smooth minimum at ``theta`` (see the module docstring)."""
         k = self.k
-        d = self._values[r](theta, params)
-        m = ca.mmin(d)
-        e = ca.exp(-k * (d - m))
-        w = e / ca.sum1(e)
+        d, m, w, _ = self._weights(r, theta, params)
         hw, gw, gg = ca.MX(self.nv, self.nv), ca.MX(self.nv, 1), ca.MX(self.nv, self.nv)
         for members, switch in self._groups[r]:
             out = switch(self._far(d, m, members), theta, params, w[members])
@@ -163,3 +207,60 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
     for r in curvature.rows:
         H = H + LG[r] * ca.triu(ca.mtimes(place.T, ca.mtimes(curvature.hessian(r, X[theta_at], P), place)))
     return ca.Function(name, [X, P, LF, LG], [H], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+
+def pruned_constraint_jacobian(x: ca.SX, params: ca.SX, g: ca.SX, theta: ca.SX, curvature: RowCurvature,
+                               name: str = "jac_g") -> ca.Function:
+    """The ``jac_g`` Function of an NLP whose rows ``curvature.rows`` are smooth minima of their terms: each
+    such row's gradient in ``theta`` summed over the groups of terms near its minimum
+    (:meth:`RowCurvature.slope`), the rest of the Jacobian casadi's own.
+
+    Args:
+        x: The NLP's decision variables (SX symbols); ``theta`` among them.
+        params: The NLP's parameters.
+        g: Its rows; ``g[r]`` for ``r`` in ``curvature.rows`` is ``softmin(curvature.rows[r])`` plus terms
+            linear in the variables of ``x`` other than ``theta`` (an elastic slack).
+        theta: The joint angles.
+        curvature: The rows' terms and groups (:class:`RowCurvature`, built with ``theta`` and ``params``).
+        name: The Function's name.
+
+    Returns:
+        ``(x, p) -> (g, jac_g_x)``, casadi's ``jac_g`` signature; ``jac_g_x`` has the sparsity of casadi's
+        own Jacobian of ``g``.
+
+    Raises:
+        ValueError: A row of ``curvature.rows`` that is not linear in the other variables of ``x``.
+    """
+    nx, ng = x.numel(), g.numel()
+    theta_at = [int(i) for i in np.flatnonzero(ca.which_depends(x, theta, 1, True))]  # theta's place in x
+    other_at = [i for i in range(nx) if i not in theta_at]
+    pruned = sorted(curvature.rows)
+    keep = [r for r in range(ng) if r not in curvature.rows]
+    others = ca.vertcat(*[x[i] for i in other_at])
+    linear = ca.jacobian(g[pruned], others)  # the pruned rows' part in the other variables (an elastic slack)
+    if ca.depends_on(linear, ca.vertcat(x, params)):
+        raise ValueError("a pruned clearance row is not linear in the variables other than theta")
+    linear = ca.DM(ca.evalf(linear))
+    g_rest = ca.vertcat(*[g[r] for r in keep])
+    base = ca.Function(f"{name}_base", [x, params], [g_rest, ca.jacobian(g_rest, x)])
+
+    X, P = ca.MX.sym("x", nx), ca.MX.sym("p", params.numel())
+    g_keep, jac_keep = base(X, P)
+    values, slopes = [], []
+    for r in pruned:
+        value, gw = curvature.slope(r, X[theta_at], P)
+        values.append(value)
+        slopes.append(gw.T)
+    values, slopes = ca.vertcat(*values), ca.vertcat(*slopes)
+    rows_pruned = _embedding(pruned, ng)
+    jac_pruned = ca.mtimes(slopes, _embedding(theta_at, nx))
+    if other_at:
+        values = values + ca.mtimes(linear, X[other_at])
+        jac_pruned = jac_pruned + ca.mtimes(linear, _embedding(other_at, nx))
+    G, J = ca.mtimes(rows_pruned.T, values), ca.mtimes(rows_pruned.T, jac_pruned)
+    if keep:
+        rows_keep = _embedding(keep, ng)
+        G, J = G + ca.mtimes(rows_keep.T, g_keep), J + ca.mtimes(rows_keep.T, jac_keep)
+    J = ca.project(J, ca.jacobian_sparsity(g, x))  # casadi's own structure: the same KKT system for IPOPT
+    return ca.Function(name, [X, P], [G, J], ["x", "p"], ["g", "jac_g_x"])
+

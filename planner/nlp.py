@@ -53,7 +53,7 @@ import pinocchio as pin
 
 from .box import Face
 from .clearance import ClearanceOptions, clearance_layout, clearance_terms, softmin
-from .clearance_hessian import RowCurvature, pruned_lagrangian_hessian
+from .clearance_hessian import RowCurvature, pruned_constraint_jacobian, pruned_lagrangian_hessian
 from .exceptions import InputError, SolverError
 from .kinematics import frame_pose_expressions
 from .obstacles import MAX_BOXES, Obstacles
@@ -387,23 +387,29 @@ class GraspNLP:
                        "g": g + ca.vertcat(ca.SX(n_hard, 1), sigma)}
             elastic_deadline = Deadline(x.numel() + n_clear, g.numel(), params.numel())
         self._elastic_deadline = elastic_deadline
-        pruned = clearance is not None and clearance.pruned_hessian and bool(self.clearance_names)
+        pruned_hessian = clearance is not None and clearance.pruned_hessian and bool(self.clearance_names)
+        pruned_jacobian = clearance is not None and clearance.pruned_jacobian and bool(self.clearance_names)
 
         def solvers() -> tuple[ca.Function, ca.Function | None, RowCurvature | None]:
             """The IPOPT solver of the NLP, that of its elastic form (None without one) and, with the pruned
-            Hessian, the row curvature both share, built here: no two sets of solvers share a Function (a
+            Hessian or Jacobian, the row curvature both share, built here: no two sets of solvers share a Function (a
             serialized copy of the first set's Hessian planned baxter_on_table differently in the last bits,
             tests/test_threads.py)."""
             hard = dict(solver_options)
             soft = None if elastic is None else {**solver_options, "iteration_callback": elastic_deadline}
             curvature = None
-            if pruned:
+            if pruned_hessian or pruned_jacobian:
                 curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness)
-                hard["hess_lag"] = pruned_lagrangian_hessian(x, params, objective, g, theta, curvature,
-                                                             "grasp_hess_lag")
-                if soft is not None:
-                    soft["hess_lag"] = pruned_lagrangian_hessian(elastic["x"], params, elastic["f"], elastic["g"],
-                                                                 theta, curvature, "grasp_elastic_hess_lag")
+            forms = [(hard, x, objective, g, "grasp")]
+            if soft is not None:
+                forms.append((soft, elastic["x"], elastic["f"], elastic["g"], "grasp_elastic"))
+            for options, variables, f, rows_g, label in forms:
+                if pruned_hessian:
+                    options["hess_lag"] = pruned_lagrangian_hessian(variables, params, f, rows_g, theta, curvature,
+                                                                    f"{label}_hess_lag")
+                if pruned_jacobian:
+                    options["jac_g"] = pruned_constraint_jacobian(variables, params, rows_g, theta, curvature,
+                                                                  f"{label}_jac_g")
             try:
                 return (ca.nlpsol("grasp", "ipopt", nlp, hard),
                         None if soft is None else ca.nlpsol("grasp_elastic", "ipopt", elastic, soft), curvature)

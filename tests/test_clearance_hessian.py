@@ -1,8 +1,9 @@
-"""The pruned Hessian of the clearance rows against casadi's exact Hessian of every term.
+"""The pruned Hessian and Jacobian of the clearance rows against casadi's exact ones of every term.
 
-References: ``ca.hessian`` of the full expression (the plain smooth minimum of every term, no
-grouping, no switch), and the NLP built with ``ClearanceOptions(pruned_hessian=False)``, whose
-``hess_lag`` casadi generates from the whole graph.
+References: ``ca.hessian`` and ``ca.jacobian`` of the full expression (the plain smooth minimum of
+every term, no grouping, no switch), and the NLP built with
+``ClearanceOptions(pruned_hessian=False, pruned_jacobian=False)``, whose ``hess_lag`` and ``jac_g``
+casadi generates from the whole graph.
 """
 
 from __future__ import annotations
@@ -13,12 +14,13 @@ import pytest
 
 from planner.benchmarks.suite import generate_suite
 from planner.clearance import ClearanceOptions, softmin
-from planner.clearance_hessian import PRUNE_GAP, RowCurvature, pruned_lagrangian_hessian
+from planner.clearance_hessian import PRUNE_GAP, RowCurvature, pruned_constraint_jacobian, pruned_lagrangian_hessian
 from planner.lazy_clearance import ClearanceUse
 from planner.nlp import GraspNLP, NLPOptions
 from planner.robot_model import load_robot
 
 K = 1000.0  # [1/m], the default sharpness
+EXACT = ClearanceOptions(pruned_hessian=False, pruned_jacobian=False)  # casadi's derivatives of every term
 
 
 def synthetic_rows(theta: ca.SX, p: ca.SX, far_m: float, poison: bool = True):
@@ -74,6 +76,48 @@ def test_a_group_within_the_gap_is_evaluated():
     np.testing.assert_allclose(np.array(H(xv, 0.1, 0.0, 2.0).full()), want, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("far_m", [0.08, 0.5])
+def test_a_group_far_above_the_minimum_is_left_out_of_the_jacobian(far_m):
+    theta, s, sigma, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("sigma"), ca.SX.sym("p")
+    near, far = synthetic_rows(theta, p, far_m)
+    x = ca.vertcat(theta, s, sigma)
+    g = ca.vertcat(ca.sin(theta[0]) * s, softmin(ca.vertcat(*near, *far), K) + sigma - 2.0 * s)  # an elastic row
+    J = pruned_constraint_jacobian(x, p, g, theta, RowCurvature(theta, p, {1: [*near, *far]}, K))
+    g_near = ca.vertcat(g[0], softmin(ca.vertcat(*near), K) + sigma - 2.0 * s)
+    exact = ca.Function("exact", [x, p], [g, ca.jacobian(g_near, x)])
+    assert J.sparsity_out(1) == ca.jacobian_sparsity(g, x)  # casadi's own structure
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        args = (rng.uniform(-1, 1, 5), rng.uniform(-1, 1))
+        (got_g, got), (want_g, want) = J(*args), exact(*args)
+        assert np.all(np.isfinite(got.full()))
+        np.testing.assert_allclose(got_g.full(), want_g.full(), rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(got.full(), want.full(), rtol=1e-12, atol=1e-12)
+
+
+def test_a_group_within_the_gap_counts_in_the_jacobian():
+    theta, s, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("p")
+    x, xv = ca.vertcat(theta, s), np.r_[0.3, -0.2, 0.5, 0.0]
+    near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K)
+    g = softmin(ca.vertcat(*near, *far), K) + s
+    J = pruned_constraint_jacobian(x, p, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
+    assert np.isnan(J(xv, 0.1)[1].full()).any()  # the poisoned group was evaluated
+    near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K, poison=False)
+    g = softmin(ca.vertcat(*near, *far), K) + s
+    J = pruned_constraint_jacobian(x, p, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
+    want = ca.Function("exact", [x, p], [ca.jacobian(g, x)])(xv, 0.1).full()
+    assert abs(want[0, 2]) > 1e-9  # the far group's slope counts here
+    np.testing.assert_allclose(J(xv, 0.1)[1].full(), want, rtol=1e-12, atol=1e-14)
+
+
+def test_a_row_not_linear_beyond_theta_is_refused():
+    theta, s, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("p")
+    near, far = synthetic_rows(theta, p, 0.5, poison=False)
+    g = softmin(ca.vertcat(*near, *far), K) + s ** 2
+    with pytest.raises(ValueError, match="not linear"):
+        pruned_constraint_jacobian(ca.vertcat(theta, s), p, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
+
+
 @pytest.fixture(scope="module")
 def dual_panda():
     return load_robot("dual_panda")
@@ -81,7 +125,7 @@ def dual_panda():
 
 @pytest.fixture(scope="module")
 def panda_nlps(dual_panda):
-    return GraspNLP(dual_panda), GraspNLP(dual_panda, NLPOptions(clearance=ClearanceOptions(pruned_hessian=False)))
+    return GraspNLP(dual_panda), GraspNLP(dual_panda, NLPOptions(clearance=EXACT))
 
 
 def postures(robot, n, seed):
@@ -119,9 +163,25 @@ def test_the_nlps_hessian_is_casadis_exact_one(panda_nlps, dual_panda, form):
 
 
 @pytest.mark.parametrize("form", ["hard", "elastic"])
-def test_the_hessians_agree_on_every_iterate_of_a_clearance_solve(panda_nlps, dual_panda, form, monkeypatch):
+def test_the_nlps_jacobian_is_casadis_exact_one(panda_nlps, dual_panda, form):
+    pruned, exact = panda_nlps
+    index = 0 if form == "hard" else 3
+    with pruned._functions.checkout() as a, exact._functions.checkout() as b:
+        Ja, Jb = a[index].get_function("nlp_jac_g"), b[index].get_function("nlp_jac_g")
+    assert Ja.sparsity_out(1) == Jb.sparsity_out(1)
+    n_clear = len(pruned.clearance_names)
+    for theta, problem, pair, rng in postures(dual_panda, 12, seed=6):
+        p = pruned.parameter_vector(problem, pair)
+        x = np.r_[theta, 0.05, rng.uniform(0, 0.01, n_clear)] if form == "elastic" else np.r_[theta, 0.05]
+        (ga, got), (gb, want) = Ja(x, p), Jb(x, p)
+        np.testing.assert_allclose(ga.full(), gb.full(), rtol=1e-13, atol=1e-14)
+        np.testing.assert_allclose(got.full(), want.full(), rtol=1e-10, atol=1e-10 * np.abs(want.full()).max())
+
+
+@pytest.mark.parametrize("form", ["hard", "elastic"])
+def test_the_derivatives_agree_on_every_iterate_of_a_clearance_solve(panda_nlps, dual_panda, form, monkeypatch):
     """dual_panda-0041 on +y/-y from the optimum without the rows (which breaks a sphere row): the
-    planner's clearance solve, with casadi's full Hessian, its iterates and multipliers recorded."""
+    planner's clearance solve, with casadi's full Hessian and Jacobian, its iterates and multipliers recorded."""
     import dataclasses
 
     import planner.nlp as nlp_module
@@ -149,22 +209,24 @@ def test_the_hessians_agree_on_every_iterate_of_a_clearance_solve(panda_nlps, du
     index = 3 if form == "elastic" else 0
     with pruned._functions.checkout() as a, exact._functions.checkout() as b:
         Ha, Hb = a[index].get_function("nlp_hess_l"), b[index].get_function("nlp_hess_l")
+        Ja, Jb = a[index].get_function("nlp_jac_g"), b[index].get_function("nlp_jac_g")
     p, skipped = pruned.parameter_vector(problem, faces), 0
     for x, lam in iterates:
         want = np.array(Hb(x, p, 1.0, lam).full())
         np.testing.assert_allclose(np.array(Ha(x, p, 1.0, lam).full()), want, rtol=1e-10,
                                    atol=1e-10 * np.abs(want).max())
+        want = Jb(x, p)[1].full()
+        np.testing.assert_allclose(Ja(x, p)[1].full(), want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
         groups = pruned.pruned_groups(x[:dual_panda.nv], problem, faces)
         skipped += sum(total - evaluated for evaluated, total in groups.values())
     assert skipped > 0
 
 
-def test_a_plan_with_the_pruned_hessian_is_the_exact_hessians_plan(dual_panda):
+def test_a_plan_with_the_pruned_derivatives_is_the_exact_ones_plan(dual_panda):
     from planner.plan import GraspPlanner, PlannerOptions
 
     problem = next(c.problem for c in generate_suite("dual_panda", 60, seed=0) if c.problem.name == "dual_panda-0041")
-    exact = GraspPlanner(dual_panda, PlannerOptions(nlp=NLPOptions(
-        clearance=ClearanceOptions(pruned_hessian=False)))).plan(problem)
+    exact = GraspPlanner(dual_panda, PlannerOptions(nlp=NLPOptions(clearance=EXACT))).plan(problem)
     pruned = GraspPlanner(dual_panda).plan(problem)
     assert pruned.success and exact.success
     assert pruned.faces == exact.faces
@@ -179,6 +241,8 @@ def test_the_option_is_checked():
 
     with pytest.raises(InputError, match="pruned_hessian"):
         ClearanceOptions(pruned_hessian="yes")
+    with pytest.raises(InputError, match="pruned_jacobian"):
+        ClearanceOptions(pruned_jacobian=1)
 
 
 def test_the_plan_comparison_benchmark_runs_both_hessians(capsys):
@@ -192,3 +256,16 @@ def test_the_plan_comparison_benchmark_runs_both_hessians(capsys):
     verified_full, better, worse = int(fields[2]), int(fields[3]), int(fields[4])
     assert moves == 2 and 1 <= verified_pruned <= 2 and 1 <= verified_full <= 2
     assert better + worse <= 2 and verified_pruned - verified_full <= better
+
+
+def test_the_plan_comparison_benchmark_plans_suites_with_either_jacobian(capsys):
+    from planner.benchmarks import clearance_hessian
+
+    assert clearance_hessian.main(["--suite", "dual_panda", "--suite-problems", "3", "--exact", "jacobian"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2 and out[1].startswith("dual_panda-suite-s0")
+    fields = out[1].split()
+    verified_pruned, problems = (int(v) for v in fields[1].split("/"))
+    verified_full, better, worse = int(fields[2]), int(fields[3]), int(fields[4])
+    assert problems == 3 and 1 <= verified_pruned <= 3 and 1 <= verified_full <= 3
+    assert better + worse <= 3 and verified_pruned - verified_full <= better
