@@ -78,7 +78,8 @@ CAP_STATUS = "Maximum_Iterations_Exceeded"
 
 BOUND_STATUS = "Relaxation_Bound_Reached"
 """The status of a clearance solve that :class:`Deadline` stopped at an iterate that keeps every row
-(to ``constr_viol_tol``, each elastic slack at most :data:`SLACK_HOLDS_M`) with a margin within
+(to :data:`SLACK_HOLDS_M` or ``constr_viol_tol`` if larger, each elastic slack at most :data:`SLACK_HOLDS_M`;
+the verification's tolerances are 1e-6) with a margin within
 :data:`BOUND_TOLERANCE_M` of the optimum of the same NLP without the clearance rows, from which it
 started (:meth:`GraspNLP.solve`'s ``margin_bound``). That NLP's feasible set contains this one's, so a
 larger margin would need a larger local optimum of it than the one IPOPT found from the same start: the
@@ -94,7 +95,9 @@ BOUND_TOLERANCE_M = 1e-9
 SLACK_HOLDS_M = 1e-8
 """An elastic slack at most this [m] counts as zero: its clearance row holds to within it (IPOPT's
 interior point leaves a slack at its lower bound 0 about ``tol`` above it). Both the bound stop and the planner's
-reading of an elastic solve (:class:`planner.lazy_clearance.ClearanceUse`) use it."""
+reading of an elastic solve (:class:`planner.lazy_clearance.ClearanceUse`) use it; the bound stop also takes
+every row within it as holding (at IPOPT's 1e-9 ``constr_viol_tol`` a solve at the bound ran on, 16 of its 42
+iterations on dual_panda-0047, with rows 1e-9 to 9e-9 short; the verification's tolerances are 1e-6)."""
 
 
 def _violation(g: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> float:
@@ -584,7 +587,7 @@ class GraspNLP:
                 callback = self._deadline
             bound = None
             if margin_bound is not None and m:  # (without clearance rows the solve is that optimum)
-                bound = _Bound(self.nv, float(margin_bound), lbg, ubg, self.options.constr_viol_tol,
+                bound = _Bound(self.nv, float(margin_bound), lbg, ubg, max(self.options.constr_viol_tol, SLACK_HOLDS_M),
                                self.nv + 1 if elastic else None)
             t0 = time.perf_counter()
             callback.set(deadline, max_iter, bound)
