@@ -7,7 +7,7 @@ import re
 from planner.benchmarks import solver_options
 
 
-def test_it_re_solves_the_planners_clearance_solves_with_the_exact_hessian(monkeypatch, capsys):
+def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(monkeypatch, capsys):
     # Only the planner's own IPOPT options (the others cost minutes, not what this test is about).
     monkeypatch.setattr(solver_options, "OPTION_SETS", {"planner (mumps, adaptive)": {}})
     assert solver_options.main(["--robot", "dual_panda", "--problems", "3", "--limit", "60"]) == 0
@@ -19,12 +19,14 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_hessian(monke
         name, kind = line[:28].strip(), line[28:38].strip()
         converged, n = line[38:49].split("/")
         rows[(name, kind)] = (int(converged), int(n), float(line.split()[-1]))
+    exact_sets = (solver_options.EXACT_CLEARANCE_HESSIAN, solver_options.EXACT_CLEARANCE_JACOBIAN)
     assert set(rows) == {("planner (mumps, adaptive)", "grasp"), ("planner (mumps, adaptive)", "elastic"),
-                         (solver_options.EXACT_CLEARANCE_HESSIAN, "elastic"), (solver_options.NO_BOUND_STOP, "elastic")}
-    planner, exact = rows[("planner (mumps, adaptive)", "elastic")], rows[(solver_options.EXACT_CLEARANCE_HESSIAN,
-                                                                             "elastic")]
-    assert planner[1] == exact[1] == elastic and planner[0] == exact[0]
-    # The pruned Hessian and casadi's Hessian of every term reach the same margins; so does IPOPT run to its end.
-    assert exact[2] <= 1e-8
+                         *((name, "elastic") for name in exact_sets), (solver_options.NO_BOUND_STOP, "elastic")}
+    planner = rows[("planner (mumps, adaptive)", "elastic")]
+    for name in exact_sets:
+        exact = rows[(name, "elastic")]
+        assert planner[1] == exact[1] == elastic and planner[0] == exact[0]
+        # The pruned derivatives and casadi's of every term reach the same margins; so does IPOPT run to its end.
+        assert exact[2] <= 1e-8
     unbounded = rows[(solver_options.NO_BOUND_STOP, "elastic")]
     assert unbounded[1] == planner[1] and unbounded[2] <= 1e-8

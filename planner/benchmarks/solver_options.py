@@ -10,7 +10,8 @@ iterations, the time per iteration, and the largest margin difference from the p
 options where both converged. Option sets: the planner's (MUMPS, ``mu_strategy=adaptive``),
 ``monotone``, a looser ``tol``, a limited-memory Hessian, and SPRAL; for the solves with the
 clearance rows also casadi's Hessian of every clearance term in place of the pruned one
-(``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`) and the solves without
+(``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`), the same for the Jacobian
+(``pruned_jacobian=False``) and the solves without
 their margin bound (IPOPT to its own end, no ``Relaxation_Bound_Reached``); ``--fatrop``
 adds casadi's fatrop plugin (general NLP, no stage structure) for the NLP without the rows.
 """
@@ -35,6 +36,9 @@ OPTION_SETS = {
 
 EXACT_CLEARANCE_HESSIAN = "exact clearance Hessian"
 """The option set (solves with the clearance rows only) with casadi's Hessian of every clearance term."""
+
+EXACT_CLEARANCE_JACOBIAN = "exact clearance Jacobian"
+"""The option set (solves with the clearance rows only) with casadi's Jacobian of every clearance term."""
 
 NO_BOUND_STOP = "no bound stop"
 """The option set (solves with the clearance rows only) that leaves out the margin bound: IPOPT runs to its own end
@@ -102,12 +106,14 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
         sets: dict[str, dict | None] = dict(OPTION_SETS)
         if kind != "grasp":
             sets[EXACT_CLEARANCE_HESSIAN] = {}
+            sets[EXACT_CLEARANCE_JACOBIAN] = {}
             sets[NO_BOUND_STOP] = {}
         if fatrop and kind == "grasp":
             sets["fatrop (casadi plugin)"] = None
         solvers = {}
         for name, ipopt in sets.items():
-            clearance = None if kind == "grasp" else ClearanceOptions(pruned_hessian=name != EXACT_CLEARANCE_HESSIAN)
+            clearance = None if kind == "grasp" else ClearanceOptions(pruned_hessian=name != EXACT_CLEARANCE_HESSIAN,
+                                                                      pruned_jacobian=name != EXACT_CLEARANCE_JACOBIAN)
             base = NLPOptions(clearance=clearance)
             if ipopt is None:
                 solvers[name] = _fatrop(model, base)
