@@ -181,19 +181,33 @@ class Deadline(ca.Callback):
         name = ca.nlpsol_out(i)
         return ca.Sparsity.scalar() if name == "f" else ca.Sparsity.dense(self._sizes.get(name, 0), 1)
 
+    def has_eval_buffer(self) -> bool:
+        return True  # eval_buffer: the iterate as numpy views of casadi's buffers, no DM copies
+
+    def eval_buffer(self, arg: list, res: list) -> int:
+        """IPOPT's iteration: ``arg`` the nlpsol outputs' buffers (valid during the call), ``res[0]`` the
+        stop flag."""
+        np.frombuffer(res[0], dtype=float)[0] = float(self.stop(np.frombuffer(arg[self._X], dtype=float),
+                                                                np.frombuffer(arg[self._G], dtype=float)))
+        return 0
+
     def eval(self, arg: list) -> list:
+        return [float(self.stop(np.asarray(arg[self._X]).ravel(), np.asarray(arg[self._G]).ravel()))]
+
+    def stop(self, x: np.ndarray, g: np.ndarray) -> bool:
+        """Whether to stop this thread's solve at the iterate ``x`` with rows ``g`` (and why: :attr:`reason`)."""
         local = self._local
         local.calls_left = getattr(local, "calls_left", math.inf) - 1
         bound = getattr(local, "bound", None)
-        if bound is not None and bound.reached(np.asarray(arg[self._X]).ravel(), np.asarray(arg[self._G]).ravel()):
+        if bound is not None and bound.reached(x, g):
             local.reason = "bound"  # a result, even at the deadline
         elif time.perf_counter() > getattr(local, "deadline", math.inf):
             local.reason = "deadline"
         elif local.calls_left <= 0:
             local.reason = "cap"
         else:
-            return [0.0]
-        return [1.0]
+            return False
+        return True
 
 
 @dataclass(frozen=True)

@@ -196,13 +196,13 @@ def test_the_derivatives_agree_on_every_iterate_of_a_clearance_solve(panda_nlps,
     assert not exact.clearance_satisfied(relaxed.theta, problem, faces)
     iterates = []
     lam_g = ca.nlpsol_out().index("lam_g")
-    evaluate = nlp_module.Deadline.eval
+    evaluate = nlp_module.Deadline.eval_buffer
 
-    def spy(self, arg):
-        iterates.append((np.asarray(arg[0]).ravel().copy(), np.asarray(arg[lam_g]).ravel().copy()))
-        return evaluate(self, arg)
+    def spy(self, arg, res):  # (IPOPT's iteration callback, called with casadi's buffers)
+        iterates.append((np.frombuffer(arg[0], dtype=float).copy(), np.frombuffer(arg[lam_g], dtype=float).copy()))
+        return evaluate(self, arg, res)
 
-    monkeypatch.setattr(nlp_module.Deadline, "eval", spy)
+    monkeypatch.setattr(nlp_module.Deadline, "eval_buffer", spy)
     solve = exact.solve_elastic if form == "elastic" else exact.solve
     solution = solve(problem, faces, relaxed.theta)
     assert solution.converged and len(iterates) == solution.iterations + 1  # (iteration 0 is a call)
