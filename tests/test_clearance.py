@@ -451,6 +451,24 @@ def test_a_clearance_solve_stops_where_it_keeps_every_row_at_the_relaxations_mar
     assert report.passed, [c.name for c in report.failures]
 
 
+def test_the_bound_stop_takes_rows_within_the_slack_tolerance_as_holding(panda_at_its_bound, monkeypatch):
+    """Every row within SLACK_HOLDS_M (1e-8 m) counts as holding for the bound stop; a looser constr_viol_tol of the
+    user's counts instead. The stopped iterate keeps every row to that tolerance (the rows' own numbers)."""
+    import planner.nlp as nlp_module
+    from planner.nlp import BOUND_STATUS, SLACK_HOLDS_M, GraspNLP, NLPOptions, _Bound
+
+    planner, problem, faces, relaxed = panda_at_its_bound
+    made = []
+    monkeypatch.setattr(nlp_module, "_Bound", lambda *a, **k: made.append(_Bound(*a, **k)) or made[-1])
+    nlp = planner.nlp(problem.obstacles)
+    stopped = nlp.solve_elastic(problem, faces, relaxed.theta, margin_bound=relaxed.margin_lower_bound)
+    assert stopped.status == BOUND_STATUS and [b.tolerance for b in made] == [SLACK_HOLDS_M]
+    assert stopped.max_violation <= SLACK_HOLDS_M
+    loose = GraspNLP(planner.robot, NLPOptions(constr_viol_tol=1e-6))
+    loose.solve_elastic(problem, faces, relaxed.theta, margin_bound=relaxed.margin_lower_bound)
+    assert made[-1].tolerance == 1e-6
+
+
 def test_the_bound_stop_needs_every_row_and_the_margin():
     from planner.nlp import SLACK_HOLDS_M, _Bound
 
