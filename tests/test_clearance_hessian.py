@@ -245,27 +245,26 @@ def test_the_option_is_checked():
         ClearanceOptions(pruned_jacobian=1)
 
 
-def test_the_plan_comparison_benchmark_runs_both_hessians(capsys):
+def comparison(capsys, argv: list[str], label: str, count: int) -> None:
+    """Run the plan comparison benchmark on ``argv``; its one row, ``label``, over ``count`` problems is consistent:
+    each side verified at least one and at most all, and the better/worse counts explain the difference."""
     from planner.benchmarks import clearance_hessian
 
-    assert clearance_hessian.main(["--problems", "baxter_elbow_obstacle", "--moves", "2", "--seed", "31"]) == 0
+    assert clearance_hessian.main(argv) == 0
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 2 and out[1].startswith("baxter_elbow_obstacle")
-    fields = out[1].split()
-    verified_pruned, moves = (int(v) for v in fields[1].split("/"))
-    verified_full, better, worse = int(fields[2]), int(fields[3]), int(fields[4])
-    assert moves == 2 and 1 <= verified_pruned <= 2 and 1 <= verified_full <= 2
-    assert better + worse <= 2 and verified_pruned - verified_full <= better
-
-
-def test_the_plan_comparison_benchmark_plans_suites_with_either_jacobian(capsys):
-    from planner.benchmarks import clearance_hessian
-
-    assert clearance_hessian.main(["--suite", "dual_panda", "--suite-problems", "3", "--exact", "jacobian"]) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert len(out) == 2 and out[1].startswith("dual_panda-suite-s0")
+    assert len(out) == 2 and out[1].startswith(label)
     fields = out[1].split()
     verified_pruned, problems = (int(v) for v in fields[1].split("/"))
     verified_full, better, worse = int(fields[2]), int(fields[3]), int(fields[4])
-    assert problems == 3 and 1 <= verified_pruned <= 3 and 1 <= verified_full <= 3
-    assert better + worse <= 3 and verified_pruned - verified_full <= better
+    assert problems == count and 1 <= verified_pruned <= count and 1 <= verified_full <= count
+    assert better + worse <= count and verified_pruned - verified_full <= better
+
+
+def test_the_plan_comparison_benchmark_runs_both_hessians(capsys):
+    argv = ["--problems", "baxter_elbow_obstacle", "--moves", "2", "--seed", "31"]
+    comparison(capsys, argv, "baxter_elbow_obstacle", 2)
+
+
+def test_the_plan_comparison_benchmark_plans_suites_with_either_jacobian(capsys):
+    argv = ["--suite", "dual_panda", "--suite-problems", "3", "--exact", "jacobian"]
+    comparison(capsys, argv, "dual_panda-suite-s0", 3)
