@@ -1,4 +1,5 @@
-"""The Hessian of the grasp NLP's Lagrangian, its clearance rows evaluated near their minimum only.
+"""The Hessian of the grasp NLP's Lagrangian and the Jacobian of its rows, the clearance rows evaluated near
+their minimum only.
 
 A clearance row is the smooth minimum of its terms ``d_i`` (:func:`planner.clearance.softmin`)::
 
@@ -99,8 +100,8 @@ def _switch(f: ca.Function) -> ca.Function:
 
 
 class RowCurvature:
-    """The pruned Hessian of each smooth-minimum row, built once per NLP and shared by its hard and
-    elastic forms.
+    """The pruned Hessian and gradient of each smooth-minimum row (its groups of terms, each behind a switch),
+    built once per NLP and shared by its hard and elastic forms.
 
     Args:
         theta: The joint angles (SX symbols): what the terms depend on.
