@@ -27,9 +27,9 @@ is one MX Function IPOPT calls as ``hess_lag``.
 The rows' Jacobian (IPOPT's ``jac_g``, :func:`pruned_constraint_jacobian`) is pruned the same way:
 each row's gradient ``sum_i w_i grad d_i`` sums the same groups near its minimum, each group's share
 one reverse sweep of ``sum_i w_i d_i`` (not the terms' Jacobian), the rest casadi's own Jacobian.
-On dual_ur5's clearance solves it takes 0.34 ms per iteration against casadi's 0.57 (a one-off:
-casadi's solver statistics summed over the clearance solves of the first 30 suite problems); the whole
-iteration: ``python -m planner.benchmarks.solver_options``, its "exact clearance Jacobian" row.
+On dual_ur5's clearance solves it takes 0.36-0.37 ms per iteration against casadi's 0.59-0.62
+(``python -m planner.benchmarks.solver_options --robot dual_ur5 --problems 60 --limit 400``: its
+Jacobian column, "exact clearance Jacobian" against the planner's row).
 """
 
 from __future__ import annotations
@@ -117,22 +117,30 @@ class RowCurvature:
         self.k = float(sharpness)
         self.nv = theta.numel()
         self.rows = {r: terms for r, terms in rows.items() if len(terms) >= PRUNE_MIN_TERMS}
-        self._values, self._groups, self._slopes, far = {}, {}, {}, []
+        self._theta, self._params, self._name = theta, params, name
+        self._values, self._members, far = {}, {}, []
         for r, terms in self.rows.items():
             self._values[r] = ca.Function(f"{name}_terms_{r}", [theta, params], [ca.vertcat(*terms)])
-            groups, slopes = [], []
-            for n, (joints, members) in enumerate(_groups(terms, theta)):
-                group = [terms[i] for i in members]
-                f = _group_function(f"{name}_row{r}_group{n}", group, joints, theta, params)
-                groups.append((members, _switch(f)))
-                slopes.append((members, _switch(_gradient_function(f"{name}_row{r}_slope{n}", group, joints, theta,
-                                                                   params))))
-            self._groups[r], self._slopes[r] = groups, slopes
+            self._members[r] = _groups(terms, theta)
             d = ca.vertcat(*terms)
             m = ca.mmin(d)
-            far.append(ca.vertcat(*[self._far(d, m, members) for members, _ in groups]))
+            far.append(ca.vertcat(*[self._far(d, m, members) for _, members in self._members[r]]))
         self._far_groups = ca.Function(f"{name}_far_groups", [theta, params], far)  # (for evaluated_groups)
+        self._switches: dict[tuple[str, int], list] = {}  # built on first use: a Hessian or a Jacobian may go unused
         self._lock = threading.Lock()
+
+    def _group_switches(self, kind: str, r: int) -> list[tuple[list[int], ca.Function]]:
+        """Row ``r``'s groups, each ``(members, switch)`` of its ``kind`` function: "hessian"
+        (:func:`_group_function`) or "slope" (:func:`_gradient_function`)."""
+        key = (kind, r)
+        if key not in self._switches:
+            build = _group_function if kind == "hessian" else _gradient_function
+            terms = self.rows[r]
+            self._switches[key] = [
+                (members, _switch(build(f"{self._name}_row{r}_{kind}{n}", [terms[i] for i in members], joints,
+                                        self._theta, self._params)))
+                for n, (joints, members) in enumerate(self._members[r])]
+        return self._switches[key]
 
     def _far(self, d, m, members: list[int]):
         """1 where the group ``members`` of the row's terms ``d`` (their minimum ``m``) is skipped (the
@@ -146,7 +154,7 @@ class RowCurvature:
         with self._lock:  # (a diagnostic: its own Function, called from any thread)
             far = self._far_groups(theta, params)
         far = [far] if len(self.rows) == 1 else far
-        return {r: (int(np.sum(np.asarray(f) < 0.5)), len(self._groups[r]))
+        return {r: (int(np.sum(np.asarray(f) < 0.5)), len(self._members[r]))
                 for r, f in zip(self.rows, far, strict=True)}
 
     def _weights(self, r: int, theta: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
@@ -162,7 +170,7 @@ class RowCurvature:
         groups near the minimum."""
         d, m, w, value = self._weights(r, theta, params)
         gw = ca.MX(self.nv, 1)
-        for members, switch in self._slopes[r]:
+        for members, switch in self._group_switches("slope", r):
             gw = gw + switch(self._far(d, m, members), theta, params, w[members])
         return value, gw
 
@@ -171,7 +179,7 @@ class RowCurvature:
         k = self.k
         d, m, w, _ = self._weights(r, theta, params)
         hw, gw, gg = ca.MX(self.nv, self.nv), ca.MX(self.nv, 1), ca.MX(self.nv, self.nv)
-        for members, switch in self._groups[r]:
+        for members, switch in self._group_switches("hessian", r):
             out = switch(self._far(d, m, members), theta, params, w[members])
             hw, gw, gg = hw + out[0], gw + out[1], gg + out[2]
         return hw - k * (gg - ca.mtimes(gw, gw.T))
@@ -194,7 +202,7 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
     Returns:
         ``(x, p, lam_f, lam_g) -> triu(hess_x(lam_f f + lam_g^T g))``, casadi's ``hess_lag`` signature.
     """
-    nx, ng, nv = x.numel(), g.numel(), theta.numel()
+    nx, ng = x.numel(), g.numel()
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ng)
     keep = [r for r in range(ng) if r not in curvature.rows]
     lagrangian = lam_f * objective + ca.dot(lam_g[keep], g[keep])
@@ -203,7 +211,7 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", params.numel())
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
     theta_at = [int(i) for i in np.flatnonzero(ca.which_depends(x, theta, 1, True))]  # theta's place in x
-    place = ca.DM(ca.Sparsity.triplet(nv, nx, list(range(nv)), theta_at), 1.0)
+    place = _embedding(theta_at, nx)
     H = base(X, P, LF, LG)
     for r in curvature.rows:
         H = H + LG[r] * ca.triu(ca.mtimes(place.T, ca.mtimes(curvature.hessian(r, X[theta_at], P), place)))

@@ -141,12 +141,14 @@ def postures(robot, n, seed):
 
 
 @pytest.mark.parametrize("form", ["hard", "elastic"])
-def test_the_nlps_hessian_is_casadis_exact_one(panda_nlps, dual_panda, form):
+def test_the_nlps_hessian_and_jacobian_are_casadis_exact_ones(panda_nlps, dual_panda, form):
     pruned, exact = panda_nlps
     index = 0 if form == "hard" else 3
     with pruned._functions.checkout() as a, exact._functions.checkout() as b:
         Ha, Hb = a[index].get_function("nlp_hess_l"), b[index].get_function("nlp_hess_l")
+        Ja, Jb = a[index].get_function("nlp_jac_g"), b[index].get_function("nlp_jac_g")
     assert Ha.sparsity_out(0).is_triu() and Ha.size_out(0) == Hb.size_out(0)
+    assert Ja.sparsity_out(1) == Jb.sparsity_out(1)  # the same KKT structure for IPOPT
     n_clear = len(pruned.clearance_names)
     skipped = 0
     for theta, problem, pair, rng in postures(dual_panda, 12, seed=5):
@@ -159,23 +161,10 @@ def test_the_nlps_hessian_is_casadis_exact_one(panda_nlps, dual_panda, form):
         lam_g = rng.uniform(-2, 2, Ha.size1_in(3))
         got, want = np.array(Ha(x, p, 1.0, lam_g).full()), np.array(Hb(x, p, 1.0, lam_g).full())
         np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.abs(want).max())
-    assert skipped > 0  # the comparison covers skipped groups, not only a full evaluation
-
-
-@pytest.mark.parametrize("form", ["hard", "elastic"])
-def test_the_nlps_jacobian_is_casadis_exact_one(panda_nlps, dual_panda, form):
-    pruned, exact = panda_nlps
-    index = 0 if form == "hard" else 3
-    with pruned._functions.checkout() as a, exact._functions.checkout() as b:
-        Ja, Jb = a[index].get_function("nlp_jac_g"), b[index].get_function("nlp_jac_g")
-    assert Ja.sparsity_out(1) == Jb.sparsity_out(1)
-    n_clear = len(pruned.clearance_names)
-    for theta, problem, pair, rng in postures(dual_panda, 12, seed=6):
-        p = pruned.parameter_vector(problem, pair)
-        x = np.r_[theta, 0.05, rng.uniform(0, 0.01, n_clear)] if form == "elastic" else np.r_[theta, 0.05]
         (ga, got), (gb, want) = Ja(x, p), Jb(x, p)
         np.testing.assert_allclose(ga.full(), gb.full(), rtol=1e-13, atol=1e-14)
         np.testing.assert_allclose(got.full(), want.full(), rtol=1e-10, atol=1e-10 * np.abs(want.full()).max())
+    assert skipped > 0  # the comparison covers skipped groups, not only a full evaluation
 
 
 @pytest.mark.parametrize("form", ["hard", "elastic"])
