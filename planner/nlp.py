@@ -191,9 +191,6 @@ class Deadline(ca.Callback):
                                                                 np.frombuffer(arg[self._G], dtype=float)))
         return 0
 
-    def eval(self, arg: list) -> list:
-        return [float(self.stop(np.asarray(arg[self._X]).ravel(), np.asarray(arg[self._G]).ravel()))]
-
     def stop(self, x: np.ndarray, g: np.ndarray) -> bool:
         """Whether to stop this thread's solve at the iterate ``x`` with rows ``g`` (and why: :attr:`reason`)."""
         local = self._local
@@ -277,6 +274,9 @@ class NLPSolution:
             elastic rows, slack included, for :meth:`GraspNLP.solve_elastic`).
         clearance_slack_m: The largest clearance slack of an elastic solve [m] (0: every
             clearance row holds; always 0 for :meth:`GraspNLP.solve`).
+        function_times_s: Wall time [s] the solve spent in each of casadi's functions, from its
+            statistics (:data:`FUNCTION_TIMES`: ``"hess_lag"``, ``"jac_g"``, ``"g"``, ``"callback"``);
+            what ``python -m planner.benchmarks.solver_options`` reports per iteration.
     """
 
     theta: np.ndarray
@@ -287,6 +287,12 @@ class NLPSolution:
     time_s: float
     max_violation: float
     clearance_slack_m: float = 0.0
+    function_times_s: Mapping[str, float] = field(default_factory=dict)
+
+
+FUNCTION_TIMES = {"hess_lag": "t_wall_nlp_hess_l", "jac_g": "t_wall_nlp_jac_g", "g": "t_wall_nlp_g",
+                  "callback": "t_wall_callback_fun"}
+""":attr:`NLPSolution.function_times_s`'s names -> the keys of casadi's solver statistics they come from."""
 
 
 class GraspNLP:
@@ -370,8 +376,8 @@ class GraspNLP:
                                        [robot.palms[arm].thickness_m for arm in robot.arms], clearance)
             named = [(name, softmin(ca.vertcat(*terms), clearance.sharpness)) for name, terms in families]
             self.clearance_names = tuple(name for name, _ in named)
-            first_row = sum(r.numel() for r in rows)
-            clearance_rows = {first_row + i: terms for i, (_, terms) in enumerate(families)}
+            self._first_clearance_row = sum(r.numel() for r in rows)
+            clearance_rows = {self._first_clearance_row + i: terms for i, (_, terms) in enumerate(families)}
             rows += [expr for _, expr in named]
             params = ca.vertcat(params, box_p, *([table_p] if table_p is not None else []), *obstacle_p)
             self._clearance = ca.Function("clearances", [theta, params], [ca.vertcat(*(e for _, e in named))])
@@ -493,9 +499,8 @@ class GraspNLP:
         groups IPOPT's Hessian evaluates at ``theta``, and how many it has (empty: no pruned row)."""
         if self._curvature is None:
             return {}
-        first = self._n_contact + self._n_closure  # the clearance rows follow the contact and closure rows
         counts = self._curvature.evaluated_groups(theta, self.parameter_vector(problem, faces))
-        return {self.clearance_names[r - first]: n for r, n in counts.items()}
+        return {self.clearance_names[r - self._first_clearance_row]: n for r, n in counts.items()}
 
     def clearances(self, theta: np.ndarray, problem: GraspProblem, faces: tuple[Face, Face]) -> dict[str, float]:
         """Values of the clearance rows (:attr:`clearance_names`) at ``theta`` [m]."""
@@ -628,6 +633,7 @@ class GraspNLP:
             time_s=elapsed,
             max_violation=violation,
             clearance_slack_m=slack,
+            function_times_s={name: float(stats.get(key, 0.0)) for name, key in FUNCTION_TIMES.items()},
         )
 
 

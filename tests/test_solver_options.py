@@ -18,7 +18,10 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(m
     for line in lines[2:]:
         name, kind = line[:28].strip(), line[28:38].strip()
         converged, n = line[38:49].split("/")
-        rows[(name, kind)] = (int(converged), int(n), float(line.split()[-1]))
+        fields = line.split()
+        rows[(name, kind)] = (int(converged), int(n), float(fields[-1]))
+        # the time per iteration in the Hessian and the Jacobian, from casadi's statistics of each solve
+        assert all(float(f.removesuffix("ms")) > 0.0 for f in fields[-3:-1]), line
     exact_sets = (solver_options.EXACT_CLEARANCE_HESSIAN, solver_options.EXACT_CLEARANCE_JACOBIAN)
     assert set(rows) == {("planner (mumps, adaptive)", "grasp"), ("planner (mumps, adaptive)", "elastic"),
                          *((name, "elastic") for name in exact_sets), (solver_options.NO_BOUND_STOP, "elastic")}

@@ -6,14 +6,15 @@ The planner's NLP solves on the first ``--problems`` of the benchmark suite are 
 (problem, faces, starting posture, iteration cap and margin bound; without the clearance rows,
 with them hard, or elastic); each option set then solves every recorded instance again, in the
 same process, and the table shows how many converge, the median and p90 time, the IPOPT
-iterations, the time per iteration, and the largest margin difference from the planner's own
-options where both converged. Option sets: the planner's (MUMPS, ``mu_strategy=adaptive``),
-``monotone``, a looser ``tol``, a limited-memory Hessian, and SPRAL; for the solves with the
-clearance rows also casadi's Hessian of every clearance term in place of the pruned one
-(``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`), the same for the Jacobian
-(``pruned_jacobian=False``) and the solves without
-their margin bound (IPOPT to its own end, no ``Relaxation_Bound_Reached``); ``--fatrop``
-adds casadi's fatrop plugin (general NLP, no stage structure) for the NLP without the rows.
+iterations, the time per iteration and, of it, in the Lagrangian's Hessian and the rows' Jacobian
+(casadi's statistics, :attr:`planner.nlp.NLPSolution.function_times_s`), and the largest margin
+difference from the planner's own options where both converged. Option sets: the planner's
+(MUMPS, ``mu_strategy=adaptive``), ``monotone``, a looser ``tol``, a limited-memory Hessian, and
+SPRAL; for the solves with the clearance rows also casadi's Hessian of every clearance term in
+place of the pruned one (``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`),
+the same for the Jacobian (``pruned_jacobian=False``) and the solves without their margin bound
+(IPOPT to its own end, no ``Relaxation_Bound_Reached``); ``--fatrop`` adds casadi's fatrop plugin
+(general NLP, no stage structure) for the NLP without the rows.
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
             nlps: dict[tuple, GraspNLP] = {}
 
             def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base, bound=name != NO_BOUND_STOP):
-                layout = (inst.problem.obstacles.table_height_m is not None, len(inst.problem.obstacles.boxes))
+                layout = _layout(inst)
                 if layout not in nlps:
                     options = NLPOptions(linear_solver=linear, ipopt=solver, clearance=base.clearance)
                     nlps[layout] = GraspNLP(model, options, table=layout[0], n_obstacles=layout[1])
@@ -131,11 +132,10 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
                 run = nlp.solve_elastic if inst.kind == "elastic" else nlp.solve
                 s = run(inst.problem, inst.faces, inst.theta0, max_iter=inst.max_iter,
                         margin_bound=inst.margin_bound if bound else None)
-                return s.converged, s.iterations, s.time_s, s.margin_lower_bound
+                return s.converged, s.iterations, s.time_s, s.margin_lower_bound, s.function_times_s
 
-            for layout_of in {(i.problem.obstacles.table_height_m is not None, len(i.problem.obstacles.boxes)): i
-                              for i in todo}.values():
-                solve(layout_of)  # build every NLP before the timed solves
+            for first in {_layout(i): i for i in todo}.values():
+                solve(first)  # build every NLP before the timed solves
             solvers[name] = solve
         results: dict[str, list] = {name: [] for name in solvers}
         for inst in todo:  # interleaved: a change of the machine's load hits every option set alike
@@ -146,12 +146,19 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
             times = [r[2] for r in res]
             iters = sum(r[1] for r in res)
             both = [abs(r[3] - q[3]) for r, q in zip(res, reference, strict=True) if r[0] and q[0]]
+            parts = {f"{part}_per_iteration_s": sum(r[4].get(part, 0.0) for r in res) / max(iters, 1)
+                     for part in ("hess_lag", "jac_g")}
             rows.append((name, kind, {"n": len(todo), "converged": sum(r[0] for r in res),
                                       "median_s": statistics.median(times),
                                       "p90_s": float(np.quantile(times, 0.9)),
                                       "iterations": iters, "per_iteration_s": sum(times) / max(iters, 1),
-                                      "max_margin_diff_m": max(both, default=0.0)}))
+                                      **parts, "max_margin_diff_m": max(both, default=0.0)}))
     return rows
+
+
+def _layout(inst: Instance) -> tuple[bool, int]:
+    """The NLP structure an instance is solved with: (has a table, obstacle boxes)."""
+    return inst.problem.obstacles.table_height_m is not None, len(inst.problem.obstacles.boxes)
 
 
 def _fatrop(model, base):
@@ -176,7 +183,7 @@ def _fatrop(model, base):
         t0 = time.perf_counter()
         s = nlp.solve(inst.problem, inst.faces, inst.theta0, max_iter=inst.max_iter)
         verdict = s.max_violation < 1e-6 and s.status in ("0", "Solve_Succeeded")
-        return verdict, s.iterations, time.perf_counter() - t0, s.margin_lower_bound
+        return verdict, s.iterations, time.perf_counter() - t0, s.margin_lower_bound, s.function_times_s
 
     return solve
 
@@ -193,11 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     counts = ", ".join(f"{sum(i.kind == kind for i in instances)} {kind}" for kind in KINDS)
     print(f"{args.robot}: {len(instances)} recorded solves ({counts})")
     print(f"{'options':28s} {'rows':>9s} {'converged':>10s} {'median':>9s} {'p90':>9s} {'iters':>6s} {'per iter':>9s} "
-          f"{'max |ds| [m]':>12s}")
+          f"{'Hessian':>9s} {'Jacobian':>9s} {'max |ds| [m]':>12s}")
     for name, kind, s in measure(args.robot, instances, args.fatrop):
         print(f"{name:28s} {kind:>9s} {s['converged']:>4d}/{s['n']:<5d} "
               f"{1e3 * s['median_s']:7.2f}ms {1e3 * s['p90_s']:7.1f}ms {s['iterations']:6d} "
-              f"{1e3 * s['per_iteration_s']:7.3f}ms {s['max_margin_diff_m']:12.1e}")
+              f"{1e3 * s['per_iteration_s']:7.3f}ms {1e3 * s['hess_lag_per_iteration_s']:7.3f}ms "
+              f"{1e3 * s['jac_g_per_iteration_s']:7.3f}ms {s['max_margin_diff_m']:12.1e}")
     return 0
 
 
