@@ -20,6 +20,13 @@ arm's own palm thickness (the collision model's own disks have the setup's radiu
 ``coal.Cylinder`` whose contact face is the palm frame's z = 0 plane and whose body lies
 behind it, at the palm poses given. A pair found in collision is reported with its
 penetration (a negative distance, from coal's contacts).
+
+Coal is asked about a geometry only where it can touch: each body geometry has a ball that
+holds it (its local bounding box's circumscribed ball), and a geometry whose ball does not
+reach the box, an obstacle box or the table, or a palm's ball, is not checked against it
+(most of an arm is far from what it holds; the verdicts are the same, tested against coal
+asked about every pair). Of the pinocchio pairs, only a posture where pinocchio reports a
+collision has its pairs read.
 """
 
 from __future__ import annotations
@@ -153,6 +160,15 @@ class CollisionChecker:
                 self._pairs.append(pair)
         self._local = threading.local()  # per-thread pinocchio workspaces: a checker may be shared
         self._request = coal.CollisionRequest()
+        # A ball around each body geometry (its local AABB's): a box or table that ball does not reach
+        # cannot touch the geometry, so coal is not asked (most of an arm is far from the box it holds).
+        self._ball_centre, self._ball_radius = _bounding_balls([self._objects[gid].geometry for gid in self._body])
+        # each palm pair's two balls: rows of the body's balls, then one per palm (in robot.arms' order)
+        row = {gid: k for k, gid in enumerate(self._body)}
+        row.update({arm: len(self._body) + k for k, arm in enumerate(robot.arms)})
+        self._ball_row = row
+        self._palm_ball_pairs = np.array([(row[arm], row[other]) for _, arm, other in self._palm_pairs],
+                                         dtype=int).reshape(-1, 2)
 
     def check(self, theta: np.ndarray, problem: GraspProblem, palm_poses: dict[str, np.ndarray]) -> CollisionReport:
         """Collisions of the posture ``theta`` with the problem's box, of the robot with itself, and with
@@ -171,29 +187,38 @@ class CollisionChecker:
         if geom_data is None:
             geom_data = self._local.geom_data = pin.GeometryData(self._geom_model)
         gdata = geom_data
-        pin.computeCollisions(robot.model, robot.thread_data(), self._geom_model, gdata, robot.configuration(theta),
-                              False)
+        any_pair = pin.computeCollisions(robot.model, robot.thread_data(), self._geom_model, gdata,
+                                         robot.configuration(theta), False)
         objects = self._objects
-        placements = {gid: gdata.oMg[gid].homogeneous for gid in self._body}
+        poses = np.array([gdata.oMg[gid].homogeneous for gid in self._body]).reshape(-1, 4, 4)
+        placements = dict(zip(self._body, poses, strict=True))
+        balls = np.einsum("nij,nj->ni", poses[:, :3, :3], self._ball_centre) + poses[:, :3, 3]
         box_shape = coal.Box(*box.size)
         box_contacts = tuple(
-            objects[gid].name for gid in self._body
+            objects[gid].name for gid in np.asarray(self._body)[self._reaches(balls, box)]
             if _collide(objects[gid].geometry, placements[gid], box_shape, box.pose, self._request)
         )
-        palms = {}
+        palms, palm_balls = {}, {}  # per arm: its disk and pose, its ball (centre, radius)
         for arm in robot.arms:
             # The palm disk at the problem's radius: contact face at z = 0, body behind it.
             palm = robot.palms[arm]
             offset = np.eye(4)
             offset[2, 3] = -0.5 * palm.thickness_m
             palms[arm] = (coal.Cylinder(problem.palm_radius, palm.thickness_m), palm_poses[arm] @ offset)
+            palm_balls[arm] = (palms[arm][1][:3, 3], float(np.hypot(problem.palm_radius, 0.5 * palm.thickness_m)))
         contacts = []
-        for k, pair in enumerate(self._pairs):
+        for k, pair in enumerate(self._pairs if any_pair else ()):  # (pinocchio says whether any pair collides)
             if gdata.collisionResults[k].isCollision():
                 a, b = (self._geom_model.collisionPairs[k].first, self._geom_model.collisionPairs[k].second)
                 depth = penetration_m(objects[a].geometry, placements[a], objects[b].geometry, placements[b])
                 contacts.append(PairContact(pair, depth))
-        for pair, arm, other in self._palm_pairs:
+        # two balls apart cannot hold touching geometries: coal is asked only where they meet
+        centres = np.vstack([balls, [palm_balls[arm][0] for arm in robot.arms]])
+        radii = np.r_[self._ball_radius, [palm_balls[arm][1] for arm in robot.arms]]
+        gap = centres[self._palm_ball_pairs[:, 0]] - centres[self._palm_ball_pairs[:, 1]]
+        meet = np.sqrt(np.einsum("ni,ni->n", gap, gap)) <= radii[self._palm_ball_pairs].sum(axis=1) + _BALL_SLACK_M
+        for k in np.flatnonzero(meet):
+            pair, arm, other = self._palm_pairs[k]
             g1, T1 = palms[arm]
             g2, T2 = palms[other] if isinstance(other, str) else (objects[other].geometry, placements[other])
             if _collide(g1, T1, g2, T2, self._request):
@@ -206,11 +231,39 @@ class CollisionChecker:
                                np.eye(4)))
             # The arms and palms only: the robot's fixed base stands where it stands (a table
             # plane, being infinite, would otherwise cut through Baxter's pedestal).
-            robot_parts = [part for arm in robot.arms for part in
-                           [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]]
-                           + [(robot.palms[arm].frame, *palms[arm])]]
-            for label, shape, T in shapes:
-                obstacle_contacts += [(name, label) for name, g, Tg in robot_parts
+            for i, (label, shape, T) in enumerate(shapes):
+                if label == "table":
+                    near = balls[:, 2] - self._ball_radius <= obstacles.table_height_m + _BALL_SLACK_M
+                else:
+                    near = self._reaches(balls, obstacles.boxes[i])
+                parts = [part for arm in robot.arms for part in
+                         [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]
+                          if near[self._ball_row[g]]]
+                         + [(robot.palms[arm].frame, *palms[arm])]]
+                obstacle_contacts += [(name, label) for name, g, Tg in parts
                                       if _collide(g, Tg, shape, T, self._request)]
         return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
                                obstacle_contacts=tuple(obstacle_contacts))
+
+    def _reaches(self, balls: np.ndarray, box: Box) -> np.ndarray:
+        """(n,) bool: which body geometries' balls (world centres ``balls``) reach into ``box``."""
+        local = (balls - box.pose[:3, 3]) @ box.pose[:3, :3]  # the centres in the box's frame
+        beyond = np.maximum(np.abs(local) - box.half_size, 0.0)
+        return np.sqrt(np.einsum("ni,ni->n", beyond, beyond)) <= self._ball_radius + _BALL_SLACK_M
+
+
+_BALL_SLACK_M = 1e-6
+"""How much nearer than its ball's radius a box must come before a geometry is checked at all [m]
+(rounding: a ball that misses the box by less is checked by coal like any other)."""
+
+
+def _bounding_balls(geometries: list[coal.CollisionGeometry]) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) centres (in each geometry's frame) and (n,) radii of balls holding the geometries: their
+    local axis-aligned boxes' circumscribed balls (infinite for an unbounded one)."""
+    centres, radii = np.zeros((len(geometries), 3)), np.full(len(geometries), np.inf)
+    for k, g in enumerate(geometries):
+        g.computeLocalAABB()
+        lo, hi = np.asarray(g.aabb_local.min_, dtype=float), np.asarray(g.aabb_local.max_, dtype=float)
+        if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+            centres[k], radii[k] = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+    return centres, radii

@@ -284,3 +284,51 @@ def test_each_palm_disk_has_its_own_arms_thickness(tmp_path):
     contacts = set(checker.check(theta, problem, poses).obstacle_contacts)
     assert ("right_palm", "obstacle 1") in contacts
     assert ("left_palm", "obstacle 0") not in contacts
+
+
+@pytest.mark.parametrize("name", ["baxter", "dual_panda", "dual_ur5"])
+def test_every_body_geometry_lies_inside_its_ball(name):
+    """The balls the checker skips coal by (issue 12): a 1 mm sphere just outside a geometry's ball, in
+    40 directions, is at a positive coal distance from the geometry, for every geometry but the palms."""
+    other = load_robot(name)
+    checker = CollisionChecker(other)
+    rng = np.random.default_rng(5)
+    probe = coal.Sphere(1e-3)
+    for row, gid in enumerate(checker._body):
+        geometry = checker._objects[gid].geometry
+        centre, radius = checker._ball_centre[row], checker._ball_radius[row]
+        assert np.isfinite(radius) and radius > 0.0
+        for u in rng.normal(size=(40, 3)):
+            where = make_transform(None, centre + (radius + 2e-3) * u / np.linalg.norm(u))
+            assert Reference.distance(geometry, np.eye(4), probe, where) > 0.0, checker._objects[gid].name
+
+
+def test_obstacles_agree_with_brute_force_on_random_postures(robot, reference):
+    """40 random postures (seed 41), each with two obstacle boxes near random arm links and a table at a
+    random height: the obstacle contacts are coal's over every arm geometry and palm disk, one at a time."""
+    checker = CollisionChecker(robot)
+    rng = np.random.default_rng(41)
+    far = Box(size=(0.1, 0.1, 0.1), pose=make_transform(None, (10.0, 0.0, 0.0)))
+    seen = 0
+    for _ in range(40):
+        theta = rng.uniform(robot.lower, robot.upper)
+        where = reference.placements(theta)
+        boxes = []
+        for name in rng.choice(sorted(reference.arm_of), size=2):
+            centre = where[name][:3, 3] + rng.normal(scale=0.1, size=3)
+            boxes.append(Box(size=tuple(rng.uniform(0.02, 0.2, size=3)), pose=make_transform(None, centre)))
+        height = float(rng.uniform(-0.3, 0.5))
+        problem = GraspProblem(box=far, mu=0.5, palm_radius=A,
+                               obstacles=Obstacles(boxes=tuple(boxes), table_height_m=height))
+        poses = robot.palm_poses(theta)
+        parts = [(name, objs.geometry, where[name]) for name, objs in
+                 ((o.name, o) for o in reference.objects) if name in reference.arm_of and name not in reference.palms]
+        parts += [(f"{arm}_palm", *reference.disk(poses[arm], A)) for arm in robot.arms]
+        shapes = [(f"obstacle {i}", coal.Box(*b.size), b.pose) for i, b in enumerate(boxes)]
+        shapes.append(("table", coal.Halfspace(np.array([0.0, 0.0, 1.0]), height), np.eye(4)))
+        expected = {(n, label) for label, shape, T in shapes for n, g, Tg in parts
+                    if Reference.collide(g, Tg, shape, T)}
+        found = checker.check(theta, problem, poses).obstacle_contacts
+        assert set(found) == expected and len(set(found)) == len(found)
+        seen += bool(expected)
+    assert seen >= 10  # both verdicts occur
