@@ -13,6 +13,7 @@ along the face's *inward* normal, i.e. the direction a palm on that face must po
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -98,32 +99,38 @@ class Box:
         """
         if name not in FACE_NAMES:
             raise InputError("face", f"unknown face {name!r}; valid faces: {', '.join(FACE_NAMES)}")
-        axis = "xyz".index(name[1])
-        sign = 1.0 if name[0] == "+" else -1.0
-        outward = np.zeros(3)
-        outward[axis] = sign
-        # Face frame in box coordinates: z = inward normal, x and y along the other two box axes,
-        # ordered so that the frame is right-handed.
-        z = -outward
-        u, v = (axis + 1) % 3, (axis + 2) % 3
-        x = np.zeros(3)
-        x[u] = 1.0
-        y = np.cross(z, x)
-        R_box_face = np.column_stack([x, y, z])
-        T_box_face = np.eye(4)
-        T_box_face[:3, :3] = R_box_face
-        T_box_face[:3, 3] = self.half_size[axis] * outward
-        half = self.half_size
-        return Face(
-            name=name,
-            T_world_face=self.pose @ T_box_face,
-            half_extents=(float(half[u]), float(half[v])),
-            width=float(self.size[axis]),
-        )
+        return self._faces[name]
 
     def faces(self) -> tuple[Face, ...]:
         """All six faces, in the order of :data:`FACE_NAMES`."""
-        return tuple(self.face(n) for n in FACE_NAMES)
+        return tuple(self._faces.values())
+
+    @cached_property
+    def _faces(self) -> dict[str, Face]:
+        """The six faces, built on first use (a box does not change; their poses are read-only)."""
+        return {name: self._build_face(name) for name in FACE_NAMES}
+
+    def _build_face(self, name: str) -> Face:
+        axis = "xyz".index(name[1])
+        sign = 1.0 if name[0] == "+" else -1.0
+        # Face frame in box coordinates: z = inward normal, x and y along the other two box axes,
+        # ordered so that the frame is right-handed (y = z x x, exactly: unit axes).
+        u, v = (axis + 1) % 3, (axis + 2) % 3
+        T_box_face = np.eye(4)
+        T_box_face[:3, :3] = 0.0
+        T_box_face[u, 0] = 1.0
+        T_box_face[v, 1] = -sign
+        T_box_face[axis, 2] = -sign
+        T_box_face[axis, 3] = sign * self.half_size[axis]
+        half = self.half_size
+        T_world_face = self.pose @ T_box_face
+        T_world_face.setflags(write=False)
+        return Face(
+            name=name,
+            T_world_face=T_world_face,
+            half_extents=(float(half[u]), float(half[v])),
+            width=float(self.size[axis]),
+        )
 
     def to_dict(self) -> dict:
         """Plain JSON types: ``{"size": [...], "pose": 4x4 nested list}``."""

@@ -184,10 +184,10 @@ def out_of_reach(robot: RobotModel, faces: dict[str, Face], inset: float) -> str
     for arm, face in faces.items():
         shoulder, radius = robot.reach_spheres[arm]
         T = face.T_world_face
-        local = T[:3, :3].T @ (shoulder - T[:3, 3])
-        half = np.maximum(np.asarray(face.half_extents) - inset, 0.0)
-        nearest = np.r_[np.clip(local[:2], -half, half), 0.0]
-        distance = float(np.linalg.norm(local - nearest))
+        x, y, z = (T[:3, :3].T @ (shoulder - T[:3, 3])).tolist()  # the shoulder in the face's frame
+        hx, hy = (max(h - inset, 0.0) for h in face.half_extents)  # the face inset by ``inset``
+        dx, dy = x - min(max(x, -hx), hx), y - min(max(y, -hy), hy)  # from its nearest point
+        distance = math.sqrt(dx * dx + dy * dy + z * z)
         if distance > radius:
             return (f"out of reach: face {face.name} is {distance:.3f} m from the {arm} arm's first joint, "
                     f"beyond the {radius:.3f} m its palm centre can reach")

@@ -128,6 +128,29 @@ def test_faces_returns_all_six_in_order():
         np.testing.assert_array_equal(f.T_world_face, box.face(f.name).T_world_face)
 
 
+def test_faces_are_built_once_read_only_and_equal_to_the_cross_product_frame():
+    """A box builds its faces once (issue 12: a plan asked for them eight times); their poses are
+    read-only, and bit for bit ``pose @ [x, z cross x, z | c]`` with z the inward normal."""
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        box = Box(size=tuple(rng.uniform(0.05, 1.0, size=3)),
+                  pose=quaternion_pose(rng.normal(size=4), rng.uniform(-1.0, 1.0, size=3)))
+        for name in FACE_NAMES:
+            face = box.face(name)
+            assert face is box.face(name) and face in box.faces()
+            with pytest.raises(ValueError):
+                face.T_world_face[0, 3] = 1.0
+            axis, sign = "xyz".index(name[1]), 1.0 if name[0] == "+" else -1.0
+            z, x = np.zeros(3), np.zeros(3)
+            z[axis], x[(axis + 1) % 3] = -sign, 1.0
+            T = np.eye(4)
+            T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+            T[axis, 3] = sign * box.half_size[axis]
+            np.testing.assert_array_equal(face.T_world_face, box.pose @ T)
+    moved = dataclasses.replace(box, pose=quaternion_pose(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)))
+    assert moved.face("+x") is not box.face("+x")  # a new box, its own faces
+
+
 def test_box_is_frozen_and_its_pose_read_only():
     pose = np.eye(4)
     box = Box(size=[0.1, 0.2, 0.3], pose=pose)
