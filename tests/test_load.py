@@ -250,3 +250,80 @@ def test_the_statics_build_the_same_sparse_matrix_as_scipy():
         assert np.array_equal(ours.indptr, theirs.indptr) and np.array_equal(ours.indices, theirs.indices)
         assert np.array_equal(ours.data, theirs.data)
         assert np.max(np.abs(ours.toarray() - A), initial=0.0) <= 1e-9
+
+
+def written_out(palms, com, load, statics, objective):
+    """The least squeeze (``objective="squeeze"``, with ``load``) or the largest payload (``"payload"``,
+    ``load`` the unit-mass wrench) written out directly, as the statics' rows were before issue 12: every
+    normal load >= 0 as a row, ``|T x + g| <= e`` as two rows per limited joint; clarabel on it. Returns
+    the optimal value (the squeeze bound t, or the mass)."""
+    import clarabel
+    import scipy.sparse as sp
+
+    ps = list(palms.values())
+    n = sum(p.n for p in ps)
+    blocks = []
+    for p in ps:
+        W = p.wrench_rows.copy()
+        W[3:] += np.cross(p.centre - com, W[:3].T).T
+        blocks.append(W)
+    E = np.hstack(blocks)
+
+    def diag(rows):
+        out, at = np.zeros((sum(r.shape[0] for r in rows), n)), [0, 0]
+        for r in rows:
+            out[at[0]:at[0] + r.shape[0], at[1]:at[1] + r.shape[1]] = r
+            at = [at[0] + r.shape[0], at[1] + r.shape[1]]
+        return out
+
+    idx = statics.limited()
+    T = np.hstack([statics.jacobians[arm].T @ p.wrench_rows for arm, p in palms.items()])[idx]
+    g, e = statics.gravity[idx], statics.effort[idx]
+    col = lambda v: np.asarray(v, dtype=float).reshape(-1, 1)  # noqa: E731
+    if objective == "squeeze":
+        zero = (np.hstack([E, np.zeros((6, 1))]), -load)
+        S = diag([p.normal_rows.sum(axis=0)[None, :] for p in ps])
+        extra = [(np.hstack([S, -np.ones((len(ps), 1))]), np.zeros(len(ps)))]
+        q = np.r_[1e-6 * S.sum(axis=0), 1.0]
+    else:
+        zero = (np.hstack([E, col(load)]), np.zeros(6))
+        extra = [(np.hstack([np.zeros((2, n)), col([-1.0, 1.0])]), np.array([0.0, 1e4]))]
+        q = np.r_[np.zeros(n), -1.0]
+    k = sum(p.normal_rows.shape[0] for p in ps)
+    nonneg = [(np.hstack([-diag([p.normal_rows for p in ps]), np.zeros((k, 1))]), np.zeros(k)),
+              (np.hstack([T, np.zeros((len(idx), 1))]), e - g), (np.hstack([-T, np.zeros((len(idx), 1))]), e + g),
+              *extra]
+    cones = np.hstack([-diag([p.cone_rows.reshape(-1, p.n) for p in ps]), np.zeros((3 * k, 1))])
+    A = np.vstack([zero[0], *(a for a, _ in nonneg), cones])
+    b = np.concatenate([zero[1], *(v for _, v in nonneg), np.zeros(cones.shape[0])])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    kinds = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(sum(a.shape[0] for a, _ in nonneg)),
+             *[clarabel.SecondOrderConeT(3)] * (cones.shape[0] // 3)]
+    solution = clarabel.DefaultSolver(sp.csc_matrix((n + 1, n + 1)), q, sp.csc_matrix(A), b, kinds, settings).solve()
+    assert str(solution.status) == "Solved"
+    return float(np.asarray(solution.x)[n])
+
+
+@pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box", "dual_ur5_box"])
+def test_the_statics_equal_the_program_written_out_with_every_row(planners, name):
+    """The torque-limited least squeeze and the payload of a plan's posture: the statics' programs (issue 12:
+    the limited torques as variables, no normal-load rows) reach the optimum of the program written out with
+    those rows (:func:`written_out`) to 1e-6 relative."""
+    robot, plan = plan_of(planners, name)
+    problem, theta = plan.problem, robot.joint_vector(plan.q)
+    palms = {arm: palm_contacts(plan.palm_poses[arm], problem.contact_radius_m, problem.mu, ContactModel())
+             for arm in robot.arms}
+    statics = arm_statics(robot, theta)
+    gravity = np.asarray(robot.model.gravity.linear, dtype=float)
+    com, s = problem.com_world, problem.safety_factor
+    for mass in (problem.mass_kg, 0.5 * plan.load.payload_kg):
+        load = load_wrench(mass, gravity, None, s)
+        limited = hold(palms, com, load, statics, mass_kg=mass)
+        assert limited.feasible
+        assert max(limited.squeeze_n.values()) == pytest.approx(written_out(palms, com, load, statics, "squeeze"),
+                                                                rel=1e-6)
+        assert np.max(statics.use(statics.torques(limited.wrenches))) <= 1.0 + 1e-6
+    payload = max_payload(palms, com, statics, gravity, None, s)
+    unit = load_wrench(1.0, gravity, None, s)
+    assert payload.mass_kg == pytest.approx(written_out(palms, com, unit, statics, "payload"), rel=1e-6)
