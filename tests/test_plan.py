@@ -398,6 +398,30 @@ def test_warm_start_gives_the_cold_result(name, move_m, turn_rad):
         planner.plan(moved, warm_start="previous plan")  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("without_mass", [False, True])
+def test_the_warm_replan_benchmark_plans_each_moved_box_warm_and_cold(capsys, monkeypatch, without_mass):
+    """``python -m planner.benchmarks.planning``'s last tables, on the carton: warm and cold agree on
+    every moved box; without the mass its plans carry no load analysis."""
+    from planner.benchmarks import planning
+
+    seen = []
+    original = GraspPlanner.plan
+
+    def spy(self, problem, *args, **kwargs):
+        seen.append(problem.mass_kg)
+        return original(self, problem, *args, **kwargs)
+
+    monkeypatch.setattr(GraspPlanner, "plan", spy)
+    rows = planning.warm_replans(3, without_mass=without_mass, problems=["baxter_carton"])
+    assert [r["problem"] for r in rows] == ["baxter_carton"]
+    assert rows[0]["same"] == rows[0]["moves"] == 3 and rows[0]["max_margin_diff_m"] <= 1e-6
+    assert rows[0]["warm_s"] > 0.0 and rows[0]["cold_s"] > 0.0  # (timed, never compared here)
+    mass = None if without_mass else load_problem("baxter_carton").mass_kg
+    assert len(seen) == 1 + 2 * 3 and set(seen) == {mass}
+    out = capsys.readouterr().out
+    assert ("without the mass" in out) == without_mass and "baxter_carton" in out
+
+
 def _moved(problem, move_m=(0.015, -0.01, 0.005), turn_rad=0.04):
     return dataclasses.replace(problem, box=Box(problem.box.size,
                                                 problem.box.pose @ make_transform(rot_z(turn_rad), move_m)))

@@ -13,7 +13,8 @@ each built-in problem planned with and without the clearance rows, with the coll
 (real meshes) of the plan made without them. Last, warm re-plans (issue 12): each verified
 built-in problem's box moved ``--moves`` times by up to 2 cm and 3 degrees (fixed seed),
 re-planned from the previous plan (``warm_start=``) and cold, interleaved in one process:
-the median times and the largest difference of the verified margins.
+the median times and the largest difference of the verified margins; then the same without the
+problems' masses (``mass_kg=None``), to show what the load analysis adds to each plan.
 """
 
 from __future__ import annotations
@@ -134,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     collision_avoidance_cost(args.repeats)
     if args.moves:
         warm_replans(args.moves)
+        warm_replans(args.moves, without_mass=True)
     return 0
 
 
@@ -158,14 +160,19 @@ def moved_boxes(problem: GraspProblem, n: int, seed: int = 12, move_m: float = 0
     return out
 
 
-def warm_replans(moves: int) -> None:
-    """Warm re-plans vs cold plans of moved boxes, per verified built-in problem (module docstring)."""
-    print(f"\nwarm re-plans: {moves} moves of <= 2 cm / 3 deg per problem, warm vs cold (same process)")
+def warm_replans(moves: int, *, without_mass: bool = False, problems: list[str] | None = None) -> list[dict]:
+    """Warm re-plans vs cold plans of moved boxes, per verified built-in problem (module docstring);
+    ``without_mass``: the problems with their mass left out (``mass_kg=None``: no load analysis);
+    ``problems``: these built-in problems only. Prints the table and returns its rows."""
+    what = "without the mass (no load analysis)" if without_mass else "with each problem's mass"
+    print(f"\nwarm re-plans, {what}: {moves} moves of <= 2 cm / 3 deg per problem, warm vs cold (same process)")
     print(f"{'problem':26s} {'warm':>9s} {'cold':>9s} {'same':>9s} {'max |dm| [m]':>13s}")
     planners: dict[str, GraspPlanner] = {}
-    all_warm, all_cold, worst = [], [], 0.0
-    for name in available_problems():
+    all_warm, all_cold, worst, rows = [], [], 0.0, []
+    for name in problems or available_problems():
         p = load_problem(name)
+        if without_mass:
+            p = dataclasses.replace(p, mass_kg=None)
         if p.robot not in planners:
             planners[p.robot] = GraspPlanner(p.robot)
         planner = planners[p.robot]
@@ -188,10 +195,14 @@ def warm_replans(moves: int) -> None:
         all_warm += t_warm
         all_cold += t_cold
         worst = max(worst, diff)
-        print(f"{name:26s} {1e3 * statistics.median(t_warm):7.2f}ms {1e3 * statistics.median(t_cold):7.2f}ms "
+        rows.append({"problem": name, "warm_s": statistics.median(t_warm), "cold_s": statistics.median(t_cold),
+                     "same": same, "moves": moves, "max_margin_diff_m": diff})
+        print(f"{name:26s} {1e3 * rows[-1]['warm_s']:7.2f}ms {1e3 * rows[-1]['cold_s']:7.2f}ms "
               f"{same:>4d}/{moves:<4d} {diff:13.2e}")
-    print(f"median over all moves: warm {1e3 * statistics.median(all_warm):.2f} ms, "
-          f"cold {1e3 * statistics.median(all_cold):.2f} ms; largest margin difference {worst:.2e} m")
+    if all_warm:
+        print(f"median over all moves: warm {1e3 * statistics.median(all_warm):.2f} ms, "
+              f"cold {1e3 * statistics.median(all_cold):.2f} ms; largest margin difference {worst:.2e} m")
+    return rows
 
 
 def collision_avoidance_cost(repeats: int) -> None:
