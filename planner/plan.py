@@ -783,9 +783,13 @@ class _Search:
         self.out_of_time = False
 
     def reaches(self, candidate: Candidate) -> bool:
-        """A verified margin reaches the candidate's bound: solving it cannot do better."""
-        return (self.best is not None and self.best.margin >= candidate.bound_m - self.stop_tolerance_m
-                and not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m))
+        """A verified margin reaches the candidate's bound: solving it cannot do better (with a mass: nor
+        can it need less squeeze, :func:`~planner.load.selection.ties`)."""
+        if self.best is None or self.best.margin < candidate.bound_m - self.stop_tolerance_m:
+            return False
+        normal = self.problem.box.face(next(iter(candidate.faces.values()))).T_world_face[:3, 2]
+        return not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m, self.best.load,
+                        normal)
 
     def _better(self, a: _Attempt, b: _Attempt) -> bool:
         """Larger margin; with a mass, as good a margin and less squeeze (:mod:`planner.load.selection`)."""
@@ -823,6 +827,9 @@ class _Search:
         for c in candidates:
             if outcome is CandidateOutcome.NOT_NEEDED:
                 reason = f"the verified margin {self.best.margin:.4g} m reaches this pair's bound"
+                if self.problem.mass_kg is not None and abs(c.bound_m - self.best.margin) <= self.stop_tolerance_m:
+                    reason += (f", and its squeeze {self.best.load.squeeze:.4g} N is the least any posture on "
+                               "these faces can need")
             else:
                 reason = f"the time budget ({1e3 * budget_s:.0f} ms) ran out before the search reached it"
             self.done.append(dataclasses.replace(c, outcome=outcome, reason=reason))

@@ -327,3 +327,58 @@ def test_the_statics_equal_the_program_written_out_with_every_row(planners, name
     payload = max_payload(palms, com, statics, gravity, None, s)
     unit = load_wrench(1.0, gravity, None, s)
     assert payload.mass_kg == pytest.approx(written_out(palms, com, unit, statics, "payload"), rel=1e-6)
+
+
+def test_least_squeeze_is_reached_by_coaxial_palms_and_bounds_every_other_hold():
+    """:func:`least_squeeze` (issue 12: the floor under which no posture on a pair of faces can go): two
+    aligned palms through the centre of mass need exactly it (1e-6); 60 random loads (seed 3) on random
+    palm offsets and tilts within the faces' planes never need less (the least squeeze by clarabel)."""
+    from planner.load import LoadAnalysis
+    from planner.load.selection import least_squeeze
+
+    def analysis(load):  # what least_squeeze reads of an analysis: the load and the contact model
+        return LoadAnalysis(status=None, mass_kg=1.0, safety_factor=1.0, com_world=np.zeros(3), load=load,
+                            contact_radius_m=0.05, squeeze_n={}, free_squeeze_n={}, wrenches={}, joint_torques={},
+                            effort_limits={}, limiting_joint="", max_effort_use=0.0, payload_kg=0.0,
+                            payload_limiting_joint="")
+
+    mu, model, normal = 0.5, ContactModel(), np.array([0.0, -1.0, 0.0])  # the left palm's inward normal
+    poses = aligned_palms()
+    palms = {arm: palm_contacts(T, 0.05, mu, model) for arm, T in poses.items()}
+    load = load_wrench(2.0, np.array([0.0, 0.0, -G]), None, 1.5)
+    forces = hold(palms, np.zeros(3), load)
+    assert np.mean(list(forces.squeeze_n.values())) == pytest.approx(least_squeeze(analysis(load), normal, mu),
+                                                                      rel=1e-6)
+    rng, held = np.random.default_rng(3), 0
+    for _ in range(60):
+        load = np.r_[rng.normal(scale=20.0, size=3), rng.normal(scale=0.5, size=3)]
+        shifted = {arm: T @ make_transform(None, (*rng.uniform(-0.05, 0.05, 2), 0.0)) for arm, T in poses.items()}
+        palms = {arm: palm_contacts(T, 0.05, mu, model) for arm, T in shifted.items()}
+        forces = hold(palms, rng.uniform(-0.05, 0.05, 3), load)
+        if forces.feasible:
+            squeeze = np.mean(list(forces.squeeze_n.values()))
+            assert squeeze >= least_squeeze(analysis(load), normal, mu) * (1.0 - 1e-7)
+            held += 1
+    assert held >= 40
+
+
+def test_a_tied_pair_is_not_solved_once_the_squeeze_is_the_least_its_faces_admit(planners):
+    """dual_ur5_box (a mass on the grasp axis): the swapped assignment ties the verified margin, but the
+    verified squeeze already is :func:`least_squeeze` of those faces, so it is not solved (issue 12: it cost
+    two NLP solves, 40-60 ms); with a moment about the grasp axis the squeeze is above it and the pair is
+    solved again."""
+    from planner.candidates import CandidateOutcome
+    from planner.load.selection import least_squeeze
+
+    robot, plan = plan_of(planners, "dual_ur5_box")
+    normal = plan.problem.box.face(plan.faces[robot.arms[0]]).T_world_face[:3, 2]
+    assert plan.load.squeeze == pytest.approx(least_squeeze(plan.load, normal, plan.problem.mu), rel=1e-6)
+    swapped = {tuple(c.faces.values()): c for c in plan.candidates}[("-y", "+y")]
+    assert swapped.outcome is CandidateOutcome.NOT_NEEDED and "least any posture" in swapped.reason
+    assert plan.solver.total_solves == 0  # the centre-of-mass posture, aligned, verified as it is
+
+    _, twisted = plan_of(planners, "dual_ur5_box", disturbance_wrench=(0.0, 0.0, 0.0, 0.0, 3.0, 0.0))
+    assert twisted.success and twisted.faces == plan.faces
+    assert twisted.load.squeeze > 1.5 * least_squeeze(twisted.load, normal, plan.problem.mu)
+    swapped = {tuple(c.faces.values()): c for c in twisted.candidates}[("-y", "+y")]
+    assert swapped.outcome is CandidateOutcome.FAILED and twisted.solver.total_solves >= 1

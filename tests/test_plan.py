@@ -450,10 +450,11 @@ def test_a_warm_replan_screens_again_from_the_previous_plans_nearest_posture(nam
 
 def test_a_warm_replan_whose_rescreen_comes_near_gets_the_cold_search():
     """A remembered posture from which the face IK comes near the faces: the candidate gets every start
-    (here dual_ur5_box's swapped pair, which the NLP fails, remembered at the rest posture)."""
+    (here dual_ur5_box's swapped pair, which the NLP fails, remembered at the rest posture; a moment about
+    the grasp axis keeps the squeeze above the least the faces admit, so the swapped pair ties and is solved)."""
     from planner.plan import SearchMemo
 
-    problem = load_problem("dual_ur5_box")
+    problem = dataclasses.replace(load_problem("dual_ur5_box"), disturbance_wrench=(0.0, 0.0, 0.0, 0.0, 3.0, 0.0))
     planner = GraspPlanner(problem.robot, UNTIMED)
     previous = planner.plan(problem)
     memo = SearchMemo(screened={("-y", "+y"): planner.robot.rest.copy()})

@@ -15,7 +15,8 @@ The verification and the search of :mod:`planner.plan` call these:
 - :func:`better` ranks verified postures: the larger margin, and among margins within the
   planner's stop tolerance the least squeeze; with a mass the search solves the other seeds
   of a candidate when the centre-of-mass seed did not verify, and every candidate whose
-  bound :func:`ties` the best margin, to compare them.
+  bound :func:`ties` the best margin, to compare them, except where the best squeeze already
+  is the :func:`least_squeeze` any posture on that candidate's faces can need.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from .analysis import LoadAnalysis, analyze_load
 
-__all__ = ["LOAD_CHECK", "better", "carry_check", "com_seed_offsets", "ties"]
+__all__ = ["LOAD_CHECK", "SQUEEZE_FLOOR_RTOL", "better", "carry_check", "com_seed_offsets", "least_squeeze", "ties"]
 
 LOAD_CHECK = "joint_effort"
 """Name of the verification check a mass adds."""
@@ -81,7 +82,34 @@ def better(margin: float, load: LoadAnalysis | None, than_margin: float, than_lo
     return load.squeeze < than_load.squeeze
 
 
-def ties(problem, best_margin: float, bound_m: float, tolerance_m: float) -> bool:
+SQUEEZE_FLOOR_RTOL = 1e-6
+"""How close [relative] a verified squeeze must come to :func:`least_squeeze` for a tied candidate
+to be left unsolved (the palm normals are the faces' within the verification's tolerance)."""
+
+
+def least_squeeze(load: LoadAnalysis, normal: np.ndarray, mu: float) -> float:
+    """The least squeeze [N] (:attr:`LoadAnalysis.squeeze`, the palms' mean normal force) that *any*
+    posture with its palms on two opposite faces of inward normals ``normal`` and ``-normal`` can need
+    to hold ``load``'s load with friction ``mu`` (the problem's): force balance makes the palms'
+    tangential forces cancel the load force's part ``F_t`` across ``normal``, and friction bounds
+    each palm's by ``mu' N_i``, so
+    ``(N_1 + N_2) / 2 >= |F_t| / (2 mu')`` (``mu' = mu / friction_margin``, the statics' friction).
+    Torque limits, the pressure model and the load's moment only add to it; coaxial palms through the
+    centre of mass within the limits reach it."""
+    force = np.asarray(load.load[:3], dtype=float)
+    n = np.asarray(normal, dtype=float)
+    tangential = force - float(force @ n) * n
+    return float(np.linalg.norm(tangential)) / (2.0 * mu / load.contact_model.friction_margin)
+
+
+def ties(problem, best_margin: float, bound_m: float, tolerance_m: float, best_load: LoadAnalysis | None = None,
+         normal: np.ndarray | None = None) -> bool:
     """With a mass, a candidate whose bound ties the best verified margin is still solved
-    (its posture may need less squeeze); without one it is not."""
-    return problem.mass_kg is not None and abs(bound_m - best_margin) <= tolerance_m
+    (its posture may need less squeeze), unless the best's squeeze ``best_load`` already is the
+    least any posture on the candidate's faces (inward normal ``normal``) can need
+    (:func:`least_squeeze`, to :data:`SQUEEZE_FLOOR_RTOL`); without a mass it is not."""
+    if problem.mass_kg is None or abs(bound_m - best_margin) > tolerance_m:
+        return False
+    if best_load is None or normal is None or not np.isfinite(best_load.squeeze):
+        return True
+    return best_load.squeeze > least_squeeze(best_load, normal, problem.mu) * (1.0 + SQUEEZE_FLOOR_RTOL)
