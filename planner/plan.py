@@ -517,6 +517,10 @@ class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
 _SAME_POSTURE_RAD = 1e-3
 """Two IK postures closer than this (max norm) are the same seed."""
 
+WARM_COM = "warm_com"
+"""The seed name of a warm re-plan's centre-of-mass seed: the face IK aiming at the centre of mass,
+started from the previous plan's posture (a cold plan's starts from the rest posture: ``"com"``)."""
+
 WARM_NEAR = "warm_near"
 """The seed name of a candidate's face IK started, in a warm re-plan, from the posture at which the
 previous plan's face IK came nearest its faces (a candidate that plan screened out)."""
@@ -581,20 +585,23 @@ class _Run:
             return WARM_NEAR, near
         return ("ik", self.robot.rest) if self.theta_start is None else ("ik", self.theta_start)
 
-    def com_ik(self, candidate: Candidate) -> IKResult | None:
+    def com_ik(self, candidate: Candidate) -> tuple[str, IKResult] | None:
         """With a mass: the face IK aiming both palms at the centre of mass projected onto their faces
-        (coaxial palms: the pair's bound, with the least squeeze); None without a mass."""
+        (coaxial palms: the pair's bound, with the least squeeze), with its seed name (:data:`WARM_COM`
+        when started from a warm re-plan's previous posture); None without a mass."""
         if self.problem.mass_kg is None:
             return None
         key = ("com", *candidate.faces.values())
         if key not in self.iks:
             self.check_time()
-            start = self.robot.rest if self.theta_start is None else self.theta_start
+            name, start = "com", self.robot.rest if self.theta_start is None else self.theta_start
+            if self.warm_faces == candidate.faces:  # a warm re-plan's pair: from the previous posture, nearby
+                name, start = WARM_COM, self.warm_theta
             pair = self.pair(candidate)
-            self.iks[key] = [("com", face_ik(self.robot, pair, start, self.problem.inset_m,
-                                             max_iter=self.opts.ik_iterations,
-                                             offsets_m=com_seed_offsets(self.problem, pair)))]
-        return self.iks[key][0][1]
+            self.iks[key] = [(name, face_ik(self.robot, pair, start, self.problem.inset_m,
+                                            max_iter=self.opts.ik_iterations,
+                                            offsets_m=com_seed_offsets(self.problem, pair)))]
+        return self.iks[key][0]
 
     def first_ik(self, candidate: Candidate) -> IKResult:
         """The screen: the candidate's face IK from its first starting posture."""
@@ -645,9 +652,9 @@ class _Run:
         name = self.iks[tuple(candidate.faces.values())][0][0]
         if cheap:  # the aligned posture alone: it needs no NLP
             # with a mass: the axis through the centre of mass, the least squeeze: its aligned posture, else
-            com = None if name in ("warm", WARM_NEAR) else self.com_ik(candidate)  # its NLP seed (below)
+            com = None if name == WARM_NEAR or self._warm_enforced(name) else self.com_ik(candidate)  # (its seed)
             if com is not None:
-                return bool(com.centred) and self._aligned(candidate, "com", com, state)
+                return bool(com[1].centred) and self._aligned(candidate, *com, state)
             return bool(first.centred) and self._aligned(candidate, name, first, state)
         key = tuple(candidate.faces.values())
         if name == WARM_NEAR and not first.converged and first.position_error_m > self.opts.screen_distance_m:
@@ -656,8 +663,8 @@ class _Run:
                 f"screened out (warm re-plan): the face IK from the posture nearest its faces in the previous "
                 f"plan, which had screened it out from every starting posture, ended {first.position_error_m:.3f} "
                 f"m from them (beyond {self.opts.screen_distance_m:g} m)"))
-        com = None if name == "warm" else self.com_ik(candidate)
-        if com is not None and com.converged and self._solve(candidate, "com", com.theta, state):
+        com = None if self._warm_enforced(name) else self.com_ik(candidate)
+        if com is not None and com[1].converged and self._solve(candidate, com[0], com[1].theta, state):
             return True
         if self.theta_start is not None and self._solve(candidate, "start", self.theta_start, state):
             return True
@@ -673,6 +680,10 @@ class _Run:
                     return True
         else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
             self._near(key, first)
+            # a warm re-plan's pair: first the previous posture itself (its palms a move away from their faces,
+            # nearer the optimum than where the face IK, aiming at the face centres, stopped)
+            if name == "warm" and self._solve(candidate, "warm", self.warm_theta, state, capped=True):
+                return True
             far = self.opts.screen_first_m  # from the rest posture (the evidence's start), not the user's
             if (far is not None and name == "ik" and self.theta_start is None and first.position_error_m > far
                     and not state.attempts):
@@ -710,6 +721,11 @@ class _Run:
                            margin_bound=bound):
                 return True
         return False
+
+    def _warm_enforced(self, name: str) -> bool:
+        """The warm re-plan's own pair, whose previous posture came from the clearance rows: its solves
+        start from that posture (not from a centre-of-mass seed, whose relaxed optimum those rows cut)."""
+        return name == "warm" and self.warm_enforced
 
     def _aligned(self, candidate: Candidate, name: str, ik: IKResult, out: _Solves) -> bool:
         """Verify an aligned IK posture as it is (its margin is the pair's bound: no NLP can do better)."""

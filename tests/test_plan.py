@@ -393,7 +393,7 @@ def test_warm_start_gives_the_cold_result(name, move_m, turn_rad):
     assert warm.success and cold.success, (warm.reason, cold.reason)
     assert warm.faces == cold.faces
     assert warm.margin == pytest.approx(cold.margin, abs=1e-6)
-    assert warm.solver.seed == "warm"
+    assert warm.solver.seed in ("warm", "warm_com")  # both start from the previous posture
     with pytest.raises(InputError, match="warm_start"):
         planner.plan(moved, warm_start="previous plan")  # type: ignore[arg-type]
 
