@@ -101,7 +101,9 @@ class PlannerOptions:
             first rejected optimum, then from that seed itself, then from the other optima.
             Each start solves the elastic form first (:attr:`ClearanceOptions.elastic_weight
             <planner.clearance.ClearanceOptions.elastic_weight>`) and, if the meshes reject its
-            optimum, the hard rows from the same start.
+            optimum, the hard rows from the same start. A start that verifies below
+            :data:`CLEARANCE_RETRY_FRACTION` of its relaxed optimum's margin leaves the next start
+            to be solved too, and the best verified posture is kept.
         clearance_iterations: Iteration cap of those solves. One iteration costs about ten
             times one of the NLP without the rows (its Hessian is large); on the benchmark
             suite the ones that converge take 7-140 iterations, the others up to 200.
@@ -517,6 +519,13 @@ class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
 _SAME_POSTURE_RAD = 1e-3
 """Two IK postures closer than this (max norm) are the same seed."""
 
+CLEARANCE_RETRY_FRACTION = 0.99
+"""A clearance solve (:attr:`PlannerOptions.clearance_solves`) that verifies below this fraction of the
+margin of the relaxed optimum it started from leaves the candidate's next clearance start to be solved
+too (the best verified is kept). On the dual_panda suite (seed 0) that took dual_panda-0025 from 0.135 to
+0.148 m and -0027 from 0.299 to 0.320 m, the references, and changed nothing on the suites of seeds 1 and
+2, the Baxter suite, the dual_ur5 suites or 48 moved built-in boxes (verdicts, margins, time)."""
+
 WARM_COM = "warm_com"
 """The seed name of a warm re-plan's centre-of-mass seed: the face IK aiming at the centre of mass,
 started from the previous plan's posture (a cold plan's starts from the rest posture: ``"com"``)."""
@@ -716,11 +725,14 @@ class _Run:
         # (each solve may stop where it keeps every row at that optimum's margin: planner.nlp.BOUND_STATUS)
         starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1] for start in (optimum, seed)]
         starts += [(name, optimum, s) for name, optimum, _, s in state.pending[1:]]
+        verified = False
         for name, start, bound in starts[:self.opts.clearance_solves]:
             if self._solve(candidate, name, start, state, enforce=True, max_iter=self.opts.clearance_iterations,
                            margin_bound=bound):
-                return True
-        return False
+                verified = True  # kept; the next start only if the rows cost most of what this one could keep
+                if max(t.margin for t in state.attempts if t.report.passed) >= CLEARANCE_RETRY_FRACTION * bound:
+                    return True
+        return verified
 
     def _warm_enforced(self, name: str) -> bool:
         """The warm re-plan's own pair, whose previous posture came from the clearance rows: its solves
