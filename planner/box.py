@@ -91,6 +91,15 @@ class Box:
         """Height [m] of the box's lowest corner (world z)."""
         return float(self.pose[2, 3] - np.abs(self.pose[2, :3]) @ self.half_size)
 
+    def distance(self, points: np.ndarray) -> np.ndarray | float:
+        """Distance [m] from each point to the solid box (0 inside): ``points`` (3,) gives a float,
+        (n, 3) an (n,) array."""
+        p = np.asarray(points, dtype=float)
+        local = (p - self.pose[:3, 3]) @ self.pose[:3, :3]  # the points in the box's frame
+        beyond = np.maximum(np.abs(local) - self.half_size, 0.0)
+        d = np.sqrt(np.sum(beyond * beyond, axis=-1))
+        return float(d) if p.ndim == 1 else d
+
     def face(self, name: str) -> Face:
         """The face called ``name`` (one of :data:`FACE_NAMES`).
 

@@ -64,6 +64,11 @@ def _embedding(joints: Sequence[int], n: int) -> ca.DM:
     return ca.DM(ca.Sparsity.triplet(len(joints), n, list(range(len(joints))), list(joints)), 1.0)
 
 
+def _positions(x: ca.SX, theta: ca.SX) -> list[int]:
+    """Where ``theta``'s symbols sit in the vector ``x``."""
+    return [int(i) for i in np.flatnonzero(ca.which_depends(x, theta, 1, True))]
+
+
 def _gradient_function(name: str, terms: Sequence[ca.SX], joints: tuple[int, ...], theta: ca.SX,
                        params: ca.SX) -> ca.Function:
     """``(theta, p, w) -> sum w_i grad d_i`` of one group, over all of ``theta`` (nonzero on ``joints`` only)."""
@@ -210,7 +215,7 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", params.numel())
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
-    theta_at = [int(i) for i in np.flatnonzero(ca.which_depends(x, theta, 1, True))]  # theta's place in x
+    theta_at = _positions(x, theta)
     place = _embedding(theta_at, nx)
     H = base(X, P, LF, LG)
     for r in curvature.rows:
@@ -241,7 +246,7 @@ def pruned_constraint_jacobian(x: ca.SX, params: ca.SX, g: ca.SX, theta: ca.SX, 
         ValueError: A row of ``curvature.rows`` that is not linear in the other variables of ``x``.
     """
     nx, ng = x.numel(), g.numel()
-    theta_at = [int(i) for i in np.flatnonzero(ca.which_depends(x, theta, 1, True))]  # theta's place in x
+    theta_at = _positions(x, theta)
     other_at = [i for i in range(nx) if i not in theta_at]
     pruned = sorted(curvature.rows)
     keep = [r for r in range(ng) if r not in curvature.rows]

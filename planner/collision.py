@@ -247,9 +247,7 @@ class CollisionChecker:
 
     def _reaches(self, balls: np.ndarray, box: Box) -> np.ndarray:
         """(n,) bool: which body geometries' balls (world centres ``balls``) reach into ``box``."""
-        local = (balls - box.pose[:3, 3]) @ box.pose[:3, :3]  # the centres in the box's frame
-        beyond = np.maximum(np.abs(local) - box.half_size, 0.0)
-        return np.sqrt(np.einsum("ni,ni->n", beyond, beyond)) <= self._ball_radius + _BALL_SLACK_M
+        return box.distance(balls) <= self._ball_radius + _BALL_SLACK_M
 
 
 _BALL_SLACK_M = 1e-6

@@ -523,8 +523,9 @@ CLEARANCE_RETRY_FRACTION = 0.99
 """A clearance solve (:attr:`PlannerOptions.clearance_solves`) that verifies below this fraction of the
 margin of the relaxed optimum it started from leaves the candidate's next clearance start to be solved
 too (the best verified is kept). On the dual_panda suite (seed 0) that took dual_panda-0025 from 0.135 to
-0.148 m and -0027 from 0.299 to 0.320 m, the references, and changed nothing on the suites of seeds 1 and
-2, the Baxter suite, the dual_ur5 suites or 48 moved built-in boxes (verdicts, margins, time)."""
+0.148 m and -0027 from 0.299 to 0.320 m, the references (:data:`planner.benchmarks.held_back.KNOWN_BETTER`);
+measured once when it was chosen, it changed nothing on the suites of seeds 1 and 2, the Baxter suite, the
+dual_ur5 suites or 48 moved built-in boxes (verdicts, margins, time)."""
 
 WARM_COM = "warm_com"
 """The seed name of a warm re-plan's centre-of-mass seed: the face IK aiming at the centre of mass,

@@ -35,7 +35,6 @@ from planner.benchmarks.runner import (
 from planner.benchmarks.suite import (
     SuiteParams,
     beyond_reach,
-    box_distance,
     generate_suite,
     load_subset,
     workspace,
@@ -91,9 +90,9 @@ def test_suite_variety(robot):
 
 def test_box_distance():
     box = SUITES["baxter"][1].problem.box
-    assert box_distance(box, box.pose[:3, 3]) == 0.0
+    assert box.distance(box.pose[:3, 3]) == 0.0
     point = box.pose[:3, 3] + box.pose[:3, 0] * (box.half_size[0] + 0.1)
-    assert box_distance(box, point) == pytest.approx(0.1, abs=1e-12)
+    assert box.distance(point) == pytest.approx(0.1, abs=1e-12)
 
 
 def test_stored_subset_is_the_generators(tmp_path):

@@ -151,6 +151,32 @@ def test_faces_are_built_once_read_only_and_equal_to_the_cross_product_frame():
     assert moved.face("+x") is not box.face("+x")  # a new box, its own faces
 
 
+def test_distance_is_coals_from_outside_and_zero_inside():
+    """``Box.distance`` of 200 random points (seed 12) around random boxes: coal's distance to a 1 um sphere
+    outside (+ its radius, 1e-9), 0 for convex combinations of the corners; one point gives a float."""
+    import coal
+
+    rng = np.random.default_rng(12)
+    probe = coal.Sphere(1e-6)
+    for _ in range(10):
+        box = Box(size=tuple(rng.uniform(0.05, 0.6, size=3)),
+                  pose=quaternion_pose(rng.normal(size=4), rng.uniform(-1.0, 1.0, size=3)))
+        points = box.pose[:3, 3] + rng.normal(scale=0.5, size=(20, 3))
+        got = box.distance(points)
+        assert got.shape == (20,)
+        for p, d in zip(points, got, strict=True):
+            result = coal.DistanceResult()
+            want = coal.distance(coal.Box(*box.size), coal.Transform3s(box.pose[:3, :3], box.pose[:3, 3]), probe,
+                                 coal.Transform3s(np.eye(3), p), coal.DistanceRequest(), result)
+            if want > 1e-5:
+                assert d == pytest.approx(want + 1e-6, abs=1e-9)
+            assert isinstance(box.distance(p), float) and box.distance(p) == pytest.approx(d, abs=1e-15)
+        corners = np.array([box.pose[:3, :3] @ (np.array(c) * box.half_size) + box.pose[:3, 3]
+                            for c in itertools.product((-1.0, 1.0), repeat=3)])
+        inside = rng.dirichlet(np.ones(8), size=10) @ corners
+        np.testing.assert_array_equal(box.distance(inside), 0.0)
+
+
 def test_box_is_frozen_and_its_pose_read_only():
     pose = np.eye(4)
     box = Box(size=[0.1, 0.2, 0.3], pose=pose)

@@ -500,21 +500,17 @@ def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_o
 
 
 def test_a_clearance_solve_that_keeps_too_little_margin_leaves_the_next_start_to_be_solved():
-    """dual_panda-0025 (suite seed 0): on +z/-z the hard rows from the first rejected optimum verify at 0.063 m,
-    far below that optimum's 0.148 m, so the candidate's second clearance start is solved too and reaches the
-    reference 0.148 m (before, the plan kept +y/-y at 0.135 m); the verified margin is independent: the exact
-    closure margin of the plan's palm poses."""
+    """dual_panda-0025 (suite seed 0): on +z/-z the hard rows from the first rejected optimum verify far below that
+    optimum's 0.148 m, so the candidate's second clearance start is solved too and reaches 0.148 m; with one start
+    the plan keeps less (+y/-y, 0.135 m). That the grasp is free on the meshes and its margin exact,
+    an independent re-check says (``tests/test_held_back.py``, :data:`planner.benchmarks.held_back.KNOWN_BETTER`)."""
     from planner.benchmarks.suite import generate_suite
-    from planner.geometry.margin import closure_margin
     from planner.plan import CLEARANCE_RETRY_FRACTION
 
     problem = next(p.problem for p in generate_suite("dual_panda", 26, seed=0) if p.id == "dual_panda-0025")
-    planner = GraspPlanner("dual_panda")
-    plan = planner.plan(problem)
+    plan = GraspPlanner("dual_panda").plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "+z", "right": "-z"}
     assert plan.margin == pytest.approx(0.1478, abs=1e-4)
-    poses = plan.palm_poses
-    assert closure_margin(poses["left"], poses["right"], plan.problem.palm_radius, plan.problem.mu) == \
-        pytest.approx(plan.margin, abs=1e-9)
+    assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # a clearance solve's posture
     with_one_start = GraspPlanner("dual_panda", PlannerOptions(clearance_solves=1)).plan(problem)
     assert with_one_start.success and with_one_start.margin < CLEARANCE_RETRY_FRACTION * plan.margin

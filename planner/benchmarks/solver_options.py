@@ -157,8 +157,10 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
 
 
 def _layout(inst: Instance) -> tuple[bool, int]:
-    """The NLP structure an instance is solved with: (has a table, obstacle boxes)."""
-    return inst.problem.obstacles.table_height_m is not None, len(inst.problem.obstacles.boxes)
+    """The NLP structure the planner solved an instance with (:func:`planner.nlp.obstacle_layout`)."""
+    from ..nlp import obstacle_layout
+
+    return obstacle_layout(inst.problem.obstacles)
 
 
 def _fatrop(model, base):

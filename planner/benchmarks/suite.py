@@ -168,15 +168,9 @@ def workspace(robot_name: str) -> Workspace:
                      reach_m={a: float(s[1]) for a, s in spheres.items()})
 
 
-def box_distance(box: Box, point: np.ndarray) -> float:
-    """Distance [m] from ``point`` to the solid box (0 inside)."""
-    local = box.pose[:3, :3].T @ (np.asarray(point, dtype=float) - box.pose[:3, 3])
-    return float(np.linalg.norm(np.maximum(np.abs(local) - box.half_size, 0.0)))
-
-
 def beyond_reach(box: Box, space: Workspace) -> bool:
     """Whether the whole box lies outside the reach sphere of at least one arm."""
-    return any(box_distance(box, space.shoulders[arm]) > space.reach_m[arm] for arm in space.shoulders)
+    return any(box.distance(space.shoulders[arm]) > space.reach_m[arm] for arm in space.shoulders)
 
 
 def robot_label(robot: str) -> str:

@@ -132,62 +132,54 @@ class _Program:
     """``min q.z`` subject to ``A z + s = b``, ``s`` in zero, non-negative and second-order cones.
 
     Variables ``z = [x, extra..., tau...]``: the palms' contact variables, the program's own
-    ``extra`` ones, then (with joint limits, :meth:`common`) the torques of the limited joints.
-    A rim point's normal load needs no row of its own: its cone (``|f_t| <= mu f_n``) holds it
-    non-negative.
+    ``extra`` ones, then, with ``statics``, the torques ``tau = g + T x`` of the limited joints,
+    each within its limit (so ``T x`` enters once, not twice as the two sides of each limit would
+    have it). A rim point's normal load needs no row of its own: its cone (``|f_t| <= mu f_n``)
+    holds it non-negative.
     """
 
-    def __init__(self, palms: dict[str, PalmContacts], extra: int) -> None:
+    def __init__(self, palms: dict[str, PalmContacts], extra: int, statics: ArmStatics | None = None) -> None:
         self.palms, self.extra = palms, extra
         self.n = sum(p.n for p in palms.values())
         self.zero: list[tuple[np.ndarray, np.ndarray]] = []
         self.nonneg: list[tuple[np.ndarray, np.ndarray]] = []
-        self.n_tau = 0
+        idx = np.zeros(0, dtype=int) if statics is None else statics.limited()
+        self.n_tau = len(idx)
+        if self.n_tau:
+            T = np.hstack([statics.jacobians[arm].T @ p.wrench_rows for arm, p in palms.items()])[idx]
+            g, e = statics.gravity[idx], statics.effort[idx]
+            eye = np.eye(self.n_tau)
+            self.zero.append((self.pad(T, tau_cols=-eye), -g))  # T x - tau = -g
+            self.nonneg.append((self.pad(np.zeros((2 * self.n_tau, self.n)), tau_cols=np.vstack([eye, -eye])),
+                                np.r_[e, e]))  # -e <= tau <= e
 
-    def pad(self, rows: np.ndarray, extra_cols: np.ndarray | None = None) -> np.ndarray:
-        """``rows`` over ``x`` (and ``extra_cols`` over the extra variables) as rows over ``z``."""
+    def pad(self, rows: np.ndarray, extra_cols: np.ndarray | None = None,
+            tau_cols: np.ndarray | None = None) -> np.ndarray:
+        """``rows`` over ``x`` (``extra_cols`` over the extra variables, ``tau_cols`` over the torques) as
+        rows over ``z``."""
         out = np.zeros((rows.shape[0], self.n + self.extra + self.n_tau))
         out[:, :self.n] = rows
         if extra_cols is not None:
             out[:, self.n:self.n + self.extra] = extra_cols
+        if tau_cols is not None:
+            out[:, self.n + self.extra:] = tau_cols
         return out
 
     def solve(self, q: np.ndarray) -> tuple[str, np.ndarray]:
-        size = self.n + self.extra + self.n_tau
-        cones_rows = np.zeros((sum(3 * p.cone_rows.shape[0] for p in self.palms.values()), size))
-        row = col = 0
-        for p in self.palms.values():
-            k = 3 * p.cone_rows.shape[0]
-            cones_rows[row:row + k, col:col + p.n] = -p.cone_rows.reshape(-1, p.n)
-            row, col = row + k, col + p.n
+        """Solve with the cost ``q`` over ``[x, extra]`` (none on the torques)."""
+        cones_rows = self.pad(_block(self.palms, lambda p: -p.cone_rows.reshape(-1, p.n)))
         A = np.vstack([*(a for a, _ in self.zero), *(a for a, _ in self.nonneg), cones_rows])
-        b = np.concatenate([*(b for _, b in self.zero), *(b for _, b in self.nonneg), np.zeros(row)])
+        b = np.concatenate([*(b for _, b in self.zero), *(b for _, b in self.nonneg), np.zeros(cones_rows.shape[0])])
         cones = [clarabel.ZeroConeT(sum(a.shape[0] for a, _ in self.zero)),
                  clarabel.NonnegativeConeT(sum(a.shape[0] for a, _ in self.nonneg)),
-                 *[clarabel.SecondOrderConeT(3)] * (row // 3)]
-        q = np.r_[q, np.zeros(self.n_tau)]
+                 *[clarabel.SecondOrderConeT(3)] * (cones_rows.shape[0] // 3)]
+        size = self.n + self.extra + self.n_tau
         try:
-            solution = clarabel.DefaultSolver(_zeros(size), q, _csc(A), b, cones, _SETTINGS).solve()
+            solution = clarabel.DefaultSolver(_zeros(size), np.r_[q, np.zeros(self.n_tau)], _csc(A), b, cones,
+                                              _SETTINGS).solve()
         except Exception as e:  # a malformed program is a bug, reported as the library's error
             raise SolverError(f"clarabel failed on the load statics: {e}") from e
         return str(solution.status), np.asarray(solution.x)
-
-    def common(self, statics: ArmStatics | None) -> None:
-        """With ``statics``, ``|tau| <= limit`` for every limited joint: ``tau = g + T x`` as variables
-        (``T x`` once, not twice as the two sides of each limit would have it), each within its limit.
-        Call before adding rows."""
-        if statics is None:
-            return
-        idx = statics.limited()
-        T = np.hstack([statics.jacobians[arm].T @ p.wrench_rows for arm, p in self.palms.items()])[idx]
-        g, e = statics.gravity[idx], statics.effort[idx]
-        self.n_tau = k = len(idx)
-        rows = self.pad(T)
-        rows[:, self.n + self.extra:] = -np.eye(k)
-        self.zero.append((rows, -g))  # T x - tau = -g
-        sides = np.zeros((2 * k, rows.shape[1]))
-        sides[:k, self.n + self.extra:], sides[k:, self.n + self.extra:] = np.eye(k), -np.eye(k)
-        self.nonneg.append((sides, np.r_[e, e]))  # -e <= tau <= e
 
 
 def _forces(palms: dict[str, PalmContacts], x: np.ndarray, mass_kg: float, status: str) -> ContactForces:
@@ -226,8 +218,7 @@ def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
         SolverError: clarabel stopped without a verdict (not an infeasible load: that is a
             result with ``feasible=False``).
     """
-    prog = _Program(palms, extra=1)  # variables [x, t, tau]
-    prog.common(statics)
+    prog = _Program(palms, extra=1, statics=statics)  # variables [x, t, tau]
     prog.zero.append((prog.pad(_equilibrium(palms, com)), -np.asarray(load, dtype=float)))
     squeeze = _block(palms, lambda p: p.squeeze_row()[None, :])
     prog.nonneg.append((prog.pad(squeeze, -np.ones((len(palms), 1))), np.zeros(len(palms))))  # N_i <= t
@@ -245,8 +236,7 @@ def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmSta
     Raises:
         SolverError: clarabel stopped without a verdict.
     """
-    prog = _Program(palms, extra=1)  # variables [x, m, tau]
-    prog.common(statics)
+    prog = _Program(palms, extra=1, statics=statics)  # variables [x, m, tau]
     unit = load_wrench(1.0, gravity, None, safety_factor)
     rest = load_wrench(0.0, gravity, disturbance, safety_factor)
     prog.zero.append((prog.pad(_equilibrium(palms, com), unit[:, None]), -rest))
