@@ -85,8 +85,9 @@ class ClearanceOptions:
             False: casadi's Hessian of every term (the reference it is tested against). The two agree to
             rounding, but the last bits can send IPOPT down another path in an ill-conditioned clearance
             solve, either way (``python -m planner.benchmarks.clearance_hessian``).
-        pruned_jacobian: The same for the rows' Jacobian (IPOPT's ``jac_g``): each row's gradient sums the
-            terms near its minimum only; False: casadi's Jacobian of every term.
+        pruned_jacobian: The rows' Jacobian (IPOPT's ``jac_g``) through the poses of the links: one reverse
+            sweep per row over its terms in the poses, times the kinematics' Jacobian
+            (:mod:`planner.clearance_hessian`); False: casadi's Jacobian of every term in the joint angles.
     """
 
     clearance_m: float = 0.005

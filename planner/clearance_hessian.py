@@ -1,5 +1,5 @@
-"""The Hessian of the grasp NLP's Lagrangian and the Jacobian of its rows, the clearance rows evaluated near
-their minimum only.
+"""The Hessian of the grasp NLP's Lagrangian and the Jacobian of its rows, the clearance rows through the poses of
+the links, their Hessian evaluated near each row's minimum only.
 
 A clearance row is the smooth minimum of its terms ``d_i`` (:func:`planner.clearance.softmin`)::
 
@@ -7,29 +7,36 @@ A clearance row is the smooth minimum of its terms ``d_i`` (:func:`planner.clear
     grad s = sum_i w_i grad d_i = gbar
     hess s = sum_i w_i hess d_i - k (sum_i w_i grad d_i grad d_i^T - gbar gbar^T)
 
+The terms are written in the world poses ``z`` of the links that carry spheres and of the palms (12 numbers
+each), ``z = z(theta)`` the forward kinematics. With ``J = dz/dtheta``::
+
+    hess d_i = J^T hess_z d_i J + sum_k (grad_z d_i)_k hess z_k
+
+so the kinematics and its Jacobian are evaluated once per Hessian, and its curvature once for all rows, weighted
+by ``sum_r lam_r sum_i w_i grad_z d_i`` (:meth:`RowCurvature.lagrangian_hessian`). Each group's share is taken
+along ``z + J delta``, differentiated in ``delta`` at 0: no kinematics is repeated per group.
+
 A term ``delta`` above the row's minimum has ``w_i <= exp(-k delta)``: at the default
 ``k = 1000 / m`` a sphere pair 4 cm farther apart than the closest one weighs less than
 ``exp(-40) = 4e-18``, and its share of the Hessian is below rounding. The terms are grouped by
-the joints they depend on (a sphere pair between two links: the joints of both chains), each
-group's share ``(sum w_i hess d_i, sum w_i grad d_i, sum w_i grad d_i grad d_i^T)`` is its own
-SX function, and a casadi switch evaluates a group only when its closest term lies within
-:data:`PRUNE_GAP` ``/ k`` of the row's minimum (the weights of every term still count in
-``w``). On ``dual_ur5`` the full Hessian is about 785k SX instructions, nearly all of them in
+the poses they depend on (a sphere pair between two links: those two links' poses), each
+group's share ``(sum w_i J^T hess_z d_i J - k sum w_i grad d_i grad d_i^T, sum w_i grad d_i, sum w_i grad_z d_i)``
+is its own SX function, and a casadi switch evaluates a group only when its closest term lies within
+:data:`PRUNE_GAP` ``/ k`` of the row's minimum (else it passes the sums on; the weights of every term still
+count in ``w``). On ``dual_ur5`` the full Hessian is about 785k SX instructions, nearly all of them in
 the 1681 sphere-pair terms of ``clear_arms``, ``clear_self`` and ``clear_body``. How many groups a
 posture leaves to evaluate: :meth:`RowCurvature.evaluated_groups`
 (:meth:`planner.nlp.GraspNLP.pruned_groups`); at dual_panda's rest posture 3 of the 45 groups of
-``clear_arms`` but 4 of the 6 (large) groups of ``clear_self``.
+``clear_arms`` and 2 of the 22 of ``clear_self``.
 
 The rest of the Lagrangian (objective, contact and closure rows, the clearance rows with few
 terms) keeps casadi's own exact Hessian. No casadi Callback, no Python in the solve: the result
 is one MX Function IPOPT calls as ``hess_lag``.
 
-The rows' Jacobian (IPOPT's ``jac_g``, :func:`pruned_constraint_jacobian`) is pruned the same way:
-each row's gradient ``sum_i w_i grad d_i`` sums the same groups near its minimum, each group's share
-one reverse sweep of ``sum_i w_i d_i`` (not the terms' Jacobian), the rest casadi's own Jacobian.
-On dual_ur5's clearance solves it takes 0.36-0.37 ms per iteration against casadi's 0.59-0.62
-(``python -m planner.benchmarks.solver_options --robot dual_ur5 --problems 60 --limit 400``: its
-Jacobian column, "exact clearance Jacobian" against the planner's row).
+The rows' Jacobian (IPOPT's ``jac_g``, :func:`pruned_constraint_jacobian`) is ``J^T grad_z s`` per row: one
+reverse sweep of the row's smooth minimum over its terms in ``z`` (every term, nothing left out), the rest
+casadi's own Jacobian. ``python -m planner.benchmarks.solver_options --robot dual_ur5 --problems 60 --limit 400``
+compares both with casadi's own derivatives of every term ("exact clearance Hessian", "exact clearance Jacobian").
 """
 
 from __future__ import annotations
@@ -39,6 +46,8 @@ from collections.abc import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
+
+from .clearance import softmin
 
 __all__ = ["PRUNE_GAP", "PRUNE_MIN_TERMS", "RowCurvature", "pruned_constraint_jacobian", "pruned_lagrangian_hessian"]
 
@@ -50,13 +59,18 @@ PRUNE_MIN_TERMS = 16
 """Rows with fewer terms keep casadi's exact Hessian (pruning them saves nothing)."""
 
 
-def _groups(terms: Sequence[ca.SX], theta: ca.SX) -> list[tuple[tuple[int, ...], list[int]]]:
-    """The terms grouped by the joints (indices into ``theta``) they depend on."""
-    by_joints: dict[tuple[int, ...], list[int]] = {}
+def _groups(terms: Sequence[ca.SX], z: ca.SX,
+            blocks: Sequence[Sequence[int]]) -> list[tuple[tuple[int, ...], list[int]]]:
+    """The terms grouped by the blocks of ``z`` they depend on (the poses of two links: one group); each group
+    as (the indices of ``z`` in its blocks, its terms' indices)."""
+    block_of = np.full(z.numel(), -1)
+    for b, entries in enumerate(blocks):
+        block_of[list(entries)] = b
+    by_blocks: dict[tuple[int, ...], list[int]] = {}
     for i, term in enumerate(terms):
-        joints = tuple(int(j) for j in np.flatnonzero(ca.which_depends(term, theta, 1, False)))
-        by_joints.setdefault(joints, []).append(i)
-    return sorted(by_joints.items())
+        used = {int(block_of[j]) for j in np.flatnonzero(ca.which_depends(term, z, 1, False))}
+        by_blocks.setdefault(tuple(sorted(used)), []).append(i)
+    return [(tuple(int(j) for b in used for j in blocks[b]), members) for used, members in sorted(by_blocks.items())]
 
 
 def _embedding(joints: Sequence[int], n: int) -> ca.DM:
@@ -69,125 +83,149 @@ def _positions(x: ca.SX, theta: ca.SX) -> list[int]:
     return [int(i) for i in np.flatnonzero(ca.which_depends(x, theta, 1, True))]
 
 
-def _gradient_function(name: str, terms: Sequence[ca.SX], joints: tuple[int, ...], theta: ca.SX,
-                       params: ca.SX) -> ca.Function:
-    """``(theta, p, w) -> sum w_i grad d_i`` of one group, over all of ``theta`` (nonzero on ``joints`` only)."""
-    d = ca.vertcat(*terms)
-    w = ca.SX.sym("w", d.numel())
-    sub = ca.vertcat(*[theta[j] for j in joints])
-    gw = ca.gradient(ca.dot(w, d), sub)  # one reverse sweep, not the terms' Jacobian
-    return ca.Function(name, [theta, params, w], [ca.mtimes(_embedding(joints, theta.numel()).T, gw)],
-                       ["theta", "p", "w"], ["gw"])
+def _group_function(name: str, terms: Sequence[ca.SX], members: Sequence[int], entries: Sequence[int], z: ca.SX,
+                    params: ca.SX, jacobian: ca.Sparsity, k: float) -> ca.Function:
+    """``(z, J, p, w, h, g, gz) -> (h + sum_i w_i J^T hess_z d_i J - k sum_i w_i grad d_i grad d_i^T,
+    g + sum_i w_i grad d_i, gz + sum_i w_i grad_z d_i)`` over one group's ``members`` of a row's ``terms``
+    (``w`` the row's weights, ``J`` z's Jacobian in ``theta``, of sparsity ``jacobian``; the gradients in
+    ``theta`` unless marked ``z``): one link in a chain of groups (the skipped ones pass the sums on).
+
+    The terms (of ``z[entries]`` only) are taken along ``z + J delta`` and differentiated in ``delta`` at 0,
+    so no forward kinematics is repeated per group; ``z``'s own curvature, ``sum_k (grad_z)_k hess z_k``,
+    enters once for all groups (:meth:`RowCurvature.lagrangian_hessian`)."""
+    nv = jacobian.size2()
+    J = ca.SX.sym("J", jacobian)
+    block = J[list(entries), :]
+    joints = sorted({int(c) for c in block.sparsity().get_col()})
+    block = block[:, joints]
+    d = ca.vertcat(*[terms[i] for i in members])
+    w = ca.SX.sym("w", len(terms))
+    wg = w[list(members)]
+    zs = ca.vertcat(*[z[j] for j in entries])
+    delta = ca.SX.sym("delta", len(joints))
+    along = ca.substitute(d, zs, zs + ca.mtimes(block, delta))
+    H = ca.hessian(ca.dot(wg, along), delta)[0]
+    Jd = ca.jacobian(along, delta)  # (n_g, |joints|)
+    H, Jd = ca.substitute([H, Jd], [delta], [ca.SX.zeros(len(joints))])
+    gw = ca.mtimes(Jd.T, wg)
+    GG = ca.mtimes(Jd.T, ca.mtimes(ca.diag(wg), Jd))
+    gz = ca.gradient(ca.dot(wg, d), z)
+    rows = _embedding(joints, nv)
+    sums = ca.SX.sym("sums", nv * nv + nv + z.numel())
+    part = ca.vertcat(ca.vec(ca.densify(ca.mtimes(rows.T, ca.mtimes(H - k * GG, rows)))),
+                      ca.densify(ca.mtimes(rows.T, gw)), ca.densify(gz))
+    return ca.Function(name, [z, J, params, w, sums], [sums + part], ["z", "J", "p", "w", "sums"], ["sums_out"])
 
 
-def _group_function(name: str, terms: Sequence[ca.SX], joints: tuple[int, ...], theta: ca.SX,
-                    params: ca.SX) -> ca.Function:
-    """``(theta, p, w) -> (sum w_i hess d_i, sum w_i grad d_i, sum w_i grad d_i grad d_i^T)`` of one group,
-    over all of ``theta`` (nonzero on ``joints`` only)."""
-    d = ca.vertcat(*terms)
-    w = ca.SX.sym("w", d.numel())
-    sub = ca.vertcat(*[theta[j] for j in joints])
-    J = ca.jacobian(d, sub)  # (n_g, |joints|)
-    H = ca.hessian(ca.dot(w, d), sub)[0]
-    gw = ca.mtimes(J.T, w)
-    GG = ca.mtimes(J.T, ca.mtimes(ca.diag(w), J))
-    rows = _embedding(joints, theta.numel())
-    return ca.Function(name, [theta, params, w],
-                       [ca.mtimes(rows.T, ca.mtimes(H, rows)), ca.mtimes(rows.T, gw),
-                        ca.mtimes(rows.T, ca.mtimes(GG, rows))], ["theta", "p", "w"], ["hw", "gw", "gg"])
-
-
-def _switch(f: ca.Function) -> ca.Function:
-    """``(skip, *f's inputs) -> f(...)`` if ``skip`` is 0, else zeros of ``f``'s output sparsity."""
-    skip = ca.Function(f"{f.name()}_skip", [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())],
-                       [ca.SX(f.sparsity_out(i), 0.0) for i in range(f.n_out())])  # (ca.SX(sp) is all ones)
-    return ca.Function.conditional(f"{f.name()}_switch", [f], skip)
+def _pass_on(f: ca.Function, outputs: Sequence[int]) -> ca.Function:
+    """A Function of ``f``'s inputs that returns the inputs ``outputs`` (a skipped link of a chain)."""
+    inputs = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    return ca.Function(f"{f.name()}_skip", inputs, [inputs[i] for i in outputs])
 
 
 class RowCurvature:
-    """The pruned Hessian and gradient of each smooth-minimum row (its groups of terms, each behind a switch),
-    built once per NLP and shared by its hard and elastic forms.
+    """The pruned Hessian of the smooth-minimum rows (each row's groups of terms, each behind a switch) and their
+    gradients, built once per NLP and shared by its hard and elastic forms.
+
+    The terms are functions of intermediates ``z(theta)`` (the poses of the links that carry spheres): each group
+    takes ``z`` and its Jacobian, computed once for every row, and ``z``'s own curvature enters once, weighted by
+    every row's slope in ``z``.
 
     Args:
-        theta: The joint angles (SX symbols): what the terms depend on.
+        theta: The joint angles (SX symbols).
         params: The NLP's parameters.
-        rows: Row index -> that row's terms (SX expressions of ``theta`` and ``params``); rows with
+        rows: Row index -> that row's terms (SX expressions of ``z`` and ``params``); rows with
             fewer than :data:`PRUNE_MIN_TERMS` terms are left to the exact Hessian.
         sharpness: The softmin's ``k`` [1/m].
         name: Prefix of the Functions' names.
+        intermediates: ``(z, z_of_theta, blocks)``: the SX symbols ``z`` the terms are written in, their values
+            as SX expressions of ``theta`` (and ``params``), and a partition of ``z``'s indices into blocks (a
+            pose's 12 entries); the terms on the same blocks form a group. None: the terms are expressions of
+            ``theta`` itself, each joint a block.
     """
 
     def __init__(self, theta: ca.SX, params: ca.SX, rows: Mapping[int, Sequence[ca.SX]], sharpness: float,
-                 name: str = "clearance") -> None:
+                 name: str = "clearance",
+                 intermediates: tuple[ca.SX, ca.SX, Sequence[Sequence[int]]] | None = None) -> None:
         self.k = float(sharpness)
         self.nv = theta.numel()
+        z, z_of_theta, blocks = intermediates or (theta, theta, [[j] for j in range(theta.numel())])
         self.rows = {r: terms for r, terms in rows.items() if len(terms) >= PRUNE_MIN_TERMS}
-        self._theta, self._params, self._name = theta, params, name
-        self._values, self._members, far = {}, {}, []
+        self._z_sym, self._params, self._name = z, params, name
+        self._nz = z.numel()
+        self._z = ca.Function(f"{name}_z", [theta, params], [z_of_theta, ca.jacobian(z_of_theta, theta)],
+                              ["theta", "p"], ["z", "J"])
+        lam = ca.SX.sym("lam", self._nz)
+        self._z_curvature = ca.Function(f"{name}_z_curvature", [theta, params, lam],
+                                        [ca.hessian(ca.dot(lam, z_of_theta), theta)[0]])  # sum_k lam_k hess z_k
+        self._values, self._members, self._flags, self._slope = {}, {}, {}, {}
         for r, terms in self.rows.items():
-            self._values[r] = ca.Function(f"{name}_terms_{r}", [theta, params], [ca.vertcat(*terms)])
-            self._members[r] = _groups(terms, theta)
-            d = ca.vertcat(*terms)
+            self._values[r] = ca.Function(f"{name}_terms_{r}", [z, params], [ca.vertcat(*terms)])
+            self._members[r] = _groups(terms, z, blocks)
+            d = ca.SX.sym("d", len(terms))
             m = ca.mmin(d)
-            far.append(ca.vertcat(*[self._far(d, m, members) for _, members in self._members[r]]))
-        self._far_groups = ca.Function(f"{name}_far_groups", [theta, params], far)  # (for evaluated_groups)
-        self._switches: dict[tuple[str, int], list] = {}  # built on first use: a Hessian or a Jacobian may go unused
+            far = [ca.mmin(d[members]) - m > PRUNE_GAP / self.k for _, members in self._members[r]]
+            self._flags[r] = ca.Function(f"{name}_far_{r}", [d], [ca.vertcat(*far)])  # 1: a group to skip
+            value = softmin(ca.vertcat(*terms), self.k)
+            self._slope[r] = ca.Function(f"{name}_slope_{r}", [z, params], [value, ca.gradient(value, z)])
+        self._links: dict[int, list] = {}  # built on first use: the Hessian may go unused
         self._lock = threading.Lock()
 
-    def _group_switches(self, kind: str, r: int) -> list[tuple[list[int], ca.Function]]:
-        """Row ``r``'s groups, each ``(members, switch)`` of its ``kind`` function: "hessian"
-        (:func:`_group_function`) or "slope" (:func:`_gradient_function`)."""
-        key = (kind, r)
-        if key not in self._switches:
-            build = _group_function if kind == "hessian" else _gradient_function
-            terms = self.rows[r]
-            self._switches[key] = [
-                (members, _switch(build(f"{self._name}_row{r}_{kind}{n}", [terms[i] for i in members], joints,
-                                        self._theta, self._params)))
-                for n, (joints, members) in enumerate(self._members[r])]
-        return self._switches[key]
-
-    def _far(self, d, m, members: list[int]):
-        """1 where the group ``members`` of the row's terms ``d`` (their minimum ``m``) is skipped (the
-        switch's default branch), else 0."""
-        return ca.mmin(d[members]) - m > PRUNE_GAP / self.k
+    def _chain(self, r: int) -> list[tuple[int, ca.Function]]:
+        """Row ``r``'s groups that depend on ``theta``, each ``(its index, its link)``: a switch between its
+        function (:func:`_group_function`) and passing the sums on (a flag of 1: the group is far above the
+        row's minimum)."""
+        if r not in self._links:
+            terms, jacobian = self.rows[r], self._z.sparsity_out(1)
+            links = []
+            for n, (entries, members) in enumerate(self._members[r]):
+                if not entries:
+                    continue  # terms of the parameters alone: no slope, no curvature
+                label = f"{self._name}_row{r}_hessian{n}"
+                f = _group_function(label, terms, members, entries, self._z_sym, self._params, jacobian, self.k)
+                links.append((n, ca.Function.conditional(f"{label}_switch", [f], _pass_on(f, (4,)))))
+            self._links[r] = links
+        return self._links[r]
 
     def evaluated_groups(self, theta: np.ndarray, params: np.ndarray) -> dict[int, tuple[int, int]]:
         """Row index -> (groups the Hessian evaluates at ``theta``, groups): how much the pruning saves there."""
-        if not self.rows:
-            return {}
-        with self._lock:  # (a diagnostic: its own Function, called from any thread)
-            far = self._far_groups(theta, params)
-        far = [far] if len(self.rows) == 1 else far
-        return {r: (int(np.sum(np.asarray(f) < 0.5)), len(self._members[r]))
-                for r, f in zip(self.rows, far, strict=True)}
+        with self._lock:  # (a diagnostic: its own Functions, called from any thread)
+            z = self._z(theta, params)[0]
+            far = {r: np.asarray(self._flags[r](self._values[r](z, params))).ravel() for r in self.rows}
+        return {r: (int(np.sum(f < 0.5)), len(self._members[r])) for r, f in far.items()}
 
-    def _weights(self, r: int, theta: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
-        """Row ``r``'s terms ``d``, their minimum ``m``, the softmin's weights ``w`` and the row's value."""
-        d = self._values[r](theta, params)
+    def _weights(self, r: int, z: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+        """Row ``r``'s skip flags per group, the softmin's weights ``w`` and the row's value."""
+        d = self._values[r](z, params)
         m = ca.mmin(d)
         e = ca.exp(-self.k * (d - m))
         total = ca.sum1(e)
-        return d, m, e / total, m - ca.log(total) / self.k
+        return self._flags[r](d), e / total, m - ca.log(total) / self.k
 
-    def slope(self, r: int, theta: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX]:
-        """Row ``r``'s smooth minimum at ``theta`` and its gradient (nv, 1), ``sum_i w_i grad d_i`` over the
-        groups near the minimum."""
-        d, m, w, value = self._weights(r, theta, params)
-        gw = ca.MX(self.nv, 1)
-        for members, switch in self._group_switches("slope", r):
-            gw = gw + switch(self._far(d, m, members), theta, params, w[members])
-        return value, gw
+    def slopes(self, theta: ca.MX, params: ca.MX) -> dict[int, tuple[ca.MX, ca.MX]]:
+        """Row index -> (the row's smooth minimum at ``theta``, its gradient (nv, 1)): ``J^T grad_z softmin``,
+        one reverse sweep over the row's terms in ``z`` (no forward kinematics per term, nothing pruned)."""
+        z, J = self._z(theta, params)
+        out = {}
+        for r in self.rows:
+            value, gz = self._slope[r](z, params)
+            out[r] = value, ca.mtimes(J.T, gz)
+        return out
 
-    def hessian(self, r: int, theta: ca.MX, params: ca.MX) -> ca.MX:
-        """(nv, nv) the Hessian of row ``r``'s smooth minimum at ``theta`` (see the module docstring)."""
-        k = self.k
-        d, m, w, _ = self._weights(r, theta, params)
-        hw, gw, gg = ca.MX(self.nv, self.nv), ca.MX(self.nv, 1), ca.MX(self.nv, self.nv)
-        for members, switch in self._group_switches("hessian", r):
-            out = switch(self._far(d, m, members), theta, params, w[members])
-            hw, gw, gg = hw + out[0], gw + out[1], gg + out[2]
-        return hw - k * (gg - ca.mtimes(gw, gw.T))
+    def lagrangian_hessian(self, theta: ca.MX, params: ca.MX, multipliers: Mapping[int, ca.MX]) -> ca.MX:
+        """(nv, nv) ``sum_r multipliers[r] hess softmin_r`` at ``theta`` (see the module docstring)."""
+        z, J = self._z(theta, params)
+        total, lam = ca.MX.zeros(self.nv, self.nv), ca.MX.zeros(self._nz, 1)
+        for r in self.rows:
+            far, w, _ = self._weights(r, z, params)
+            nv = self.nv
+            sums = ca.MX.zeros(nv * nv + nv + self._nz, 1)
+            for n, link in self._chain(r):
+                sums = link(far[n], z, J, params, w, sums)
+            h, g, gz = ca.reshape(sums[:nv * nv], nv, nv), sums[nv * nv:nv * nv + nv], sums[nv * nv + nv:]
+            total = total + multipliers[r] * (h + self.k * ca.mtimes(g, g.T))
+            lam = lam + multipliers[r] * gz
+        return total + self._z_curvature(theta, params, lam)
 
 
 def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.SX, theta: ca.SX,
@@ -218,8 +256,9 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
     theta_at = _positions(x, theta)
     place = _embedding(theta_at, nx)
     H = base(X, P, LF, LG)
-    for r in curvature.rows:
-        H = H + LG[r] * ca.triu(ca.mtimes(place.T, ca.mtimes(curvature.hessian(r, X[theta_at], P), place)))
+    if curvature.rows:
+        rows = curvature.lagrangian_hessian(X[theta_at], P, {r: LG[r] for r in curvature.rows})
+        H = H + ca.triu(ca.mtimes(place.T, ca.mtimes(rows, place)))
     return ca.Function(name, [X, P, LF, LG], [H], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
 
@@ -261,8 +300,9 @@ def pruned_constraint_jacobian(x: ca.SX, params: ca.SX, g: ca.SX, theta: ca.SX, 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", params.numel())
     g_keep, jac_keep = base(X, P)
     values, slopes = [], []
+    by_row = curvature.slopes(X[theta_at], P) if pruned else {}
     for r in pruned:
-        value, gw = curvature.slope(r, X[theta_at], P)
+        value, gw = by_row[r]
         values.append(value)
         slopes.append(gw.T)
     values, slopes = ca.vertcat(*values), ca.vertcat(*slopes)

@@ -377,7 +377,23 @@ class GraspNLP:
             named = [(name, softmin(ca.vertcat(*terms), clearance.sharpness)) for name, terms in families]
             self.clearance_names = tuple(name for name, _ in named)
             self._first_clearance_row = sum(r.numel() for r in rows)
-            clearance_rows = {self._first_clearance_row + i: terms for i, (_, terms) in enumerate(families)}
+            clearance_rows, intermediates = {}, None
+            if clearance.pruned_hessian or clearance.pruned_jacobian:  # the terms again, of symbolic poses
+                z, z_of_theta, blocks = [], [], []
+
+                def symbolic(label: str, T: ca.SX) -> ca.SX:
+                    R, t = ca.SX.sym(f"{label}_R", 3, 3), ca.SX.sym(f"{label}_t", 3)
+                    blocks.append(range(12 * len(blocks), 12 * len(blocks) + 12))
+                    z.extend([ca.vec(R), t])
+                    z_of_theta.extend([ca.vec(T[:3, :3]), T[:3, 3]])
+                    return ca.vertcat(ca.horzcat(R, t), ca.DM([[0.0, 0.0, 0.0, 1.0]]))
+
+                posed = clearance_terms(spheres, layout, {j: symbolic(f"joint{j}", T) for j, T in joint_poses.items()},
+                                        [symbolic(f"palm{k}", T) for k, T in enumerate(palms)], box_of(box_p),
+                                        table_p, [box_of(v) for v in obstacle_p], a,
+                                        [robot.palms[arm].thickness_m for arm in robot.arms], clearance)
+                intermediates = (ca.vertcat(*z), ca.vertcat(*z_of_theta), blocks)
+                clearance_rows = {self._first_clearance_row + i: terms for i, (_, terms) in enumerate(posed)}
             rows += [expr for _, expr in named]
             params = ca.vertcat(params, box_p, *([table_p] if table_p is not None else []), *obstacle_p)
             self._clearance = ca.Function("clearances", [theta, params], [ca.vertcat(*(e for _, e in named))])
@@ -422,7 +438,8 @@ class GraspNLP:
             soft = None if elastic is None else {**solver_options, "iteration_callback": elastic_deadline}
             curvature = None
             if pruned_hessian or pruned_jacobian:
-                curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness)
+                curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness,
+                                         intermediates=intermediates)
             forms = [(hard, x, objective, g, "grasp")]
             if soft is not None:
                 forms.append((soft, elastic["x"], elastic["f"], elastic["g"], "grasp_elastic"))

@@ -77,37 +77,48 @@ def test_a_group_within_the_gap_is_evaluated():
 
 
 @pytest.mark.parametrize("far_m", [0.08, 0.5])
-def test_a_group_far_above_the_minimum_is_left_out_of_the_jacobian(far_m):
+def test_the_jacobian_counts_every_term(far_m):
     theta, s, sigma, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("sigma"), ca.SX.sym("p")
-    near, far = synthetic_rows(theta, p, far_m)
+    near, far = synthetic_rows(theta, p, far_m, poison=False)
     x = ca.vertcat(theta, s, sigma)
     g = ca.vertcat(ca.sin(theta[0]) * s, softmin(ca.vertcat(*near, *far), K) + sigma - 2.0 * s)  # an elastic row
     J = pruned_constraint_jacobian(x, p, g, theta, RowCurvature(theta, p, {1: [*near, *far]}, K))
-    g_near = ca.vertcat(g[0], softmin(ca.vertcat(*near), K) + sigma - 2.0 * s)
-    exact = ca.Function("exact", [x, p], [g, ca.jacobian(g_near, x)])
+    exact = ca.Function("exact", [x, p], [g, ca.jacobian(g, x)])
     assert J.sparsity_out(1) == ca.jacobian_sparsity(g, x)  # casadi's own structure
     rng = np.random.default_rng(4)
     for _ in range(20):
         args = (rng.uniform(-1, 1, 5), rng.uniform(-1, 1))
         (got_g, got), (want_g, want) = J(*args), exact(*args)
-        assert np.all(np.isfinite(got.full()))
         np.testing.assert_allclose(got_g.full(), want_g.full(), rtol=1e-14, atol=1e-15)
-        np.testing.assert_allclose(got.full(), want.full(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got.full(), want.full(), rtol=1e-12, atol=1e-14)
 
 
-def test_a_group_within_the_gap_counts_in_the_jacobian():
+def test_terms_written_in_intermediates_get_the_derivatives_of_the_composition():
+    """Terms of intermediates ``z(theta)`` (two blocks, nonlinear in theta, like two link poses): the pruned
+    Hessian and the Jacobian against casadi's of the terms written in theta directly."""
     theta, s, p = ca.SX.sym("theta", 3), ca.SX.sym("s"), ca.SX.sym("p")
-    x, xv = ca.vertcat(theta, s), np.r_[0.3, -0.2, 0.5, 0.0]
-    near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K)
+    z = ca.SX.sym("z", 4)
+    z_of_theta = ca.vertcat(ca.sin(theta[0]) * ca.cos(theta[1]), theta[0] * theta[1] + p,
+                            ca.cos(theta[2]) * theta[1], ca.exp(0.3 * theta[2]))
+    near = [0.02 + 0.01 * ca.sin(z[0] + 0.1 * i) * ca.cos(z[1] - 0.05 * i) + 0.002 * z[2] * z[3] for i in range(20)]
+    far = [0.02 + 0.01 * PRUNE_GAP / K * (1 + 0.1 * i) + 0.01 * ca.cos(z[2] + 0.1 * i) * z[3] for i in range(20)]
     g = softmin(ca.vertcat(*near, *far), K) + s
-    J = pruned_constraint_jacobian(x, p, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
-    assert np.isnan(J(xv, 0.1)[1].full()).any()  # the poisoned group was evaluated
-    near, far = synthetic_rows(theta, p, 0.5 * PRUNE_GAP / K, poison=False)
-    g = softmin(ca.vertcat(*near, *far), K) + s
-    J = pruned_constraint_jacobian(x, p, g, theta, RowCurvature(theta, p, {0: [*near, *far]}, K))
-    want = ca.Function("exact", [x, p], [ca.jacobian(g, x)])(xv, 0.1).full()
-    assert abs(want[0, 2]) > 1e-9  # the far group's slope counts here
-    np.testing.assert_allclose(J(xv, 0.1)[1].full(), want, rtol=1e-12, atol=1e-14)
+    in_theta = ca.substitute(g, z, z_of_theta)
+    x = ca.vertcat(theta, s)
+    curvature = RowCurvature(theta, p, {0: [*near, *far]}, K, intermediates=(z, z_of_theta, [[0, 1], [2, 3]]))
+    H = pruned_lagrangian_hessian(x, p, -s, in_theta, theta, curvature)
+    J = pruned_constraint_jacobian(x, p, in_theta, theta, curvature)
+    lam = ca.SX.sym("lg")
+    exact_h = ca.Function("exact", [x, p, lam], [ca.triu(ca.hessian(lam * in_theta, x)[0])])
+    exact_j = ca.Function("exact_j", [x, p], [ca.jacobian(in_theta, x)])
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        xv, pv, lv = rng.uniform(-1, 1, 4), rng.uniform(-0.5, 0.5), rng.uniform(0.5, 2)
+        want = np.array(exact_h(xv, pv, lv).full())
+        assert np.abs(want[:3, :3]).max() > 1e-6
+        np.testing.assert_allclose(np.array(H(xv, pv, 0.0, lv).full()), want, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(J(xv, pv)[1].full(), exact_j(xv, pv).full(), rtol=1e-12, atol=1e-14)
+    assert curvature.evaluated_groups(np.zeros(3), 0.0) == {0: (2, 2)}  # the far group lies within the gap here
 
 
 def test_a_row_not_linear_beyond_theta_is_refused():
