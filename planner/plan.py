@@ -724,7 +724,8 @@ class _Run:
                 return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
         # (each solve may stop where it keeps every row at that optimum's margin: planner.nlp.BOUND_STATUS)
-        starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1] for start in (optimum, seed)]
+        starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1]
+                  for start in ((optimum,) if seed is optimum else (optimum, seed))]
         starts += [(name, optimum, s) for name, optimum, _, s in state.pending[1:]]
         verified = False
         for name, start, bound in starts[:self.opts.clearance_solves]:
@@ -757,7 +758,23 @@ class _Run:
             return True
         if not (ik.converged or always):
             return False
+        if out.pending and ik.centred and self._collided(name, out):  # the NLP without the rows would stay in
+            out.pending.append((name, ik.theta, ik.theta, candidate.bound_m))  # the collision; a later start
+            return False
         return self._solve(candidate, name, ik.theta, out, capped=not ik.converged)
+
+    @staticmethod
+    def _collided(name: str, out: _Solves) -> bool:
+        """The aligned posture of seed ``name`` failed on collisions with the real meshes alone. From such a
+        posture (the pair's bound already) the NLP without the clearance rows never verified on the benchmark
+        suites (dual_panda and dual_ur5, 100 problems each: 0 of 89 solves). Once the candidate has a rejected
+        relaxed optimum (the clearance NLP's first start, a better one than an aligned posture) such a posture
+        is not solved without the rows but kept as a later clearance start."""
+        for attempt in reversed(out.attempts):
+            if attempt.seed == name and attempt.solved.solution.status == ALIGNED_STATUS:
+                failures = attempt.report.failures
+                return bool(failures) and len(attempt.report.collisions) == len(failures)
+        return False
 
     def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False,
                enforce: bool = False, max_iter: int | None = None, margin_bound: float | None = None) -> bool:

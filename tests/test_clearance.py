@@ -514,3 +514,26 @@ def test_a_clearance_solve_that_keeps_too_little_margin_leaves_the_next_start_to
     assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # a clearance solve's posture
     with_one_start = GraspPlanner("dual_panda", PlannerOptions(clearance_solves=1)).plan(problem)
     assert with_one_start.success and with_one_start.margin < CLEARANCE_RETRY_FRACTION * plan.margin
+
+
+def test_aligned_postures_that_collide_are_not_solved_without_the_rows_once_one_optimum_was_rejected():
+    """dual_panda-0037 (suite seed 0): on +y/-y every face IK start puts the palms coaxially on their faces (the
+    pair's bound) with the forearm in the box. The NLP without the rows from such a posture never verified on the
+    suites: after the first aligned posture's relaxed optimum (rejected by the meshes, the clearance NLP's start)
+    none is solved. Three solves: that one, the rest posture's and the clearance solve (7 before the rule: one
+    relaxed solve per aligned posture, each rejected by the meshes)."""
+    from planner.benchmarks.suite import generate_suite
+    from planner.seeds import face_ik
+
+    problem = next(p.problem for p in generate_suite("dual_panda", 38, seed=0) if p.id == "dual_panda-0037")
+    planner = GraspPlanner("dual_panda")
+    plan = planner.plan(problem)
+    assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}
+    assert plan.solver.seed == "ik" and plan.solver.clearance is ClearanceUse.ENFORCED
+    assert plan.solver.total_solves == 3
+    assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6)  # the clearance rows cost no margin here
+    pair = tuple(problem.for_robot(planner.robot).box.face(plan.faces[arm]) for arm in planner.robot.arms)
+    aligned = face_ik(planner.robot, pair, planner.robot.rest, problem.inset_m)
+    assert aligned.centred
+    report = verify_grasp(planner.robot, problem, plan.faces, aligned.theta, "aligned", True, planner.collisions)
+    assert [c.name for c in report.failures] == ["collision_box"]  # the premise: the meshes alone reject it
