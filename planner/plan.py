@@ -393,17 +393,52 @@ class GraspPlanner:
                 return
             state = states.setdefault(key, _Solves())
             current = candidate
-            if run.attempts(candidate, state, cheap=cheap) or not cheap:
+            if run.attempts(candidate, state, cheap=cheap) or not (cheap or state.pending):
                 state.decided = True
                 search.record(candidate, state)
+
+        def waiting() -> list[Candidate]:
+            """The candidates whose seeds failed with a relaxed optimum the meshes rejected: their clearance NLP
+            is still to come (best bound first)."""
+            return sorted((c for c in order if (state := states.get(tuple(c.faces.values()))) is not None
+                           and not state.decided and state.pending), key=lambda c: -c.bound_m)
+
+        def clearance(candidate: Candidate) -> None:
+            """The clearance NLP of a waiting candidate, unless a verified margin reached its bound meanwhile
+            (then it is left out as not needed)."""
+            nonlocal current
+            if search.reaches(candidate):
+                return
+            state = states[tuple(candidate.faces.values())]
+            current = candidate
+            run.clearance_attempts(candidate, state)
+            state.decided = True
+            search.record(candidate, state)
 
         current = None
         try:
             for candidate in order:  # the face IK only where the search gets to (it costs up to 2 ms)
                 if not search.reaches(candidate):
                     attempt(candidate, cheap=True)
-            for candidate in sorted(order, key=lambda c: tuple(c.faces.values()) in run.iks
-                                    and not run.first_ik(c).converged):
+            # The seeds: the candidates the IK put on their faces first. A clearance NLP (the costly solve) waits
+            # while a candidate with a higher bound is still to be seeded: that one is seeded first, since it is
+            # seeded in any case and its grasp may make the clearance NLP (and the lower pairs) unneeded.
+            queue = sorted(order, key=lambda c: tuple(c.faces.values()) in run.iks and not run.first_ik(c).converged)
+            while True:
+                stalled = [c for c in waiting() if not search.reaches(c)]
+                queue = [c for c in queue if not search.reaches(c)
+                         and not ((state := states.get(tuple(c.faces.values()))) is not None and state.decided)]
+                if stalled:
+                    above = [c for c in queue if c.bound_m > stalled[0].bound_m + search.stop_tolerance_m]
+                    if not above:
+                        clearance(stalled[0])
+                        continue
+                    candidate = max(above, key=lambda c: c.bound_m)
+                elif queue:
+                    candidate = queue[0]
+                else:
+                    break
+                queue.remove(candidate)
                 attempt(candidate, cheap=False)
         except _OutOfTime:
             for candidate in to_solve:  # what the budget interrupted: failed with what it reached
@@ -414,6 +449,11 @@ class GraspPlanner:
             search.out_of_time = True
         decided = {faces_label(c.faces) for c in search.done}
         rest = [c for c in to_solve if faces_label(c.faces) not in decided]
+        for candidate in rest:  # seeded, then its clearance NLP not needed: its solves count all the same
+            state = states.get(tuple(candidate.faces.values()))
+            if state is not None:
+                search.solves += state.solves
+                search.iterations += state.iterations
         search.leave_out([c for c in rest if search.reaches(c)], CandidateOutcome.NOT_NEEDED)
         search.leave_out([c for c in rest if not search.reaches(c)], CandidateOutcome.NOT_TRIED, budget)
         return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget,
@@ -722,6 +762,11 @@ class _Run:
             last = max(stopped, key=lambda t: t.solved.solution.margin_lower_bound)
             if self._solve(candidate, f"{last.seed}+", last.solved.solution.theta, state, capped=True):
                 return True
+        return False
+
+    def clearance_attempts(self, candidate: Candidate, state: _Solves) -> bool:
+        """The NLP with the clearance rows for a candidate whose seeds all failed (:meth:`attempts`) and one of
+        whose relaxed optima the meshes rejected (``state.pending``), until a posture verifies (True)."""
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
         # (each solve may stop where it keeps every row at that optimum's margin: planner.nlp.BOUND_STATUS)
         starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1]

@@ -537,3 +537,21 @@ def test_aligned_postures_that_collide_are_not_solved_without_the_rows_once_one_
     assert aligned.centred
     report = verify_grasp(planner.robot, problem, plan.faces, aligned.theta, "aligned", True, planner.collisions)
     assert [c.name for c in report.failures] == ["collision_box"]  # the premise: the meshes alone reject it
+
+
+def test_a_clearance_nlp_waits_for_a_pair_with_a_higher_bound_still_to_be_seeded():
+    """dual_panda-0002 (suite seed 0): the face IK puts the palms on -x/+x (bound 0.0875 m) but not on +y/-y (0.184 m),
+    so -x/+x is seeded first, and its relaxed optima collide with the box. Its clearance NLP (about 50 ms) now waits
+    for +y/-y, whose own relaxed optimum verifies at its bound: the clearance NLP and the lower pairs are not needed.
+    Before, -x/+x verified 0.0875 m through the clearance rows, which decided the -z/+z pairs; then +y/-y won."""
+    from planner.benchmarks.suite import generate_suite
+    from planner.candidates import CandidateOutcome
+
+    problem = next(p.problem for p in generate_suite("dual_panda", 3, seed=0) if p.id == "dual_panda-0002")
+    plan = GraspPlanner("dual_panda").plan(problem)
+    assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}
+    assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6)
+    assert plan.solver.clearance is ClearanceUse.MESHES  # the relaxed optimum, free on the meshes
+    outcomes = {tuple(c.faces.values()): c.outcome for c in plan.candidates}
+    assert outcomes[("-x", "+x")] is CandidateOutcome.NOT_NEEDED
+    assert plan.solver.total_solves == 3  # -x/+x from its face IK and from rest, then +y/-y: no clearance solve
