@@ -694,10 +694,10 @@ class _Run:
         is aligned (no NLP). Otherwise: the grasp NLP without the clearance rows from the user's
         start and the face IK's posture, then the face IK from the other starting postures
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
-        the rest posture, a capped solve's continuation where only its cap failed it, and only
-        then the NLP with the clearance rows, from the first seed whose
-        optimum the meshes rejected (it costs about ten times as much per iteration, and on the
-        benchmark suite it rarely rescues a candidate)."""
+        the rest posture, and a capped solve's continuation where only its cap failed it. The NLP
+        with the clearance rows, from the first seed whose optimum the meshes rejected (it costs
+        about ten times as much per iteration, and on the benchmark suite it rarely rescues a
+        candidate), is :meth:`clearance_attempts`, which the search runs later, if at all."""
         first = self.first_ik(candidate)
         name = self.iks[tuple(candidate.faces.values())][0][0]
         if cheap:  # the aligned posture alone: it needs no NLP

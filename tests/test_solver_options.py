@@ -10,10 +10,12 @@ from planner.benchmarks import solver_options
 def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(monkeypatch, capsys):
     # Only the planner's own IPOPT options (the others cost minutes, not what this test is about).
     monkeypatch.setattr(solver_options, "OPTION_SETS", {"planner (mumps, adaptive)": {}})
-    assert solver_options.main(["--robot", "dual_panda", "--problems", "3", "--limit", "60"]) == 0
+    assert solver_options.main(["--robot", "dual_panda", "--problems", "18", "--limit", "60"]) == 0
     lines = capsys.readouterr().out.splitlines()
     elastic = int(re.search(r"(\d+) elastic", lines[0]).group(1))
-    assert elastic >= 1  # dual_panda-0002's relaxed optimum collides: the elastic clearance NLP ran
+    # dual_panda-0017's relaxed optima collide: the elastic clearance NLP ran (dual_panda-0002's, the vehicle before,
+    # is not needed since its clearance NLP waits for a higher pair: tests/test_clearance.py)
+    assert elastic >= 1
     rows = {}
     for line in lines[2:]:
         name, kind = line[:28].strip(), line[28:38].strip()
