@@ -85,10 +85,11 @@ def _positions(x: ca.SX, theta: ca.SX) -> list[int]:
 
 def _group_function(name: str, terms: Sequence[ca.SX], members: Sequence[int], entries: Sequence[int], z: ca.SX,
                     params: ca.SX, jacobian: ca.Sparsity, k: float) -> ca.Function:
-    """``(z, J, p, w, h, g, gz) -> (h + sum_i w_i J^T hess_z d_i J - k sum_i w_i grad d_i grad d_i^T,
-    g + sum_i w_i grad d_i, gz + sum_i w_i grad_z d_i)`` over one group's ``members`` of a row's ``terms``
-    (``w`` the row's weights, ``J`` z's Jacobian in ``theta``, of sparsity ``jacobian``; the gradients in
-    ``theta`` unless marked ``z``): one link in a chain of groups (the skipped ones pass the sums on).
+    """``(z, J, p, w, sums) -> sums + [vec(sum_i w_i J^T hess_z d_i J - k sum_i w_i grad d_i grad d_i^T);
+    sum_i w_i grad d_i; sum_i w_i grad_z d_i]`` over one group's ``members`` of a row's ``terms`` (``w`` the row's
+    weights, ``J`` z's Jacobian in ``theta``, of sparsity ``jacobian``; the gradients in ``theta`` unless marked
+    ``z``; the three parts dense, nv x nv, nv and z's size, stacked in one vector so that a chain of groups
+    passes one sum on): one link in that chain (a skipped group passes ``sums`` on, :func:`_pass_on`).
 
     The terms (of ``z[entries]`` only) are taken along ``z + J delta`` and differentiated in ``delta`` at 0,
     so no forward kinematics is repeated per group; ``z``'s own curvature, ``sum_k (grad_z)_k hess z_k``,
@@ -117,10 +118,10 @@ def _group_function(name: str, terms: Sequence[ca.SX], members: Sequence[int], e
     return ca.Function(name, [z, J, params, w, sums], [sums + part], ["z", "J", "p", "w", "sums"], ["sums_out"])
 
 
-def _pass_on(f: ca.Function, outputs: Sequence[int]) -> ca.Function:
-    """A Function of ``f``'s inputs that returns the inputs ``outputs`` (a skipped link of a chain)."""
+def _pass_on(f: ca.Function, index: int) -> ca.Function:
+    """A Function of ``f``'s inputs that returns its input ``index`` (a skipped link of a chain)."""
     inputs = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
-    return ca.Function(f"{f.name()}_skip", inputs, [inputs[i] for i in outputs])
+    return ca.Function(f"{f.name()}_skip", inputs, [inputs[index]])
 
 
 class RowCurvature:
@@ -183,7 +184,7 @@ class RowCurvature:
                     continue  # terms of the parameters alone: no slope, no curvature
                 label = f"{self._name}_row{r}_hessian{n}"
                 f = _group_function(label, terms, members, entries, self._z_sym, self._params, jacobian, self.k)
-                links.append((n, ca.Function.conditional(f"{label}_switch", [f], _pass_on(f, (4,)))))
+                links.append((n, ca.Function.conditional(f"{label}_switch", [f], _pass_on(f, 4))))
             self._links[r] = links
         return self._links[r]
 
@@ -194,13 +195,11 @@ class RowCurvature:
             far = {r: np.asarray(self._flags[r](self._values[r](z, params))).ravel() for r in self.rows}
         return {r: (int(np.sum(f < 0.5)), len(self._members[r])) for r, f in far.items()}
 
-    def _weights(self, r: int, z: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
-        """Row ``r``'s skip flags per group, the softmin's weights ``w`` and the row's value."""
+    def _weights(self, r: int, z: ca.MX, params: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """Row ``r``'s skip flags per group and the softmin's weights ``w``."""
         d = self._values[r](z, params)
-        m = ca.mmin(d)
-        e = ca.exp(-self.k * (d - m))
-        total = ca.sum1(e)
-        return self._flags[r](d), e / total, m - ca.log(total) / self.k
+        e = ca.exp(-self.k * (d - ca.mmin(d)))
+        return self._flags[r](d), e / ca.sum1(e)
 
     def slopes(self, theta: ca.MX, params: ca.MX) -> dict[int, tuple[ca.MX, ca.MX]]:
         """Row index -> (the row's smooth minimum at ``theta``, its gradient (nv, 1)): ``J^T grad_z softmin``,
@@ -215,10 +214,10 @@ class RowCurvature:
     def lagrangian_hessian(self, theta: ca.MX, params: ca.MX, multipliers: Mapping[int, ca.MX]) -> ca.MX:
         """(nv, nv) ``sum_r multipliers[r] hess softmin_r`` at ``theta`` (see the module docstring)."""
         z, J = self._z(theta, params)
-        total, lam = ca.MX.zeros(self.nv, self.nv), ca.MX.zeros(self._nz, 1)
+        nv = self.nv
+        total, lam = ca.MX.zeros(nv, nv), ca.MX.zeros(self._nz, 1)
         for r in self.rows:
-            far, w, _ = self._weights(r, z, params)
-            nv = self.nv
+            far, w = self._weights(r, z, params)
             sums = ca.MX.zeros(nv * nv + nv + self._nz, 1)
             for n, link in self._chain(r):
                 sums = link(far[n], z, J, params, w, sums)

@@ -397,19 +397,19 @@ class GraspPlanner:
                 state.decided = True
                 search.record(candidate, state)
 
+        def state_of(candidate: Candidate) -> _Solves | None:
+            return states.get(tuple(candidate.faces.values()))
+
         def waiting() -> list[Candidate]:
             """The candidates whose seeds failed with a relaxed optimum the meshes rejected: their clearance NLP
-            is still to come (best bound first)."""
-            return sorted((c for c in order if (state := states.get(tuple(c.faces.values()))) is not None
-                           and not state.decided and state.pending), key=lambda c: -c.bound_m)
+            is still to come (best bound first), unless a verified margin reached their bound."""
+            return sorted((c for c in order if (state := state_of(c)) is not None and not state.decided
+                           and state.pending and not search.reaches(c)), key=lambda c: -c.bound_m)
 
         def clearance(candidate: Candidate) -> None:
-            """The clearance NLP of a waiting candidate, unless a verified margin reached its bound meanwhile
-            (then it is left out as not needed)."""
+            """The clearance NLP of a waiting candidate (one left waiting is not needed in the end)."""
             nonlocal current
-            if search.reaches(candidate):
-                return
-            state = states[tuple(candidate.faces.values())]
+            state = state_of(candidate)
             current = candidate
             run.clearance_attempts(candidate, state)
             state.decided = True
@@ -425,9 +425,9 @@ class GraspPlanner:
             # seeded in any case and its grasp may make the clearance NLP (and the lower pairs) unneeded.
             queue = sorted(order, key=lambda c: tuple(c.faces.values()) in run.iks and not run.first_ik(c).converged)
             while True:
-                stalled = [c for c in waiting() if not search.reaches(c)]
+                stalled = waiting()
                 queue = [c for c in queue if not search.reaches(c)
-                         and not ((state := states.get(tuple(c.faces.values()))) is not None and state.decided)]
+                         and not ((state := state_of(c)) is not None and state.decided)]
                 if stalled:
                     above = [c for c in queue if c.bound_m > stalled[0].bound_m + search.stop_tolerance_m]
                     if not above:
@@ -442,7 +442,7 @@ class GraspPlanner:
                 attempt(candidate, cheap=False)
         except _OutOfTime:
             for candidate in to_solve:  # what the budget interrupted: failed with what it reached
-                state = states.get(tuple(candidate.faces.values()))
+                state = state_of(candidate)
                 if state is not None and not state.decided and (state.attempts or candidate is current):
                     state.decided = True
                     search.record(candidate, state, out_of_time=True)
@@ -450,8 +450,7 @@ class GraspPlanner:
         decided = {faces_label(c.faces) for c in search.done}
         rest = [c for c in to_solve if faces_label(c.faces) not in decided]
         for candidate in rest:  # seeded, then its clearance NLP not needed: its solves count all the same
-            state = states.get(tuple(candidate.faces.values()))
-            if state is not None:
+            if (state := state_of(candidate)) is not None:
                 search.solves += state.solves
                 search.iterations += state.iterations
         search.leave_out([c for c in rest if search.reaches(c)], CandidateOutcome.NOT_NEEDED)
@@ -812,9 +811,9 @@ class _Run:
     def _collided(name: str, out: _Solves) -> bool:
         """The aligned posture of seed ``name`` failed on collisions with the real meshes alone. From such a
         posture (the pair's bound already) the NLP without the clearance rows never verified on the benchmark
-        suites (dual_panda and dual_ur5, 100 problems each: 0 of 89 solves). Once the candidate has a rejected
-        relaxed optimum (the clearance NLP's first start, a better one than an aligned posture) such a posture
-        is not solved without the rows but kept as a later clearance start."""
+        suites (dual_panda and dual_ur5, 100 problems each: 0 of 89 solves, a one-off count). Once the candidate
+        has a rejected relaxed optimum (the clearance NLP's first start, a better one than an aligned posture)
+        such a posture is not solved without the rows but kept as a later clearance start."""
         for attempt in reversed(out.attempts):
             if attempt.seed == name and attempt.solved.solution.status == ALIGNED_STATUS:
                 failures = attempt.report.failures

@@ -100,12 +100,14 @@ def test_terms_written_in_intermediates_get_the_derivatives_of_the_composition()
     z = ca.SX.sym("z", 4)
     z_of_theta = ca.vertcat(ca.sin(theta[0]) * ca.cos(theta[1]), theta[0] * theta[1] + p,
                             ca.cos(theta[2]) * theta[1], ca.exp(0.3 * theta[2]))
-    near = [0.02 + 0.01 * ca.sin(z[0] + 0.1 * i) * ca.cos(z[1] - 0.05 * i) + 0.002 * z[2] * z[3] for i in range(20)]
-    far = [0.02 + 0.01 * PRUNE_GAP / K * (1 + 0.1 * i) + 0.01 * ca.cos(z[2] + 0.1 * i) * z[3] for i in range(20)]
-    g = softmin(ca.vertcat(*near, *far), K) + s
+    # two groups (the terms on both blocks, the terms on the second alone), both near the row's minimum: every
+    # term's curvature counts, through the intermediates' own curvature too
+    both = [0.02 + 0.01 * ca.sin(z[0] + 0.1 * i) * ca.cos(z[1] - 0.05 * i) + 0.002 * z[2] * z[3] for i in range(20)]
+    second = [0.02 + 0.0004 * (1 + 0.1 * i) + 0.01 * ca.cos(z[2] + 0.1 * i) * z[3] for i in range(20)]
+    g = softmin(ca.vertcat(*both, *second), K) + s
     in_theta = ca.substitute(g, z, z_of_theta)
     x = ca.vertcat(theta, s)
-    curvature = RowCurvature(theta, p, {0: [*near, *far]}, K, intermediates=(z, z_of_theta, [[0, 1], [2, 3]]))
+    curvature = RowCurvature(theta, p, {0: [*both, *second]}, K, intermediates=(z, z_of_theta, [[0, 1], [2, 3]]))
     H = pruned_lagrangian_hessian(x, p, -s, in_theta, theta, curvature)
     J = pruned_constraint_jacobian(x, p, in_theta, theta, curvature)
     lam = ca.SX.sym("lg")
@@ -118,7 +120,7 @@ def test_terms_written_in_intermediates_get_the_derivatives_of_the_composition()
         assert np.abs(want[:3, :3]).max() > 1e-6
         np.testing.assert_allclose(np.array(H(xv, pv, 0.0, lv).full()), want, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(J(xv, pv)[1].full(), exact_j(xv, pv).full(), rtol=1e-12, atol=1e-14)
-    assert curvature.evaluated_groups(np.zeros(3), 0.0) == {0: (2, 2)}  # the far group lies within the gap here
+    assert curvature.evaluated_groups(np.zeros(3), 0.0) == {0: (2, 2)}  # both groups evaluated
 
 
 def test_a_row_not_linear_beyond_theta_is_refused():
