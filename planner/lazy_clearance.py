@@ -6,7 +6,7 @@ and so optimal for it too: no second solve. Otherwise that optimum goes to the
 verification first: the spheres are conservative, so a posture they reject may be free on
 the real meshes, and then it is a verified grasp at the relaxation's margin (at least
 what the full NLP reaches from it) for the price of a collision check instead of a solve
-of the full NLP (about 10x the relaxation's cost per iteration: its Hessian is large).
+of the full NLP (two to three times the relaxation's cost per iteration: its Hessian is large).
 Only if the meshes reject it is the full NLP (exact Hessian) solved from it (the caller
 decides whether to ask: :class:`planner.plan.GraspPlanner` first tries its other seeds
 without the rows), in its elastic form by default (:meth:`GraspNLP.solve_elastic`: each
@@ -127,6 +127,14 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
     """The solves with the clearance rows from ``seed``: the elastic one where the NLP has that form,
     then, if the caller asks for more (the meshes rejected it), the hard one from the same seed
     (what the planner solved before the elastic form existed); without an elastic form, the hard one.
+
+    No hard solve follows an elastic optimum that holds no force closure (margin ``<= 0``). The elastic NLP is
+    the hard one with every clearance row allowed to fall short by a slack at a price (100 per metre: a
+    centimetre of slack costs a palm radius of margin): an optimum that gives up the closure itself while a row
+    still falls short found no posture near its start that keeps both. On the benchmark suites (dual_ur5,
+    dual_panda and Baxter, seeds 0 and 1, 600 problems) the hard NLP after such an optimum never verified: 0 of
+    12 solves, 2.2 of the suites' 30 s (a one-off count), against 8 verified of the 42 after an elastic optimum
+    with a closure.
     ``bound``: the margin of the relaxation's optimum ``seed`` is, where each solve may stop
     (:data:`planner.nlp.BOUND_STATUS`)."""
     if nlp.elastic:
@@ -138,6 +146,8 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
             yield Solved(solution, ClearanceUse.ELASTIC, f"a sphere clearance row is short by up to {short}; "
                                                          "the meshes decide")
         if time.perf_counter() >= deadline or solution.status == DEADLINE_STATUS:
+            return
+        if solution.margin_lower_bound <= 0.0:  # no closure even with the rows elastic (see the docstring)
             return
     yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter, margin_bound=bound),
                  ClearanceUse.ENFORCED)

@@ -101,12 +101,15 @@ class PlannerOptions:
             first rejected optimum, then from that seed itself, then from the other optima.
             Each start solves the elastic form first (:attr:`ClearanceOptions.elastic_weight
             <planner.clearance.ClearanceOptions.elastic_weight>`) and, if the meshes reject its
-            optimum, the hard rows from the same start. A start that verifies below
+            optimum and it holds a force closure, the hard rows from the same start. A start that verifies below
             :data:`CLEARANCE_RETRY_FRACTION` of its relaxed optimum's margin leaves the next start
             to be solved too, and the best verified posture is kept.
-        clearance_iterations: Iteration cap of those solves. One iteration costs about ten
-            times one of the NLP without the rows (its Hessian is large); on the benchmark
-            suite the ones that converge take 7-140 iterations, the others up to 200.
+        clearance_iterations: Iteration cap of those solves. One iteration costs two to three
+            times one of the NLP without the rows (its Hessian is large). On the benchmark suites
+            (dual_ur5, dual_panda and Baxter, seeds 0 and 1, 600 problems) the ones that
+            verified took 12-92 iterations (46 solves); 18 of the others ran on past 100 and
+            none of those verified (a one-off count; the cap was 150, and 100 changed no
+            verdict, face pair or margin on those suites).
         screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations
@@ -136,7 +139,7 @@ class PlannerOptions:
     start_spread_rad: float = 0.5
     aligned_shortcut: bool = True
     clearance_solves: int = 2
-    clearance_iterations: int = 150
+    clearance_iterations: int = 100
     screen_iterations: int = 30
     screen_distance_m: float = 0.10
     screen_first_m: float | None = 0.25
@@ -695,7 +698,7 @@ class _Run:
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
         the rest posture, and a capped solve's continuation where only its cap failed it. The NLP
         with the clearance rows, from the first seed whose optimum the meshes rejected (it costs
-        about ten times as much per iteration, and on the benchmark suite it rarely rescues a
+        two to three times as much per iteration, and on the benchmark suite it rarely rescues a
         candidate), is :meth:`clearance_attempts`, which the search runs later, if at all."""
         first = self.first_ik(candidate)
         name = self.iks[tuple(candidate.faces.values())][0][0]

@@ -555,3 +555,31 @@ def test_a_clearance_nlp_waits_for_a_pair_with_a_higher_bound_still_to_be_seeded
     outcomes = {tuple(c.faces.values()): c.outcome for c in plan.candidates}
     assert outcomes[("-x", "+x")] is CandidateOutcome.NOT_NEEDED
     assert plan.solver.total_solves == 3  # -x/+x from its face IK and from rest, then +y/-y: no clearance solve
+
+
+def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
+    """dual_ur5-0020 (suite seed 0) on -z/+z: from the face IK's relaxed optimum (its forearm in the box) the elastic
+    clearance NLP converges where a row still falls short and the margin is negative: no posture near that start
+    keeps both the closure and the rows. The hard rows from the same start never verified after such an optimum
+    on the suites (0 of 12), so none is solved: one solution, the elastic one. The plan still finds the suite's
+    reference grasp on -x/+x."""
+    from planner.benchmarks.suite import generate_suite
+    from planner.lazy_clearance import solve_lazily
+    from planner.seeds import face_ik
+
+    problem = next(p.problem for p in generate_suite("dual_ur5", 21, seed=0) if p.id == "dual_ur5-0020")
+    planner = GraspPlanner("dual_ur5")
+    resolved = problem.for_robot(planner.robot)
+    pair = tuple(resolved.box.face(f) for f in ("-z", "+z"))
+    ik = face_ik(planner.robot, pair, planner.robot.rest, resolved.inset_m)
+    relaxed = planner._relaxation.solve(resolved, pair, ik.theta)
+    nlp = planner.nlp(resolved.obstacles)
+    assert relaxed.converged and not nlp.clearance_satisfied(relaxed.theta, resolved, pair)
+    solutions = list(solve_lazily(nlp, planner._relaxation, resolved, pair, relaxed.theta, enforce=True,
+                                  margin_bound=relaxed.margin_lower_bound))
+    assert [s.clearance for s in solutions] == [ClearanceUse.ELASTIC]
+    assert solutions[0].solution.converged and solutions[0].solution.margin_lower_bound < 0.0
+    assert solutions[0].solution.clearance_slack_m > 1e-3
+    plan = planner.plan(problem)
+    assert plan.success and dict(plan.faces) == {"left": "-x", "right": "+x"}
+    assert plan.margin == pytest.approx(0.18497, abs=1e-4)
