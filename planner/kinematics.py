@@ -50,10 +50,12 @@ from .threads import symbolic
 from .validation import as_vector, short_repr
 
 __all__ = [
+    "ConfigurationMap",
     "FramePoseEvaluator",
     "angles_from_configuration",
     "build_frame_kinematics",
     "configuration_from_angles",
+    "configuration_map",
     "frame_pose_expressions",
     "joint_motion",
     "supported_joint_types",
@@ -215,6 +217,45 @@ def _configuration_joints(model: pin.Model) -> list[tuple[int, bool]]:
     return joints
 
 
+
+
+@dataclass(frozen=True)
+class ConfigurationMap:
+    """Where each joint vector coordinate goes in pinocchio's configuration (:func:`configuration_map`):
+    ``q[copy_q] = theta[copy_v]``; each continuous joint ``k`` takes ``(cos, sin)`` of ``theta[turn_v[k]]``
+    at ``q[turn_q[k]], q[turn_q[k] + 1]``."""
+
+    nv: int
+    nq: int
+    copy_v: np.ndarray
+    copy_q: np.ndarray
+    turn_v: tuple[int, ...]
+    turn_q: tuple[int, ...]
+
+    def configuration(self, theta) -> np.ndarray:
+        """:func:`configuration_from_angles` of ``theta`` (the same numbers, without walking the joints)."""
+        theta = as_vector(theta, self.nv, "theta")
+        q = np.empty(self.nq)
+        q[self.copy_q] = theta[self.copy_v]
+        for v, i in zip(self.turn_v, self.turn_q, strict=True):  # scalar cos/sin: those of the joint walk
+            q[i] = np.cos(theta[v])
+            q[i + 1] = np.sin(theta[v])
+        return q
+
+
+def configuration_map(model: pin.Model) -> ConfigurationMap:
+    """The joint vector -> configuration map of ``model`` (:class:`ConfigurationMap`), for repeated conversions.
+
+    Raises:
+        RobotError: The model has a joint type this module does not support.
+    """
+    copy_v, copy_q, turn_v, turn_q = [], [], [], []
+    for joint_id, unbounded in _configuration_joints(model):
+        joint = model.joints[joint_id]
+        (turn_v if unbounded else copy_v).append(int(joint.idx_v))
+        (turn_q if unbounded else copy_q).append(int(joint.idx_q))
+    return ConfigurationMap(int(model.nv), int(model.nq), np.array(copy_v, dtype=int), np.array(copy_q, dtype=int),
+                            tuple(turn_v), tuple(turn_q))
 
 
 def configuration_from_angles(model: pin.Model, theta) -> np.ndarray:

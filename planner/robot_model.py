@@ -44,7 +44,7 @@ import pinocchio as pin
 from .collision_pairs import CollisionPairs, PairRules, collision_pairs, copy_rules, merge_rules
 from .data import data_dir
 from .exceptions import InputError, RobotError
-from .kinematics import build_frame_kinematics, configuration_from_angles, joint_motion, supported_joint_types
+from .kinematics import build_frame_kinematics, configuration_map, joint_motion, supported_joint_types
 from .native_output import captured_stderr
 from .robot_setup import (
     ArmSetup,
@@ -156,7 +156,13 @@ class RobotModel:
         Raises:
             InputError: ``theta`` has the wrong length or non-finite values.
         """
-        return configuration_from_angles(self.model, theta)
+        return self._configuration_map.configuration(theta)
+
+    @functools.cached_property
+    def _configuration_map(self):
+        """Where the joint vector goes in ``q`` (:func:`planner.kinematics.configuration_map`), read once: walking
+        the pinocchio joints on every conversion took about 40 us on Baxter, twice per verification."""
+        return configuration_map(self.model)
 
     def joint_vector(self, q_by_arm: Mapping[str, object], *, field: str = "q_by_arm",
                      limit_tolerance: float | None = None) -> np.ndarray:

@@ -11,7 +11,7 @@ numeric forward kinematics (not the NLP's CasADi expressions):
 - ``closure_margin``: the exact closure margin of the two palm poses is > 0
   (:func:`planner.geometry.margin.closure_margin`);
 - ``paper_algorithm``: the corrected 3-D algorithm of the paper agrees
-  (:func:`planner.geometry.paper3d.check_fcgc`);
+  (:func:`planner.geometry.paper3d.fcgc_verdict`, the verdict of :func:`~planner.geometry.paper3d.check_fcgc`);
 - ``collision_box``: the robot's collision geometry is clear of the box (palms excepted:
   their contact is the grasp);
 - the robot clear of itself, on every checked pair of ``robot.collision_pairs`` (its
@@ -41,7 +41,7 @@ from .collision import CollisionChecker
 from .collision_pairs import PairKind
 from .fields import Fields
 from .geometry.margin import closure_margin_details
-from .geometry.paper3d import check_fcgc
+from .geometry.paper3d import fcgc_verdict
 from .jsonable import plain_json
 from .load.selection import carry_check
 from .nlp import BOUND_STATUS
@@ -241,9 +241,9 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
     details = closure_margin_details(poses[first], poses[second], problem.palm_radius, problem.mu)
     checks.append(Check("closure_margin", details.margin, 0.0, details.margin > 0.0,
                         "exact closure margin [m]; > 0 is a force-closure grasp configuration"))
-    paper = check_fcgc(poses[first], poses[second], problem.palm_radius, problem.mu)
-    checks.append(Check("paper_algorithm", "FCGC" if paper.is_fcgc else f"not FCGC (step {paper.failed_step})",
-                        None, bool(paper.is_fcgc), "the paper's corrected 3-D algorithm (section 5.2.3)"))
+    is_fcgc, failed_step = fcgc_verdict(poses[first], poses[second], problem.palm_radius, problem.mu)
+    checks.append(Check("paper_algorithm", "FCGC" if is_fcgc else f"not FCGC (step {failed_step})",
+                        None, bool(is_fcgc), "the paper's corrected 3-D algorithm (section 5.2.3)"))
 
     report = collisions.check(theta, problem, poses)
     checks.append(Check("collision_box", float(len(report.box_contacts)), 0.0, not report.box_contacts,

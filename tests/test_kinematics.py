@@ -26,6 +26,7 @@ from planner.kinematics import (
     angles_from_configuration,
     build_frame_kinematics,
     configuration_from_angles,
+    configuration_map,
     frame_pose_expressions,
     supported_joint_types,
 )
@@ -400,6 +401,22 @@ def test_configuration_matches_pinocchio_integrate_and_round_trips(name):
                 wrapped[v] = np.arctan2(np.sin(th[v]), np.cos(th[v]))
         np.testing.assert_allclose(back, wrapped, atol=1e-12, rtol=0)
         np.testing.assert_allclose(configuration_from_angles(model, back), q, atol=1e-14, rtol=0)
+
+
+@pytest.mark.parametrize("name", ["synthetic", "urdf_unaligned", "panda_mimic", "baxter_arms"])
+def test_the_configuration_map_gives_the_joint_walks_numbers_bit_for_bit(name):
+    """RobotModel.configuration reads a map built once (configuration_map) instead of walking the joints: the
+    same q to the last bit, continuous joints ((cos, sin)), mimic joints and unaligned axes included, and the
+    same errors for bad input."""
+    model = MODELS[name]()
+    table = configuration_map(model)
+    rng = np.random.default_rng(SEED + 5)
+    for th in _sample_theta(model, rng, 50):
+        assert np.array_equal(table.configuration(th), configuration_from_angles(model, th))
+    with pytest.raises(InputError, match=r"theta: expected .* values"):
+        table.configuration(np.zeros(model.nv + 1))
+    with pytest.raises(InputError, match=r"theta: values must be finite"):
+        table.configuration(np.full(model.nv, np.nan))
 
 
 def test_angles_from_unnormalized_cos_sin():

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from planner import InputError, check_fcgc, closure_margin
 from planner.geometry.margin import closure_margin_batch
 from planner.geometry.paper2d import algorithm_2d_arrays, margin_2d_arrays
-from planner.geometry.paper3d import algorithm_arrays
+from planner.geometry.paper3d import algorithm_arrays, fcgc_verdict
 from planner.transforms import make_transform, rot_x, rpy_to_matrix
 
 A = 0.3
@@ -65,6 +65,7 @@ def test_scalar_check_matches_batch_algorithm():
         rep = check_fcgc(T1[i], T2[i], A, 0.8)
         assert rep.is_fcgc == bool(res["is_fcgc"][i])
         assert (rep.failed_step or 0) == int(res["failed_step"][i])
+        assert fcgc_verdict(T1[i], T2[i], A, 0.8) == (rep.is_fcgc, rep.failed_step)  # the verification's call
         assert rep.margin == pytest.approx(m[i], abs=1e-12)
         for name, d in (("palm2_in_palm1", res["d21"]), ("palm1_in_palm2", res["d12"])):
             p = getattr(rep, name)

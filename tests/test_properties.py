@@ -48,6 +48,7 @@ from planner.benchmarks.audit import Auditor
 from planner.cli import main
 from planner.commands.check import EXAMPLE_TOML
 from planner.data import data_dir
+from planner.geometry.paper3d import fcgc_verdict
 from planner.plan import PlannerOptions
 from planner.robot_model import clear_cache, load_robot
 from planner.robot_setup import load_setup
@@ -350,6 +351,7 @@ def _geometry_from_anything(kwargs: dict) -> None:
         assert math.isfinite(margin)
         report = check_fcgc(T1, T2, a, mu, grasp=grasp)
         assert report.is_fcgc in (True, False) and math.isfinite(report.margin)
+        assert fcgc_verdict(T1, T2, a, mu, grasp=grasp) == (report.is_fcgc, report.failed_step)
         mu_star = required_friction(T1, T2, a, grasp=grasp)
         assert mu_star > 0.0
 

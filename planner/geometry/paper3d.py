@@ -409,6 +409,39 @@ def algorithm_arrays(T1: np.ndarray, T2: np.ndarray, a: float, mu: float | np.nd
     return {"is_fcgc": failed == 0, "failed_step": failed, "d21": d21, "d12": d12}
 
 
+def _steps(A: np.ndarray, B: np.ndarray, a: float, mu: float) -> tuple[DirectionParameters, DirectionParameters, int]:
+    """The corrected algorithm's parameters of both orders (palm 2 in palm 1's cone, then palm 1 in palm 2's) and
+    the step that failed (0: none), for validated poses (:func:`check_fcgc`)."""
+    d21 = _direction_scalar(A, B, a, mu)
+    d12 = _direction_scalar(B, A, a, mu)
+    lams = _companion_roots([quartic_coefficients(d["_cx"], d["_cy"], d["M"], d["N"], d["P"])
+                             for d in (d21, d12)])
+    params = []
+    for d, lam in zip((d21, d12), lams, strict=True):
+        dist = _conic_distance_scalar(d.pop("_cx"), d.pop("_cy"), d["M"], d["N"], d["P"], lam.tolist())
+        params.append(DirectionParameters(**d, conic_distance=dist,
+                                          inside=d["centre_q"] < 0.0 and dist >= a))
+    p21, p12 = params
+    # Step 3 (both orders), step 4 (replaced: step 5 with the roles swapped), step 5.
+    failed = (3 if not (p21.inequalities_45 and p12.inequalities_45)
+              else 4 if not p12.inside else 5 if not p21.inside else 0)
+    return p21, p12, failed
+
+
+def fcgc_verdict(T1: object, T2: object, palm_radius: float, mu: float, *,
+                 grasp: str = "outside-in") -> tuple[bool, int | None]:
+    """The verdict of :func:`check_fcgc` alone, ``(is_fcgc, failed_step)``: the paper's algorithm without the
+    exact closure margin the report carries (the verification has that margin from its own check, so it asks
+    only for this; half the cost of :func:`check_fcgc`).
+
+    Raises:
+        InputError: As :func:`check_fcgc`.
+    """
+    A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
+    failed = _steps(A, B, a, mu)[2]
+    return failed == 0, failed or None
+
+
 def check_fcgc(T1: object, T2: object, palm_radius: float, mu: float, *,
                grasp: str = "outside-in") -> FcgcReport:
     """The paper's 3-D algorithm (section 5.2.3) with the ERRATA corrections.
@@ -434,19 +467,7 @@ def check_fcgc(T1: object, T2: object, palm_radius: float, mu: float, *,
             or ``mu`` not > 0, or an unknown ``grasp``.
     """
     A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
-    d21 = _direction_scalar(A, B, a, mu)
-    d12 = _direction_scalar(B, A, a, mu)
-    lams = _companion_roots([quartic_coefficients(d["_cx"], d["_cy"], d["M"], d["N"], d["P"])
-                             for d in (d21, d12)])
-    params = []
-    for d, lam in zip((d21, d12), lams, strict=True):
-        dist = _conic_distance_scalar(d.pop("_cx"), d.pop("_cy"), d["M"], d["N"], d["P"], lam.tolist())
-        params.append(DirectionParameters(**d, conic_distance=dist,
-                                          inside=d["centre_q"] < 0.0 and dist >= a))
-    p21, p12 = params
-    # Step 3 (both orders), step 4 (replaced: step 5 with the roles swapped), step 5.
-    failed = (3 if not (p21.inequalities_45 and p12.inequalities_45)
-              else 4 if not p12.inside else 5 if not p21.inside else 0)
+    p21, p12, failed = _steps(A, B, a, mu)
     (m21, _), (m12, _) = _margins_pair(A, B, a, mu)
     return FcgcReport(is_fcgc=failed == 0, failed_step=failed or None, margin=min(m21, m12),
                       palm2_in_palm1=p21, palm1_in_palm2=p12,
