@@ -107,9 +107,10 @@ class PlannerOptions:
         clearance_iterations: Iteration cap of those solves. One iteration costs two to three
             times one of the NLP without the rows (its Hessian is large). On the benchmark suites
             (dual_ur5, dual_panda and Baxter, seeds 0 and 1, 600 problems) the ones that
-            verified took 12-92 iterations (46 solves); 18 of the others ran on past 100 and
-            none of those verified (a one-off count; the cap was 150, and 100 changed no
-            verdict, face pair or margin on those suites).
+            verified took 12-92 iterations (46 solves), and 18 of the others ran on past 100
+            without verifying (a one-off count); but a cap of 100 lost a grasp of
+            ``baxter_elbow_obstacle`` with its box moved, whose hard solve reaches its bound after
+            119 iterations (``tests/test_clearance.py``).
         screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations
@@ -139,7 +140,7 @@ class PlannerOptions:
     start_spread_rad: float = 0.5
     aligned_shortcut: bool = True
     clearance_solves: int = 2
-    clearance_iterations: int = 100
+    clearance_iterations: int = 150
     screen_iterations: int = 30
     screen_distance_m: float = 0.10
     screen_first_m: float | None = 0.25

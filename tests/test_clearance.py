@@ -583,3 +583,19 @@ def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
     plan = planner.plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "-x", "right": "+x"}
     assert plan.margin == pytest.approx(0.18497, abs=1e-4)
+
+
+def test_a_hard_clearance_solve_may_need_more_than_100_iterations():
+    """baxter_elbow_obstacle without its mass, the box moved (the planning benchmark's 6th move): on +y/-y every
+    seed's posture touches the obstacle, the elastic solves' optima too, and the hard rows from the second start
+    reach the relaxation's margin after about 120 iterations. A cap of 100 on the clearance solves (tried: none of
+    the suites' verified clearance solves took more than 92) lost this grasp: the plan failed."""
+    from planner.benchmarks.planning import moved_boxes
+    from planner.nlp import BOUND_STATUS
+
+    problem = dataclasses.replace(load_problem("baxter_elbow_obstacle"), mass_kg=None)
+    plan = GraspPlanner(problem.robot).plan(moved_boxes(problem, 10)[5])
+    assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}, plan.reason
+    assert plan.margin == pytest.approx(0.07155, abs=1e-5)
+    assert plan.solver.clearance is ClearanceUse.ENFORCED and plan.solver.status == BOUND_STATUS
+    assert plan.solver.iterations > 100
