@@ -217,8 +217,6 @@ def _configuration_joints(model: pin.Model) -> list[tuple[int, bool]]:
     return joints
 
 
-
-
 @dataclass(frozen=True)
 class ConfigurationMap:
     """Where each joint vector coordinate goes in pinocchio's configuration (:func:`configuration_map`):

@@ -127,16 +127,16 @@ def _with_rows(nlp: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face], s
     """The solves with the clearance rows from ``seed``: the elastic one where the NLP has that form,
     then, if the caller asks for more (the meshes rejected it), the hard one from the same seed
     (what the planner solved before the elastic form existed); without an elastic form, the hard one.
+    ``bound``: the margin of the relaxation's optimum ``seed`` is, where each solve may stop
+    (:data:`planner.nlp.BOUND_STATUS`).
 
     No hard solve follows an elastic optimum that holds no force closure (margin ``<= 0``). The elastic NLP is
-    the hard one with every clearance row allowed to fall short by a slack at a price (100 per metre: a
-    centimetre of slack costs a palm radius of margin): an optimum that gives up the closure itself while a row
-    still falls short found no posture near its start that keeps both. On the benchmark suites (dual_ur5,
-    dual_panda and Baxter, seeds 0 and 1, 600 problems) the hard NLP after such an optimum never verified: 0 of
-    12 solves, 2.2 of the suites' 30 s (a one-off count), against 8 verified of the 42 after an elastic optimum
-    with a closure.
-    ``bound``: the margin of the relaxation's optimum ``seed`` is, where each solve may stop
-    (:data:`planner.nlp.BOUND_STATUS`)."""
+    the hard one with every clearance row allowed to fall short by a priced slack (``elastic_weight``, by default
+    100 per metre: a centimetre of slack costs a palm radius of margin): an optimum that gives up the closure
+    itself while a row still falls short found no posture near its start that keeps both. On the benchmark
+    suites (dual_ur5, dual_panda and Baxter, seeds 0 and 1, 600 problems) the hard NLP after such an optimum
+    never verified: 0 of 12 solves, 2.2 of the suites' 30 s (a one-off count), against 8 verified of the 42
+    after an elastic optimum with a closure."""
     if nlp.elastic:
         solution = nlp.solve_elastic(problem, faces, seed, deadline=deadline, max_iter=max_iter, margin_bound=bound)
         if solution.clearance_slack_m <= SLACK_HOLDS_M:  # every row held
