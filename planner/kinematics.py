@@ -231,11 +231,11 @@ class ConfigurationMap:
     turn_q: tuple[int, ...]
 
     def configuration(self, theta) -> np.ndarray:
-        """:func:`configuration_from_angles` of ``theta`` (the same numbers, without walking the joints)."""
+        """:func:`configuration_from_angles` of ``theta``, without reading the model's joints again."""
         theta = as_vector(theta, self.nv, "theta")
         q = np.empty(self.nq)
         q[self.copy_q] = theta[self.copy_v]
-        for v, i in zip(self.turn_v, self.turn_q, strict=True):  # scalar cos/sin: those of the joint walk
+        for v, i in zip(self.turn_v, self.turn_q, strict=True):  # scalar cos/sin, joint by joint
             q[i] = np.cos(theta[v])
             q[i + 1] = np.sin(theta[v])
         return q
@@ -274,17 +274,8 @@ def configuration_from_angles(model: pin.Model, theta) -> np.ndarray:
         InputError: ``theta`` has the wrong length or non-finite values.
         RobotError: The model has a joint type this module does not support.
     """
-    theta = as_vector(theta, model.nv, "theta")
-    q = np.empty(model.nq)
-    for joint_id, unbounded in _configuration_joints(model):
-        joint = model.joints[joint_id]
-        angle = theta[joint.idx_v]
-        if unbounded:
-            q[joint.idx_q] = np.cos(angle)
-            q[joint.idx_q + 1] = np.sin(angle)
-        else:
-            q[joint.idx_q] = angle
-    return q
+    theta = as_vector(theta, model.nv, "theta")  # (before the model's joints are read, as the errors promise)
+    return configuration_map(model).configuration(theta)
 
 
 def angles_from_configuration(model: pin.Model, q) -> np.ndarray:

@@ -403,16 +403,32 @@ def test_configuration_matches_pinocchio_integrate_and_round_trips(name):
         np.testing.assert_allclose(configuration_from_angles(model, back), q, atol=1e-14, rtol=0)
 
 
+def _walked_configuration(model: pin.Model, theta: np.ndarray) -> np.ndarray:
+    """The reference: q built by walking the pinocchio joints (what configuration_from_angles did per call)."""
+    q = np.empty(model.nq)
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == 0:  # a mimic joint: no coordinates of its own
+            continue
+        if joint.shortname() in UNBOUNDED:
+            q[joint.idx_q], q[joint.idx_q + 1] = np.cos(theta[joint.idx_v]), np.sin(theta[joint.idx_v])
+        else:
+            q[joint.idx_q] = theta[joint.idx_v]
+    return q
+
+
 @pytest.mark.parametrize("name", ["synthetic", "urdf_unaligned", "panda_mimic", "baxter_arms"])
 def test_the_configuration_map_gives_the_joint_walks_numbers_bit_for_bit(name):
-    """RobotModel.configuration reads a map built once (configuration_map) instead of walking the joints: the
-    same q to the last bit, continuous joints ((cos, sin)), mimic joints and unaligned axes included, and the
-    same errors for bad input."""
+    """configuration_from_angles (and RobotModel.configuration) read a map built once (configuration_map) instead
+    of walking the joints: the same q to the last bit as the walk, continuous joints ((cos, sin)), mimic joints and
+    unaligned axes included, and the same errors for bad input."""
     model = MODELS[name]()
     table = configuration_map(model)
     rng = np.random.default_rng(SEED + 5)
     for th in _sample_theta(model, rng, 50):
-        assert np.array_equal(table.configuration(th), configuration_from_angles(model, th))
+        want = _walked_configuration(model, th)
+        assert np.array_equal(table.configuration(th), want)
+        assert np.array_equal(configuration_from_angles(model, th), want)
     with pytest.raises(InputError, match=r"theta: expected .* values"):
         table.configuration(np.zeros(model.nv + 1))
     with pytest.raises(InputError, match=r"theta: values must be finite"):
