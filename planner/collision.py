@@ -143,6 +143,8 @@ class CollisionChecker:
         self._body = [gid for gid, obj in enumerate(self._objects) if obj.name not in self._palm_of]
         self._by_arm = {arm: [gid for gid in self._body if arm_of_joint.get(int(self._objects[gid].parentJoint)) == arm]
                         for arm in robot.arms}
+        self._arm_of_name = {self._objects[gid].name: arm for arm, gids in self._by_arm.items() for gid in gids}
+        self._arm_of_name.update({palm.frame: arm for arm, palm in robot.palms.items()})
         gid = {obj.name: k for k, obj in enumerate(self._objects)}
         self._palm_pairs: list[tuple[GeometryPair, str, int | str]] = []  # (pair, palm's arm, other gid or arm)
         self._pairs: list[GeometryPair] = []  # without a palm, in the order of the copy's collision pairs
@@ -244,6 +246,16 @@ class CollisionChecker:
                                       if _collide(g, Tg, shape, T, self._request)]
         return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
                                obstacle_contacts=tuple(obstacle_contacts))
+
+    def arms_in_contact(self, report: CollisionReport) -> frozenset[str]:
+        """The arms whose own geometry (links or palm) is in one of ``report``'s contacts with the box, with
+        the arm itself, with the robot's fixed body, or with an obstacle or the table: a contact that moves
+        with that arm's joints alone. A contact between the two arms names neither (it depends on both)."""
+        names = [*report.box_contacts, *(name for name, _ in report.obstacle_contacts)]
+        for contact in report.robot_contacts:
+            if contact.pair.kind is not PairKind.ARMS:
+                names += [contact.pair.first, contact.pair.second]
+        return frozenset(arm for name in names if (arm := self._arm_of_name.get(name)) is not None)
 
     def _reaches(self, balls: np.ndarray, box: Box) -> np.ndarray:
         """(n,) bool: which body geometries' balls (world centres ``balls``) reach into ``box``."""

@@ -77,7 +77,9 @@ class SolverReport:
         converged: Whether the solve converged (:data:`planner.nlp.CONVERGED_STATUSES`).
         iterations: IPOPT iterations of this solve.
         time_s: Wall time of this solve [s].
-        seed: Which starting point it came from (``"start"``, ``"ik"`` or ``"rest"``).
+        seed: Which starting point it came from (``"start"``, ``"ik"``, ``"rest"``, ...; ``"branch_<i>_<j>"``:
+            the branch search's combination of the first arm's i-th and the second's j-th branch,
+            :mod:`planner.branches`).
         margin_lower_bound: The NLP's margin variable [m] (a lower bound, polygon rim).
         max_violation: Largest constraint violation at the solver's point [m or rad].
         clearance: How collision avoidance entered this solve (:class:`ClearanceUse`).

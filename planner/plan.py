@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from .box import Box, Face
+from .branches import BRANCH_PAIRS, BranchSearch, branch_starts
 from .candidates import Candidate, CandidateOutcome, face_candidates
 from .collision import CollisionChecker
 from .exceptions import InputError
@@ -93,6 +94,14 @@ class PlannerOptions:
             candidate whose first postures did not verify: the rest posture plus fixed
             pseudo-random offsets of ``start_spread_rad`` (the same for every plan).
         start_spread_rad: Standard deviation of those offsets [rad].
+        branch_starts: Starting postures of the branch search (:mod:`planner.branches`), uniform
+            within the joint limits (the same for every plan), for a candidate whose aligned
+            posture the real meshes rejected for collisions alone: each arm's palm is put on its
+            face's centre from each of them, and one arm's branches clear of the box are combined
+            with the other's (at most :data:`~planner.branches.BRANCH_PAIRS`), each verified as an
+            aligned posture (the pair's bound). It runs before that candidate's NLP from the rest
+            posture and before its clearance NLP. 0: no branch search.
+        branch_iterations: Iteration cap of the branch search's face IK runs.
         aligned_shortcut: Verify the face IK's posture directly when it puts the palms
             coaxially on their faces: its margin is the pair's bound, the most any posture
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
@@ -138,6 +147,8 @@ class PlannerOptions:
     ik_iterations: int = 30
     ik_starts: int = 4
     start_spread_rad: float = 0.5
+    branch_starts: int = 64
+    branch_iterations: int = 15
     aligned_shortcut: bool = True
     clearance_solves: int = 2
     clearance_iterations: int = 150
@@ -154,8 +165,9 @@ class PlannerOptions:
         if not isinstance(self.aligned_shortcut, bool):
             raise InputError("aligned_shortcut", f"expected True or False, got {describe(self.aligned_shortcut)}")
         as_positive(self.stop_tolerance_m, "stop_tolerance_m", unit="m")
-        for name in ("ik_iterations", "ik_starts", "clearance_solves", "clearance_iterations", "screen_iterations"):
-            as_integer(getattr(self, name), name, minimum=1 if name == "ik_iterations" else 0)
+        for name in ("ik_iterations", "ik_starts", "branch_starts", "branch_iterations", "clearance_solves",
+                     "clearance_iterations", "screen_iterations"):
+            as_integer(getattr(self, name), name, minimum=1 if name in ("ik_iterations", "branch_iterations") else 0)
         as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
         as_positive(self.screen_distance_m, "screen_distance_m", unit="m")
         if self.screen_first_m is not None:
@@ -166,9 +178,9 @@ class PlannerOptions:
     def key(self) -> tuple:
         """Hashable identity, for caching built planners."""
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
-                self.start_spread_rad, self.aligned_shortcut, self.clearance_solves,
-                self.clearance_iterations, self.screen_iterations, self.screen_distance_m, self.screen_first_m,
-                self.time_budget_s)
+                self.start_spread_rad, self.branch_starts, self.branch_iterations, self.aligned_shortcut,
+                self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_distance_m,
+                self.screen_first_m, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -282,6 +294,7 @@ class GraspPlanner:
             self.robot, dataclasses.replace(self.options.nlp, clearance=None))
         self._nlps: OrderedDict[tuple[bool, int], GraspNLP] = OrderedDict({obstacle_layout(Obstacles()): nlp})
         self.ik_starts = ik_starts(self.robot, self.options.ik_starts, self.options.start_spread_rad)
+        self.branch_starts = branch_starts(self.robot, self.options.branch_starts)
         self._source = self.robot.source  # a path resolution: once, not per plan
 
     def nlp(self, obstacles: Obstacles) -> GraspNLP:
@@ -425,15 +438,16 @@ class GraspPlanner:
                 if not search.reaches(candidate):
                     attempt(candidate, cheap=True)
             # The seeds: the candidates the IK put on their faces first. A clearance NLP (the costly solve) waits
-            # while a candidate with a higher bound is still to be seeded: that one is seeded first, since it is
-            # seeded in any case and its grasp may make the clearance NLP (and the lower pairs) unneeded.
+            # while a candidate with a bound as high or higher is still to be seeded: that one is seeded first, since
+            # it is seeded in any case and its grasp may make the clearance NLP (and the lower pairs) unneeded (a
+            # mirrored pair, the same faces with the arms swapped, has the same bound).
             queue = sorted(order, key=lambda c: tuple(c.faces.values()) in run.iks and not run.first_ik(c).converged)
             while True:
                 stalled = waiting()
                 queue = [c for c in queue if not search.reaches(c)
                          and not ((state := state_of(c)) is not None and state.decided)]
                 if stalled:
-                    above = [c for c in queue if c.bound_m > stalled[0].bound_m + search.stop_tolerance_m]
+                    above = [c for c in queue if c.bound_m >= stalled[0].bound_m - search.stop_tolerance_m]
                     if not above:
                         clearance(stalled[0])
                         continue
@@ -553,6 +567,7 @@ class _Solves:
     pending: list[tuple[str, np.ndarray, np.ndarray, float]] = field(default_factory=list)
     decided: bool = False
     screened: str = ""
+    branched: bool = False  # the branch search ran (once per candidate)
 
 
 class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
@@ -754,6 +769,8 @@ class _Run:
                     "NLP from such a seed has converged on the benchmark suite)"))
             if self._seed(candidate, name, first, state, always=True, aligned=False):
                 return True
+        if self._branches(candidate, state):
+            return True
         if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
             return True
         # A capped solve that its cap stopped on an iterate that passed every check but convergence (on the
@@ -770,6 +787,8 @@ class _Run:
     def clearance_attempts(self, candidate: Candidate, state: _Solves) -> bool:
         """The NLP with the clearance rows for a candidate whose seeds all failed (:meth:`attempts`) and one of
         whose relaxed optima the meshes rejected (``state.pending``), until a posture verifies (True)."""
+        if self._branches(candidate, state):  # (a rest posture's optimum may be the first the meshes rejected)
+            return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
         # (each solve may stop where it keeps every row at that optimum's margin: planner.nlp.BOUND_STATUS)
         starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1]
@@ -783,6 +802,43 @@ class _Run:
                 if max(t.margin for t in state.attempts if t.report.passed) >= CLEARANCE_RETRY_FRACTION * bound:
                     return True
         return verified
+
+    def _branches(self, candidate: Candidate, state: _Solves) -> bool:
+        """The branch search (:mod:`planner.branches`, :attr:`PlannerOptions.branch_starts`), once per
+        candidate, for one with an aligned posture that the meshes rejected for collisions alone: the
+        combinations of the arms' branches clear of the box, each verified as an aligned posture, until
+        one passes (True)."""
+        if state.branched or not self.planner.branch_starts or not self._collided_aligned(state):
+            return False
+        state.branched = True
+        key = tuple(candidate.faces.values())
+        pair = self.pair(candidate)
+        search = BranchSearch(self.robot, self.planner.collisions, self.problem, pair, self.robot.rest)
+        tried = 0
+
+        def postures() -> Iterator[np.ndarray]:
+            yield from (ik.theta for _, ik in self.iks[key])  # the face IK's postures so far (one collided)
+            for start in self.planner.branch_starts:
+                self.check_time()
+                yield face_ik(self.robot, pair, start, self.problem.inset_m, max_iter=self.opts.branch_iterations,
+                              relax=False).theta
+
+        for theta in postures():
+            for (i, j), combined, dp, dz in search.add(theta):
+                if tried >= BRANCH_PAIRS:
+                    return False
+                tried += 1
+                ik = IKResult(theta=combined, position_error_m=dp, normal_error=dz, iterations=0, converged=True,
+                              centred=True)
+                if self._aligned(candidate, f"branch_{i + 1}_{j + 1}", ik, state):
+                    return True
+        return False
+
+    @staticmethod
+    def _collided_aligned(state: _Solves) -> bool:
+        """An aligned posture of the candidate failed on collisions with the real meshes alone."""
+        return any(t.solved.solution.status == ALIGNED_STATUS and t.report.failures
+                   and len(t.report.collisions) == len(t.report.failures) for t in state.attempts)
 
     def _warm_enforced(self, name: str) -> bool:
         """The warm re-plan's own pair, whose previous posture came from the clearance rows: its solves

@@ -352,8 +352,9 @@ def test_collision_failures_count_the_real_mesh_checks():
     planner = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None))
     problem = problem.for_robot(planner.robot)  # the robot's palm radius (one palm)
     faces = {"left": "+y", "right": "-y"}
-    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None)).plan(
-        dataclasses.replace(problem, faces=faces))
+    # the NLP alone: no clearance rows, and no branch search (it finds +y/-y's aligned posture clear of the box)
+    free = GraspPlanner(planner.robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None,
+                                                      branch_starts=0)).plan(dataclasses.replace(problem, faces=faces))
     report = verify_grasp(planner.robot, problem, faces, planner.robot.joint_vector(free.q), "n/a", True,
                           planner.collisions)
     assert collided(report)

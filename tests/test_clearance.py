@@ -246,13 +246,16 @@ def test_the_nlps_row_gradients_match_finite_differences_of_the_formulas(scene):
 
 @pytest.mark.parametrize("name", ["baxter_on_table", "baxter_elbow_obstacle", "dual_ur5_crossed"])
 def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
-    """The grasp NLP alone collides (real meshes); with collision avoidance the plan is verified and different."""
+    """The grasp NLP alone collides (real meshes); with collision avoidance the plan is verified and different.
+    Both without the branch search (planner.branches), which finds aligned postures clear of the box on these
+    problems with no clearance row at all (the default plan passes the same checks)."""
     problem = load_problem(name)
-    planner = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None))  # no outcome that hangs on load
+    # no outcome that hangs on load (no budget)
+    planner = GraspPlanner(problem.robot, PlannerOptions(time_budget_s=None, branch_starts=0))
     robot = planner.robot
     problem = problem.for_robot(robot)  # the robot's palm radius (one palm), as the planner resolves it
-    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None)).plan(
-        dataclasses.replace(problem, obstacles=None))
+    free = GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(clearance=None), time_budget_s=None,
+                                              branch_starts=0)).plan(dataclasses.replace(problem, obstacles=None))
     assert free.q, "the unconstrained planner reached a posture"
     report = verify_grasp(robot, problem, free.faces, robot.joint_vector(free.q), "n/a", True, planner.collisions)
     collided = set(report.collisions)
@@ -262,6 +265,9 @@ def test_collision_free_grasp_differs_from_the_unconstrained_one(name):
     assert all(plan.verification.check(c).passed for c in collided)
     assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)
     assert plan.joint_targets != free.joint_targets
+    default = GraspPlanner(robot, PlannerOptions(time_budget_s=None)).plan(problem)
+    assert default.success and default.margin >= plan.margin - 1e-9, default.reason
+    assert all(default.verification.check(c).passed for c in collided)
 
 
 @pytest.mark.parametrize(("kwargs", "field"), [
@@ -487,12 +493,13 @@ def test_the_bound_stop_needs_every_row_and_the_margin():
 def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_one():
     """The crossed UR5 arms, box moved (the planning benchmark's 4th move): the elastic solve on -z/+z converges
     with a slack the meshes reject, and the hard rows from the same start reach the relaxation's margin only after
-    65-70 iterations. A cap of 60 on that hard solve (tried, measured on the suites) lost the grasp to -x/+x."""
+    65-70 iterations. A cap of 60 on that hard solve (tried, measured on the suites) lost the grasp to -x/+x.
+    Without the branch search (planner.branches), which finds +y/-y's aligned posture clear of the box there."""
     from planner.benchmarks.planning import moved_boxes
     from planner.nlp import BOUND_STATUS
 
     problem = load_problem("dual_ur5_crossed")
-    planner = GraspPlanner(problem.robot)
+    planner = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0))
     plan = planner.plan(list(moved_boxes(problem, 10))[3])
     assert plan.success and dict(plan.faces) == {"left": "-z", "right": "+z"}, (plan.faces, plan.margin)
     assert plan.margin >= 0.0643
@@ -521,12 +528,13 @@ def test_aligned_postures_that_collide_are_not_solved_without_the_rows_once_one_
     pair's bound) with the forearm in the box. The NLP without the rows from such a posture never verified on the
     suites: after the first aligned posture's relaxed optimum (rejected by the meshes, the clearance NLP's start)
     none is solved. Three solves: that one, the rest posture's and the clearance solve (7 before the rule: one
-    relaxed solve per aligned posture, each rejected by the meshes)."""
+    relaxed solve per aligned posture, each rejected by the meshes). Without the branch search, which runs
+    before the rest posture's solve and finds another aligned posture clear of the box (the same margin, one solve)."""
     from planner.benchmarks.suite import generate_suite
     from planner.seeds import face_ik
 
     problem = next(p.problem for p in generate_suite("dual_panda", 38, seed=0) if p.id == "dual_panda-0037")
-    planner = GraspPlanner("dual_panda")
+    planner = GraspPlanner("dual_panda", PlannerOptions(branch_starts=0))
     plan = planner.plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}
     assert plan.solver.seed == "ik" and plan.solver.clearance is ClearanceUse.ENFORCED
@@ -543,12 +551,13 @@ def test_a_clearance_nlp_waits_for_a_pair_with_a_higher_bound_still_to_be_seeded
     """dual_panda-0002 (suite seed 0): the face IK puts the palms on -x/+x (bound 0.0875 m) but not on +y/-y (0.184 m),
     so -x/+x is seeded first, and its relaxed optima collide with the box. Its clearance NLP (about 50 ms) now waits
     for +y/-y, whose own relaxed optimum verifies at its bound: the clearance NLP and the lower pairs are not needed.
-    Before, -x/+x verified 0.0875 m through the clearance rows, which decided the -z/+z pairs; then +y/-y won."""
+    Before, -x/+x verified 0.0875 m through the clearance rows, which decided the -z/+z pairs; then +y/-y won.
+    Without the branch search, which verifies -x/+x's aligned posture clear of the box before the wait."""
     from planner.benchmarks.suite import generate_suite
     from planner.candidates import CandidateOutcome
 
     problem = next(p.problem for p in generate_suite("dual_panda", 3, seed=0) if p.id == "dual_panda-0002")
-    plan = GraspPlanner("dual_panda").plan(problem)
+    plan = GraspPlanner("dual_panda", PlannerOptions(branch_starts=0)).plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}
     assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6)
     assert plan.solver.clearance is ClearanceUse.MESHES  # the relaxed optimum, free on the meshes
@@ -561,8 +570,9 @@ def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
     """dual_ur5-0020 (suite seed 0) on -z/+z: from the face IK's relaxed optimum (its forearm in the box) the elastic
     clearance NLP converges where a row still falls short and the margin is negative: no posture near that start
     keeps both the closure and the rows. The hard rows from the same start never verified after such an optimum
-    on the suites (0 of 12), so none is solved: one solution, the elastic one. The plan still finds the suite's
-    reference grasp on -x/+x."""
+    on the suites (0 of 12), so none is solved: one solution, the elastic one. Without the branch search the plan
+    still finds the grasp on -x/+x that was the suite's reference (with it, -z/+z's aligned posture clear of the
+    box: tests/test_branches.py)."""
     from planner.benchmarks.suite import generate_suite
     from planner.lazy_clearance import solve_lazily
     from planner.seeds import face_ik
@@ -580,7 +590,7 @@ def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
     assert [s.clearance for s in solutions] == [ClearanceUse.ELASTIC]
     assert solutions[0].solution.converged and solutions[0].solution.margin_lower_bound < 0.0
     assert solutions[0].solution.clearance_slack_m > 1e-3
-    plan = planner.plan(problem)
+    plan = GraspPlanner("dual_ur5", PlannerOptions(branch_starts=0)).plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "-x", "right": "+x"}
     assert plan.margin == pytest.approx(0.18497, abs=1e-4)
 
@@ -594,7 +604,8 @@ def test_a_hard_clearance_solve_may_need_more_than_100_iterations():
     from planner.nlp import BOUND_STATUS
 
     problem = dataclasses.replace(load_problem("baxter_elbow_obstacle"), mass_kg=None)
-    plan = GraspPlanner(problem.robot).plan(moved_boxes(problem, 10)[5])
+    # without the branch search, which finds +y/-y's aligned posture clear of the obstacle there
+    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(moved_boxes(problem, 10)[5])
     assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}, plan.reason
     assert plan.margin == pytest.approx(0.07155, abs=1e-5)
     assert plan.solver.clearance is ClearanceUse.ENFORCED and plan.solver.status == BOUND_STATUS

@@ -228,8 +228,9 @@ def test_a_plan_with_the_pruned_derivatives_is_the_exact_ones_plan(dual_panda):
     from planner.plan import GraspPlanner, PlannerOptions
 
     problem = next(c.problem for c in generate_suite("dual_panda", 60, seed=0) if c.problem.name == "dual_panda-0041")
-    exact = GraspPlanner(dual_panda, PlannerOptions(nlp=NLPOptions(clearance=EXACT))).plan(problem)
-    pruned = GraspPlanner(dual_panda).plan(problem)
+    # without the branch search, which finds +y/-y's aligned posture clear of the box with no clearance solve
+    exact = GraspPlanner(dual_panda, PlannerOptions(nlp=NLPOptions(clearance=EXACT), branch_starts=0)).plan(problem)
+    pruned = GraspPlanner(dual_panda, PlannerOptions(branch_starts=0)).plan(problem)
     assert pruned.success and exact.success
     assert pruned.faces == exact.faces
     assert pruned.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # the clearance NLP decided

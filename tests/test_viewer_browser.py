@@ -374,11 +374,11 @@ def test_live_view_is_framed_from_the_first_frame_with_visual_meshes(page):
 
 
 def test_saved_page_keeps_the_label_inside_the_view(page, tmp_path):
-    """`dual_ur5_crossed`, whose palms sit one above the other: the verdict label above the
+    """`dual_ur5_crossed` on -z/+z, the palms one above the other: the verdict label above the
     top palm used to be cut off at the top of the view."""
     html = tmp_path / "crossed.html"
-    done = subprocess.run([sys.executable, "-m", "planner", "plan", "dual_ur5_crossed", "--json", "--html", str(html)],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-m", "planner", "plan", "dual_ur5_crossed", "--faces=-z,+z", "--json",
+                           "--html", str(html)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     import json
 

@@ -1,0 +1,163 @@
+"""Tests of planner.branches: each arm's face-IK branches clear of the box, combined into aligned postures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner import InputError
+from planner.benchmarks.suite import generate_suite
+from planner.branches import CENTRED_M, BranchSearch, branch_starts
+from planner.candidates import face_pair_bound
+from planner.plan import ALIGNED_STATUS, GraspPlanner, PlannerOptions
+from planner.seeds import face_ik
+from planner.verification import verify_grasp
+
+
+def suite_problem(robot: str, seed: int, problem_id: str):
+    index = int(problem_id.rsplit("-", 1)[1])
+    return next(p.problem for p in generate_suite(robot, index + 1, seed=seed) if p.id == problem_id)
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return GraspPlanner("dual_ur5")
+
+
+def urdf_palm_poses(robot, theta: np.ndarray) -> dict[str, np.ndarray]:
+    """The palms' world poses by pinocchio's numeric FK on a configuration filled joint by joint from the
+    joint names (not the planner's configuration map, nor its palm_poses)."""
+    model = robot.model
+    data = model.createData()
+    q = pin.neutral(model)
+    for name, value in zip(robot.joint_names, theta, strict=True):
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 2:  # a continuous joint: (cos, sin)
+            q[joint.idx_q:joint.idx_q + 2] = np.cos(value), np.sin(value)
+        else:
+            q[joint.idx_q] = value
+    pin.framesForwardKinematics(model, data, q)
+    return {arm: data.oMf[model.getFrameId(robot.palms[arm].frame)].homogeneous for arm in robot.arms}
+
+
+def test_branch_starts_are_fixed_and_within_the_joint_limits(ur5):
+    robot = ur5.robot
+    starts = branch_starts(robot, 64)
+    assert len(starts) == 64 and branch_starts(robot, 0) == ()
+    again = branch_starts(robot, 64)
+    assert all(np.array_equal(a, b) for a, b in zip(starts, again, strict=True))
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    assert all(np.all(s >= lower) and np.all(s <= upper) for s in starts)
+    assert np.ptp(np.array(starts), axis=0).min() > 0.5 * (upper - lower).min()  # spread over the range
+
+
+def test_arms_in_contact_names_the_arms_by_their_own_geometry(ur5):
+    """dual_ur5-0020's box against random postures: the arms named are those whose geometry the report's
+    box contacts name (dual_ur5's setup prefixes each copy's links with its arm), and an arm's verdict
+    follows its own joints: a posture mixing two postures' arms keeps each arm's verdict (what combining
+    branches relies on)."""
+    robot, checker = ur5.robot, ur5.collisions
+    problem = suite_problem("dual_ur5", 0, "dual_ur5-0020").for_robot(robot)
+    rng = np.random.default_rng(7)
+    lower, upper = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+
+    def blocked(theta):
+        report = checker.check(theta, problem, robot.palm_poses(theta))
+        return report, checker.arms_in_contact(report)
+
+    seen = set()
+    for _ in range(40):
+        a, b = rng.uniform(lower, upper), rng.uniform(lower, upper)
+        (report_a, in_a), (_, in_b) = blocked(a), blocked(b)
+        if not report_a.robot_contacts and not report_a.obstacle_contacts:
+            assert in_a == {name.split("_", 1)[0] for name in report_a.box_contacts}
+        mixed = a.copy()
+        right = robot.arm_joint_indices["right"]
+        mixed[right] = b[right]
+        _, in_mixed = blocked(mixed)
+        assert ("left" in in_mixed) == ("left" in in_a) and ("right" in in_mixed) == ("right" in in_b)
+        seen |= {("left" in in_a), ("right" in in_b)}
+    assert seen == {True, False}  # both verdicts occurred
+
+
+@pytest.mark.parametrize(("robot", "seed", "problem_id", "faces"), [
+    ("dual_ur5", 0, "dual_ur5-0020", ("-z", "+z")),
+    ("dual_ur5", 1, "dual_ur5-0029", ("+y", "-y")),
+])
+def test_combined_branches_are_aligned_grasps_at_the_bound(robot, seed, problem_id, faces):
+    """Every combination the search returns puts both palms on their face centres (pinocchio's FK from the
+    URDF, to CENTRED_M), passes the verification (the real meshes, the exact margin), and its margin is
+    the pair's bound; some combine branches found from different starts (the arms are independent)."""
+    planner = GraspPlanner(robot)
+    model = planner.robot
+    problem = suite_problem(robot, seed, problem_id).for_robot(model)
+    pair = tuple(problem.box.face(f) for f in faces)
+    bound = face_pair_bound(pair[0].width, problem.mu, problem.contact_radius_m)
+    search = BranchSearch(model, planner.collisions, problem, pair, model.rest)
+    origin = {arm: [] for arm in model.arms}  # the start each branch came from
+    combined = []
+    for k, start in enumerate(branch_starts(model, 64)):
+        theta = face_ik(model, pair, start, problem.inset_m, max_iter=15, relax=False).theta
+        before = {arm: len(search.branches[arm]) for arm in model.arms}
+        combined += search.add(theta)
+        for arm in model.arms:
+            origin[arm] += [k] * (len(search.branches[arm]) - before[arm])
+    assert combined, "no combination of clear branches"
+    mixed = 0
+    for (i, j), theta, dp, dz in combined:
+        poses = urdf_palm_poses(model, theta)
+        for arm, face in zip(model.arms, pair, strict=True):
+            assert np.linalg.norm(poses[arm][:3, 3] - face.T_world_face[:3, 3]) < CENTRED_M
+            assert np.linalg.norm(poses[arm][:3, 2] - face.T_world_face[:3, 2]) < CENTRED_M
+        assert dp < CENTRED_M and dz < CENTRED_M
+        report = verify_grasp(model, problem, dict(zip(model.arms, faces, strict=True)), theta, ALIGNED_STATUS,
+                              True, planner.collisions, planner.options.tolerances)
+        first, second = model.arms
+        if report.passed:
+            assert report.margin == pytest.approx(bound, abs=1e-9)
+            mixed += origin[first][i] != origin[second][j]
+        else:  # what the combination itself decides: the arms against each other, the joint limits
+            assert {c.name for c in report.failures} <= {"collision_arms", "joint_limits"}, report.failures
+    assert mixed >= 1
+
+
+def test_the_branch_search_reaches_a_bound_the_nearest_branches_miss():
+    """dual_ur5-0029 (suite seed 1): on +y/-y the face IK from the rest posture and the four fixed starts puts
+    a forearm in the box, and without the branch search the plan settles for +x/-x at 0.1018 m (after a
+    second of clearance solves). The branch search finds +y/-y's aligned posture clear of the box: its
+    bound, 0.2033 m, twice the margin."""
+    problem = suite_problem("dual_ur5", 1, "dual_ur5-0029")
+    without = GraspPlanner("dual_ur5", PlannerOptions(branch_starts=0)).plan(problem)
+    assert without.success and dict(without.faces) == {"left": "+x", "right": "-x"}
+    assert without.margin == pytest.approx(0.10176, abs=1e-4)
+    plan = GraspPlanner("dual_ur5").plan(problem)
+    assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}
+    assert plan.solver.seed.startswith("branch_") and plan.solver.status == ALIGNED_STATUS
+    bound = next(c.bound_m for c in plan.candidates if dict(c.faces) == {"left": "+y", "right": "-y"})
+    assert plan.margin == pytest.approx(bound, abs=1e-9) and plan.margin == pytest.approx(0.20328, abs=1e-4)
+    assert plan.verification.passed
+
+
+def test_no_branch_search_without_an_aligned_posture_in_collision():
+    """baxter_carton's aligned posture verifies: no branch search; a pair whose postures failed for other
+    reasons than collisions gets none either (the gate)."""
+    from planner.problem import load_problem
+
+    planner = GraspPlanner("baxter")
+    calls = []
+    original = BranchSearch.add
+    BranchSearch.add = lambda self, theta: calls.append(1) or original(self, theta)
+    try:
+        plan = planner.plan(load_problem("baxter_carton"))
+    finally:
+        BranchSearch.add = original
+    assert plan.success and not calls
+
+
+@pytest.mark.parametrize(("field", "value"), [("branch_starts", -1), ("branch_iterations", 0),
+                                              ("branch_starts", 2.5)])
+def test_bad_branch_options_are_input_errors(field, value):
+    with pytest.raises(InputError, match=field):
+        PlannerOptions(**{field: value})
