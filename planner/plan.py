@@ -136,6 +136,11 @@ class PlannerOptions:
             and 1), of the 187 candidates whose first face IK ended beyond 0.25 m the other
             postures brought two within ``screen_distance_m`` and neither verified (beyond 0.3 m:
             131 candidates, none came within it). None: always try every starting posture.
+        rest_distance_m: The NLP from the rest posture (a capped solve, the last seed of a candidate) is
+            solved only for a candidate whose face IK came within this of its faces [m] from some
+            starting posture (None: always). On 1200 suite problems of the built-in robots (seeds 0-3;
+            a one-off count) the rest solves that verified came from candidates whose face IK had come
+            within 0.058 m; the 97 beyond 0.075 m all failed (2.0 s of solves).
         time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
             the plan stops: verified if a grasp was found by then, otherwise
             ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
@@ -155,6 +160,7 @@ class PlannerOptions:
     screen_iterations: int = 30
     screen_distance_m: float = 0.10
     screen_first_m: float | None = 0.25
+    rest_distance_m: float | None = 0.075
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
@@ -170,8 +176,9 @@ class PlannerOptions:
             as_integer(getattr(self, name), name, minimum=1 if name in ("ik_iterations", "branch_iterations") else 0)
         as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
         as_positive(self.screen_distance_m, "screen_distance_m", unit="m")
-        if self.screen_first_m is not None:
-            as_positive(self.screen_first_m, "screen_first_m", unit="m")
+        for name in ("screen_first_m", "rest_distance_m"):
+            if getattr(self, name) is not None:
+                as_positive(getattr(self, name), name, unit="m")
         if self.time_budget_s is not None:
             as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
@@ -180,7 +187,7 @@ class PlannerOptions:
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
                 self.start_spread_rad, self.branch_starts, self.branch_iterations, self.aligned_shortcut,
                 self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_distance_m,
-                self.screen_first_m, self.time_budget_s)
+                self.screen_first_m, self.rest_distance_m, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -712,7 +719,9 @@ class _Run:
         is aligned (no NLP). Otherwise: the grasp NLP without the clearance rows from the user's
         start and the face IK's posture, then the face IK from the other starting postures
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
-        the rest posture, and a capped solve's continuation where only its cap failed it. The NLP
+        the branch search where an aligned posture failed on collisions alone (:meth:`_branches`),
+        the rest posture (where the face IK came within ``rest_distance_m``), and a capped solve's
+        continuation where only its cap failed it. The NLP
         with the clearance rows, from the first seed whose optimum the meshes rejected (it costs
         two to three times as much per iteration, and on the benchmark suite it rarely rescues a
         candidate), is :meth:`clearance_attempts`, which the search runs later, if at all."""
@@ -771,7 +780,9 @@ class _Run:
                 return True
         if self._branches(candidate, state):
             return True
-        if self._solve(candidate, "rest", self.robot.rest, state, capped=True):
+        rest_m = self.opts.rest_distance_m
+        if ((rest_m is None or self.nearest.get(key, 0.0) <= rest_m)
+                and self._solve(candidate, "rest", self.robot.rest, state, capped=True)):
             return True
         # A capped solve that its cap stopped on an iterate that passed every check but convergence (on the
         # suites: 3 of 460 problems, each then verified): one more capped solve from where it stopped.
@@ -786,7 +797,8 @@ class _Run:
 
     def clearance_attempts(self, candidate: Candidate, state: _Solves) -> bool:
         """The NLP with the clearance rows for a candidate whose seeds all failed (:meth:`attempts`) and one of
-        whose relaxed optima the meshes rejected (``state.pending``), until a posture verifies (True)."""
+        whose relaxed optima the meshes rejected (``state.pending``), until a posture verifies (True); first the
+        branch search, if the candidate has not had it yet."""
         if self._branches(candidate, state):  # (a rest posture's optimum may be the first the meshes rejected)
             return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...

@@ -176,6 +176,40 @@ def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
     user = planner.plan(problem, q_start=planner.robot.split(planner.robot.rest))
     assert not any("from its first starting posture" in c.reason for c in user.candidates)
 
+def test_no_rest_posture_solve_where_the_face_ik_stayed_far_from_the_faces():
+    """Suite problem baxter-0034: on +y/-y and -z/+z the face IK came no nearer than 0.089 and 0.097 m to the
+    faces from any starting posture, beyond ``rest_distance_m`` (0.075 m): neither gets the capped NLP from the
+    rest posture, and the plan is the one with the rule off (+z/-z), with two solves fewer."""
+    from planner.benchmarks.suite import generate_suite
+
+    problem = next(b.problem for b in generate_suite("baxter", 35, 0) if b.problem.name == "baxter-0034")
+    seeds = []
+
+    def plans(options):
+        planner = GraspPlanner("baxter", options)
+        import planner.plan as plan_module
+
+        solve = plan_module._Run._solve
+
+        def spy(run, candidate, name, *args, **kwargs):
+            seeds.append((options.rest_distance_m, tuple(candidate.faces.values()), name))
+            return solve(run, candidate, name, *args, **kwargs)
+
+        plan_module._Run._solve = spy
+        try:
+            return planner.plan(problem)
+        finally:
+            plan_module._Run._solve = solve
+
+    ruled, every = plans(UNTIMED), plans(dataclasses.replace(UNTIMED, rest_distance_m=None))
+    rest = {(m, faces) for m, faces, name in seeds if name == "rest"}
+    far = {("+y", "-y"), ("-z", "+z")}
+    assert far <= {faces for m, faces in rest if m is None} and not far & {faces for m, faces in rest if m}
+    assert ruled.success and every.success and ruled.faces == every.faces
+    assert ruled.margin == pytest.approx(every.margin, abs=1e-9)
+    assert ruled.solver.total_solves == every.solver.total_solves - 2
+
+
 def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
     """The edge-of-reach carton with the crossed assignment: IPOPT runs and fails; what it reached
     is returned with IPOPT's status in the reason, not labelled a grasp."""
