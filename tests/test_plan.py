@@ -176,38 +176,39 @@ def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
     user = planner.plan(problem, q_start=planner.robot.split(planner.robot.rest))
     assert not any("from its first starting posture" in c.reason for c in user.candidates)
 
-def test_no_rest_posture_solve_where_the_face_ik_stayed_far_from_the_faces():
+def test_no_solve_from_off_the_faces_where_the_face_ik_stayed_far_from_them():
     """Suite problem baxter-0034: on +y/-y and -z/+z the face IK came no nearer than 0.089 and 0.097 m to the
-    faces from any starting posture, beyond ``rest_distance_m`` (0.075 m): neither gets the capped NLP from the
-    rest posture, and the plan is the one with the rule off (+z/-z), with two solves fewer."""
+    faces from any starting posture, beyond ``screen_distance_m`` (0.075 m): both are screened out, with
+    neither the capped NLP from where the face IK stopped nor the one from the rest posture. With the limit
+    at 0.1 m (before) each got both solves, which failed: the same plan (+z/-z), four solves more."""
+    import planner.plan as plan_module
     from planner.benchmarks.suite import generate_suite
 
     problem = next(b.problem for b in generate_suite("baxter", 35, 0) if b.problem.name == "baxter-0034")
     seeds = []
+    solve = plan_module._Run._solve
 
     def plans(options):
-        planner = GraspPlanner("baxter", options)
-        import planner.plan as plan_module
-
-        solve = plan_module._Run._solve
-
         def spy(run, candidate, name, *args, **kwargs):
-            seeds.append((options.rest_distance_m, tuple(candidate.faces.values()), name))
+            seeds.append((options.screen_distance_m, tuple(candidate.faces.values()), name))
             return solve(run, candidate, name, *args, **kwargs)
 
         plan_module._Run._solve = spy
         try:
-            return planner.plan(problem)
+            return GraspPlanner("baxter", options).plan(problem)
         finally:
             plan_module._Run._solve = solve
 
-    ruled, every = plans(UNTIMED), plans(dataclasses.replace(UNTIMED, rest_distance_m=None))
-    rest = {(m, faces) for m, faces, name in seeds if name == "rest"}
+    ruled, before = plans(UNTIMED), plans(dataclasses.replace(UNTIMED, screen_distance_m=0.1))
     far = {("+y", "-y"), ("-z", "+z")}
-    assert far <= {faces for m, faces in rest if m is None} and not far & {faces for m, faces in rest if m}
-    assert ruled.success and every.success and ruled.faces == every.faces
-    assert ruled.margin == pytest.approx(every.margin, abs=1e-9)
-    assert ruled.solver.total_solves == every.solver.total_solves - 2
+    assert {(faces, name) for m, faces, name in seeds if m == 0.1 and faces in far} == {
+        (faces, name) for faces in far for name in ("ik", "rest")}
+    assert not far & {faces for m, faces, _ in seeds if m == 0.075}
+    screened = {tuple(c.faces.values()): c.reason for c in ruled.candidates}
+    assert all(screened[f].startswith("screened out: the face IK from 5 starting postures") for f in far)
+    assert ruled.success and before.success and ruled.faces == before.faces
+    assert ruled.margin == pytest.approx(before.margin, abs=1e-9)
+    assert ruled.solver.total_solves == before.solver.total_solves - 4
 
 
 def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
@@ -484,15 +485,23 @@ def test_a_warm_replan_screens_again_from_the_previous_plans_nearest_posture(nam
 
 def test_a_warm_replan_whose_rescreen_comes_near_gets_the_cold_search():
     """A remembered posture from which the face IK comes near the faces: the candidate gets every start
-    (here dual_ur5_box's swapped pair, which the NLP fails, remembered at the rest posture; a moment about
-    the grasp axis keeps the squeeze above the least the faces admit, so the swapped pair ties and is solved)."""
+    (here dual_ur5_box's swapped pair, which the NLP fails, remembered at the first fixed start from which
+    its face IK ends within the screen distance; a moment about the grasp axis keeps the squeeze above the
+    least the faces admit, so the swapped pair ties and is solved)."""
     from planner.plan import SearchMemo
+    from planner.seeds import face_ik
 
     problem = dataclasses.replace(load_problem("dual_ur5_box"), disturbance_wrench=(0.0, 0.0, 0.0, 0.0, 3.0, 0.0))
     planner = GraspPlanner(problem.robot, UNTIMED)
+    robot = planner.robot
     previous = planner.plan(problem)
-    memo = SearchMemo(screened={("-y", "+y"): planner.robot.rest.copy()})
     moved = _moved(problem, (0.01, 0.01, -0.02), 0.05)
+    resolved = moved.for_robot(robot)
+    pair = tuple(resolved.box.face(f) for f in ("-y", "+y"))
+    ends = [(face_ik(robot, pair, start, resolved.inset_m), start) for start in (robot.rest, *planner.ik_starts)]
+    near = next(start for ik, start in ends
+                if not ik.converged and ik.position_error_m <= planner.options.screen_distance_m)
+    memo = SearchMemo(screened={("-y", "+y"): near.copy()})
     warm = planner.plan(moved, warm_start=dataclasses.replace(previous, search=memo))
     cold = planner.plan(moved)
     by_faces = {tuple(c.faces.values()): c for c in warm.candidates}
