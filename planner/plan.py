@@ -125,13 +125,12 @@ class PlannerOptions:
             benchmark suite the solves from such seeds that converge take 5-25 iterations
             and the ones that fail 20-200, so the cap costs little and saves much.
         screen_distance_m: A candidate whose face IK, from every starting posture, ends with a
-            palm farther than this from its face [m] gets no NLP solve from a posture off the faces
-            (it fails, "screened out", unless another seed verified): neither the capped solve from
-            where the face IK stopped nor the one from the rest posture. On 1200 suite problems of
-            the built-in robots (seeds 0-3; a one-off count, with the limit at 0.1 m) those solves
-            verified only where the face IK had come within 0.062 m (35 of them), and the 194
-            beyond 0.075 m all failed (3.9 s of solves). (An earlier count, the first 60 suite
-            problems per robot: they converged only within 0.076 m.)
+            palm farther than this from its face [m] gets no NLP solve (it fails, "screened
+            out"). On the first 60 suite problems of every built-in robot, the NLP from such
+            seeds converged only where the IK had come within 0.076 m, and never beyond, in
+            about 230 candidates. Not lower: at 0.075 m Talos's box 5 (``tests/test_custom_robots.py``)
+            lost its grasp, which the capped solve from where the face IK stopped, 0.088 m from
+            the faces, reaches through the clearance NLP.
         screen_first_m: A candidate whose face IK from the rest posture (its first starting
             posture when the plan has no ``q_start`` and it is not a warm start's pair) ends with a palm farther
             than this from its face [m] is screened out without the other starting postures
@@ -139,6 +138,13 @@ class PlannerOptions:
             and 1), of the 187 candidates whose first face IK ended beyond 0.25 m the other
             postures brought two within 0.1 m and neither verified (beyond 0.3 m:
             131 candidates, none came within it). None: always try every starting posture.
+        rest_distance_m: The capped NLP from the rest posture (a candidate's last seed) is solved
+            only where the candidate's face IK came within this of its faces [m] from some starting
+            posture (None: always). On 1200 suite problems of the built-in robots (seeds 0-3; a
+            one-off count) the rest solves that verified came from candidates whose face IK had
+            come within 0.058 m, and the 97 beyond 0.075 m all failed (2.0 s of solves); the same
+            verdicts and margins on all 1200 with the rule, and the same campaign counts (Talos,
+            two Kinova arms).
         time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
             the plan stops: verified if a grasp was found by then, otherwise
             ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
@@ -156,8 +162,9 @@ class PlannerOptions:
     clearance_solves: int = 2
     clearance_iterations: int = 150
     screen_iterations: int = 30
-    screen_distance_m: float = 0.075
+    screen_distance_m: float = 0.10
     screen_first_m: float | None = 0.25
+    rest_distance_m: float | None = 0.075
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
@@ -173,8 +180,9 @@ class PlannerOptions:
             as_integer(getattr(self, name), name, minimum=1 if name in ("ik_iterations", "branch_iterations") else 0)
         as_nonnegative(self.start_spread_rad, "start_spread_rad", unit="rad")
         as_positive(self.screen_distance_m, "screen_distance_m", unit="m")
-        if self.screen_first_m is not None:
-            as_positive(self.screen_first_m, "screen_first_m", unit="m")
+        for name in ("screen_first_m", "rest_distance_m"):
+            if getattr(self, name) is not None:
+                as_positive(getattr(self, name), name, unit="m")
         if self.time_budget_s is not None:
             as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
@@ -183,7 +191,7 @@ class PlannerOptions:
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
                 self.start_spread_rad, self.branch_starts, self.branch_iterations, self.aligned_shortcut,
                 self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_distance_m,
-                self.screen_first_m, self.time_budget_s)
+                self.screen_first_m, self.rest_distance_m, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -716,7 +724,7 @@ class _Run:
         start and the face IK's posture, then the face IK from the other starting postures
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
         the branch search where an aligned posture failed on collisions alone (:meth:`_branches`),
-        the rest posture (where the face IK came within ``screen_distance_m``), and a capped solve's
+        the rest posture (where the face IK came within ``rest_distance_m``), and a capped solve's
         continuation where only its cap failed it. The NLP
         with the clearance rows, from the first seed whose optimum the meshes rejected (it costs
         two to three times as much per iteration, and on the benchmark suite it rarely rescues a
@@ -776,7 +784,8 @@ class _Run:
                 return True
         if self._branches(candidate, state):
             return True
-        if (self.nearest.get(key, 0.0) <= self.opts.screen_distance_m  # (as the screen: from off the faces)
+        rest_m = self.opts.rest_distance_m
+        if ((rest_m is None or self.nearest.get(key, 0.0) <= rest_m)
                 and self._solve(candidate, "rest", self.robot.rest, state, capped=True)):
             return True
         # A capped solve that its cap stopped on an iterate that passed every check but convergence (on the

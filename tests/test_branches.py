@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -157,7 +159,9 @@ def test_no_branch_search_without_an_aligned_posture_in_collision():
 
 
 @pytest.mark.parametrize(("field", "value"), [("branch_starts", -1), ("branch_iterations", 0),
-                                              ("branch_starts", 2.5)])
+                                              ("branch_starts", 2.5), ("rest_distance_m", -0.1),
+                                              ("rest_distance_m", math.nan)])
 def test_bad_branch_options_are_input_errors(field, value):
+    """(``rest_distance_m``, the other new search option, is checked here too.)"""
     with pytest.raises(InputError, match="^" + field):
         PlannerOptions(**{field: value})

@@ -176,11 +176,11 @@ def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
     user = planner.plan(problem, q_start=planner.robot.split(planner.robot.rest))
     assert not any("from its first starting posture" in c.reason for c in user.candidates)
 
-def test_no_solve_from_off_the_faces_where_the_face_ik_stayed_far_from_them():
+def test_no_rest_posture_solve_where_the_face_ik_stayed_far_from_the_faces():
     """Suite problem baxter-0034: on +y/-y and -z/+z the face IK came no nearer than 0.089 and 0.097 m to the
-    faces from any starting posture, beyond ``screen_distance_m`` (0.075 m): both are screened out, with
-    neither the capped NLP from where the face IK stopped nor the one from the rest posture. With the limit
-    at 0.1 m (before) each got both solves, which failed: the same plan (+z/-z), four solves more."""
+    faces from any starting posture, beyond ``rest_distance_m`` (0.075 m): neither gets the capped NLP from the
+    rest posture (the one from where the face IK stopped still runs, within ``screen_distance_m``), and the plan
+    is the one with the rule off (+z/-z), with two solves fewer."""
     import planner.plan as plan_module
     from planner.benchmarks.suite import generate_suite
 
@@ -190,7 +190,7 @@ def test_no_solve_from_off_the_faces_where_the_face_ik_stayed_far_from_them():
 
     def plans(options):
         def spy(run, candidate, name, *args, **kwargs):
-            seeds.append((options.screen_distance_m, tuple(candidate.faces.values()), name))
+            seeds.append((options.rest_distance_m, tuple(candidate.faces.values()), name))
             return solve(run, candidate, name, *args, **kwargs)
 
         plan_module._Run._solve = spy
@@ -199,16 +199,15 @@ def test_no_solve_from_off_the_faces_where_the_face_ik_stayed_far_from_them():
         finally:
             plan_module._Run._solve = solve
 
-    ruled, before = plans(UNTIMED), plans(dataclasses.replace(UNTIMED, screen_distance_m=0.1))
+    ruled, every = plans(UNTIMED), plans(dataclasses.replace(UNTIMED, rest_distance_m=None))
     far = {("+y", "-y"), ("-z", "+z")}
-    assert {(faces, name) for m, faces, name in seeds if m == 0.1 and faces in far} == {
+    assert {(faces, name) for m, faces, name in seeds if m is None and faces in far} == {
         (faces, name) for faces in far for name in ("ik", "rest")}
-    assert not far & {faces for m, faces, _ in seeds if m == 0.075}
-    screened = {tuple(c.faces.values()): c.reason for c in ruled.candidates}
-    assert all(screened[f].startswith("screened out: the face IK from 5 starting postures") for f in far)
-    assert ruled.success and before.success and ruled.faces == before.faces
-    assert ruled.margin == pytest.approx(before.margin, abs=1e-9)
-    assert ruled.solver.total_solves == before.solver.total_solves - 4
+    assert {(faces, name) for m, faces, name in seeds if m is not None and faces in far} == {
+        (faces, "ik") for faces in far}
+    assert ruled.success and every.success and ruled.faces == every.faces
+    assert ruled.margin == pytest.approx(every.margin, abs=1e-9)
+    assert ruled.solver.total_solves == every.solver.total_solves - 2
 
 
 def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
