@@ -14,11 +14,10 @@ The branch search looks for those other solutions:
 1. the face IK, aiming at the face centres only (no settling for the face rectangles), from
    :func:`branch_starts`: postures uniform within the joint limits, the same for every plan;
 2. per arm, every distinct joint vector that puts its palm at its face's centre with its normal
-   along the face's (:func:`arm_branches`), kept if the real meshes find that arm clear of the box,
-   of itself, of the robot's fixed body and of the obstacles
-   (:meth:`~planner.collision.CollisionChecker.arms_in_contact`);
-3. the combinations of one arm's branch with the other's (:func:`combinations`), each verified as an
-   aligned posture by the planner.
+   along the face's, kept if the real meshes find that arm clear of the box, of itself, of the
+   robot's fixed body and of the obstacles (:meth:`~planner.collision.CollisionChecker.arms_in_contact`);
+3. the combinations of one arm's branch with the other's, each verified as an aligned posture by
+   the planner, as each new branch comes (:class:`BranchSearch`).
 
 Step 3 is sound because each arm's joints are its own (the arms partition the joint vector:
 :attr:`RobotModel.arm_joint_indices <planner.robot_model.RobotModel.arm_joint_indices>`): an arm's palm
@@ -48,8 +47,8 @@ CENTRED_M = 1e-8
 within this of the face's inward normal (the face IK converges to 1e-10)."""
 
 BRANCH_PAIRS = 16
-"""Most combinations of two arms' branches the planner verifies per candidate (the first ones in the
-order of :func:`combinations`)."""
+"""Most combinations of two arms' branches the planner verifies per candidate (the first ones
+:meth:`BranchSearch.add` returns)."""
 
 _SAME_BRANCH_RAD = 1e-3
 """Two joint vectors of one arm closer than this (max norm) are the same branch [rad]."""
@@ -126,14 +125,14 @@ class BranchSearch:
         blocked = self.checker.arms_in_contact(self.checker.check(theta, self.problem, poses))
         first, second = self.robot.arms
         out = []
-        for arm, branch in new.items():
+        for arm, branch in new.items():  # the first arm first: a pair of two new branches comes once, with the second
             if arm in blocked:
                 continue
             self.branches[arm].append(branch)
             k = len(self.branches[arm]) - 1
             pairs = ([(k, j) for j in range(len(self.branches[second]))] if arm == first
                      else [(i, k) for i in range(len(self.branches[first]))])
-            out += [self._combine(i, j) for i, j in pairs if (i, j) not in {o[0] for o in out}]
+            out += [self._combine(i, j) for i, j in pairs]
         return out
 
     def _combine(self, i: int, j: int) -> tuple[tuple[int, int], np.ndarray, float, float]:

@@ -107,6 +107,10 @@ def test_combined_branches_are_aligned_grasps_at_the_bound(robot, seed, problem_
         for arm in model.arms:
             origin[arm] += [k] * (len(search.branches[arm]) - before[arm])
     assert combined, "no combination of clear branches"
+    first, second = model.arms
+    pairs = [ij for ij, *_ in combined]  # every pair of clear branches, each once
+    assert sorted(pairs) == [(i, j) for i in range(len(search.branches[first]))
+                             for j in range(len(search.branches[second]))]
     mixed = 0
     for (i, j), theta, dp, dz in combined:
         poses = urdf_palm_poses(model, theta)
@@ -116,7 +120,6 @@ def test_combined_branches_are_aligned_grasps_at_the_bound(robot, seed, problem_
         assert dp < CENTRED_M and dz < CENTRED_M
         report = verify_grasp(model, problem, dict(zip(model.arms, faces, strict=True)), theta, ALIGNED_STATUS,
                               True, planner.collisions, planner.options.tolerances)
-        first, second = model.arms
         if report.passed:
             assert report.margin == pytest.approx(bound, abs=1e-9)
             mixed += origin[first][i] != origin[second][j]
