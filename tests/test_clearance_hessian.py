@@ -271,3 +271,24 @@ def test_the_plan_comparison_benchmark_runs_both_hessians(capsys):
 def test_the_plan_comparison_benchmark_plans_suites_with_either_jacobian(capsys):
     argv = ["--suite", "dual_panda", "--suite-problems", "3", "--exact", "jacobian"]
     comparison(capsys, argv, "dual_panda-suite-s0", 3)
+
+
+def test_the_plan_comparison_benchmark_plans_through_the_clearance_nlp(monkeypatch):
+    """Both sides plan without the branch search, so the elbow's moved boxes reach the clearance NLP, whose
+    derivatives the benchmark compares (with the search, an aligned posture clear of the obstacle decides
+    them first)."""
+    from planner.benchmarks import clearance_hessian
+    from planner.plan import GraspPlanner
+
+    uses = []
+    original = GraspPlanner.plan
+
+    def spy(self, problem, **kwargs):
+        plan = original(self, problem, **kwargs)
+        uses.append((self.options.branch_starts, plan.solver.clearance if plan.solver else None))
+        return plan
+
+    monkeypatch.setattr(GraspPlanner, "plan", spy)
+    clearance_hessian.compare("baxter_elbow_obstacle", 2, 31)
+    assert uses and all(starts == 0 for starts, _ in uses)
+    assert any(use in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC) for _, use in uses)

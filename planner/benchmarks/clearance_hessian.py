@@ -14,6 +14,10 @@ many moves the pruned one found a larger (or only it a) verified margin and on h
 (by more than 1e-6 m), and the total and median plan time of each. The pruned and the full derivatives
 agree to rounding (``tests/test_clearance_hessian.py``); the last bits still send IPOPT down other
 paths in ill-conditioned clearance solves, which is what the better/worse counts show.
+
+Both sides plan without the branch search (``PlannerOptions(branch_starts=0)``, :mod:`planner.branches`):
+it now finds aligned postures clear of the box on most of these problems before any clearance solve,
+which would leave the two derivatives nothing to compare.
 """
 
 from __future__ import annotations
@@ -31,8 +35,8 @@ from .planning import moved_boxes
 from .suite import generate_suite
 
 DEFAULT_PROBLEMS = ("baxter_elbow_obstacle", "dual_ur5_crossed")
-"""The built-in problems whose plans need the clearance NLP (``baxter_on_table``'s moved boxes pass
-through its table: no candidate)."""
+"""The built-in problems whose plans need the clearance NLP without the branch search
+(``baxter_on_table``'s moved boxes pass through its table: no candidate)."""
 
 
 EXACT = {"hessian": ("pruned_hessian",), "jacobian": ("pruned_jacobian",),
@@ -50,7 +54,7 @@ def compare(name: str, moves: int, seed: int, exact: str = "hessian") -> dict:
 def compare_problems(robot: str, problems: Iterable[GraspProblem], exact: str = "hessian") -> dict:
     """Cold plans of ``problems`` (of ``robot``) with the pruned and the full derivatives ``exact``,
     interleaved: verified counts, better and worse margins of the pruned side, total and median times."""
-    planners = {pruned: GraspPlanner(robot, PlannerOptions(nlp=NLPOptions(
+    planners = {pruned: GraspPlanner(robot, PlannerOptions(branch_starts=0, nlp=NLPOptions(  # (module docstring)
         clearance=ClearanceOptions(**{field: pruned for field in EXACT[exact]})))) for pruned in (True, False)}
     verified = {True: 0, False: 0}
     times: dict[bool, list[float]] = {True: [], False: []}
