@@ -58,8 +58,7 @@ def branch_starts(robot: RobotModel, count: int) -> tuple[np.ndarray, ...]:
     """The branch search's starting postures: uniform within the joint limits (a joint without
     limits within [-pi, pi]), from a fixed seed (every plan the same)."""
     rng = np.random.default_rng(0x51DE)
-    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
-    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    lower, upper = robot.sampling_limits
     return tuple(rng.uniform(lower, upper) for _ in range(count))
 
 

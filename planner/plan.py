@@ -128,9 +128,10 @@ class PlannerOptions:
             palm farther than this from its face [m] gets no NLP solve (it fails, "screened
             out"). On the first 60 suite problems of every built-in robot, the NLP from such
             seeds converged only where the IK had come within 0.076 m, and never beyond, in
-            about 230 candidates. Not lower: at 0.075 m Talos's box 5 (``tests/test_custom_robots.py``)
-            lost its grasp, which the capped solve from where the face IK stopped, 0.088 m from
-            the faces, reaches through the clearance NLP.
+            about 230 candidates. Not lower: at 0.075 m (tried) Talos's box 5 lost its grasp, which
+            the capped solve from where the face IK stopped, 0.088 m from the faces, reaches through
+            the clearance NLP (without the rows that box's plan then tried nothing at all, and the
+            self-collision tests of ``tests/test_custom_robots.py``, which plan it so, failed).
         screen_first_m: A candidate whose face IK from the rest posture (its first starting
             posture when the plan has no ``q_start`` and it is not a warm start's pair) ends with a palm farther
             than this from its face [m] is screened out without the other starting postures
@@ -273,8 +274,7 @@ def ik_starts(robot: RobotModel, count: int, spread_rad: float) -> tuple[np.ndar
     """The extra starting postures of the face IK: the rest posture plus Gaussian offsets of
     ``spread_rad``, clipped into the joint limits, from a fixed seed (every plan the same)."""
     rng = np.random.default_rng(0x9A1B)
-    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
-    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    lower, upper = robot.sampling_limits
     return tuple(np.clip(robot.rest + rng.normal(0.0, spread_rad, robot.nv), lower, upper) for _ in range(count))
 
 
@@ -853,8 +853,7 @@ class _Run:
     @staticmethod
     def _collided_aligned(state: _Solves) -> bool:
         """An aligned posture of the candidate failed on collisions with the real meshes alone."""
-        return any(t.solved.solution.status == ALIGNED_STATUS and t.report.failures
-                   and len(t.report.collisions) == len(t.report.failures) for t in state.attempts)
+        return any(t.solved.solution.status == ALIGNED_STATUS and t.report.collisions_alone for t in state.attempts)
 
     def _warm_enforced(self, name: str) -> bool:
         """The warm re-plan's own pair, whose previous posture came from the clearance rows: its solves
@@ -892,8 +891,7 @@ class _Run:
         such a posture is not solved without the rows but kept as a later clearance start."""
         for attempt in reversed(out.attempts):
             if attempt.seed == name and attempt.solved.solution.status == ALIGNED_STATUS:
-                failures = attempt.report.failures
-                return bool(failures) and len(attempt.report.collisions) == len(failures)
+                return attempt.report.collisions_alone
         return False
 
     def _solve(self, candidate: Candidate, name: str, seed: np.ndarray, out: _Solves, capped: bool = False,

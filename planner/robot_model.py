@@ -159,6 +159,15 @@ class RobotModel:
         return self._configuration_map.configuration(theta)
 
     @functools.cached_property
+    def sampling_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(nv,) lower and upper joint limits with a continuous joint's taken as [-pi, pi]: the box that
+        starting postures are sampled in or clipped to [rad] / [m]."""
+        lower = np.where(np.isfinite(self.lower), self.lower, -np.pi)
+        upper = np.where(np.isfinite(self.upper), self.upper, np.pi)
+        lower.flags.writeable = upper.flags.writeable = False  # shared by every caller
+        return lower, upper
+
+    @functools.cached_property
     def _configuration_map(self):
         """Where the joint vector goes in ``q`` (:func:`planner.kinematics.configuration_map`), read once: walking
         the pinocchio joints on every conversion took about 40 us on Baxter, twice per verification."""

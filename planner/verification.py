@@ -144,6 +144,12 @@ class VerificationReport:
         return tuple(c.name for c in self.failures if c.name.startswith("collision_"))
 
     @property
+    def collisions_alone(self) -> bool:
+        """Some check failed, and every failed one is a collision check: the posture is a grasp but for collisions."""
+        failures = self.failures
+        return bool(failures) and len(self.collisions) == len(failures)
+
+    @property
     def self_collisions(self) -> tuple[str, ...]:
         """Names of the failed checks of an arm against itself or the robot's fixed body."""
         return tuple(name for name in self.collisions if name in SELF_COLLISION_CHECKS)

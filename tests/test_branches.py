@@ -145,20 +145,28 @@ def test_the_branch_search_reaches_a_bound_the_nearest_branches_miss():
     assert plan.verification.passed
 
 
-def test_no_branch_search_without_an_aligned_posture_in_collision():
-    """baxter_carton's aligned posture verifies: no branch search; a pair whose postures failed for other
-    reasons than collisions gets none either (the gate)."""
-    from planner.problem import load_problem
+def test_no_branch_search_without_an_aligned_posture_in_collision(monkeypatch):
+    """Suite problem baxter-0034: its candidates' seeds fail off their faces (the solver, the contact planes),
+    never an aligned posture on collisions alone, so no branch search runs, although the search reaches the
+    point where it would (with the gate forced open it runs there)."""
+    import planner.plan as plan_module
 
-    planner = GraspPlanner("baxter")
-    calls = []
-    original = BranchSearch.add
-    BranchSearch.add = lambda self, theta: calls.append(1) or original(self, theta)
-    try:
-        plan = planner.plan(load_problem("baxter_carton"))
-    finally:
-        BranchSearch.add = original
-    assert plan.success and not calls
+    problem = suite_problem("baxter", 0, "baxter-0034")
+    planner = GraspPlanner("baxter", PlannerOptions(time_budget_s=None))
+    built = []
+    original = BranchSearch.__init__
+
+    def spy(self, *args, **kwargs):
+        built.append(1)
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(BranchSearch, "__init__", spy)
+    plan = planner.plan(problem)
+    assert plan.success and not built
+    assert not plan.solver.seed.startswith("branch_")
+    monkeypatch.setattr(plan_module._Run, "_collided_aligned", staticmethod(lambda state: True))
+    planner.plan(problem)
+    assert built  # the search would run there but for the gate
 
 
 @pytest.mark.parametrize(("field", "value"), [("branch_starts", -1), ("branch_iterations", 0),

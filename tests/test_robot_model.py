@@ -614,3 +614,20 @@ def test_a_box_in_front_is_reachable_by_both_palms(name, width):
             theta, err = _palm_ik(robot, arm, T, robot.rest)
             assert err < 1e-8, (name, arm, x, z, width, err)
             assert np.all(robot.lower <= theta) and np.all(theta <= robot.upper)
+
+
+def test_sampling_limits_are_the_joint_limits_with_continuous_joints_in_a_turn():
+    """Two Kinova arms (six continuous joints among their limited ones): the limits where finite, [-pi, pi]
+    where the URDF gives none; computed once and read-only (every caller shares them)."""
+    from custom_robots import DUAL_KINOVA
+
+    robot = load_robot(str(DUAL_KINOVA))
+    lower, upper = robot.sampling_limits
+    bounded = np.isfinite(robot.lower) & np.isfinite(robot.upper)
+    assert 0 < np.count_nonzero(~bounded) < robot.nv
+    np.testing.assert_array_equal(lower[bounded], robot.lower[bounded])
+    np.testing.assert_array_equal(upper[bounded], robot.upper[bounded])
+    assert np.all(lower[~bounded] == -np.pi) and np.all(upper[~bounded] == np.pi)
+    assert robot.sampling_limits is robot.sampling_limits
+    with pytest.raises(ValueError):
+        lower[0] = 0.0

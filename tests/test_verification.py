@@ -119,6 +119,7 @@ def test_a_joint_beyond_its_limit_fails_joint_limits(robot, checker, plan, theta
     beyond[k] = robot.upper[k] + 1e-4
     report = verify(robot, checker, plan, beyond)
     assert failed(report) == {"joint_limits"}  # w2 spins the palm: only the limit is violated
+    assert not report.collisions_alone
     check = report.check("joint_limits")
     assert check.value == pytest.approx(1e-4, abs=1e-12) and check.tolerance == 1e-6
     assert joint in check.detail
@@ -195,7 +196,7 @@ def test_an_obstacle_around_a_forearm_fails_collision_obstacles(robot, checker, 
     pose = np.eye(4)
     pose[:3, 3] = placement[:3, 3]
     report = verify(robot, checker, plan, theta, obstacles=Obstacles(boxes=(Box(size=(0.05, 0.05, 0.05), pose=pose),)))
-    assert failed(report) == {"collision_obstacles"}
+    assert failed(report) == {"collision_obstacles"} and report.collisions_alone
     assert "left_lower_forearm_0/obstacle 0" in report.check("collision_obstacles").detail
     assert report.check("collision_obstacles").value >= 1.0
 
@@ -208,7 +209,7 @@ def test_a_box_reaching_back_to_the_forearms_fails_collision_box(robot, checker,
     pose = box.pose.copy()
     pose[:3, 3] -= 0.4 * box.pose[:3, 0]
     report = verify(robot, checker, plan, theta, box=Box(size=(sx + 0.8, sy, sz), pose=pose))
-    assert failed(report) == {"collision_box"}
+    assert failed(report) == {"collision_box"} and report.collisions_alone
     contacts = report.check("collision_box").detail
     assert "left_upper_shoulder_0" in contacts and "torso_0" in contacts, contacts
     assert report.check("collision_box").value >= 1.0
@@ -242,3 +243,12 @@ def test_to_dict_is_plain_json(robot, checker, plan, theta):
     assert Check("x", math.nan, None, False).to_dict()["value"] is None
     assert Check("x", "status", None, True).to_dict()["value"] == "status"
     json.dumps(Check("x", -math.inf, 0.0, False).to_dict(), allow_nan=False)
+
+
+def test_collisions_alone_needs_a_failure_and_only_collision_ones():
+    ok, box, limit = (Check("solver", "ok", None, True), Check("collision_box", 1.0, 0.0, False),
+                      Check("joint_limits", 1e-3, 1e-6, False))
+    report = lambda *checks: VerificationReport(checks, {}, 0.1, np.zeros(3))  # noqa: E731
+    assert not report(ok).collisions_alone  # it passed
+    assert report(ok, box).collisions_alone
+    assert not report(ok, box, limit).collisions_alone and not report(ok, limit).collisions_alone

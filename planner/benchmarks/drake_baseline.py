@@ -195,8 +195,7 @@ class DrakeBaseline:
         problem = problem.for_robot(robot)  # the robot's palm radius when the problem gives none (one palm)
         to_solve, _ = face_candidates(robot, dataclasses.replace(problem, faces=None))
         rng = np.random.default_rng(seed)
-        lower = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
-        upper = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+        lower, upper = robot.sampling_limits
         starts = [robot.rest] + [np.clip(robot.rest + rng.normal(0.0, self.spread_rad, robot.nv), lower, upper)
                                  for _ in range(self.seeds)]
         best = last = None

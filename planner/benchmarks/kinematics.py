@@ -82,8 +82,7 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
     evaluate = FramePoseEvaluator(f)
 
     rng = np.random.default_rng(seed)
-    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
-    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    lower, upper = robot.sampling_limits
     theta = rng.uniform(lower, upper)
     q = configuration_from_angles(model, theta)
     data = model.createData()

@@ -94,8 +94,7 @@ def reference(problem: BenchProblem, planner, seed: int, params: ReferenceParams
     t0 = time.perf_counter()
     index = int(problem.id.rsplit("-", 1)[1])
     rng = np.random.default_rng((seed, 7919, index))
-    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
-    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    lower, upper = robot.sampling_limits
     starts = []
     for k in range(params.starts):
         theta = (robot.rest + rng.normal(0.0, params.spread_rad, robot.nv) if k % 2 == 0
