@@ -260,7 +260,11 @@ def test_reference_jacobians_match_finite_differences(any_robot):
 @pytest.mark.parametrize("lam", [1e-3, 0.1, 10.0])
 def test_one_step_matches_the_reference(any_robot, relaxed, lam):
     """robot.face_ik_step: |r|^2, the errors and the clipped, bounded step equal the numpy reference's
-    (1e-12 on the residual terms, 1e-10 rad on the step) at random postures, faces and offsets."""
+    (1e-12 on the residual terms) at random postures, faces and offsets; the step to within what two
+    backward-stable solves of ``(J J^T + lam^2 I) y = r`` may differ by, ``eps cond |step|`` (the step's
+    Cholesky against numpy's LU: with lam = 1e-3 the system's condition number reaches 3e6, and the two
+    steps differed by up to 1.1e-10 rad, 3 % of that bound, with numpy 2.4; a wrong step differs by its
+    own size, 1e-2 to 1 rad)."""
     robot = any_robot
     rng = np.random.default_rng(11)
     nv = robot.nv
@@ -274,7 +278,11 @@ def test_one_step_matches_the_reference(any_robot, relaxed, lam):
         out = robot.face_ik_step(x)[0][:, 0]
         r, J, pos_err, nrm_err = reference_residual(robot, faces, theta, 0.06, offsets, relaxed)
         np.testing.assert_allclose(out[:3], [r @ r, pos_err, nrm_err], atol=1e-12, rtol=1e-12)
-        np.testing.assert_allclose(out[3:], reference_step(robot, theta, r, J, lam, max_step), atol=1e-10, rtol=0)
+        A = J @ J.T + lam**2 * np.eye(r.size)
+        step = J.T @ np.linalg.solve(A, r)
+        bound = np.finfo(float).eps * np.linalg.cond(A) * np.linalg.norm(step)
+        np.testing.assert_allclose(out[3:], reference_step(robot, theta, r, J, lam, max_step),
+                                   atol=max(bound, 1e-12), rtol=0)
 
 
 def test_converging_runs_match_the_reference(any_robot):
