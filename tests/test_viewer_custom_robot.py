@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from browser import RequestLog, read_scene
+from browser import RequestLog, read_scene, require_browser
 from custom_robots import DUAL_KINOVA
 from test_viewer_browser import POS_TOL, assert_rendered, scene_paths, start_cli_view, stop_cli_view
 
@@ -113,7 +113,9 @@ def test_cli_plan_view_of_a_setup_file_outside_the_package(page, cell):
 
 def test_screenshot_example_of_a_saved_plan(planned, cell, tmp_path):
     """``examples/screenshot_plan.py --plan PLAN.json`` draws a saved plan of the user's robot without
-    planning again (no robot drawn, to keep it fast: the page test above loads the robot)."""
+    planning again (no robot drawn, to keep it fast: the page test above loads the robot). The example
+    drives Chromium itself (no ``page`` fixture): skipped without it, as the page tests are, except under CI."""
+    require_browser()
     saved = planned[0]
     assert json.loads(saved.read_text())["robot"] == str(cell / "dual_kinova.toml")
     png = tmp_path / "shot.png"
