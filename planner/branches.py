@@ -19,6 +19,13 @@ The branch search looks for those other solutions:
 3. the combinations of one arm's branch with the other's, each verified as an aligned posture by
    the planner, as each new branch comes (:class:`BranchSearch`).
 
+Where no combination at the centres verifies, the planner repeats steps 2 and 3 at coaxial points off
+the centres (:func:`coaxial_offsets`), where a link that the centre put inside the box can clear it:
+both palms on one line along the faces' normal, which keeps the pair's bound (the margin depends on
+the palms' relative pose alone). There the face IK starts from the postures that brought a branch
+at the centres (:attr:`BranchSearch.sources`): from a nearby solution its steps track that branch
+to the new point in a few iterations, where 64 uniform starts would cost 64 runs per point.
+
 Step 3 is sound because each arm's joints are its own (the arms partition the joint vector:
 :attr:`RobotModel.arm_joint_indices <planner.robot_model.RobotModel.arm_joint_indices>`): an arm's palm
 pose depends on its joints alone, so a branch one start found for the left arm combines with one
@@ -40,11 +47,17 @@ if TYPE_CHECKING:
     from .problem import GraspProblem
     from .robot_model import RobotModel
 
-__all__ = ["BRANCH_PAIRS", "CENTRED_M", "ArmBranch", "BranchSearch", "branch_starts"]
+__all__ = ["BRANCH_PAIRS", "CENTRED_M", "OFFSET_DIRECTIONS", "ArmBranch", "BranchSearch", "branch_starts",
+           "coaxial_offsets"]
 
 CENTRED_M = 1e-8
-"""An arm's palm is at its face's centre when its centre lies within this of it [m] and its normal
-within this of the face's inward normal (the face IK converges to 1e-10)."""
+"""An arm's palm is at its target (its face's centre, or an off-centre point) when its centre lies
+within this of it [m] and its normal within this of the face's inward normal (the face IK converges
+to 1e-10)."""
+
+OFFSET_DIRECTIONS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+"""The off-centre targets' directions in the first face's frame, in the order tried: along its axes,
+then the diagonals (:func:`coaxial_offsets`)."""
 
 BRANCH_PAIRS = 16
 """Most combinations of two arms' branches the planner verifies per candidate (the first ones
@@ -62,13 +75,42 @@ def branch_starts(robot: RobotModel, count: int) -> tuple[np.ndarray, ...]:
     return tuple(rng.uniform(lower, upper) for _ in range(count))
 
 
+def coaxial_offsets(faces: tuple[Face, Face], inset: float,
+                    fraction: float) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
+    """The off-centre targets of the branch search on two opposite faces: per target, each face's
+    ``(x, y)`` offset from its centre along its frame's axes [m] (:func:`planner.seeds.face_ik`'s
+    ``offsets_m``).
+
+    The first face's offsets are ``fraction`` of its inset half extents (its half extents less
+    ``inset``) in each of :data:`OFFSET_DIRECTIONS`; the second face's are the same world point's,
+    projected along the normal onto it, so the two targets lie on one normal line (coaxial palms:
+    the pair's bound). Directions along an axis of zero inset extent, which would repeat a target,
+    are left out.
+    """
+    (f1, f2) = faces
+    R1, o1 = f1.T_world_face[:3, :3], f1.T_world_face[:3, 3]
+    R2, o2 = f2.T_world_face[:3, :3], f2.T_world_face[:3, 3]
+    half = np.maximum(np.asarray(f1.half_extents, dtype=float) - inset, 0.0)
+    out, seen = [], set()
+    for direction in OFFSET_DIRECTIONS:
+        xy = fraction * half * np.asarray(direction, dtype=float)
+        key = tuple(np.round(xy, 12))
+        if not np.any(xy) or key in seen:
+            continue
+        seen.add(key)
+        point = o1 + R1[:, :2] @ xy
+        xy2 = (R2.T @ (point - o2))[:2]
+        out.append(((float(xy[0]), float(xy[1])), (float(xy2[0]), float(xy2[1]))))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class ArmBranch:
-    """One arm's joint values that put its palm at its face's centre, clear of the box.
+    """One arm's joint values that put its palm at its target on its face, clear of the box.
 
     Attributes:
         theta: The arm's joint values (its :attr:`~planner.robot_model.RobotModel.arm_joint_indices`).
-        position_error_m: Distance of the palm centre from the face centre [m].
+        position_error_m: Distance of the palm centre from its target [m].
         normal_error: ``|z - n|`` of the palm normal ``z`` against the face's inward normal ``n``.
     """
 
@@ -87,24 +129,32 @@ class BranchSearch:
         problem: The problem (box, palm radius, obstacles).
         faces: Each arm's face, in ``robot.arms`` order.
         base: The joint vector the combinations start from (the joints of no arm keep its values).
+        offsets_m: Each face's target as its ``(x, y)`` offset from the face's centre [m]
+            (:func:`coaxial_offsets`); None: the centres.
     """
 
     def __init__(self, robot: RobotModel, checker: CollisionChecker, problem: GraspProblem,
-                 faces: tuple[Face, Face], base: np.ndarray) -> None:
+                 faces: tuple[Face, Face], base: np.ndarray,
+                 offsets_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> None:
         self.robot, self.checker, self.problem, self.faces = robot, checker, problem, faces
         self.base = np.array(base, dtype=float)
+        offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
+        self.targets = tuple(f.T_world_face[:3, 3] + f.T_world_face[:3, :2] @ np.asarray(xy, dtype=float)
+                             for f, xy in zip(faces, offsets, strict=True))
+        """Each arm's target point on its face, world frame [m]."""
         self._seen: dict[str, list[np.ndarray]] = {arm: [] for arm in robot.arms}
         self.branches: dict[str, list[ArmBranch]] = {arm: [] for arm in robot.arms}
         """Per arm, the distinct branches clear of the box, in the order found."""
+        self.sources: list[np.ndarray] = []
+        """The postures (both arms' joints) that brought a branch not seen before, of either arm, clear of
+        the box or not, in the order found: the starts the off-centre targets' face IK tracks them from."""
 
-    def _at_centre(self, theta: np.ndarray, poses: dict[str, np.ndarray]) -> dict[str, ArmBranch]:
-        """The arms whose palm ``theta`` puts at its face's centre (to :data:`CENTRED_M`) in a branch not
-        seen yet."""
+    def _at_target(self, theta: np.ndarray, poses: dict[str, np.ndarray]) -> dict[str, ArmBranch]:
+        """The arms whose palm ``theta`` puts at its target (to :data:`CENTRED_M`) in a branch not seen yet."""
         new = {}
-        for arm, face in zip(self.robot.arms, self.faces, strict=True):
-            T = face.T_world_face
-            dp = float(np.linalg.norm(poses[arm][:3, 3] - T[:3, 3]))
-            dz = float(np.linalg.norm(poses[arm][:3, 2] - T[:3, 2]))
+        for arm, face, target in zip(self.robot.arms, self.faces, self.targets, strict=True):
+            dp = float(np.linalg.norm(poses[arm][:3, 3] - target))
+            dz = float(np.linalg.norm(poses[arm][:3, 2] - face.T_world_face[:3, 2]))
             joints = theta[self.robot.arm_joint_indices[arm]]
             if (dp < CENTRED_M and dz < CENTRED_M
                     and all(np.max(np.abs(joints - t)) > _SAME_BRANCH_RAD for t in self._seen[arm])):
@@ -118,9 +168,10 @@ class BranchSearch:
         error)``, with ``i`` and ``j`` the branches' indices in :attr:`branches` and the errors the
         larger of the two branches'."""
         poses = self.robot.palm_poses(theta)
-        new = self._at_centre(theta, poses)
+        new = self._at_target(theta, poses)
         if not new:
             return []
+        self.sources.append(np.array(theta, dtype=float))
         blocked = self.checker.arms_in_contact(self.checker.check(theta, self.problem, poses))
         first, second = self.robot.arms
         out = []

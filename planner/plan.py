@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from .box import Box, Face
-from .branches import BRANCH_PAIRS, BranchSearch, branch_starts
+from .branches import BRANCH_PAIRS, BranchSearch, branch_starts, coaxial_offsets
 from .candidates import Candidate, CandidateOutcome, face_candidates
 from .collision import CollisionChecker
 from .exceptions import InputError
@@ -102,6 +102,12 @@ class PlannerOptions:
             aligned posture (the pair's bound). It runs before that candidate's NLP from the rest
             posture and before its clearance NLP. 0: no branch search.
         branch_iterations: Iteration cap of the branch search's face IK runs.
+        branch_offset_fraction: Where no combination at the face centres verified, the branch
+            search's off-centre targets (:func:`~planner.branches.coaxial_offsets`): coaxial points
+            this fraction of the inset half extents from the centres, along the face axes and the
+            diagonals, tried in turn (each from the postures that found a branch at the centres)
+            until a combination verifies. They run at the start of the candidate's clearance stage
+            (before its clearance NLP), so a mirrored pair is seeded first. None: centres only.
         aligned_shortcut: Verify the face IK's posture directly when it puts the palms
             coaxially on their faces: its margin is the pair's bound, the most any posture
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
@@ -159,6 +165,7 @@ class PlannerOptions:
     start_spread_rad: float = 0.5
     branch_starts: int = 64
     branch_iterations: int = 15
+    branch_offset_fraction: float | None = 0.5
     aligned_shortcut: bool = True
     clearance_solves: int = 2
     clearance_iterations: int = 150
@@ -184,13 +191,18 @@ class PlannerOptions:
         for name in ("screen_first_m", "rest_distance_m"):
             if getattr(self, name) is not None:
                 as_positive(getattr(self, name), name, unit="m")
+        if self.branch_offset_fraction is not None and not (
+                0.0 < as_positive(self.branch_offset_fraction, "branch_offset_fraction") <= 1.0):
+            raise InputError("branch_offset_fraction", f"expected a fraction in (0, 1] or None, got "
+                                                       f"{describe(self.branch_offset_fraction)}")
         if self.time_budget_s is not None:
             as_positive(self.time_budget_s, "time_budget_s", unit="s")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built planners."""
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
-                self.start_spread_rad, self.branch_starts, self.branch_iterations, self.aligned_shortcut,
+                self.start_spread_rad, self.branch_starts, self.branch_iterations, self.branch_offset_fraction,
+                self.aligned_shortcut,
                 self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_distance_m,
                 self.screen_first_m, self.rest_distance_m, self.time_budget_s)
 
@@ -579,6 +591,8 @@ class _Solves:
     decided: bool = False
     screened: str = ""
     branched: bool = False  # the branch search ran (once per candidate)
+    branch_sources: list[np.ndarray] = field(default_factory=list)  # its postures that brought a branch
+    offset_branched: bool = False  # its off-centre targets ran (once per candidate)
 
 
 class _OutOfTime(Exception):  # noqa: N818 (a control-flow signal, not an error)
@@ -805,6 +819,8 @@ class _Run:
         branch search, if the candidate has not had it yet."""
         if self._branches(candidate, state):  # (a rest posture's optimum may be the first the meshes rejected)
             return True
+        if self._offset_branches(candidate, state):
+            return True
         # the clearance NLP from the first rejected optimum, then from that optimum's own seed, ...
         # (each solve may stop where it keeps every row at that optimum's margin: planner.nlp.BOUND_STATUS)
         starts = [(name, start, s) for name, optimum, seed, s in state.pending[:1]
@@ -830,7 +846,6 @@ class _Run:
         key = tuple(candidate.faces.values())
         pair = self.pair(candidate)
         search = BranchSearch(self.robot, self.planner.collisions, self.problem, pair, self.robot.rest)
-        tried = 0
 
         def postures() -> Iterator[np.ndarray]:
             yield from (ik.theta for _, ik in self.iks[key])  # the face IK's postures so far (one collided)
@@ -839,14 +854,48 @@ class _Run:
                 yield face_ik(self.robot, pair, start, self.problem.inset_m, max_iter=self.opts.branch_iterations,
                               relax=False).theta
 
-        for theta in postures():
+        try:
+            return self._combinations(candidate, state, search, postures(), "branch_")
+        finally:
+            state.branch_sources = search.sources
+
+    def _offset_branches(self, candidate: Candidate, state: _Solves) -> bool:
+        """The branch search's off-centre targets (:attr:`PlannerOptions.branch_offset_fraction`), once per
+        candidate whose branch search at the centres found branches but no verified combination: per
+        target, the face IK from the postures that found a branch at the centres, the combinations of the
+        arms' branches clear of the box, each verified as an aligned posture, until one passes (True)."""
+        fraction = self.opts.branch_offset_fraction
+        if state.offset_branched or fraction is None or not state.branch_sources:
+            return False
+        state.offset_branched = True
+        pair = self.pair(candidate)
+        for k, offsets in enumerate(coaxial_offsets(pair, self.problem.inset_m, fraction)):
+            search = BranchSearch(self.robot, self.planner.collisions, self.problem, pair, self.robot.rest, offsets)
+
+            def postures(offsets=offsets) -> Iterator[np.ndarray]:
+                for start in state.branch_sources:
+                    self.check_time()
+                    yield face_ik(self.robot, pair, start, self.problem.inset_m, max_iter=self.opts.branch_iterations,
+                                  relax=False, offsets_m=offsets).theta
+
+            if self._combinations(candidate, state, search, postures(), f"offset_{k + 1}_"):
+                return True
+        return False
+
+    def _combinations(self, candidate: Candidate, state: _Solves, search: BranchSearch, postures: Iterator[np.ndarray],
+                      prefix: str) -> bool:
+        """Feed ``search`` the face IK's ``postures`` and verify each combination of clear branches it returns as
+        an aligned posture (seed ``<prefix><i>_<j>``), at most :data:`~planner.branches.BRANCH_PAIRS`, until one
+        passes (True)."""
+        tried = 0
+        for theta in postures:
             for (i, j), combined, dp, dz in search.add(theta):
                 if tried >= BRANCH_PAIRS:
                     return False
                 tried += 1
                 ik = IKResult(theta=combined, position_error_m=dp, normal_error=dz, iterations=0, converged=True,
                               centred=True)
-                if self._aligned(candidate, f"branch_{i + 1}_{j + 1}", ik, state):
+                if self._aligned(candidate, f"{prefix}{i + 1}_{j + 1}", ik, state):
                     return True
         return False
 

@@ -7,13 +7,17 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner import InputError
 from planner.benchmarks.suite import generate_suite
-from planner.branches import CENTRED_M, BranchSearch, branch_starts
+from planner.box import FACE_PAIRS, Box
+from planner.branches import CENTRED_M, OFFSET_DIRECTIONS, BranchSearch, branch_starts, coaxial_offsets
 from planner.candidates import face_pair_bound
 from planner.plan import ALIGNED_STATUS, GraspPlanner, PlannerOptions
 from planner.seeds import face_ik
+from planner.transforms import make_transform, rpy_to_matrix
 from planner.verification import verify_grasp
 
 
@@ -169,10 +173,116 @@ def test_no_branch_search_without_an_aligned_posture_in_collision(monkeypatch):
     assert built  # the search would run there but for the gate
 
 
+@settings(derandomize=True, database=None, max_examples=60, deadline=None)
+@given(size=st.tuples(*[st.floats(0.05, 1.0)] * 3), rpy=st.tuples(*[st.floats(-math.pi, math.pi)] * 3),
+       xyz=st.tuples(*[st.floats(-1.0, 1.0)] * 3), pair=st.sampled_from([*FACE_PAIRS, *(p[::-1] for p in FACE_PAIRS)]),
+       inset=st.floats(0.0, 0.2), fraction=st.floats(0.05, 1.0))
+def test_coaxial_offsets_lie_on_one_normal_line_inside_both_faces(size, rpy, xyz, pair, inset, fraction):
+    """Each target pair: the first face's point ``fraction`` of its inset half extents from its centre in one
+    of the directions, and the second face's point where that point's normal line, followed the box's width
+    along the inward normal, meets it (straight geometry, not the function's projection); both inside their
+    inset faces, all distinct, one per direction unless an inset extent is zero."""
+    box = Box(size, make_transform(rpy_to_matrix(*rpy), np.array(xyz)))
+    f1, f2 = box.face(pair[0]), box.face(pair[1])
+    targets = coaxial_offsets((f1, f2), inset, fraction)
+    half = np.maximum(np.array(f1.half_extents) - inset, 0.0)
+    assert len(targets) == (len(OFFSET_DIRECTIONS) if np.all(half > 0) else 2 * int(np.any(half > 0)))
+    expected = []  # the first face's offsets, in the directions' order, none at the centre or repeated
+    for direction in OFFSET_DIRECTIONS:
+        xy = fraction * half * np.array(direction)
+        if np.any(xy) and not any(np.array_equal(xy, e) for e in expected):
+            expected.append(xy)
+    assert len(targets) == len(expected)
+    points = set()
+    for (xy1, xy2), xy in zip(targets, expected, strict=True):
+        p1 = f1.T_world_face[:3, 3] + f1.T_world_face[:3, :2] @ np.array(xy1)
+        p2 = f2.T_world_face[:3, 3] + f2.T_world_face[:3, :2] @ np.array(xy2)
+        assert np.allclose(p2, p1 + f1.width * f1.T_world_face[:3, 2], atol=1e-12)
+        assert np.array_equal(np.array(xy1), xy)
+        for xy, face in ((xy1, f1), (xy2, f2)):
+            assert np.all(np.abs(xy) <= np.maximum(np.array(face.half_extents) - inset, 0.0) + 1e-12)
+        points.add(tuple(np.round(p1, 9)))
+    assert len(points) == len(targets)
+
+
+def test_off_centre_branches_are_coaxial_grasps_at_the_bound(ur5):
+    """dual_ur5-0012 on +y/-y: at the face centres the left arm has no branch clear of the box (its upper
+    arm is in it) in the 64 starts; tracked from those starts' branches to the off-centre targets, every
+    combination puts both palms on their targets (pinocchio's FK from the URDF, to CENTRED_M), where they are
+    coaxial 12 cm off the centres, and the ones that pass the verification have the pair's bound as their
+    exact margin."""
+    model = ur5.robot
+    problem = suite_problem("dual_ur5", 0, "dual_ur5-0012").for_robot(model)
+    pair = (problem.box.face("+y"), problem.box.face("-y"))
+    bound = face_pair_bound(pair[0].width, problem.mu, problem.contact_radius_m)
+    centre = BranchSearch(model, ur5.collisions, problem, pair, model.rest)
+    for start in branch_starts(model, 64):
+        assert not centre.add(face_ik(model, pair, start, problem.inset_m, max_iter=15, relax=False).theta)
+    assert not centre.branches["left"] and centre.branches["right"] and centre.sources
+    offsets = coaxial_offsets(pair, problem.inset_m, 0.5)[2]  # along the first face's +y
+    search = BranchSearch(model, ur5.collisions, problem, pair, model.rest, offsets)
+    combined = []
+    for start in centre.sources:
+        combined += search.add(face_ik(model, pair, start, problem.inset_m, max_iter=15, relax=False,
+                                       offsets_m=offsets).theta)
+    assert search.branches["left"] and combined
+    passed = 0
+    for _, theta, dp, dz in combined:
+        assert dp < CENTRED_M and dz < CENTRED_M
+        poses = urdf_palm_poses(model, theta)
+        for arm, target in zip(model.arms, search.targets, strict=True):
+            assert np.linalg.norm(poses[arm][:3, 3] - target) < CENTRED_M
+        left, right = poses["left"][:3, 3], poses["right"][:3, 3]
+        n = pair[0].T_world_face[:3, 2]
+        assert np.linalg.norm(np.cross(right - left, n)) < 1e-7  # on one normal line
+        assert np.linalg.norm(left - pair[0].T_world_face[:3, 3]) > 0.1  # off the centre
+        report = verify_grasp(model, problem, {"left": "+y", "right": "-y"}, theta, ALIGNED_STATUS, True,
+                              ur5.collisions, ur5.options.tolerances)
+        if report.passed:
+            assert report.margin == pytest.approx(bound, abs=1e-9)
+            passed += 1
+        else:
+            assert {c.name for c in report.failures} <= {"collision_arms", "joint_limits"}, report.failures
+    assert passed >= 1
+
+
+@pytest.mark.parametrize(("robot", "problem_id", "without_faces", "faces", "reference"), [
+    # the reference search's best (random starting postures), twice the default plan's margin before
+    ("dual_ur5", "dual_ur5-0012", ("+z", "-z"), ("+y", "-y"), 0.20865),
+    # the clearance NLP reached this pair with a margin just below its bound, after 60 ms more
+    ("dual_panda", "dual_panda-0057", ("+z", "-z"), ("+z", "-z"), 0.08220),
+])
+def test_the_off_centre_targets_reach_the_bound_where_the_centres_are_blocked(robot, problem_id, without_faces,
+                                                                              faces, reference):
+    """On both problems the branch search at the face centres finds no combination clear of the box. Without
+    the off-centre targets dual_ur5-0012 settles for +z/-z at 0.1252 m and dual_panda-0057's clearance NLP
+    verifies +z/-z below its bound; with them both plans are aligned postures off the centres, at the pair's
+    bound (dual_ur5-0012: the reference margin of the benchmark)."""
+    problem = suite_problem(robot, 0, problem_id)
+    without = GraspPlanner(robot, PlannerOptions(branch_offset_fraction=None)).plan(problem)
+    assert without.success and tuple(without.faces.values()) == without_faces
+    assert not without.solver.seed.startswith("offset_")
+    plan = GraspPlanner(robot).plan(problem)
+    assert plan.success and plan.verification.passed and tuple(plan.faces.values()) == faces
+    assert plan.solver.seed.startswith("offset_") and plan.solver.status == ALIGNED_STATUS
+    bound = next(c.bound_m for c in plan.candidates if tuple(c.faces.values()) == faces)
+    assert plan.margin == pytest.approx(bound, abs=1e-9) and plan.margin == pytest.approx(reference, abs=1e-5)
+    assert plan.margin > without.margin + (0.05 if problem_id.startswith("dual_ur5") else 1e-10)
+    k = int(plan.solver.seed.split("_")[1]) - 1  # the target the seed names: both palms on it
+    model = GraspPlanner(robot).robot
+    pair = tuple(problem.box.face(f) for f in faces)
+    offsets = coaxial_offsets(pair, problem.for_robot(model).inset_m, 0.5)[k]
+    poses = urdf_palm_poses(model, model.joint_vector(dict(plan.q)))
+    for arm, face, xy in zip(model.arms, pair, offsets, strict=True):
+        target = face.T_world_face[:3, 3] + face.T_world_face[:3, :2] @ np.array(xy)
+        assert np.linalg.norm(poses[arm][:3, 3] - target) < 1e-6
+
+
 @pytest.mark.parametrize(("field", "value"), [("branch_starts", -1), ("branch_iterations", 0),
                                               ("branch_starts", 2.5), ("rest_distance_m", -0.1),
-                                              ("rest_distance_m", math.nan)])
+                                              ("rest_distance_m", math.nan), ("branch_offset_fraction", 0.0),
+                                              ("branch_offset_fraction", 1.5), ("branch_offset_fraction", "half")])
 def test_bad_branch_options_are_input_errors(field, value):
-    """(``rest_distance_m``, the other new search option, is checked here too.)"""
+    """(``rest_distance_m`` and ``branch_offset_fraction``, the other new search options, are checked here too.)"""
     with pytest.raises(InputError, match="^" + field):
         PlannerOptions(**{field: value})

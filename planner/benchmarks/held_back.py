@@ -58,9 +58,12 @@ KNOWN_BETTER = (
     KnownGrasp("dual_ur5-0017", ("+y", "-y"), 0.1902, 0.1773, HELD_BACK_SEED),  # Drake
     KnownGrasp("dual_panda-0025", ("+z", "-z"), 0.1478, 0.1354),  # the search's forced faces; before the retry
     KnownGrasp("dual_panda-0027", ("+z", "-z"), 0.3203, 0.2988),  # of planner.plan.CLEARANCE_RETRY_FRACTION
+    KnownGrasp("dual_ur5-0012", ("+y", "-y"), 0.2086, 0.1252),  # forced faces, random starts; off-centre branches
 )
 """The better grasps issue 12 names (the first three), two more its peer planner found, the
 held-back problems where another method verified a clearly better grasp than the planner did
 before its elastic clearance NLP (``palmgrasp bench --seed 1``), and two suite problems whose
 references the planner reached only with the clearance retry
-(:data:`planner.plan.CLEARANCE_RETRY_FRACTION`; ``earlier_margin_m``: before it)."""
+(:data:`planner.plan.CLEARANCE_RETRY_FRACTION`; ``earlier_margin_m``: before it), and one whose
+reference only the reference search's random starts had found until the branch search's off-centre
+targets (:attr:`planner.plan.PlannerOptions.branch_offset_fraction`; ``earlier_margin_m``: before them)."""
