@@ -32,7 +32,9 @@ shared by several frames are computed once, and only the joints that support a
 requested frame enter the expressions.
 
 Poses are 4x4 homogeneous matrices ``T_world_frame`` (see :mod:`planner.transforms`);
-"world" is the pinocchio model's universe frame.
+"world" is the pinocchio model's universe frame. :func:`frame_jacobian_expressions` adds each
+frame's geometric Jacobian, built from the joints' world axes and origins rather than by
+differentiating the pose (the face IK's step uses it: :func:`planner.seeds.face_ik_step`).
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ __all__ = [
     "build_frame_kinematics",
     "configuration_from_angles",
     "configuration_map",
+    "frame_jacobian_expressions",
     "frame_pose_expressions",
     "joint_motion",
     "supported_joint_types",
@@ -399,6 +402,67 @@ def _check_frame_ids(model: pin.Model, frame_ids: Sequence[int]) -> list[int]:
     return ids
 
 
+class _Chain:
+    """The world poses of a model's joint frames as SX expressions of ``theta``, each built once
+    when first asked for (with its parents), ``cos``/``sin`` once per joint coordinate; and, per
+    moving joint, its world axis and origin (what a geometric Jacobian column needs)."""
+
+    def __init__(self, model: pin.Model, theta: ca.SX) -> None:
+        self.model, self.theta = model, theta
+        self._trig: dict[tuple[int, float, float], tuple[ca.SX, ca.SX]] = {}
+        self._poses: dict[int, tuple[list[ca.SX], ca.SX]] = {}
+        self.axes: dict[int, tuple[_JointMotion, ca.SX, ca.SX]] = {}
+        """Joint id -> (its motion, world unit axis, world origin), for the joints built so far."""
+
+    def joint_pose(self, joint_id: int) -> tuple[list[ca.SX], ca.SX]:
+        if joint_id in self._poses:
+            return self._poses[joint_id]
+        model = self.model
+        if joint_id == 0:
+            pose = _constant_pose(pin.SE3.Identity())
+        else:
+            motion = joint_motion(model, joint_id)  # raises for unsupported joints first
+            parent = self.joint_pose(int(model.parents[joint_id]))
+            pose = _compose_constant(parent, model.jointPlacements[joint_id])
+            R, origin = pose
+            axis = (R[motion.axis_index] if motion.axis_index is not None else  # its motion leaves it in place
+                    sum((float(motion.axis[k]) * R[k] for k in range(3) if motion.axis[k] != 0.0), ca.SX.zeros(3, 1)))
+            self.axes[joint_id] = (motion, axis, origin)
+            qj = self.theta[motion.v_index]
+            if motion.scaling != 1.0 or motion.offset != 0.0:
+                qj = motion.scaling * qj + motion.offset
+            key = (motion.v_index, motion.scaling, motion.offset)
+            cs = None
+            if motion.kind == "revolute":
+                if key not in self._trig:
+                    self._trig[key] = (ca.cos(qj), ca.sin(qj))
+                cs = self._trig[key]
+            pose = _compose_motion(pose, motion, qj, cs)
+        self._poses[joint_id] = pose
+        return pose
+
+    def frame_pose(self, frame_id: int) -> tuple[list[ca.SX], ca.SX]:
+        """The frame's world rotation columns and position."""
+        frame = self.model.frames[frame_id]
+        return _compose_constant(self.joint_pose(int(frame.parentJoint)), frame.placement)
+
+
+def _homogeneous(R: list[ca.SX], p: ca.SX) -> ca.SX:
+    T = ca.SX.zeros(4, 4)
+    for k in range(3):
+        T[0:3, k] = R[k]
+    T[0:3, 3] = p
+    T[3, 3] = 1.0
+    return T
+
+
+def _check_theta(model: pin.Model, theta) -> None:
+    if not isinstance(theta, ca.SX) or theta.shape != (model.nv, 1):
+        shape = getattr(theta, "shape", None)
+        raise InputError("theta", f"expected a casadi SX of shape ({model.nv}, 1), "
+                                  f"got {type(theta).__name__} of shape {shape}")
+
+
 def frame_pose_expressions(model: pin.Model, frame_ids: Sequence[int], theta: ca.SX) -> list[ca.SX]:
     """World poses of frames as CasADi SX expressions of a given symbolic joint vector.
 
@@ -417,46 +481,54 @@ def frame_pose_expressions(model: pin.Model, frame_ids: Sequence[int], theta: ca
             has an unsupported type (the message names the joint and its type).
         InputError: ``theta`` is not an SX column of length ``model.nv``.
     """
-    if not isinstance(theta, ca.SX) or theta.shape != (model.nv, 1):
-        shape = getattr(theta, "shape", None)
-        raise InputError("theta", f"expected a casadi SX of shape ({model.nv}, 1), "
-                                  f"got {type(theta).__name__} of shape {shape}")
+    _check_theta(model, theta)
     ids = _check_frame_ids(model, frame_ids)
-    trig: dict[tuple[int, float, float], tuple[ca.SX, ca.SX]] = {}
-    joint_poses: dict[int, tuple[list[ca.SX], ca.SX]] = {}
+    chain = _Chain(model, theta)
+    return [_homogeneous(*chain.frame_pose(fid)) for fid in ids]
 
-    def joint_pose(joint_id: int):
-        if joint_id in joint_poses:
-            return joint_poses[joint_id]
-        if joint_id == 0:
-            pose = _constant_pose(pin.SE3.Identity())
-        else:
-            motion = joint_motion(model, joint_id)  # raises for unsupported joints first
-            parent = joint_pose(int(model.parents[joint_id]))
-            pose = _compose_constant(parent, model.jointPlacements[joint_id])
-            qj = theta[motion.v_index]
-            if motion.scaling != 1.0 or motion.offset != 0.0:
-                qj = motion.scaling * qj + motion.offset
-            key = (motion.v_index, motion.scaling, motion.offset)
-            cs = None
-            if motion.kind == "revolute":
-                if key not in trig:
-                    trig[key] = (ca.cos(qj), ca.sin(qj))
-                cs = trig[key]
-            pose = _compose_motion(pose, motion, qj, cs)
-        joint_poses[joint_id] = pose
-        return pose
 
+def frame_jacobian_expressions(model: pin.Model, frame_ids: Sequence[int],
+                               theta: ca.SX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+    """World poses of frames with their geometric Jacobians, as CasADi SX expressions of ``theta``.
+
+    The Jacobian is built from the joints' world axes and origins, not by differentiating the
+    pose: column ``v`` of a frame at position ``p`` sums, over the joints on its chain driven by
+    coordinate ``v`` (a mimic joint with its scaling ``s``), ``s (a x (p - o), a)`` for a revolute
+    joint of world axis ``a`` and origin ``o`` and ``s (a, 0)`` for a prismatic one: pinocchio's
+    ``LOCAL_WORLD_ALIGNED`` frame Jacobian (linear, angular). The derivative of a frame axis ``u``
+    (a rotation column) is then ``w x u`` column by column. About 40 % fewer SX instructions than
+    ``ca.jacobian`` of the pose on Baxter's palms (985 against 2334 with the poses), the same
+    values to rounding (``tests/test_kinematics.py``).
+
+    Returns:
+        Per frame id, in order: ``(T, J_linear, J_angular)``: the 4x4 ``T_world_frame`` (the
+        expressions :func:`frame_pose_expressions` builds) and two 3 x nv SX matrices.
+
+    Raises:
+        As :func:`frame_pose_expressions`.
+    """
+    _check_theta(model, theta)
+    ids = _check_frame_ids(model, frame_ids)
+    chain = _Chain(model, theta)
     out = []
     for fid in ids:
-        frame = model.frames[fid]
-        R, p = _compose_constant(joint_pose(int(frame.parentJoint)), frame.placement)
-        T = ca.SX.zeros(4, 4)
-        for k in range(3):
-            T[0:3, k] = R[k]
-        T[0:3, 3] = p
-        T[3, 3] = 1.0
-        out.append(T)
+        R, p = chain.frame_pose(fid)
+        linear = [ca.SX.zeros(3, 1) for _ in range(model.nv)]
+        angular = [ca.SX.zeros(3, 1) for _ in range(model.nv)]
+        joint = int(model.frames[fid].parentJoint)
+        while joint != 0:
+            motion, axis, origin = chain.axes[joint]
+            if motion.kind == "revolute":
+                v, w = ca.cross(axis, p - origin), axis
+            else:
+                v, w = axis, None
+            if motion.scaling != 1.0:
+                v, w = motion.scaling * v, None if w is None else motion.scaling * w
+            linear[motion.v_index] = linear[motion.v_index] + v
+            if w is not None:
+                angular[motion.v_index] = angular[motion.v_index] + w
+            joint = int(model.parents[joint])
+        out.append((_homogeneous(R, p), ca.horzcat(*linear), ca.horzcat(*angular)))
     return out
 
 

@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .box import Face
-from .kinematics import FramePoseEvaluator, frame_pose_expressions
+from .kinematics import FramePoseEvaluator, frame_jacobian_expressions
 from .threads import symbolic
 
 if TYPE_CHECKING:
@@ -68,7 +68,7 @@ and the step bound [rad]."""
 
 
 @symbolic
-def face_ik_step(robot: RobotModel) -> FramePoseEvaluator:
+def face_ik_step(robot: RobotModel, *, differentiated: bool = False) -> FramePoseEvaluator:
     """Numeric evaluator of one Levenberg-Marquardt iteration of :func:`face_ik` (read it as
     ``robot.face_ik_step``: built once per model).
 
@@ -78,16 +78,24 @@ def face_ik_step(robot: RobotModel) -> FramePoseEvaluator:
     ``-J^T (J J^T + lambda^2 I)^-1 r`` scaled to the step bound, added to ``theta`` and clipped to
     the joint limits. ``J`` is the Jacobian of the palm centres and normals, also when the target
     follows the palm onto the inset rectangle (the target is held fixed for the step).
+
+    ``J`` is the geometric Jacobian, from the joints' world axes and origins
+    (:func:`~planner.kinematics.frame_jacobian_expressions`; a normal's derivative is ``w x z``).
+    ``differentiated=True`` builds the same step with ``ca.jacobian`` of the palm centres and normals
+    instead, what the planner used before: the same values to rounding, 3483 against 2077 SX
+    instructions on Baxter (``python -m planner.benchmarks.kinematics`` times both).
     """
     theta = ca.SX.sym("theta", robot.nv)
     aim, normal, origin = ca.SX.sym("aim", 6), ca.SX.sym("normal", 6), ca.SX.sym("origin", 6)
     rotation, half = ca.SX.sym("R_world_face", 18), ca.SX.sym("half", 4)
     relaxed, lam, max_step = ca.SX.sym("relaxed"), ca.SX.sym("lambda"), ca.SX.sym("max_step_rad")
-    residuals, palms, dp2, dz2 = [], [], [], []
+    residuals, jacobians, dp2, dz2 = [], [], [], []
     frames = [robot.palms[a].frame_id for a in robot.arms]
-    for k, T in enumerate(frame_pose_expressions(robot.model, frames, theta)):
+    palms = []
+    for k, (T, J_linear, J_angular) in enumerate(frame_jacobian_expressions(robot.model, frames, theta)):
         c, z = T[:3, 3], T[:3, 2]
         palms += [c, z]
+        jacobians += [J_linear, ca.horzcat(*(ca.cross(J_angular[:, j], z) for j in range(robot.nv)))]  # dz = w x z
         o, R, h = origin[3 * k:3 * k + 3], ca.reshape(rotation[9 * k:9 * k + 9], 3, 3), half[2 * k:2 * k + 2]
         nearest = o + R[:, :2] @ ca.fmin(ca.fmax((R.T @ (c - o))[:2], -h), h)  # of the inset face rectangle
         dp = c - ca.if_else(relaxed, nearest, aim[3 * k:3 * k + 3])
@@ -95,9 +103,8 @@ def face_ik_step(robot: RobotModel) -> FramePoseEvaluator:
         residuals += [dp, dz]
         dp2.append(ca.sumsqr(dp))
         dz2.append(ca.sumsqr(dz))
-    # One Jacobian of all four vectors shares the kinematics' sweeps (2435 instead of 3795 SX
-    # instructions with the kinematics on Baxter).
-    r, J = ca.vertcat(*residuals), ca.jacobian(ca.vertcat(*palms), theta)
+    r = ca.vertcat(*residuals)
+    J = ca.jacobian(ca.vertcat(*palms), theta) if differentiated else ca.vertcat(*jacobians)
     step = -J.T @ _cholesky_solve(J @ J.T + lam**2 * ca.SX.eye(r.numel()), r)
     norm = ca.norm_2(step)
     step = ca.if_else(norm > max_step, step * (max_step / norm), step)

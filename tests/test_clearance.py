@@ -507,20 +507,25 @@ def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_o
 
 
 def test_a_clearance_solve_that_keeps_too_little_margin_leaves_the_next_start_to_be_solved():
-    """dual_panda-0025 (suite seed 0): on +z/-z the hard rows from the first rejected optimum verify far below that
-    optimum's 0.148 m, so the candidate's second clearance start is solved too and reaches 0.148 m; with one start
-    the plan keeps less (+y/-y, 0.135 m). That the grasp is free on the meshes and its margin exact,
-    an independent re-check says (``tests/test_held_back.py``, :data:`planner.benchmarks.held_back.KNOWN_BETTER`)."""
+    """dual_panda-0025 of suite seed 2: on +z/-z the first clearance start verifies below 99 % of its relaxed
+    optimum, so the candidate's second clearance start is solved too and keeps 0.0757 m; with one start the plan
+    keeps less (+x/-x, 0.0701 m). The independent audit (URDF and SRDF alone) passes the grasp. (Seed 0's
+    dual_panda-0025, this test's problem before the face IK's geometric Jacobian, now reaches its 0.148 m with
+    one start: ``tests/test_held_back.py`` still checks it.)"""
+    from planner.benchmarks.audit import Auditor
     from planner.benchmarks.suite import generate_suite
     from planner.plan import CLEARANCE_RETRY_FRACTION
 
-    problem = next(p.problem for p in generate_suite("dual_panda", 26, seed=0) if p.id == "dual_panda-0025")
-    plan = GraspPlanner("dual_panda").plan(problem)
+    problem = next(p.problem for p in generate_suite("dual_panda", 26, seed=2) if p.id == "dual_panda-0025")
+    planner = GraspPlanner("dual_panda")
+    plan = planner.plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "+z", "right": "-z"}
-    assert plan.margin == pytest.approx(0.1478, abs=1e-4)
+    assert plan.margin == pytest.approx(0.0757, abs=1e-4)
     assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # a clearance solve's posture
     with_one_start = GraspPlanner("dual_panda", PlannerOptions(clearance_solves=1)).plan(problem)
     assert with_one_start.success and with_one_start.margin < CLEARANCE_RETRY_FRACTION * plan.margin
+    audit = Auditor(planner.robot.setup).audit(plan.joint_targets, plan.faces, problem, plan.margin)
+    assert audit.passed, audit
 
 
 def test_aligned_postures_that_collide_are_not_solved_without_the_rows_once_one_optimum_was_rejected():
@@ -596,16 +601,17 @@ def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
 
 
 def test_a_hard_clearance_solve_may_need_more_than_100_iterations():
-    """baxter_elbow_obstacle without its mass, the box moved (the planning benchmark's 6th move): on +y/-y every
-    seed's posture touches the obstacle, the elastic solves' optima too, and the hard rows from the second start
-    reach the relaxation's margin after about 120 iterations. A cap of 100 on the clearance solves (tried: none of
-    the suites' verified clearance solves took more than 92) lost this grasp: the plan failed."""
+    """baxter_elbow_obstacle without its mass, the box moved (the 16th move of the clearance-derivative
+    benchmark's seed 31; the planning benchmark's 6th, this test's move before the face IK's geometric Jacobian,
+    now verifies in elastic form): on +y/-y every seed's posture touches the obstacle, and the hard rows reach
+    the relaxation's margin after more than 100 iterations (111). A cap of 100 on the clearance solves (tried:
+    none of the suites' verified clearance solves took more than 92) lost such a grasp: the plan failed."""
     from planner.benchmarks.planning import moved_boxes
     from planner.nlp import BOUND_STATUS
 
     problem = dataclasses.replace(load_problem("baxter_elbow_obstacle"), mass_kg=None)
     # without the branch search, which finds +y/-y's aligned posture clear of the obstacle there
-    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(moved_boxes(problem, 10)[5])
+    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(moved_boxes(problem, 16, seed=31)[15])
     assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}, plan.reason
     assert plan.margin == pytest.approx(0.07155, abs=1e-5)
     assert plan.solver.clearance is ClearanceUse.ENFORCED and plan.solver.status == BOUND_STATUS

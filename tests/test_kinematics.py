@@ -27,6 +27,7 @@ from planner.kinematics import (
     build_frame_kinematics,
     configuration_from_angles,
     configuration_map,
+    frame_jacobian_expressions,
     frame_pose_expressions,
     supported_joint_types,
 )
@@ -380,6 +381,68 @@ def test_jacobians_match_central_finite_differences(name):
         np.testing.assert_allclose(J, fd, atol=FD_TOL, rtol=0)
 
 
+def _geometric_jacobians(model: pin.Model, fids: list[int]) -> ca.Function:
+    theta = ca.SX.sym("theta", model.nv)
+    outs = []
+    for T, J_linear, J_angular in frame_jacobian_expressions(model, fids, theta):
+        outs += [T, J_linear, J_angular]
+    return ca.Function("geometric", [theta], outs)
+
+
+@pytest.mark.parametrize("name", [*MODELS, *SETUPS])
+def test_geometric_jacobians_match_pinocchio(name):
+    """frame_jacobian_expressions (built from the joints' axes and origins, not by differentiation) against
+    pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian on every model: the URDF and synthetic ones with every
+    supported joint type, the mimic ones, the built-in setups; its poses are frame_pose_expressions' to the
+    bit."""
+    model = MODELS[name]() if name in MODELS else _setup_model(name)
+    fids = [*_all_frames(model)[::max(1, model.nframes // 12)], model.nframes - 1]
+    f = _geometric_jacobians(model, fids)
+    poses = build_frame_kinematics(model, fids)
+    data = model.createData()
+    rng = np.random.default_rng(SEED + 5)
+    for th in _sample_theta(model, rng, N_JACOBIAN_CONFIGS):
+        q = configuration_from_angles(model, th)
+        out = f(th)
+        expected = poses(th)
+        expected = [expected] if len(fids) == 1 else expected
+        for k, fid in enumerate(fids):
+            assert np.array_equal(np.asarray(out[3 * k]), np.asarray(expected[k]))
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            np.testing.assert_allclose(np.asarray(out[3 * k + 1]), J[:3], atol=JACOBIAN_TOL, rtol=0)
+            np.testing.assert_allclose(np.asarray(out[3 * k + 2]), J[3:], atol=JACOBIAN_TOL, rtol=0)
+
+
+def test_geometric_jacobians_are_cheaper_than_differentiating_the_pose():
+    """On Baxter's two palm frames the geometric Jacobian needs fewer SX instructions than ca.jacobian of
+    the palm centres and normals (what robot.face_ik_step used before): 985 against 2334 with the poses."""
+    _setup_model("baxter")  # (skips without the robot setups)
+    from planner.robot_model import load_robot
+
+    robot = load_robot("baxter")
+    model, fids = robot.model, [robot.palms[a].frame_id for a in robot.arms]
+    theta = ca.SX.sym("theta", model.nv)
+    geometric = frame_jacobian_expressions(model, fids, theta)
+    vectors = ca.vertcat(*(e for T, _, _ in geometric for e in (T[:3, 3], T[:3, 2])))
+    axes = ca.vertcat(*(ca.vertcat(J_linear, ca.horzcat(*(ca.cross(J_angular[:, j], T[:3, 2])
+                                                          for j in range(model.nv))))
+                        for T, J_linear, J_angular in geometric))
+    cheap = ca.Function("cheap", [theta], [vectors, axes])
+    ad = ca.Function("ad", [theta], [vectors, ca.jacobian(vectors, theta)])
+    assert cheap.n_instructions() < 0.6 * ad.n_instructions()
+    rng = np.random.default_rng(SEED + 6)
+    for th in _sample_theta(model, rng, 5):
+        np.testing.assert_allclose(np.asarray(cheap(th)[1]), np.asarray(ad(th)[1]), atol=1e-14, rtol=0)
+
+
+def test_geometric_jacobians_reject_what_the_poses_reject():
+    model = MODELS["ur5"]()
+    with pytest.raises(InputError, match=r"^theta"):
+        frame_jacobian_expressions(model, [1], ca.SX.sym("t", model.nv + 1))
+    with pytest.raises(RobotError, match="frame id"):
+        frame_jacobian_expressions(model, [model.nframes], ca.SX.sym("t", model.nv))
+
+
 # --------------------------------------------------------------------------------------
 # Configuration <-> joint vector
 
@@ -575,3 +638,18 @@ def test_frame_pose_evaluator_bad_input():
         FramePoseEvaluator(ca.Function("g", [x, ca.SX.sym("y")], [x]))
     with pytest.raises(InputError, match=r"function: expected a Function with dense outputs"):
         FramePoseEvaluator(ca.Function("g", [x], [ca.SX(2, 2)]))
+
+
+def test_kinematics_benchmark_times_the_face_ik_step_against_its_differentiated_baseline(capsys):
+    """``python -m planner.benchmarks.kinematics`` (one setup, few calls): its face IK step table has the
+    planner's step with fewer SX instructions than the ca.jacobian baseline, both timed (it raises if the two
+    steps differ)."""
+    _setup_model("dual_ur5")  # (skips without the robot setups)
+    from planner.benchmarks.kinematics import main
+
+    assert main(["--number", "20", "--repeat", "1", "--cold-runs", "1", "dual_ur5"]) == 0
+    out = capsys.readouterr().out
+    table = out.split("One face IK step")[1].splitlines()
+    row = next(line.split() for line in table if line.startswith("dual_ur5"))
+    ops, step_us, ops_ad, step_ad_us = int(row[1]), float(row[2]), int(row[3]), float(row[4])
+    assert ops < ops_ad and step_us > 0.0 and step_ad_us > 0.0

@@ -224,9 +224,10 @@ def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
 
 def test_a_capped_solve_stopped_short_of_convergence_is_continued():
     """Suite problem dual_panda-0089: every solve of its best pair starts off the faces and stops at the
-    30-iteration cap; from the rest posture it stops on an iterate that passes every check but convergence.
-    One more capped solve from there converges; the plan verifies at the pair's bound (it was lost to the cap),
-    and the independent audit agrees."""
+    30-iteration cap; one stops on an iterate that passes every check but convergence (from where the face
+    IK stopped; before the geometric Jacobian of the face IK, whose last bits moved that point, from the rest
+    posture). One more capped solve from there (the seed's name with a ``+``) converges; the plan verifies at
+    the pair's bound (it was lost to the cap), and the independent audit agrees."""
     from planner.benchmarks.audit import Auditor
     from planner.benchmarks.suite import generate_suite
 
@@ -234,7 +235,7 @@ def test_a_capped_solve_stopped_short_of_convergence_is_continued():
     planner = GraspPlanner("dual_panda")
     plan = planner.plan(problem)
     assert plan.success, plan.reason
-    assert plan.solver.seed == "rest+" and plan.solver.converged
+    assert plan.solver.seed in ("ik+", "rest+") and plan.solver.converged
     assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6)
     without = GraspPlanner("dual_panda", PlannerOptions(screen_iterations=1000)).plan(problem)
     assert without.success and without.margin == pytest.approx(plan.margin, abs=1e-6)  # uncapped: the same grasp

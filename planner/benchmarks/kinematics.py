@@ -13,7 +13,11 @@ the sampling). For each built-in setup it prints medians of:
   - the CasADi Function: ``f(theta)`` (returns DM), ``f(theta)`` converted to numpy,
     ``f.call([theta])``, and :class:`planner.kinematics.FramePoseEvaluator`
     (``Function.buffer()``), whose ratio to the baseline is the one the target
-    (<= 3x) applies to.
+    (<= 3x) applies to;
+- one step of the face IK (:func:`planner.seeds.face_ik_step`, the call each Levenberg-Marquardt
+  iteration makes) [us], with the geometric Jacobian the planner uses and, as the baseline, with
+  ``ca.jacobian`` of the palm centres and normals (``differentiated=True``, the planner's before),
+  interleaved, with each one's SX instruction count.
 """
 
 from __future__ import annotations
@@ -115,10 +119,27 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         if err > 1e-12:
             raise RuntimeError(f"{name}: CasADi and pinocchio palm poses differ by {err:.3g}")
 
+    from planner.seeds import _PARAMETERS, _parameters, face_ik, face_ik_step
+
+    geometric, differentiated = robot.face_ik_step, face_ik_step(robot, differentiated=True)
+    # A step towards faces at the palms of another random posture (the planner's typical call).
+    from planner.box import Face
+
+    poses = robot.palm_poses(rng.uniform(lower, upper))
+    faces = tuple(Face(arm, poses[arm], (0.1, 0.1), 0.3) for arm in robot.arms)
+    x = np.concatenate([theta, _parameters(faces, 0.02, 1e-3, 1.0)])
+    assert x.size == model.nv + _PARAMETERS
+    a, b = geometric(x)[0][:, 0].copy(), differentiated(x)[0][:, 0].copy()
+    if float(np.abs(a - b).max()) > 1e-8:
+        raise RuntimeError(f"{name}: the face IK steps differ by {float(np.abs(a - b).max()):.3g}")
+    face_ik(robot, faces, theta, 0.02)  # (warm)
+
     result = {
         "nv": model.nv,
         "instructions": f.n_instructions(),
         "build_ms": build_s * 1e3,
+        "step_instructions": geometric.function.n_instructions(),
+        "step_ad_instructions": differentiated.function.n_instructions(),
     }
     result.update(_median_us({
         "pin_frames_us": pinocchio_frames,
@@ -127,6 +148,8 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         "ca_call_numpy_us": casadi_call_numpy,
         "ca_function_call_us": casadi_function_call,
         "ca_buffer_us": casadi_buffer,
+        "step_us": lambda: geometric(x),
+        "step_ad_us": lambda: differentiated(x),
     }, number, repeat))
     result["import_s"], result["load_s"] = _cold_load(name, cold_runs)
     return result
@@ -163,6 +186,15 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['ca_function_call_us']:>8.2f} {r['ca_buffer_us']:>8.2f} "
               f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f} "
               f"{r['ca_buffer_us'] / r['pin_two_frames_us']:>7.2f}")
+    print()
+    print(f"One face IK step (robot.face_ik_step through its buffer), medians of {args.repeat} x {args.number} "
+          "calls [us]: the geometric Jacobian (the planner's) against ca.jacobian of the palm vectors (baseline)")
+    header = f"{'setup':<11} {'SX ops':>6} {'step':>8} {'SX ops AD':>9} {'step AD':>8} {'ratio':>6}"
+    print(header)
+    print("-" * len(header))
+    for name, r in rows.items():
+        print(f"{_label(name):<11} {r['step_instructions']:>6} {r['step_us']:>8.2f} {r['step_ad_instructions']:>9} "
+              f"{r['step_ad_us']:>8.2f} {r['step_us'] / r['step_ad_us']:>6.2f}")
     print()
     print(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
           "their imports, build_frame_kinematics (5 builds)")
