@@ -79,7 +79,7 @@ class SolverReport:
         time_s: Wall time of this solve [s].
         seed: Which starting point it came from (``"start"``, ``"ik"``, ``"rest"``, ...; ``"branch_<i>_<j>"``:
             the branch search's combination of the first arm's i-th and the second's j-th branch,
-            :mod:`planner.branches`).
+            :mod:`planner.branches`; ``"offset_<k>_<i>_<j>"``: the same at its k-th off-centre target).
         margin_lower_bound: The NLP's margin variable [m] (a lower bound, polygon rim).
         max_violation: Largest constraint violation at the solver's point [m or rad].
         clearance: How collision avoidance entered this solve (:class:`ClearanceUse`).

@@ -77,25 +77,24 @@ def face_ik_step(robot: RobotModel, *, differentiated: bool = False) -> FramePos
     distance of a palm centre to its target [m], the larger ``|z_k - n_k|``, and the damped step
     ``-J^T (J J^T + lambda^2 I)^-1 r`` scaled to the step bound, added to ``theta`` and clipped to
     the joint limits. ``J`` is the Jacobian of the palm centres and normals, also when the target
-    follows the palm onto the inset rectangle (the target is held fixed for the step).
-
-    ``J`` is the geometric Jacobian, from the joints' world axes and origins
-    (:func:`~planner.kinematics.frame_jacobian_expressions`; a normal's derivative is ``w x z``).
-    ``differentiated=True`` builds the same step with ``ca.jacobian`` of the palm centres and normals
-    instead, what the planner used before: the same values to rounding, 3483 against 2077 SX
-    instructions on Baxter (``python -m planner.benchmarks.kinematics`` times both).
+    follows the palm onto the inset rectangle (the target is held fixed for the step): the geometric
+    Jacobian, from the joints' world axes and origins (:func:`~planner.kinematics.frame_jacobian_expressions`;
+    a normal's derivative is ``w x z``). ``differentiated=True`` builds the same step with ``ca.jacobian``
+    of the palm centres and normals instead, what the planner used before (the benchmark's baseline):
+    the same values to rounding, 3483 against 2077 SX instructions on Baxter (``python -m
+    planner.benchmarks.kinematics`` times both).
     """
     theta = ca.SX.sym("theta", robot.nv)
     aim, normal, origin = ca.SX.sym("aim", 6), ca.SX.sym("normal", 6), ca.SX.sym("origin", 6)
     rotation, half = ca.SX.sym("R_world_face", 18), ca.SX.sym("half", 4)
     relaxed, lam, max_step = ca.SX.sym("relaxed"), ca.SX.sym("lambda"), ca.SX.sym("max_step_rad")
-    residuals, jacobians, dp2, dz2 = [], [], [], []
+    residuals, palms, jacobians, dp2, dz2 = [], [], [], [], []
     frames = [robot.palms[a].frame_id for a in robot.arms]
-    palms = []
     for k, (T, J_linear, J_angular) in enumerate(frame_jacobian_expressions(robot.model, frames, theta)):
         c, z = T[:3, 3], T[:3, 2]
         palms += [c, z]
-        jacobians += [J_linear, ca.horzcat(*(ca.cross(J_angular[:, j], z) for j in range(robot.nv)))]  # dz = w x z
+        if not differentiated:
+            jacobians += [J_linear, ca.horzcat(*(ca.cross(J_angular[:, j], z) for j in range(robot.nv)))]  # w x z
         o, R, h = origin[3 * k:3 * k + 3], ca.reshape(rotation[9 * k:9 * k + 9], 3, 3), half[2 * k:2 * k + 2]
         nearest = o + R[:, :2] @ ca.fmin(ca.fmax((R.T @ (c - o))[:2], -h), h)  # of the inset face rectangle
         dp = c - ca.if_else(relaxed, nearest, aim[3 * k:3 * k + 3])

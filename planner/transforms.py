@@ -38,22 +38,24 @@ def as_transform(value: object, field: str, *, tolerance: float = RIGID_TOLERANC
             matrix is not a rigid transform within ``tolerance``.
     """
     if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (4, 4)
-            and np.isfinite(value).all() and _rigid(value, tolerance)):
-        return value.copy()  # the planner's own poses: the checks below, in a few numpy calls (a third of the time)
-    T = as_real_array(value, field, (4, 4))
-    far = float(np.max(np.abs(T[:3, 3])))
+            and np.isfinite(value).all()):
+        T = value.copy()  # the planner's own poses: as_real_array's generic conversion is most of the time
+    else:
+        T = as_real_array(value, field, (4, 4))
+    far = float(np.abs(T[:3, 3]).max())
     if far > POSITION_LIMIT_M:
         raise InputError(field, f"translation {short_repr(T[:3, 3].tolist())} is more than {POSITION_LIMIT_M:g} m "
                                 "from the origin")
     R = T[:3, :3]
-    orth_err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    orth_err = float(np.abs(R.T @ R - _EYE3).max())
     if orth_err > tolerance:
         raise InputError(field, f"rotation part is not orthonormal (max |R^T R - I| = {orth_err:.3g}, "
                                 f"tolerance {tolerance:g})")
-    det = float(np.linalg.det(R))
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)  # (np.linalg.det: 3x its cost here)
     if abs(det - 1.0) > tolerance:
         raise InputError(field, f"rotation part has det {det:.6g}, expected +1 (a reflection is not a pose)")
-    row_err = float(np.max(np.abs(T[3] - [0.0, 0.0, 0.0, 1.0])))
+    row_err = float(np.abs(T[3] - _LAST_ROW).max())
     if row_err > tolerance:
         raise InputError(field, f"last row must be [0, 0, 0, 1], got {T[3].tolist()}")
     return T
@@ -61,17 +63,6 @@ def as_transform(value: object, field: str, *, tolerance: float = RIGID_TOLERANC
 
 _EYE3 = np.eye(3)
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
-
-
-def _rigid(T: np.ndarray, tolerance: float) -> bool:
-    """Whether a finite float 4x4 passes :func:`as_transform`'s checks (its translation within the
-    position limit, ``R`` orthonormal with ``det R = 1`` and the last row ``[0, 0, 0, 1]``, each
-    within ``tolerance``); where it does not, :func:`as_transform` names what failed."""
-    R = T[:3, :3]
-    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    return bool(np.abs(T[:3, 3]).max() <= POSITION_LIMIT_M and np.abs(R.T @ R - _EYE3).max() <= tolerance
-                and abs(det - 1.0) <= tolerance and np.abs(T[3] - _LAST_ROW).max() <= tolerance)
 
 
 def make_transform(rotation: np.ndarray | None = None, translation: object = (0.0, 0.0, 0.0)) -> np.ndarray:

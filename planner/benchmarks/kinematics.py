@@ -31,7 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.box import Face
 from planner.kinematics import FramePoseEvaluator, build_frame_kinematics, configuration_from_angles
+from planner.seeds import _parameters as step_parameters
+from planner.seeds import face_ik_step
 
 SETUPS = ("baxter", "dual_ur5", "dual_panda")
 
@@ -119,20 +122,15 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         if err > 1e-12:
             raise RuntimeError(f"{name}: CasADi and pinocchio palm poses differ by {err:.3g}")
 
-    from planner.seeds import _PARAMETERS, _parameters, face_ik, face_ik_step
-
+    # One face IK step towards faces at the palms of another random posture (the planner's typical call),
+    # with the planner's step and the differentiated baseline; both must give the same step.
     geometric, differentiated = robot.face_ik_step, face_ik_step(robot, differentiated=True)
-    # A step towards faces at the palms of another random posture (the planner's typical call).
-    from planner.box import Face
-
     poses = robot.palm_poses(rng.uniform(lower, upper))
     faces = tuple(Face(arm, poses[arm], (0.1, 0.1), 0.3) for arm in robot.arms)
-    x = np.concatenate([theta, _parameters(faces, 0.02, 1e-3, 1.0)])
-    assert x.size == model.nv + _PARAMETERS
-    a, b = geometric(x)[0][:, 0].copy(), differentiated(x)[0][:, 0].copy()
-    if float(np.abs(a - b).max()) > 1e-8:
-        raise RuntimeError(f"{name}: the face IK steps differ by {float(np.abs(a - b).max()):.3g}")
-    face_ik(robot, faces, theta, 0.02)  # (warm)
+    x = np.concatenate([theta, step_parameters(faces, 0.02, 1e-3, 1.0)])
+    step_gap = float(np.abs(geometric(x)[0] - differentiated(x)[0]).max())
+    if step_gap > 1e-8:
+        raise RuntimeError(f"{name}: the face IK steps differ by {step_gap:.3g}")
 
     result = {
         "nv": model.nv,
@@ -159,6 +157,14 @@ def _label(name: str) -> str:
     return Path(name).stem if name.endswith(".toml") else name
 
 
+def _table(title: str, header: str, lines: list[str]) -> None:
+    print(title)
+    print(header)
+    print("-" * len(header))
+    print("\n".join(lines))
+    print()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table; returns 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -172,38 +178,26 @@ def main(argv: list[str] | None = None) -> int:
     rows = {name: _bench_setup(name, number=args.number, repeat=args.repeat, cold_runs=args.cold_runs,
                                seed=args.seed) for name in args.setups}
 
-    print(f"Palm poses (both palms, one evaluation), medians of {args.repeat} x {args.number} calls [us]; "
-          "ratio = buffer / pinocchio framesForwardKinematics (baseline); "
-          "vs FK+2 = buffer / (forwardKinematics + 2 updateFramePlacement)")
-    header = (f"{'setup':<11} {'nv':>3} {'SX ops':>6} {'pin fFK':>8} {'pin FK+2':>8} {'f(x)':>8} "
-              f"{'f(x)->np':>8} {'f.call':>8} {'buffer':>8} {'ratio':>6} {'vs FK+2':>7}")
-    print(header)
-    print("-" * len(header))
-    for name, r in rows.items():
-        name = _label(name)
-        print(f"{name:<11} {r['nv']:>3} {r['instructions']:>6} {r['pin_frames_us']:>8.2f} "
-              f"{r['pin_two_frames_us']:>8.2f} {r['ca_call_us']:>8.2f} {r['ca_call_numpy_us']:>8.2f} "
-              f"{r['ca_function_call_us']:>8.2f} {r['ca_buffer_us']:>8.2f} "
-              f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f} "
-              f"{r['ca_buffer_us'] / r['pin_two_frames_us']:>7.2f}")
-    print()
-    print(f"One face IK step (robot.face_ik_step through its buffer), medians of {args.repeat} x {args.number} "
-          "calls [us]: the geometric Jacobian (the planner's) against ca.jacobian of the palm vectors (baseline)")
-    header = f"{'setup':<11} {'SX ops':>6} {'step':>8} {'SX ops AD':>9} {'step AD':>8} {'ratio':>6}"
-    print(header)
-    print("-" * len(header))
-    for name, r in rows.items():
-        print(f"{_label(name):<11} {r['step_instructions']:>6} {r['step_us']:>8.2f} {r['step_ad_instructions']:>9} "
-              f"{r['step_ad_us']:>8.2f} {r['step_us'] / r['step_ad_us']:>6.2f}")
-    print()
-    print(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
-          "their imports, build_frame_kinematics (5 builds)")
-    header = f"{'setup':<11} {'imports [s]':>11} {'load [s]':>9} {'build [ms]':>10}"
-    print(header)
-    print("-" * len(header))
-    for name, r in rows.items():
-        name = _label(name)
-        print(f"{name:<11} {r['import_s']:>11.3f} {r['load_s']:>9.3f} {r['build_ms']:>10.2f}")
+    _table(f"Palm poses (both palms, one evaluation), medians of {args.repeat} x {args.number} calls [us]; "
+           "ratio = buffer / pinocchio framesForwardKinematics (baseline); "
+           "vs FK+2 = buffer / (forwardKinematics + 2 updateFramePlacement)",
+           f"{'setup':<11} {'nv':>3} {'SX ops':>6} {'pin fFK':>8} {'pin FK+2':>8} {'f(x)':>8} "
+           f"{'f(x)->np':>8} {'f.call':>8} {'buffer':>8} {'ratio':>6} {'vs FK+2':>7}",
+           [f"{_label(name):<11} {r['nv']:>3} {r['instructions']:>6} {r['pin_frames_us']:>8.2f} "
+            f"{r['pin_two_frames_us']:>8.2f} {r['ca_call_us']:>8.2f} {r['ca_call_numpy_us']:>8.2f} "
+            f"{r['ca_function_call_us']:>8.2f} {r['ca_buffer_us']:>8.2f} "
+            f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f} {r['ca_buffer_us'] / r['pin_two_frames_us']:>7.2f}"
+            for name, r in rows.items()])
+    _table(f"One face IK step (robot.face_ik_step through its buffer), medians of {args.repeat} x {args.number} "
+           "calls [us]: the geometric Jacobian (the planner's) against ca.jacobian of the palm vectors (baseline)",
+           f"{'setup':<11} {'SX ops':>6} {'step':>8} {'SX ops AD':>9} {'step AD':>8} {'ratio':>6}",
+           [f"{_label(name):<11} {r['step_instructions']:>6} {r['step_us']:>8.2f} {r['step_ad_instructions']:>9} "
+            f"{r['step_ad_us']:>8.2f} {r['step_us'] / r['step_ad_us']:>6.2f}" for name, r in rows.items()])
+    _table(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
+           "their imports, build_frame_kinematics (5 builds)",
+           f"{'setup':<11} {'imports [s]':>11} {'load [s]':>9} {'build [ms]':>10}",
+           [f"{_label(name):<11} {r['import_s']:>11.3f} {r['load_s']:>9.3f} {r['build_ms']:>10.2f}"
+            for name, r in rows.items()])
     return 0
 
 
