@@ -53,11 +53,13 @@ from .validation import as_vector, short_repr
 
 __all__ = [
     "ConfigurationMap",
+    "FrameExpressions",
     "FramePoseEvaluator",
     "angles_from_configuration",
     "build_frame_kinematics",
     "configuration_from_angles",
     "configuration_map",
+    "frame_expressions",
     "frame_jacobian_expressions",
     "frame_pose_expressions",
     "joint_motion",
@@ -507,28 +509,118 @@ def frame_jacobian_expressions(model: pin.Model, frame_ids: Sequence[int],
     Raises:
         As :func:`frame_pose_expressions`.
     """
+    return [(frame.pose(), frame.J_linear, frame.J_angular) for frame in frame_expressions(model, frame_ids, theta)]
+
+
+def _columns(chain: _Chain, fid: int) -> tuple[list[ca.SX], ca.SX, list[ca.SX], list[ca.SX], list[int]]:
+    """A frame's world rotation columns and position, its Jacobian's linear and angular columns (one 3-vector
+    per coordinate) and the joints of its chain, base first."""
+    model = chain.model
+    R, p = chain.frame_pose(fid)
+    linear = [ca.SX.zeros(3, 1) for _ in range(model.nv)]
+    angular = [ca.SX.zeros(3, 1) for _ in range(model.nv)]
+    joints = []
+    joint = int(model.frames[fid].parentJoint)
+    while joint != 0:
+        joints.append(joint)
+        motion, axis, origin = chain.axes[joint]
+        if motion.kind == "revolute":
+            v, w = ca.cross(axis, p - origin), axis
+        else:
+            v, w = axis, None
+        if motion.scaling != 1.0:
+            v, w = motion.scaling * v, None if w is None else motion.scaling * w
+        linear[motion.v_index] = linear[motion.v_index] + v
+        if w is not None:
+            angular[motion.v_index] = angular[motion.v_index] + w
+        joint = int(model.parents[joint])
+    return R, p, linear, angular, joints[::-1]
+
+
+@dataclass(frozen=True)
+class FrameExpressions:
+    """A frame's world pose, geometric Jacobian and second-order kinematics as SX expressions of ``theta``
+    (:func:`frame_expressions`).
+
+    Attributes:
+        R: The world rotation's columns (the frame's x, y and z axes), three 3 x 1 SX.
+        p: The frame origin's world position, 3 x 1.
+        J_linear: ``dp/dtheta``, 3 x nv (pinocchio's ``LOCAL_WORLD_ALIGNED`` linear part).
+        J_angular: The angular velocity's Jacobian, 3 x nv.
+    """
+
+    R: tuple[ca.SX, ca.SX, ca.SX]
+    p: ca.SX
+    J_linear: ca.SX
+    J_angular: ca.SX
+    _angular: tuple[ca.SX, ...]
+    _joints: tuple[tuple[_JointMotion, ca.SX, ca.SX], ...]
+
+    def pose(self) -> ca.SX:
+        """The 4x4 ``T_world_frame`` (the expressions :func:`frame_pose_expressions` builds)."""
+        return _homogeneous(list(self.R), self.p)
+
+    def axis_jacobian(self, k: int) -> ca.SX:
+        """``dR[k]/dtheta`` (3 x nv): column ``v`` is ``w_v x R[k]``, ``w_v`` the angular Jacobian's column."""
+        return ca.horzcat(*(ca.cross(w, self.R[k]) for w in self._angular))
+
+    def weighted_hessian(self, g_p: ca.SX, g_R: Sequence[ca.SX]) -> ca.SX:
+        """The Hessian in ``theta`` (nv x nv) of ``g_p . p + sum_k g_R[k] . R[k]``, the weights held constant.
+
+        For joints ``i`` and ``j`` of the frame's chain, ``i`` at or before ``j`` (nearer the base), of world
+        axes ``a`` and origins ``o``: a revolute ``j`` moves the position by ``a_j x (p - o_j)`` and an axis
+        ``u`` by ``a_j x u``, and a revolute ``i`` turns all of those, so (Jacobi's identity)::
+
+            d2p/di dj = a_i x (a_j x (p - o_j)),   d2u/di dj = a_i x (a_j x u)
+            g . (a_i x w) = a_i . (w x g)
+
+        so entry ``(i, j)`` is ``a_i . V_j`` with ``V_j = (a_j x (p - o_j)) x g_p + sum_k (a_j x R[k]) x g_R[k]``.
+        A prismatic ``j`` (along ``a_j``) gives ``V_j = a_j x g_p``; a prismatic ``i`` translates what follows it
+        and contributes nothing. Mimic joints enter with their scalings, summed onto their coordinates.
+        """
+        nv = self.J_linear.shape[1]
+        H = ca.SX(nv, nv)
+        V = []
+        for motion, axis, origin in self._joints:
+            if motion.kind == "revolute":
+                v = ca.cross(ca.cross(axis, self.p - origin), g_p)
+                for k in range(3):
+                    v = v + ca.cross(ca.cross(axis, self.R[k]), g_R[k])
+            else:
+                v = ca.cross(axis, g_p)
+            V.append(v)
+        for i, (mi, ai, _) in enumerate(self._joints):
+            if mi.kind != "revolute":
+                continue
+            for j in range(i, len(self._joints)):
+                mj = self._joints[j][0]
+                h = mi.scaling * mj.scaling * ca.dot(ai, V[j])
+                H[mi.v_index, mj.v_index] += h
+                if j != i:
+                    H[mj.v_index, mi.v_index] += h
+        return H
+
+
+def frame_expressions(model: pin.Model, frame_ids: Sequence[int], theta: ca.SX) -> list[FrameExpressions]:
+    """Frames' world poses, geometric Jacobians and second-order kinematics as SX expressions of ``theta``.
+
+    The poses and Jacobians are those of :func:`frame_jacobian_expressions`; the second order comes from
+    :meth:`FrameExpressions.weighted_hessian`, the Hessian of a weighted sum of a frame's position and axes
+    written from the joints' axes and origins (what an exact Hessian of a Lagrangian in the frames' poses
+    needs: :mod:`planner.grasp_rows`). Structurally zero Jacobian columns (joints off the frame's chain) are
+    constant zeros.
+
+    Raises:
+        As :func:`frame_pose_expressions`.
+    """
     _check_theta(model, theta)
     ids = _check_frame_ids(model, frame_ids)
     chain = _Chain(model, theta)
     out = []
     for fid in ids:
-        R, p = chain.frame_pose(fid)
-        linear = [ca.SX.zeros(3, 1) for _ in range(model.nv)]
-        angular = [ca.SX.zeros(3, 1) for _ in range(model.nv)]
-        joint = int(model.frames[fid].parentJoint)
-        while joint != 0:
-            motion, axis, origin = chain.axes[joint]
-            if motion.kind == "revolute":
-                v, w = ca.cross(axis, p - origin), axis
-            else:
-                v, w = axis, None
-            if motion.scaling != 1.0:
-                v, w = motion.scaling * v, None if w is None else motion.scaling * w
-            linear[motion.v_index] = linear[motion.v_index] + v
-            if w is not None:
-                angular[motion.v_index] = angular[motion.v_index] + w
-            joint = int(model.parents[joint])
-        out.append((_homogeneous(R, p), ca.horzcat(*linear), ca.horzcat(*angular)))
+        R, p, linear, angular, joints = _columns(chain, fid)
+        out.append(FrameExpressions(tuple(R), p, ca.horzcat(*linear), ca.horzcat(*angular), tuple(angular),
+                                    tuple(chain.axes[j] for j in joints)))
     return out
 
 

@@ -27,6 +27,7 @@ from planner.kinematics import (
     build_frame_kinematics,
     configuration_from_angles,
     configuration_map,
+    frame_expressions,
     frame_jacobian_expressions,
     frame_pose_expressions,
     supported_joint_types,
@@ -435,12 +436,79 @@ def test_geometric_jacobians_are_cheaper_than_differentiating_the_pose():
         np.testing.assert_allclose(np.asarray(cheap(th)[1]), np.asarray(ad(th)[1]), atol=1e-14, rtol=0)
 
 
-def test_geometric_jacobians_reject_what_the_poses_reject():
+@pytest.mark.parametrize("build", [frame_jacobian_expressions, frame_expressions])
+def test_geometric_jacobians_reject_what_the_poses_reject(build):
     model = MODELS["ur5"]()
     with pytest.raises(InputError, match=r"^theta"):
-        frame_jacobian_expressions(model, [1], ca.SX.sym("t", model.nv + 1))
+        build(model, [1], ca.SX.sym("t", model.nv + 1))
     with pytest.raises(RobotError, match="frame id"):
-        frame_jacobian_expressions(model, [model.nframes], ca.SX.sym("t", model.nv))
+        build(model, [model.nframes], ca.SX.sym("t", model.nv))
+
+
+def _weighted_gradient(model: pin.Model, data: pin.Data, fid: int, theta: np.ndarray, g_p: np.ndarray,
+                       g_R: np.ndarray) -> np.ndarray:
+    """d/dtheta of g_p . p + sum_k g_R[k] . R[:, k] from pinocchio's LOCAL_WORLD_ALIGNED Jacobian alone."""
+    q = configuration_from_angles(model, theta)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+    pin.framesForwardKinematics(model, data, q)
+    R = data.oMf[fid].rotation
+    return J[:3].T @ g_p + sum((np.cross(J[3:].T, R[:, k]) @ g_R[k]) for k in range(3))
+
+
+@pytest.mark.parametrize("name", [*MODELS, *SETUPS])
+def test_weighted_hessians_match_finite_differences_of_pinocchios_jacobian(name):
+    """FrameExpressions.weighted_hessian (the kinematics' second order from the joints' axes and origins) against
+    central differences (h = 1e-6 rad or m) of the gradient built from pinocchio's frame Jacobian, with random
+    weights, on every model: the joint types, the mimic models, a frame behind another's chain (the synthetic
+    model's two branches share their first joint), the built-in setups. Tolerance 1e-6 (truncation ~1e-12,
+    rounding ~1e-10 / h)."""
+    model = MODELS[name]() if name in MODELS else _setup_model(name)
+    fids = [*_all_frames(model)[::max(1, model.nframes // 6)], model.nframes - 1]
+    theta = ca.SX.sym("theta", model.nv)
+    g_p, g_R = ca.SX.sym("g_p", 3), ca.SX.sym("g_R", 3, 3)
+    frames = frame_expressions(model, fids, theta)
+    f = ca.Function("weighted", [theta, g_p, g_R],
+                    [f.weighted_hessian(g_p, [g_R[:, k] for k in range(3)]) for f in frames])
+    data = model.createData()
+    rng = np.random.default_rng(SEED + 7)
+    h = 1e-6
+    for th in _sample_theta(model, rng, 4):
+        wp, wR = rng.normal(size=3), rng.normal(size=(3, 3))
+        out = f(th, wp, wR)
+        out = [out] if len(fids) == 1 else out
+        for k, fid in enumerate(fids):
+            fd = np.column_stack([
+                (_weighted_gradient(model, data, fid, th + h * e, wp, wR.T)
+                 - _weighted_gradient(model, data, fid, th - h * e, wp, wR.T)) / (2 * h)
+                for e in np.eye(model.nv)]) if model.nv else np.zeros((0, 0))
+            np.testing.assert_allclose(np.asarray(out[k]), fd, atol=1e-6, rtol=0)
+
+
+@pytest.mark.parametrize("name", ["synthetic", "urdf_unaligned_mimic", "panda_mimic", "baxter_arms"])
+def test_weighted_hessians_match_casadis_hessian_of_the_pose(name):
+    """The same Hessians against ca.hessian of the weighted pose (frame_pose_expressions), to 1e-10; the
+    axes' Jacobians against ca.jacobian of the rotation columns, the poses frame_pose_expressions' bit for bit."""
+    model = MODELS[name]()
+    fids = [*_all_frames(model)[::max(1, model.nframes // 6)], model.nframes - 1]
+    theta = ca.SX.sym("theta", model.nv)
+    g_p, g_R = ca.SX.sym("g_p", 3), ca.SX.sym("g_R", 3, 3)
+    frames = frame_expressions(model, fids, theta)
+    poses = frame_pose_expressions(model, fids, theta)
+    outs = []
+    for frame, T in zip(frames, poses, strict=True):
+        weighted = ca.dot(g_p, T[:3, 3]) + sum(ca.dot(g_R[:, k], T[:3, k]) for k in range(3))
+        outs += [frame.weighted_hessian(g_p, [g_R[:, k] for k in range(3)]), ca.hessian(weighted, theta)[0],
+                 ca.horzcat(*(frame.axis_jacobian(k) for k in range(3))),
+                 ca.horzcat(*(ca.jacobian(T[:3, k], theta) for k in range(3))), frame.pose(), T]
+    f = ca.Function("both", [theta, g_p, g_R], outs)
+    rng = np.random.default_rng(SEED + 8)
+    for th in _sample_theta(model, rng, 5):
+        out = [np.asarray(v) for v in f(th, rng.normal(size=3), rng.normal(size=(3, 3)))]
+        for k in range(len(fids)):
+            ours, ad, axes, axes_ad, pose, T = out[6 * k:6 * k + 6]
+            np.testing.assert_allclose(ours, ad, atol=1e-10 * max(1.0, np.max(np.abs(ad))), rtol=0)
+            np.testing.assert_allclose(axes, axes_ad, atol=1e-12, rtol=0)
+            assert np.array_equal(pose, T)
 
 
 # --------------------------------------------------------------------------------------
