@@ -43,11 +43,15 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
 from .clearance import softmin
+
+if TYPE_CHECKING:
+    from .grasp_rows import GraspRows
 
 __all__ = ["PRUNE_GAP", "PRUNE_MIN_TERMS", "RowCurvature", "pruned_constraint_jacobian", "pruned_lagrangian_hessian"]
 
@@ -228,7 +232,8 @@ class RowCurvature:
 
 
 def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.SX, theta: ca.SX,
-                              curvature: RowCurvature, name: str = "hess_lag") -> ca.Function:
+                              curvature: RowCurvature, name: str = "hess_lag",
+                              grasp: GraspRows | None = None) -> ca.Function:
     """The ``hess_lag`` Function of an NLP whose rows ``curvature.rows`` are smooth minima of their terms.
 
     Args:
@@ -240,20 +245,27 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
         theta: The joint angles.
         curvature: The rows' pruned Hessians (:class:`RowCurvature`, built with ``theta`` and ``params``).
         name: The Function's name.
+        grasp: The grasp rows (:class:`planner.grasp_rows.GraspRows`, of ``theta``) when they are ``g``'s first
+            rows, each linear in the variables of ``x`` other than ``theta``: their Hessian through the kinematic
+            chain. None: casadi's own, as for the other rows.
 
     Returns:
         ``(x, p, lam_f, lam_g) -> triu(hess_x(lam_f f + lam_g^T g))``, casadi's ``hess_lag`` signature.
     """
     nx, ng = x.numel(), g.numel()
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ng)
-    keep = [r for r in range(ng) if r not in curvature.rows]
+    first = 0 if grasp is None else grasp.size
+    keep = [r for r in range(first, ng) if r not in curvature.rows]
     lagrangian = lam_f * objective + ca.dot(lam_g[keep], g[keep])
-    base = ca.Function(f"{name}_base", [x, params, lam_f, lam_g], [ca.triu(ca.hessian(lagrangian, x)[0])])
+    theta_at = _positions(x, theta)
+    place = _embedding(theta_at, nx)
+    hessian = ca.hessian(lagrangian, x)[0]
+    if grasp is not None:
+        hessian = hessian + ca.mtimes(place.T, ca.mtimes(grasp.lagrangian_hessian(lam_g[:first]), place))
+    base = ca.Function(f"{name}_base", [x, params, lam_f, lam_g], [ca.triu(ca.sparsify(hessian))])
 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", params.numel())
     LF, LG = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
-    theta_at = _positions(x, theta)
-    place = _embedding(theta_at, nx)
     H = base(X, P, LF, LG)
     if curvature.rows:
         rows = curvature.lagrangian_hessian(X[theta_at], P, {r: LG[r] for r in curvature.rows})
@@ -262,7 +274,7 @@ def pruned_lagrangian_hessian(x: ca.SX, params: ca.SX, objective: ca.SX, g: ca.S
 
 
 def pruned_constraint_jacobian(x: ca.SX, params: ca.SX, g: ca.SX, theta: ca.SX, curvature: RowCurvature,
-                               name: str = "jac_g") -> ca.Function:
+                               name: str = "jac_g", grasp: GraspRows | None = None) -> ca.Function:
     """The ``jac_g`` Function of an NLP whose rows ``curvature.rows`` are smooth minima of their terms: each
     such row's gradient in ``theta`` summed over the groups of terms near its minimum
     (:meth:`RowCurvature.slope`), the rest of the Jacobian casadi's own.
@@ -275,6 +287,8 @@ def pruned_constraint_jacobian(x: ca.SX, params: ca.SX, g: ca.SX, theta: ca.SX, 
         theta: The joint angles.
         curvature: The rows' terms and groups (:class:`RowCurvature`, built with ``theta`` and ``params``).
         name: The Function's name.
+        grasp: The grasp rows (:class:`planner.grasp_rows.GraspRows`) when they are ``g``'s first rows, as in
+            :func:`pruned_lagrangian_hessian`: their Jacobian in ``theta`` through the kinematic chain.
 
     Returns:
         ``(x, p) -> (g, jac_g_x)``, casadi's ``jac_g`` signature; ``jac_g_x`` has the sparsity of casadi's
@@ -294,7 +308,12 @@ def pruned_constraint_jacobian(x: ca.SX, params: ca.SX, g: ca.SX, theta: ca.SX, 
         raise ValueError("a pruned clearance row is not linear in the variables other than theta")
     linear = ca.DM(ca.evalf(linear))
     g_rest = ca.vertcat(*[g[r] for r in keep])
-    base = ca.Function(f"{name}_base", [x, params], [g_rest, ca.jacobian(g_rest, x)])
+    first = 0 if grasp is None else grasp.size  # (keep starts with the grasp rows: they are g's first)
+    jac_rest = ca.jacobian(ca.vertcat(*[g[r] for r in keep[first:]]), x)
+    if grasp is not None:
+        jac_rest = ca.vertcat(ca.mtimes(grasp.jacobian(), _embedding(theta_at, nx))
+                              + ca.mtimes(ca.jacobian(g[:first], others), _embedding(other_at, nx)), jac_rest)
+    base = ca.Function(f"{name}_base", [x, params], [g_rest, ca.sparsify(jac_rest)])
 
     X, P = ca.MX.sym("x", nx), ca.MX.sym("p", params.numel())
     g_keep, jac_keep = base(X, P)

@@ -35,6 +35,10 @@ same margin is the one the solver reaches from its seed (the face inverse kinema
 Baxter, ``w = 1e-3`` took 5-20x more IPOPT iterations from the same seed for the same
 margin, because the pull keeps moving the redundant arms after the margin is reached.
 Joint limits are variable bounds.
+
+The contact and closure rows are written in the palms' poses (:mod:`planner.grasp_rows`: the closure rows of a
+cone through six invariants of the two poses), and IPOPT's Jacobian of them and Hessian of the Lagrangian are
+built through the kinematic chain, not by AD of the kinematics (``NLPOptions.chain_derivatives``).
 """
 
 from __future__ import annotations
@@ -55,7 +59,8 @@ from .box import Face
 from .clearance import ClearanceOptions, clearance_layout, clearance_terms, softmin
 from .clearance_hessian import RowCurvature, pruned_constraint_jacobian, pruned_lagrangian_hessian
 from .exceptions import InputError, SolverError
-from .kinematics import frame_pose_expressions
+from .grasp_rows import GraspRows
+from .kinematics import frame_expressions
 from .obstacles import MAX_BOXES, Obstacles
 from .threads import FunctionPool, symbolic
 from .validation import as_finite, as_integer, as_positive, describe, short_repr
@@ -224,6 +229,9 @@ class NLPOptions:
         clearance: Collision avoidance (:mod:`planner.clearance`): the arms' spheres keep
             this clearance from the box, the obstacles, the table and each other. None
             turns it off (the verification still checks collisions).
+        chain_derivatives: Without clearance rows, IPOPT's Jacobian of the rows and Hessian of the
+            Lagrangian through the kinematic chain (:mod:`planner.grasp_rows`); False: casadi's AD of
+            the same rows (``python -m planner.benchmarks.solver_options`` compares both).
     """
 
     rim_points: int = 16
@@ -234,6 +242,7 @@ class NLPOptions:
     linear_solver: str = "mumps"
     ipopt: Mapping[str, object] = field(default_factory=dict)
     clearance: ClearanceOptions | None = field(default_factory=ClearanceOptions)
+    chain_derivatives: bool = True
 
     def __post_init__(self) -> None:
         as_integer(self.rim_points, "rim_points", minimum=6)
@@ -250,11 +259,14 @@ class NLPOptions:
         object.__setattr__(self, "ipopt", MappingProxyType(dict(self.ipopt)))
         if self.clearance is not None and not isinstance(self.clearance, ClearanceOptions):
             raise InputError("clearance", f"expected ClearanceOptions or None, got {describe(self.clearance)}")
+        if not isinstance(self.chain_derivatives, bool):
+            raise InputError("chain_derivatives", f"expected True or False, got {describe(self.chain_derivatives)}")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built NLPs."""
         return (self.rim_points, self.regularization, self.max_iter, self.tol, self.constr_viol_tol,
-                self.linear_solver, tuple(sorted((k, repr(v)) for k, v in self.ipopt.items())), self.clearance)
+                self.linear_solver, tuple(sorted((k, repr(v)) for k, v in self.ipopt.items())), self.clearance,
+                self.chain_derivatives)
 
 
 @dataclass(frozen=True)
@@ -328,39 +340,14 @@ class GraspNLP:
         spheres = robot.spheres if clearance is not None else None
         sphere_joints = sorted({sp.joint for sp in spheres.spheres}) if spheres is not None else []
         joint_frames = [robot.model.getFrameId(robot.model.names[j], pin.FrameType.JOINT) for j in sphere_joints]
-        poses = frame_pose_expressions(robot.model, [robot.palms[arm].frame_id for arm in robot.arms] + joint_frames,
-                                       theta)
-        palms, joint_poses = poses[:2], dict(zip(sphere_joints, poses[2:], strict=True))
-        contact, closure = [], []
-        for T, fp in zip(palms, face_p, strict=True):
-            F = ca.reshape(fp[:9], 3, 3)
-            o = fp[9:12]
-            c, normal = T[:3, 3], T[:3, 2]
-            d = c - o
-            contact += [
-                ca.dot(F[:, 2], d),
-                ca.dot(F[:, 0], normal),
-                ca.dot(F[:, 1], normal),
-                ca.dot(F[:, 2], normal),
-                ca.dot(F[:, 0], d),
-                ca.dot(F[:, 1], d),
-            ]
-        inv_sq = 1.0 / ca.sqrt(1.0 + mu**2)
-        rim_radius = a / math.cos(math.pi / K)
-        for i, j in ((0, 1), (1, 0)):
-            Ti, Tj = palms[i], palms[j]
-            n_i = Ti[:3, 2]
-            apex = Ti[:3, 3] + (a / mu) * n_i
-            for k in range(K):
-                phi = 2.0 * math.pi * k / K
-                v = Tj[:3, 3] + rim_radius * (math.cos(phi) * Tj[:3, 0] + math.sin(phi) * Tj[:3, 1])
-                dv = v - apex
-                dn = ca.dot(dv, n_i)
-                perp = ca.sqrt(ca.sumsqr(dv - dn * n_i) + _PERP_EPS_M**2)
-                closure.append((mu * dn - perp) * inv_sq)
-        closure_expr = ca.vertcat(*closure)
+        frames = frame_expressions(robot.model, [robot.palms[arm].frame_id for arm in robot.arms] + joint_frames,
+                                   theta)
+        palms = [frame.pose() for frame in frames[:2]]
+        joint_poses = dict(zip(sphere_joints, (frame.pose() for frame in frames[2:]), strict=True))
+        grasp_rows = GraspRows(frames[:2], face_p, mu, a, K, _PERP_EPS_M)
+        contact, closure_expr = grasp_rows.contact, grasp_rows.closure
         self._closure = ca.Function("rim_margins", [theta, params], [closure_expr])
-        rows = [*contact, closure_expr - s]
+        rows = [contact, closure_expr - s]
         self.clearance_names: tuple[str, ...] = ()
         if clearance is not None:
             box_p = ca.SX.sym("box", 15)  # B (column-major, 9), centre (3), half sizes (3)
@@ -428,6 +415,8 @@ class GraspNLP:
         self._elastic_deadline = elastic_deadline
         pruned_hessian = clearance is not None and clearance.pruned_hessian and bool(self.clearance_names)
         pruned_jacobian = clearance is not None and clearance.pruned_jacobian and bool(self.clearance_names)
+        chained = self.options.chain_derivatives and not self.clearance_names
+        chain = grasp_rows if self.options.chain_derivatives else None  # (the pruned rows' functions take it too)
 
         def solvers() -> tuple[ca.Function, ca.Function | None, RowCurvature | None]:
             """The IPOPT solver of the NLP, that of its elastic form (None without one) and, with the pruned
@@ -440,16 +429,18 @@ class GraspNLP:
             if pruned_hessian or pruned_jacobian:
                 curvature = RowCurvature(theta, params, clearance_rows, clearance.sharpness,
                                          intermediates=intermediates)
+            if chained:  # the rows alone: their derivatives through the chain (planner.grasp_rows)
+                hard["jac_g"], hard["hess_lag"] = grasp_rows.functions(x, params, objective, s)
             forms = [(hard, x, objective, g, "grasp")]
             if soft is not None:
                 forms.append((soft, elastic["x"], elastic["f"], elastic["g"], "grasp_elastic"))
             for options, variables, f, rows_g, label in forms:
                 if pruned_hessian:
                     options["hess_lag"] = pruned_lagrangian_hessian(variables, params, f, rows_g, theta, curvature,
-                                                                    f"{label}_hess_lag")
+                                                                    f"{label}_hess_lag", grasp=chain)
                 if pruned_jacobian:
                     options["jac_g"] = pruned_constraint_jacobian(variables, params, rows_g, theta, curvature,
-                                                                  f"{label}_jac_g")
+                                                                  f"{label}_jac_g", grasp=chain)
             try:
                 return (ca.nlpsol("grasp", "ipopt", nlp, hard),
                         None if soft is None else ca.nlpsol("grasp_elastic", "ipopt", elastic, soft), curvature)
@@ -463,8 +454,8 @@ class GraspNLP:
         self._solver, first_elastic, self._curvature = solvers()
         self._functions = FunctionPool(  # one nlpsol must never run twice at once: copies for threads
             (self._solver, closure_f, clearance_f, first_elastic), copy)  # (no reference to self: no cycle)
-        self._n_contact = len(contact)
-        self._n_closure = len(closure)
+        self._n_contact = contact.numel()
+        self._n_closure = closure_expr.numel()
         self._n_clearance = n_clear
         self.lbx = np.r_[robot.lower, -np.inf]
         self.ubx = np.r_[robot.upper, np.inf]

@@ -207,7 +207,8 @@ def test_the_derivatives_agree_on_every_iterate_of_a_clearance_solve(panda_nlps,
     monkeypatch.setattr(nlp_module.Deadline, "eval_buffer", spy)
     solve = exact.solve_elastic if form == "elastic" else exact.solve
     solution = solve(problem, faces, relaxed.theta)
-    assert solution.converged and len(iterates) == solution.iterations + 1  # (iteration 0 is a call)
+    # (iteration 0 is a call; IPOPT calls it again at the same iterate as a restoration phase starts and ends)
+    assert solution.converged and len(iterates) >= solution.iterations + 1
     index = 3 if form == "elastic" else 0
     with pruned._functions.checkout() as a, exact._functions.checkout() as b:
         Ha, Hb = a[index].get_function("nlp_hess_l"), b[index].get_function("nlp_hess_l")

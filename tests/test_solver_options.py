@@ -25,8 +25,13 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(m
         # the time per iteration in the Hessian and the Jacobian, from casadi's statistics of each solve
         assert all(float(f.removesuffix("ms")) > 0.0 for f in fields[-3:-1]), line
     exact_sets = (solver_options.EXACT_CLEARANCE_HESSIAN, solver_options.EXACT_CLEARANCE_JACOBIAN)
+    casadi = solver_options.CASADI_DERIVATIVES
     assert set(rows) == {("planner (mumps, adaptive)", "grasp"), ("planner (mumps, adaptive)", "elastic"),
-                         *((name, "elastic") for name in exact_sets), (solver_options.NO_BOUND_STOP, "elastic")}
+                         *((name, "elastic") for name in exact_sets), (solver_options.NO_BOUND_STOP, "elastic"),
+                         (casadi, "grasp"), (casadi, "elastic")}
+    for kind in ("grasp", "elastic"):  # casadi's derivatives of the rows reach the chained ones' margins
+        assert rows[(casadi, kind)][1] == rows[("planner (mumps, adaptive)", kind)][1]
+        assert rows[(casadi, kind)][2] <= 1e-8
     planner = rows[("planner (mumps, adaptive)", "elastic")]
     for name in exact_sets:
         exact = rows[(name, "elastic")]

@@ -13,8 +13,9 @@ difference from the planner's own options where both converged. Option sets: the
 SPRAL; for the solves with the clearance rows also casadi's Hessian of every clearance term in
 place of the pruned one (``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`),
 the same for the Jacobian (``pruned_jacobian=False``) and the solves without their margin bound
-(IPOPT to its own end, no ``Relaxation_Bound_Reached``); ``--fatrop`` adds casadi's fatrop plugin
-(general NLP, no stage structure) for the NLP without the rows.
+(IPOPT to its own end, no ``Relaxation_Bound_Reached``), and for every kind casadi's AD of the contact and
+closure rows in place of their derivatives through the chain (:mod:`planner.grasp_rows`); ``--fatrop`` adds
+casadi's fatrop plugin (general NLP, no stage structure) for the NLP without the rows.
 """
 
 from __future__ import annotations
@@ -40,6 +41,10 @@ EXACT_CLEARANCE_HESSIAN = "exact clearance Hessian"
 
 EXACT_CLEARANCE_JACOBIAN = "exact clearance Jacobian"
 """The option set (solves with the clearance rows only) with casadi's Jacobian of every clearance term."""
+
+CASADI_DERIVATIVES = "casadi's row derivatives"
+"""The option set with casadi's AD of the contact and closure rows in place of their derivatives through the kinematic
+chain (``NLPOptions(chain_derivatives=False)``, :mod:`planner.grasp_rows`)."""
 
 NO_BOUND_STOP = "no bound stop"
 """The option set (solves with the clearance rows only) that leaves out the margin bound: IPOPT runs to its own end
@@ -105,6 +110,7 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
         if not todo:
             continue
         sets: dict[str, dict | None] = dict(OPTION_SETS)
+        sets[CASADI_DERIVATIVES] = {}
         if kind != "grasp":
             sets[EXACT_CLEARANCE_HESSIAN] = {}
             sets[EXACT_CLEARANCE_JACOBIAN] = {}
@@ -123,10 +129,12 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
             linear = solver.pop("linear_solver", base.linear_solver)
             nlps: dict[tuple, GraspNLP] = {}
 
-            def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base, bound=name != NO_BOUND_STOP):
+            def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base, bound=name != NO_BOUND_STOP,
+                      chain=name != CASADI_DERIVATIVES):
                 layout = _layout(inst)
                 if layout not in nlps:
-                    options = NLPOptions(linear_solver=linear, ipopt=solver, clearance=base.clearance)
+                    options = NLPOptions(linear_solver=linear, ipopt=solver, clearance=base.clearance,
+                                         chain_derivatives=chain)
                     nlps[layout] = GraspNLP(model, options, table=layout[0], n_obstacles=layout[1])
                 nlp = nlps[layout]
                 run = nlp.solve_elastic if inst.kind == "elastic" else nlp.solve
