@@ -229,9 +229,10 @@ class NLPOptions:
         clearance: Collision avoidance (:mod:`planner.clearance`): the arms' spheres keep
             this clearance from the box, the obstacles, the table and each other. None
             turns it off (the verification still checks collisions).
-        chain_derivatives: Without clearance rows, IPOPT's Jacobian of the rows and Hessian of the
-            Lagrangian through the kinematic chain (:mod:`planner.grasp_rows`); False: casadi's AD of
-            the same rows (``python -m planner.benchmarks.solver_options`` compares both).
+        chain_derivatives: IPOPT's Jacobian of the contact and closure rows and their share of the
+            Lagrangian's Hessian through the kinematic chain (:mod:`planner.grasp_rows`), in the NLP
+            without clearance rows and in the pruned derivatives of the one with them; False: casadi's
+            AD of the same rows (``python -m planner.benchmarks.solver_options`` compares both).
     """
 
     rim_points: int = 16
