@@ -52,10 +52,7 @@ import casadi as ca
 
 from .kinematics import FrameExpressions
 
-__all__ = ["INVARIANTS", "GraspRows"]
-
-INVARIANTS = ("A", "B", "C", "D", "E", "F")
-"""The six numbers a cone's closure rows depend on (see the module docstring), in order."""
+__all__ = ["GraspRows"]
 
 
 def _rim_rows(invariants: ca.SX, mu: ca.SX, a: ca.SX, rim_points: int, eps_m: float) -> ca.SX:
@@ -180,20 +177,20 @@ class GraspRows:
 
     def functions(self, x: ca.SX, params: ca.SX, objective: ca.SX, s: ca.SX,
                   name: str = "grasp") -> tuple[ca.Function, ca.Function]:
-        """IPOPT's ``jac_g`` and ``hess_lag`` Functions of the NLP with variables ``x = (theta, s)``, parameters
-        ``params``, objective ``objective`` and rows ``g = (contact, closure - s)``.
+        """IPOPT's ``jac_g`` and ``hess_lag`` Functions of the NLP with variables ``x = (theta, s)`` (``theta`` the
+        palms' joint angles, first), parameters ``params``, objective ``objective`` and rows ``g = (contact,
+        closure - s)``.
 
         Returns:
             ``(x, p) -> (g, jac_g_x)`` and ``(x, p, lam_f, lam_g) -> triu(hess_x(lam_f f + lam_g . g))``,
             casadi's signatures; the objective's Hessian is casadi's own.
         """
         nv = self._nv
-        n_rows = self.contact.numel() + self.closure.numel()
         g = ca.vertcat(self.contact, self.closure - s)
         d_s = ca.vertcat(ca.SX(self.contact.numel(), 1), -ca.DM.ones(self.closure.numel(), 1))
         jac = ca.horzcat(self.jacobian(), ca.sparsify(d_s))
         jac_g = ca.Function(f"{name}_jac_g", [x, params], [g, jac], ["x", "p"], ["g", "jac_g_x"])
-        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", n_rows)
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", self.size)
         H = ca.SX(nv + 1, nv + 1)
         H[:nv, :nv] = self.lagrangian_hessian(lam_g)
         H = H + ca.hessian(lam_f * objective, x)[0]
