@@ -36,7 +36,8 @@ These are the rim-point rows of :mod:`planner.nlp` wherever the axes are orthono
   taken by AD).
 
 On dual_ur5's palms the Hessian takes 12k SX instructions against 45k for casadi's Hessian of the rim-point rows,
-the Jacobian 8k against 16k (``tests/test_grasp_rows.py``: the same values to rounding). Per IPOPT iteration of the
+the Jacobian 8k against 16k (a one-off count; ``tests/test_grasp_rows.py`` asserts under a third and under two thirds,
+and the same values to rounding). Per IPOPT iteration of the
 planner's solves without the clearance rows (``python -m planner.benchmarks.solver_options --robot dual_ur5``, its
 "casadi's row derivatives" row: casadi's AD of the rows written as here): 0.08 against 0.16 ms in the Hessian,
 0.05 against 0.06 ms in the Jacobian. The NLP with clearance rows takes the same derivatives of these rows
