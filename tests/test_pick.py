@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -248,15 +249,28 @@ def test_blocked_straight_reach_is_planned_by_ompl(planners):
 
 
 def test_a_pre_grasp_in_collision_is_placed_anew(planners):
-    """Suite problem baxter-0034: the first straight stages the arms can make (a placement of the grasp) have
+    """Suite problem baxter-0034, with the grasp the default plan made for it at 4eb1921 (stored in
+    ``tests/data/baxter_0034_grasp.json``; the planner may now choose another posture at the same margin, and the
+    premise belongs to this posture): the first straight stages the arms can make (a placement of the grasp) have
     Baxter's left forearm in its torso at the pre-grasp (no reach can end there); the pick passes those paths
     over for a later placement whose pre-grasp and lift are clear, and that pick verifies and re-checks
-    clean."""
+    clean. The stored grasp itself passes the audit and the self-collision re-check from the URDF and SRDF
+    alone."""
+    from custom_robots import IndependentSelfCollision
+
+    from planner.benchmarks.audit import Auditor
     from planner.benchmarks.suite import generate_suite
+    from planner.data import data_dir
+    from planner.grasp_plan import load_plan
 
     planner = planner_for(planners, "baxter")
     problem = next(b.problem for b in generate_suite("baxter", 35, 0) if b.problem.name.endswith("0034"))
-    grasp = planner.plan(problem)
+    grasp = load_plan(Path(__file__).parent / "data" / "baxter_0034_grasp.json")
+    assert grasp.success and grasp.problem == problem
+    audit = Auditor(planner.robot.setup).audit(grasp.joint_targets, grasp.faces, problem, grasp.margin)
+    assert audit.passed, audit
+    checker = IndependentSelfCollision(data_dir("robots") / "baxter.toml")
+    assert checker.collisions(grasp.joint_targets, problem.palm_radius) == []
     picker = pick_planner(planner)
     robot = planner.robot
     own = picker.straight.plan(robot.joint_vector(dict(grasp.q)), problem.box.face(grasp.faces["left"]),
@@ -270,7 +284,6 @@ def test_a_pre_grasp_in_collision_is_placed_anew(planners):
     assert not picker.collisions.contacts(pre_grasp, problem, palms_vs_box=True)
     assert np.max(np.abs(pre_grasp - own.approach.thetas[0])) > 0.01
     assert Recheck(robot).check(_saved(plan)) == []
-
 
 
 def _suite_problem(robot: str, name: str):
