@@ -657,6 +657,7 @@ class _Run:
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
         self.nearest: dict[tuple[str, ...], float] = {}  # the face IK's smallest palm distance from its faces [m]
         self.closest: dict[tuple[str, ...], np.ndarray] = {}  # the posture where it was reached
+        self.nearest_start: dict[tuple[str, ...], tuple[str, IKResult]] = {}  # its starting posture's name, its IK
         self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
 
     def check_time(self) -> None:
@@ -713,15 +714,17 @@ class _Run:
         seen = [ik.theta for _, ik in self.iks[key]]
         for name, start in starts:
             ik = self._ik(candidate, start)
-            self._near(key, ik)
+            self._near(key, ik, name)
             if ik.converged and all(np.max(np.abs(ik.theta - t)) > _SAME_POSTURE_RAD for t in seen):
                 seen.append(ik.theta)
                 yield name, ik
 
-    def _near(self, key: tuple[str, ...], ik: IKResult) -> None:
-        """Keep the face IK's smallest distance from the candidate's faces and its posture."""
+    def _near(self, key: tuple[str, ...], ik: IKResult, name: str) -> None:
+        """Keep the face IK's smallest distance from the candidate's faces, its posture and the starting
+        posture's name (``name``) it came from."""
         if ik.position_error_m < self.nearest.get(key, math.inf):
             self.nearest[key], self.closest[key] = ik.position_error_m, ik.theta
+            self.nearest_start[key] = (name, ik)
 
     def _screen_out(self, key: tuple[str, ...], state: _Solves, reason: str, every_start: bool = True) -> bool:
         """Screen the candidate out (False); one screened from every starting posture goes into the plan's
@@ -735,7 +738,9 @@ class _Run:
         """Solve and verify one candidate from its seeds until a posture verifies (True); what it
         did accumulates in ``state``. ``cheap``: the face IK's posture, verified as it is if it
         is aligned (no NLP). Otherwise: the grasp NLP without the clearance rows from the user's
-        start and the face IK's posture, then the face IK from the other starting postures
+        start and the face IK's posture (for a candidate the face IK left off its faces, capped, from the
+        posture where it came nearest them, from whichever starting posture), then the face IK from the
+        other starting postures
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
         the branch search where an aligned posture failed on collisions alone (:meth:`_branches`),
         the rest posture (where the face IK came within ``rest_distance_m``), and a capped solve's
@@ -753,7 +758,7 @@ class _Run:
             return bool(first.centred) and self._aligned(candidate, name, first, state)
         key = tuple(candidate.faces.values())
         if name == WARM_NEAR and not first.converged and first.position_error_m > self.opts.screen_distance_m:
-            self._near(key, first)  # the warm rule (SearchMemo): screened out again, from one posture
+            self._near(key, first, name)  # the warm rule (SearchMemo): screened out again, from one posture
             return self._screen_out(key, state, (
                 f"screened out (warm re-plan): the face IK from the posture nearest its faces in the previous "
                 f"plan, which had screened it out from every starting posture, ended {first.position_error_m:.3f} "
@@ -774,7 +779,7 @@ class _Run:
                 if self._seed(candidate, more, ik, state):
                     return True
         else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
-            self._near(key, first)
+            self._near(key, first, name)
             # a warm re-plan's pair: first the previous posture itself (its palms a move away from their faces,
             # nearer the optimum than where the face IK, aiming at the face centres, stopped)
             if name == "warm" and self._solve(candidate, "warm", self.warm_theta, state, capped=True):
@@ -794,7 +799,8 @@ class _Run:
                     f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting postures ended "
                     f"{self.nearest[key]:.3f} m or more from the faces (beyond {self.opts.screen_distance_m:g} m no "
                     "NLP from such a seed verified on the benchmark suites)"))
-            if self._seed(candidate, name, first, state, always=True, aligned=False):
+            # the capped NLP from where the face IK came nearest the faces, from whichever starting posture
+            if self._seed(candidate, *self.nearest_start[key], state, always=True, aligned=False):
                 return True
         if self._branches(candidate, state):
             return True

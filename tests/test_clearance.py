@@ -507,22 +507,23 @@ def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_o
 
 
 def test_a_clearance_solve_that_keeps_too_little_margin_leaves_the_next_start_to_be_solved():
-    """dual_panda-0025 of suite seed 2: on +z/-z the first clearance start verifies below 99 % of its relaxed
-    optimum, so the candidate's second clearance start is solved too and keeps 0.0757 m; with one start the plan
-    keeps less (+x/-x, 0.0701 m). The independent audit (URDF and SRDF alone) passes the grasp. (Seed 0's
-    dual_panda-0025, this test's problem before the face IK's geometric Jacobian, now reaches its 0.148 m with
-    one start: ``tests/test_held_back.py`` still checks it.)"""
+    """dual_ur5-0067 of suite seed 3: on +z/-z the first clearance start verifies below 99 % of its relaxed
+    optimum, so the candidate's second clearance start is solved too and keeps 0.0300 m; with one start the plan
+    keeps less (+x/-x, 0.0163 m). The independent audit (URDF and SRDF alone) passes the grasp. (Seed 2's
+    dual_panda-0025, this test's problem before the capped solves of candidates off their faces started from the
+    face IK's nearest posture, now verifies +x/-x's aligned posture at 0.0701 m; this one was found by a one-off
+    scan of the suites.)"""
     from planner.benchmarks.audit import Auditor
     from planner.benchmarks.suite import generate_suite
     from planner.plan import CLEARANCE_RETRY_FRACTION
 
-    problem = next(p.problem for p in generate_suite("dual_panda", 26, seed=2) if p.id == "dual_panda-0025")
-    planner = GraspPlanner("dual_panda")
+    problem = next(p.problem for p in generate_suite("dual_ur5", 68, seed=3) if p.id == "dual_ur5-0067")
+    planner = GraspPlanner("dual_ur5")
     plan = planner.plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "+z", "right": "-z"}
-    assert plan.margin == pytest.approx(0.0757, abs=1e-4)
+    assert plan.margin == pytest.approx(0.0300, abs=1e-4)
     assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # a clearance solve's posture
-    with_one_start = GraspPlanner("dual_panda", PlannerOptions(clearance_solves=1)).plan(problem)
+    with_one_start = GraspPlanner("dual_ur5", PlannerOptions(clearance_solves=1)).plan(problem)
     assert with_one_start.success and with_one_start.margin < CLEARANCE_RETRY_FRACTION * plan.margin
     audit = Auditor(planner.robot.setup).audit(plan.joint_targets, plan.faces, problem, plan.margin)
     assert audit.passed, audit

@@ -21,7 +21,7 @@ def test_default_plan_reaches_the_known_better_grasp(known):
     plan = _PLANNERS[problem.robot].plan(problem)
     assert plan.success, plan.reason
     assert plan.margin >= 0.99 * known.margin_m, (plan.faces, plan.margin, known)
-    assert plan.margin > known.earlier_margin_m + 0.005
+    assert known.earlier_margin_m < 0.99 * known.margin_m  # the earlier plan missed issue 12's 99 % target
     # Collision-free by a re-check from the URDF and SRDF alone (these grasps need the clearance rows,
     # elastic ones included: the plan may bring an arm close to the box).
     if problem.robot not in _CHECKERS:

@@ -152,6 +152,38 @@ def test_out_of_reach_says_why_each_pair_failed(plans):
 
 
 
+def test_a_candidate_off_its_faces_is_solved_from_where_the_face_ik_came_nearest():
+    """Held-back dual_ur5-0013 (suite seed 1) on +y/-y: the face IK from the rest posture (the first start) ends
+    about 3 cm from the faces and the one from the first random start within 1 mm, neither on them. The capped
+    solve starts from the nearer posture, and its optimum verifies at the pair's bound (Drake's 0.1166 m; from the
+    rest posture's IK, the plan before, the solve ended in IPOPT's infeasibility and the plan kept +x/-x, 0.1116 m).
+    The seed is named for the start it came from; the palms' poses are re-checked with pinocchio alone."""
+    from planner.benchmarks.suite import generate_suite
+    from planner.seeds import face_ik
+
+    problem = next(b.problem for b in generate_suite("dual_ur5", 14, 1) if b.problem.name == "dual_ur5-0013")
+    forced = dataclasses.replace(problem, faces=("+y", "-y"))
+    planner = GraspPlanner("dual_ur5", UNTIMED)
+    robot = planner.robot
+    pair = tuple(forced.for_robot(robot).box.face(f) for f in ("+y", "-y"))
+    from_rest = face_ik(robot, pair, robot.rest, forced.inset_m)
+    from_first = face_ik(robot, pair, planner.ik_starts[0], forced.inset_m)
+    assert not from_rest.converged and not from_first.converged
+    assert from_rest.position_error_m > 0.02 > 0.001 > from_first.position_error_m
+    plan = planner.plan(forced)
+    assert plan.success and plan.solver.seed == "ik_1", plan.reason
+    assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6) and plan.margin > 0.1165
+    default = planner.plan(problem)
+    assert default.success and dict(default.faces) == {"left": "+y", "right": "-y"}
+    assert default.margin == pytest.approx(plan.margin, abs=1e-9)
+    poses = independent_palm_poses("dual_ur5", default.joint_targets, default.palm_mounts)
+    for arm, T in poses.items():
+        np.testing.assert_allclose(T, default.palm_poses[arm], atol=1e-9, rtol=0)
+    first, second = poses
+    assert closure_margin(poses[first], poses[second], problem.palm_radius, problem.mu) == pytest.approx(
+        default.margin, abs=1e-9)
+
+
 def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
     """Suite problem baxter-0006 (a box beyond reach): the face IK from the rest posture ends more than
     ``screen_first_m`` from the faces for some pairs, which are screened out on that run alone; with the

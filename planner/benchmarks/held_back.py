@@ -30,7 +30,8 @@ class KnownGrasp:
         faces: The arms' faces of the better grasp.
         margin_m: Its verified margin [m].
         earlier_margin_m: What the planner returned before issue 12 [m] (for the held-back
-            problems: before the elastic clearance NLP).
+            problems: before the elastic clearance NLP; for the later entries, before the change
+            :data:`KNOWN_BETTER` names), below 99 % of ``margin_m``.
         seed: The suite seed (0: the suite, :data:`HELD_BACK_SEED`: held back).
     """
 
@@ -59,6 +60,7 @@ KNOWN_BETTER = (
     KnownGrasp("dual_panda-0025", ("+z", "-z"), 0.1478, 0.1354),  # the search's forced faces; before the retry
     KnownGrasp("dual_panda-0027", ("+z", "-z"), 0.3203, 0.2988),  # of planner.plan.CLEARANCE_RETRY_FRACTION
     KnownGrasp("dual_ur5-0012", ("+y", "-y"), 0.2086, 0.1252),  # forced faces, random starts; off-centre branches
+    KnownGrasp("dual_ur5-0013", ("+y", "-y"), 0.1166, 0.1116, HELD_BACK_SEED),  # Drake; the nearest face IK seed
 )
 """The better grasps issue 12 names (the first three), two more its peer planner found, the
 held-back problems where another method verified a clearly better grasp than the planner did
@@ -66,4 +68,6 @@ before its elastic clearance NLP (``palmgrasp bench --seed 1``), and two suite p
 references the planner reached only with the clearance retry
 (:data:`planner.plan.CLEARANCE_RETRY_FRACTION`; ``earlier_margin_m``: before it), and one whose
 reference only the reference search's random starts had found until the branch search's off-centre
-targets (:attr:`planner.plan.PlannerOptions.branch_offset_fraction`; ``earlier_margin_m``: before them)."""
+targets (:attr:`planner.plan.PlannerOptions.branch_offset_fraction`; ``earlier_margin_m``: before them), and
+one held-back problem whose better grasp Drake found and the planner reaches since its capped solve of a candidate
+off its faces starts where the face IK came nearest them (``earlier_margin_m``: before that)."""
