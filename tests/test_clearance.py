@@ -301,9 +301,11 @@ def test_bad_obstacles():
                          obstacles=Obstacles(table_height_m=0.0)))
 
 
-def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
+def test_a_relaxed_optimum_the_meshes_show_free_is_kept(monkeypatch):
     """Issue 12's dual_panda-0002 on +y/-y: the grasp NLP's optimum breaks a sphere row, but the real meshes show
-    it collision-free, so it is kept without a second solve (before: the rows cut it to 0.0417 m)."""
+    it collision-free, so it is kept without a second solve (before: the rows cut it to 0.0417 m). Asked for more,
+    the lazy scheme would solve the rows, elastic first (from this optimum every row holds at the elastic optimum,
+    ``enforced``), then hard."""
     import dataclasses
 
     from planner.benchmarks.suite import generate_suite
@@ -322,10 +324,20 @@ def test_a_relaxed_optimum_the_meshes_show_free_is_kept():
     nlp = planner.nlp(problem.obstacles)
     assert not nlp.clearance_satisfied(theta, problem, faces)
     # The lazy scheme offers that optimum to the meshes first; only then would it solve the rows.
+    calls = []
+    for method, form in (("solve", None), ("solve_elastic", "elastic")):
+        original = getattr(GraspNLP, method)
+
+        def spy(self, *args, original=original, form=form, **kwargs):
+            calls.append(form or ("hard" if self is nlp else "relaxed"))
+            return original(self, *args, **kwargs)
+
+        monkeypatch.setattr(GraspNLP, method, spy)
     solutions = solve_lazily(nlp, planner._relaxation, problem, faces, theta)
-    assert next(solutions).clearance is ClearanceUse.MESHES
-    assert next(solutions).clearance is ClearanceUse.ELASTIC  # then the rows, elastic first
-    assert next(solutions).clearance is ClearanceUse.ENFORCED  # then hard, from the same seed
+    assert next(solutions).clearance is ClearanceUse.MESHES and calls == ["relaxed"]
+    assert next(solutions).clearance in (ClearanceUse.ELASTIC, ClearanceUse.ENFORCED)  # then the rows, elastic first
+    assert calls == ["relaxed", "elastic"]
+    assert next(solutions).clearance is ClearanceUse.ENFORCED and calls == ["relaxed", "elastic", "hard"]
     assert next(solutions, None) is None
 
 

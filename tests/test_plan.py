@@ -211,8 +211,9 @@ def test_a_first_face_ik_far_from_the_faces_screens_its_pair_alone():
 def test_no_rest_posture_solve_where_the_face_ik_stayed_far_from_the_faces():
     """Suite problem baxter-0034: on +y/-y and -z/+z the face IK came no nearer than 0.089 and 0.097 m to the
     faces from any starting posture, beyond ``rest_distance_m`` (0.075 m): neither gets the capped NLP from the
-    rest posture (the one from where the face IK stopped still runs, within ``screen_distance_m``), and the plan
-    is the one with the rule off (+z/-z), with two solves fewer."""
+    rest posture (the one from where the face IK came nearest still runs, within ``screen_distance_m``: a seed
+    named for its starting posture, ``ik`` or ``ik_<k>``), and the plan is the one with the rule off (+z/-z), with
+    two solves fewer."""
     import planner.plan as plan_module
     from planner.benchmarks.suite import generate_suite
 
@@ -233,10 +234,14 @@ def test_no_rest_posture_solve_where_the_face_ik_stayed_far_from_the_faces():
 
     ruled, every = plans(UNTIMED), plans(dataclasses.replace(UNTIMED, rest_distance_m=None))
     far = {("+y", "-y"), ("-z", "+z")}
-    assert {(faces, name) for m, faces, name in seeds if m is None and faces in far} == {
-        (faces, name) for faces in far for name in ("ik", "rest")}
-    assert {(faces, name) for m, faces, name in seeds if m is not None and faces in far} == {
-        (faces, "ik") for faces in far}
+
+    def kind(name: str) -> str:  # the face IK's posture (from whichever start) or the rest posture
+        return "rest" if name == "rest" else "face_ik" if name == "ik" or name.startswith("ik_") else name
+
+    assert {(faces, kind(name)) for m, faces, name in seeds if m is None and faces in far} == {
+        (faces, name) for faces in far for name in ("face_ik", "rest")}
+    assert {(faces, kind(name)) for m, faces, name in seeds if m is not None and faces in far} == {
+        (faces, "face_ik") for faces in far}
     assert ruled.success and every.success and ruled.faces == every.faces
     assert ruled.margin == pytest.approx(every.margin, abs=1e-9)
     assert ruled.solver.total_solves == every.solver.total_solves - 2
