@@ -158,10 +158,10 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
             (skipped if why else to_solve).append(candidate)
 
     rest_palms = _rest_palm_centres(robot)
+    centres = {name: f.T_world_face[:3, 3].tolist() for name, f in face.items()}
 
     def reach(candidate: Candidate) -> float:
-        return sum(float(np.linalg.norm(face[candidate.faces[arm]].T_world_face[:3, 3] - rest_palms[arm]))
-                   for arm in arms)
+        return sum(math.dist(centres[candidate.faces[arm]], rest_palms[arm]) for arm in arms)
 
     to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
     return to_solve, skipped
@@ -170,11 +170,11 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
 _REST_PALMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _rest_palm_centres(robot: RobotModel) -> dict[str, np.ndarray]:
+def _rest_palm_centres(robot: RobotModel) -> dict[str, list[float]]:
     """The palm centres at the rest posture (computed once per model: the tie-break of every plan)."""
     centres = _REST_PALMS.get(robot)
     if centres is None:
-        centres = {arm: T[:3, 3].copy() for arm, T in robot.palm_poses(robot.rest).items()}
+        centres = {arm: T[:3, 3].tolist() for arm, T in robot.palm_poses(robot.rest).items()}
         _REST_PALMS[robot] = centres
     return centres
 

@@ -32,6 +32,7 @@ collision has its pairs read.
 from __future__ import annotations
 
 import threading
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -52,9 +53,22 @@ _DEPTH_REQUEST_CONTACTS = 1000
 
 def fixed_body_contacts(robot: RobotModel, box: Box) -> tuple[str, ...]:
     """Names of the robot's fixed (non-arm) geometries that intersect ``box``: no posture helps."""
+    fixed = robot.fixed_geometry
+    balls = _FIXED_BALLS.get(robot)
+    if balls is None:  # each geometry's ball in the world (the geometries do not move)
+        centres, radii = _bounding_balls([geometry for _, geometry, _ in fixed])
+        world = np.array([T[:3, :3] @ c + T[:3, 3] for (_, _, T), c in zip(fixed, centres, strict=True)])
+        balls = _FIXED_BALLS[robot] = (world.reshape(-1, 3), radii)
+    if not fixed:
+        return ()
+    near = box.distance(balls[0]) <= balls[1] + _BALL_SLACK_M  # coal is asked only where a ball reaches the box
     shape, request = coal.Box(*box.size), coal.CollisionRequest()
-    return tuple(name for name, geometry, T in robot.fixed_geometry
-                 if _collide(geometry, T, shape, box.pose, request))
+    return tuple(name for (name, geometry, T), reaches in zip(fixed, near.tolist(), strict=True)
+                 if reaches and _collide(geometry, T, shape, box.pose, request))
+
+
+_FIXED_BALLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Per robot model: the world balls of its fixed geometries (:func:`fixed_body_contacts`)."""
 
 
 def _transform(T: np.ndarray) -> coal.Transform3s:
@@ -161,6 +175,10 @@ class CollisionChecker:
                 self._geom_model.addCollisionPair(pin.CollisionPair(gid[pair.first], gid[pair.second]))
                 self._pairs.append(pair)
         self._local = threading.local()  # per-thread pinocchio workspaces: a checker may be shared
+        self._disk = {}  # per arm: the palm disk's centre frame in the palm frame (half its thickness behind)
+        for arm, palm in robot.palms.items():
+            self._disk[arm] = np.eye(4)
+            self._disk[arm][2, 3] = -0.5 * palm.thickness_m
         self._request = coal.CollisionRequest()
         # A ball around each body geometry (its local AABB's): a box or table that ball does not reach
         # cannot touch the geometry, so coal is not asked (most of an arm is far from the box it holds).
@@ -192,7 +210,8 @@ class CollisionChecker:
         any_pair = pin.computeCollisions(robot.model, robot.thread_data(), self._geom_model, gdata,
                                          robot.configuration(theta), False)
         objects = self._objects
-        poses = np.array([gdata.oMg[gid].homogeneous for gid in self._body]).reshape(-1, 4, 4)
+        placed = gdata.oMg  # (read once: each attribute read of it is a pybind11 call)
+        poses = np.array([placed[gid].homogeneous for gid in self._body]).reshape(-1, 4, 4)
         placements = dict(zip(self._body, poses, strict=True))
         balls = np.einsum("nij,nj->ni", poses[:, :3, :3], self._ball_centre) + poses[:, :3, 3]
         box_shape = coal.Box(*box.size)
@@ -204,9 +223,7 @@ class CollisionChecker:
         for arm in robot.arms:
             # The palm disk at the problem's radius: contact face at z = 0, body behind it.
             palm = robot.palms[arm]
-            offset = np.eye(4)
-            offset[2, 3] = -0.5 * palm.thickness_m
-            palms[arm] = (coal.Cylinder(problem.palm_radius, palm.thickness_m), palm_poses[arm] @ offset)
+            palms[arm] = (coal.Cylinder(problem.palm_radius, palm.thickness_m), palm_poses[arm] @ self._disk[arm])
             palm_balls[arm] = (palms[arm][1][:3, 3], float(np.hypot(problem.palm_radius, 0.5 * palm.thickness_m)))
         contacts = []
         for k, pair in enumerate(self._pairs if any_pair else ()):  # (pinocchio says whether any pair collides)
@@ -216,7 +233,7 @@ class CollisionChecker:
                 contacts.append(PairContact(pair, depth))
         # two balls apart cannot hold touching geometries: coal is asked only where they meet
         centres = np.vstack([balls, [palm_balls[arm][0] for arm in robot.arms]])
-        radii = np.r_[self._ball_radius, [palm_balls[arm][1] for arm in robot.arms]]
+        radii = np.concatenate((self._ball_radius, [palm_balls[arm][1] for arm in robot.arms]))
         gap = centres[self._palm_ball_pairs[:, 0]] - centres[self._palm_ball_pairs[:, 1]]
         meet = np.sqrt(np.einsum("ni,ni->n", gap, gap)) <= radii[self._palm_ball_pairs].sum(axis=1) + _BALL_SLACK_M
         for k in np.flatnonzero(meet):

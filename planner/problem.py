@@ -47,7 +47,7 @@ examples, the tests and the benchmarks. Format::
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import json
 import math
 import os
@@ -251,7 +251,11 @@ class GraspProblem:
         """
         radii = [float(palm.radius_m) for palm in robot.palms.values()]
         if self.palm_radius is None:
-            return dataclasses.replace(self, palm_radius=max(radii))
+            # a copy with the radius set, not dataclasses.replace: the robot's radius is validated (its setup
+            # file), every other field already was, and the re-validation is most of a warm re-plan's overhead
+            resolved = copy.copy(self)
+            _set(resolved, "palm_radius", max(radii))
+            return resolved
         if self.palm_radius > min(radii) * (1.0 + 1e-12):
             raise InputError("palm_radius", f"a contact radius of {self.palm_radius:g} m exceeds the robot's palm "
                                             f"radius {min(radii):g} m (the setup's [palm] radius_m); give at most "

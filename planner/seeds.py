@@ -139,13 +139,18 @@ def _parameters(faces: tuple[Face, Face], inset: float, damping: float, max_step
                 offsets_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> np.ndarray:
     """The parameter block of :func:`face_ik_step` (not relaxed, ``lambda = damping``); the
     arguments are :func:`face_ik`'s."""
-    offsets = ((0.0, 0.0), (0.0, 0.0)) if offsets_m is None else offsets_m
-    R = [f.T_world_face[:3, :3] for f in faces]
-    origin = [f.T_world_face[:3, 3] for f in faces]
-    aim = [o + Rk @ np.r_[offset, 0.0] for o, Rk, offset in zip(origin, R, offsets, strict=True)]
-    half = [np.maximum(np.array(f.half_extents) - inset, 0.0) for f in faces]
-    return np.concatenate([*aim, *(Rk[:, 2] for Rk in R), *origin, *(Rk.ravel(order="F") for Rk in R), *half,
-                           [0.0, damping, max_step_rad]])
+    # In Python lists (numpy's small-array calls were most of its time): the face frames' columns
+    frames = [f.T_world_face.tolist() for f in faces]
+    columns = [[[T[i][k] for i in range(3)] for k in range(4)] for T in frames]  # x, y, z axes, origin
+    if offsets_m is None:  # the face centres
+        aim = [c[3] for c in columns]
+    else:
+        aim = [(f.T_world_face[:3, 3] + f.T_world_face[:3, :3] @ np.r_[offset, 0.0]).tolist()
+               for f, offset in zip(faces, offsets_m, strict=True)]
+    half = [[max(h - inset, 0.0) for h in f.half_extents] for f in faces]
+    return np.array([*aim[0], *aim[1], *columns[0][2], *columns[1][2], *columns[0][3], *columns[1][3],
+                     *columns[0][0], *columns[0][1], *columns[0][2], *columns[1][0], *columns[1][1], *columns[1][2],
+                     *half[0], *half[1], 0.0, damping, max_step_rad])
 
 
 def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray, inset: float, *,

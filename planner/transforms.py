@@ -37,32 +37,39 @@ def as_transform(value: object, field: str, *, tolerance: float = RIGID_TOLERANC
             translation is beyond :data:`~planner.validation.POSITION_LIMIT_M`, or the
             matrix is not a rigid transform within ``tolerance``.
     """
-    if (type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (4, 4)
-            and np.isfinite(value).all()):
-        T = value.copy()  # the planner's own poses: as_real_array's generic conversion is most of the time
-    else:
-        T = as_real_array(value, field, (4, 4))
-    far = float(np.abs(T[:3, 3]).max())
-    if far > POSITION_LIMIT_M:
-        raise InputError(field, f"translation {short_repr(T[:3, 3].tolist())} is more than {POSITION_LIMIT_M:g} m "
-                                "from the origin")
-    R = T[:3, :3]
-    orth_err = float(np.abs(R.T @ R - _EYE3).max())
-    if orth_err > tolerance:
-        raise InputError(field, f"rotation part is not orthonormal (max |R^T R - I| = {orth_err:.3g}, "
-                                f"tolerance {tolerance:g})")
-    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)  # (np.linalg.det: 3x its cost here)
-    if abs(det - 1.0) > tolerance:
-        raise InputError(field, f"rotation part has det {det:.6g}, expected +1 (a reflection is not a pose)")
-    row_err = float(np.abs(T[3] - _LAST_ROW).max())
-    if row_err > tolerance:
-        raise InputError(field, f"last row must be [0, 0, 0, 1], got {T[3].tolist()}")
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (4, 4):
+        # the planner's own poses: as_real_array's generic conversion is most of the time
+        rows = value.tolist()
+        if all(map(math.isfinite, rows[0] + rows[1] + rows[2] + rows[3])):
+            _check_rigid(rows, field, tolerance)
+            return value.copy()
+    T = as_real_array(value, field, (4, 4))
+    _check_rigid(T.tolist(), field, tolerance)
     return T
 
 
-_EYE3 = np.eye(3)
-_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+def _check_rigid(rows: list[list[float]], field: str, tolerance: float) -> None:
+    """:func:`as_transform`'s checks on a finite 4x4 given as nested lists (the same errors)."""
+    (r00, r01, r02, x), (r10, r11, r12, y), (r20, r21, r22, z), last = rows
+    if max(abs(x), abs(y), abs(z)) > POSITION_LIMIT_M:
+        raise InputError(field, f"translation {short_repr([x, y, z])} is more than {POSITION_LIMIT_M:g} m "
+                                "from the origin")
+    c0, c1, c2 = (r00, r10, r20), (r01, r11, r21), (r02, r12, r22)
+
+    def dot(p: tuple[float, float, float], q: tuple[float, float, float]) -> float:
+        return p[0] * q[0] + p[1] * q[1] + p[2] * q[2]
+
+    orth_err = max(abs(dot(c0, c0) - 1.0), abs(dot(c1, c1) - 1.0), abs(dot(c2, c2) - 1.0),
+                   abs(dot(c0, c1)), abs(dot(c0, c2)), abs(dot(c1, c2)))
+    if orth_err > tolerance:
+        raise InputError(field, f"rotation part is not orthonormal (max |R^T R - I| = {orth_err:.3g}, "
+                                f"tolerance {tolerance:g})")
+    det = r00 * (r11 * r22 - r12 * r21) - r01 * (r10 * r22 - r12 * r20) + r02 * (r10 * r21 - r11 * r20)
+    if abs(det - 1.0) > tolerance:
+        raise InputError(field, f"rotation part has det {det:.6g}, expected +1 (a reflection is not a pose)")
+    row_err = max(abs(last[0]), abs(last[1]), abs(last[2]), abs(last[3] - 1.0))
+    if row_err > tolerance:
+        raise InputError(field, f"last row must be [0, 0, 0, 1], got {last}")
 
 
 def make_transform(rotation: np.ndarray | None = None, translation: object = (0.0, 0.0, 0.0)) -> np.ndarray:

@@ -233,8 +233,9 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
         plane = abs(float(F[:3, 2] @ d))
         checks.append(Check(f"contact_plane_{arm}", plane, tol.contact_m, plane <= tol.contact_m,
                             f"distance of the {arm} palm centre from face {faces[arm].name}'s plane [m]"))
-        cosine = float(np.clip(F[:3, 2] @ T[:3, 2], -1.0, 1.0))
-        angle = float(np.arctan2(np.linalg.norm(np.cross(F[:3, 2], T[:3, 2])), cosine))
+        (f0, f1, f2), (t0, t1, t2) = F[:3, 2].tolist(), T[:3, 2].tolist()
+        cosine = max(-1.0, min(1.0, f0 * t0 + f1 * t1 + f2 * t2))
+        angle = math.atan2(math.hypot(f1 * t2 - f2 * t1, f2 * t0 - f0 * t2, f0 * t1 - f1 * t0), cosine)
         checks.append(Check(f"normal_{arm}", angle, tol.normal_rad, angle <= tol.normal_rad,
                             f"angle between the {arm} palm normal and the face's inward normal [rad]"))
         ex, ey = faces[arm].half_extents

@@ -332,3 +332,33 @@ def test_obstacles_agree_with_brute_force_on_random_postures(robot, reference):
         assert set(found) == expected and len(set(found)) == len(found)
         seen += bool(expected)
     assert seen >= 10  # both verdicts occur
+
+
+@pytest.mark.parametrize("name", ["baxter", "dual_panda", "dual_ur5"])
+def test_fixed_body_contacts_agree_with_brute_force(name):
+    """``fixed_body_contacts`` (which skips coal where a geometry's ball misses the box, issue 12) names
+    exactly the geometries no arm joint moves that coal finds in the box, each placed by pinocchio's joint
+    placements at the rest posture and asked one at a time: 150 random boxes (seed 13) centred near those
+    geometries, of 2-60 cm sides at random orientations; both verdicts occur."""
+    from planner.collision import fixed_body_contacts
+    from planner.transforms import rpy_to_matrix
+
+    other = load_robot(name)
+    reference = Reference(other)
+    where = reference.placements(other.rest)
+    moving = {j for chain in other.arm_chain.values() for j in chain}
+    fixed = [o for o in reference.objects if int(o.parentJoint) not in moving]
+    assert fixed
+    rng = np.random.default_rng(13)
+    hits = misses = 0
+    for _ in range(150):
+        o = fixed[rng.integers(len(fixed))]
+        centre = where[o.name][:3, 3] + rng.normal(scale=0.3, size=3)
+        box = Box(size=tuple(rng.uniform(0.02, 0.6, size=3)),
+                  pose=make_transform(rpy_to_matrix(*rng.uniform(-np.pi, np.pi, size=3)), centre))
+        shape = coal.Box(*box.size)
+        expected = {g.name for g in fixed if Reference.collide(g.geometry, where[g.name], shape, box.pose)}
+        got = fixed_body_contacts(other, box)
+        assert set(got) == expected and len(got) == len(expected), (box, got, expected)
+        hits, misses = hits + bool(expected), misses + (not expected)
+    assert hits >= 10 and misses >= 10, (hits, misses)

@@ -385,6 +385,9 @@ def test_palm_radius_defaults_to_the_robots_palm_and_an_explicit_one_must_fit():
         _ = base.inset_m
     resolved = base.for_robot(robot)
     assert resolved.palm_radius == robot.palms["left"].radius_m == resolved.inset_m
+    # a copy (not re-validated) equal to the validated replacement, the original untouched
+    assert resolved == dataclasses.replace(base, palm_radius=robot.palms["left"].radius_m)
+    assert base.palm_radius is None and resolved is not base
     smaller = dataclasses.replace(base, palm_radius=0.04)
     assert smaller.for_robot(robot) is smaller and smaller.inset_m == 0.04
     with pytest.raises(InputError) as info:
