@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from rim_rows import grasp_rows
 from test_kinematics import MODELS, _sample_theta
 
 from planner.exceptions import InputError
@@ -60,21 +61,9 @@ def _rim_point_rows(T: list[ca.SX], faces: list[ca.SX], mu: ca.SX, a: ca.SX) -> 
 
 
 def _numpy_rows(T: list[np.ndarray], faces: np.ndarray, mu: float, a: float) -> np.ndarray:
-    """The same rows in numpy, on numeric palm poses."""
-    rows = []
-    for Tk, face in zip(T, faces, strict=True):
-        F, o = face[:9].reshape(3, 3, order="F"), face[9:]
-        d, n = Tk[:3, 3] - o, Tk[:3, 2]
-        rows += [F[:, 2] @ d, F[:, 0] @ n, F[:, 1] @ n, F[:, 2] @ n, F[:, 0] @ d, F[:, 1] @ d]
-    phi = 2 * math.pi * np.arange(K) / K
-    for i, j in ((0, 1), (1, 0)):
-        n = T[i][:3, 2]
-        v = T[j][:3, 3] + a / math.cos(math.pi / K) * (np.cos(phi)[:, None] * T[j][:3, 0]
-                                                        + np.sin(phi)[:, None] * T[j][:3, 1])
-        d = v - (T[i][:3, 3] + (a / mu) * n)
-        dn = d @ n
-        rows += list((mu * dn - np.sqrt(np.sum((d - dn[:, None] * n) ** 2, axis=1) + EPS**2)) / math.sqrt(1 + mu**2))
-    return np.array(rows)
+    """The same rows in numpy, on numeric palm poses (tests/rim_rows.py)."""
+    frames = [(face[:9].reshape(3, 3, order="F"), face[9:]) for face in faces]
+    return grasp_rows(T, frames, K, mu, a, EPS)
 
 
 def _random_faces(rng: np.random.Generator) -> np.ndarray:

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from rim_rows import grasp_rows
 
 from planner import InputError
 from planner.exceptions import SolverError
@@ -66,31 +67,14 @@ def problem_of(box, inset: float | None = None) -> GraspProblem:
     return GraspProblem(box=box, mu=MU, palm_radius=A, face_inset_m=inset)
 
 
-def rim_margins_reference(T_i: np.ndarray, T_j: np.ndarray, K: int) -> np.ndarray:
-    """Smoothed point margins of palm j's K-gon vertices in palm i's cone (numpy)."""
-    n = T_i[:3, 2]
-    apex = T_i[:3, 3] + (A / MU) * n
-    phi = 2.0 * math.pi * np.arange(K) / K
-    v = T_j[:3, 3] + (A / math.cos(math.pi / K)) * (np.cos(phi)[:, None] * T_j[:3, 0]
-                                                     + np.sin(phi)[:, None] * T_j[:3, 1])
-    d = v - apex
-    dn = d @ n
-    perp = np.sqrt(np.sum((d - dn[:, None] * n) ** 2, axis=1) + PERP_EPS**2)
-    return (MU * dn - perp) / math.sqrt(1.0 + MU**2)
-
-
 def g_reference(robot, faces, x: np.ndarray, K: int) -> np.ndarray:
-    """The constraint vector of planner.nlp's docstring, on pinocchio's palm poses."""
+    """The constraint vector of planner.nlp's docstring, on pinocchio's palm poses (closure rows minus ``s``)."""
     theta, s = x[:-1], x[-1]
     poses = robot.palm_poses(theta)
-    palms = [poses[arm] for arm in robot.arms]
-    contact = []
-    for T, face in zip(palms, faces, strict=True):
-        F, o = face.T_world_face[:3, :3], face.T_world_face[:3, 3]
-        d, n = T[:3, 3] - o, T[:3, 2]
-        contact += [F[:, 2] @ d, F[:, 0] @ n, F[:, 1] @ n, F[:, 2] @ n, F[:, 0] @ d, F[:, 1] @ d]
-    closure = np.r_[rim_margins_reference(palms[0], palms[1], K), rim_margins_reference(palms[1], palms[0], K)]
-    return np.r_[contact, closure - s]
+    frames = [(f.T_world_face[:3, :3], f.T_world_face[:3, 3]) for f in faces]
+    rows = grasp_rows([poses[arm] for arm in robot.arms], frames, K, MU, A, PERP_EPS)
+    rows[12:] -= s
+    return rows
 
 
 def central_jacobian(fun, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
