@@ -32,7 +32,6 @@ collision has its pairs read.
 from __future__ import annotations
 
 import threading
-import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -54,21 +53,13 @@ _DEPTH_REQUEST_CONTACTS = 1000
 def fixed_body_contacts(robot: RobotModel, box: Box) -> tuple[str, ...]:
     """Names of the robot's fixed (non-arm) geometries that intersect ``box``: no posture helps."""
     fixed = robot.fixed_geometry
-    balls = _FIXED_BALLS.get(robot)
-    if balls is None:  # each geometry's ball in the world (the geometries do not move)
-        centres, radii = _bounding_balls([geometry for _, geometry, _ in fixed])
-        world = np.array([T[:3, :3] @ c + T[:3, 3] for (_, _, T), c in zip(fixed, centres, strict=True)])
-        balls = _FIXED_BALLS[robot] = (world.reshape(-1, 3), radii)
     if not fixed:
         return ()
-    near = box.distance(balls[0]) <= balls[1] + _BALL_SLACK_M  # coal is asked only where a ball reaches the box
+    centres, radii = robot.fixed_geometry_balls
+    near = box.distance(centres) <= radii + _BALL_SLACK_M  # coal is asked only where a ball reaches the box
     shape, request = coal.Box(*box.size), coal.CollisionRequest()
     return tuple(name for (name, geometry, T), reaches in zip(fixed, near.tolist(), strict=True)
                  if reaches and _collide(geometry, T, shape, box.pose, request))
-
-
-_FIXED_BALLS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-"""Per robot model: the world balls of its fixed geometries (:func:`fixed_body_contacts`)."""
 
 
 def _transform(T: np.ndarray) -> coal.Transform3s:
@@ -182,7 +173,7 @@ class CollisionChecker:
         self._request = coal.CollisionRequest()
         # A ball around each body geometry (its local AABB's): a box or table that ball does not reach
         # cannot touch the geometry, so coal is not asked (most of an arm is far from the box it holds).
-        self._ball_centre, self._ball_radius = _bounding_balls([self._objects[gid].geometry for gid in self._body])
+        self._ball_centre, self._ball_radius = bounding_balls([self._objects[gid].geometry for gid in self._body])
         # each palm pair's two balls: rows of the body's balls, then one per palm (in robot.arms' order)
         row = {gid: k for k, gid in enumerate(self._body)}
         row.update({arm: len(self._body) + k for k, arm in enumerate(robot.arms)})
@@ -284,7 +275,7 @@ _BALL_SLACK_M = 1e-6
 (rounding: a ball that misses the box by less is checked by coal like any other)."""
 
 
-def _bounding_balls(geometries: list[coal.CollisionGeometry]) -> tuple[np.ndarray, np.ndarray]:
+def bounding_balls(geometries: list[coal.CollisionGeometry]) -> tuple[np.ndarray, np.ndarray]:
     """(n, 3) centres (in each geometry's frame) and (n,) radii of balls holding the geometries: their
     local axis-aligned boxes' circumscribed balls (infinite for an unbounded one)."""
     centres, radii = np.zeros((len(geometries), 3)), np.full(len(geometries), np.inf)

@@ -13,7 +13,6 @@ Two small conventions live here, shared by the planner and the CLI:
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -45,10 +44,6 @@ def wrap_angle(angle: Any) -> Any:
     return math.pi - np.mod(math.pi - np.asarray(angle, dtype=float), 2.0 * math.pi)
 
 
-_MASKS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-""":func:`continuous_mask` per robot model (every plan wraps its targets)."""
-
-
 def wrap_continuous(robot: RobotModel, theta: Any) -> np.ndarray:
     """A copy of the joint vector ``theta`` with its continuous joints wrapped into ``(-pi, pi]``.
 
@@ -56,10 +51,7 @@ def wrap_continuous(robot: RobotModel, theta: Any) -> np.ndarray:
     a continuous joint's configuration is ``(cos, sin)`` of its angle.
     """
     theta = np.array(theta, dtype=float)
-    mask = _MASKS.get(robot)
-    if mask is None:
-        mask = _MASKS[robot] = continuous_mask(robot)
-        mask.setflags(write=False)
+    mask = robot.continuous
     if mask.any():
         theta[mask] = wrap_angle(theta[mask])
     return theta

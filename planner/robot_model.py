@@ -336,6 +336,27 @@ class RobotModel:
         return collision_pairs(self, self.pair_rules)
 
     @functools.cached_property
+    def continuous(self) -> np.ndarray:
+        """``(nv,)`` read-only booleans: True at the continuous joints' entries
+        (:func:`planner.postures.continuous_mask`, read once)."""
+        from .postures import continuous_mask
+
+        mask = continuous_mask(self)
+        mask.setflags(write=False)
+        return mask
+
+    @functools.cached_property
+    def fixed_geometry_balls(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(centres (n, 3), radii (n,))`` in the world: a ball around each of :attr:`fixed_geometry`'s
+        geometries (:func:`planner.collision.bounding_balls`, placed once: they do not move)."""
+        from .collision import bounding_balls
+
+        fixed = self.fixed_geometry
+        centres, radii = bounding_balls([geometry for _, geometry, _ in fixed])
+        world = np.array([T[:3, :3] @ c + T[:3, 3] for (_, _, T), c in zip(fixed, centres, strict=True)])
+        return world.reshape(-1, 3), radii
+
+    @functools.cached_property
     def fixed_geometry(self) -> tuple[tuple[str, object, np.ndarray], ...]:
         """The collision geometry that no arm joint moves (torso, pedestal, ...), as
         ``(name, coal geometry, T_world_geometry)``; its placement is the same in every posture."""

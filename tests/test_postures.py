@@ -70,6 +70,8 @@ def test_continuous_mask(continuous_setup):
     theta = np.linspace(-9.0, 9.0, robot.nv)
     wrapped = wrap_continuous(robot, theta)
     mask = continuous_mask(robot)
+    np.testing.assert_array_equal(robot.continuous, mask)  # the model's copy, read once
+    assert not robot.continuous.flags.writeable
     np.testing.assert_array_equal(wrapped[~mask], theta[~mask])  # the others bit for bit
     assert np.all((wrapped[mask] > -math.pi) & (wrapped[mask] <= math.pi))
     for arm, T in robot.palm_poses(theta).items():  # the same pose

@@ -112,12 +112,11 @@ def describe_robot(name_or_path: str) -> dict[str, Any]:
     Raises:
         RobotError: Unknown setup or any problem found while building the model.
     """
-    from ..postures import continuous_mask
     from ..robot_model import load_robot
     from ..setup_check import palm_mount_warnings
 
     robot = load_robot(name_or_path)
-    continuous = continuous_mask(robot)
+    continuous = robot.continuous
     setup = robot.setup
     model = robot.model
     poses = robot.palm_poses(robot.rest)
