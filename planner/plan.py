@@ -823,7 +823,7 @@ class _Run:
         """The NLP with the clearance rows for a candidate whose seeds all failed (:meth:`attempts`) and one of
         whose relaxed optima the meshes rejected (``state.pending``), until a posture verifies (True); first the
         branch search, if the candidate has not had it yet."""
-        if self._branches(candidate, state):  # (a rest posture's optimum may be the first the meshes rejected)
+        if self._branches(candidate, state, optima=True):  # (its relaxed optima the meshes rejected count too)
             return True
         if self._offset_branches(candidate, state):
             return True
@@ -841,12 +841,12 @@ class _Run:
                     return True
         return verified
 
-    def _branches(self, candidate: Candidate, state: _Solves) -> bool:
+    def _branches(self, candidate: Candidate, state: _Solves, optima: bool = False) -> bool:
         """The branch search (:mod:`planner.branches`, :attr:`PlannerOptions.branch_starts`), once per
-        candidate, for one with an aligned posture that the meshes rejected for collisions alone: the
-        combinations of the arms' branches clear of the box, each verified as an aligned posture, until
-        one passes (True)."""
-        if state.branched or not self.planner.branch_starts or not self._collided_aligned(state):
+        candidate, for one with an aligned posture that the meshes rejected for collisions alone (``optima``,
+        before its clearance NLP: or a relaxed optimum they rejected so): the combinations of the arms' branches
+        clear of the box, each verified as an aligned posture, until one passes (True)."""
+        if state.branched or not self.planner.branch_starts or not self._rejected_for_collisions(state, optima):
             return False
         state.branched = True
         key = tuple(candidate.faces.values())
@@ -906,9 +906,11 @@ class _Run:
         return False
 
     @staticmethod
-    def _collided_aligned(state: _Solves) -> bool:
-        """An aligned posture of the candidate failed on collisions with the real meshes alone."""
-        return any(t.solved.solution.status == ALIGNED_STATUS and t.report.collisions_alone for t in state.attempts)
+    def _rejected_for_collisions(state: _Solves, optima: bool = False) -> bool:
+        """An aligned posture of the candidate (``optima``: or any of its postures, a relaxed optimum too) failed on
+        collisions with the real meshes alone."""
+        return any((optima or t.solved.solution.status == ALIGNED_STATUS) and t.report.collisions_alone
+                   for t in state.attempts)
 
     def _warm_enforced(self, name: str) -> bool:
         """The warm re-plan's own pair, whose previous posture came from the clearance rows: its solves
