@@ -55,6 +55,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import copyreg
+import dataclasses
 import io
 import itertools
 import multiprocessing
@@ -463,14 +464,16 @@ _WORKER_PLANNERS: OrderedDict[tuple[str, bytes], GraspPlanner] = OrderedDict()
 def worker_planner(robot_key: str, options_blob: bytes) -> GraspPlanner:
     """This process's planner for a robot source and pickled options, built on first use.
 
-    The last :data:`WORKER_PLANNERS` are kept. Call with ``_WORKER_LOCK`` held.
+    The last :data:`WORKER_PLANNERS` are kept. Call with ``_WORKER_LOCK`` held. Its options do not run solves
+    ahead in a second thread (``PlannerOptions.speculative_solves``): the workers already run one plan per core,
+    and the plans are the same either way.
     """
     key = (robot_key, options_blob)
     planner = _WORKER_PLANNERS.get(key)
     if planner is None:
         from .plan import GraspPlanner
 
-        planner = GraspPlanner(robot_key, loads(options_blob))
+        planner = GraspPlanner(robot_key, dataclasses.replace(loads(options_blob), speculative_solves=False))
         _WORKER_PLANNERS[key] = planner
         while len(_WORKER_PLANNERS) > WORKER_PLANNERS:
             _WORKER_PLANNERS.popitem(last=False)

@@ -80,7 +80,8 @@ class Solved:
 
 def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face],
                  seed: np.ndarray, *, deadline: float = math.inf, max_iter: int | None = None,
-                 enforce: bool = False, margin_bound: float | None = None) -> Iterator[Solved]:
+                 enforce: bool = False, margin_bound: float | None = None,
+                 relaxed: NLPSolution | None = None) -> Iterator[Solved]:
     """Solve ``problem`` on ``faces`` from ``seed``, with the clearance rows of ``nlp`` only if needed.
 
     A generator: each solution to verify, in order; the next solve runs only when the
@@ -102,14 +103,19 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
             ``seed`` (a start the meshes rejected earlier), where the clearance solves may stop
             (:data:`planner.nlp.BOUND_STATUS`). Without ``enforce`` the relaxation's own optimum
             gives it.
+        relaxed: Without ``enforce``: the relaxation's solution from ``seed`` with ``max_iter`` and
+            ``deadline``, already solved (:mod:`planner.speculation`); None: solved here.
     """
     if enforce and nlp.options.clearance is not None:
         yield from _with_rows(nlp, problem, faces, seed, deadline, max_iter, margin_bound)
         return
     if nlp.options.clearance is None:
-        yield Solved(nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter), ClearanceUse.OFF)
+        if relaxed is None:  # (without the rows the NLP is its own relaxation)
+            relaxed = nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter)
+        yield Solved(relaxed, ClearanceUse.OFF)
         return
-    relaxed = relaxation.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter)
+    if relaxed is None:
+        relaxed = relaxation.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter)
     if not relaxed.converged:
         yield Solved(relaxed, ClearanceUse.NOT_REACHED, "the relaxation failed")
         return

@@ -131,8 +131,8 @@ class _Bound:
 
 
 class Deadline(ca.Callback):
-    """IPOPT's iteration callback that stops a solve at a wall-clock deadline, an iteration cap or a
-    margin bound.
+    """IPOPT's iteration callback that stops a solve at a wall-clock deadline, an iteration cap, a
+    margin bound, or when another thread cancels it.
 
     IPOPT calls it after every iteration; it returns 1 (stop: ``User_Requested_Stop``)
     once ``time.perf_counter()`` has passed the deadline of the calling thread, once
@@ -156,18 +156,22 @@ class Deadline(ca.Callback):
         self._local = threading.local()
         self.construct("deadline", {})
 
-    def set(self, deadline: float, max_iter: int | None = None, bound: _Bound | None = None) -> None:
+    def set(self, deadline: float, max_iter: int | None = None, bound: _Bound | None = None,
+            cancel: threading.Event | None = None) -> None:
         """Stop this thread's next solve once ``time.perf_counter()`` passes ``deadline`` [s], after
-        ``max_iter`` iterations (None: IPOPT's own limit), or at an iterate that reaches ``bound``."""
+        ``max_iter`` iterations (None: IPOPT's own limit), at an iterate that reaches ``bound``, or once another
+        thread sets ``cancel``."""
         local = self._local
         local.deadline = float(deadline)
         local.calls_left = math.inf if max_iter is None else int(max_iter) + 1  # iteration 0 is a call
         local.bound = bound
+        local.cancel = cancel
         local.reason = None
 
     @property
     def reason(self) -> str | None:
-        """Why this thread's last solve was stopped: "deadline", "cap", "bound" or None (IPOPT ended it)."""
+        """Why this thread's last solve was stopped: "deadline", "cap", "bound", "cancel" or None (IPOPT ended
+        it)."""
         return getattr(self._local, "reason", None)
 
     def get_n_in(self) -> int:
@@ -205,6 +209,8 @@ class Deadline(ca.Callback):
             local.reason = "bound"  # a result, even at the deadline
         elif time.perf_counter() > getattr(local, "deadline", math.inf):
             local.reason = "deadline"
+        elif (cancel := getattr(local, "cancel", None)) is not None and cancel.is_set():
+            local.reason = "cancel"
         elif local.calls_left <= 0:
             local.reason = "cap"
         else:
@@ -543,7 +549,7 @@ class GraspNLP:
 
     def solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, *,
               deadline: float = math.inf, max_iter: int | None = None,
-              margin_bound: float | None = None) -> NLPSolution:
+              margin_bound: float | None = None, cancel: threading.Event | None = None) -> NLPSolution:
         """Maximize the closure margin of ``problem`` with the palms on ``faces``, starting from ``theta0``.
 
         Args:
@@ -559,6 +565,9 @@ class GraspNLP:
                 stops (:data:`BOUND_STATUS`, converged) at the first iterate that keeps every
                 row and reaches it. Measured on the benchmark suite, such iterates came
                 after 17-42 of the 50-150 iterations IPOPT took to converge, at the same margin.
+            cancel: An event another thread may set to stop the solve at its next iteration
+                (:data:`DEADLINE_STATUS`): a solve run ahead of the search that the search does not need
+                (:mod:`planner.speculation`).
 
         Returns:
             The solver's result, converged or not (a failed solve is a result, not an error).
@@ -567,7 +576,7 @@ class GraspNLP:
             InputError: The inset leaves no room for the palm centre on a face, or the
                 obstacles do not match the NLP's layout.
         """
-        return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=False)
+        return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=False, cancel=cancel)
 
     @property
     def elastic(self) -> bool:
@@ -596,7 +605,8 @@ class GraspNLP:
         return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=True)
 
     def _solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, deadline: float,
-               max_iter: int | None, margin_bound: float | None, *, elastic: bool) -> NLPSolution:
+               max_iter: int | None, margin_bound: float | None, *, elastic: bool,
+               cancel: threading.Event | None = None) -> NLPSolution:
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
         base = self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest)
         p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
@@ -618,7 +628,7 @@ class GraspNLP:
                 bound = _Bound(self.nv, float(margin_bound), lbg, ubg, max(self.options.constr_viol_tol, SLACK_HOLDS_M),
                                self.nv + 1 if elastic else None)
             t0 = time.perf_counter()
-            callback.set(deadline, max_iter, bound)
+            callback.set(deadline, max_iter, bound, cancel)
             result = solver(p=p, lbg=lbg, ubg=ubg, **args)
             elapsed = time.perf_counter() - t0
             stats = solver.stats()
@@ -631,7 +641,7 @@ class GraspNLP:
             x = x[:self.nv + 1]
         violation = _violation(g, lbg, ubg)
         status = str(stats.get("return_status", "unknown"))
-        if status == DEADLINE_STATUS and reason != "deadline":  # the callback's iteration cap or bound
+        if status == DEADLINE_STATUS and reason not in ("deadline", "cancel"):  # the callback's cap or bound
             status = BOUND_STATUS if reason == "bound" else CAP_STATUS
         return NLPSolution(
             theta=x[:-1].copy(),

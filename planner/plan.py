@@ -32,6 +32,7 @@ it builds the problem and takes the planner from a small bounded cache.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import math
 import os
@@ -61,6 +62,8 @@ from .problem import GraspProblem
 from .robot_model import RobotModel, load_robot
 from .robot_setup import resolve_setup_file
 from .seeds import IKResult, face_ik
+from .speculation import WORKERS as SPECULATION_WORKERS
+from .speculation import Replay, Speculation
 from .validation import as_integer, as_nonnegative, as_positive, describe
 from .verification import Tolerances, VerificationReport, verify_grasp
 
@@ -152,6 +155,12 @@ class PlannerOptions:
             come within 0.058 m, and the 97 beyond 0.075 m all failed (2.0 s of solves); the same
             verdicts and margins on all 1200 with the rule, and the same campaign counts (Talos,
             two Kinova arms).
+        speculative_solves: While the search waits for one of a candidate's NLP solves without the
+            clearance rows, solve the seed it would try next in a second thread (:mod:`planner.speculation`):
+            the search takes the results in its own order, so the plan is the same, bit for bit, and comes
+            sooner where seeds fail one after another; a solve it does not need is stopped when the plan ends.
+            Only where the process may run on two cores or more; the batch workers
+            (:func:`planner.batch.plan_many`), one plan per core already, turn it off.
         time_budget_s: Wall time a plan may take [s] (None: no limit). When it runs out
             the plan stops: verified if a grasp was found by then, otherwise
             ``PlanStatus.TIME_BUDGET``; every IPOPT solve is stopped at the deadline.
@@ -173,6 +182,7 @@ class PlannerOptions:
     screen_distance_m: float = 0.10
     screen_first_m: float | None = 0.25
     rest_distance_m: float | None = 0.075
+    speculative_solves: bool = True
     time_budget_s: float | None = TIME_BUDGET_S
 
     def __post_init__(self) -> None:
@@ -180,8 +190,9 @@ class PlannerOptions:
             raise InputError("nlp", f"expected planner.NLPOptions, got {describe(self.nlp)}")
         if not isinstance(self.tolerances, Tolerances):
             raise InputError("tolerances", f"expected planner.Tolerances, got {describe(self.tolerances)}")
-        if not isinstance(self.aligned_shortcut, bool):
-            raise InputError("aligned_shortcut", f"expected True or False, got {describe(self.aligned_shortcut)}")
+        for name in ("aligned_shortcut", "speculative_solves"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(name, f"expected True or False, got {describe(getattr(self, name))}")
         as_positive(self.stop_tolerance_m, "stop_tolerance_m", unit="m")
         for name in ("ik_iterations", "ik_starts", "branch_starts", "branch_iterations", "clearance_solves",
                      "clearance_iterations", "screen_iterations"):
@@ -204,7 +215,7 @@ class PlannerOptions:
                 self.start_spread_rad, self.branch_starts, self.branch_iterations, self.branch_offset_fraction,
                 self.aligned_shortcut,
                 self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_distance_m,
-                self.screen_first_m, self.rest_distance_m, self.time_budget_s)
+                self.screen_first_m, self.rest_distance_m, self.speculative_solves, self.time_budget_s)
 
 
 def plan_grasp(box: Box, robot: str | os.PathLike | RobotModel = "baxter", mu: float = 0.5,
@@ -319,6 +330,10 @@ class GraspPlanner:
         self.ik_starts = ik_starts(self.robot, self.options.ik_starts, self.options.start_spread_rad)
         self.branch_starts = branch_starts(self.robot, self.options.branch_starts)
         self._source = self.robot.source  # a path resolution: once, not per plan
+        # (a pool of two sets or more: two cores or more, unless planner.threads.pool_size says otherwise)
+        self._speculate = self.options.speculative_solves and self._relaxation._functions.size >= 2
+        if self._speculate:  # the sets its worker threads solve with, built now (a build takes about 30 ms)
+            self._relaxation._functions.reserve(SPECULATION_WORKERS)
 
     def nlp(self, obstacles: Obstacles) -> GraspNLP:
         """The grasp NLP (with the planner's clearance options) for the layout of ``obstacles``,
@@ -488,6 +503,8 @@ class GraspPlanner:
                     state.decided = True
                     search.record(candidate, state, out_of_time=True)
             search.out_of_time = True
+        finally:
+            run.close()  # the solves run ahead that the search did not need: stopped, their threads joined
         decided = {faces_label(c.faces) for c in search.done}
         rest = [c for c in to_solve if faces_label(c.faces) not in decided]
         for candidate in rest:  # seeded, then its clearance NLP not needed: its solves count all the same
@@ -659,10 +676,36 @@ class _Run:
         self.closest: dict[tuple[str, ...], np.ndarray] = {}  # the posture where it was reached
         self.nearest_start: dict[tuple[str, ...], tuple[str, IKResult]] = {}  # its starting posture's name, its IK
         self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
+        self.speculation = Speculation(planner._relaxation, problem, deadline) if planner._speculate else None
 
     def check_time(self) -> None:
         if time.perf_counter() >= self.deadline:
             raise _OutOfTime()
+
+    def close(self) -> None:
+        if self.speculation is not None:
+            self.speculation.close()
+
+    def _ahead(self, key: tuple[str, ...], first: list[IKResult], more: Replay, nearest: bool) -> None:
+        """For the solves run ahead: the NLP seeds the candidate may be solved from next, in the search's order,
+        each read when the solve before it starts: ``first``, the face IK's postures from the other starts
+        (``more``, computed then), the posture where the face IK came nearest the faces (``nearest``: if it came
+        within ``screen_distance_m``), and the rest posture if its rule lets it (``rest_distance_m``)."""
+        if self.speculation is None:
+            return
+        screen = self.opts.screen_iterations
+
+        def seeds() -> Iterator[tuple[np.ndarray, int | None]]:
+            for ik in itertools.chain(first, (ik for _, ik in more)):
+                yield ik.theta, None if ik.converged else screen
+            if nearest and self.nearest[key] <= self.opts.screen_distance_m:
+                ik = self.nearest_start[key][1]
+                yield ik.theta, None if ik.converged else screen
+            rest_m = self.opts.rest_distance_m
+            if rest_m is None or self.nearest.get(key, 0.0) <= rest_m:
+                yield self.robot.rest, screen
+
+        self.speculation.plan_ahead(key, seeds())
 
     def pair(self, candidate: Candidate) -> tuple[Face, Face]:
         return tuple(self.faces[candidate.faces[arm]] for arm in self.robot.arms)
@@ -773,10 +816,12 @@ class _Run:
                                 max_iter=self.opts.clearance_iterations)):
             return True
         if first.converged:
+            more = Replay(self._more_iks(candidate))  # (read by the solves run ahead too)
+            self._ahead(key, [first], more, nearest=False)
             if self._seed(candidate, name, first, state, always=True, aligned=False):
                 return True
-            for more, ik in self._more_iks(candidate):
-                if self._seed(candidate, more, ik, state):
+            for name_more, ik in more:
+                if self._seed(candidate, name_more, ik, state):
                     return True
         else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
             self._near(key, first, name)
@@ -791,8 +836,10 @@ class _Run:
                     f"screened out: the face IK from its first starting posture ended {first.position_error_m:.3f} m "
                     f"from the faces (beyond {far:g} m the other starting postures led to no verified grasp on the "
                     "benchmark suites)"), every_start=False)
-            for more, ik in self._more_iks(candidate):
-                if self._seed(candidate, more, ik, state):
+            more = Replay(self._more_iks(candidate))
+            self._ahead(key, [], more, nearest=True)
+            for name_more, ik in more:
+                if self._seed(candidate, name_more, ik, state):
                     return True
             if self.nearest[key] > self.opts.screen_distance_m and not state.attempts:
                 return self._screen_out(key, state, (
@@ -957,10 +1004,16 @@ class _Run:
         ``options.screen_iterations`` (from such seeds the solves that converge do it early);
         ``margin_bound``: with ``enforce``, the margin of the relaxed optimum at or from ``seed``."""
         self.check_time()
+        cap = self.opts.screen_iterations if capped else max_iter
+        relaxed = None
+        if self.speculation is not None and not enforce:  # (its solve may run already; the next one may start)
+            # the next seed only beside a solve likely to fail: from off the faces, or after a solve that failed
+            doubtful = capped or any(t.solved.solution.status != ALIGNED_STATUS for t in out.attempts)
+            relaxed = self.speculation.solve(tuple(candidate.faces.values()), self.pair(candidate), seed, cap,
+                                             ahead=doubtful)
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
-                                 deadline=self.deadline,
-                                 max_iter=self.opts.screen_iterations if capped else max_iter, enforce=enforce,
-                                 margin_bound=margin_bound)
+                                 deadline=self.deadline, max_iter=cap, enforce=enforce, margin_bound=margin_bound,
+                                 relaxed=relaxed)
         return self._verify_all(candidate, name, solutions, out, seed)
 
     def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,

@@ -97,6 +97,27 @@ class FunctionPool(Generic[T]):
         """How many sets exist (1 until two callers overlap)."""
         return self._made
 
+    def reserve(self, count: int) -> None:
+        """Build sets now, before any caller needs them, until ``count`` exist (at most the pool's size): for
+        callers known to overlap (:mod:`planner.speculation`), whose first overlap would otherwise wait for a
+        build."""
+        while True:
+            with self._ready:
+                if self._made >= min(count, self.size):
+                    return
+                self._made += 1
+            try:
+                with SYMBOLIC_LOCK:
+                    functions = self._copy()
+            except BaseException:
+                with self._ready:
+                    self._made -= 1
+                    self._ready.notify()
+                raise
+            with self._ready:
+                self._free.append(functions)
+                self._ready.notify()
+
     @contextlib.contextmanager
     def checkout(self) -> Iterator[T]:
         """A set that only the caller uses until the ``with`` block ends."""
