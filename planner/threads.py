@@ -106,17 +106,23 @@ class FunctionPool(Generic[T]):
                 if self._made >= min(count, self.size):
                     return
                 self._made += 1
-            try:
-                with SYMBOLIC_LOCK:
-                    functions = self._copy()
-            except BaseException:
-                with self._ready:
-                    self._made -= 1
-                    self._ready.notify()
-                raise
+            self._give_back(self._build())
+
+    def _build(self) -> T:
+        """A new set, counted in ``_made`` by the caller already (uncounted again if the build fails)."""
+        try:
+            with SYMBOLIC_LOCK:
+                return self._copy()
+        except BaseException:
             with self._ready:
-                self._free.append(functions)
+                self._made -= 1
                 self._ready.notify()
+            raise
+
+    def _give_back(self, functions: T) -> None:
+        with self._ready:
+            self._free.append(functions)
+            self._ready.notify()
 
     @contextlib.contextmanager
     def checkout(self) -> Iterator[T]:
@@ -128,17 +134,8 @@ class FunctionPool(Generic[T]):
             if functions is None:
                 self._made += 1
         if functions is None:
-            try:
-                with SYMBOLIC_LOCK:
-                    functions = self._copy()
-            except BaseException:
-                with self._ready:
-                    self._made -= 1
-                    self._ready.notify()
-                raise
+            functions = self._build()
         try:
             yield functions
         finally:
-            with self._ready:
-                self._free.append(functions)
-                self._ready.notify()
+            self._give_back(functions)

@@ -120,6 +120,25 @@ def test_a_pool_of_one_is_a_lock():
     assert _peak_use(pool, 8, 4) == (1, False) and pool.built == 1
 
 
+def test_reserve_builds_up_to_the_pool_size_before_any_caller():
+    copies = []
+    pool = FunctionPool(["first"], lambda: copies.append(1) or [f"copy {len(copies)}"], size=2)
+    pool.reserve(3)
+    assert pool.built == 2 and len(copies) == 1
+    pool.reserve(2)  # already there: no more
+    assert len(copies) == 1
+    with pool.checkout() as a, pool.checkout() as b:  # two callers at once: no build left to wait for
+        assert {a[0], b[0]} == {"first", "copy 1"} and len(copies) == 1
+
+    def broken():
+        raise RuntimeError("cannot build")
+
+    failing = FunctionPool("first", broken, size=3)
+    with pytest.raises(RuntimeError, match="cannot build"):
+        failing.reserve(2)
+    assert failing.built == 1
+
+
 def test_a_failed_copy_is_not_counted_and_bad_sizes_are_refused():
     def broken():
         raise RuntimeError("cannot build")
