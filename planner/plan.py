@@ -672,9 +672,8 @@ class _Run:
         memo = warm.search if warm is not None and isinstance(warm.search, SearchMemo) else None
         self.rescreen = dict(memo.screened) if memo is not None else {}  # the warm rule (SearchMemo)
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
-        self.nearest: dict[tuple[str, ...], float] = {}  # the face IK's smallest palm distance from its faces [m]
-        self.closest: dict[tuple[str, ...], np.ndarray] = {}  # the posture where it was reached
-        self.nearest_start: dict[tuple[str, ...], tuple[str, IKResult]] = {}  # its starting posture's name, its IK
+        # per candidate: the face IK run that came nearest its faces, and the name of the posture it started from
+        self.nearest: dict[tuple[str, ...], tuple[str, IKResult]] = {}
         self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
         self.speculation = Speculation(planner._relaxation, problem, deadline) if planner._speculate else None
 
@@ -690,7 +689,9 @@ class _Run:
         """For the solves run ahead: the NLP seeds the candidate may be solved from next, in the search's order,
         each read when the solve before it starts: ``first``, the face IK's postures from the other starts
         (``more``, computed then), the posture where the face IK came nearest the faces (``nearest``: if it came
-        within ``screen_distance_m``), and the rest posture if its rule lets it (``rest_distance_m``)."""
+        within ``screen_distance_m``), and the rest posture if its rule lets it (``rest_distance_m``). It follows
+        :meth:`attempts`' order; a seed guessed wrong costs a solve not needed, never another plan (the search
+        takes only the solves it asks for)."""
         if self.speculation is None:
             return
         screen = self.opts.screen_iterations
@@ -698,11 +699,11 @@ class _Run:
         def seeds() -> Iterator[tuple[np.ndarray, int | None]]:
             for ik in itertools.chain(first, (ik for _, ik in more)):
                 yield ik.theta, None if ik.converged else screen
-            if nearest and self.nearest[key] <= self.opts.screen_distance_m:
-                ik = self.nearest_start[key][1]
+            if nearest and self._nearest_m(key) <= self.opts.screen_distance_m:
+                ik = self.nearest[key][1]
                 yield ik.theta, None if ik.converged else screen
             rest_m = self.opts.rest_distance_m
-            if rest_m is None or self.nearest.get(key, 0.0) <= rest_m:
+            if rest_m is None or self._nearest_m(key, 0.0) <= rest_m:
                 yield self.robot.rest, screen
 
         self.speculation.plan_ahead(key, seeds())
@@ -765,16 +766,19 @@ class _Run:
     def _near(self, key: tuple[str, ...], ik: IKResult, name: str) -> None:
         """Keep the face IK's smallest distance from the candidate's faces, its posture and the starting
         posture's name (``name``) it came from."""
-        if ik.position_error_m < self.nearest.get(key, math.inf):
-            self.nearest[key], self.closest[key] = ik.position_error_m, ik.theta
-            self.nearest_start[key] = (name, ik)
+        if ik.position_error_m < self._nearest_m(key):
+            self.nearest[key] = (name, ik)
+
+    def _nearest_m(self, key: tuple[str, ...], default: float = math.inf) -> float:
+        """The face IK's smallest palm distance from the candidate's faces so far [m] (``default``: no run kept)."""
+        return self.nearest[key][1].position_error_m if key in self.nearest else default
 
     def _screen_out(self, key: tuple[str, ...], state: _Solves, reason: str, every_start: bool = True) -> bool:
         """Screen the candidate out (False); one screened from every starting posture goes into the plan's
         memo (the warm rule re-screens it from one posture: its evidence is that every start failed)."""
         state.screened = reason
         if every_start:
-            self.screened[key] = self.closest[key]
+            self.screened[key] = self.nearest[key][1].theta
         return False
 
     def attempts(self, candidate: Candidate, state: _Solves, *, cheap: bool) -> bool:
@@ -841,18 +845,18 @@ class _Run:
             for name_more, ik in more:
                 if self._seed(candidate, name_more, ik, state):
                     return True
-            if self.nearest[key] > self.opts.screen_distance_m and not state.attempts:
+            if self._nearest_m(key) > self.opts.screen_distance_m and not state.attempts:
                 return self._screen_out(key, state, (
                     f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting postures ended "
-                    f"{self.nearest[key]:.3f} m or more from the faces (beyond {self.opts.screen_distance_m:g} m no "
+                    f"{self._nearest_m(key):.3f} m or more from the faces (beyond {self.opts.screen_distance_m:g} m no "
                     "NLP from such a seed verified on the benchmark suites)"))
             # the capped NLP from where the face IK came nearest the faces, from whichever starting posture
-            if self._seed(candidate, *self.nearest_start[key], state, always=True, aligned=False):
+            if self._seed(candidate, *self.nearest[key], state, always=True, aligned=False):
                 return True
         if self._branches(candidate, state):
             return True
         rest_m = self.opts.rest_distance_m
-        if ((rest_m is None or self.nearest.get(key, 0.0) <= rest_m)
+        if ((rest_m is None or self._nearest_m(key, 0.0) <= rest_m)
                 and self._solve(candidate, "rest", self.robot.rest, state, capped=True)):
             return True
         # A capped solve that its cap stopped on an iterate that passed every check but convergence (on the

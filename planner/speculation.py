@@ -14,7 +14,9 @@ iteration cap, and the pool's copies of an NLP give the same result bit for bit
 (:class:`~planner.threads.FunctionPool`); only the wall time changes (``tests/test_speculation.py``
 compares plans both ways). A solve the search does not get to is wasted work: :meth:`Speculation.close`
 stops the ones still running at their next IPOPT iteration (a cancel event the iteration callback reads,
-:class:`planner.nlp.Deadline`) and joins the workers, so no thread of a plan outlives it.
+:class:`planner.nlp.Deadline`) and joins the workers, so no thread of a plan outlives it. A plan whose budget runs
+out waits for that iteration too: 1-2 ms past the deadline (33-34 ms on a 30 ms budget against 31-32 ms without
+solves run ahead, a one-off on dual_ur5-0014), which matters only for budgets of a few tens of milliseconds.
 """
 
 from __future__ import annotations

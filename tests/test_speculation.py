@@ -11,6 +11,7 @@ import pytest
 from planner import InputError
 from planner.batch import worker_planner
 from planner.benchmarks.suite import generate_suite
+from planner.candidates import CandidateOutcome
 from planner.nlp import DEADLINE_STATUS
 from planner.plan import GraspPlanner, PlannerOptions
 from planner.speculation import Replay, Speculation
@@ -68,12 +69,39 @@ def test_plans_are_the_same_with_solves_run_ahead(planners, monkeypatch, robot, 
     assert not speculation_threads()
 
 
-def test_no_thread_outlives_a_plan_that_runs_out_of_time():
-    """A budget that runs out while solves run ahead: the plan says so, and their threads are gone."""
-    planner = GraspPlanner("dual_ur5", PlannerOptions(time_budget_s=0.03))
+def test_no_thread_outlives_a_plan_that_runs_out_of_time(monkeypatch):
+    """The budget runs out (forced: at the first check after a solve started ahead) while that solve runs: the
+    plan says what the budget cut short, every solve started ahead is done (stopped at its next iteration, or dropped
+    before it ran), and no worker thread is left when the plan returns."""
+    import planner.plan as plan_module
+
+    planner = GraspPlanner("dual_ur5", PlannerOptions(time_budget_s=None))
     planner._speculate = True
+    runs = []
+    start, close, check = Speculation._start, Speculation.close, plan_module._Run.check_time
+
+    def started(self, *args):
+        runs.append(self)
+        return start(self, *args)
+
+    def out_of_time(self):
+        if runs and runs[-1].started:
+            raise plan_module._OutOfTime()
+        check(self)
+
+    stopped = []
+
+    def closing(self):
+        futures = list(self._futures.values())
+        close(self)
+        stopped.extend(f.done() for f in futures)  # none still running (or waiting to run) after the close
+
+    monkeypatch.setattr(Speculation, "_start", started)
+    monkeypatch.setattr(Speculation, "close", closing)
+    monkeypatch.setattr(plan_module._Run, "check_time", out_of_time)
     plan = planner.plan(suite_problem("dual_ur5", 0, "dual_ur5-0014"))
-    assert plan.time_s <= 0.03 * 1.1 + 0.01
+    assert runs and stopped and all(stopped)
+    assert any(c.outcome == CandidateOutcome.NOT_TRIED or "time budget" in c.reason for c in plan.candidates)
     assert not speculation_threads()
 
 
