@@ -109,8 +109,11 @@ class PlannerOptions:
             search's off-centre targets (:func:`~planner.branches.coaxial_offsets`): coaxial points
             this fraction of the inset half extents from the centres, along the face axes and the
             diagonals, tried in turn (each from the postures that found a branch at the centres)
-            until a combination verifies. They run at the start of the candidate's clearance stage
-            (before its clearance NLP), so a mirrored pair is seeded first. None: centres only.
+            until a combination verifies. They run right after the branch search at the centres:
+            before the candidate's capped NLP from the rest posture (on 1000 suite problems of
+            dual_panda, dual_ur5 and Baxter, seeds 0-3, the same plans in 0-17 % less time than
+            after it, a one-off A/B), or, where the branch search first runs in the clearance stage,
+            before the clearance NLP. None: centres only.
         aligned_shortcut: Verify the face IK's posture directly when it puts the palms
             coaxially on their faces: its margin is the pair's bound, the most any posture
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
@@ -854,6 +857,8 @@ class _Run:
             if self._seed(candidate, *self.nearest[key], state, always=True, aligned=False):
                 return True
         if self._branches(candidate, state):
+            return True
+        if self._offset_branches(candidate, state):  # (before the capped rest solve, which mostly fails)
             return True
         rest_m = self.opts.rest_distance_m
         if ((rest_m is None or self._nearest_m(key, 0.0) <= rest_m)

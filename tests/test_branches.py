@@ -312,6 +312,34 @@ def test_the_off_centre_targets_reach_the_bound_where_the_centres_are_blocked(ro
         assert np.linalg.norm(poses[arm][:3, 3] - target) < 1e-6
 
 
+def test_the_off_centre_targets_run_before_the_capped_nlp_from_the_rest_posture(monkeypatch):
+    """dual_panda-0027 (suite seed 0): on +z/-z the NLP from the face IK's posture ends in the box and the branch
+    search at the centres finds no combination clear of it. The off-centre targets come next and verify the pair's
+    bound, so the capped NLP from the rest posture (which ran out its iterations there) is not solved: one NLP solve.
+    Without the targets the rest posture's NLP is solved, and then the clearance NLP verifies just below the bound."""
+    import planner.plan as plan_module
+
+    solved = []
+    solve = plan_module._Run._solve
+
+    def recording(self, candidate, name, *args, **kwargs):
+        solved.append((tuple(candidate.faces.values()), name))
+        return solve(self, candidate, name, *args, **kwargs)
+
+    monkeypatch.setattr(plan_module._Run, "_solve", recording)
+    problem = suite_problem("dual_panda", 0, "dual_panda-0027")
+    plan = GraspPlanner("dual_panda", PlannerOptions(time_budget_s=None)).plan(problem)
+    assert plan.success and plan.verification.passed and dict(plan.faces) == {"left": "+z", "right": "-z"}
+    assert plan.solver.seed.startswith("offset_") and plan.solver.status == ALIGNED_STATUS
+    bound = next(c.bound_m for c in plan.candidates if dict(c.faces) == {"left": "+z", "right": "-z"})
+    assert plan.margin == pytest.approx(bound, abs=AT_BOUND_M)
+    assert solved == [(("+z", "-z"), "ik")] and plan.solver.total_solves == 1
+    solved.clear()
+    without = GraspPlanner("dual_panda", PlannerOptions(time_budget_s=None, branch_offset_fraction=None)).plan(problem)
+    assert (("+z", "-z"), "rest") in solved and without.solver.clearance is ClearanceUse.ENFORCED
+    assert without.success and plan.margin >= without.margin - AT_BOUND_M
+
+
 @pytest.mark.parametrize(("field", "value"), [("branch_starts", -1), ("branch_iterations", 0),
                                               ("branch_starts", 2.5), ("rest_distance_m", -0.1),
                                               ("rest_distance_m", math.nan), ("branch_offset_fraction", 0.0),
