@@ -210,7 +210,7 @@ def test_clarabel_and_highs_agree_on_the_least_squeeze():
 
     s = solver_comparison(repeats=1)
     assert s["clarabel_squeeze_n"] <= s["highs_squeeze_n"] <= s["clarabel_squeeze_n"] / np.cos(np.pi / 16) + 1e-6
-    assert np.isfinite(s["analyze_load_ms"]) and s["analyze_load_ms"] > 0.0  # (timed, never compared here)
+    assert 0.0 < s["analyze_load_ms"] <= s["with_bounds_ms"] < np.inf  # (timed, never compared with a bound here)
 
 
 def test_plan_command_takes_a_mass_and_a_centre_of_mass(capsys):
@@ -333,14 +333,13 @@ def test_least_squeeze_is_reached_by_coaxial_palms_and_bounds_every_other_hold()
     """:func:`least_squeeze` (issue 12: the floor under which no posture on a pair of faces can go): two
     aligned palms through the centre of mass need exactly it (1e-6); 60 random loads (seed 3) on random
     palm offsets and tilts within the faces' planes never need less (the least squeeze by clarabel)."""
-    from planner.load import LoadAnalysis
+    from planner.load import LoadAnalysis, LoadBounds
     from planner.load.selection import least_squeeze
 
     def analysis(load):  # what least_squeeze reads of an analysis: the load and the contact model
         return LoadAnalysis(status=None, mass_kg=1.0, safety_factor=1.0, com_world=np.zeros(3), load=load,
-                            contact_radius_m=0.05, squeeze_n={}, free_squeeze_n={}, wrenches={}, joint_torques={},
-                            effort_limits={}, limiting_joint="", max_effort_use=0.0, payload_kg=0.0,
-                            payload_limiting_joint="")
+                            contact_radius_m=0.05, squeeze_n={}, wrenches={}, joint_torques={}, effort_limits={},
+                            limiting_joint="", max_effort_use=0.0, bounds=LoadBounds({}, 0.0, ""))
 
     mu, model, normal = 0.5, ContactModel(), np.array([0.0, -1.0, 0.0])  # the left palm's inward normal
     poses = aligned_palms()
@@ -382,3 +381,53 @@ def test_a_tied_pair_is_not_solved_once_the_squeeze_is_the_least_its_faces_admit
     assert twisted.load.squeeze > 1.5 * least_squeeze(twisted.load, normal, plan.problem.mu)
     swapped = {tuple(c.faces.values()): c for c in twisted.candidates}[("-y", "+y")]
     assert swapped.outcome is CandidateOutcome.FAILED and twisted.solver.total_solves >= 1
+
+
+@pytest.mark.parametrize(("name", "mass_scale"), [("baxter_carton", 1.0), ("dual_panda_box", 1.0),
+                                                  ("dual_ur5_box", 1.0), ("baxter_carton", 0.05)])
+def test_the_analysis_defers_what_only_a_report_reads(planners, monkeypatch, name, mass_scale):
+    """The verdict, the squeeze to command and its torques come from one program (the torque-limited least
+    squeeze); the free squeeze and the payload (:class:`LoadBounds`) are solved when first read, once, and equal
+    the programs solved directly (1e-6 relative). The free squeeze is the limited one, with no program, where no
+    torque is at its limit (a light carton: 5 % of its mass), and its own program where one is. A pickle (a plan
+    sent to another process) holds the values."""
+    import pickle
+
+    import planner.load.analysis as analysis
+    from planner.load import DeferredBounds, LoadBounds
+
+    calls = []
+
+    def counted(function):
+        def run(*args, **kwargs):
+            calls.append((function.__name__, "statics" if len(args) > 3 and args[3] is not None else "free"))
+            return function(*args, **kwargs)
+        return run
+
+    robot, plan = plan_of(planners, name)
+    problem = dataclasses.replace(plan.problem, mass_kg=plan.problem.mass_kg * mass_scale)
+    theta = robot.joint_vector(plan.q)
+    monkeypatch.setattr(analysis, "hold", counted(hold))
+    monkeypatch.setattr(analysis, "max_payload", counted(max_payload))
+    load = analyze_load(robot, problem, theta)
+    assert load.status is LoadStatus.HOLDS and calls == [("hold", "statics")]
+    assert isinstance(load.bounds, DeferredBounds)
+    statics = arm_statics(robot, theta)
+    gravity = np.asarray(robot.model.gravity.linear, dtype=float)
+    palms = {arm: palm_contacts(plan.palm_poses[arm], problem.contact_radius_m, problem.mu, ContactModel())
+             for arm in robot.arms}
+    tau = statics.torques(load.wrenches)
+    at_limit = bool(np.max(statics.use(tau)) > 1.0 - 1e-6)
+    assert at_limit == (mass_scale == 1.0 and name == "baxter_carton")  # the carton's 2 kg load its shoulder
+    payload = load.payload_kg
+    assert calls[1:] == [*([("hold", "free")] if at_limit else []), ("max_payload", "statics")]
+    assert load.free_squeeze_n and load.payload_limiting_joint in robot.joint_names and len(calls) == 2 + at_limit
+    free = hold(palms, problem.com_world, load.load)
+    for arm in robot.arms:
+        assert load.free_squeeze_n[arm] == pytest.approx(free.squeeze_n[arm], rel=1e-6, abs=1e-9)
+        assert load.free_squeeze_n[arm] <= load.squeeze_n[arm] * (1 + 1e-6)
+    assert payload == pytest.approx(max_payload(palms, problem.com_world, statics, gravity, None,
+                                                problem.safety_factor).mass_kg, rel=1e-6)
+    copy = pickle.loads(pickle.dumps(load))
+    assert isinstance(copy.bounds, LoadBounds) and copy.payload_kg == payload
+    assert copy.free_squeeze_n == load.free_squeeze_n and copy.to_dict() == load.to_dict()

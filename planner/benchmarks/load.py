@@ -10,7 +10,8 @@ Run: ``python -m planner.benchmarks.load`` (options below). Prints:
 - ``--solvers``: the least-squeeze problem of ``baxter_carton`` solved by clarabel (the
   exact-cone SOCP the package uses) and by scipy's HiGHS (the same problem with 16-facet
   inscribed pyramids, an LP), median time over ``--repeats`` and the squeeze each finds, and
-  the median time of the whole :func:`~planner.load.analyze_load` of the carton's plan;
+  the median times of the carton plan's :func:`~planner.load.analyze_load` (the verdict) and of
+  the whole analysis (with its :class:`~planner.load.LoadBounds` read);
 - ``--plot FILE``: payload against box position for each built-in robot (the robot's
   built-in box moved over a grid in x (forward) and z (height) at y = 0), a figure
   (matplotlib, the ``plots`` extra).
@@ -89,12 +90,14 @@ def solver_comparison(repeats: int = 20) -> dict:
     planner = GraspPlanner(problem.robot)
     plan = planner.plan(problem)
     theta = planner.robot.joint_vector(plan.q)
-    times = []
-    for _ in range(repeats):  # the whole analysis a verification with a mass runs (two or three SOCPs)
+    times, whole = [], []
+    for _ in range(repeats):  # what a verification with a mass runs (one SOCP), then what a report reads too
         t = time.perf_counter()
-        analyze_load(planner.robot, plan.problem, theta)
+        load = analyze_load(planner.robot, plan.problem, theta)
         times.append(time.perf_counter() - t)
-    analysis_s = statistics.median(times)
+        load.payload_kg  # noqa: B018 (the deferred bounds: the free squeeze and the payload, one or two SOCPs)
+        whole.append(time.perf_counter() - t)
+    analysis_s, whole_s = statistics.median(times), statistics.median(whole)
     problem = dataclasses.replace(plan.problem, com_box_m=(0.05, 0.0, 0.05))
     model = ContactModel()
     palms = {arm: palm_contacts(plan.palm_poses[arm], problem.palm_radius, problem.mu, model) for arm in plan.faces}
@@ -134,7 +137,8 @@ def solver_comparison(repeats: int = 20) -> dict:
         lp = linprog(c, A_ub=np.array(rows), b_ub=np.zeros(len(rows)), A_eq=A_eq1, b_eq=-load,
                      bounds=[(None, None)] * n + [(0.0, None)], method="highs")
         times.append(time.perf_counter() - t)
-    return {"analyze_load_ms": 1e3 * analysis_s, "clarabel_ms": 1e3 * clarabel_s, "clarabel_squeeze_n": clarabel_n,
+    return {"analyze_load_ms": 1e3 * analysis_s, "with_bounds_ms": 1e3 * whole_s, "clarabel_ms": 1e3 * clarabel_s,
+            "clarabel_squeeze_n": clarabel_n,
             "highs_ms": 1e3 * statistics.median(times), "highs_squeeze_n": float(lp.x[-1]), "variables": n}
 
 
@@ -196,7 +200,8 @@ def main() -> None:
         print(f"\nleast squeeze of baxter_carton (2 kg, centre of mass off the axis; {s['variables']} variables): "
               f"clarabel SOCP {s['clarabel_ms']:.2f} ms -> {s['clarabel_squeeze_n']:.3f} N; "
               f"HiGHS LP (16-facet pyramids) {s['highs_ms']:.2f} ms -> {s['highs_squeeze_n']:.3f} N; "
-              f"the whole load analysis of its plan (analyze_load) {s['analyze_load_ms']:.2f} ms")
+              f"the load analysis of its plan: the verdict (analyze_load) {s['analyze_load_ms']:.2f} ms, with the "
+              f"free squeeze and the payload (LoadBounds, read) {s['with_bounds_ms']:.2f} ms")
     if args.plot:
         plot_payload_maps(args.plot, args.steps)
         print(f"\nwrote {args.plot}")

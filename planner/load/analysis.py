@@ -1,24 +1,30 @@
 """Can the arms hold it: the load analysis of one posture (:class:`LoadAnalysis`).
 
 :func:`analyze_load` takes the robot, the (resolved) problem and a joint vector, and
-answers with the contact model of :mod:`planner.load.contact` and the LPs of
+answers with the contact model of :mod:`planner.load.contact` and the conic programs of
 :mod:`planner.load.statics`:
 
-1. the least squeeze that holds the load ignoring the arms (``free_squeeze_n``: what
-   the grasp itself needs);
-2. the least squeeze that holds it with every joint within its URDF effort limit
-   (``squeeze_n``, the forces to command), its contact wrenches and joint torques; if no
-   such forces exist, the torques of step 1 and the joint that breaks its limit most
-   (no second solve where step 1's forces keep every joint within its limit: they are
-   this optimum too, the same objective minimised over a smaller set that contains them);
-3. the largest mass the posture holds within the limits (``payload_kg``, same centre of
-   mass, safety factor and disturbance; the internal forces chosen for it), and the joint
-   that limits it.
+1. the least squeeze that holds the load with every joint within its URDF effort limit
+   (``squeeze_n``, the forces to command), its contact wrenches and joint torques: the
+   verdict, and what the planner compares postures by;
+2. if no such forces exist, the least squeeze that holds it ignoring the arms, whose
+   torques name the joint that breaks its limit most (and whether the grasp holds the
+   load at all);
+3. what a report reads, :class:`LoadBounds`, computed when first read (a plan's search
+   verifies many postures and keeps one; a warm re-plan reads none of it): the least
+   squeeze ignoring the arms (``free_squeeze_n``: what the grasp itself needs; step 1's
+   own where none of its torques is at a limit, since a convex program's optimum off a
+   constraint is the optimum without it) and the largest mass the posture holds within
+   the limits (``payload_kg``, same centre of mass, safety factor and disturbance; the
+   internal forces chosen for it), with the joint that limits it.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -29,7 +35,7 @@ from .contact import ContactModel, palm_contacts
 from .statics import ContactForces, hold, load_wrench, max_payload
 from .torques import arm_statics
 
-__all__ = ["LoadAnalysis", "LoadStatus", "analyze_load"]
+__all__ = ["DeferredBounds", "LoadAnalysis", "LoadBounds", "LoadStatus", "analyze_load"]
 
 
 class LoadStatus(StrEnum):
@@ -41,6 +47,49 @@ class LoadStatus(StrEnum):
     """The grasp could hold the load, but not within the arms' effort limits."""
     CANNOT_HOLD = "cannot hold"
     """No squeeze holds the load (the grasp does not resist it at all)."""
+
+
+@dataclass(frozen=True)
+class LoadBounds:
+    """What a load analysis reports beyond its verdict and the forces to command.
+
+    Attributes:
+        free_squeeze_n: Per arm, the least squeeze without regard to the arms [N].
+        payload_kg: The largest mass the posture holds within the limits [kg] (0 when even
+            an empty grasp breaks one).
+        payload_limiting_joint: The joint at its limit at ``payload_kg``.
+    """
+
+    free_squeeze_n: dict[str, float]
+    payload_kg: float
+    payload_limiting_joint: str
+
+    def get(self) -> LoadBounds:
+        """Itself (the interface of :class:`DeferredBounds`)."""
+        return self
+
+
+class DeferredBounds:
+    """:class:`LoadBounds` computed on the first :meth:`get` (once: a lock), by ``compute``.
+
+    A copy or a pickle (a plan sent to another process) holds the computed :class:`LoadBounds`.
+    """
+
+    def __init__(self, compute: Callable[[], LoadBounds]) -> None:
+        self._compute: Callable[[], LoadBounds] | None = compute
+        self._value: LoadBounds | None = None
+        self._lock = threading.Lock()
+
+    def get(self) -> LoadBounds:
+        """The bounds, computed now if no call has yet."""
+        with self._lock:
+            if self._value is None:
+                self._value, self._compute = self._compute(), None
+            return self._value
+
+    def __reduce__(self):
+        b = self.get()
+        return LoadBounds, (b.free_squeeze_n, b.payload_kg, b.payload_limiting_joint)
 
 
 @dataclass(frozen=True)
@@ -57,16 +106,15 @@ class LoadAnalysis:
         contact_radius_m: The contact radius ``a`` the model used [m] (the problem's).
         squeeze_n: Per arm, the palm's normal force [N] of the least squeeze that holds the
             load within the effort limits (or, when that is impossible, without them).
-        free_squeeze_n: Per arm, the least squeeze without regard to the arms [N].
         wrenches: Per arm, the palm's wrench on the object about the palm centre, world axes
             ``(fx, fy, fz, mx, my, mz)`` [N, N m], of ``squeeze_n``'s forces.
         joint_torques: Joint name -> torque [N m] (force [N] for prismatic joints) holding them.
         effort_limits: Joint name -> the URDF effort limit (inf: none).
         limiting_joint: The joint with the largest ``|tau| / limit`` at this mass.
         max_effort_use: That ratio (<= 1 within limits).
-        payload_kg: The largest mass this posture holds within the limits [kg] (0 when even
-            an empty grasp breaks one).
-        payload_limiting_joint: The joint at its limit at ``payload_kg``.
+        bounds: The free squeeze and the payload (:class:`LoadBounds`, or :class:`DeferredBounds`
+            that computes them on first read); read them as :attr:`free_squeeze_n`,
+            :attr:`payload_kg` and :attr:`payload_limiting_joint`.
         contact_model: The discretisation used.
     """
 
@@ -77,15 +125,28 @@ class LoadAnalysis:
     load: np.ndarray
     contact_radius_m: float
     squeeze_n: dict[str, float]
-    free_squeeze_n: dict[str, float]
     wrenches: dict[str, np.ndarray]
     joint_torques: dict[str, float]
     effort_limits: dict[str, float]
     limiting_joint: str
     max_effort_use: float
-    payload_kg: float
-    payload_limiting_joint: str
+    bounds: LoadBounds | DeferredBounds = field(repr=False, compare=False)
     contact_model: ContactModel = field(default_factory=ContactModel)
+
+    @property
+    def free_squeeze_n(self) -> dict[str, float]:
+        """Per arm, the least squeeze without regard to the arms [N] (:class:`LoadBounds`)."""
+        return self.bounds.get().free_squeeze_n
+
+    @property
+    def payload_kg(self) -> float:
+        """The largest mass this posture holds within the limits [kg] (:class:`LoadBounds`)."""
+        return self.bounds.get().payload_kg
+
+    @property
+    def payload_limiting_joint(self) -> str:
+        """The joint at its limit at :attr:`payload_kg`."""
+        return self.bounds.get().payload_limiting_joint
 
     @property
     def within_limits(self) -> bool:
@@ -182,13 +243,14 @@ def load_from_fields(fields) -> LoadAnalysis:
         com_world=np.array(fields.vector("com_world", 3)),
         load=np.array(fields.vector("load", 6)),
         contact_radius_m=fields.number("contact_radius_m", positive=True),
-        squeeze_n=numbers("squeeze_n"), free_squeeze_n=numbers("free_squeeze_n"),
+        squeeze_n=numbers("squeeze_n"),
         wrenches={arm: np.array(wrenches.vector(arm, 6)) for arm in wrenches},
         joint_torques=numbers("joint_torques"), effort_limits=numbers("effort_limits", allow_none=True),
         limiting_joint=fields.string("limiting_joint", allow_empty=True),
         max_effort_use=fields.number("max_effort_use", nonnegative=True, allow_inf=True),
-        payload_kg=math.inf if payload is None else fields.number("payload_kg", nonnegative=True),
-        payload_limiting_joint=fields.string("payload_limiting_joint", allow_empty=True),
+        bounds=LoadBounds(free_squeeze_n=numbers("free_squeeze_n"),
+                          payload_kg=math.inf if payload is None else fields.number("payload_kg", nonnegative=True),
+                          payload_limiting_joint=fields.string("payload_limiting_joint", allow_empty=True)),
         contact_model=ContactModel(rim_points=model.integer("rim_points", minimum=3),
                                    affine_pressure=model.boolean("affine_pressure"),
                                    friction_margin=model.number("friction_margin", within=(1.0, math.inf))))
@@ -221,29 +283,45 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
     com = problem.com_world
     dist = None if problem.disturbance_wrench is None else np.asarray(problem.disturbance_wrench)
     load = load_wrench(mass, gravity, dist, problem.safety_factor)
-    free = hold(palms, com, load, mass_kg=mass)
-    limited = free  # where the least squeeze keeps every joint within its limit it is the limited optimum too
-    if free.feasible and np.max(statics.use(statics.torques(free.wrenches)), initial=0.0) > 1.0:
-        limited = hold(palms, com, load, statics, mass_kg=mass)  # (the same objective on a smaller set)
-    best = max_payload(palms, com, statics, gravity, dist, problem.safety_factor)
+    limited = hold(palms, com, load, statics, mass_kg=mass)
+    free = None  # the least squeeze without the limits: solved only where it is needed
     if limited.feasible:
         status, chosen = LoadStatus.HOLDS, limited
+        if np.max(statics.use(statics.torques(limited.wrenches)), initial=0.0) < 1.0 - _AT_LIMIT:
+            free = limited  # no torque at its limit: the optimum without the limits too (module docstring)
     else:
-        status, chosen = (LoadStatus.EXCEEDS_LIMITS, free) if free.feasible else (LoadStatus.CANNOT_HOLD, free)
+        free = hold(palms, com, load, mass_kg=mass)
+        status = LoadStatus.EXCEEDS_LIMITS if free.feasible else LoadStatus.CANNOT_HOLD
+        chosen = free
     tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
     names = statics.joint_names
     use = statics.use(tau)
     k = int(np.argmax(use))
-    payload_joint = _payload_joint(statics, best, names)
+    bounds = DeferredBounds(functools.partial(_bounds, palms, com, load, mass, free, statics, gravity, dist,
+                                              problem.safety_factor))
     return LoadAnalysis(
         status=status, mass_kg=mass, safety_factor=problem.safety_factor, com_world=com, load=load,
-        contact_radius_m=a, squeeze_n=dict(chosen.squeeze_n), free_squeeze_n=dict(free.squeeze_n),
+        contact_radius_m=a, squeeze_n=dict(chosen.squeeze_n),
         wrenches={arm: w.copy() for arm, w in chosen.wrenches.items()},
         joint_torques={n: float(t) for n, t in zip(names, tau, strict=True)},
         effort_limits={n: float(e) for n, e in zip(names, statics.effort, strict=True)},
-        limiting_joint=names[k], max_effort_use=float(use[k]),
-        payload_kg=best.mass_kg if best.feasible else 0.0, payload_limiting_joint=payload_joint,
-        contact_model=model)
+        limiting_joint=names[k], max_effort_use=float(use[k]), bounds=bounds, contact_model=model)
+
+
+_AT_LIMIT = 1e-6
+"""A joint whose torque comes within this fraction of its limit counts as at it (the interior-point
+solution of a program with an active limit lies within clarabel's tolerance of it)."""
+
+
+def _bounds(palms, com, load, mass: float, free: ContactForces | None, statics, gravity, dist,
+            safety_factor: float) -> LoadBounds:
+    """The :class:`LoadBounds` of :func:`analyze_load`'s posture: ``free``, the least squeeze without the
+    limits if it is known already (else solved), and the payload's program."""
+    if free is None:
+        free = hold(palms, com, load, mass_kg=mass)
+    best = max_payload(palms, com, statics, gravity, dist, safety_factor)
+    return LoadBounds(free_squeeze_n=dict(free.squeeze_n), payload_kg=best.mass_kg if best.feasible else 0.0,
+                      payload_limiting_joint=_payload_joint(statics, best, statics.joint_names))
 
 
 def _payload_joint(statics, best: ContactForces, names: tuple[str, ...]) -> str:
