@@ -3,25 +3,28 @@
 Joint torques are checked against an independent computation, pinocchio's ``rnea`` on the
 same posture with the contact wrenches as external forces on the palms' joints (1e-9);
 the statics against closed-form cases (solver tolerance 1e-6 relative); equilibrium and
-friction-cone residuals to 1e-6 N; the contact wrenches of two optima of the same program (the
-least squeeze and the torque-limited one that contains it) to 1e-4 N, the squeeze to 1e-6
-relative (clarabel's gap tolerance 1e-8 and the 1e-6 tie weight of the objective).
+friction-cone residuals to 1e-6 N; the contact maps against their definitions (1e-9); optima of
+two programs with the same optimum to 1e-4 N in their wrenches and 1e-6 relative in the squeeze
+(clarabel's gap tolerance 1e-8 and the 1e-6 tie weight of the objective).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
-from planner.transforms import make_transform
+from planner.transforms import make_transform, rpy_to_matrix
 
 G = 9.81
 
@@ -88,11 +91,35 @@ def test_the_forces_balance_the_load_inside_their_cones(planners):
         assert np.all(tangential <= problem.mu / model.friction_margin * fn + 1e-6)
         arms = p.points - problem.com_world
         total += np.r_[f.sum(axis=0), np.cross(arms, f).sum(axis=0)]
-        # the analysis solves the torque-limited program only where the least squeeze breaks a limit: here
-        # its forces are the free optimum's, the same squeeze, internal forces equal to the solver's accuracy
-        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=0.0, atol=1e-4)  # measured 2.6e-5 N
+        # the analysis's forces are this program's optimum (the torque-limited least squeeze), rebuilt here
+        np.testing.assert_allclose(forces.wrenches[arm], load.wrenches[arm], rtol=0.0, atol=1e-4)
         assert forces.squeeze_n[arm] == pytest.approx(load.squeeze_n[arm], rel=1e-6)
     np.testing.assert_allclose(total, 0.0, atol=1e-6)
+
+
+@settings(derandomize=True, database=None, max_examples=40, deadline=None)
+@given(rpy=st.tuples(*[st.floats(-math.pi, math.pi)] * 3), xyz=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+       radius=st.floats(0.01, 0.2), mu=st.floats(0.1, 1.5), affine=st.booleans(), rim=st.integers(3, 24),
+       x=st.lists(st.floats(-10.0, 10.0), min_size=2 * 24 + 24, max_size=2 * 24 + 24))
+def test_a_palms_contact_maps_follow_from_its_rim_points(rpy, xyz, radius, mu, affine, rim, x):
+    """:func:`palm_contacts` (its maps built once in the palm frame and turned into the world) against the
+    definitions, on random poses, radii, frictions and variables: the rim points on the palm's circle, each
+    point's force with its normal part ``normal_rows x`` along the palm normal and its tangential part the cone
+    rows', and the wrench the sum of the forces and of their moments ``(p_k - c) x f_k`` about the centre."""
+    model = ContactModel(rim_points=rim, affine_pressure=affine)
+    T = make_transform(rpy_to_matrix(*rpy), xyz)
+    p = palm_contacts(T, radius, mu, model)
+    x = np.array(x[:p.n])
+    R, c = T[:3, :3], T[:3, 3]
+    assert np.allclose(np.linalg.norm(p.points - c, axis=1), radius, atol=1e-12)
+    assert np.allclose((p.points - c) @ R[:, 2], 0.0, atol=1e-12) and np.allclose(p.normal, R[:, 2])
+    f = np.einsum("kin,n->ki", p.force_rows, x)
+    np.testing.assert_allclose(f @ R[:, 2], p.normal_rows @ x, atol=1e-9)
+    cones = np.einsum("kin,n->ki", p.cone_rows, x)  # (mu' f_n, f.t1, f.t2)
+    np.testing.assert_allclose(cones[:, 0], mu / model.friction_margin * (p.normal_rows @ x), atol=1e-9)
+    np.testing.assert_allclose(cones[:, 1:], f @ R[:, :2], atol=1e-9)
+    np.testing.assert_allclose(p.wrench_rows @ x, np.r_[f.sum(axis=0), np.cross(p.points - c, f).sum(axis=0)],
+                               atol=1e-9)
 
 
 def test_squeeze_of_aligned_palms_with_the_mass_on_the_axis_is_mg_over_2_mu():

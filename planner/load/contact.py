@@ -34,6 +34,7 @@ needed 1.02-1.1x of it. Variables ``x`` of one palm: ``[alpha, beta1, beta2, f_t
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -109,6 +110,9 @@ class PalmContacts:
 def palm_contacts(T_world_palm: np.ndarray, radius_m: float, mu: float, model: ContactModel) -> PalmContacts:
     """The contact variables of one palm at ``T_world_palm`` (see the module docstring).
 
+    The maps are the palm frame's (:func:`_local`, computed once per radius, friction and model) turned into
+    the world: a force ``R f`` at the point ``c + R r`` has the moment ``R (r x f)`` about ``c``.
+
     Args:
         T_world_palm: 4x4 palm pose (z: the palm normal, towards the object).
         radius_m: Contact radius ``a`` [m].
@@ -117,10 +121,21 @@ def palm_contacts(T_world_palm: np.ndarray, radius_m: float, mu: float, model: C
     """
     T = np.asarray(T_world_palm, dtype=float)
     R, c = T[:3, :3], T[:3, 3]
-    t1, t2, n = R[:, 0], R[:, 1], R[:, 2]
+    local = _local(float(radius_m), float(mu), model)
+    force_rows = np.matmul(R, local.force_rows)  # (K, 3, n): R f of each point
+    wrench_rows = np.vstack([R @ local.wrench_rows[:3], R @ local.wrench_rows[3:]])
+    return PalmContacts(points=c + local.points @ R.T, normal=R[:, 2].copy(), centre=c.copy(),
+                        normal_rows=local.normal_rows, force_rows=force_rows, wrench_rows=wrench_rows,
+                        cone_rows=local.cone_rows, lower=local.lower, upper=local.upper)
+
+
+@functools.lru_cache(maxsize=32)
+def _local(radius_m: float, mu: float, model: ContactModel) -> PalmContacts:
+    """:func:`palm_contacts` of a palm at the origin with the world's axes (its arrays are shared by every
+    palm of this radius, friction and model: read-only)."""
     K = model.rim_points
     phi = 2.0 * np.pi * np.arange(K) / K
-    points = c + radius_m * (np.outer(np.cos(phi), t1) + np.outer(np.sin(phi), t2))
+    points = radius_m * np.column_stack([np.cos(phi), np.sin(phi), np.zeros(K)])
     lead = 3 if model.affine_pressure else K  # (alpha, beta1, beta2) or one normal load per point
     n_var = lead + 2 * K
     normal_rows = np.zeros((K, n_var))
@@ -133,14 +148,15 @@ def palm_contacts(T_world_palm: np.ndarray, radius_m: float, mu: float, model: C
     tangent_rows = np.zeros((K, 2, n_var))  # (f.t1, f.t2) of each point
     for k in range(K):
         tangent_rows[k, 0, lead + 2 * k] = tangent_rows[k, 1, lead + 2 * k + 1] = 1.0
-    force_rows = (np.einsum("i,kn->kin", n, normal_rows) + np.einsum("i,kn->kin", t1, tangent_rows[:, 0])
-                  + np.einsum("i,kn->kin", t2, tangent_rows[:, 1]))
+    force_rows = np.stack([tangent_rows[:, 0], tangent_rows[:, 1], normal_rows], axis=1)  # (t1, t2, n) = x, y, z
     cone_rows = np.concatenate([(mu / model.friction_margin) * normal_rows[:, None, :], tangent_rows], axis=1)
-    moment_rows = np.einsum("kij,kjn->in", _cross_matrices(points - c), force_rows)
-    wrench_rows = np.vstack([force_rows.sum(axis=0), moment_rows])
-    return PalmContacts(points=points, normal=n.copy(), centre=c.copy(), normal_rows=normal_rows,
-                        force_rows=force_rows, wrench_rows=wrench_rows, cone_rows=cone_rows, lower=lower,
-                        upper=np.full(n_var, np.inf))
+    moment_rows = np.einsum("kij,kjn->in", _cross_matrices(points), force_rows)
+    out = PalmContacts(points=points, normal=np.array([0.0, 0.0, 1.0]), centre=np.zeros(3), normal_rows=normal_rows,
+                       force_rows=force_rows, wrench_rows=np.vstack([force_rows.sum(axis=0), moment_rows]),
+                       cone_rows=cone_rows, lower=lower, upper=np.full(n_var, np.inf))
+    for array in (out.points, out.normal_rows, out.force_rows, out.wrench_rows, out.cone_rows, out.lower, out.upper):
+        array.flags.writeable = False
+    return out
 
 
 def _cross_matrices(v: np.ndarray) -> np.ndarray:

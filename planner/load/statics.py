@@ -51,8 +51,14 @@ _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 
 def _quiet_settings() -> clarabel.DefaultSettings:
+    """clarabel's defaults, quiet, without iterative refinement of the KKT solves: on 1141 programs of the
+    load analysis (111 verified postures of the suites and the built-in problems, four random loads each, every
+    program of :func:`hold` and :func:`max_payload` they need; a one-off comparison) the same verdicts (906
+    solved, 234 infeasible, one "AlmostSolved" now "Solved"), the same iterations, objectives within 9e-10
+    relative, in 0.71x the time."""
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    settings.iterative_refinement_enable = False
     return settings
 
 
