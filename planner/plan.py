@@ -333,6 +333,7 @@ class GraspPlanner:
         self.ik_starts = ik_starts(self.robot, self.options.ik_starts, self.options.start_spread_rad)
         self.branch_starts = branch_starts(self.robot, self.options.branch_starts)
         self._source = self.robot.source  # a path resolution: once, not per plan
+        self.robot.face_ik_step  # noqa: B018 (built now, not in the first plan that runs the face IK: 33 ms on dual_ur5)
         # (a pool of two sets or more: two cores or more, unless planner.threads.pool_size says otherwise)
         self._speculate = self.options.speculative_solves and self._relaxation._functions.size >= 2
         if self._speculate:  # the sets its worker threads solve with, built now (a build takes about 30 ms)

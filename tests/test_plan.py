@@ -560,3 +560,15 @@ def test_the_search_memo_is_neither_saved_nor_compared():
     moved = _moved(problem)
     warm = planner.plan(moved, warm_start=loaded)
     assert warm.success and warm.faces == planner.plan(moved).faces
+
+
+def test_the_planner_builds_the_face_ik_before_its_first_plan():
+    """The face IK's CasADi function (33 ms on dual_ur5) is part of the planner's one-time build, not of the first
+    plan that runs the face IK (the benchmarks' warm-up plan may run none: a box too narrow to grasp)."""
+    robot = dataclasses.replace(load_robot("dual_ur5"))  # a fresh model: nothing built on it yet
+    assert "face_ik_step" not in vars(robot)
+    planner = GraspPlanner(robot)
+    assert "face_ik_step" in vars(robot)
+    step = robot.face_ik_step
+    plan = planner.plan(load_problem("dual_ur5_box"))
+    assert plan.success and robot.face_ik_step is step
