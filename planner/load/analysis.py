@@ -81,7 +81,12 @@ class DeferredBounds:
         self._lock = threading.Lock()
 
     def get(self) -> LoadBounds:
-        """The bounds, computed now if no call has yet."""
+        """The bounds, computed now if no call has yet.
+
+        Raises:
+            SolverError: clarabel stopped one of the programs without a verdict (as :func:`analyze_load`
+                raises for its own program; the next call tries again).
+        """
         with self._lock:
             if self._value is None:
                 self._value, self._compute = self._compute(), None
@@ -270,8 +275,12 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
             and the arms' own load only).
         model: The contact discretisation (default :class:`ContactModel`).
 
+    Returns:
+        The analysis; its :class:`LoadBounds` (the free squeeze and the payload) are solved when first read.
+
     Raises:
         InputError: The problem's palm radius is not resolved.
+        SolverError: clarabel stopped its program without a verdict (an infeasible load is a verdict).
     """
     model = model or ContactModel()
     mass = float(problem.mass_kg or 0.0) if mass_kg is None else float(mass_kg)
