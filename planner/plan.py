@@ -693,9 +693,9 @@ class _Run:
         """For the solves run ahead: the NLP seeds the candidate may be solved from next, in the search's order,
         each read when the solve before it starts: ``first``, the face IK's postures from the other starts
         (``more``, computed then), the posture where the face IK came nearest the faces (``nearest``: if it came
-        within ``screen_distance_m``), and the rest posture if its rule lets it (``rest_distance_m``). It follows
-        :meth:`attempts`' order; a seed guessed wrong costs a solve not needed, never another plan (the search
-        takes only the solves it asks for)."""
+        within ``screen_distance_m`` without reaching them), and the rest posture if its rule lets it
+        (``rest_distance_m``). It follows :meth:`attempts`' order; a seed guessed wrong costs a solve not needed,
+        never another plan (the search takes only the solves it asks for)."""
         if self.speculation is None:
             return
         screen = self.opts.screen_iterations
@@ -703,9 +703,8 @@ class _Run:
         def seeds() -> Iterator[tuple[np.ndarray, int | None]]:
             for ik in itertools.chain(first, (ik for _, ik in more)):
                 yield ik.theta, None if ik.converged else screen
-            if nearest and self._nearest_m(key) <= self.opts.screen_distance_m:
-                ik = self.nearest[key][1]
-                yield ik.theta, None if ik.converged else screen
+            if nearest and self._nearest_m(key) <= self.opts.screen_distance_m and not self.nearest[key][1].converged:
+                yield self.nearest[key][1].theta, screen
             rest_m = self.opts.rest_distance_m
             if rest_m is None or self._nearest_m(key, 0.0) <= rest_m:
                 yield self.robot.rest, screen
@@ -854,8 +853,10 @@ class _Run:
                     f"screened out: the face IK from {1 + len(self.planner.ik_starts)} starting postures ended "
                     f"{self._nearest_m(key):.3f} m or more from the faces (beyond {self.opts.screen_distance_m:g} m no "
                     "NLP from such a seed verified on the benchmark suites)"))
-            # the capped NLP from where the face IK came nearest the faces, from whichever starting posture
-            if self._seed(candidate, *self.nearest[key], state, always=True, aligned=False):
+            # the capped NLP from where the face IK came nearest the faces, from whichever starting posture (not a run
+            # that reached them: the loop above had it as a seed, and solving it again repeats that solve)
+            name_near, near = self.nearest[key]
+            if not near.converged and self._seed(candidate, name_near, near, state, always=True, aligned=False):
                 return True
         if self._branches(candidate, state):
             return True

@@ -572,3 +572,28 @@ def test_the_planner_builds_the_face_ik_before_its_first_plan():
     step = robot.face_ik_step
     plan = planner.plan(load_problem("dual_ur5_box"))
     assert plan.success and robot.face_ik_step is step
+
+
+def test_no_candidate_is_solved_twice_from_one_seed(monkeypatch):
+    """dual_ur5-0041 (suite seed 0): on -z/+z the face IK from the first starting posture stops off the faces and
+    the one from the fourth reaches them; the loop over the other starting postures solves the NLP from that run,
+    and the capped solve from where the face IK came nearest the faces is not that solve again. The plan holds
+    -z/+z at its bound from the rest posture (the clearance rows inactive there)."""
+    import planner.plan as plan_module
+    from planner.benchmarks.suite import generate_suite
+
+    solved = []
+    solve = plan_module._Run._solve
+
+    def recording(self, candidate, name, seed, *args, **kwargs):
+        solved.append((tuple(candidate.faces.values()), np.asarray(seed).tobytes(), kwargs.get("capped", False),
+                       kwargs.get("enforce", False)))
+        return solve(self, candidate, name, seed, *args, **kwargs)
+
+    monkeypatch.setattr(plan_module._Run, "_solve", recording)
+    problem = next(b.problem for b in generate_suite("dual_ur5", 42, seed=0) if b.id == "dual_ur5-0041")
+    plan = GraspPlanner("dual_ur5", PlannerOptions(time_budget_s=None)).plan(problem)
+    assert plan.success and dict(plan.faces) == {"left": "-z", "right": "+z"} and plan.solver.seed == "rest"
+    assert plan.margin == pytest.approx(0.1731, abs=1e-4)
+    assert sum(faces == ("-z", "+z") for faces, *_ in solved) >= 3
+    assert len(solved) == len(set(solved))
