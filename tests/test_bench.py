@@ -258,6 +258,44 @@ def test_tiny_run_writes_every_field(tmp_path):
     assert all(cache.get(p) is not None for p in generate_suite("baxter", 3, 0))
 
 
+def test_every_timed_call_runs_with_the_garbage_collector_paused(tmp_path, monkeypatch):
+    """The bench times each method's call with Python's cyclic collector off (``collector_paused``, as timeit does),
+    so a collection of the process's heap (17-111 ms measured) lands between the calls, not in one method's time;
+    the collector is on again after each call, and a collector the caller turned off stays off."""
+    import gc
+
+    import planner.baselines as baselines
+    from planner.benchmarks.drake_baseline import DrakeBaseline
+    from planner.benchmarks.runner import collector_paused
+
+    seen: dict[str, list[bool]] = {}
+
+    def spy(name, function):
+        def call(*args, **kwargs):
+            seen.setdefault(name, []).append(gc.isenabled())
+            return function(*args, **kwargs)
+        return call
+
+    monkeypatch.setattr(GraspPlanner, "plan", spy("plan", GraspPlanner.plan))
+    monkeypatch.setattr(baselines, "antipodal_grasp", spy("antipodal", baselines.antipodal_grasp))
+    monkeypatch.setattr(baselines, "sampling_grasp", spy("sampling", baselines.sampling_grasp))
+    monkeypatch.setattr(DrakeBaseline, "solve", spy("drake", DrakeBaseline.solve))
+    assert gc.isenabled()
+    run_bench(BenchConfig(robots=("baxter",), problems=2, budgets=(2.0,), reference=ReferenceParams(starts=0),
+                          budget_cap_s=0.5, out=tmp_path / "out", progress=False))
+    assert gc.isenabled()
+    assert {"antipodal", "sampling", "drake"} <= set(seen) and all(not on for on in seen["antipodal"] + seen["drake"])
+    assert not any(seen["sampling"])
+    assert seen["plan"].count(False) >= 4  # both planners on both problems (the warm-up and references run with it on)
+    gc.disable()
+    try:
+        with collector_paused():
+            assert not gc.isenabled()
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+
+
 # --------------------------------------------------------------------------------------
 # Options and the CLI
 

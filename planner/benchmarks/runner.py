@@ -19,6 +19,9 @@ in quick mode), its references (:mod:`planner.benchmarks.reference`, cached), th
    problems (the only ones where success and margin are judged; elsewhere the sampler
    spends its whole budget by construction), which keeps a full run affordable.
 
+Every timed call runs with Python's cyclic garbage collector paused (:func:`collector_paused`, as
+:mod:`timeit` times): the collections of this process's large heap run between the calls.
+
 Every success a method claims is re-verified by the independent audit
 (:mod:`planner.benchmarks.audit`); one that fails it is a false success. The *reference*
 margin of a problem is the best audited margin that any method verified in the run, or
@@ -35,13 +38,16 @@ by its stem in the table). Run it as
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import gc
 import json
 import math
 import platform
 import statistics
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -139,6 +145,25 @@ def self_collided(verification) -> bool:
     return verification is not None and bool(verification.self_collisions)
 
 
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for one timed call, as :mod:`timeit` times (every method alike).
+
+    The benchmark's process holds Drake's plant, every method's structures and the records (about 150 000
+    tracked objects): a collection of its older generations took 17-111 ms in a run of the benchmark, and
+    lands in whichever timed call crosses the collector's threshold (in that run dual_panda-0020's plan without
+    the clearance rows, 111 of its 126 ms, and dual_ur5-0025's plan, 73 of 130 ms). The collections run
+    between the timed calls instead. Reference counting, which frees all but cyclic garbage, is unaffected.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def run_bench(config: BenchConfig) -> dict:
     """Run the benchmark; write ``bench.json``, ``bench.md`` and the PNGs to ``config.out``.
 
@@ -180,9 +205,10 @@ def run_bench(config: BenchConfig) -> dict:
                 free_planner.plan(problems[0].problem)
             rows: dict[str, dict[str, dict]] = {p.id: {} for p in problems}
             for i, p in enumerate(problems):
-                t0 = time.perf_counter()
-                plan = planner.plan(p.problem)
-                elapsed = time.perf_counter() - t0
+                with collector_paused():
+                    t0 = time.perf_counter()
+                    plan = planner.plan(p.problem)
+                    elapsed = time.perf_counter() - t0
                 rows[p.id]["planner"] = _record(auditor, p, plan.success, plan.margin, plan.faces,
                                                 plan.joint_targets, elapsed, plan.palm_mounts,
                                                 {"reason": plan.reason,
@@ -190,18 +216,22 @@ def run_bench(config: BenchConfig) -> dict:
                                                  "collision_failure": collided(plan.verification),
                                                  "self_collision_failure": self_collided(plan.verification),
                                                  "candidates": [c.to_dict() for c in plan.candidates]})
-                t0 = time.perf_counter()
-                free = free_planner.plan(p.problem)
-                elapsed = time.perf_counter() - t0
+                with collector_paused():
+                    t0 = time.perf_counter()
+                    free = free_planner.plan(p.problem)
+                    elapsed = time.perf_counter() - t0
                 rows[p.id]["planner_no_clearance"] = _record(
                     auditor, p, free.success, free.margin, free.faces, free.joint_targets, elapsed, free.palm_mounts,
                     {"reason": free.reason, "collision_failure": collided(free.verification),
                      "self_collision_failure": self_collided(free.verification)})
-                base = antipodal_grasp(robot, p.problem, collisions=collisions)
+                with collector_paused():
+                    base = antipodal_grasp(robot, p.problem, collisions=collisions)
                 rows[p.id]["antipodal"] = _baseline_record(auditor, robot, p, base)
                 if drake is not None:
                     index = int(p.id.rsplit("-", 1)[1])
-                    rows[p.id]["drake"] = _baseline_record(auditor, robot, p, drake.solve(p.problem, seed=index))
+                    with collector_paused():
+                        solved = drake.solve(p.problem, seed=index)
+                    rows[p.id]["drake"] = _baseline_record(auditor, robot, p, solved)
                 bar.update(i + 1, len(problems), f"planner+baselines {robot_name}")
             planner_median = statistics.median(r["planner"]["time_s"] for r in rows.values()) if rows else 0.0
             feasible = [p for p in problems if refs[p.id].feasible]
@@ -219,8 +249,9 @@ def run_bench(config: BenchConfig) -> dict:
                 for i, p in enumerate(todo):
                     index = int(p.id.rsplit("-", 1)[1])
                     seed = int(np.random.SeedSequence((config.seed, index, k)).generate_state(1)[0])
-                    base = sampling_grasp(robot, p.problem, budget_s=max(budgets_s[name], 1e-4), seed=seed,
-                                          collisions=collisions)
+                    with collector_paused():
+                        base = sampling_grasp(robot, p.problem, budget_s=max(budgets_s[name], 1e-4), seed=seed,
+                                              collisions=collisions)
                     rows[p.id][name] = _baseline_record(auditor, robot, p, base)
                     bar.update(i + 1, len(todo), f"{name} {robot_name}")
             searched = refs
