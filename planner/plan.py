@@ -111,9 +111,9 @@ class PlannerOptions:
             diagonals, tried in turn (each from the postures that found a branch at the centres)
             until a combination verifies. They run right after the branch search at the centres:
             before the candidate's capped NLP from the rest posture (on 1000 suite problems of
-            dual_panda, dual_ur5 and Baxter, seeds 0-3, the same plans in 0-17 % less time than
-            after it, a one-off A/B), or, where the branch search first runs in the clearance stage,
-            before the clearance NLP. None: centres only.
+            dual_panda and dual_ur5, seeds 0-3, and Baxter, seeds 0-1, the same plans, the summed time
+            per seed 17 % lower to 4 % higher than with them after it, a one-off A/B), or, where the
+            branch search first runs in the clearance stage, before the clearance NLP. None: centres only.
         aligned_shortcut: Verify the face IK's posture directly when it puts the palms
             coaxially on their faces: its margin is the pair's bound, the most any posture
             on that pair reaches, so the NLP could not do better. False: always solve the NLP.
