@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from .box import Face
+from .compiled import compiled
 from .kinematics import FramePoseEvaluator, frame_jacobian_expressions
 from .threads import symbolic
 
@@ -68,7 +69,7 @@ and the step bound [rad]."""
 
 
 @symbolic
-def face_ik_step(robot: RobotModel, *, differentiated: bool = False) -> FramePoseEvaluator:
+def face_ik_step(robot: RobotModel, *, differentiated: bool = False, compile: bool = True) -> FramePoseEvaluator:
     """Numeric evaluator of one Levenberg-Marquardt iteration of :func:`face_ik` (read it as
     ``robot.face_ik_step``: built once per model).
 
@@ -82,7 +83,9 @@ def face_ik_step(robot: RobotModel, *, differentiated: bool = False) -> FramePos
     a normal's derivative is ``w x z``). ``differentiated=True`` builds the same step with ``ca.jacobian``
     of the palm centres and normals instead, what the planner used before (the benchmark's baseline):
     the same values to rounding, 3483 against 2077 SX instructions on Baxter (``python -m
-    planner.benchmarks.kinematics`` times both).
+    planner.benchmarks.kinematics`` times both). ``compile`` (the default) runs it as machine code where the
+    machine has a C compiler (:func:`planner.compiled.compiled`: the same outputs bit for bit, 4x faster); False
+    keeps it in CasADi's virtual machine.
     """
     theta = ca.SX.sym("theta", robot.nv)
     aim, normal, origin = ca.SX.sym("aim", 6), ca.SX.sym("normal", 6), ca.SX.sym("origin", 6)
@@ -110,7 +113,8 @@ def face_ik_step(robot: RobotModel, *, differentiated: bool = False) -> FramePos
     theta_new = ca.fmin(ca.fmax(theta + step, robot.lower), robot.upper)
     out = ca.vertcat(ca.sumsqr(r), ca.sqrt(ca.fmax(dp2[0], dp2[1])), ca.sqrt(ca.fmax(dz2[0], dz2[1])), theta_new)
     x = ca.vertcat(theta, aim, normal, origin, rotation, half, relaxed, lam, max_step)
-    return FramePoseEvaluator(ca.Function("face_ik_step", [x], [ca.densify(out)]))
+    step = ca.Function("face_ik_step", [x], [ca.densify(out)])
+    return FramePoseEvaluator(compiled(step) if compile else step)
 
 
 def _cholesky_solve(A: ca.SX, b: ca.SX) -> ca.SX:

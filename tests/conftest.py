@@ -1,7 +1,12 @@
 """Fixtures of the viewer tests: a headless Chromium (tests/test_viewer_browser.py) and a
-recording meshcat visualizer (tests/test_viz_*.py)."""
+recording meshcat visualizer (tests/test_viz_*.py); and the session's own folder for the compiled face IK
+(planner.compiled), so the tests neither read nor fill the user's cache."""
 
 from __future__ import annotations
+
+import os
+import shutil
+import tempfile
 
 import pytest
 from browser import CHROMIUM, FLAGS, VIEWPORT, require_browser
@@ -41,3 +46,22 @@ def rec():
 
     window = RecordingWindow()
     return meshcat.Visualizer(window=window), window
+
+
+_CACHE_DIR = "PALMGRASP_CACHE_DIR"
+_session_cache: str | None = None
+
+
+def pytest_configure(config):
+    """Point planner.compiled at a fresh folder for the session (subprocesses inherit it), unless the caller chose
+    one."""
+    global _session_cache
+    if _CACHE_DIR not in os.environ:
+        _session_cache = os.environ[_CACHE_DIR] = tempfile.mkdtemp(prefix="palmgrasp-compiled-")
+
+
+def pytest_unconfigure(config):
+    """Remove the session's folder."""
+    if _session_cache is not None:
+        shutil.rmtree(_session_cache, ignore_errors=True)
+        os.environ.pop(_CACHE_DIR, None)

@@ -711,7 +711,7 @@ def test_frame_pose_evaluator_bad_input():
 def test_kinematics_benchmark_times_the_face_ik_step_against_its_differentiated_baseline(capsys):
     """``python -m planner.benchmarks.kinematics`` (one setup, few calls): its face IK step table has the
     planner's step with fewer SX instructions than the ca.jacobian baseline, both timed (it raises if the two
-    steps differ)."""
+    steps differ), and the planner's step as the planner runs it, compiled or not, timed beside it."""
     _setup_model("dual_ur5")  # (skips without the robot setups)
     from planner.benchmarks.kinematics import main
 
@@ -721,3 +721,8 @@ def test_kinematics_benchmark_times_the_face_ik_step_against_its_differentiated_
     row = next(line.split() for line in table if line.startswith("dual_ur5"))
     ops, step_us, ops_ad, step_ad_us = int(row[1]), float(row[2]), int(row[3]), float(row[4])
     assert ops < ops_ad and step_us > 0.0 and step_ad_us > 0.0
+    from planner.compiled import compiler
+
+    # the planner's step, compiled where the machine has a C compiler (the benchmark raises unless it gives the
+    # virtual machine's step bit for bit)
+    assert row[6] == ("yes" if compiler() is not None else "no") and float(row[7]) > 0.0

@@ -17,7 +17,8 @@ the sampling). For each built-in setup it prints medians of:
 - one step of the face IK (:func:`planner.seeds.face_ik_step`, the call each Levenberg-Marquardt
   iteration makes) [us], with the geometric Jacobian the planner uses and, as the baseline, with
   ``ca.jacobian`` of the palm centres and normals (``differentiated=True``, the planner's before),
-  interleaved, with each one's SX instruction count.
+  interleaved, with each one's SX instruction count; and the planner's step compiled to machine code
+  (:mod:`planner.compiled`, where the machine has a C compiler) against the same step in CasADi's virtual machine.
 """
 
 from __future__ import annotations
@@ -123,14 +124,20 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
             raise RuntimeError(f"{name}: CasADi and pinocchio palm poses differ by {err:.3g}")
 
     # One face IK step towards faces at the palms of another random posture (the planner's typical call),
-    # with the planner's step and the differentiated baseline; both must give the same step.
-    geometric, differentiated = robot.face_ik_step, face_ik_step(robot, differentiated=True)
+    # with the planner's step (compiled where a C compiler is found), the same step in CasADi's virtual machine,
+    # and the differentiated baseline (in the virtual machine); they must give the same step (the compiled one
+    # bit for bit).
+    compiled_step = robot.face_ik_step
+    geometric = face_ik_step(robot, compile=False)
+    differentiated = face_ik_step(robot, differentiated=True, compile=False)
     poses = robot.palm_poses(rng.uniform(lower, upper))
     faces = tuple(Face(arm, poses[arm], (0.1, 0.1), 0.3) for arm in robot.arms)
     x = np.concatenate([theta, step_parameters(faces, 0.02, 1e-3, 1.0)])
     step_gap = float(np.abs(geometric(x)[0] - differentiated(x)[0]).max())
     if step_gap > 1e-8:
         raise RuntimeError(f"{name}: the face IK steps differ by {step_gap:.3g}")
+    if compiled_step(x)[0].tobytes() != geometric(x)[0].tobytes():
+        raise RuntimeError(f"{name}: the compiled face IK step differs from the virtual machine's")
 
     result = {
         "nv": model.nv,
@@ -138,6 +145,7 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         "build_ms": build_s * 1e3,
         "step_instructions": geometric.function.n_instructions(),
         "step_ad_instructions": differentiated.function.n_instructions(),
+        "step_compiled": compiled_step.function.class_name() != "SXFunction",
     }
     result.update(_median_us({
         "pin_frames_us": pinocchio_frames,
@@ -147,6 +155,7 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         "ca_function_call_us": casadi_function_call,
         "ca_buffer_us": casadi_buffer,
         "step_us": lambda: geometric(x),
+        "step_compiled_us": lambda: compiled_step(x),
         "step_ad_us": lambda: differentiated(x),
     }, number, repeat))
     result["import_s"], result["load_s"] = _cold_load(name, cold_runs)
@@ -188,11 +197,16 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['ca_function_call_us']:>8.2f} {r['ca_buffer_us']:>8.2f} "
             f"{r['ca_buffer_us'] / r['pin_frames_us']:>6.2f} {r['ca_buffer_us'] / r['pin_two_frames_us']:>7.2f}"
             for name, r in rows.items()])
-    _table(f"One face IK step (robot.face_ik_step through its buffer), medians of {args.repeat} x {args.number} "
-           "calls [us]: the geometric Jacobian (the planner's) against ca.jacobian of the palm vectors (baseline)",
-           f"{'setup':<11} {'SX ops':>6} {'step':>8} {'SX ops AD':>9} {'step AD':>8} {'ratio':>6}",
+    _table(f"One face IK step (through its buffer), medians of {args.repeat} x {args.number} calls [us]: the "
+           "geometric Jacobian (the planner's) against ca.jacobian of the palm vectors (baseline), both in CasADi's "
+           "virtual machine; then robot.face_ik_step, the planner's, compiled (planner.compiled; 'no': no compiler, "
+           "the virtual machine), against the virtual machine's",
+           f"{'setup':<11} {'SX ops':>6} {'step':>8} {'SX ops AD':>9} {'step AD':>8} {'ratio':>6} "
+           f"{'compiled':>8} {'step':>8} {'ratio':>6}",
            [f"{_label(name):<11} {r['step_instructions']:>6} {r['step_us']:>8.2f} {r['step_ad_instructions']:>9} "
-            f"{r['step_ad_us']:>8.2f} {r['step_us'] / r['step_ad_us']:>6.2f}" for name, r in rows.items()])
+            f"{r['step_ad_us']:>8.2f} {r['step_us'] / r['step_ad_us']:>6.2f} "
+            f"{'yes' if r['step_compiled'] else 'no':>8} {r['step_compiled_us']:>8.2f} "
+            f"{r['step_compiled_us'] / r['step_us']:>6.2f}" for name, r in rows.items()])
     _table(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
            "their imports, build_frame_kinematics (5 builds)",
            f"{'setup':<11} {'imports [s]':>11} {'load [s]':>9} {'build [ms]':>10}",
