@@ -407,8 +407,11 @@ class GraspNLP:
         x = ca.vertcat(theta, s)
         nlp = {"x": x, "p": params, "f": objective, "g": g}
         self._deadline = Deadline(x.numel(), g.numel(), params.numel())  # per calling thread: shared by the copies
+        # calc_lam_p: casadi's multipliers of the parameters, an extra derivative evaluation after every solve that
+        # nothing reads (one-off A/Bs: the same solves and plans; summed plan time on the first 60 suite problems -5 %
+        # on dual_ur5, -1.5 % on dual_panda, 0 on Baxter)
         solver_options: dict = {"print_time": False, "error_on_fail": False, "ipopt": ipopt,
-                                "iteration_callback": self._deadline}
+                                "iteration_callback": self._deadline, "calc_lam_p": False}
         closure_f, clearance_f = self._closure, getattr(self, "_clearance", None)
         n_clear = len(self.clearance_names)
         weight = clearance.elastic_weight if clearance is not None and n_clear else None
