@@ -116,7 +116,8 @@ def compiled(function: ca.Function) -> ca.Function:
         library = _library(function, command)
         out = ca.external(function.name(), str(library))
     except (OSError, RuntimeError, subprocess.SubprocessError) as e:
-        logger.warning("could not compile %s (%s): it runs in CasADi's virtual machine", function.name(),
+        logger.warning("could not compile %s (%s): it runs in CasADi's virtual machine (set PALMGRASP_CACHE_DIR to a "
+                       "writable folder, CC to another compiler, or PALMGRASP_COMPILE=0)", function.name(),
                        _first_line(e))
         return function
     if not same_numbers(function, out):

@@ -142,8 +142,23 @@ def test_a_compiler_that_fails_leaves_the_virtual_machine(cache, monkeypatch, ca
     f = _square()
     with caplog.at_level(logging.WARNING, logger="planner.compiled"):
         assert compiled(f) is f
-    assert any("could not compile square (fatal: out of memory)" in r.getMessage() for r in caplog.records)
+    assert any("could not compile square (fatal: out of memory)" in r.getMessage() and "PALMGRASP_COMPILE=0" in
+               r.getMessage() for r in caplog.records)
     assert not list(cache.glob("*.so"))
+
+
+def test_an_unwritable_cache_folder_leaves_the_virtual_machine(tmp_path, monkeypatch, caplog):
+    """A cache folder that cannot be made (a file stands where it should be): a WARNING that names the remedies,
+    the Function itself."""
+    (tmp_path / "blocked").write_text("a file, not a folder")
+    monkeypatch.setenv("PALMGRASP_CACHE_DIR", str(tmp_path / "blocked" / "cache"))
+    monkeypatch.delenv("PALMGRASP_COMPILE", raising=False)
+    monkeypatch.delenv("CC", raising=False)
+    f = _square()
+    with caplog.at_level(logging.WARNING, logger="planner.compiled"):
+        assert compiled(f) is f
+    assert any("could not compile square" in r.getMessage() and "PALMGRASP_CACHE_DIR" in r.getMessage()
+               for r in caplog.records)
 
 
 def test_compiled_code_that_gives_other_numbers_is_not_used(cache, monkeypatch, caplog):
