@@ -159,6 +159,15 @@ class RobotModel:
         return self._configuration_map.configuration(theta)
 
     @functools.cached_property
+    def effort_limits(self) -> np.ndarray:
+        """(nv,) the URDF effort limits [N m] / [N], ``inf`` where the URDF gives none (0 or inf): read-only,
+        computed once (:mod:`planner.load.torques` bounds ``|tau_j|`` by them)."""
+        effort = np.asarray(self.model.effortLimit, dtype=float).copy()
+        effort[~(effort > 0.0) | ~np.isfinite(effort)] = np.inf
+        effort.flags.writeable = False
+        return effort
+
+    @functools.cached_property
     def sampling_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(nv,) lower and upper joint limits with a continuous joint's taken as [-pi, pi]: the box that
         starting postures are sampled in or clipped to [rad] / [m]."""

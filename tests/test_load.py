@@ -458,3 +458,24 @@ def test_the_analysis_defers_what_only_a_report_reads(planners, monkeypatch, nam
     copy = pickle.loads(pickle.dumps(load))
     assert isinstance(copy.bounds, LoadBounds) and copy.payload_kg == payload
     assert copy.free_squeeze_n == load.free_squeeze_n and copy.to_dict() == load.to_dict()
+
+
+@pytest.mark.parametrize("name", ["baxter", "dual_ur5", "dual_panda"])
+def test_the_statics_name_and_limit_every_joint_vector_entry_from_the_urdf(name):
+    """arm_statics' names and effort limits against a walk over the pinocchio model's joints (a name per degree
+    of freedom; the URDF's effortLimit, inf where it is 0 or absent), the same at two postures and read-only."""
+    from planner.robot_model import load_robot
+
+    robot = load_robot(name)
+    model = robot.model
+    names = tuple(model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv))
+    limits = [float(e) if 0.0 < e < math.inf else math.inf for e in np.asarray(model.effortLimit)]
+    rng = np.random.default_rng(5)
+    lower, upper = robot.sampling_limits
+    for theta in (robot.rest, rng.uniform(lower, upper)):
+        statics = arm_statics(robot, theta)
+        assert statics.joint_names == names
+        assert statics.effort.tolist() == limits
+        assert np.isfinite(statics.effort).any()
+        with pytest.raises(ValueError):
+            statics.effort[0] = 1.0

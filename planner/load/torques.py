@@ -15,8 +15,6 @@ means the URDF gives none, and the joint is left unbounded.
 
 from __future__ import annotations
 
-import threading
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,9 +58,10 @@ class ArmStatics:
 def arm_statics(robot, theta: np.ndarray) -> ArmStatics:
     """The static terms of ``robot`` (a :class:`~planner.robot_model.RobotModel`) at ``theta``.
 
-    Computed in the calling thread's pinocchio workspace (``robot.thread_data()``); the names and the limits,
-    which do not depend on ``theta``, once per model (:func:`_limits`: the two took 120 of the 225 us of a call
-    on Baxter, a one-off timing).
+    Computed in the calling thread's pinocchio workspace (``robot.thread_data()``), with the robot's names and
+    effort limits (``robot.joint_names``, one per joint-vector entry: every arm joint has one degree of freedom;
+    ``robot.effort_limits``, computed once). A new workspace and the names' walk over ``model.joints`` took 120 of
+    the 225 us of a call on Baxter (a one-off timing).
     """
     model = robot.model
     data = robot.thread_data()
@@ -72,25 +71,5 @@ def arm_statics(robot, theta: np.ndarray) -> ArmStatics:
     pin.updateFramePlacements(model, data)
     jacobians = {arm: pin.getFrameJacobian(model, data, palm.frame_id, pin.LOCAL_WORLD_ALIGNED).copy()
                  for arm, palm in robot.palms.items()}
-    names, effort = _limits(model)
-    return ArmStatics(joint_names=names, gravity=gravity, jacobians=jacobians, effort=effort)
-
-
-_LIMITS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-_LIMITS_LOCK = threading.Lock()
-
-
-def _limits(model: pin.Model) -> tuple[tuple[str, ...], np.ndarray]:
-    """Per joint-vector entry of ``model``, its joint's name and effort limit (``inf`` where the URDF gives none;
-    read-only), computed once per model."""
-    with _LIMITS_LOCK:
-        cached = _LIMITS.get(model)
-    if cached is None:
-        effort = np.asarray(model.effortLimit, dtype=float).copy()
-        effort[~(effort > 0.0) | ~np.isfinite(effort)] = np.inf
-        effort.flags.writeable = False
-        names = tuple(model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv))
-        cached = (names, effort)
-        with _LIMITS_LOCK:
-            _LIMITS[model] = cached
-    return cached
+    return ArmStatics(joint_names=robot.joint_names, gravity=gravity, jacobians=jacobians,
+                      effort=robot.effort_limits)
