@@ -40,7 +40,7 @@ differentiating the pose (the face IK's step uses it: :func:`planner.seeds.face_
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -692,7 +692,7 @@ class FramePoseEvaluator:
             buffer.set_arg(0, memoryview(theta))
             for k, o in enumerate(out):
                 buffer.set_res(k, memoryview(o))
-            buffers = self._local.buffers = _Buffers(theta, views, buffer, evaluate)
+            buffers = self._local.buffers = _Buffers(theta, views, tuple(out), buffer, evaluate)
         return buffers
 
     def __call__(self, theta) -> tuple[np.ndarray, ...]:
@@ -705,12 +705,25 @@ class FramePoseEvaluator:
         buffers.evaluate()
         return buffers.views
 
+    def bound(self) -> tuple[np.ndarray, tuple[np.ndarray, ...], Callable[[], None]]:
+        """The calling thread's bound buffers, for a loop that evaluates many times: the input array, the
+        flat (column-major) output arrays and the function that evaluates the input into them.
+
+        A caller writes the input in place and calls the function: no copy of the input and no lookup per
+        call. The arrays stay this thread's (another thread gets its own); a call through ``__call__`` on the
+        same thread overwrites them.
+        """
+        buffers = self._buffers()
+        return buffers.theta, buffers.flat, buffers.evaluate
+
 
 @dataclass(frozen=True)
 class _Buffers:
-    """One thread's input array, output views and bound CasADi buffer (kept alive with them)."""
+    """One thread's input array, output views (and the flat arrays under them) and bound CasADi buffer
+    (kept alive with them)."""
 
     theta: np.ndarray
     views: tuple[np.ndarray, ...]
+    flat: tuple[np.ndarray, ...]
     buffer: object
     evaluate: object

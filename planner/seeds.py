@@ -181,19 +181,23 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
     Returns:
         The final joint vector and its errors.
     """
-    evaluate = robot.face_ik_step
     nv = robot.nv
-    theta = np.clip(np.asarray(theta_start, dtype=float).copy(), robot.lower, robot.upper)
-    x = np.concatenate([theta, _parameters(faces, inset, damping, max_step_rad, offsets_m)])
+    theta = np.clip(np.asarray(theta_start, dtype=float), robot.lower, robot.upper)
+    # This thread's buffers, bound once per run: an iteration writes theta and lambda in place, runs the
+    # step and copies the new posture out (a call through the evaluator per iteration cost 2-3x the step).
+    x, (out,), evaluate = robot.face_ik_step.bound()
+    x[:nv] = theta
+    x[nv:] = _parameters(faces, inset, damping, max_step_rad, offsets_m)
     relaxed_at, lam_at = nv + _PARAMETERS - 3, nv + _PARAMETERS - 2
+    errors, stepped = out[:3], out[3:]
 
     def iterate(theta: np.ndarray, lam: float) -> tuple[float, float, float, np.ndarray]:
         """|r|^2, pos_err, nrm_err at theta, and where the step with damping lam leads."""
         x[:nv] = theta
         x[lam_at] = lam
-        out = evaluate(x)[0][:, 0]
-        cost, pos_err, nrm_err = out[:3].tolist()
-        return cost, pos_err, nrm_err, out[3:].copy()
+        evaluate()
+        cost, pos_err, nrm_err = errors.tolist()
+        return cost, pos_err, nrm_err, stepped.copy()
 
     relaxed = False
     lam = damping

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import importlib.util
+from concurrent.futures import ThreadPoolExecutor
 
 import casadi as ca
 import numpy as np
@@ -694,6 +695,28 @@ def test_frame_pose_evaluator_matches_function_call():
         for k, T in enumerate(poses):
             assert T.shape == (4, 4)
             np.testing.assert_array_equal(T, np.asarray(f(th)[k]))
+
+
+def test_frame_pose_evaluator_bound_buffers_evaluate_in_place_per_thread():
+    """``bound()``: writing the input array and calling the function gives ``__call__``'s outputs (flat,
+    column-major); the same thread gets the same arrays back, another thread its own."""
+    model = _baxter_arms()
+    fids = [model.getFrameId("left_gripper"), model.getFrameId("right_gripper")]
+    f = build_frame_kinematics(model, fids)
+    evaluate = FramePoseEvaluator(f)
+    x, outs, run = evaluate.bound()
+    assert len(outs) == 2 and x.shape == (model.nq,)
+    rng = np.random.default_rng(SEED + 5)
+    for th in _sample_theta(model, rng, 10):
+        x[:] = th
+        run()
+        for k, flat in enumerate(outs):
+            np.testing.assert_array_equal(flat.reshape(4, 4, order="F"), np.asarray(f(th)[k]))
+    again = evaluate.bound()
+    assert again[0] is x and all(a is b for a, b in zip(again[1], outs, strict=True))
+    with ThreadPoolExecutor(1) as pool:
+        other = pool.submit(evaluate.bound).result()
+    assert other[0] is not x and not any(np.shares_memory(a, b) for a, b in zip(other[1], outs, strict=True))
 
 
 def test_frame_pose_evaluator_bad_input():

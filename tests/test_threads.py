@@ -22,6 +22,7 @@ from planner.box import Box
 from planner.collision import CollisionChecker
 from planner.exceptions import InputError
 from planner.kinematics import FramePoseEvaluator
+from planner.seeds import face_ik
 from planner.threads import FunctionPool, default_pool_size
 from planner.transforms import make_transform, rot_z
 
@@ -88,6 +89,28 @@ def test_frame_pose_evaluator_palm_poses_and_collisions_are_per_thread():
         for arm in robot.arms:
             np.testing.assert_array_equal(poses[arm], ref_poses[arm])
         assert report == ref_report
+
+
+def test_face_ik_runs_from_four_threads_bit_for_bit_as_alone():
+    """The face IK binds its thread's step buffers once per run: runs from four threads at once, on
+    reachable and unreachable faces, give what they give alone, bit for bit."""
+    robot = load_robot("dual_ur5")
+    box = load_problem("dual_ur5_box").box
+    rng = np.random.default_rng(5)
+    pairs = [(box.face(a), box.face(b)) for a, b in (("+y", "-y"), ("-y", "+y"), ("+x", "-x"), ("+z", "-z"))]
+    jobs = [(pair, np.clip(robot.rest + 0.5 * rng.normal(size=robot.nv), robot.lower, robot.upper))
+            for pair in pairs for _ in range(5)]
+
+    def run(job):
+        ik = face_ik(robot, job[0], job[1], 0.05)
+        return ik.theta.tobytes(), ik.position_error_m, ik.normal_error, ik.iterations, ik.converged, ik.centred
+
+    alone = [run(job) for job in jobs]
+    assert any(r[4] for r in alone) and not all(r[4] for r in alone)  # both kinds of run
+    results = _in_threads(run, jobs)
+    assert len(results) == THREADS * len(jobs)
+    for index, result in results:
+        assert result == alone[index]
 
 
 def _peak_use(pool: FunctionPool, calls: int, threads: int) -> tuple[int, bool]:
