@@ -692,7 +692,8 @@ class FramePoseEvaluator:
             buffer.set_arg(0, memoryview(theta))
             for k, o in enumerate(out):
                 buffer.set_res(k, memoryview(o))
-            buffers = self._local.buffers = _Buffers(theta, views, tuple(out), buffer, evaluate)
+            buffers = _Buffers(theta, views, tuple(out), buffer, evaluate, _keeping(buffer, evaluate))
+            self._local.buffers = buffers
         return buffers
 
     def __call__(self, theta) -> tuple[np.ndarray, ...]:
@@ -711,10 +712,11 @@ class FramePoseEvaluator:
 
         A caller writes the input in place and calls the function: no copy of the input and no lookup per
         call. The arrays stay this thread's (another thread gets its own); a call through ``__call__`` on the
-        same thread overwrites them.
+        same thread overwrites them. The function holds casadi's buffer, so it stays safe to call after the
+        evaluator is gone.
         """
         buffers = self._buffers()
-        return buffers.theta, buffers.flat, buffers.evaluate
+        return buffers.theta, buffers.flat, buffers.run
 
 
 @dataclass(frozen=True)
@@ -727,3 +729,15 @@ class _Buffers:
     flat: tuple[np.ndarray, ...]
     buffer: object
     evaluate: object
+    run: Callable[[], None]  # evaluate, holding the buffer (what bound() hands out)
+
+
+def _keeping(buffer: object, evaluate: Callable[[], None]) -> Callable[[], None]:
+    """``evaluate`` in a closure that holds ``buffer``: casadi's caller holds only a bare pointer to it, so
+    a caller kept past the evaluator's (or its thread's) lifetime would run on freed memory."""
+
+    def run() -> None:
+        evaluate()
+
+    run.buffer = buffer  # the reference that keeps it alive
+    return run

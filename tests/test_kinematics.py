@@ -12,6 +12,7 @@ metre-sized), analytic Jacobians 1e-10, finite differences 1e-7 (step 1e-6: trun
 
 from __future__ import annotations
 
+import gc
 import importlib.metadata
 import importlib.util
 from concurrent.futures import ThreadPoolExecutor
@@ -717,6 +718,14 @@ def test_frame_pose_evaluator_bound_buffers_evaluate_in_place_per_thread():
     with ThreadPoolExecutor(1) as pool:
         other = pool.submit(evaluate.bound).result()
     assert other[0] is not x and not any(np.shares_memory(a, b) for a, b in zip(other[1], outs, strict=True))
+    # the function outlives the evaluator and the thread whose buffers it runs (casadi's own caller holds a
+    # bare pointer to its buffer: called then, it read freed memory)
+    del evaluate
+    gc.collect()
+    th = _sample_theta(model, rng, 1)[0]
+    other[0][:] = th
+    other[2]()
+    np.testing.assert_array_equal(other[1][0].reshape(4, 4, order="F"), np.asarray(f(th)[0]))
 
 
 def test_frame_pose_evaluator_bad_input():
