@@ -205,10 +205,11 @@ class CollisionChecker:
         poses = np.array([placed[gid].homogeneous for gid in self._body]).reshape(-1, 4, 4)
         placements = dict(zip(self._body, poses, strict=True))
         balls = np.einsum("nij,nj->ni", poses[:, :3, :3], self._ball_centre) + poses[:, :3, 3]
-        box_shape = coal.Box(*box.size)
+        box_shape, box_placed = coal.Box(*box.size), _transform(box.pose)  # (placed once, for every geometry)
         box_contacts = tuple(
-            objects[gid].name for gid in np.asarray(self._body)[self._reaches(balls, box)]
-            if _collide(objects[gid].geometry, placements[gid], box_shape, box.pose, self._request)
+            objects[gid].name for gid in np.asarray(self._body)[self._reaches(balls, box)].tolist()
+            if coal.collide(objects[gid].geometry, _transform(placements[gid]), box_shape, box_placed, self._request,
+                            coal.CollisionResult()) > 0
         )
         palms, palm_balls = {}, {}  # per arm: its disk and pose, its ball (centre, radius)
         for arm in robot.arms:
@@ -250,8 +251,10 @@ class CollisionChecker:
                          [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]
                           if near[self._ball_row[g]]]
                          + [(robot.palms[arm].frame, *palms[arm])]]
+                placed_shape = _transform(T)
                 obstacle_contacts += [(name, label) for name, g, Tg in parts
-                                      if _collide(g, Tg, shape, T, self._request)]
+                                      if coal.collide(g, _transform(Tg), shape, placed_shape, self._request,
+                                                      coal.CollisionResult()) > 0]
         return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
                                obstacle_contacts=tuple(obstacle_contacts))
 

@@ -161,7 +161,8 @@ class LoadAnalysis:
     @property
     def squeeze(self) -> float:
         """The squeeze [N]: the mean of the palms' normal forces (what ``palmgrasp simulate`` commands)."""
-        return float(np.mean(list(self.squeeze_n.values()))) if self.squeeze_n else float("nan")
+        values = list(self.squeeze_n.values())  # (in Python: numpy's mean cost 10 us, read ten times a warm re-plan)
+        return float(sum(values) / len(values)) if values else float("nan")
 
     def effort_use(self) -> dict[str, float]:
         """Joint name -> ``|tau| / limit`` (0 for joints without a limit)."""
