@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import logging
 import math
-import weakref
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING
@@ -157,7 +156,7 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
                                   outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
             (skipped if why else to_solve).append(candidate)
 
-    rest_palms = _rest_palm_centres(robot)
+    rest_palms = robot.rest_palm_centres
     centres = {name: f.T_world_face[:3, 3].tolist() for name, f in face.items()}
 
     def reach(candidate: Candidate) -> float:
@@ -165,18 +164,6 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
 
     to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
     return to_solve, skipped
-
-
-_REST_PALMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _rest_palm_centres(robot: RobotModel) -> dict[str, list[float]]:
-    """The palm centres at the rest posture (computed once per model: the tie-break of every plan)."""
-    centres = _REST_PALMS.get(robot)
-    if centres is None:
-        centres = {arm: T[:3, 3].tolist() for arm, T in robot.palm_poses(robot.rest).items()}
-        _REST_PALMS[robot] = centres
-    return centres
 
 
 def out_of_reach(robot: RobotModel, faces: dict[str, Face], inset: float) -> str:

@@ -339,6 +339,12 @@ class RobotModel:
         return {arm: reach_sphere(self, arm) for arm in self.arms}
 
     @functools.cached_property
+    def rest_palm_centres(self) -> dict[str, list[float]]:
+        """Per arm, the palm centre at the rest posture, world frame [m], as a Python list (the candidates'
+        tie-break, :func:`planner.candidates.face_candidates`, reads it every plan); computed once."""
+        return {arm: T[:3, 3].tolist() for arm, T in self.palm_poses(self.rest).items()}
+
+    @functools.cached_property
     def collision_pairs(self) -> CollisionPairs:
         """The self-collision pairs: checked (arm against arm, itself, the fixed body) and allowed,
         by the setup's SRDF or the rule without one (:mod:`planner.collision_pairs`); computed once."""

@@ -161,6 +161,21 @@ def test_palm_poses_match_forward_kinematics_read_from_the_urdf(name):
 
 
 @pytest.mark.parametrize("name", BUILT_IN)
+def test_rest_palm_centres_are_the_urdf_chains_at_the_rest_posture(name):
+    """``rest_palm_centres`` (the candidates' tie-break): each palm centre at the rest posture, from the URDF's XML
+    chain, as plain floats, computed once per model."""
+    robot = load_robot(name)
+    split = robot.split(robot.rest)
+    for arm in robot.setup.arms:
+        values = dict(zip(arm.joints, split[arm.name], strict=True)) | dict(arm.locked) | dict(robot.setup.locked)
+        T = arm.T_world_base @ urdf_pose(arm.urdf.file, arm.palm.parent, values) @ arm.palm.T_parent_palm
+        centre = robot.rest_palm_centres[arm.name]
+        assert all(type(c) is float for c in centre)
+        np.testing.assert_allclose(centre, T[:3, 3], atol=1e-10)
+    assert robot.rest_palm_centres is robot.rest_palm_centres
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
 def test_palm_frame_is_its_parent_frame_composed_with_the_mount(name):
     robot = load_robot(name)
     data = robot.model.createData()
