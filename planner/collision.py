@@ -68,7 +68,13 @@ def _transform(T: np.ndarray) -> coal.Transform3s:
 
 def _collide(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray,
              request: coal.CollisionRequest) -> bool:
-    return coal.collide(g1, _transform(T1), g2, _transform(T2), request, coal.CollisionResult()) > 0
+    return _hits(g1, _transform(T1), g2, _transform(T2), request)
+
+
+def _hits(g1: coal.CollisionGeometry, placed1: coal.Transform3s, g2: coal.CollisionGeometry,
+          placed2: coal.Transform3s, request: coal.CollisionRequest) -> bool:
+    """:func:`_collide` of geometries already placed (a box asked about many geometries is placed once)."""
+    return coal.collide(g1, placed1, g2, placed2, request, coal.CollisionResult()) > 0
 
 
 def penetration_m(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray) -> float:
@@ -208,8 +214,7 @@ class CollisionChecker:
         box_shape, box_placed = coal.Box(*box.size), _transform(box.pose)  # (placed once, for every geometry)
         box_contacts = tuple(
             objects[gid].name for gid in np.asarray(self._body)[self._reaches(balls, box)].tolist()
-            if coal.collide(objects[gid].geometry, _transform(placements[gid]), box_shape, box_placed, self._request,
-                            coal.CollisionResult()) > 0
+            if _hits(objects[gid].geometry, _transform(placements[gid]), box_shape, box_placed, self._request)
         )
         palms, palm_balls = {}, {}  # per arm: its disk and pose, its ball (centre, radius)
         for arm in robot.arms:
@@ -253,8 +258,7 @@ class CollisionChecker:
                          + [(robot.palms[arm].frame, *palms[arm])]]
                 placed_shape = _transform(T)
                 obstacle_contacts += [(name, label) for name, g, Tg in parts
-                                      if coal.collide(g, _transform(Tg), shape, placed_shape, self._request,
-                                                      coal.CollisionResult()) > 0]
+                                      if _hits(g, _transform(Tg), shape, placed_shape, self._request)]
         return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
                                obstacle_contacts=tuple(obstacle_contacts))
 

@@ -692,8 +692,7 @@ class FramePoseEvaluator:
             buffer.set_arg(0, memoryview(theta))
             for k, o in enumerate(out):
                 buffer.set_res(k, memoryview(o))
-            buffers = _Buffers(theta, views, tuple(out), buffer, evaluate, _keeping(buffer, evaluate))
-            self._local.buffers = buffers
+            buffers = self._local.buffers = _Buffers(theta, views, tuple(out), _keeping(buffer, evaluate))
         return buffers
 
     def __call__(self, theta) -> tuple[np.ndarray, ...]:
@@ -703,7 +702,7 @@ class FramePoseEvaluator:
             buffers.theta[:] = theta
         except (TypeError, ValueError) as e:
             raise InputError("theta", f"expected {self._size} numbers, got {short_repr(theta)}") from e
-        buffers.evaluate()
+        buffers.run()
         return buffers.views
 
     def bound(self) -> tuple[np.ndarray, tuple[np.ndarray, ...], Callable[[], None]]:
@@ -721,15 +720,13 @@ class FramePoseEvaluator:
 
 @dataclass(frozen=True)
 class _Buffers:
-    """One thread's input array, output views (and the flat arrays under them) and bound CasADi buffer
-    (kept alive with them)."""
+    """One thread's input array, output views (and the flat arrays under them) and the function that evaluates
+    the bound CasADi buffer (and holds it)."""
 
     theta: np.ndarray
     views: tuple[np.ndarray, ...]
     flat: tuple[np.ndarray, ...]
-    buffer: object
-    evaluate: object
-    run: Callable[[], None]  # evaluate, holding the buffer (what bound() hands out)
+    run: Callable[[], None]
 
 
 def _keeping(buffer: object, evaluate: Callable[[], None]) -> Callable[[], None]:

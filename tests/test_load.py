@@ -462,20 +462,31 @@ def test_the_analysis_defers_what_only_a_report_reads(planners, monkeypatch, nam
 
 @pytest.mark.parametrize("name", ["baxter", "dual_ur5", "dual_panda"])
 def test_the_statics_name_and_limit_every_joint_vector_entry_from_the_urdf(name):
-    """arm_statics' names and effort limits against a walk over the pinocchio model's joints (a name per degree
-    of freedom; the URDF's effortLimit, inf where it is 0 or absent), the same at two postures and read-only."""
+    """arm_statics' names against a walk over the pinocchio model's joints (a name per degree of freedom), and its
+    effort limits against each arm's URDF file read as XML (``<limit effort>``, inf where it is 0 or absent): the
+    same at two postures, and read-only."""
+    import xml.etree.ElementTree as ET
+
     from planner.robot_model import load_robot
 
     robot = load_robot(name)
     model = robot.model
     names = tuple(model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv))
-    limits = [float(e) if 0.0 < e < math.inf else math.inf for e in np.asarray(model.effortLimit)]
     rng = np.random.default_rng(5)
     lower, upper = robot.sampling_limits
     for theta in (robot.rest, rng.uniform(lower, upper)):
         statics = arm_statics(robot, theta)
         assert statics.joint_names == names
-        assert statics.effort.tolist() == limits
+        for arm in robot.setup.arms:
+            limits = {j.get("name"): j.find("limit") for j in ET.parse(arm.urdf.file).getroot().findall("joint")}
+            expected = []
+            for joint in arm.joints:
+                effort = float(limits[joint].get("effort", "0")) if limits[joint] is not None else 0.0
+                expected.append(effort if 0.0 < effort < math.inf else math.inf)
+            assert robot.split(statics.effort)[arm.name].tolist() == expected
+            arm_names = robot.split(np.arange(robot.nv))[arm.name]
+            assert all(statics.joint_names[int(k)].endswith(joint) for k, joint in zip(arm_names, arm.joints,
+                                                                                   strict=True))
         assert np.isfinite(statics.effort).any()
         with pytest.raises(ValueError):
             statics.effort[0] = 1.0
