@@ -218,6 +218,16 @@ class Deadline(ca.Callback):
         return True
 
 
+MUMPS_UNSCALED = {"mumps_permuting_scaling": 0, "mumps_scaling": 0}
+"""IPOPT options the grasp NLPs get with MUMPS (:attr:`NLPOptions.ipopt` overrides them): MUMPS neither
+permutes nor scales the KKT matrix (IPOPT's defaults are 7 and 77: MUMPS's automatic choices). The NLPs
+are small (13-15 variables and 48 rows without the clearance rows) and their rows are in metres and
+radians. On the planner's recorded solves of the first 60 suite problems without the clearance rows
+(one-off replays, each solve both ways in one process): 9-13 % less time per iteration on each built-in
+robot, the same statuses on 177 of 178 solves, converged margins within 1e-12 m. Whole plans: see
+``README.md`` (Speed, stop 36)."""
+
+
 @dataclass(frozen=True)
 class NLPOptions:
     """Structural and solver options of the grasp NLP.
@@ -231,7 +241,8 @@ class NLPOptions:
         constr_viol_tol: IPOPT's absolute constraint-violation tolerance [m, rad].
         linear_solver: IPOPT linear solver; the casadi wheel has ``"mumps"`` and
             ``"spral"`` (HSL solvers are absent).
-        ipopt: Further IPOPT options, passed as they are (e.g. ``{"print_level": 5}``).
+        ipopt: Further IPOPT options, passed as they are (e.g. ``{"print_level": 5}``), on top of
+            the planner's (:data:`MUMPS_UNSCALED` with MUMPS).
         clearance: Collision avoidance (:mod:`planner.clearance`): the arms' spheres keep
             this clearance from the box, the obstacles, the table and each other. None
             turns it off (the verification still checks collisions).
@@ -403,6 +414,8 @@ class GraspNLP:
             "max_iter": self.options.max_iter,
             "linear_solver": self.options.linear_solver,
         }
+        if self.options.linear_solver == "mumps":
+            ipopt.update(MUMPS_UNSCALED)
         ipopt.update(self.options.ipopt)
         x = ca.vertcat(theta, s)
         nlp = {"x": x, "p": params, "f": objective, "g": g}

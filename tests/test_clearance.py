@@ -614,18 +614,19 @@ def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
 
 
 def test_a_hard_clearance_solve_may_need_more_than_100_iterations():
-    """baxter_elbow_obstacle without its mass, the box moved (the 7th move of the clearance-derivative benchmark's
-    seed 31; the 16th, this test's move before the grasp rows' derivatives through the kinematic chain, now reaches
-    it in 63; six more found on seeds 31, 7, 3 and 5, 102-143 iterations): on +y/-y every seed's posture touches the
-    obstacle, and the hard rows reach the relaxation's margin after more than 100 iterations (135). A cap of 100 on
-    the clearance solves (tried: none of the suites' verified clearance solves took more than 92) lost such a grasp:
-    the plan failed."""
+    """baxter_elbow_obstacle without its mass, the box moved (the 14th move of the clearance-derivative benchmark's
+    seed 31; the 7th, this test's move before MUMPS ran without its permuting and scaling (planner.nlp.MUMPS_UNSCALED),
+    now ends in the elastic form after 95 iterations, and the 16th, the move before the grasp rows' derivatives
+    through the kinematic chain, in 63; on seeds 31, 7, 3 and 5 now 2 such solves of 103 and 122 iterations, before
+    that change 7 of 102-143): on +y/-y every seed's posture touches the obstacle, and the hard rows reach the
+    relaxation's margin after more than 100 iterations (122). A cap of 100 on the clearance solves (tried: none of
+    the suites' verified clearance solves took more than 92) lost such a grasp: the plan failed."""
     from planner.benchmarks.planning import moved_boxes
     from planner.nlp import BOUND_STATUS
 
     problem = dataclasses.replace(load_problem("baxter_elbow_obstacle"), mass_kg=None)
     # without the branch search, which finds +y/-y's aligned posture clear of the obstacle there
-    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(moved_boxes(problem, 7, seed=31)[6])
+    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(moved_boxes(problem, 14, seed=31)[13])
     assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}, plan.reason
     assert plan.margin == pytest.approx(0.07155, abs=1e-5)
     assert plan.solver.clearance is ClearanceUse.ENFORCED and plan.solver.status == BOUND_STATUS

@@ -313,3 +313,22 @@ def test_nlp_structure_follows_its_options(robot, nlp):
     assert other.options.rim_points == 8
     assert other._n_closure == 16 and nlp._n_closure == 32
     assert nlp.build_time_s < 2.0  # the issue's one-time build target [s]
+
+
+def test_mumps_gets_neither_permutation_nor_scaling_unless_the_options_say_so(robot, nlp, carton, faces):
+    """The NLP's MUMPS runs without its permuting and scaling (planner.nlp.MUMPS_UNSCALED): the default solve is
+    bit for bit the one with those options given, and not the one with IPOPT's own (7 and 77), which
+    NLPOptions.ipopt restores."""
+    from planner.nlp import MUMPS_UNSCALED
+
+    assert MUMPS_UNSCALED == {"mumps_permuting_scaling": 0, "mumps_scaling": 0}
+    seed = face_ik(robot, faces, robot.rest, A).theta + 0.05  # off the faces: a solve of several iterations
+    problem = problem_of(carton)
+    default = nlp.solve(problem, faces, seed)
+    given = GraspNLP(robot, NLPOptions(clearance=None, ipopt=MUMPS_UNSCALED)).solve(problem, faces, seed)
+    scaled = GraspNLP(robot, NLPOptions(clearance=None, ipopt={"mumps_permuting_scaling": 7, "mumps_scaling": 77}))
+    ipopt_defaults = scaled.solve(problem, faces, seed)
+    assert default.converged and ipopt_defaults.converged and default.iterations > 5
+    assert default.theta.tobytes() == given.theta.tobytes() and default.iterations == given.iterations
+    assert default.theta.tobytes() != ipopt_defaults.theta.tobytes()
+    assert abs(default.margin_lower_bound - ipopt_defaults.margin_lower_bound) < 1e-9  # the same optimum

@@ -9,13 +9,15 @@ same process, and the table shows how many converge, the median and p90 time, th
 iterations, the time per iteration and, of it, in the Lagrangian's Hessian and the rows' Jacobian
 (casadi's statistics, :attr:`planner.nlp.NLPSolution.function_times_s`), and the largest margin
 difference from the planner's own options where both converged. Option sets: the planner's
-(MUMPS, ``mu_strategy=adaptive``), ``monotone``, a looser ``tol``, a limited-memory Hessian, and
-SPRAL; for the solves with the clearance rows also casadi's Hessian of every clearance term in
-place of the pruned one (``ClearanceOptions(pruned_hessian=False)``, :mod:`planner.clearance_hessian`),
-the same for the Jacobian (``pruned_jacobian=False``) and the solves without their margin bound
-(IPOPT to its own end, no ``Relaxation_Bound_Reached``), and for every kind casadi's AD of the contact and
-closure rows in place of their derivatives through the chain (:mod:`planner.grasp_rows`); ``--fatrop`` adds
-casadi's fatrop plugin (general NLP, no stage structure) for the NLP without the rows.
+(MUMPS without its permuting and scaling, ``mu_strategy=adaptive``), ``monotone``, a looser ``tol``, a
+limited-memory Hessian, SPRAL, and MUMPS with IPOPT's default permuting and scaling
+(:data:`planner.nlp.MUMPS_UNSCALED`); for the solves with the clearance rows also casadi's Hessian of
+every clearance term in place of the pruned one (``ClearanceOptions(pruned_hessian=False)``,
+:mod:`planner.clearance_hessian`), the same for the Jacobian (``pruned_jacobian=False``) and the solves
+without their margin bound (IPOPT to its own end, no ``Relaxation_Bound_Reached``), and for every kind
+casadi's AD of the contact and closure rows in place of their derivatives through the chain
+(:mod:`planner.grasp_rows`); ``--fatrop`` adds casadi's fatrop plugin (general NLP, no stage structure)
+for the NLP without the rows.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ OPTION_SETS = {
     "tol 1e-6": {"tol": 1e-6},
     "limited-memory Hessian": {"hessian_approximation": "limited-memory"},
     "spral": {"linear_solver": "spral"},
+    "MUMPS permuting and scaling (IPOPT's defaults)": {"mumps_permuting_scaling": 7, "mumps_scaling": 77},
 }
 """Name -> IPOPT options on top of the planner's (``linear_solver`` selects :class:`NLPOptions`'s)."""
 
