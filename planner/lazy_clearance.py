@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .box import Face
-from .nlp import DEADLINE_STATUS, SLACK_HOLDS_M, GraspNLP, NLPSolution
+from .nlp import DEADLINE_STATUS, SLACK_HOLDS_M, GraspNLP, NLPSolution, Stall
 
 if TYPE_CHECKING:
     from .problem import GraspProblem
@@ -81,7 +81,7 @@ class Solved:
 def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, faces: tuple[Face, Face],
                  seed: np.ndarray, *, deadline: float = math.inf, max_iter: int | None = None,
                  enforce: bool = False, margin_bound: float | None = None,
-                 relaxed: NLPSolution | None = None) -> Iterator[Solved]:
+                 relaxed: NLPSolution | None = None, stall: Stall | None = None) -> Iterator[Solved]:
     """Solve ``problem`` on ``faces`` from ``seed``, with the clearance rows of ``nlp`` only if needed.
 
     A generator: each solution to verify, in order; the next solve runs only when the
@@ -103,19 +103,21 @@ def solve_lazily(nlp: GraspNLP, relaxation: GraspNLP, problem: GraspProblem, fac
             ``seed`` (a start the meshes rejected earlier), where the clearance solves may stop
             (:data:`planner.nlp.BOUND_STATUS`). Without ``enforce`` the relaxation's own optimum
             gives it.
-        relaxed: Without ``enforce``: the relaxation's solution from ``seed`` with ``max_iter`` and
-            ``deadline``, already solved (:mod:`planner.speculation`); None: solved here.
+        relaxed: Without ``enforce``: the relaxation's solution from ``seed`` with ``max_iter``,
+            ``deadline`` and ``stall``, already solved (:mod:`planner.speculation`); None: solved here.
+        stall: The stall rule of the solve without the clearance rows (:class:`planner.nlp.Stall`; None:
+            none); the solves with the rows do not take it.
     """
     if enforce and nlp.options.clearance is not None:
         yield from _with_rows(nlp, problem, faces, seed, deadline, max_iter, margin_bound)
         return
     if nlp.options.clearance is None:
         if relaxed is None:  # (without the rows the NLP is its own relaxation)
-            relaxed = nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter)
+            relaxed = nlp.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter, stall=stall)
         yield Solved(relaxed, ClearanceUse.OFF)
         return
     if relaxed is None:
-        relaxed = relaxation.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter)
+        relaxed = relaxation.solve(problem, faces, seed, deadline=deadline, max_iter=max_iter, stall=stall)
     if not relaxed.converged:
         yield Solved(relaxed, ClearanceUse.NOT_REACHED, "the relaxation failed")
         return

@@ -81,6 +81,39 @@ CAP_STATUS = "Maximum_Iterations_Exceeded"
 """The status of a solve stopped by its ``max_iter`` cap (:meth:`GraspNLP.solve`): IPOPT's own name."""
 
 
+STALL_STATUS = "Infeasibility_Stalled"
+"""The status of a solve that :class:`Deadline` stopped by its :class:`Stall` rule: its rows still far from
+holding and hardly nearer than some iterations before (not converged)."""
+
+
+@dataclass(frozen=True)
+class Stall:
+    """When a capped solve has stalled: from iteration ``after`` on, its largest row violation (the
+    amount by which a row leaves its bounds, [m or rad]) is above ``violation`` and above ``ratio``
+    times its violation ``window`` iterations before. :class:`Deadline` then stops it
+    (:data:`STALL_STATUS`). A rule on iterations, so the solve's result does not depend on the machine.
+
+    Attributes:
+        after: First iteration the rule reads.
+        window: Iterations back to the violation it is compared with (``<= after``).
+        violation: Above this [m or rad] a violation counts as far from holding.
+        ratio: A violation above this fraction of its value ``window`` iterations before has stalled.
+    """
+
+    after: int = 18
+    window: int = 8
+    violation: float = 1e-2
+    ratio: float = 0.8
+
+    def __post_init__(self) -> None:
+        as_integer(self.after, "after", minimum=1)
+        as_integer(self.window, "window", minimum=1)
+        if self.window > self.after:
+            raise InputError("window", f"must be <= after ({self.after}), got {self.window!r}")
+        as_positive(self.violation, "violation")
+        as_positive(self.ratio, "ratio")
+
+
 BOUND_STATUS = "Relaxation_Bound_Reached"
 """The status of a clearance solve that :class:`Deadline` stopped at an iterate that keeps every row
 (to :data:`SLACK_HOLDS_M` or ``constr_viol_tol`` if larger, each elastic slack at most :data:`SLACK_HOLDS_M`;
@@ -157,15 +190,18 @@ class Deadline(ca.Callback):
         self.construct("deadline", {})
 
     def set(self, deadline: float, max_iter: int | None = None, bound: _Bound | None = None,
-            cancel: threading.Event | None = None) -> None:
+            cancel: threading.Event | None = None, stall: tuple[Stall, np.ndarray, np.ndarray] | None = None) -> None:
         """Stop this thread's next solve once ``time.perf_counter()`` passes ``deadline`` [s], after
-        ``max_iter`` iterations (None: IPOPT's own limit), at an iterate that reaches ``bound``, or once another
-        thread sets ``cancel``."""
+        ``max_iter`` iterations (None: IPOPT's own limit), at an iterate that reaches ``bound``, once another
+        thread sets ``cancel``, or, with ``stall`` (the rule and the rows' bounds ``lbg``, ``ubg``), once the
+        rows' violation has stalled (:class:`Stall`)."""
         local = self._local
         local.deadline = float(deadline)
         local.calls_left = math.inf if max_iter is None else int(max_iter) + 1  # iteration 0 is a call
         local.bound = bound
         local.cancel = cancel
+        local.stall = stall
+        local.violations = []
         local.reason = None
 
     @property
@@ -213,9 +249,19 @@ class Deadline(ca.Callback):
             local.reason = "cancel"
         elif local.calls_left <= 0:
             local.reason = "cap"
+        elif (stall := getattr(local, "stall", None)) is not None and self._stalled(local.violations, g, *stall):
+            local.reason = "stall"
         else:
             return False
         return True
+
+    @staticmethod
+    def _stalled(violations: list[float], g: np.ndarray, rule: Stall, lbg: np.ndarray, ubg: np.ndarray) -> bool:
+        """Record the iterate's row violation (``violations[k]``: after iteration ``k``) and apply ``rule``."""
+        violations.append(_violation(g, lbg, ubg))
+        k = len(violations) - 1
+        return k >= rule.after and violations[k] > rule.violation and violations[k] > rule.ratio * violations[
+            k - rule.window]
 
 
 MUMPS_UNSCALED = {"mumps_permuting_scaling": 0, "mumps_scaling": 0}
@@ -565,7 +611,8 @@ class GraspNLP:
 
     def solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, *,
               deadline: float = math.inf, max_iter: int | None = None,
-              margin_bound: float | None = None, cancel: threading.Event | None = None) -> NLPSolution:
+              margin_bound: float | None = None, cancel: threading.Event | None = None,
+              stall: Stall | None = None) -> NLPSolution:
         """Maximize the closure margin of ``problem`` with the palms on ``faces``, starting from ``theta0``.
 
         Args:
@@ -584,6 +631,9 @@ class GraspNLP:
             cancel: An event another thread may set to stop the solve at its next iteration
                 (:data:`DEADLINE_STATUS`): a solve run ahead of the search that the search does not need
                 (:mod:`planner.speculation`).
+            stall: Stop once the rows' violation has stalled (:class:`Stall`, :data:`STALL_STATUS`); None:
+                never (the planner's capped solves from seeds off the faces get
+                :attr:`~planner.plan.PlannerOptions.screen_stall`).
 
         Returns:
             The solver's result, converged or not (a failed solve is a result, not an error).
@@ -592,7 +642,8 @@ class GraspNLP:
             InputError: The inset leaves no room for the palm centre on a face, or the
                 obstacles do not match the NLP's layout.
         """
-        return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=False, cancel=cancel)
+        return self._solve(problem, faces, theta0, deadline, max_iter, margin_bound, elastic=False, cancel=cancel,
+                           stall=stall)
 
     @property
     def elastic(self) -> bool:
@@ -622,7 +673,7 @@ class GraspNLP:
 
     def _solve(self, problem: GraspProblem, faces: tuple[Face, Face], theta0: np.ndarray, deadline: float,
                max_iter: int | None, margin_bound: float | None, *, elastic: bool,
-               cancel: threading.Event | None = None) -> NLPSolution:
+               cancel: threading.Event | None = None, stall: Stall | None = None) -> NLPSolution:
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
         base = self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest)
         p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
@@ -644,7 +695,7 @@ class GraspNLP:
                 bound = _Bound(self.nv, float(margin_bound), lbg, ubg, max(self.options.constr_viol_tol, SLACK_HOLDS_M),
                                self.nv + 1 if elastic else None)
             t0 = time.perf_counter()
-            callback.set(deadline, max_iter, bound, cancel)
+            callback.set(deadline, max_iter, bound, cancel, None if stall is None else (stall, lbg, ubg))
             result = solver(p=p, lbg=lbg, ubg=ubg, **args)
             elapsed = time.perf_counter() - t0
             stats = solver.stats()
@@ -657,8 +708,8 @@ class GraspNLP:
             x = x[:self.nv + 1]
         violation = _violation(g, lbg, ubg)
         status = str(stats.get("return_status", "unknown"))
-        if status == DEADLINE_STATUS and reason not in ("deadline", "cancel"):  # the callback's cap or bound
-            status = BOUND_STATUS if reason == "bound" else CAP_STATUS
+        if status == DEADLINE_STATUS and reason not in ("deadline", "cancel"):  # the callback's cap, bound or stall
+            status = {"bound": BOUND_STATUS, "stall": STALL_STATUS}.get(reason, CAP_STATUS)
         return NLPSolution(
             theta=x[:-1].copy(),
             margin_lower_bound=float(x[-1]),

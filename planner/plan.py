@@ -55,7 +55,7 @@ from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, face
 from .lazy_clearance import ClearanceUse, Solved, solve_lazily
 from .load.analysis import LoadAnalysis
 from .load.selection import better, com_seed_offsets, ties
-from .nlp import CAP_STATUS, DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, obstacle_layout
+from .nlp import CAP_STATUS, DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, Stall, obstacle_layout
 from .obstacles import Obstacles
 from .postures import start_vector, wrap_continuous
 from .problem import GraspProblem
@@ -136,6 +136,12 @@ class PlannerOptions:
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations
             and the ones that fail 20-200, so the cap costs little and saves much.
+        screen_stall: Those capped solves also stop where their rows' violation has stalled
+            (:class:`~planner.nlp.Stall`: from iteration 18 above 1e-2 and above 0.8 times its value 8
+            iterations before). On the benchmark suites, 100 problems per robot and seed, the capped
+            solves without the clearance rows (recorded, the rule applied to their iterates, a one-off):
+            seeds 0-3, none of the 95 that converged would have stopped and 26 % of all their iterations
+            are saved; seeds 4-6, the rule's check, none of 98 and 27 %. None: only the cap.
         screen_distance_m: A candidate whose face IK, from every starting posture, ends with a
             palm farther than this from its face [m] gets no NLP solve (it fails, "screened
             out"). On the first 60 suite problems of every built-in robot, the NLP from such
@@ -182,6 +188,7 @@ class PlannerOptions:
     clearance_solves: int = 2
     clearance_iterations: int = 150
     screen_iterations: int = 30
+    screen_stall: Stall | None = field(default_factory=Stall)
     screen_distance_m: float = 0.10
     screen_first_m: float | None = 0.25
     rest_distance_m: float | None = 0.075
@@ -193,6 +200,8 @@ class PlannerOptions:
             raise InputError("nlp", f"expected planner.NLPOptions, got {describe(self.nlp)}")
         if not isinstance(self.tolerances, Tolerances):
             raise InputError("tolerances", f"expected planner.Tolerances, got {describe(self.tolerances)}")
+        if self.screen_stall is not None and not isinstance(self.screen_stall, Stall):
+            raise InputError("screen_stall", f"expected planner.Stall or None, got {describe(self.screen_stall)}")
         for name in ("aligned_shortcut", "speculative_solves"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"expected True or False, got {describe(getattr(self, name))}")
@@ -217,7 +226,8 @@ class PlannerOptions:
         return (self.nlp.key(), self.tolerances, self.stop_tolerance_m, self.ik_iterations, self.ik_starts,
                 self.start_spread_rad, self.branch_starts, self.branch_iterations, self.branch_offset_fraction,
                 self.aligned_shortcut,
-                self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_distance_m,
+                self.clearance_solves, self.clearance_iterations, self.screen_iterations, self.screen_stall,
+                self.screen_distance_m,
                 self.screen_first_m, self.rest_distance_m, self.speculative_solves, self.time_budget_s)
 
 
@@ -679,7 +689,8 @@ class _Run:
         # per candidate: the face IK run that came nearest its faces, and the name of the posture it started from
         self.nearest: dict[tuple[str, ...], tuple[str, IKResult]] = {}
         self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
-        self.speculation = Speculation(planner._relaxation, problem, deadline) if planner._speculate else None
+        self.speculation = (Speculation(planner._relaxation, problem, deadline, self.opts.screen_stall)
+                            if planner._speculate else None)
 
     def check_time(self) -> None:
         if time.perf_counter() >= self.deadline:
@@ -1024,7 +1035,7 @@ class _Run:
                                              ahead=doubtful)
         solutions = solve_lazily(self.nlp, self.planner._relaxation, self.problem, self.pair(candidate), seed,
                                  deadline=self.deadline, max_iter=cap, enforce=enforce, margin_bound=margin_bound,
-                                 relaxed=relaxed)
+                                 relaxed=relaxed, stall=self.opts.screen_stall if capped else None)
         return self._verify_all(candidate, name, solutions, out, seed)
 
     def _verify_all(self, candidate: Candidate, name: str, solutions: Iterator[Solved], out: _Solves,

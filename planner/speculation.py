@@ -30,7 +30,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from .box import Face
-    from .nlp import GraspNLP, NLPSolution
+    from .nlp import GraspNLP, NLPSolution, Stall
     from .problem import GraspProblem
 
 __all__ = ["WORKERS", "Replay", "Speculation"]
@@ -47,10 +47,13 @@ class Speculation:
         relaxation: The NLP without the clearance rows.
         problem: The plan's problem.
         deadline: ``time.perf_counter()`` value [s] at which every solve stops (the plan's budget).
+        stall: The stall rule of every solve with an iteration cap (the search's capped solves,
+            :attr:`~planner.plan.PlannerOptions.screen_stall`); None: none.
     """
 
-    def __init__(self, relaxation: GraspNLP, problem: GraspProblem, deadline: float) -> None:
-        self._nlp, self._problem, self._deadline = relaxation, problem, deadline
+    def __init__(self, relaxation: GraspNLP, problem: GraspProblem, deadline: float,
+                 stall: Stall | None = None) -> None:
+        self._nlp, self._problem, self._deadline, self._stall = relaxation, problem, deadline, stall
         self._executor: ThreadPoolExecutor | None = None  # started by the first solve
         self._futures: dict[tuple, Future] = {}
         self._ahead: dict[tuple[str, ...], Replay] = {}
@@ -69,8 +72,9 @@ class Speculation:
     def solve(self, key: tuple[str, ...], faces: tuple[Face, Face], seed: np.ndarray,
               cap: int | None, ahead: bool = True) -> NLPSolution:
         """The relaxation's solution on ``faces`` from ``seed`` with iteration cap ``cap`` (what
-        ``relaxation.solve`` returns): a worker's if it was started ahead, else solved in the calling thread; with
-        ``ahead``, the solve that follows it in the candidate's :meth:`plan_ahead` starts beside it, in a worker."""
+        ``relaxation.solve`` returns, with the stall rule where ``cap`` is not None): a worker's if it was
+        started ahead, else solved in the calling thread; with ``ahead``, the solve that follows it in the
+        candidate's :meth:`plan_ahead` starts beside it, in a worker."""
         seed_bytes = np.asarray(seed, dtype=float).tobytes()
         future = self._futures.get((key, seed_bytes, cap))
         if ahead and key in self._ahead:
@@ -83,7 +87,11 @@ class Speculation:
                 found = following_bytes == seed_bytes and following_cap == cap
         if future is not None:
             return future.result()
-        return self._nlp.solve(self._problem, faces, seed, deadline=self._deadline, max_iter=cap)
+        return self._nlp.solve(self._problem, faces, seed, deadline=self._deadline, max_iter=cap,
+                               stall=self._stall_of(cap))
+
+    def _stall_of(self, cap: int | None) -> Stall | None:
+        return None if cap is None else self._stall
 
     def _start(self, key: tuple[str, ...], faces: tuple[Face, Face], seed_bytes: bytes, seed: np.ndarray,
                cap: int | None) -> Future:
@@ -93,7 +101,8 @@ class Speculation:
             if self._executor is None:
                 self._executor = ThreadPoolExecutor(WORKERS, thread_name_prefix="palmgrasp-speculation")
             future = self._executor.submit(self._nlp.solve, self._problem, faces, np.array(seed, dtype=float),
-                                           deadline=self._deadline, max_iter=cap, cancel=self._cancel)
+                                           deadline=self._deadline, max_iter=cap, cancel=self._cancel,
+                                           stall=self._stall_of(cap))
             self._futures[entry] = future
         return future
 

@@ -332,3 +332,43 @@ def test_mumps_gets_neither_permutation_nor_scaling_unless_the_options_say_so(ro
     assert default.theta.tobytes() == given.theta.tobytes() and default.iterations == given.iterations
     assert default.theta.tobytes() != ipopt_defaults.theta.tobytes()
     assert abs(default.margin_lower_bound - ipopt_defaults.margin_lower_bound) < 1e-9  # the same optimum
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(after=0), "after"), (dict(after=4, window=5), "window"), (dict(window=0), "window"),
+    (dict(violation=0.0), "violation"), (dict(ratio=-1.0), "ratio"), (dict(after=2.5), "after"),
+])
+def test_bad_stall_rules_raise_input_errors_naming_the_field(kwargs, field):
+    from planner.nlp import Stall
+
+    with pytest.raises(InputError, match=rf"^{field}: "):
+        Stall(**kwargs)
+
+
+def test_a_stalled_solve_stops_where_its_rule_fires_on_the_capped_solves_iterates(robot, nlp, carton, faces):
+    """The default stall rule (planner.nlp.Stall) against its own definition, applied to a reference trajectory
+    built without it: the row violation after k iterations is that of the solve capped at k (the cap stops at
+    the same iterate). From the rest posture + 0.3 rad the rows stay 1.5 m/rad short (IPOPT alone ends
+    infeasible after 112 iterations): the stalled solve stops at the first k the definition picks, at that
+    capped solve's iterate bit for bit. From + 1.0 rad the solve converges after 28 iterations, its violation
+    falling on the way: the rule leaves it alone, bit for bit."""
+    from planner.nlp import CAP_STATUS, STALL_STATUS, Stall
+
+    problem = problem_of(carton)
+    rule = Stall()
+    seed = robot.rest + 0.3
+    reference = [nlp.solve(problem, faces, seed, max_iter=k) for k in range(31)]
+    assert all(r.status == CAP_STATUS for r in reference[1:])  # none converged in 30 iterations
+    v = [r.max_violation for r in reference]
+    fires = next(k for k in range(rule.after, 31) if v[k] > rule.violation and v[k] > rule.ratio * v[k - rule.window])
+    stalled = nlp.solve(problem, faces, seed, max_iter=30, stall=rule)
+    assert stalled.status == STALL_STATUS and not stalled.converged
+    assert stalled.iterations == fires < 30
+    assert stalled.theta.tobytes() == reference[fires].theta.tobytes()
+
+    seed = robot.rest + 1.0
+    alone = nlp.solve(problem, faces, seed, max_iter=30)
+    kept = nlp.solve(problem, faces, seed, max_iter=30, stall=rule)
+    assert alone.converged and alone.iterations > rule.after + rule.window
+    assert kept.status == alone.status and kept.iterations == alone.iterations
+    assert kept.theta.tobytes() == alone.theta.tobytes()

@@ -597,3 +597,33 @@ def test_no_candidate_is_solved_twice_from_one_seed(monkeypatch):
     assert plan.margin == pytest.approx(0.1731, abs=1e-4)
     assert sum(faces == ("-z", "+z") for faces, *_ in solved) >= 3
     assert len(solved) == len(set(solved))
+
+
+def test_capped_solves_that_stall_stop_early_and_the_plan_is_the_same():
+    """The stored benchmark problem baxter_0002: two of its candidates' capped solves stall (planner.nlp.Stall,
+    PlannerOptions.screen_stall) and stop after 17-22 iterations, not at the cap of 30; the plan verifies the
+    same faces, margin and joint targets as without the rule, in fewer IPOPT iterations. With the solves run
+    ahead in a second thread and without, the same plan: the workers apply the same rule."""
+    from golden_plans import record
+
+    from planner.data import data_dir
+    from planner.nlp import STALL_STATUS, Stall
+
+    problem = load_problem(data_dir("problems") / "bench" / "baxter_0002.toml")
+    stalled = GraspPlanner("baxter", PlannerOptions(time_budget_s=None)).plan(problem)
+    capped = GraspPlanner("baxter", PlannerOptions(time_budget_s=None, screen_stall=None)).plan(problem)
+    alone = GraspPlanner("baxter", PlannerOptions(time_budget_s=None, speculative_solves=False)).plan(problem)
+    assert PlannerOptions().screen_stall == Stall()
+    assert stalled.success and capped.success
+    assert stalled.faces == capped.faces and stalled.margin == capped.margin
+    assert all(np.array_equal(stalled.q[arm], capped.q[arm]) for arm in stalled.q)
+    reasons = [c.reason for c in stalled.candidates if STALL_STATUS in c.reason]
+    assert len(reasons) == 2 and not any(STALL_STATUS in c.reason for c in capped.candidates)
+    assert stalled.solver.total_iterations < capped.solver.total_iterations
+    assert record(alone) == record(stalled)  # verdict, reason, faces, margins, joints and candidates, bit for bit
+    assert alone.solver.total_iterations == stalled.solver.total_iterations
+
+
+def test_a_screen_stall_that_is_not_a_rule_is_an_input_error():
+    with pytest.raises(InputError, match=r"^screen_stall: expected planner.Stall or None, got "):
+        PlannerOptions(screen_stall=(18, 8))  # type: ignore[arg-type]
