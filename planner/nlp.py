@@ -165,7 +165,7 @@ class _Bound:
 
 class Deadline(ca.Callback):
     """IPOPT's iteration callback that stops a solve at a wall-clock deadline, an iteration cap, a
-    margin bound, or when another thread cancels it.
+    margin bound, when its rows' violation stalls (:class:`Stall`), or when another thread cancels it.
 
     IPOPT calls it after every iteration; it returns 1 (stop: ``User_Requested_Stop``)
     once ``time.perf_counter()`` has passed the deadline of the calling thread, once

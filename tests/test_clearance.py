@@ -618,9 +618,10 @@ def test_a_hard_clearance_solve_may_need_more_than_100_iterations():
     seed 31; the 7th, this test's move before MUMPS ran without its permuting and scaling (planner.nlp.MUMPS_UNSCALED),
     now ends in the elastic form after 95 iterations, and the 16th, the move before the grasp rows' derivatives
     through the kinematic chain, in 63; on seeds 31, 7, 3 and 5 now 2 such solves of 103 and 122 iterations, before
-    that change 7 of 102-143): on +y/-y every seed's posture touches the obstacle, and the hard rows reach the
-    relaxation's margin after more than 100 iterations (122). A cap of 100 on the clearance solves (tried: none of
-    the suites' verified clearance solves took more than 92) lost such a grasp: the plan failed."""
+    that change 7 of 102-143; the stall rule of the capped solves, planner.nlp.Stall, leaves this one at 122): on
+    +y/-y every seed's posture touches the obstacle, and the hard rows reach the relaxation's margin after more than
+    100 iterations. A cap of 100 on the clearance solves (tried: none of the suites' verified clearance solves took
+    more than 92) lost such a grasp: the plan failed."""
     from planner.benchmarks.planning import moved_boxes
     from planner.nlp import BOUND_STATUS
 
