@@ -316,7 +316,9 @@ def test_the_off_centre_targets_run_before_the_capped_nlp_from_the_rest_posture(
     """dual_panda-0027 (suite seed 0): on +z/-z the NLP from the face IK's posture ends in the box and the branch
     search at the centres finds no combination clear of it. The off-centre targets come next and verify the pair's
     bound, so the capped NLP from the rest posture (which ran out its iterations there) is not solved: one NLP solve.
-    Without the targets the rest posture's NLP is solved, and then the clearance NLP verifies just below the bound."""
+    Without the targets the rest posture's NLP is solved, and the plan is no better (before MUMPS ran without its
+    permuting and scaling, planner.nlp.MUMPS_UNSCALED, the clearance NLP then verified +z/-z just below the bound;
+    now it does not, and the branch search verifies -x/+x at 0.2988 m against the targets' 0.3203)."""
     import planner.plan as plan_module
 
     solved = []
@@ -336,7 +338,7 @@ def test_the_off_centre_targets_run_before_the_capped_nlp_from_the_rest_posture(
     assert solved == [(("+z", "-z"), "ik")] and plan.solver.total_solves == 1
     solved.clear()
     without = GraspPlanner("dual_panda", PlannerOptions(time_budget_s=None, branch_offset_fraction=None)).plan(problem)
-    assert (("+z", "-z"), "rest") in solved and without.solver.clearance is ClearanceUse.ENFORCED
+    assert (("+z", "-z"), "rest") in solved
     assert without.success and plan.margin >= without.margin - AT_BOUND_M
 
 
