@@ -260,11 +260,12 @@ class Deadline(ca.Callback):
         """Record the iterate's row violation (``violations[k]``: after iteration ``k``) and apply ``rule``."""
         violations.append(_violation(g, lbg, ubg))
         k = len(violations) - 1
-        return k >= rule.after and violations[k] > rule.violation and violations[k] > rule.ratio * violations[
-            k - rule.window]
+        if k < rule.after:
+            return False
+        return violations[k] > rule.violation and violations[k] > rule.ratio * violations[k - rule.window]
 
 
-MUMPS_UNSCALED = {"mumps_permuting_scaling": 0, "mumps_scaling": 0}
+MUMPS_UNSCALED = MappingProxyType({"mumps_permuting_scaling": 0, "mumps_scaling": 0})
 """IPOPT options the grasp NLPs get with MUMPS (:attr:`NLPOptions.ipopt` overrides them): MUMPS neither
 permutes nor scales the KKT matrix (IPOPT's defaults are 7 and 77: MUMPS's automatic choices). The NLPs
 are small (13-15 variables and 48 rows without the clearance rows) and their rows are in metres and

@@ -321,11 +321,11 @@ def test_mumps_gets_neither_permutation_nor_scaling_unless_the_options_say_so(ro
     NLPOptions.ipopt restores."""
     from planner.nlp import MUMPS_UNSCALED
 
-    assert MUMPS_UNSCALED == {"mumps_permuting_scaling": 0, "mumps_scaling": 0}
+    assert dict(MUMPS_UNSCALED) == {"mumps_permuting_scaling": 0, "mumps_scaling": 0}
     seed = face_ik(robot, faces, robot.rest, A).theta + 0.05  # off the faces: a solve of several iterations
     problem = problem_of(carton)
     default = nlp.solve(problem, faces, seed)
-    given = GraspNLP(robot, NLPOptions(clearance=None, ipopt=MUMPS_UNSCALED)).solve(problem, faces, seed)
+    given = GraspNLP(robot, NLPOptions(clearance=None, ipopt=dict(MUMPS_UNSCALED))).solve(problem, faces, seed)
     scaled = GraspNLP(robot, NLPOptions(clearance=None, ipopt={"mumps_permuting_scaling": 7, "mumps_scaling": 77}))
     ipopt_defaults = scaled.solve(problem, faces, seed)
     assert default.converged and ipopt_defaults.converged and default.iterations > 5

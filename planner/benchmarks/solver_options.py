@@ -35,7 +35,7 @@ OPTION_SETS = {
     "tol 1e-6": {"tol": 1e-6},
     "limited-memory Hessian": {"hessian_approximation": "limited-memory"},
     "spral": {"linear_solver": "spral"},
-    "MUMPS permuting and scaling (IPOPT's defaults)": {"mumps_permuting_scaling": 7, "mumps_scaling": 77},
+    "MUMPS scaled (IPOPT's)": {"mumps_permuting_scaling": 7, "mumps_scaling": 77},
 }
 """Name -> IPOPT options on top of the planner's (``linear_solver`` selects :class:`NLPOptions`'s)."""
 
