@@ -124,7 +124,15 @@ larger margin would need a larger local optimum of it than the one IPOPT found f
 solve is done (a local rule, as IPOPT's own convergence is), and counts as converged
 (:data:`CONVERGED_STATUSES`)."""
 
-CONVERGED_STATUSES = SUCCESS_STATUSES | {BOUND_STATUS}
+PAIR_BOUND_STATUS = "Pair_Bound_Reached"
+"""The status of a solve without clearance rows that :class:`Deadline` stopped at an iterate that keeps every
+row (to :data:`SLACK_HOLDS_M` or ``constr_viol_tol`` if larger) with a margin within :data:`BOUND_TOLERANCE_M`
+of :meth:`GraspNLP.pair_bound`, the most any posture with the palms on those faces reaches in these rows: the
+solve is done, at an optimum (:data:`CONVERGED_STATUSES`). With the regularization at 0 (the default) the
+optimal postures form a set (coaxial palms anywhere on the faces), along which IPOPT kept moving after it had
+reached the bound: ``NLPOptions.pair_bound_stop``."""
+
+CONVERGED_STATUSES = SUCCESS_STATUSES | {BOUND_STATUS, PAIR_BOUND_STATUS}
 """The statuses of a solve whose result is an optimum (:attr:`NLPSolution.converged`)."""
 
 BOUND_TOLERANCE_M = 1e-9
@@ -297,6 +305,8 @@ class NLPOptions:
             Lagrangian's Hessian through the kinematic chain (:mod:`planner.grasp_rows`), in the NLP
             without clearance rows and in the pruned derivatives of the one with them; False: casadi's
             AD of the same rows (``python -m planner.benchmarks.solver_options`` compares both).
+        pair_bound_stop: A solve without clearance rows (and with ``regularization`` 0) stops at the
+            first iterate that keeps every row at :meth:`GraspNLP.pair_bound` (:data:`PAIR_BOUND_STATUS`).
     """
 
     rim_points: int = 16
@@ -308,6 +318,7 @@ class NLPOptions:
     ipopt: Mapping[str, object] = field(default_factory=dict)
     clearance: ClearanceOptions | None = field(default_factory=ClearanceOptions)
     chain_derivatives: bool = True
+    pair_bound_stop: bool = True
 
     def __post_init__(self) -> None:
         as_integer(self.rim_points, "rim_points", minimum=6)
@@ -324,14 +335,15 @@ class NLPOptions:
         object.__setattr__(self, "ipopt", MappingProxyType(dict(self.ipopt)))
         if self.clearance is not None and not isinstance(self.clearance, ClearanceOptions):
             raise InputError("clearance", f"expected ClearanceOptions or None, got {describe(self.clearance)}")
-        if not isinstance(self.chain_derivatives, bool):
-            raise InputError("chain_derivatives", f"expected True or False, got {describe(self.chain_derivatives)}")
+        for name in ("chain_derivatives", "pair_bound_stop"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(name, f"expected True or False, got {describe(getattr(self, name))}")
 
     def key(self) -> tuple:
         """Hashable identity, for caching built NLPs."""
         return (self.rim_points, self.regularization, self.max_iter, self.tol, self.constr_viol_tol,
                 self.linear_solver, tuple(sorted((k, repr(v)) for k, v in self.ipopt.items())), self.clearance,
-                self.chain_derivatives)
+                self.chain_derivatives, self.pair_bound_stop)
 
 
 @dataclass(frozen=True)
@@ -537,6 +549,23 @@ class GraspNLP:
         composing it into a larger problem (the pick's key postures, :mod:`planner.pick.postures`)."""
         return self._solver.oracle()
 
+    def pair_bound(self, faces: tuple[Face, Face], mu: float, palm_radius: float) -> float | None:
+        """The largest margin ``s`` [m] the closure rows admit with the palms on ``faces`` (None unless the faces
+        face each other, parallel, apart): on their faces the palms are parallel, ``w`` apart, and each row of a
+        vertex ``v`` of the other palm's polygon (radius ``r = a / cos(pi/K)``) is
+        ``(mu w - a - sqrt(|delta + v|^2 + eps^2)) / sqrt(1 + mu^2)`` with ``delta`` the lateral offset of the
+        centres; the mean of ``|delta + v_k|^2`` over the polygon's vertices is ``|delta|^2 + r^2``, so some
+        vertex has ``|delta + v_k| >= r`` and ``s <= (mu w - a - sqrt(r^2 + eps^2)) / sqrt(1 + mu^2)``, which
+        coaxial palms reach."""
+        n0, n1 = faces[0].T_world_face[:3, 2], faces[1].T_world_face[:3, 2]
+        if float(n0 @ n1) > -1.0 + 1e-12:
+            return None
+        w = float(n0 @ (faces[1].T_world_face[:3, 3] - faces[0].T_world_face[:3, 3]))
+        if w <= 0.0:
+            return None
+        r = palm_radius / math.cos(math.pi / self.options.rim_points)
+        return (mu * w - palm_radius - math.sqrt(r * r + _PERP_EPS_M * _PERP_EPS_M)) / math.sqrt(1.0 + mu * mu)
+
     @staticmethod
     def parameters(faces: tuple[Face, Face], mu: float, palm_radius: float, rest: np.ndarray) -> np.ndarray:
         """The NLP parameter vector for two faces (in the robot's arm order)."""
@@ -691,10 +720,13 @@ class GraspNLP:
             else:
                 args = dict(x0=np.r_[theta0, s0], lbx=self.lbx, ubx=self.ubx)
                 callback = self._deadline
-            bound = None
+            bound, top = None, None
+            tolerance = max(self.options.constr_viol_tol, SLACK_HOLDS_M)
             if margin_bound is not None and m:  # (without clearance rows the solve is that optimum)
-                bound = _Bound(self.nv, float(margin_bound), lbg, ubg, max(self.options.constr_viol_tol, SLACK_HOLDS_M),
-                               self.nv + 1 if elastic else None)
+                bound = _Bound(self.nv, float(margin_bound), lbg, ubg, tolerance, self.nv + 1 if elastic else None)
+            elif not m and self.options.pair_bound_stop and self.options.regularization == 0.0:
+                top = self.pair_bound(faces, problem.mu, problem.palm_radius)
+                bound = None if top is None else _Bound(self.nv, top, lbg, ubg, tolerance)
             t0 = time.perf_counter()
             callback.set(deadline, max_iter, bound, cancel, None if stall is None else (stall, lbg, ubg))
             result = solver(p=p, lbg=lbg, ubg=ubg, **args)
@@ -710,7 +742,8 @@ class GraspNLP:
         violation = _violation(g, lbg, ubg)
         status = str(stats.get("return_status", "unknown"))
         if status == DEADLINE_STATUS and reason not in ("deadline", "cancel"):  # the callback's cap, bound or stall
-            status = {"bound": BOUND_STATUS, "stall": STALL_STATUS}.get(reason, CAP_STATUS)
+            status = {"bound": BOUND_STATUS if top is None else PAIR_BOUND_STATUS,
+                      "stall": STALL_STATUS}.get(reason, CAP_STATUS)
         return NLPSolution(
             theta=x[:-1].copy(),
             margin_lower_bound=float(x[-1]),

@@ -131,7 +131,7 @@ class PlannerOptions:
             verified took 12-92 iterations (46 solves), and 18 of the others ran on past 100
             without verifying (a one-off count); but a cap of 100 lost a grasp of
             ``baxter_elbow_obstacle`` with its box moved, whose hard solve reaches its bound after
-            122 iterations (``tests/test_clearance.py``).
+            111 iterations (``tests/test_clearance.py``).
         screen_iterations: Iteration cap of the NLP solves from a seed whose palms are off
             their faces (a face IK that did not reach them, the rest posture). On the
             benchmark suite the solves from such seeds that converge take 5-25 iterations

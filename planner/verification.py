@@ -44,7 +44,7 @@ from .geometry.margin import closure_margin_details
 from .geometry.paper3d import fcgc_verdict
 from .jsonable import plain_json
 from .load.selection import carry_check
-from .nlp import BOUND_STATUS
+from .nlp import BOUND_STATUS, PAIR_BOUND_STATUS
 from .validation import as_nonnegative
 
 if TYPE_CHECKING:
@@ -216,6 +216,8 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
     theta = np.asarray(theta, dtype=float)
     if solver_status == BOUND_STATUS:
         said = "stopped at an iterate that keeps every row at the margin of the optimum without the clearance rows"
+    elif solver_status == PAIR_BOUND_STATUS:
+        said = "stopped at an iterate that keeps every row at the most any posture on these faces reaches"
     else:
         said = "IPOPT converged" if solver_converged else "IPOPT did not converge"
     checks = [Check("solver", solver_status, None, bool(solver_converged), said)]

@@ -519,26 +519,31 @@ def test_a_hard_clearance_solve_keeps_its_iterations_after_a_converged_elastic_o
 
 
 def test_a_clearance_solve_that_keeps_too_little_margin_leaves_the_next_start_to_be_solved():
-    """dual_ur5-0067 of suite seed 3: on +z/-z the first clearance start verifies below 99 % of its relaxed
-    optimum, so the candidate's second clearance start is solved too and keeps 0.0300 m; with one start the plan
-    keeps less (+x/-x, 0.0163 m). The independent audit (URDF and SRDF alone) passes the grasp. (Seed 2's
-    dual_panda-0025, this test's problem before the capped solves of candidates off their faces started from the
-    face IK's nearest posture, now verifies +x/-x's aligned posture at 0.0701 m; this one was found by a one-off
-    scan of the suites.)"""
+    """dual_ur5-0067 of suite seed 3, with the relaxations run to IPOPT's end (``NLPOptions(pair_bound_stop=False)``,
+    the default before the stop at the pair's bound): on +z/-z the first clearance start verifies below 99 % of its
+    relaxed optimum, so the candidate's second clearance start is solved too and keeps 0.0300 m; with one start the
+    plan keeps less (+x/-x, 0.0163 m). The independent audit (URDF and SRDF alone) passes the grasp. With the stop
+    (the default) the first start keeps the 0.0300 m: a one-off scan of the clearance plans of suite seeds 0-4 and of
+    baxter_elbow_obstacle's moved boxes found no default plan whose second start gains. (Seed 2's dual_panda-0025,
+    this test's problem before the capped solves of candidates off their faces started from the face IK's nearest
+    posture, now verifies +x/-x's aligned posture at 0.0701 m.)"""
     from planner.benchmarks.audit import Auditor
     from planner.benchmarks.suite import generate_suite
     from planner.plan import CLEARANCE_RETRY_FRACTION
 
     problem = next(p.problem for p in generate_suite("dual_ur5", 68, seed=3) if p.id == "dual_ur5-0067")
-    planner = GraspPlanner("dual_ur5")
+    to_the_end = NLPOptions(pair_bound_stop=False)
+    planner = GraspPlanner("dual_ur5", PlannerOptions(nlp=to_the_end))
     plan = planner.plan(problem)
     assert plan.success and dict(plan.faces) == {"left": "+z", "right": "-z"}
     assert plan.margin == pytest.approx(0.0300, abs=1e-4)
     assert plan.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC)  # a clearance solve's posture
-    with_one_start = GraspPlanner("dual_ur5", PlannerOptions(clearance_solves=1)).plan(problem)
+    with_one_start = GraspPlanner("dual_ur5", PlannerOptions(nlp=to_the_end, clearance_solves=1)).plan(problem)
     assert with_one_start.success and with_one_start.margin < CLEARANCE_RETRY_FRACTION * plan.margin
     audit = Auditor(planner.robot.setup).audit(plan.joint_targets, plan.faces, problem, plan.margin)
     assert audit.passed, audit
+    default = GraspPlanner("dual_ur5").plan(problem)
+    assert dict(default.faces) == dict(plan.faces) and default.margin == pytest.approx(plan.margin, abs=1e-8)
 
 
 def test_aligned_postures_that_collide_are_not_solved_without_the_rows_once_one_optimum_was_rejected():
@@ -614,21 +619,21 @@ def test_no_hard_clearance_solve_follows_an_elastic_optimum_without_a_closure():
 
 
 def test_a_hard_clearance_solve_may_need_more_than_100_iterations():
-    """baxter_elbow_obstacle without its mass, the box moved (the 14th move of the clearance-derivative benchmark's
-    seed 31; the 7th, this test's move before MUMPS ran without its permuting and scaling (planner.nlp.MUMPS_UNSCALED),
-    now ends in the elastic form after 95 iterations, and the 16th, the move before the grasp rows' derivatives
-    through the kinematic chain, in 63; on seeds 31, 7, 3 and 5 now 2 such solves of 103 and 122 iterations, before
-    that change 7 of 102-143; the stall rule of the capped solves, planner.nlp.Stall, leaves this one at 122): on
-    +y/-y every seed's posture touches the obstacle, and the hard rows reach the relaxation's margin after more than
-    100 iterations. A cap of 100 on the clearance solves (tried: none of the suites' verified clearance solves took
-    more than 92) lost such a grasp: the plan failed."""
+    """baxter_elbow_obstacle without its mass, the box moved (the 13th move of the clearance-derivative benchmark's
+    seed 2; seed 31's 14th, this test's move before the relaxations stopped at the pair's bound (planner.nlp.
+    PAIR_BOUND_STATUS), now ends in the elastic form, and a one-off scan of seeds 1-12 and 31 found 6 such solves of
+    101-136 iterations, 2 of them hard): on +y/-y every seed's posture touches the obstacle, and the hard rows reach
+    the relaxation's margin after more than 100 iterations. With a cap of 100 on the clearance solves the plan fails
+    (tried before on the suites: none of their verified clearance solves took more than 92)."""
     from planner.benchmarks.planning import moved_boxes
     from planner.nlp import BOUND_STATUS
 
     problem = dataclasses.replace(load_problem("baxter_elbow_obstacle"), mass_kg=None)
+    box = moved_boxes(problem, 13, seed=2)[12]
     # without the branch search, which finds +y/-y's aligned posture clear of the obstacle there
-    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(moved_boxes(problem, 14, seed=31)[13])
+    plan = GraspPlanner(problem.robot, PlannerOptions(branch_starts=0)).plan(box)
     assert plan.success and dict(plan.faces) == {"left": "+y", "right": "-y"}, plan.reason
     assert plan.margin == pytest.approx(0.07155, abs=1e-5)
     assert plan.solver.clearance is ClearanceUse.ENFORCED and plan.solver.status == BOUND_STATUS
     assert plan.solver.iterations > 100
+    assert not GraspPlanner(problem.robot, PlannerOptions(branch_starts=0, clearance_iterations=100)).plan(box).success

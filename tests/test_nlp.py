@@ -23,7 +23,7 @@ from rim_rows import grasp_rows
 from planner import InputError
 from planner.exceptions import SolverError
 from planner.geometry.margin import closure_margin
-from planner.nlp import SUCCESS_STATUSES, GraspNLP, NLPOptions
+from planner.nlp import PAIR_BOUND_STATUS, SUCCESS_STATUSES, GraspNLP, NLPOptions
 from planner.problem import GraspProblem, load_problem
 from planner.robot_model import load_robot
 from planner.seeds import face_ik
@@ -190,7 +190,8 @@ def kgon_aligned_bound(width: float, K: int) -> float:
 
 def check_solution(robot, nlp, faces, solution, inset: float) -> None:
     K = nlp.options.rim_points
-    assert solution.converged and solution.status in SUCCESS_STATUSES, solution.status
+    # IPOPT's convergence, or the stop at the pair's bound (the margin below is checked against the bound written here)
+    assert solution.converged and solution.status in SUCCESS_STATUSES | {PAIR_BOUND_STATUS}, solution.status
     assert np.all(solution.theta >= robot.lower) and np.all(solution.theta <= robot.upper)
     assert solution.max_violation <= 1e-8
     poses = robot.palm_poses(solution.theta)
@@ -209,9 +210,16 @@ def check_solution(robot, nlp, faces, solution, inset: float) -> None:
     assert exact == pytest.approx((MU * width - 2 * A) / math.sqrt(1 + MU**2), abs=1e-6)  # aligned palms
 
 
-def test_solve_reaches_the_kgon_aligned_bound(robot, nlp, faces, solved):
+def test_solve_reaches_the_kgon_aligned_bound(robot, nlp, carton, faces, solved):
+    """The face IK puts the palms coaxially on their faces: the solve stops at its start, the pair's bound; IPOPT
+    run to its own end (pair_bound_stop=False) iterates and reaches the same bound."""
     check_solution(robot, nlp, faces, solved, A)
-    assert solved.iterations >= 1 and solved.time_s > 0.0
+    assert solved.status == PAIR_BOUND_STATUS and solved.iterations == 0 and solved.time_s > 0.0
+    seed = face_ik(robot, faces, robot.rest, A)
+    full = GraspNLP(robot, NLPOptions(clearance=None, pair_bound_stop=False)).solve(problem_of(carton), faces,
+                                                                                   seed.theta)
+    check_solution(robot, nlp, faces, full, A)
+    assert full.status in SUCCESS_STATUSES and full.iterations >= 1
 
 
 def test_another_box_reuses_the_same_nlp(robot, nlp, carton):
@@ -372,3 +380,55 @@ def test_a_stalled_solve_stops_where_its_rule_fires_on_the_capped_solves_iterate
     assert alone.converged and alone.iterations > rule.after + rule.window
     assert kept.status == alone.status and kept.iterations == alone.iterations
     assert kept.theta.tobytes() == alone.theta.tobytes()
+
+
+def test_the_pair_bound_is_the_most_the_closure_rows_admit_on_the_faces(nlp, carton, faces):
+    """GraspNLP.pair_bound against the rows of tests/rim_rows.py (no planner code) on palms lying on the carton's
+    +y/-y faces: coaxial palms, at any in-plane turn of either polygon, reach it to 1e-12; 2000 random lateral
+    offsets and turns (seed 5) never exceed it. Faces that are not opposite have none."""
+    from rim_rows import rim_margins
+
+    K = nlp.options.rim_points
+    bound = nlp.pair_bound(faces, MU, A)
+    frames = [f.T_world_face for f in faces]
+
+    def palm(F, offset, turn):
+        T = np.eye(4)
+        R = F[:3, :3] @ np.array([[math.cos(turn), -math.sin(turn), 0.0], [math.sin(turn), math.cos(turn), 0.0],
+                                  [0.0, 0.0, 1.0]])
+        T[:3, :3], T[:3, 3] = R, F[:3, 3] + F[:3, :2] @ offset
+        return T
+
+    def s_max(T1, T2):
+        return min(np.min(rim_margins(T1, T2, K, MU, A, PERP_EPS)), np.min(rim_margins(T2, T1, K, MU, A, PERP_EPS)))
+
+    rng = np.random.default_rng(5)
+    # the second face's frame: its x axis mirrored through the first's, so equal offsets are coaxial
+    F2 = frames[1]
+    along = lambda o: np.linalg.lstsq(F2[:3, :2], frames[0][:3, :2] @ o, rcond=None)[0]  # noqa: E731
+    for _ in range(20):
+        o, t1, t2 = rng.uniform(-0.05, 0.05, 2), rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi)
+        assert s_max(palm(frames[0], o, t1), palm(F2, along(o), t2)) == pytest.approx(bound, abs=1e-12)
+    for _ in range(2000):
+        T1 = palm(frames[0], rng.uniform(-0.1, 0.1, 2), rng.uniform(-math.pi, math.pi))
+        T2 = palm(F2, rng.uniform(-0.1, 0.1, 2), rng.uniform(-math.pi, math.pi))
+        assert s_max(T1, T2) <= bound + 1e-15
+    assert nlp.pair_bound((carton.face("+y"), carton.face("+x")), MU, A) is None
+    assert nlp.pair_bound((carton.face("+y"), carton.face("+y")), MU, A) is None
+
+
+def test_a_solve_that_reaches_the_pair_bound_stops_there(robot, nlp, carton, faces):
+    """From a seed off the faces the solve reaches the pair bound with every row holding and stops
+    (PAIR_BOUND_STATUS, converged), in fewer iterations than IPOPT's own convergence to the same margin (to 1e-8);
+    the option pair_bound_stop=False leaves IPOPT to its end."""
+    problem = problem_of(carton)
+    seed = face_ik(robot, faces, robot.rest, A).theta + 0.05  # (11 against 15 iterations)
+    stopped = nlp.solve(problem, faces, seed)
+    full = GraspNLP(robot, NLPOptions(clearance=None, pair_bound_stop=False)).solve(problem, faces, seed)
+    bound = nlp.pair_bound(faces, MU, A)
+    assert stopped.status == PAIR_BOUND_STATUS and stopped.converged
+    assert full.status in SUCCESS_STATUSES and full.iterations > stopped.iterations
+    assert stopped.margin_lower_bound >= bound - 1e-9 and abs(full.margin_lower_bound - bound) < 1e-8
+    assert stopped.max_violation <= 1e-8
+    with pytest.raises(InputError, match=r"^pair_bound_stop: "):
+        NLPOptions(pair_bound_stop=1)  # type: ignore[arg-type]
