@@ -21,14 +21,14 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(m
         name, kind = line[:28].strip(), line[28:38].strip()
         converged, n = line[38:49].split("/")
         fields = line.split()
-        rows[(name, kind)] = (int(converged), int(n), float(fields[-1]))
+        rows[(name, kind)] = (int(converged), int(n), float(fields[-1]), int(fields[-5]))
         # the time per iteration in the Hessian and the Jacobian, from casadi's statistics of each solve
         assert all(float(f.removesuffix("ms")) > 0.0 for f in fields[-3:-1]), line
     exact_sets = (solver_options.EXACT_CLEARANCE_HESSIAN, solver_options.EXACT_CLEARANCE_JACOBIAN)
     casadi = solver_options.CASADI_DERIVATIVES
     assert set(rows) == {("planner (mumps, adaptive)", "grasp"), ("planner (mumps, adaptive)", "elastic"),
                          *((name, "elastic") for name in exact_sets), (solver_options.NO_BOUND_STOP, "elastic"),
-                         (casadi, "grasp"), (casadi, "elastic")}
+                         (casadi, "grasp"), (casadi, "elastic"), (solver_options.NO_PAIR_BOUND_STOP, "grasp")}
     for kind in ("grasp", "elastic"):  # casadi's derivatives of the rows reach the chained ones' margins
         assert rows[(casadi, kind)][1] == rows[("planner (mumps, adaptive)", kind)][1]
         assert rows[(casadi, kind)][2] <= 1e-8
@@ -40,3 +40,6 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(m
         assert exact[2] <= 1e-8
     unbounded = rows[(solver_options.NO_BOUND_STOP, "elastic")]
     assert unbounded[1] == planner[1] and unbounded[2] <= 1e-8
+    # Without the stop at the pair's bound the relaxations converge alike to the same margins, in more iterations.
+    grasp, to_the_end = rows[("planner (mumps, adaptive)", "grasp")], rows[(solver_options.NO_PAIR_BOUND_STOP, "grasp")]
+    assert to_the_end[:2] == grasp[:2] and to_the_end[2] <= 1e-8 and to_the_end[3] > grasp[3]

@@ -14,10 +14,11 @@ limited-memory Hessian, SPRAL, and MUMPS with IPOPT's default permuting and scal
 (:data:`planner.nlp.MUMPS_UNSCALED`); for the solves with the clearance rows also casadi's Hessian of
 every clearance term in place of the pruned one (``ClearanceOptions(pruned_hessian=False)``,
 :mod:`planner.clearance_hessian`), the same for the Jacobian (``pruned_jacobian=False``) and the solves
-without their margin bound (IPOPT to its own end, no ``Relaxation_Bound_Reached``), and for every kind
-casadi's AD of the contact and closure rows in place of their derivatives through the chain
-(:mod:`planner.grasp_rows`); ``--fatrop`` adds casadi's fatrop plugin (general NLP, no stage structure)
-for the NLP without the rows.
+without their margin bound (IPOPT to its own end, no ``Relaxation_Bound_Reached``); for the solves
+without the rows the same without the stop at the pair's bound (``NLPOptions(pair_bound_stop=False)``, no
+``Pair_Bound_Reached``); and for every kind casadi's AD of the contact and closure rows in place of their
+derivatives through the chain (:mod:`planner.grasp_rows`); ``--fatrop`` adds casadi's fatrop plugin
+(general NLP, no stage structure) for the NLP without the rows.
 """
 
 from __future__ import annotations
@@ -52,6 +53,10 @@ chain (``NLPOptions(chain_derivatives=False)``, :mod:`planner.grasp_rows`)."""
 NO_BOUND_STOP = "no bound stop"
 """The option set (solves with the clearance rows only) that leaves out the margin bound: IPOPT runs to its own end
 (:data:`planner.nlp.BOUND_STATUS`)."""
+
+NO_PAIR_BOUND_STOP = "no pair-bound stop"
+"""The option set (solves without the clearance rows only) without the stop at the pair's bound: IPOPT runs to its
+own end (``NLPOptions(pair_bound_stop=False)``, :data:`planner.nlp.PAIR_BOUND_STATUS`)."""
 
 KINDS = ("grasp", "clearance", "elastic")
 """The recorded solves: without the clearance rows, with them (hard), in elastic form."""
@@ -118,6 +123,8 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
             sets[EXACT_CLEARANCE_HESSIAN] = {}
             sets[EXACT_CLEARANCE_JACOBIAN] = {}
             sets[NO_BOUND_STOP] = {}
+        else:
+            sets[NO_PAIR_BOUND_STOP] = {}
         if fatrop and kind == "grasp":
             sets["fatrop (casadi plugin)"] = None
         solvers = {}
@@ -133,11 +140,11 @@ def measure(robot: str, instances: list[Instance], fatrop: bool = False) -> list
             nlps: dict[tuple, GraspNLP] = {}
 
             def solve(inst, solver=solver, linear=linear, nlps=nlps, base=base, bound=name != NO_BOUND_STOP,
-                      chain=name != CASADI_DERIVATIVES):
+                      chain=name != CASADI_DERIVATIVES, pair=name != NO_PAIR_BOUND_STOP):
                 layout = _layout(inst)
                 if layout not in nlps:
                     options = NLPOptions(linear_solver=linear, ipopt=solver, clearance=base.clearance,
-                                         chain_derivatives=chain)
+                                         chain_derivatives=chain, pair_bound_stop=pair)
                     nlps[layout] = GraspNLP(model, options, table=layout[0], n_obstacles=layout[1])
                 nlp = nlps[layout]
                 run = nlp.solve_elastic if inst.kind == "elastic" else nlp.solve
