@@ -260,24 +260,31 @@ def test_a_failed_solve_is_returned_and_not_labelled_a_grasp():
 
 
 def test_a_capped_solve_stopped_short_of_convergence_is_continued():
-    """Suite problem dual_panda-0089: every solve of its best pair starts off the faces and stops at the
-    30-iteration cap; one stops on an iterate that passes every check but convergence (from where the face
-    IK stopped; before the geometric Jacobian of the face IK, whose last bits moved that point, from the rest
-    posture). One more capped solve from there (the seed's name with a ``+``) converges; the plan verifies at
-    the pair's bound (it was lost to the cap), and the independent audit agrees."""
+    """Suite problem dual_panda-0089, with the solves run to IPOPT's end (``NLPOptions(pair_bound_stop=False)``, the
+    default before the stop at the pair's bound): every solve of its best pair starts off the faces and stops at the
+    30-iteration cap; one stops on an iterate that passes every check but convergence (from where the face IK
+    stopped). One more capped solve from there (the seed's name with a ``+``) converges; the plan verifies at the
+    pair's bound (it was lost to the cap), and the independent audit agrees. With the stop (the default) the face
+    IK's solve reaches the bound within its cap, the same grasp (a one-off scan of suite seeds 0-3 found no default
+    plan that needs the continued solve)."""
     from planner.benchmarks.audit import Auditor
     from planner.benchmarks.suite import generate_suite
+    from planner.nlp import PAIR_BOUND_STATUS, NLPOptions
 
     problem = next(b.problem for b in generate_suite("dual_panda", 90, 0) if b.problem.name.endswith("0089"))
-    planner = GraspPlanner("dual_panda")
+    to_the_end = NLPOptions(pair_bound_stop=False)
+    planner = GraspPlanner("dual_panda", PlannerOptions(nlp=to_the_end))
     plan = planner.plan(problem)
     assert plan.success, plan.reason
     assert plan.solver.seed in ("ik+", "rest+") and plan.solver.converged
     assert plan.margin == pytest.approx(plan.margin_bound, abs=1e-6)
-    without = GraspPlanner("dual_panda", PlannerOptions(screen_iterations=1000)).plan(problem)
+    without = GraspPlanner("dual_panda", PlannerOptions(nlp=to_the_end, screen_iterations=1000)).plan(problem)
     assert without.success and without.margin == pytest.approx(plan.margin, abs=1e-6)  # uncapped: the same grasp
     audit = Auditor(planner.robot.setup).audit(plan.joint_targets, plan.faces, problem, plan.margin)
     assert audit.passed, audit
+    default = GraspPlanner("dual_panda").plan(problem)
+    assert default.solver.status == PAIR_BOUND_STATUS and default.solver.seed == "ik"
+    assert dict(default.faces) == dict(plan.faces) and default.margin == pytest.approx(plan.margin, abs=1e-6)
 
 
 def test_stop_rule_and_candidate_order(plans):
