@@ -55,7 +55,16 @@ from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, face
 from .lazy_clearance import ClearanceUse, Solved, solve_lazily
 from .load.analysis import LoadAnalysis
 from .load.selection import better, com_seed_offsets, ties
-from .nlp import CAP_STATUS, DEADLINE_STATUS, GraspNLP, NLPOptions, NLPSolution, Stall, obstacle_layout
+from .nlp import (
+    CAP_STATUS,
+    DEADLINE_STATUS,
+    PAIR_BOUND_STATUS,
+    GraspNLP,
+    NLPOptions,
+    NLPSolution,
+    Stall,
+    obstacle_layout,
+)
 from .obstacles import Obstacles
 from .postures import start_vector, wrap_continuous
 from .problem import GraspProblem
@@ -80,6 +89,14 @@ ALIGNED_STATUS = "Aligned_Face_IK"
 """The solver status of a posture that needed no NLP: the face IK put both palm centres on the
 face centres with the normals along the faces' (coaxial palms: the pair's bound, the best it
 admits), and the verification passed it."""
+
+_AT_PAIR_BOUND = (ALIGNED_STATUS, PAIR_BOUND_STATUS)
+"""The statuses of postures at their pair's bound: an aligned face IK posture, and a solve without the clearance rows
+stopped there (:data:`planner.nlp.PAIR_BOUND_STATUS`). Once one of them fails on collisions alone the candidate's
+branch search runs (:meth:`_Run._branches`), before the NLP from its remaining face IK postures: on the suites
+those relaxations mostly stopped at the bound in the same collision (dual_ur5-0052 of seed 0: four), and the branch
+search finds another aligned posture clear of the box (stop 37's one-off A/B, seeds 0-2 of dual_ur5 and seed 0 of
+dual_panda and Baxter: summed time 0.81-0.98x, p90 lower or equal, the same verdicts, faces and margins)."""
 
 
 @dataclass(frozen=True)
@@ -803,7 +820,9 @@ class _Run:
         posture where it came nearest them, from whichever starting posture), then the face IK from the
         other starting postures
         (verified as they are when aligned, else the NLP's start) where it reaches the faces,
-        the branch search where an aligned posture failed on collisions alone (:meth:`_branches`),
+        the branch search where a posture at the pair's bound (aligned, or a relaxed optimum stopped
+        there) failed on collisions alone (:meth:`_branches`; where the face IK reached the faces, as
+        soon as one did, before the next of those postures),
         the rest posture (where the face IK came within ``rest_distance_m``), and a capped solve's
         continuation where only its cap failed it. The NLP
         with the clearance rows, from the first seed whose optimum the meshes rejected (it costs
@@ -839,6 +858,8 @@ class _Run:
             if self._seed(candidate, name, first, state, always=True, aligned=False):
                 return True
             for name_more, ik in more:
+                if self._branches(candidate, state):  # once a posture at the pair's bound collided (below)
+                    return True
                 if self._seed(candidate, name_more, ik, state):
                     return True
         else:  # off its faces: the other IK starts first (cheap), then the NLP only if the IK came near
@@ -976,9 +997,10 @@ class _Run:
 
     @staticmethod
     def _rejected_for_collisions(state: _Solves, optima: bool = False) -> bool:
-        """An aligned posture of the candidate (``optima``: or any of its postures, a relaxed optimum too) failed on
-        collisions with the real meshes alone."""
-        return any((optima or t.solved.solution.status == ALIGNED_STATUS) and t.report.collisions_alone
+        """A posture of the candidate at the pair's bound (an aligned posture, or a relaxed optimum stopped there:
+        :data:`_AT_PAIR_BOUND`; ``optima``: or any of its postures) failed on collisions with the real meshes
+        alone."""
+        return any((optima or t.solved.solution.status in _AT_PAIR_BOUND) and t.report.collisions_alone
                    for t in state.attempts)
 
     def _warm_enforced(self, name: str) -> bool:

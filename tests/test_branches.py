@@ -183,7 +183,8 @@ def test_no_branch_search_without_an_aligned_posture_in_collision(monkeypatch):
 def test_a_relaxed_optimum_in_collision_opens_the_branch_search_before_the_clearance_nlp(monkeypatch):
     """dual_ur5-0083 (suite seed 1): on -z/+z no aligned posture collides; the relaxed optimum the meshes reject (the
     box) is the candidate's only such posture. With the gate open to aligned postures alone, the plan settles for
-    -x/+x at 0.0292 m; opened by that optimum before the clearance NLP, the branch search's off-centre targets
+    -x/+x at 0.0292 m; opened by that optimum (before the clearance NLP, and since the relaxations stop at the
+    pair's bound also before the NLP from the other face IK postures), the branch search's off-centre targets
     reach -z/+z's bound, 0.1159 m."""
     import planner.plan as plan_module
 
@@ -194,9 +195,10 @@ def test_a_relaxed_optimum_in_collision_opens_the_branch_search_before_the_clear
     bound = next(c.bound_m for c in plan.candidates if dict(c.faces) == {"left": "-z", "right": "+z"})
     assert plan.margin == pytest.approx(bound, abs=AT_BOUND_M) and plan.margin == pytest.approx(0.11592, abs=1e-4)
     assert plan.verification.passed
-    gate = plan_module._Run._rejected_for_collisions
-    monkeypatch.setattr(plan_module._Run, "_rejected_for_collisions",
-                        staticmethod(lambda state, optima=False: gate(state, False)))
+    monkeypatch.setattr(plan_module._Run, "_rejected_for_collisions",  # aligned postures alone open it
+                        staticmethod(lambda state, optima=False: any(
+                            t.solved.solution.status == ALIGNED_STATUS and t.report.collisions_alone
+                            for t in state.attempts)))
     aligned_only = GraspPlanner("dual_ur5", PlannerOptions(time_budget_s=None)).plan(problem)
     assert aligned_only.success and dict(aligned_only.faces) == {"left": "-x", "right": "+x"}
     assert aligned_only.margin == pytest.approx(0.02920, abs=1e-4)
