@@ -73,7 +73,8 @@ class SolverReport:
 
     Attributes:
         status: IPOPT's return status, or the planner's own stop (:data:`planner.nlp.BOUND_STATUS`,
-            :data:`planner.nlp.CAP_STATUS`).
+            :data:`planner.nlp.PAIR_BOUND_STATUS`, :data:`planner.nlp.CAP_STATUS`,
+            :data:`planner.nlp.STALL_STATUS`), or ``"Aligned_Face_IK"`` for a posture that needed no NLP.
         converged: Whether the solve converged (:data:`planner.nlp.CONVERGED_STATUSES`).
         iterations: IPOPT iterations of this solve.
         time_s: Wall time of this solve [s].
