@@ -53,13 +53,18 @@ import casadi as ca
 
 from .kinematics import FrameExpressions
 
-__all__ = ["GraspRows"]
+__all__ = ["GraspRows", "rim_radius"]
+
+
+def rim_radius(a, rim_points: int):
+    """The radius of the ``rim_points``-gon the closure rows hold (circumscribing the palm's rim of radius ``a``)."""
+    return a / math.cos(math.pi / rim_points)
 
 
 def _rim_rows(invariants: ca.SX, mu: ca.SX, a: ca.SX, rim_points: int, eps_m: float) -> ca.SX:
     """The ``rim_points`` closure rows of one cone from its six invariants (without the margin variable)."""
     A, B, C, D, E, F = (invariants[m] for m in range(6))
-    r = a / math.cos(math.pi / rim_points)
+    r = rim_radius(a, rim_points)
     inv_sq = 1.0 / ca.sqrt(1.0 + mu**2)
     rows = []
     for k in range(rim_points):

@@ -59,7 +59,7 @@ from .box import Face
 from .clearance import ClearanceOptions, clearance_layout, clearance_terms, softmin
 from .clearance_hessian import RowCurvature, pruned_constraint_jacobian, pruned_lagrangian_hessian
 from .exceptions import InputError, SolverError
-from .grasp_rows import GraspRows
+from .grasp_rows import GraspRows, rim_radius
 from .kinematics import frame_expressions
 from .obstacles import MAX_BOXES, Obstacles
 from .threads import FunctionPool, symbolic
@@ -563,7 +563,7 @@ class GraspNLP:
         w = float(n0 @ (faces[1].T_world_face[:3, 3] - faces[0].T_world_face[:3, 3]))
         if w <= 0.0:
             return None
-        r = palm_radius / math.cos(math.pi / self.options.rim_points)
+        r = rim_radius(palm_radius, self.options.rim_points)
         return (mu * w - palm_radius - math.sqrt(r * r + _PERP_EPS_M * _PERP_EPS_M)) / math.sqrt(1.0 + mu * mu)
 
     @staticmethod

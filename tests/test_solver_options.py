@@ -40,6 +40,8 @@ def test_it_re_solves_the_planners_clearance_solves_with_the_exact_derivatives(m
         assert exact[2] <= 1e-8
     unbounded = rows[(solver_options.NO_BOUND_STOP, "elastic")]
     assert unbounded[1] == planner[1] and unbounded[2] <= 1e-8
-    # Without the stop at the pair's bound the relaxations converge alike to the same margins, in more iterations.
+    # Without the stop at the pair's bound the relaxations reach the same margins in more iterations, and converge no
+    # more often (a capped solve may reach the bound within its cap only with the stop: dual_ur5's 40 problems, 22/21)
     grasp, to_the_end = rows[("planner (mumps, adaptive)", "grasp")], rows[(solver_options.NO_PAIR_BOUND_STOP, "grasp")]
-    assert to_the_end[:2] == grasp[:2] and to_the_end[2] <= 1e-8 and to_the_end[3] > grasp[3]
+    assert to_the_end[1] == grasp[1] and to_the_end[0] <= grasp[0]
+    assert to_the_end[2] <= 1e-8 and to_the_end[3] > grasp[3]
