@@ -279,6 +279,26 @@ def test_the_statics_build_the_same_sparse_matrix_as_scipy():
         assert np.max(np.abs(ours.toarray() - A), initial=0.0) <= 1e-9
 
 
+@given(rpy=st.lists(st.floats(-3.2, 3.2), min_size=6, max_size=6),
+       xyz=st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9), rim=st.integers(3, 20), affine=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_the_equilibrium_rows_are_numpys_cross_product_bit_for_bit(rpy, xyz, rim, affine):
+    """The statics write the moment arm's cross product out (issue 12: ``numpy.cross`` was a tenth of a
+    least-squeeze solve): the rows must be numpy's, entry for entry, so clarabel solves the same program."""
+    from planner.load.statics import _equilibrium
+
+    model = ContactModel(rim_points=rim, affine_pressure=affine)
+    palms = {arm: palm_contacts(make_transform(rpy_to_matrix(*rpy[3 * i:3 * i + 3]), xyz[3 * i:3 * i + 3]), 0.05,
+                                0.4, model) for i, arm in enumerate(("left", "right"))}
+    com = np.array(xyz[6:])
+    expected = []
+    for p in palms.values():
+        W = p.wrench_rows.copy()
+        W[3:] += np.cross(p.centre - com, W[:3].T).T
+        expected.append(W)
+    assert np.array_equal(_equilibrium(palms, com), np.hstack(expected))
+
+
 def written_out(palms, com, load, statics, objective):
     """The least squeeze (``objective="squeeze"``, with ``load``) or the largest payload (``"payload"``,
     ``load`` the unit-mass wrench) written out directly, as the statics' rows were before issue 12: every

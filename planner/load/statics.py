@@ -112,26 +112,31 @@ def load_wrench(mass_kg: float, gravity: np.ndarray, disturbance: np.ndarray | N
 
 
 def _equilibrium(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
-    """(6, n1 + n2) the palms' total wrench on the object about ``com``."""
-    blocks = []
+    """(6, n1 + n2) the palms' total wrench on the object about ``com``: per palm ``m about com = m about c +
+    (c - com) x f``, the cross product written out (the same operations as ``numpy.cross``, so the same
+    entries bit for bit, in a tenth of its time on two palms: a one-off timing)."""
+    out = np.empty((6, sum(p.n for p in palms.values())))
+    offset = 0
     for p in palms.values():
-        W = p.wrench_rows.copy()
-        W[3:] += np.cross(p.centre - com, W[:3].T).T  # m about com = m about c + (c - com) x f
-        blocks.append(W)
-    return np.hstack(blocks)
-
-
-def _block(palms: dict[str, PalmContacts], rows_of) -> np.ndarray:
-    """Rows ``rows_of(palm)`` of each palm placed block-diagonally over the stacked variables."""
-    total = sum(p.n for p in palms.values())
-    out, offset = [], 0
-    for p in palms.values():
-        rows = rows_of(p)
-        block = np.zeros((rows.shape[0], total))
-        block[:, offset:offset + p.n] = rows
-        out.append(block)
+        W, (d0, d1, d2) = p.wrench_rows, (p.centre - com).tolist()
+        f0, f1, f2 = W[0], W[1], W[2]
+        block = out[:, offset:offset + p.n]
+        block[:3] = W[:3]
+        block[3] = W[3] + (d1 * f2 - d2 * f1)
+        block[4] = W[4] + (d2 * f0 - d0 * f2)
+        block[5] = W[5] + (d0 * f1 - d1 * f0)
         offset += p.n
-    return np.vstack(out)
+    return out
+
+
+def _squeeze_rows(palms: dict[str, PalmContacts]) -> np.ndarray:
+    """(2, n1 + n2) each palm's total normal force ``N_i`` as a row over the stacked variables."""
+    out = np.zeros((len(palms), sum(p.n for p in palms.values())))
+    offset = 0
+    for i, p in enumerate(palms.values()):
+        out[i, offset:offset + p.n] = p.squeeze_row()
+        offset += p.n
+    return out
 
 
 class _Program:
@@ -142,50 +147,67 @@ class _Program:
     each within its limit (so ``T x`` enters once, not twice as the two sides of each limit would
     have it). A rim point's normal load needs no row of its own: its cone (``|f_t| <= mu f_n``)
     holds it non-negative.
+
+    The rows are kept as blocks over ``x``, the extra variables and the torques (None: zero) and written
+    into one matrix when solved: the same matrix as padding each block to the full width and stacking
+    them, without the copies (a third of a least-squeeze solve's Python time went to them).
     """
 
     def __init__(self, palms: dict[str, PalmContacts], extra: int, statics: ArmStatics | None = None) -> None:
         self.palms, self.extra = palms, extra
         self.n = sum(p.n for p in palms.values())
-        self.zero: list[tuple[np.ndarray, np.ndarray]] = []
-        self.nonneg: list[tuple[np.ndarray, np.ndarray]] = []
+        self.zero: list[_Rows] = []
+        self.nonneg: list[_Rows] = []
         idx = np.zeros(0, dtype=int) if statics is None else statics.limited()
         self.n_tau = len(idx)
         if self.n_tau:
             T = np.hstack([statics.jacobians[arm].T @ p.wrench_rows for arm, p in palms.items()])[idx]
             g, e = statics.gravity[idx], statics.effort[idx]
             eye = np.eye(self.n_tau)
-            self.zero.append((self.pad(T, tau_cols=-eye), -g))  # T x - tau = -g
-            self.nonneg.append((self.pad(np.zeros((2 * self.n_tau, self.n)), tau_cols=np.vstack([eye, -eye])),
-                                np.r_[e, e]))  # -e <= tau <= e
-
-    def pad(self, rows: np.ndarray, extra_cols: np.ndarray | None = None,
-            tau_cols: np.ndarray | None = None) -> np.ndarray:
-        """``rows`` over ``x`` (``extra_cols`` over the extra variables, ``tau_cols`` over the torques) as
-        rows over ``z``."""
-        out = np.zeros((rows.shape[0], self.n + self.extra + self.n_tau))
-        out[:, :self.n] = rows
-        if extra_cols is not None:
-            out[:, self.n:self.n + self.extra] = extra_cols
-        if tau_cols is not None:
-            out[:, self.n + self.extra:] = tau_cols
-        return out
+            self.zero.append(_Rows(T, None, -eye, -g))  # T x - tau = -g
+            self.nonneg.append(_Rows(None, None, np.vstack([eye, -eye]), np.concatenate([e, e])))  # -e <= tau <= e
 
     def solve(self, q: np.ndarray) -> tuple[str, np.ndarray]:
         """Solve with the cost ``q`` over ``[x, extra]`` (none on the torques)."""
-        cones_rows = self.pad(_block(self.palms, lambda p: -p.cone_rows.reshape(-1, p.n)))
-        A = np.vstack([*(a for a, _ in self.zero), *(a for a, _ in self.nonneg), cones_rows])
-        b = np.concatenate([*(b for _, b in self.zero), *(b for _, b in self.nonneg), np.zeros(cones_rows.shape[0])])
-        cones = [clarabel.ZeroConeT(sum(a.shape[0] for a, _ in self.zero)),
-                 clarabel.NonnegativeConeT(sum(a.shape[0] for a, _ in self.nonneg)),
-                 *[clarabel.SecondOrderConeT(3)] * (cones_rows.shape[0] // 3)]
-        size = self.n + self.extra + self.n_tau
+        n, size = self.n, self.n + self.extra + self.n_tau
+        cone_count = sum(p.cone_rows.shape[0] for p in self.palms.values())
+        zero = sum(r.b.size for r in self.zero)
+        nonneg = sum(r.b.size for r in self.nonneg)
+        A = np.zeros((zero + nonneg + 3 * cone_count, size))
+        b = np.zeros(A.shape[0])
+        at = 0
+        for rows in (*self.zero, *self.nonneg):
+            k = rows.b.size
+            for block, start in ((rows.x, 0), (rows.extra, n), (rows.tau, n + self.extra)):
+                if block is not None:
+                    A[at:at + k, start:start + block.shape[1]] = block
+            b[at:at + k] = rows.b
+            at += k
+        offset = 0
+        for p in self.palms.values():  # every rim point's (mu f_n, f_t) in its second-order cone (b = 0 there)
+            k = 3 * p.cone_rows.shape[0]
+            A[at:at + k, offset:offset + p.n] = -p.cone_rows.reshape(-1, p.n)
+            at += k
+            offset += p.n
+        cones = [clarabel.ZeroConeT(zero), clarabel.NonnegativeConeT(nonneg),
+                 *[clarabel.SecondOrderConeT(3)] * cone_count]
         try:
-            solution = clarabel.DefaultSolver(_zeros(size), np.r_[q, np.zeros(self.n_tau)], _csc(A), b, cones,
-                                              _SETTINGS).solve()
+            solution = clarabel.DefaultSolver(_zeros(size), np.concatenate([q, np.zeros(self.n_tau)]), _csc(A), b,
+                                              cones, _SETTINGS).solve()
         except Exception as e:  # a malformed program is a bug, reported as the library's error
             raise SolverError(f"clarabel failed on the load statics: {e}") from e
         return str(solution.status), np.asarray(solution.x)
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Rows of a :class:`_Program`: their blocks over ``x``, the extra variables and the torques (None: zero
+    there), and their right-hand side."""
+
+    x: np.ndarray | None
+    extra: np.ndarray | None
+    tau: np.ndarray | None
+    b: np.ndarray
 
 
 def _forces(palms: dict[str, PalmContacts], x: np.ndarray, mass_kg: float, status: str) -> ContactForces:
@@ -225,10 +247,10 @@ def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
             result with ``feasible=False``).
     """
     prog = _Program(palms, extra=1, statics=statics)  # variables [x, t, tau]
-    prog.zero.append((prog.pad(_equilibrium(palms, com)), -np.asarray(load, dtype=float)))
-    squeeze = _block(palms, lambda p: p.squeeze_row()[None, :])
-    prog.nonneg.append((prog.pad(squeeze, -np.ones((len(palms), 1))), np.zeros(len(palms))))  # N_i <= t
-    status, z = prog.solve(np.r_[_TIE * squeeze.sum(axis=0), 1.0])
+    prog.zero.append(_Rows(_equilibrium(palms, com), None, None, -np.asarray(load, dtype=float)))
+    squeeze = _squeeze_rows(palms)
+    prog.nonneg.append(_Rows(squeeze, -np.ones((len(palms), 1)), None, np.zeros(len(palms))))  # N_i <= t
+    status, z = prog.solve(np.concatenate([_TIE * squeeze.sum(axis=0), [1.0]]))
     return _result(palms, status, z, mass_kg)
 
 
@@ -245,8 +267,7 @@ def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmSta
     prog = _Program(palms, extra=1, statics=statics)  # variables [x, m, tau]
     unit = load_wrench(1.0, gravity, None, safety_factor)
     rest = load_wrench(0.0, gravity, disturbance, safety_factor)
-    prog.zero.append((prog.pad(_equilibrium(palms, com), unit[:, None]), -rest))
-    bound = prog.pad(np.zeros((2, prog.n)), np.array([[-1.0], [1.0]]))  # 0 <= m <= cap
-    prog.nonneg.append((bound, np.array([0.0, cap_kg])))
-    status, z = prog.solve(np.r_[np.zeros(prog.n), -1.0])
+    prog.zero.append(_Rows(_equilibrium(palms, com), unit[:, None], None, -rest))
+    prog.nonneg.append(_Rows(None, np.array([[-1.0], [1.0]]), None, np.array([0.0, cap_kg])))  # 0 <= m <= cap
+    status, z = prog.solve(np.concatenate([np.zeros(prog.n), [-1.0]]))
     return _result(palms, status, z, None)
