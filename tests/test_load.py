@@ -179,11 +179,32 @@ def test_payload_is_zero_when_even_no_load_breaks_a_limit(planners):
 def test_a_mass_beyond_the_limits_fails_the_plan_naming_the_joint(planners):
     _, plan = plan_of(planners, "baxter_heavy_carton")
     assert not plan.success
-    assert "effort limit" in plan.reason and "s1" in plan.reason
+    assert "effort limit" in plan.reason
+    assert f"{plan.load.limiting_joint}'s effort limit" in plan.reason
+    assert f"limited by {plan.load.payload_limiting_joint}" in plan.reason
     check = plan.verification.check(LOAD_CHECK)
     assert not check.passed and check.value > 1.0 and check.tolerance == 1.0
     assert plan.load.status is LoadStatus.EXCEEDS_LIMITS and plan.load.limiting_joint in check.detail
     assert plan.problem.expect["reason_contains"] in plan.reason
+
+
+def test_tied_joints_name_the_first_in_the_joint_vector(planners):
+    """baxter_heavy_carton's posture loads its mirrored shoulder joints alike: without the limits both s0 joints
+    need 118 % (to 3e-11), and at the payload four joints sit at their limits. The analysis names the first of the
+    tied joints in the joint vector, whichever the solver's rounding puts ahead."""
+    robot, plan = plan_of(planners, "baxter_heavy_carton")
+    theta = robot.joint_vector(plan.q)
+    load = plan.load
+    statics = arm_statics(robot, theta)
+    palms = {arm: palm_contacts(plan.palm_poses[arm], plan.problem.contact_radius_m, plan.problem.mu, ContactModel())
+             for arm in robot.arms}
+    gravity = np.asarray(robot.model.gravity.linear)
+    best = max_payload(palms, plan.problem.com_world, statics, gravity, None, plan.problem.safety_factor)
+    for use, named in ((statics.use(statics.torques(load.wrenches)), load.limiting_joint),
+                       (statics.use(statics.torques(best.wrenches)), load.payload_limiting_joint)):
+        tied = [n for n, u in zip(robot.joint_names, use, strict=True) if u >= use.max() * (1 - 1e-6)]
+        assert len(tied) >= 2 and named == tied[0]
+    assert load.max_effort_use == pytest.approx(1.184, abs=1e-3)
 
 
 def test_with_a_mass_the_plan_puts_the_grasp_axis_through_the_centre_of_mass(planners):

@@ -306,7 +306,7 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
     tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
     names = statics.joint_names
     use = statics.use(tau)
-    k = int(np.argmax(use))
+    k = _most_used(use)
     bounds = DeferredBounds(functools.partial(_bounds, palms, com, load, mass, free, statics, gravity, dist,
                                               problem.safety_factor))
     return LoadAnalysis(
@@ -334,7 +334,15 @@ def _bounds(palms, com, load, mass: float, free: ContactForces | None, statics, 
                       payload_limiting_joint=_payload_joint(statics, best, statics.joint_names))
 
 
+def _most_used(use: np.ndarray) -> int:
+    """Index of the joint the analysis names as most used: the first in the joint vector whose use is within
+    :data:`_AT_LIMIT` (relative) of the largest. A symmetric posture loads its mirrored joints alike, and several
+    joints sit at their limits at the payload; which of them comes out a rounding error ahead depends on how the
+    solver's program is written, not on the robot."""
+    return int(np.flatnonzero(use >= np.max(use) * (1.0 - _AT_LIMIT))[0])
+
+
 def _payload_joint(statics, best: ContactForces, names: tuple[str, ...]) -> str:
     """The joint at its limit at the payload (or, if even no load fits, the one the arms' weight breaks most)."""
     tau = statics.torques(best.wrenches) if best.feasible else statics.gravity
-    return names[int(np.argmax(statics.use(tau)))]
+    return names[_most_used(statics.use(tau))]

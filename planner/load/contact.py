@@ -81,6 +81,10 @@ class PalmContacts:
         force_rows: (K, 3, n) the force of each rim point on the object, world axes [N].
         wrench_rows: (6, n) the palm's wrench on the object ``(f, m)`` about its centre,
             world axes [N, N m].
+        rotation: (3, 3) the palm's axes in the world (``wrench_rows`` is ``local_wrench_rows`` turned by it).
+        local_wrench_rows: (6, n) the same wrench in the palm's own axes: the same for every pose of a palm of
+            this radius, friction and model, and sparse (its exact zeros are kept: the statics' programs
+            take it as their rows).
         cone_rows: (K, 3, n) ``(mu f_n, f_t1, f_t2)`` of each rim point, which must lie in the
             second-order cone ``|(f_t1, f_t2)| <= mu f_n``.
         lower: (n,) lower bounds of the variables.
@@ -96,6 +100,8 @@ class PalmContacts:
     cone_rows: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    rotation: np.ndarray
+    local_wrench_rows: np.ndarray
 
     @property
     def n(self) -> int:
@@ -126,7 +132,8 @@ def palm_contacts(T_world_palm: np.ndarray, radius_m: float, mu: float, model: C
     wrench_rows = np.vstack([R @ local.wrench_rows[:3], R @ local.wrench_rows[3:]])
     return PalmContacts(points=c + local.points @ R.T, normal=R[:, 2].copy(), centre=c.copy(),
                         normal_rows=local.normal_rows, force_rows=force_rows, wrench_rows=wrench_rows,
-                        cone_rows=local.cone_rows, lower=local.lower, upper=local.upper)
+                        cone_rows=local.cone_rows, lower=local.lower, upper=local.upper, rotation=R.copy(),
+                        local_wrench_rows=local.local_wrench_rows)
 
 
 @functools.lru_cache(maxsize=32)
@@ -151,10 +158,12 @@ def _local(radius_m: float, mu: float, model: ContactModel) -> PalmContacts:
     force_rows = np.stack([tangent_rows[:, 0], tangent_rows[:, 1], normal_rows], axis=1)  # (t1, t2, n) = x, y, z
     cone_rows = np.concatenate([(mu / model.friction_margin) * normal_rows[:, None, :], tangent_rows], axis=1)
     moment_rows = np.einsum("kij,kjn->in", _cross_matrices(points), force_rows)
+    wrench_rows = np.vstack([force_rows.sum(axis=0), moment_rows])
     out = PalmContacts(points=points, normal=np.array([0.0, 0.0, 1.0]), centre=np.zeros(3), normal_rows=normal_rows,
-                       force_rows=force_rows, wrench_rows=np.vstack([force_rows.sum(axis=0), moment_rows]),
-                       cone_rows=cone_rows, lower=lower, upper=np.full(n_var, np.inf))
-    for array in (out.points, out.normal_rows, out.force_rows, out.wrench_rows, out.cone_rows, out.lower, out.upper):
+                       force_rows=force_rows, wrench_rows=wrench_rows, cone_rows=cone_rows, lower=lower,
+                       upper=np.full(n_var, np.inf), rotation=np.eye(3), local_wrench_rows=wrench_rows)
+    for array in (out.points, out.normal_rows, out.force_rows, out.wrench_rows, out.cone_rows, out.lower, out.upper,
+                  out.rotation):
         array.flags.writeable = False
     return out
 

@@ -16,6 +16,12 @@ second-order cone) with a non-negative normal load, and the joint torques
 - :func:`max_payload`: the largest ``m`` for which some contact forces hold the load
   within every joint's limit (the internal forces chosen by the solver, not fixed).
 
+Each palm's wrench on the object, in the palm's own axes, is a variable ``w_i = W_i x_i`` of the programs
+(``W_i`` :attr:`~planner.load.contact.PalmContacts.local_wrench_rows`, the same sparse map for every pose):
+the equilibrium and the torques are written over the twelve ``w`` (each palm's turn into the world a 6x6
+block), not over the seventy ``x``. The same optimum (an auxiliary variable), with 502 instead of 1118
+non-zeros on ``baxter_carton``'s least squeeze: clarabel's time 0.67x there (its own timers, a one-off).
+
 The programs hold no row for a rim point's normal load (its cone ``|f_t| <= mu f_n`` keeps it
 non-negative) and, with torque limits, the limited joints' torques as variables ``tau = g + T x``
 within ``[-limit, limit]``, so ``T x`` enters once (as two inequalities per joint it entered twice):
@@ -112,8 +118,10 @@ def load_wrench(mass_kg: float, gravity: np.ndarray, disturbance: np.ndarray | N
 
 
 def _equilibrium(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
-    """(6, n1 + n2) the palms' total wrench on the object about ``com``: per palm ``m about com = m about c +
-    (c - com) x f``, the cross product written out (the same operations as ``numpy.cross``, so the same
+    """(6, n1 + n2) the palms' total wrench on the object about ``com`` over their contact variables ``x`` (the
+    programs here write it over the palms' wrenches, :func:`_equilibrium_w`; the linear programs of
+    :mod:`planner.benchmarks.load` over ``x``): per palm ``m about com = m about c + (c - com) x f``, the cross
+    product written out (the same operations as ``numpy.cross``, so the same
     entries bit for bit, in a tenth of its time on two palms: a one-off timing)."""
     out = np.empty((6, sum(p.n for p in palms.values())))
     offset = 0
@@ -129,47 +137,69 @@ def _equilibrium(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
     return out
 
 
-def _squeeze_rows(palms: dict[str, PalmContacts]) -> np.ndarray:
-    """(2, n1 + n2) each palm's total normal force ``N_i`` as a row over the stacked variables."""
-    out = np.zeros((len(palms), sum(p.n for p in palms.values())))
-    offset = 0
+def _equilibrium_w(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
+    """(6, 6 per palm) the palms' total wrench on the object about ``com`` over their wrenches ``w_i`` in their
+    own axes: per palm ``f = R f_i``, ``m = R m_i + (c - com) x R f_i``."""
+    out = np.zeros((6, 6 * len(palms)))
     for i, p in enumerate(palms.values()):
-        out[i, offset:offset + p.n] = p.squeeze_row()
-        offset += p.n
+        R, (d0, d1, d2) = p.rotation, (p.centre - com).tolist()
+        block = out[:, 6 * i:6 * i + 6]
+        block[:3, :3] = block[3:, 3:] = R
+        block[3:, :3] = np.array([[0.0, -d2, d1], [d2, 0.0, -d0], [-d1, d0, 0.0]]) @ R
+    return out
+
+
+def _squeeze_rows_w(palms: dict[str, PalmContacts]) -> np.ndarray:
+    """(2, 6 per palm) each palm's total normal force ``N_i`` (its wrench's force along its own z) as a row over
+    the palms' wrenches ``w``."""
+    out = np.zeros((len(palms), 6 * len(palms)))
+    for i in range(len(palms)):
+        out[i, 6 * i + 2] = 1.0
     return out
 
 
 class _Program:
     """``min q.z`` subject to ``A z + s = b``, ``s`` in zero, non-negative and second-order cones.
 
-    Variables ``z = [x, extra..., tau...]``: the palms' contact variables, the program's own
-    ``extra`` ones, then, with ``statics``, the torques ``tau = g + T x`` of the limited joints,
-    each within its limit (so ``T x`` enters once, not twice as the two sides of each limit would
+    Variables ``z = [x, extra..., w, tau...]``: the palms' contact variables, the program's own
+    ``extra`` ones, each palm's wrench on the object in its own axes (``w_i = W_i x_i``: the
+    module docstring), then, with ``statics``, the torques ``tau = g + T w`` of the limited joints,
+    each within its limit (so ``T w`` enters once, not twice as the two sides of each limit would
     have it). A rim point's normal load needs no row of its own: its cone (``|f_t| <= mu f_n``)
     holds it non-negative.
 
-    The rows are kept as blocks over ``x``, the extra variables and the torques (None: zero) and written
-    into one matrix when solved: the same matrix as padding each block to the full width and stacking
-    them, without the copies (a third of a least-squeeze solve's Python time went to them).
+    The rows are kept as blocks over ``x``, the extra variables, ``w`` and the torques (None: zero) and
+    written into one matrix when solved (padding each block to the full width and stacking them took a
+    third of a least-squeeze solve's Python time).
     """
 
     def __init__(self, palms: dict[str, PalmContacts], extra: int, statics: ArmStatics | None = None) -> None:
         self.palms, self.extra = palms, extra
         self.n = sum(p.n for p in palms.values())
-        self.zero: list[_Rows] = []
+        self.n_w = 6 * len(palms)
+        maps = np.zeros((self.n_w, self.n))
+        offset = 0
+        for i, p in enumerate(palms.values()):
+            maps[6 * i:6 * i + 6, offset:offset + p.n] = p.local_wrench_rows
+            offset += p.n
+        self.zero: list[_Rows] = [_Rows(maps, None, -np.eye(self.n_w), None, np.zeros(self.n_w))]  # W x - w = 0
         self.nonneg: list[_Rows] = []
         idx = np.zeros(0, dtype=int) if statics is None else statics.limited()
         self.n_tau = len(idx)
         if self.n_tau:
-            T = np.hstack([statics.jacobians[arm].T @ p.wrench_rows for arm, p in palms.items()])[idx]
+            T = np.zeros((self.n_tau, self.n_w))
+            for i, (arm, p) in enumerate(palms.items()):
+                J, R = statics.jacobians[arm][:, idx].T, p.rotation  # tau = g + J^T (R f_i, R m_i)
+                T[:, 6 * i:6 * i + 3], T[:, 6 * i + 3:6 * i + 6] = J[:, :3] @ R, J[:, 3:] @ R
             g, e = statics.gravity[idx], statics.effort[idx]
             eye = np.eye(self.n_tau)
-            self.zero.append(_Rows(T, None, -eye, -g))  # T x - tau = -g
-            self.nonneg.append(_Rows(None, None, np.vstack([eye, -eye]), np.concatenate([e, e])))  # -e <= tau <= e
+            self.zero.append(_Rows(None, None, T, -eye, -g))  # T w - tau = -g
+            self.nonneg.append(_Rows(None, None, None, np.vstack([eye, -eye]), np.concatenate([e, e])))  # |tau| <= e
 
     def solve(self, q: np.ndarray) -> tuple[str, np.ndarray]:
-        """Solve with the cost ``q`` over ``[x, extra]`` (none on the torques)."""
-        n, size = self.n, self.n + self.extra + self.n_tau
+        """Solve with the cost ``q`` over ``[x, extra]`` (none on the wrenches and the torques)."""
+        n, w_at = self.n, self.n + self.extra
+        size = w_at + self.n_w + self.n_tau
         cone_count = sum(p.cone_rows.shape[0] for p in self.palms.values())
         zero = sum(r.b.size for r in self.zero)
         nonneg = sum(r.b.size for r in self.nonneg)
@@ -178,7 +208,7 @@ class _Program:
         at = 0
         for rows in (*self.zero, *self.nonneg):
             k = rows.b.size
-            for block, start in ((rows.x, 0), (rows.extra, n), (rows.tau, n + self.extra)):
+            for block, start in ((rows.x, 0), (rows.extra, n), (rows.w, w_at), (rows.tau, w_at + self.n_w)):
                 if block is not None:
                     A[at:at + k, start:start + block.shape[1]] = block
             b[at:at + k] = rows.b
@@ -192,8 +222,8 @@ class _Program:
         cones = [clarabel.ZeroConeT(zero), clarabel.NonnegativeConeT(nonneg),
                  *[clarabel.SecondOrderConeT(3)] * cone_count]
         try:
-            solution = clarabel.DefaultSolver(_zeros(size), np.concatenate([q, np.zeros(self.n_tau)]), _csc(A), b,
-                                              cones, _SETTINGS).solve()
+            solution = clarabel.DefaultSolver(_zeros(size), np.concatenate([q, np.zeros(self.n_w + self.n_tau)]),
+                                              _csc(A), b, cones, _SETTINGS).solve()
         except Exception as e:  # a malformed program is a bug, reported as the library's error
             raise SolverError(f"clarabel failed on the load statics: {e}") from e
         return str(solution.status), np.asarray(solution.x)
@@ -201,11 +231,12 @@ class _Program:
 
 @dataclass(frozen=True)
 class _Rows:
-    """Rows of a :class:`_Program`: their blocks over ``x``, the extra variables and the torques (None: zero
-    there), and their right-hand side."""
+    """Rows of a :class:`_Program`: their blocks over ``x``, the extra variables, the palms' wrenches ``w`` and
+    the torques (None: zero there), and their right-hand side."""
 
     x: np.ndarray | None
     extra: np.ndarray | None
+    w: np.ndarray | None
     tau: np.ndarray | None
     b: np.ndarray
 
@@ -247,10 +278,11 @@ def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
             result with ``feasible=False``).
     """
     prog = _Program(palms, extra=1, statics=statics)  # variables [x, t, tau]
-    prog.zero.append(_Rows(_equilibrium(palms, com), None, None, -np.asarray(load, dtype=float)))
-    squeeze = _squeeze_rows(palms)
-    prog.nonneg.append(_Rows(squeeze, -np.ones((len(palms), 1)), None, np.zeros(len(palms))))  # N_i <= t
-    status, z = prog.solve(np.concatenate([_TIE * squeeze.sum(axis=0), [1.0]]))
+    prog.zero.append(_Rows(None, None, _equilibrium_w(palms, com), None, -np.asarray(load, dtype=float)))
+    prog.nonneg.append(_Rows(None, -np.ones((len(palms), 1)), _squeeze_rows_w(palms), None,
+                             np.zeros(len(palms))))  # N_i <= t
+    tie = np.concatenate([p.squeeze_row() for p in palms.values()])
+    status, z = prog.solve(np.concatenate([_TIE * tie, [1.0]]))
     return _result(palms, status, z, mass_kg)
 
 
@@ -267,7 +299,7 @@ def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmSta
     prog = _Program(palms, extra=1, statics=statics)  # variables [x, m, tau]
     unit = load_wrench(1.0, gravity, None, safety_factor)
     rest = load_wrench(0.0, gravity, disturbance, safety_factor)
-    prog.zero.append(_Rows(_equilibrium(palms, com), unit[:, None], None, -rest))
-    prog.nonneg.append(_Rows(None, np.array([[-1.0], [1.0]]), None, np.array([0.0, cap_kg])))  # 0 <= m <= cap
+    prog.zero.append(_Rows(None, unit[:, None], _equilibrium_w(palms, com), None, -rest))
+    prog.nonneg.append(_Rows(None, np.array([[-1.0], [1.0]]), None, None, np.array([0.0, cap_kg])))  # 0 <= m <= cap
     status, z = prog.solve(np.concatenate([np.zeros(prog.n), [-1.0]]))
     return _result(palms, status, z, None)
