@@ -197,7 +197,8 @@ def main() -> None:
               f"{row['p10_kg']:.2f} | {row['limiting']} |")
     if args.solvers:
         s = solver_comparison(args.repeats)
-        print(f"\nleast squeeze of baxter_carton (2 kg, centre of mass off the axis; {s['variables']} variables): "
+        print(f"\nleast squeeze of baxter_carton (2 kg, centre of mass off the axis; {s['variables']} contact "
+              "variables): "
               f"clarabel SOCP {s['clarabel_ms']:.2f} ms -> {s['clarabel_squeeze_n']:.3f} N; "
               f"HiGHS LP (16-facet pyramids) {s['highs_ms']:.2f} ms -> {s['highs_squeeze_n']:.3f} N; "
               f"the load analysis of its plan: the verdict (analyze_load) {s['analyze_load_ms']:.2f} ms, with the "

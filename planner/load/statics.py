@@ -23,14 +23,14 @@ block), not over the seventy ``x``. The same optimum (an auxiliary variable), wi
 non-zeros on ``baxter_carton``'s least squeeze: clarabel's time 0.67x there (its own timers, a one-off).
 
 The programs hold no row for a rim point's normal load (its cone ``|f_t| <= mu f_n`` keeps it
-non-negative) and, with torque limits, the limited joints' torques as variables ``tau = g + T x``
-within ``[-limit, limit]``, so ``T x`` enters once (as two inequalities per joint it entered twice):
+non-negative) and, with torque limits, the limited joints' torques as variables ``tau = g + T w``
+within ``[-limit, limit]``, so ``T w`` enters once (as two inequalities per joint it entered twice):
 on the built-in problems' postures, 23 % less time for the three programs of a load analysis than
 with those rows, the same verdicts, squeezes and payloads to 2e-7 relative (a one-off comparison).
 
 **Solver: clarabel** (the interior-point conic solver CVXPY uses by default). Measured on
 ``baxter_carton`` with 16 rim points per palm (``python -m planner.benchmarks.load
---solvers``): clarabel solves the exact-cone SOCP (71 variables) in about 0.8 ms; scipy's
+--solvers``): clarabel solves the exact-cone SOCP (70 contact variables) in about 0.8 ms; scipy's
 HiGHS needs the cones replaced by inscribed pyramids (16 facets: 1.3 % more squeeze) and
 took 12-50 ms on the same LP (the machine loaded). Exact cones and 15x less time decided it;
 casadi's conic interface would tie the numpy-only load layer to casadi.
