@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -27,6 +28,7 @@ from .box import FACE_NAMES
 from .candidates import Candidate, CandidateOutcome
 from .exceptions import InputError, SolverError, VerificationError
 from .fields import Fields, read_document
+from .geometry.margin import required_friction
 from .jsonable import plain_json
 from .lazy_clearance import ClearanceUse
 from .load.analysis import LoadAnalysis, load_from_fields
@@ -141,6 +143,30 @@ class PalmMountInfo:
     T_parent_palm: np.ndarray
 
 
+class DeferredFriction:
+    """A plan's required friction (:func:`planner.required_friction` of its two palm poses), computed on the first
+    :meth:`get` (once: a lock).
+
+    A planner's plan holds one: the value takes two exact margin evaluations, about 0.3 ms, a sixth of a warm
+    re-plan, and a loop that tracks a box and reads only the joint targets does not need it. A copy or a pickle (a
+    plan sent to another process) holds the poses, and the value once computed.
+    """
+
+    def __init__(self, T1: np.ndarray, T2: np.ndarray, palm_radius_m: float, value: float | None = None) -> None:
+        self._poses, self._radius, self._value = (T1, T2), float(palm_radius_m), value
+        self._lock = threading.Lock()
+
+    def get(self) -> float:
+        """mu* (``math.inf`` where no friction suffices), computed now if no call has yet."""
+        with self._lock:
+            if self._value is None:
+                self._value = float(required_friction(*self._poses, self._radius))
+            return self._value
+
+    def __reduce__(self):
+        return DeferredFriction, (*self._poses, self._radius, self._value)
+
+
 @dataclass(frozen=True)
 class GraspPlan:
     """The result of :func:`plan_grasp`.
@@ -156,7 +182,8 @@ class GraspPlan:
         margin: Exact closure margin [m] of the verified palm poses (> 0 for a grasp);
             None if nothing was solved.
         margin_bound: Best margin the chosen face pair admits (aligned palms) [m].
-        required_friction: Smallest mu for which the palm poses form an FCGC (inf if none).
+        friction: The required friction (a number, None if nothing was solved), or what computes it when first
+            read (:class:`DeferredFriction`: a planner's plan). Read it as :attr:`required_friction`.
         q: Per arm, the joint vector [rad] / [m] in the setup's joint order.
         arm_joints: Per arm, the joint names (URDF, prefixed for two-copy setups) in the
             order of ``q[arm]``.
@@ -184,7 +211,7 @@ class GraspPlan:
     faces: dict[str, str]
     margin: float | None
     margin_bound: float | None
-    required_friction: float | None
+    friction: float | DeferredFriction | None = field(compare=False, repr=False)
     q: dict[str, np.ndarray]
     arm_joints: dict[str, tuple[str, ...]]
     joint_targets: dict[str, float]
@@ -196,6 +223,13 @@ class GraspPlan:
     time_s: float
     load: LoadAnalysis | None = None
     search: Any = field(default=None, compare=False, repr=False)
+
+    @property
+    def required_friction(self) -> float | None:
+        """Smallest mu for which the palm poses form an FCGC (inf if none; None if nothing was solved): the plan
+        holds for any friction above it. A planner's plan computes it when first read (:class:`DeferredFriction`)."""
+        f = self.friction
+        return f.get() if isinstance(f, DeferredFriction) else f
 
     def raise_for_failure(self) -> GraspPlan:
         """Return the plan if it succeeded; otherwise raise.
@@ -385,8 +419,8 @@ class GraspPlan:
             faces=faces,
             margin=None if doc.raw("margin") is None else doc.number("margin"),
             margin_bound=None if doc.raw("margin_bound") is None else doc.number("margin_bound"),
-            required_friction=(None if friction is None and not palm_poses else math.inf if friction is None
-                               else doc.number("required_friction", nonnegative=True)),
+            friction=(None if friction is None and not palm_poses else math.inf if friction is None
+                      else doc.number("required_friction", nonnegative=True)),
             q=q, arm_joints=arm_joints, joint_targets=joint_targets, palm_poses=palm_poses, palm_mounts=mounts,
             solver=solver, verification=verification,
             candidates=tuple(_candidate(c) for c in doc.tables("candidates")),

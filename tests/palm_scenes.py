@@ -101,7 +101,7 @@ def make_plan(box: Box, palm_poses: dict, *, success: bool = True, reason: str =
     return GraspPlan(success=success, status=status, reason=reason,
                      problem=GraspProblem(box=box, mu=MU, palm_radius=A), robot="baxter",
                      faces={"left": "-y", "right": "+y"} if palm_poses else {}, margin=margin, margin_bound=None,
-                     required_friction=None, q={}, arm_joints={"left": (), "right": ()}, joint_targets={},
+                     friction=None, q={}, arm_joints={"left": (), "right": ()}, joint_targets={},
                      palm_poses=palm_poses, palm_mounts={}, solver=None, verification=verification, candidates=(),
                      time_s=0.0)
 
