@@ -83,7 +83,7 @@ class PalmContacts:
             world axes [N, N m].
         rotation: (3, 3) the palm's axes in the world (``wrench_rows`` is ``local_wrench_rows`` turned by it).
         local_wrench_rows: (6, n) the same wrench in the palm's own axes: the same for every pose of a palm of
-            this radius, friction and model, and sparse (its exact zeros are kept: the statics' programs
+            this radius, friction and model, and sparse where ``wrench_rows`` is dense (the statics' programs
             take it as their rows).
         cone_rows: (K, 3, n) ``(mu f_n, f_t1, f_t2)`` of each rim point, which must lie in the
             second-order cone ``|(f_t1, f_t2)| <= mu f_n``.

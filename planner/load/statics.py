@@ -122,7 +122,7 @@ def _equilibrium(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
     programs here write it over the palms' wrenches, :func:`_equilibrium_w`; the linear programs of
     :mod:`planner.benchmarks.load` over ``x``): per palm ``m about com = m about c + (c - com) x f``, the cross
     product written out (the same operations as ``numpy.cross``, so the same
-    entries bit for bit, in a tenth of its time on two palms: a one-off timing)."""
+    entries bit for bit, in 0.4x its time on two palms: 24 against 60 us, a one-off timing)."""
     out = np.empty((6, sum(p.n for p in palms.values())))
     offset = 0
     for p in palms.values():
