@@ -303,10 +303,11 @@ def test_the_statics_build_the_same_sparse_matrix_as_scipy():
 @given(rpy=st.lists(st.floats(-3.2, 3.2), min_size=6, max_size=6),
        xyz=st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9), rim=st.integers(3, 20), affine=st.booleans())
 @settings(max_examples=60, deadline=None)
-def test_the_equilibrium_rows_are_numpys_cross_product_bit_for_bit(rpy, xyz, rim, affine):
-    """The statics write the moment arm's cross product out (issue 12: ``numpy.cross`` was a tenth of a
-    least-squeeze solve): the rows must be numpy's, entry for entry, so clarabel solves the same program."""
-    from planner.load.statics import _equilibrium
+def test_the_equilibrium_rows_are_numpys_cross_product_and_the_wrench_form_the_same_map(rpy, xyz, rim, affine):
+    """The x-form of the equilibrium (the benchmark's linear program) writes the moment arm's cross product out
+    (issue 12: 24 against numpy.cross's 60 us): its rows must be numpy's, entry for entry. The programs' form over
+    the palms' wrenches in their own axes must be the same map (to 1e-12)."""
+    from planner.load.statics import _equilibrium, _equilibrium_w
 
     model = ContactModel(rim_points=rim, affine_pressure=affine)
     palms = {arm: palm_contacts(make_transform(rpy_to_matrix(*rpy[3 * i:3 * i + 3]), xyz[3 * i:3 * i + 3]), 0.05,
@@ -318,6 +319,10 @@ def test_the_equilibrium_rows_are_numpys_cross_product_bit_for_bit(rpy, xyz, rim
         W[3:] += np.cross(p.centre - com, W[:3].T).T
         expected.append(W)
     assert np.array_equal(_equilibrium(palms, com), np.hstack(expected))
+    # the programs' form over the palms' wrenches in their own axes (w_i = W_i x_i) is the same map
+    x = np.random.default_rng(rim).normal(size=sum(p.n for p in palms.values()))
+    w = np.concatenate([p.local_wrench_rows @ xi for p, xi in zip(palms.values(), np.split(x, 2), strict=True)])
+    np.testing.assert_allclose(_equilibrium_w(palms, com) @ w, np.hstack(expected) @ x, rtol=1e-12, atol=1e-12)
 
 
 def written_out(palms, com, load, statics, objective):
