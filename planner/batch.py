@@ -27,10 +27,11 @@ How the work is split:
 - **Nothing large crosses the wire.** A task is the robot's source (a built-in name or a
   setup file's absolute path), the options and a few problems, pickled (about 1 kB
   each); a result is the plan (plain dataclasses, numpy arrays and enums, about 5 kB)
-  with its problem as the planner resolved it (the robot's palm radius filled in). Problems and
-  options hold read-only mappings (``types.MappingProxyType``), which the standard
-  pickler refuses; this module's pickler sends them as dicts and rebuilds the read-only
-  view, without changing pickling anywhere else.
+  with its problem as the planner resolved it (the robot's palm radius filled in). Options
+  hold read-only mappings (``types.MappingProxyType``), which the standard pickler refuses;
+  this module's pickler sends them as dicts and rebuilds the read-only view, without
+  changing pickling anywhere else. (A problem, and so a plan, pickles by itself:
+  :meth:`GraspProblem.__getstate__ <planner.problem.GraspProblem.__getstate__>`.)
 - **Robots by name or setup file.** A setup file must be readable at the same absolute
   path on every worker (always so for the local pool and a ``LocalCluster``; on a
   cluster, a shared file system). ``robot=None`` plans each problem for its own

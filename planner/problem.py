@@ -89,6 +89,7 @@ _TOP_KEYS = ("name", "description", "robot", "mu", "palm_radius_m", "face_inset_
              "expect")
 _BOX_KEYS = ("size_m", "position_m", "rpy_rad", "pose")
 _EXPECT_KEYS = ("success", "reason_contains")
+_READ_ONLY = ("labels", "expect", "faces")  # the fields held as read-only mappings (faces: when given by arm)
 _COORDINATE = (-POSITION_LIMIT_M, POSITION_LIMIT_M)
 
 
@@ -233,6 +234,16 @@ class GraspProblem:
         """The object's centre of mass in the world frame [m] (the box centre by default)."""
         com = np.zeros(3) if self.com_box_m is None else np.asarray(self.com_box_m)
         return self.box.pose[:3, :3] @ com + self.box.pose[:3, 3]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields for :mod:`pickle`, the read-only mappings (``labels``, ``expect``, ``faces`` by arm) as dicts:
+        the standard pickler refuses a ``MappingProxyType``, so without this a plan could not go to another process
+        through ``multiprocessing`` or ``concurrent.futures``."""
+        return {key: dict(value) if isinstance(value, MappingProxyType) else value for key, value in vars(self).items()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for key, value in state.items():
+            _set(self, key, MappingProxyType(value) if isinstance(value, dict) and key in _READ_ONLY else value)
 
     def for_robot(self, robot: Any) -> GraspProblem:
         """This problem with the palm radius of ``robot`` filled in (the one-palm rule).

@@ -421,3 +421,27 @@ def test_bad_load_fields_raise_naming_the_field(kwargs, key):
     with pytest.raises(InputError) as info:
         GraspProblem(box=box, mu=0.5, **kwargs)
     assert info.value.field == key
+
+
+@pytest.mark.parametrize("faces", [None, ("+y", "-y"), {"left": "+y", "right": "-y"}])
+def test_a_problem_and_its_plan_go_through_the_standard_pickle(faces):
+    """multiprocessing and concurrent.futures pickle what they send: a problem (its labels, expectations and faces by
+    arm held as read-only mappings, which the standard pickler refuses) comes back equal and still read-only, and so
+    does a plan made from it."""
+    import pickle
+    from types import MappingProxyType
+
+    from planner import GraspPlanner
+
+    problem = dataclasses.replace(load_problem("baxter_carton"), faces=faces, labels={"source": "camera 2"})
+    back = pickle.loads(pickle.dumps(problem))
+    assert back == problem and isinstance(back.labels, MappingProxyType) and isinstance(back.expect, MappingProxyType)
+    assert back.faces == problem.faces and type(back.faces) is type(problem.faces)
+    with pytest.raises(TypeError):
+        back.labels["source"] = "camera 3"
+    plan = GraspPlanner(problem.robot).plan(problem)
+    assert plan.success, plan.reason
+    moved = pickle.loads(pickle.dumps(plan))
+    assert moved.problem == plan.problem and moved.faces == plan.faces and moved.margin == plan.margin
+    assert moved.joint_targets == plan.joint_targets and moved.required_friction == plan.required_friction
+    assert moved.verification.checks == plan.verification.checks
