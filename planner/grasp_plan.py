@@ -14,9 +14,9 @@ later or on another machine (:mod:`planner.commands.verify`).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
-import threading
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -26,6 +26,7 @@ import numpy as np
 
 from .box import FACE_NAMES
 from .candidates import Candidate, CandidateOutcome
+from .deferred import Deferred
 from .exceptions import InputError, SolverError, VerificationError
 from .fields import Fields, read_document
 from .geometry.margin import required_friction
@@ -143,28 +144,13 @@ class PalmMountInfo:
     T_parent_palm: np.ndarray
 
 
-class DeferredFriction:
-    """A plan's required friction (:func:`planner.required_friction` of its two palm poses), computed on the first
-    :meth:`get` (once: a lock).
+def deferred_friction(T1: np.ndarray, T2: np.ndarray, palm_radius_m: float) -> Deferred[float]:
+    """The required friction of two palm poses (:func:`planner.required_friction`), computed when first read.
 
     A planner's plan holds one: the value takes two exact margin evaluations, about 0.3 ms, a sixth of a warm
-    re-plan, and a loop that tracks a box and reads only the joint targets does not need it. A copy or a pickle (a
-    plan sent to another process) holds the poses, and the value once computed.
+    re-plan, and a loop that tracks a box and reads only the joint targets does not need it.
     """
-
-    def __init__(self, T1: np.ndarray, T2: np.ndarray, palm_radius_m: float, value: float | None = None) -> None:
-        self._poses, self._radius, self._value = (T1, T2), float(palm_radius_m), value
-        self._lock = threading.Lock()
-
-    def get(self) -> float:
-        """mu* (``math.inf`` where no friction suffices), computed now if no call has yet."""
-        with self._lock:
-            if self._value is None:
-                self._value = float(required_friction(*self._poses, self._radius))
-            return self._value
-
-    def __reduce__(self):
-        return DeferredFriction, (*self._poses, self._radius, self._value)
+    return Deferred(functools.partial(required_friction, T1, T2, float(palm_radius_m)))
 
 
 @dataclass(frozen=True)
@@ -183,7 +169,8 @@ class GraspPlan:
             None if nothing was solved.
         margin_bound: Best margin the chosen face pair admits (aligned palms) [m].
         friction: The required friction (a number, None if nothing was solved), or what computes it when first
-            read (:class:`DeferredFriction`: a planner's plan). Read it as :attr:`required_friction`.
+            read (a :class:`~planner.deferred.Deferred`: a planner's plan, :func:`deferred_friction`). Read it as
+            :attr:`required_friction`.
         q: Per arm, the joint vector [rad] / [m] in the setup's joint order.
         arm_joints: Per arm, the joint names (URDF, prefixed for two-copy setups) in the
             order of ``q[arm]``.
@@ -211,7 +198,7 @@ class GraspPlan:
     faces: dict[str, str]
     margin: float | None
     margin_bound: float | None
-    friction: float | DeferredFriction | None = field(compare=False, repr=False)
+    friction: float | Deferred[float] | None = field(compare=False, repr=False)
     q: dict[str, np.ndarray]
     arm_joints: dict[str, tuple[str, ...]]
     joint_targets: dict[str, float]
@@ -227,9 +214,9 @@ class GraspPlan:
     @property
     def required_friction(self) -> float | None:
         """Smallest mu for which the palm poses form an FCGC (inf if none; None if nothing was solved): the plan
-        holds for any friction above it. A planner's plan computes it when first read (:class:`DeferredFriction`)."""
+        holds for any friction above it. A planner's plan computes it when first read (:func:`deferred_friction`)."""
         f = self.friction
-        return f.get() if isinstance(f, DeferredFriction) else f
+        return f.get() if isinstance(f, Deferred) else f
 
     def raise_for_failure(self) -> GraspPlan:
         """Return the plan if it succeeded; otherwise raise.

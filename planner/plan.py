@@ -50,7 +50,7 @@ from .branches import BRANCH_PAIRS, BranchSearch, branch_starts, coaxial_offsets
 from .candidates import Candidate, CandidateOutcome, face_candidates
 from .collision import CollisionChecker
 from .exceptions import InputError
-from .grasp_plan import DeferredFriction, GraspPlan, PalmMountInfo, PlanStatus, SolverReport, faces_label
+from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, deferred_friction, faces_label
 from .lazy_clearance import ClearanceUse, Solved, solve_lazily
 from .load.analysis import LoadAnalysis
 from .load.selection import better, com_seed_offsets, ties
@@ -587,7 +587,7 @@ class GraspPlanner:
         return GraspPlan(
             success=search.best is not None, faces=dict(attempt.candidate.faces), margin=report.margin,
             margin_bound=attempt.candidate.bound_m,
-            friction=DeferredFriction(poses[first], poses[second], problem.palm_radius),  # (when first read)
+            friction=deferred_friction(poses[first], poses[second], problem.palm_radius),  # (when first read)
             q=robot.split(theta),
             joint_targets={name: float(v) for name, v in zip(robot.joint_names, theta, strict=True)},
             palm_poses=poses, solver=solver, verification=report, load=attempt.load, **common)

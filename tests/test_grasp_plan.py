@@ -73,27 +73,27 @@ def test_a_plan_reads_back_as_it_was_written(which, request):
 
 @pytest.mark.parametrize("which", ["carton", "unverified"])
 def test_a_planners_plan_computes_its_required_friction_when_first_read(which, request):
-    """The plan holds a DeferredFriction: its value is planner.required_friction of the plan's own palm poses, bit
+    """The plan holds a Deferred: its value is planner.required_friction of the plan's own palm poses, bit
     for bit, computed once; a pickle (the batch module's, which sends the problem's read-only mappings) or a copy
     made before the first read computes the same, one made after holds the value."""
     from planner import required_friction
     from planner.batch import dumps, loads
-    from planner.grasp_plan import DeferredFriction
+    from planner.deferred import Deferred
 
     problem = request.getfixturevalue(which).problem
     planner = GraspPlanner(problem.robot, PlannerOptions(screen_distance_m=1e9, time_budget_s=None))
     plan = planner.plan(problem)
-    assert isinstance(plan.friction, DeferredFriction) and plan.friction._value is None
+    assert isinstance(plan.friction, Deferred) and not plan.friction.computed
     early = loads(dumps(plan))
     shallow = copy.copy(plan)
     first, second = (plan.palm_poses[arm] for arm in planner.robot.arms)
     expected = required_friction(first, second, plan.problem.palm_radius)
     assert 0.0 < expected < math.inf
-    assert plan.required_friction == expected and plan.friction._value == expected
+    assert plan.required_friction == expected and plan.friction.computed
     assert plan.required_friction is plan.friction.get()  # computed once: the same float object
     late = loads(dumps(plan))
-    assert late.friction._value == expected  # the pickle holds the value
-    assert early.friction._value is None and early.required_friction == expected
+    assert late.friction.computed and late.required_friction == expected  # the pickle holds the value
+    assert not early.friction.computed and early.required_friction == expected
     assert shallow.required_friction == expected and round_trip(plan).required_friction == expected
 
 

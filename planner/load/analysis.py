@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import functools
 import math
-import threading
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
 
+from ..deferred import Deferred
 from ..jsonable import plain_json
 from .contact import ContactModel, palm_contacts
 from .statics import ContactForces, hold, load_wrench, max_payload
@@ -69,28 +68,14 @@ class LoadBounds:
         return self
 
 
-class DeferredBounds:
-    """:class:`LoadBounds` computed on the first :meth:`get` (once: a lock), by ``compute``.
+class DeferredBounds(Deferred[LoadBounds]):
+    """:class:`LoadBounds` computed on the first :meth:`get` (once: a lock), by ``compute``
+    (:class:`planner.deferred.Deferred`; ``get`` raises :class:`~planner.SolverError` where clarabel stopped one of
+    the programs without a verdict, as :func:`analyze_load` raises for its own program; the next call tries again).
 
-    A copy or a pickle (a plan sent to another process) holds the computed :class:`LoadBounds`.
+    A copy or a pickle (a plan sent to another process) holds the computed :class:`LoadBounds` (its ``compute``
+    holds the palms' contact maps and the statics: computing it first sends less).
     """
-
-    def __init__(self, compute: Callable[[], LoadBounds]) -> None:
-        self._compute: Callable[[], LoadBounds] | None = compute
-        self._value: LoadBounds | None = None
-        self._lock = threading.Lock()
-
-    def get(self) -> LoadBounds:
-        """The bounds, computed now if no call has yet.
-
-        Raises:
-            SolverError: clarabel stopped one of the programs without a verdict (as :func:`analyze_load`
-                raises for its own program; the next call tries again).
-        """
-        with self._lock:
-            if self._value is None:
-                self._value, self._compute = self._compute(), None
-            return self._value
 
     def __reduce__(self):
         b = self.get()
