@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -277,27 +278,106 @@ def test_a_solver_that_stops_without_a_verdict_is_a_solver_error(monkeypatch):
     from planner.load import statics
 
     palms = {arm: palm_contacts(T, 0.06, 0.5, ContactModel()) for arm, T in aligned_palms().items()}
-    monkeypatch.setattr(statics._Program, "solve", lambda self, q: ("MaxIterations", np.zeros(self.n + 1)))
+    monkeypatch.setattr(statics._Program, "solve", lambda self, q, data, b: ("MaxIterations", np.zeros(self.size)))
     with pytest.raises(SolverError, match="MaxIterations"):
         hold(palms, np.zeros(3), load_wrench(1.0, np.array([0, 0, -G]), None, 1.0))
 
 
-def test_the_statics_build_the_same_sparse_matrix_as_scipy():
-    """The statics' own dense-to-CSC conversion (issue 12: a third of a solve's Python time) gives
-    scipy's matrix entry for entry, so clarabel solves the same program bit for bit."""
-    import scipy.sparse as sp
+def test_a_thread_solves_each_program_as_a_new_solver_does_whatever_it_solved_before(planners):
+    """Each program keeps one clarabel solver per thread and gives it each new posture's data (``solver.update``):
+    the result must be a new solver's, bit for bit, whatever the thread solved before, or a plan would depend on
+    its thread's history. Postures of three robots, random loads, the least squeeze with and without the torque
+    limits and the payload, interleaved; a new solver per program is the reference, and a second thread (its own
+    solvers, built by its first solves) gives the same bits."""
+    import threading
 
-    from planner.load.statics import _csc
+    import clarabel
 
-    rng = np.random.default_rng(7)
-    for shape in ((1, 1), (5, 3), (136, 71), (164, 71)):
-        A = rng.normal(size=shape) * (rng.uniform(size=shape) < 0.3)
-        A[0, :] = 0.0  # an empty row and an empty column
-        A[:, -1] = 0.0
-        ours, theirs = _csc(A), sp.csc_matrix(A)
-        assert np.array_equal(ours.indptr, theirs.indptr) and np.array_equal(ours.indices, theirs.indices)
-        assert np.array_equal(ours.data, theirs.data)
-        assert np.max(np.abs(ours.toarray() - A), initial=0.0) <= 1e-9
+    from planner.load import statics as module
+
+    rng = np.random.default_rng(11)
+    cases = []
+    for name in ("baxter_carton", "dual_panda_box", "dual_ur5_box"):
+        robot, plan = plan_of(planners, name)
+        for _ in range(3):
+            theta = np.clip(robot.joint_vector(plan.q) + rng.normal(scale=0.02, size=robot.nv), robot.lower,
+                            robot.upper)
+            poses = robot.palm_poses(theta)
+            palms = {arm: palm_contacts(poses[arm], plan.problem.contact_radius_m, plan.problem.mu, ContactModel())
+                     for arm in robot.arms}
+            statics = arm_statics(robot, theta)
+            gravity = np.asarray(robot.model.gravity.linear, dtype=float)
+            load = load_wrench(rng.uniform(0.5, 8.0), gravity, rng.normal(scale=2.0, size=6), 1.5)
+            cases.append((palms, plan.problem.com_world, load, statics, gravity))
+    calls = []
+    for palms, com, load, statics, gravity in cases:
+        unit, rest = load_wrench(1.0, gravity, None, 1.5), load_wrench(0.0, gravity, None, 1.5)
+        payload = (True, palms, com, statics, -rest, unit)
+        calls += [(False, palms, com, statics, -load, None), (False, palms, com, None, -load, None), payload]
+    order = rng.permutation(len(calls))
+
+    def updated(indices, out):
+        for i in indices:
+            payload, palms, com, statics, rhs, unit = calls[i]
+            program = module._program(palms, payload, statics)
+            data, b = program.posed(palms, com, statics, rhs, unit)
+            out[i] = program.solve(program.q, data, b)
+
+    ours = {}
+    updated(order, ours)
+    theirs = {}
+    worker = threading.Thread(target=updated, args=(order[::-1], theirs))
+    worker.start()
+    worker.join()
+    statuses = set()
+    for i, (payload, palms, com, statics, rhs, unit) in enumerate(calls):
+        program = module._program(palms, payload, statics)
+        data, b = program.posed(palms, com, statics, rhs, unit)
+        cones = [clarabel.ZeroConeT(program.zero), clarabel.NonnegativeConeT(program.nonneg),
+                 *[clarabel.SecondOrderConeT(3)] * program.cone_count]
+        matrix = sp.csc_matrix((data, program.indices, program.indptr), shape=(b.size, program.size))
+        new = clarabel.DefaultSolver(sp.csc_matrix((program.size, program.size)), program.q, matrix, b, cones,
+                                     module._SETTINGS).solve()
+        statuses.add(str(new.status))
+        for status, z in (ours[i], theirs[i]):
+            assert status == str(new.status) and np.array_equal(z, np.asarray(new.x))
+    assert "Solved" in statuses
+
+
+def test_a_programs_matrix_is_its_rows_written_out_with_the_postures_zeros_kept(planners):
+    """The program's sparse matrix holds every entry of the rows written out densely (``written_out``'s blocks
+    over ``x, t, w, tau``), and its pattern is the same for two postures, one of them with its box turned so
+    that the palms' axes are the world's (entries exactly 0 there stay as explicit zeros)."""
+    from planner.load import statics as module
+    from planner.load.statics import _equilibrium_w
+
+    robot, plan = plan_of(planners, "dual_panda_box")
+    theta = robot.joint_vector(plan.q)
+    statics = arm_statics(robot, theta)
+    com = plan.problem.com_world
+    load = load_wrench(3.0, np.array([0.0, 0.0, -G]), None, 1.5)
+    patterns = []
+    for poses in (robot.palm_poses(theta), aligned_palms()):
+        palms = {arm: palm_contacts(poses[arm], 0.05, 0.5, ContactModel()) for arm in robot.arms}
+        program = module._program(palms, False, statics)
+        data, b = program.posed(palms, com, statics, -load)
+        A = sp.csc_matrix((data, program.indices, program.indptr), shape=(b.size, program.size)).toarray()
+        patterns.append((program.indices.copy(), program.indptr.copy()))
+        n, w = program.n, program.w_at
+        idx = statics.limited()
+        T = np.hstack([statics.jacobians[arm].T[idx] @ np.block([[p.rotation, np.zeros((3, 3))],
+                                                                  [np.zeros((3, 3)), p.rotation]])
+                       for arm, p in palms.items()])
+        rows = program.equilibrium_rows
+        np.testing.assert_allclose(A[rows, w:w + 12], _equilibrium_w(palms, com), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(A[program.torque_rows, w:w + 12], T, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(b[rows], -load)
+        np.testing.assert_array_equal(b[program.torque_rows], -statics.gravity[idx])
+        x_rows = np.vstack([p.local_wrench_rows for p in palms.values()])
+        np.testing.assert_array_equal(A[:12, :n], np.block([[x_rows[:6], np.zeros((6, palms["right"].n))],
+                                                             [np.zeros((6, palms["left"].n)), x_rows[6:]]]))
+    assert all(np.array_equal(a, b) for a, b in zip(patterns[0], patterns[1], strict=True))
+    assert np.count_nonzero(data == 0.0) > 0  # the aligned palms' zeros, kept
 
 
 @given(rpy=st.lists(st.floats(-3.2, 3.2), min_size=6, max_size=6),

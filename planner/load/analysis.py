@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -34,7 +35,7 @@ from .contact import ContactModel, palm_contacts
 from .statics import ContactForces, hold, load_wrench, max_payload
 from .torques import arm_statics
 
-__all__ = ["DeferredBounds", "LoadAnalysis", "LoadBounds", "LoadStatus", "analyze_load"]
+__all__ = ["DeferredBounds", "LoadAnalysis", "LoadBounds", "LoadStatus", "analyze_load", "analyze_posture"]
 
 
 class LoadStatus(StrEnum):
@@ -268,11 +269,17 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
         InputError: The problem's palm radius is not resolved.
         SolverError: clarabel stopped its program without a verdict (an infeasible load is a verdict).
     """
+    return analyze_posture(robot, problem, theta, robot.palm_poses(theta), mass_kg=mass_kg, model=model)
+
+
+def analyze_posture(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, np.ndarray], *,
+                    mass_kg: float | None = None, model: ContactModel | None = None) -> LoadAnalysis:
+    """:func:`analyze_load` with the palm poses of ``theta`` already computed (``robot.palm_poses(theta)``: the
+    verification's, :func:`planner.load.selection.carry_check`)."""
     model = model or ContactModel()
     mass = float(problem.mass_kg or 0.0) if mass_kg is None else float(mass_kg)
     a = problem.contact_radius_m
-    poses = robot.palm_poses(theta)
-    palms = {arm: palm_contacts(poses[arm], a, problem.mu, model) for arm in robot.arms}
+    palms = {arm: palm_contacts(palm_poses[arm], a, problem.mu, model) for arm in robot.arms}
     statics = arm_statics(robot, theta)
     gravity = np.asarray(robot.model.gravity.linear, dtype=float)
     com = problem.com_world
@@ -282,15 +289,17 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
     free = None  # the least squeeze without the limits: solved only where it is needed
     if limited.feasible:
         status, chosen = LoadStatus.HOLDS, limited
-        if np.max(statics.use(statics.torques(limited.wrenches)), initial=0.0) < 1.0 - _AT_LIMIT:
+        tau = statics.torques(limited.wrenches)
+        use = statics.use(tau)
+        if np.max(use, initial=0.0) < 1.0 - _AT_LIMIT:
             free = limited  # no torque at its limit: the optimum without the limits too (module docstring)
     else:
         free = hold(palms, com, load, mass_kg=mass)
         status = LoadStatus.EXCEEDS_LIMITS if free.feasible else LoadStatus.CANNOT_HOLD
         chosen = free
-    tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
+        tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
+        use = statics.use(tau)
     names = statics.joint_names
-    use = statics.use(tau)
     k = _most_used(use)
     bounds = DeferredBounds(functools.partial(_bounds, palms, com, load, mass, free, statics, gravity, dist,
                                               problem.safety_factor))
@@ -298,8 +307,8 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
         status=status, mass_kg=mass, safety_factor=problem.safety_factor, com_world=com, load=load,
         contact_radius_m=a, squeeze_n=dict(chosen.squeeze_n),
         wrenches={arm: w.copy() for arm, w in chosen.wrenches.items()},
-        joint_torques={n: float(t) for n, t in zip(names, tau, strict=True)},
-        effort_limits={n: float(e) for n, e in zip(names, statics.effort, strict=True)},
+        joint_torques=dict(zip(names, tau.tolist(), strict=True)),
+        effort_limits=dict(zip(names, statics.effort.tolist(), strict=True)),
         limiting_joint=names[k], max_effort_use=float(use[k]), bounds=bounds, contact_model=model)
 
 

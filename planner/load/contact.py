@@ -69,44 +69,61 @@ class ContactModel:
                                                               within=(1.0, math.inf)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PalmContacts:
     """The linear map from one palm's contact variables to its forces and wrench.
 
     Attributes:
-        points: (K, 3) rim points in the world frame [m].
         normal: (3,) palm normal in the world frame (towards the object).
         centre: (3,) palm centre in the world frame [m].
+        rotation: (3, 3) the palm's axes in the world.
         normal_rows: (K, n) ``f_n = normal_rows @ x``, the normal load of each rim point [N].
-        force_rows: (K, 3, n) the force of each rim point on the object, world axes [N].
-        wrench_rows: (6, n) the palm's wrench on the object ``(f, m)`` about its centre,
-            world axes [N, N m].
-        rotation: (3, 3) the palm's axes in the world (``wrench_rows`` is ``local_wrench_rows`` turned by it).
-        local_wrench_rows: (6, n) the same wrench in the palm's own axes: the same for every pose of a palm of
-            this radius, friction and model, and sparse where ``wrench_rows`` is dense (the statics' programs
-            take it as their rows).
         cone_rows: (K, 3, n) ``(mu f_n, f_t1, f_t2)`` of each rim point, which must lie in the
             second-order cone ``|(f_t1, f_t2)| <= mu f_n``.
         lower: (n,) lower bounds of the variables.
         upper: (n,) upper bounds of the variables.
+        local_points: (K, 3) the rim points in the palm's own axes, about its centre [m].
+        local_force_rows: (K, 3, n) the force of each rim point on the object, the palm's own axes [N].
+        local_wrench_rows: (6, n) the palm's wrench on the object ``(f, m)`` about its centre, its own axes: the
+            same for every pose of a palm of this radius, friction and model (the same array), and sparse where
+            :attr:`wrench_rows` is dense (the statics' programs take it as their rows).
+
+    ``points``, ``force_rows`` and ``wrench_rows`` are the same in the world frame, computed when first read (the
+    statics' programs read none of them).
     """
 
-    points: np.ndarray
     normal: np.ndarray
     centre: np.ndarray
+    rotation: np.ndarray
     normal_rows: np.ndarray
-    force_rows: np.ndarray
-    wrench_rows: np.ndarray
     cone_rows: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    rotation: np.ndarray
+    local_points: np.ndarray
+    local_force_rows: np.ndarray
     local_wrench_rows: np.ndarray
 
     @property
     def n(self) -> int:
         """Number of variables."""
         return self.lower.size
+
+    @functools.cached_property
+    def points(self) -> np.ndarray:
+        """(K, 3) rim points in the world frame [m]."""
+        return self.centre + self.local_points @ self.rotation.T
+
+    @functools.cached_property
+    def force_rows(self) -> np.ndarray:
+        """(K, 3, n) the force of each rim point on the object, world axes [N]: ``R f`` of each point."""
+        return np.matmul(self.rotation, self.local_force_rows)
+
+    @functools.cached_property
+    def wrench_rows(self) -> np.ndarray:
+        """(6, n) the palm's wrench on the object ``(f, m)`` about its centre, world axes [N, N m]: a force ``R f``
+        at the point ``c + R r`` has the moment ``R (r x f)`` about ``c``."""
+        R = self.rotation
+        return np.vstack([R @ self.local_wrench_rows[:3], R @ self.local_wrench_rows[3:]])
 
     def squeeze_row(self) -> np.ndarray:
         """(n,) the palm's total normal force ``N = sum_k f_n,k`` [N] as a row."""
@@ -126,13 +143,11 @@ def palm_contacts(T_world_palm: np.ndarray, radius_m: float, mu: float, model: C
         model: The discretisation.
     """
     T = np.asarray(T_world_palm, dtype=float)
-    R, c = T[:3, :3], T[:3, 3]
+    R = T[:3, :3].copy()
     local = _local(float(radius_m), float(mu), model)
-    force_rows = np.matmul(R, local.force_rows)  # (K, 3, n): R f of each point
-    wrench_rows = np.vstack([R @ local.wrench_rows[:3], R @ local.wrench_rows[3:]])
-    return PalmContacts(points=c + local.points @ R.T, normal=R[:, 2].copy(), centre=c.copy(),
-                        normal_rows=local.normal_rows, force_rows=force_rows, wrench_rows=wrench_rows,
-                        cone_rows=local.cone_rows, lower=local.lower, upper=local.upper, rotation=R.copy(),
+    return PalmContacts(normal=R[:, 2].copy(), centre=T[:3, 3].copy(), rotation=R, normal_rows=local.normal_rows,
+                        cone_rows=local.cone_rows, lower=local.lower, upper=local.upper,
+                        local_points=local.local_points, local_force_rows=local.local_force_rows,
                         local_wrench_rows=local.local_wrench_rows)
 
 
@@ -159,11 +174,11 @@ def _local(radius_m: float, mu: float, model: ContactModel) -> PalmContacts:
     cone_rows = np.concatenate([(mu / model.friction_margin) * normal_rows[:, None, :], tangent_rows], axis=1)
     moment_rows = np.einsum("kij,kjn->in", _cross_matrices(points), force_rows)
     wrench_rows = np.vstack([force_rows.sum(axis=0), moment_rows])
-    out = PalmContacts(points=points, normal=np.array([0.0, 0.0, 1.0]), centre=np.zeros(3), normal_rows=normal_rows,
-                       force_rows=force_rows, wrench_rows=wrench_rows, cone_rows=cone_rows, lower=lower,
-                       upper=np.full(n_var, np.inf), rotation=np.eye(3), local_wrench_rows=wrench_rows)
-    for array in (out.points, out.normal_rows, out.force_rows, out.wrench_rows, out.cone_rows, out.lower, out.upper,
-                  out.rotation):
+    out = PalmContacts(normal=np.array([0.0, 0.0, 1.0]), centre=np.zeros(3), rotation=np.eye(3),
+                       normal_rows=normal_rows, cone_rows=cone_rows, lower=lower, upper=np.full(n_var, np.inf),
+                       local_points=points, local_force_rows=force_rows, local_wrench_rows=wrench_rows)
+    for array in (out.normal, out.centre, out.rotation, out.normal_rows, out.cone_rows, out.lower, out.upper,
+                  out.local_points, out.local_force_rows, out.local_wrench_rows):
         array.flags.writeable = False
     return out
 

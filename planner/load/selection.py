@@ -25,7 +25,7 @@ import dataclasses
 
 import numpy as np
 
-from .analysis import LoadAnalysis, analyze_load
+from .analysis import LoadAnalysis, analyze_posture
 
 __all__ = ["LOAD_CHECK", "SQUEEZE_FLOOR_RTOL", "better", "carry_check", "com_seed_offsets", "least_squeeze", "ties"]
 
@@ -51,7 +51,7 @@ def carry_check(robot, problem, theta: np.ndarray, report):
         return report
     from ..verification import Check
 
-    load = analyze_load(robot, problem, theta)
+    load = analyze_posture(robot, problem, theta, report.palm_poses)
     detail = load.reason() or (f"{problem.mass_kg:g} kg x{problem.safety_factor:g}: largest use at "
                                f"{load.limiting_joint}")
     check = Check(LOAD_CHECK, load.max_effort_use, 1.0, load.within_limits, detail)

@@ -34,10 +34,21 @@ with those rows, the same verdicts, squeezes and payloads to 2e-7 relative (a on
 HiGHS needs the cones replaced by inscribed pyramids (16 facets: 1.3 % more squeeze) and
 took 12-50 ms on the same LP (the machine loaded). Exact cones and 15x less time decided it;
 casadi's conic interface would tie the numpy-only load layer to casadi.
+
+Each program's rows are built once per robot, palm and contact model and kept (:class:`_Program`, with its sparse
+pattern and its constant entries); a solve writes only what the posture changes (the equilibrium, the torque rows,
+the loads), and each thread's clarabel solver of a program is built once and then given each posture's data. On the
+warm re-plans of ``python -m planner.benchmarks.planning`` that took a least squeeze from 1.24 to 0.83 ms on
+``baxter_carton`` (one-off timings, each code in its own process). On 440 load analyses (88 verified postures of the
+suites and the built-in problems, five random loads, disturbances and contact models each; a one-off comparison)
+the same verdicts (196 hold, 244 exceed the limits), squeezes within 1.5e-7 and payloads within 1.6e-7 relative; the
+largest effort use within 0.6 %: where several contact forces need the least squeeze, the solver's path picks one.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -57,14 +68,25 @@ _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 
 def _quiet_settings() -> clarabel.DefaultSettings:
-    """clarabel's defaults, quiet, without iterative refinement of the KKT solves: on 1141 programs of the
-    load analysis (111 verified postures of the suites and the built-in problems, four random loads each, every
-    program of :func:`hold` and :func:`max_payload` they need; a one-off comparison) the same verdicts (906
-    solved, 234 infeasible, one "AlmostSolved" now "Solved"), the same iterations, objectives within 9e-10
-    relative, in 0.71x the time."""
+    """clarabel's defaults, quiet, without iterative refinement of the KKT solves, equilibration or presolve.
+
+    Without iterative refinement: on 1141 programs of the load analysis (111 verified postures of the suites and the
+    built-in problems, four random loads each, every program of :func:`hold` and :func:`max_payload` they need; a
+    one-off comparison) the same verdicts (906 solved, 234 infeasible, one "AlmostSolved" now "Solved"), the same
+    iterations, objectives within 9e-10 relative, in 0.71x the time.
+
+    Without equilibration and presolve, a solver whose data is updated (:class:`_Layouts`) solves bit for bit what a
+    new one does: clarabel scales updated data by the equilibration of the program it was built with, and presolve
+    would bar updates. On 1087 programs (57 verified postures of the suites and the built-in problems with four random
+    loads, disturbances and contact models each; and the warm re-plans of ``python -m planner.benchmarks.planning``; a
+    one-off comparison) the same verdicts (825 solved, 262 infeasible), objectives within 9.7e-8 relative (clarabel's
+    tolerances), iterations within 0 (676), +-1 (316) and at most 6 of the equilibrated solves'.
+    """
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.iterative_refinement_enable = False
+    settings.equilibrate_enable = False
+    settings.presolve_enable = False
     return settings
 
 
@@ -75,16 +97,6 @@ _SETTINGS = _quiet_settings()  # clarabel copies them into each solver: one obje
 def _zeros(size: int) -> sp.csc_matrix:
     """The (size, size) zero cost Hessian (clarabel only reads it)."""
     return sp.csc_matrix((size, size))
-
-
-def _csc(A: np.ndarray) -> sp.csc_matrix:
-    """``scipy.sparse.csc_matrix(A)`` of a dense ``A`` (the same entries in the same order, so clarabel
-    solves bit for bit the same program), built without scipy's COO round trip (a third of the
-    Python time of a solve)."""
-    cols, rows = np.nonzero(A.T)  # column-major order, rows ascending within a column
-    indptr = np.zeros(A.shape[1] + 1, dtype=np.int32)
-    np.cumsum(np.bincount(cols, minlength=A.shape[1]), out=indptr[1:])
-    return sp.csc_matrix((A.T[cols, rows], rows.astype(np.int32), indptr), shape=A.shape)
 
 
 @dataclass(frozen=True)
@@ -113,8 +125,11 @@ class ContactForces:
 def load_wrench(mass_kg: float, gravity: np.ndarray, disturbance: np.ndarray | None,
                 safety_factor: float) -> np.ndarray:
     """(6,) the load ``s (m [g ; 0] + d)`` the contacts must cancel, at the centre of mass [N, N m]."""
-    d = np.zeros(6) if disturbance is None else np.asarray(disturbance, dtype=float)
-    return safety_factor * (np.r_[mass_kg * np.asarray(gravity, dtype=float), 0.0, 0.0, 0.0] + d)
+    out = np.zeros(6)
+    out[:3] = mass_kg * np.asarray(gravity, dtype=float)
+    if disturbance is not None:
+        out += np.asarray(disturbance, dtype=float)
+    return safety_factor * out
 
 
 def _equilibrium(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarray:
@@ -149,6 +164,17 @@ def _equilibrium_w(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarra
     return out
 
 
+@lru_cache(maxsize=4)
+def _equilibrium_pattern(palms: int) -> np.ndarray:
+    """(6, 6 per palm) where :func:`_equilibrium_w` may be non-zero: per palm its three 3x3 blocks (``R``, ``R``
+    and ``[c - com]x R``; the moment's block over the palm's force, ``f`` over ``m``, is 0)."""
+    out = np.zeros((6, 6 * palms), dtype=bool)
+    for i in range(palms):
+        out[:3, 6 * i:6 * i + 3] = out[3:, 6 * i:6 * i + 6] = True
+    out.flags.writeable = False
+    return out
+
+
 def _squeeze_rows_w(palms: dict[str, PalmContacts]) -> np.ndarray:
     """(2, 6 per palm) each palm's total normal force ``N_i`` (its wrench's force along its own z) as a row over
     the palms' wrenches ``w``."""
@@ -159,104 +185,189 @@ def _squeeze_rows_w(palms: dict[str, PalmContacts]) -> np.ndarray:
 
 
 class _Program:
-    """``min q.z`` subject to ``A z + s = b``, ``s`` in zero, non-negative and second-order cones.
+    """One program's rows, the same for every posture of a robot, palm and contact model: ``min q.z`` subject to
+    ``A z + s = b``, ``s`` in zero, non-negative and second-order cones.
 
-    Variables ``z = [x, extra..., w, tau...]``: the palms' contact variables, the program's own
-    ``extra`` ones, each palm's wrench on the object in its own axes (``w_i = W_i x_i``: the
-    module docstring), then, with ``statics``, the torques ``tau = g + T w`` of the limited joints,
-    each within its limit (so ``T w`` enters once, not twice as the two sides of each limit would
-    have it). A rim point's normal load needs no row of its own: its cone (``|f_t| <= mu f_n``)
-    holds it non-negative.
+    Variables ``z = [x, m or t, w, tau...]``: the palms' contact variables, the program's own one (the payload
+    ``m`` of :func:`max_payload`, the largest squeeze ``t`` of :func:`hold`), each palm's wrench on the object in its
+    own axes (``w_i = W_i x_i``: the module docstring), then, with torque limits, the torques ``tau = g + T w`` of the
+    limited joints, each within its limit (so ``T w`` enters once, not twice as the two sides of each limit would
+    have it). A rim point's normal load needs no row of its own: its cone (``|f_t| <= mu f_n``) holds it
+    non-negative. Rows: ``W x - w = 0``, ``T w - tau = -g``, the equilibrium ``E w (+ m s [g ; 0]) = -L``; then
+    ``|tau| <= e`` and ``N_i <= t`` (or ``0 <= m <= cap``); then every rim point's cone.
 
-    The rows are kept as blocks over ``x``, the extra variables, ``w`` and the torques (None: zero) and
-    written into one matrix when solved (padding each block to the full width and stacking them took a
-    third of a least-squeeze solve's Python time).
+    Built once (:func:`_program`) and kept, with the sparse matrix's pattern and its constant entries; a solve
+    writes the posture's entries (``E``, ``T``, the payload's unit load) into a copy of them. The pattern is each
+    block's structural non-zeros, not the entries 0 in one posture, so an entry that is 0 in this posture stays in
+    the matrix as an explicit zero. Each thread solves with its own clarabel solver of the program, built by its
+    first solve and given every later one's data (``solver.update``): building one (ordering and factoring its KKT
+    system's pattern symbolically) was 0.15 of the 0.6 ms a least squeeze took in clarabel on the warm re-plans of
+    ``python -m planner.benchmarks.planning`` (clarabel's timers, a one-off). With :func:`_quiet_settings` an updated
+    solver solves a program bit for bit as a new one does, whatever it solved before (``tests/test_load.py``), so a
+    plan does not depend on what its thread planned earlier; a clarabel solver must not serve two threads at once.
     """
 
-    def __init__(self, palms: dict[str, PalmContacts], extra: int, statics: ArmStatics | None = None) -> None:
-        self.palms, self.extra = palms, extra
+    def __init__(self, palms: dict[str, PalmContacts], payload: bool, chains: np.ndarray | None) -> None:
         self.n = sum(p.n for p in palms.values())
         self.n_w = 6 * len(palms)
-        maps = np.zeros((self.n_w, self.n))
-        offset = 0
-        for i, p in enumerate(palms.values()):
-            maps[6 * i:6 * i + 6, offset:offset + p.n] = p.local_wrench_rows
-            offset += p.n
-        self.zero: list[_Rows] = [_Rows(maps, None, -np.eye(self.n_w), None, np.zeros(self.n_w))]  # W x - w = 0
-        self.nonneg: list[_Rows] = []
-        idx = np.zeros(0, dtype=int) if statics is None else statics.limited()
-        self.n_tau = len(idx)
-        if self.n_tau:
-            T = np.zeros((self.n_tau, self.n_w))
-            for i, (arm, p) in enumerate(palms.items()):
-                J, R = statics.jacobians[arm][:, idx].T, p.rotation  # tau = g + J^T (R f_i, R m_i)
-                T[:, 6 * i:6 * i + 3], T[:, 6 * i + 3:6 * i + 6] = J[:, :3] @ R, J[:, 3:] @ R
-            g, e = statics.gravity[idx], statics.effort[idx]
-            eye = np.eye(self.n_tau)
-            self.zero.append(_Rows(None, None, T, -eye, -g))  # T w - tau = -g
-            self.nonneg.append(_Rows(None, None, None, np.vstack([eye, -eye]), np.concatenate([e, e])))  # |tau| <= e
-
-    def solve(self, q: np.ndarray) -> tuple[str, np.ndarray]:
-        """Solve with the cost ``q`` over ``[x, extra]`` (none on the wrenches and the torques)."""
-        n, w_at = self.n, self.n + self.extra
-        size = w_at + self.n_w + self.n_tau
-        cone_count = sum(p.cone_rows.shape[0] for p in self.palms.values())
-        zero = sum(r.b.size for r in self.zero)
-        nonneg = sum(r.b.size for r in self.nonneg)
-        A = np.zeros((zero + nonneg + 3 * cone_count, size))
+        self.n_tau = 0 if chains is None else chains.shape[0]
+        self.w_at = self.n + 1
+        self.size = self.w_at + self.n_w + self.n_tau
+        n, w_at, tau_at, n_tau = self.n, self.w_at, self.w_at + self.n_w, self.n_tau
+        self.cone_count = sum(p.cone_rows.shape[0] for p in palms.values())
+        self.zero = self.n_w + n_tau + 6
+        self.nonneg = 2 * n_tau + 2
+        A = np.zeros((self.zero + self.nonneg + 3 * self.cone_count, self.size))
+        variable = np.zeros(A.shape, dtype=bool)  # the entries a solve writes
         b = np.zeros(A.shape[0])
-        at = 0
-        for rows in (*self.zero, *self.nonneg):
-            k = rows.b.size
-            for block, start in ((rows.x, 0), (rows.extra, n), (rows.w, w_at), (rows.tau, w_at + self.n_w)):
-                if block is not None:
-                    A[at:at + k, start:start + block.shape[1]] = block
-            b[at:at + k] = rows.b
-            at += k
         offset = 0
-        for p in self.palms.values():  # every rim point's (mu f_n, f_t) in its second-order cone (b = 0 there)
+        for i, p in enumerate(palms.values()):  # W x - w = 0
+            A[6 * i:6 * i + 6, offset:offset + p.n] = p.local_wrench_rows
+            offset += p.n
+        A[:self.n_w, w_at:tau_at] = -np.eye(self.n_w)
+        self.torque_rows = slice(self.n_w, self.n_w + n_tau)  # T w - tau = -g
+        if n_tau:
+            A[self.torque_rows, tau_at:] = -np.eye(n_tau)
+            variable[self.torque_rows, w_at:tau_at] = chains
+        self.equilibrium_rows = slice(self.n_w + n_tau, self.zero)
+        variable[self.equilibrium_rows, w_at:tau_at] = _equilibrium_pattern(len(palms))
+        if payload:
+            variable[self.equilibrium_rows, n] = True  # + m s [g ; 0]
+        self.limit_rows = slice(self.zero, self.zero + 2 * n_tau)  # |tau| <= e
+        if n_tau:
+            A[self.limit_rows, tau_at:] = np.vstack([np.eye(n_tau), -np.eye(n_tau)])
+        last = slice(self.zero + 2 * n_tau, self.zero + self.nonneg)
+        if payload:  # 0 <= m <= cap
+            A[last, n] = [-1.0, 1.0]
+        else:  # N_i <= t: each palm's normal force, its wrench's force along its own z
+            A[last, n] = -1.0
+            A[last, w_at:tau_at] = _squeeze_rows_w(palms)
+        at, offset = self.zero + self.nonneg, 0
+        for p in palms.values():  # every rim point's (mu f_n, f_t) in its second-order cone (b = 0 there)
             k = 3 * p.cone_rows.shape[0]
             A[at:at + k, offset:offset + p.n] = -p.cone_rows.reshape(-1, p.n)
             at += k
             offset += p.n
-        cones = [clarabel.ZeroConeT(zero), clarabel.NonnegativeConeT(nonneg),
-                 *[clarabel.SecondOrderConeT(3)] * cone_count]
+        self.b = b
+        self.last_rows = last
+        self.q = np.zeros(self.size)  # the payload's -m, or the least squeeze's t + 1e-6 (N_1 + N_2) over x
+        if payload:
+            self.q[n] = -1.0
+        else:
+            self.q[:n] = _TIE * np.concatenate([p.squeeze_row() for p in palms.values()])
+            self.q[n] = 1.0
+        pattern = (A != 0.0) | variable
+        cols, rows = np.nonzero(pattern.T)  # column-major order, rows ascending within a column
+        self.indices = rows.astype(np.int32)
+        self.indptr = np.zeros(self.size + 1, dtype=np.int32)
+        np.cumsum(np.bincount(cols, minlength=self.size), out=self.indptr[1:])
+        self.data = A[rows, cols]
+        where = np.full(A.shape, -1)
+        where[rows, cols] = np.arange(rows.size)
+        self.torque_at = where[self.torque_rows, w_at:tau_at][chains] if n_tau else np.zeros(0, dtype=int)
+        self.equilibrium_at = where[self.equilibrium_rows, w_at:tau_at][_equilibrium_pattern(len(palms))]
+        self.unit_at = where[self.equilibrium_rows, n] if payload else None
+        self.chains = chains
+        self._local = threading.local()  # this thread's clarabel solver
+
+    def solve(self, q: np.ndarray, data: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
+        """clarabel's status and ``z`` for the cost ``q``, the matrix entries ``data`` (in the pattern's order) and
+        the right-hand side ``b``."""
         try:
-            solution = clarabel.DefaultSolver(_zeros(size), np.concatenate([q, np.zeros(self.n_w + self.n_tau)]),
-                                              _csc(A), b, cones, _SETTINGS).solve()
+            solver = getattr(self._local, "solver", None)
+            if solver is None:
+                cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
+                         *[clarabel.SecondOrderConeT(3)] * self.cone_count]
+                matrix = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.b.size, self.size))
+                solver = self._local.solver = clarabel.DefaultSolver(_zeros(self.size), q, matrix, b, cones, _SETTINGS)
+            else:
+                solver.update(q=q, A=data, b=b)
+            solution = solver.solve()
         except Exception as e:  # a malformed program is a bug, reported as the library's error
             raise SolverError(f"clarabel failed on the load statics: {e}") from e
         return str(solution.status), np.asarray(solution.x)
 
-
-@dataclass(frozen=True)
-class _Rows:
-    """Rows of a :class:`_Program`: their blocks over ``x``, the extra variables, the palms' wrenches ``w`` and
-    the torques (None: zero there), and their right-hand side."""
-
-    x: np.ndarray | None
-    extra: np.ndarray | None
-    w: np.ndarray | None
-    tau: np.ndarray | None
-    b: np.ndarray
-
-
-def _forces(palms: dict[str, PalmContacts], x: np.ndarray, mass_kg: float, status: str) -> ContactForces:
-    out_w, out_n, out_p = {}, {}, {}
-    offset = 0
-    for arm, p in palms.items():
-        xi = x[offset:offset + p.n]
-        offset += p.n
-        out_w[arm] = p.wrench_rows @ xi
-        out_n[arm] = float(p.squeeze_row() @ xi)
-        out_p[arm] = np.einsum("kin,n->ki", p.force_rows, xi)
-    return ContactForces(True, out_n, out_w, out_p, mass_kg, status)
+    def posed(self, palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics | None, rhs: np.ndarray,
+              unit: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The matrix entries and the right-hand side of this posture: the equilibrium about ``com`` with ``rhs``
+        (and the payload's ``unit`` load), the limited joints' torque rows of ``statics``."""
+        data, b = self.data.copy(), self.b.copy()
+        data[self.equilibrium_at] = _equilibrium_w(palms, com)[_equilibrium_pattern(len(palms))]
+        b[self.equilibrium_rows] = rhs
+        if unit is not None:
+            data[self.unit_at] = unit
+        if self.n_tau:
+            T, idx = _torque_rows(palms, statics)
+            data[self.torque_at] = T[self.chains]
+            b[self.torque_rows] = -statics.gravity[idx]
+            b[self.limit_rows] = np.tile(statics.effort[idx], 2)
+        return data, b
 
 
-def _result(palms: dict[str, PalmContacts], status: str, z: np.ndarray, mass_kg: float | None) -> ContactForces:
+PROGRAMS = 32
+"""Programs :func:`_program` keeps (the least recently used goes first): a plan needs two or three per robot,
+palm radius, friction and contact model."""
+
+_PROGRAMS: OrderedDict[tuple, tuple[tuple[np.ndarray, ...], _Program]] = OrderedDict()
+_PROGRAMS_LOCK = threading.Lock()
+
+
+def _chains(palms: dict[str, PalmContacts], statics: ArmStatics | None) -> np.ndarray | None:
+    """(limited joints, 6 per palm) True where a limited joint moves the palm (its Jacobian column holds its axis,
+    never 0, if it does); None without torque limits."""
+    if statics is None or not statics.limited().size:
+        return None
+    idx = statics.limited()
+    out = np.zeros((idx.size, 6 * len(palms)), dtype=bool)
+    for i, arm in enumerate(palms):
+        out[:, 6 * i:6 * i + 6] = np.any(statics.jacobians[arm][:, idx] != 0.0, axis=0)[:, None]
+    return out
+
+
+def _torque_rows(palms: dict[str, PalmContacts], statics: ArmStatics) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` of the limited joints' torques ``tau = g + T w`` (``J^T (R f_i, R m_i)`` per palm) and their indices."""
+    idx = statics.limited()
+    T = np.empty((idx.size, 6 * len(palms)))
+    for i, (arm, p) in enumerate(palms.items()):
+        J, R = statics.jacobians[arm][:, idx].T, p.rotation
+        T[:, 6 * i:6 * i + 3], T[:, 6 * i + 3:6 * i + 6] = J[:, :3] @ R, J[:, 3:] @ R
+    return T, idx
+
+
+def _program(palms: dict[str, PalmContacts], payload: bool, statics: ArmStatics | None) -> _Program:
+    """The :class:`_Program` of these palms' contact model (their maps in their own axes, the same objects for every
+    pose), the payload's or the least squeeze's, with ``statics``' limited joints, built on first use."""
+    chains = _chains(palms, statics)
+    maps = tuple(p.local_wrench_rows for p in palms.values())
+    # The palms' maps by identity: the entry holds them, so no other array can take their ids while it is kept.
+    key = (payload, tuple(id(m) for m in maps), None if chains is None else (chains.shape, chains.tobytes()))
+    with _PROGRAMS_LOCK:
+        entry = _PROGRAMS.get(key)
+        if entry is not None:
+            _PROGRAMS.move_to_end(key)
+            return entry[1]
+    program = _Program(palms, payload, chains)
+    with _PROGRAMS_LOCK:
+        _PROGRAMS[key] = (maps, program)
+        while len(_PROGRAMS) > PROGRAMS:
+            _PROGRAMS.popitem(last=False)
+    return program
+
+
+def _result(palms: dict[str, PalmContacts], program: _Program, status: str, z: np.ndarray,
+            mass_kg: float | None) -> ContactForces:
+    """The forces of a solved program (its wrenches ``w``, turned into the world), or its infeasible verdict."""
     if status in _SOLVED:
-        n = sum(p.n for p in palms.values())
-        return _forces(palms, z[:n], float(z[n]) if mass_kg is None else mass_kg, status)
+        out_w, out_n, out_p = {}, {}, {}
+        offset = 0
+        for i, (arm, p) in enumerate(palms.items()):
+            w, R = z[program.w_at + 6 * i:program.w_at + 6 * i + 6], p.rotation
+            out_w[arm] = np.concatenate([R @ w[:3], R @ w[3:]])
+            out_n[arm] = float(w[2])
+            out_p[arm] = np.einsum("kin,n->ki", p.local_force_rows, z[offset:offset + p.n]) @ R.T
+            offset += p.n
+        return ContactForces(True, out_n, out_w, out_p, float(z[program.n]) if mass_kg is None else mass_kg,
+                             status)
     if status in _INFEASIBLE:
         return ContactForces(False, {}, {}, {}, 0.0 if mass_kg is None else mass_kg, status)
     raise SolverError(f"clarabel did not settle the load statics: {status}", status=status)
@@ -277,13 +388,10 @@ def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
         SolverError: clarabel stopped without a verdict (not an infeasible load: that is a
             result with ``feasible=False``).
     """
-    prog = _Program(palms, extra=1, statics=statics)  # variables [x, t, tau]
-    prog.zero.append(_Rows(None, None, _equilibrium_w(palms, com), None, -np.asarray(load, dtype=float)))
-    prog.nonneg.append(_Rows(None, -np.ones((len(palms), 1)), _squeeze_rows_w(palms), None,
-                             np.zeros(len(palms))))  # N_i <= t
-    tie = np.concatenate([p.squeeze_row() for p in palms.values()])
-    status, z = prog.solve(np.concatenate([_TIE * tie, [1.0]]))
-    return _result(palms, status, z, mass_kg)
+    program = _program(palms, False, statics)
+    data, b = program.posed(palms, com, statics, -np.asarray(load, dtype=float))
+    status, z = program.solve(program.q, data, b)
+    return _result(palms, program, status, z, mass_kg)
 
 
 def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics, gravity: np.ndarray,
@@ -296,10 +404,10 @@ def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmSta
     Raises:
         SolverError: clarabel stopped without a verdict.
     """
-    prog = _Program(palms, extra=1, statics=statics)  # variables [x, m, tau]
+    program = _program(palms, True, statics)
     unit = load_wrench(1.0, gravity, None, safety_factor)
     rest = load_wrench(0.0, gravity, disturbance, safety_factor)
-    prog.zero.append(_Rows(None, unit[:, None], _equilibrium_w(palms, com), None, -rest))
-    prog.nonneg.append(_Rows(None, np.array([[-1.0], [1.0]]), None, None, np.array([0.0, cap_kg])))  # 0 <= m <= cap
-    status, z = prog.solve(np.concatenate([np.zeros(prog.n), [-1.0]]))
-    return _result(palms, status, z, None)
+    data, b = program.posed(palms, com, statics, -rest, unit)
+    b[program.last_rows] = [0.0, cap_kg]
+    status, z = program.solve(program.q, data, b)
+    return _result(palms, program, status, z, None)
