@@ -131,6 +131,14 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
     inside_robot = fixed_body_contacts(robot, problem.box)
     table = table_screen(robot, problem)
     pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
+    reaches: dict[tuple[str, str], str] = {}
+
+    def reach_of(arm: str, name: str) -> str:
+        """:func:`out_of_reach` of one arm and face (each face is in two assignments per arm: asked once)."""
+        if (arm, name) not in reaches:
+            reaches[arm, name] = out_of_reach(robot, {arm: face[name]}, inset)
+        return reaches[arm, name]
+
     to_solve, skipped = [], []
     for pair in pairs:
         width = face[pair[0]].width
@@ -150,8 +158,8 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
                     break
         for assignment in ([pair, pair[::-1]] if forced is None else [pair]):
             faces = dict(zip(arms, assignment, strict=True))
-            why = reason or blocked_by_table(table, faces) or out_of_reach(
-                robot, {arm: face[name] for arm, name in faces.items()}, inset)
+            why = reason or blocked_by_table(table, faces) or next(
+                (r for arm, name in faces.items() if (r := reach_of(arm, name))), "")
             candidate = Candidate(faces=faces, width_m=width, bound_m=bound,
                                   outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
             (skipped if why else to_solve).append(candidate)

@@ -827,15 +827,20 @@ class _Run:
         with the clearance rows, from the first seed whose optimum the meshes rejected (it costs
         two to three times as much per iteration, and on the benchmark suite it rarely rescues a
         candidate), is :meth:`clearance_attempts`, which the search runs later, if at all."""
-        first = self.first_ik(candidate)
-        name = self.iks[tuple(candidate.faces.values())][0][0]
+        key = tuple(candidate.faces.values())
         if cheap:  # the aligned posture alone: it needs no NLP
+            name = self.iks[key][0][0] if key in self.iks else self._first_start(candidate)[0]
             # with a mass: the axis through the centre of mass, the least squeeze: its aligned posture, else
             com = None if name == WARM_NEAR or self._warm_enforced(name) else self.com_ik(candidate)  # (its seed)
             if com is not None:
-                return bool(com[1].centred) and self._aligned(candidate, *com, state)
+                if com[1].centred and self._aligned(candidate, *com, state):
+                    return True  # (the face IK from the first start is not needed: the candidate is decided)
+                self.first_ik(candidate)  # (the seeds' order reads it)
+                return False
+            first = self.first_ik(candidate)
             return bool(first.centred) and self._aligned(candidate, name, first, state)
-        key = tuple(candidate.faces.values())
+        first = self.first_ik(candidate)
+        name = self.iks[key][0][0]
         if name == WARM_NEAR and not first.converged and first.position_error_m > self.opts.screen_distance_m:
             self._near(key, first, name)  # the warm rule (SearchMemo): screened out again, from one posture
             return self._screen_out(key, state, (
@@ -1098,15 +1103,22 @@ class _Search:
         self.fallback: _Attempt | None = None
         self.solves = self.iterations = 0
         self.out_of_time = False
+        self._reaches: dict[tuple[str, ...], tuple[_Attempt, bool]] = {}  # per face pair: (the best then, reached)
 
     def reaches(self, candidate: Candidate) -> bool:
         """A verified margin reaches the candidate's bound: solving it cannot do better (with a mass: nor
         can it need less squeeze, :func:`~planner.load.selection.ties`)."""
         if self.best is None or self.best.margin < candidate.bound_m - self.stop_tolerance_m:
             return False
-        normal = self.problem.box.face(next(iter(candidate.faces.values()))).T_world_face[:3, 2]
-        return not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m, self.best.load,
-                        normal)
+        key = tuple(candidate.faces.values())
+        known = self._reaches.get(key)
+        if known is not None and known[0] is self.best:  # (the search asks again and again, the best unchanged)
+            return known[1]
+        normal = self.problem.box.face(key[0]).T_world_face[:3, 2]
+        reached = not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m, self.best.load,
+                           normal)
+        self._reaches[key] = (self.best, reached)
+        return reached
 
     def _better(self, a: _Attempt, b: _Attempt) -> bool:
         """Larger margin; with a mass, as good a margin and less squeeze (:mod:`planner.load.selection`)."""
