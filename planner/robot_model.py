@@ -168,6 +168,18 @@ class RobotModel:
         return effort
 
     @functools.cached_property
+    def palm_joints(self) -> dict[str, np.ndarray]:
+        """Per arm, (nv,) True at the joint-vector entries whose joints move its palm (its :attr:`arm_chain`: the
+        palm Jacobian's non-zero columns), read-only, computed once."""
+        out = {}
+        for arm, chain in self.arm_chain.items():
+            moves = np.zeros(self.nv, dtype=bool)
+            moves[[self.model.joints[j].idx_v for j in chain]] = True
+            moves.flags.writeable = False
+            out[arm] = moves
+        return out
+
+    @functools.cached_property
     def sampling_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(nv,) lower and upper joint limits with a continuous joint's taken as [-pi, pi]: the box that
         starting postures are sampled in or clipped to [rad] / [m]."""

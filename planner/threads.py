@@ -26,13 +26,17 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import queue
 import threading
+import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future
 from typing import Generic, TypeVar
 
 from .validation import as_integer
 
-__all__ = ["DEFAULT_POOL_LIMIT", "SYMBOLIC_LOCK", "FunctionPool", "default_pool_size", "pool_size", "symbolic"]
+__all__ = ["DEFAULT_POOL_LIMIT", "SYMBOLIC_LOCK", "Background", "FunctionPool", "default_pool_size", "pool_size",
+           "symbolic"]
 
 T = TypeVar("T")
 
@@ -139,3 +143,54 @@ class FunctionPool(Generic[T]):
             yield functions
         finally:
             self._give_back(functions)
+
+
+class Background:
+    """One worker thread that runs a call beside its caller's work, for calls that release the GIL (clarabel's
+    conic solves: :mod:`planner.load.statics`), so the two run on two cores.
+
+    :meth:`submit` hands the call to the worker and returns its :class:`~concurrent.futures.Future`, or None
+    when the worker is busy with another thread's call: the caller then runs the call itself, so threads that plan
+    at once never queue behind one worker. The worker starts with the first call (a daemon thread named ``name``,
+    idle on its queue between calls) and again in a forked child, which has none of its parent's threads.
+
+    Why a worker that stays (and not one per plan, like :class:`planner.speculation.Speculation`'s): starting a
+    thread costs about what the overlap saves on a warm re-plan (a tenth of a millisecond).
+    """
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+        self._forked()
+        os.register_at_fork(after_in_child=self._forked)
+
+    def _forked(self) -> None:
+        self._busy = threading.Lock()  # held from a submit until its call has run
+        self._queue: queue.SimpleQueue | None = None  # (the worker's, once started in this process)
+
+    def submit(self, call: Callable[..., T], *args) -> Future | None:
+        """Run ``call(*args)`` in the worker: its future, or None if the worker is busy (run it yourself)."""
+        if not self._busy.acquire(blocking=False):
+            return None
+        try:
+            if self._queue is None:
+                self._queue = queue.SimpleQueue()
+                threading.Thread(target=self._run, args=(self._queue,), name=self._name, daemon=True).start()
+            future: Future = Future()
+            self._queue.put((future, call, args))
+        except BaseException:
+            self._busy.release()
+            raise
+        time.sleep(0)  # let the worker take the GIL into the call, which gives it back at once
+        return future
+
+    def _run(self, calls: queue.SimpleQueue) -> None:
+        while True:
+            future, call, args = calls.get()
+            try:
+                result = call(*args)
+            except BaseException as e:  # the caller's error, raised where it reads the result
+                self._busy.release()
+                future.set_exception(e)
+            else:
+                self._busy.release()
+                future.set_result(result)

@@ -43,7 +43,7 @@ from .fields import Fields
 from .geometry.margin import closure_margin_details
 from .geometry.paper3d import fcgc_verdict
 from .jsonable import plain_json
-from .load.selection import carry_check
+from .load.selection import carry_check, start_carry_check
 from .nlp import BOUND_STATUS, PAIR_BOUND_STATUS
 from .validation import as_nonnegative
 
@@ -246,6 +246,9 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
                             f"how far the {arm} palm centre is beyond the face edge inset by {inset:.4g} m "
                             "(negative: inside) [m]"))
 
+    # With a mass and the palms on their faces: the load's least squeeze is solved in a worker thread while the
+    # geometric checks run (a posture that fails one of them leaves it unread)
+    started = start_carry_check(robot, problem, theta, poses) if all(c.passed for c in checks) else None
     first, second = robot.arms
     details = closure_margin_details(poses[first], poses[second], problem.palm_radius, problem.mu)
     checks.append(Check("closure_margin", details.margin, 0.0, details.margin > 0.0,
@@ -272,4 +275,4 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
         margin=float(details.margin),
         critical_point=np.asarray(details.critical_point, dtype=float),
     )
-    return carry_check(robot, problem, theta, report)  # with a mass: can the arms hold it (joint_effort)
+    return carry_check(robot, problem, theta, report, started)  # with a mass: can the arms hold it (joint_effort)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import threading
 
 import numpy as np
 import pinocchio as pin
@@ -24,6 +25,7 @@ from hypothesis import strategies as st
 from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
+from planner.load.statics import start_hold
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
 from planner.transforms import make_transform, rpy_to_matrix
 
@@ -553,7 +555,8 @@ def test_the_analysis_defers_what_only_a_report_reads(planners, monkeypatch, nam
 
     def counted(function):
         def run(*args, **kwargs):
-            calls.append((function.__name__, "statics" if len(args) > 3 and args[3] is not None else "free"))
+            calls.append((function.__name__.removeprefix("start_"),
+                          "statics" if len(args) > 3 and args[3] is not None else "free"))
             return function(*args, **kwargs)
         return run
 
@@ -561,6 +564,7 @@ def test_the_analysis_defers_what_only_a_report_reads(planners, monkeypatch, nam
     problem = dataclasses.replace(plan.problem, mass_kg=plan.problem.mass_kg * mass_scale)
     theta = robot.joint_vector(plan.q)
     monkeypatch.setattr(analysis, "hold", counted(hold))
+    monkeypatch.setattr(analysis, "start_hold", counted(start_hold))
     monkeypatch.setattr(analysis, "max_payload", counted(max_payload))
     load = analyze_load(robot, problem, theta)
     assert load.status is LoadStatus.HOLDS and calls == [("hold", "statics")]
@@ -590,7 +594,8 @@ def test_the_analysis_defers_what_only_a_report_reads(planners, monkeypatch, nam
 def test_the_statics_name_and_limit_every_joint_vector_entry_from_the_urdf(name):
     """arm_statics' names against a walk over the pinocchio model's joints (a name per degree of freedom), and its
     effort limits against each arm's URDF file read as XML (``<limit effort>``, inf where it is 0 or absent): the
-    same at two postures, and read-only."""
+    same at two postures, and read-only. The joints it says move each palm are the palm Jacobian's non-zero columns
+    and the arm's own joint-vector entries (the built-in robots share no joint between the arms)."""
     import xml.etree.ElementTree as ET
 
     from planner.robot_model import load_robot
@@ -616,3 +621,34 @@ def test_the_statics_name_and_limit_every_joint_vector_entry_from_the_urdf(name)
         assert np.isfinite(statics.effort).any()
         with pytest.raises(ValueError):
             statics.effort[0] = 1.0
+        for arm, J in statics.jacobians.items():  # the joints that move a palm: its Jacobian's non-zero columns
+            assert np.array_equal(statics.palm_joints[arm], np.any(J != 0.0, axis=0))
+            assert np.array_equal(statics.palm_joints[arm], np.isin(np.arange(robot.nv),
+                                                                    robot.split(np.arange(robot.nv))[arm]))
+
+
+@pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box", "baxter_heavy_carton"])
+def test_the_verifications_load_solved_beside_its_checks_is_the_analysis_bit_for_bit(planners, monkeypatch, name):
+    """A verification with a mass solves the least squeeze in the load worker while its geometric checks run
+    (:func:`planner.load.selection.start_carry_check`): the report's analysis equals :func:`analyze_load` of the
+    same posture in the calling thread, entry for entry, for a load that holds and one beyond the limits; the
+    program ran in the worker."""
+    from planner.load import statics as module
+    from planner.verification import verify_grasp
+
+    robot, plan = plan_of(planners, name)
+    theta = robot.joint_vector(plan.q)
+    threads = []
+    solve = module._Program.solve
+
+    def spied(self, q, data, b):
+        threads.append(threading.current_thread().name)
+        return solve(self, q, data, b)
+
+    monkeypatch.setattr(module._Program, "solve", spied)
+    report = verify_grasp(robot, plan.problem, plan.faces, theta, "Solve_Succeeded", True,
+                          planners[plan.problem.robot].collisions)
+    assert report.load is not None and threads[0] == "palmgrasp-load"
+    alone = analyze_load(robot, plan.problem, theta)
+    assert report.load.to_dict() == alone.to_dict() and report.load.status is alone.status
+    assert all(np.array_equal(report.load.wrenches[arm], alone.wrenches[arm]) for arm in robot.arms)

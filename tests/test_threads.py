@@ -174,3 +174,57 @@ def test_a_failed_copy_is_not_counted_and_bad_sizes_are_refused():
     for bad in (0, 1.5, "2", True):
         with pytest.raises(InputError, match="size"):
             FunctionPool("x", lambda: "y", size=bad)
+
+
+def test_a_background_call_runs_in_its_worker_a_busy_worker_says_so_and_errors_reach_the_caller():
+    """:class:`planner.threads.Background`: a call runs in the worker thread (the same thread for every call); while
+    it runs, a second submit returns None (the caller runs its call itself: no thread queues behind another's); an
+    exception raised in the worker is raised where the result is read."""
+    from planner.threads import Background
+
+    worker = Background("palmgrasp-test-worker")
+    names = [worker.submit(lambda: threading.current_thread().name).result(timeout=10) for _ in range(3)]
+    assert names == ["palmgrasp-test-worker"] * 3
+    release = threading.Event()
+    blocked = worker.submit(release.wait, 10.0)
+    assert worker.submit(lambda: 1) is None
+    release.set()
+    assert blocked.result(timeout=10) is True
+    failing = worker.submit(lambda: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        failing.result(timeout=10)
+    assert worker.submit(lambda: 2).result(timeout=10) == 2  # free again after the error
+
+
+def _child_submits(out) -> None:  # (module level: a forked multiprocessing target)
+    from planner.load.selection import LOAD_WORKER
+
+    future = LOAD_WORKER.submit(lambda: threading.current_thread().name)
+    out.put(None if future is None else future.result(timeout=10))
+
+
+def test_a_forked_child_starts_its_own_worker_even_if_the_parents_was_busy():
+    """A process forked while the parent's worker runs a call has none of the parent's threads: its first submit
+    starts its own worker (it neither waits for the parent's call nor hangs on its queue)."""
+    import multiprocessing
+
+    from planner.load.selection import LOAD_WORKER
+
+    release = threading.Event()
+    busy = LOAD_WORKER.submit(release.wait, 30.0)
+    assert busy is not None
+    try:
+        context = multiprocessing.get_context("fork")
+        out = context.Queue()
+        child = context.Process(target=_child_submits, args=(out,))
+        child.start()
+        try:
+            assert out.get(timeout=30) == "palmgrasp-load"
+        finally:
+            child.join(timeout=30)
+            if child.is_alive():
+                child.kill()
+        assert child.exitcode == 0
+    finally:
+        release.set()
+        busy.result(timeout=30)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -31,11 +31,13 @@ import numpy as np
 
 from ..deferred import Deferred
 from ..jsonable import plain_json
+from ..threads import Background
 from .contact import ContactModel, palm_contacts
-from .statics import ContactForces, hold, load_wrench, max_payload
+from .statics import ContactForces, hold, load_wrench, max_payload, start_hold
 from .torques import arm_statics
 
-__all__ = ["DeferredBounds", "LoadAnalysis", "LoadBounds", "LoadStatus", "analyze_load", "analyze_posture"]
+__all__ = ["DeferredBounds", "LoadAnalysis", "LoadBounds", "LoadStatus", "analyze_load", "analyze_posture",
+           "start_analysis"]
 
 
 class LoadStatus(StrEnum):
@@ -274,8 +276,16 @@ def analyze_load(robot, problem, theta: np.ndarray, *, mass_kg: float | None = N
 
 def analyze_posture(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, np.ndarray], *,
                     mass_kg: float | None = None, model: ContactModel | None = None) -> LoadAnalysis:
-    """:func:`analyze_load` with the palm poses of ``theta`` already computed (``robot.palm_poses(theta)``: the
-    verification's, :func:`planner.load.selection.carry_check`)."""
+    """:func:`analyze_load` with the palm poses of ``theta`` already computed (``robot.palm_poses(theta)``)."""
+    return start_analysis(robot, problem, theta, palm_poses, mass_kg=mass_kg, model=model)()
+
+
+def start_analysis(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, np.ndarray], *,
+                   mass_kg: float | None = None, model: ContactModel | None = None,
+                   worker: Background | None = None) -> Callable[[], LoadAnalysis]:
+    """:func:`analyze_posture` in two steps: its torque-limited least squeeze's program now, solved in ``worker``
+    while the caller goes on (:func:`~planner.load.statics.start_hold`); returns the call that gives the analysis
+    (the verification's, :func:`planner.load.selection.start_carry_check`)."""
     model = model or ContactModel()
     mass = float(problem.mass_kg or 0.0) if mass_kg is None else float(mass_kg)
     a = problem.contact_radius_m
@@ -285,31 +295,36 @@ def analyze_posture(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, 
     com = problem.com_world
     dist = None if problem.disturbance_wrench is None else np.asarray(problem.disturbance_wrench)
     load = load_wrench(mass, gravity, dist, problem.safety_factor)
-    limited = hold(palms, com, load, statics, mass_kg=mass)
-    free = None  # the least squeeze without the limits: solved only where it is needed
-    if limited.feasible:
-        status, chosen = LoadStatus.HOLDS, limited
-        tau = statics.torques(limited.wrenches)
-        use = statics.use(tau)
-        if np.max(use, initial=0.0) < 1.0 - _AT_LIMIT:
-            free = limited  # no torque at its limit: the optimum without the limits too (module docstring)
-    else:
-        free = hold(palms, com, load, mass_kg=mass)
-        status = LoadStatus.EXCEEDS_LIMITS if free.feasible else LoadStatus.CANNOT_HOLD
-        chosen = free
-        tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
-        use = statics.use(tau)
-    names = statics.joint_names
-    k = _most_used(use)
-    bounds = DeferredBounds(functools.partial(_bounds, palms, com, load, mass, free, statics, gravity, dist,
-                                              problem.safety_factor))
-    return LoadAnalysis(
-        status=status, mass_kg=mass, safety_factor=problem.safety_factor, com_world=com, load=load,
-        contact_radius_m=a, squeeze_n=dict(chosen.squeeze_n),
-        wrenches={arm: w.copy() for arm, w in chosen.wrenches.items()},
-        joint_torques=dict(zip(names, tau.tolist(), strict=True)),
-        effort_limits=dict(zip(names, statics.effort.tolist(), strict=True)),
-        limiting_joint=names[k], max_effort_use=float(use[k]), bounds=bounds, contact_model=model)
+    pending = start_hold(palms, com, load, statics, mass_kg=mass, worker=worker)
+
+    def result() -> LoadAnalysis:
+        limited = pending()
+        free = None  # the least squeeze without the limits: solved only where it is needed
+        if limited.feasible:
+            status, chosen = LoadStatus.HOLDS, limited
+            tau = statics.torques(limited.wrenches)
+            use = statics.use(tau)
+            if np.max(use, initial=0.0) < 1.0 - _AT_LIMIT:
+                free = limited  # no torque at its limit: the optimum without the limits too (module docstring)
+        else:
+            free = hold(palms, com, load, mass_kg=mass)
+            status = LoadStatus.EXCEEDS_LIMITS if free.feasible else LoadStatus.CANNOT_HOLD
+            chosen = free
+            tau = statics.torques(chosen.wrenches) if chosen.feasible else statics.gravity
+            use = statics.use(tau)
+        names = statics.joint_names
+        k = _most_used(use)
+        bounds = DeferredBounds(functools.partial(_bounds, palms, com, load, mass, free, statics, gravity, dist,
+                                                  problem.safety_factor))
+        return LoadAnalysis(
+            status=status, mass_kg=mass, safety_factor=problem.safety_factor, com_world=com, load=load,
+            contact_radius_m=a, squeeze_n=dict(chosen.squeeze_n),
+            wrenches={arm: w.copy() for arm, w in chosen.wrenches.items()},
+            joint_torques=dict(zip(names, tau.tolist(), strict=True)),
+            effort_limits=dict(zip(names, statics.effort.tolist(), strict=True)),
+            limiting_joint=names[k], max_effort_use=float(use[k]), bounds=bounds, contact_model=model)
+
+    return result
 
 
 _AT_LIMIT = 1e-6

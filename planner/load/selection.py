@@ -3,7 +3,8 @@
 The verification and the search of :mod:`planner.plan` call these:
 
 - :func:`carry_check` at the end of :func:`planner.verification.verify_grasp` (so a saved
-  plan's re-verification runs it too): with a mass, a posture
+  plan's re-verification runs it too; :func:`start_carry_check` starts its solve in a worker thread
+  once the palms are on their faces, to run beside the geometric checks): with a mass, a posture
   that passed every geometric check must also hold the load with every joint within its
   URDF effort limit; the verdict joins the report as the check ``joint_effort`` (value:
   the largest ``|tau| / limit``, tolerance 1), so a posture that cannot carry the load is
@@ -22,18 +23,35 @@ The verification and the search of :mod:`planner.plan` call these:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
-from .analysis import LoadAnalysis, analyze_posture
+from ..threads import Background
+from .analysis import LoadAnalysis, analyze_posture, start_analysis
 
-__all__ = ["LOAD_CHECK", "SQUEEZE_FLOOR_RTOL", "better", "carry_check", "com_seed_offsets", "least_squeeze", "ties"]
+__all__ = ["LOAD_CHECK", "LOAD_WORKER", "SQUEEZE_FLOOR_RTOL", "better", "carry_check", "com_seed_offsets",
+           "least_squeeze", "start_carry_check", "ties"]
 
 LOAD_CHECK = "joint_effort"
 """Name of the verification check a mass adds."""
 
 
-def carry_check(robot, problem, theta: np.ndarray, report):
+LOAD_WORKER = Background("palmgrasp-load")
+"""The worker that solves a verification's least squeeze while it runs its geometric checks
+(:func:`start_carry_check`)."""
+
+
+def start_carry_check(robot, problem, theta: np.ndarray, palm_poses) -> Callable[[], LoadAnalysis] | None:
+    """With a mass, the load analysis of ``theta`` started for :func:`carry_check`: its program now, its solve in
+    :data:`LOAD_WORKER` while the verification goes on (clarabel releases the GIL; ``palm_poses`` are the
+    verification's). None without a mass."""
+    if problem.mass_kg is None:
+        return None
+    return start_analysis(robot, problem, theta, palm_poses, worker=LOAD_WORKER)
+
+
+def carry_check(robot, problem, theta: np.ndarray, report, started: Callable[[], LoadAnalysis] | None = None):
     """The verification ``report`` of ``theta``, with the ``joint_effort`` check when the problem gives a mass.
 
     Args:
@@ -41,17 +59,18 @@ def carry_check(robot, problem, theta: np.ndarray, report):
         problem: The resolved :class:`~planner.problem.GraspProblem`.
         theta: The posture.
         report: Its :class:`~planner.verification.VerificationReport`.
+        started: The analysis :func:`start_carry_check` started, if it did (else it is computed here).
 
     Returns:
-        The report unchanged without a mass or when a geometric check already failed;
-        otherwise the report with the check appended and its ``load`` (the
+        The report unchanged without a mass or when a geometric check already failed (a started analysis is
+        then left to finish unread); otherwise the report with the check appended and its ``load`` (the
         :class:`LoadAnalysis`).
     """
     if problem.mass_kg is None or not report.passed:
         return report
     from ..verification import Check
 
-    load = analyze_posture(robot, problem, theta, report.palm_poses)
+    load = started() if started is not None else analyze_posture(robot, problem, theta, report.palm_poses)
     detail = load.reason() or (f"{problem.mass_kg:g} kg x{problem.safety_factor:g}: largest use at "
                                f"{load.limiting_joint}")
     check = Check(LOAD_CHECK, load.max_effort_use, 1.0, load.within_limits, detail)

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -57,10 +58,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..exceptions import SolverError
+from ..threads import Background
 from .contact import PalmContacts
 from .torques import ArmStatics
 
-__all__ = ["ContactForces", "hold", "load_wrench", "max_payload"]
+__all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
 
 _TIE = 1e-6  # weight of the total squeeze among equal maxima
 _SOLVED = ("Solved", "AlmostSolved")
@@ -313,15 +315,12 @@ _PROGRAMS_LOCK = threading.Lock()
 
 
 def _chains(palms: dict[str, PalmContacts], statics: ArmStatics | None) -> np.ndarray | None:
-    """(limited joints, 6 per palm) True where a limited joint moves the palm (its Jacobian column holds its axis,
-    never 0, if it does); None without torque limits."""
+    """(limited joints, 6 per palm) True where a limited joint moves the palm (:attr:`ArmStatics.palm_joints`);
+    None without torque limits."""
     if statics is None or not statics.limited().size:
         return None
     idx = statics.limited()
-    out = np.zeros((idx.size, 6 * len(palms)), dtype=bool)
-    for i, arm in enumerate(palms):
-        out[:, 6 * i:6 * i + 6] = np.any(statics.jacobians[arm][:, idx] != 0.0, axis=0)[:, None]
-    return out
+    return np.repeat(np.column_stack([statics.palm_joints[arm][idx] for arm in palms]), 6, axis=1)
 
 
 def _torque_rows(palms: dict[str, PalmContacts], statics: ArmStatics) -> tuple[np.ndarray, np.ndarray]:
@@ -388,10 +387,24 @@ def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
         SolverError: clarabel stopped without a verdict (not an infeasible load: that is a
             result with ``feasible=False``).
     """
+    return start_hold(palms, com, load, statics, mass_kg=mass_kg)()
+
+
+def start_hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
+               statics: ArmStatics | None = None, *, mass_kg: float = 0.0,
+               worker: Background | None = None) -> Callable[[], ContactForces]:
+    """:func:`hold` in two steps: the program's rows now, its solve in ``worker`` (where the worker is free: else,
+    and without one, in the call that reads it); returns the call that gives the result (raising as
+    :func:`hold` does)."""
     program = _program(palms, False, statics)
     data, b = program.posed(palms, com, statics, -np.asarray(load, dtype=float))
-    status, z = program.solve(program.q, data, b)
-    return _result(palms, program, status, z, mass_kg)
+    future = None if worker is None else worker.submit(program.solve, program.q, data, b)
+
+    def result() -> ContactForces:
+        status, z = program.solve(program.q, data, b) if future is None else future.result()
+        return _result(palms, program, status, z, mass_kg)
+
+    return result
 
 
 def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics, gravity: np.ndarray,

@@ -32,12 +32,15 @@ class ArmStatics:
         gravity: (nv,) ``g(q)`` [N m] / [N].
         jacobians: Per arm, the (6, nv) palm Jacobian (``LOCAL_WORLD_ALIGNED``).
         effort: (nv,) URDF effort limits [N m] / [N]; ``inf`` where the URDF gives none.
+        palm_joints: Per arm, (nv,) True where the joint moves the arm's palm (``robot.palm_joints``: its Jacobian's
+            non-zero columns).
     """
 
     joint_names: tuple[str, ...]
     gravity: np.ndarray
     jacobians: dict[str, np.ndarray]
     effort: np.ndarray
+    palm_joints: dict[str, np.ndarray]
 
     def torques(self, wrenches: dict[str, np.ndarray]) -> np.ndarray:
         """(nv,) joint torques holding the palms' wrenches ``{arm: (f, m)}`` on the object."""
@@ -72,4 +75,4 @@ def arm_statics(robot, theta: np.ndarray) -> ArmStatics:
     jacobians = {arm: pin.getFrameJacobian(model, data, palm.frame_id, pin.LOCAL_WORLD_ALIGNED).copy()
                  for arm, palm in robot.palms.items()}
     return ArmStatics(joint_names=robot.joint_names, gravity=gravity, jacobians=jacobians,
-                      effort=robot.effort_limits)
+                      effort=robot.effort_limits, palm_joints=robot.palm_joints)
