@@ -28,7 +28,6 @@ import functools
 import os
 import queue
 import threading
-import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from typing import Generic, TypeVar
@@ -145,6 +144,11 @@ class FunctionPool(Generic[T]):
             self._give_back(functions)
 
 
+_START_WAIT_S = 1.0
+"""Longest a :meth:`Background.submit` waits for its worker to reach the call [s] (it reaches it in microseconds;
+the call's result comes through its future all the same)."""
+
+
 class Background:
     """One worker thread that runs a call beside its caller's work, for calls that release the GIL (clarabel's
     conic solves: :mod:`planner.load.statics`), so the two run on two cores.
@@ -176,16 +180,20 @@ class Background:
                 self._queue = queue.SimpleQueue()
                 threading.Thread(target=self._run, args=(self._queue,), name=self._name, daemon=True).start()
             future: Future = Future()
-            self._queue.put((future, call, args))
+            started = threading.Event()
+            self._queue.put((future, call, args, started))
         except BaseException:
             self._busy.release()
             raise
-        time.sleep(0)  # let the worker take the GIL into the call, which gives it back at once
+        # Wait (the GIL released) until the worker is at the call, which gives the GIL back at once: otherwise the
+        # worker would wait for it while this thread runs Python (up to the interpreter's 5 ms switch interval).
+        started.wait(_START_WAIT_S)
         return future
 
     def _run(self, calls: queue.SimpleQueue) -> None:
         while True:
-            future, call, args = calls.get()
+            future, call, args, started = calls.get()
+            started.set()
             try:
                 result = call(*args)
             except BaseException as e:  # the caller's error, raised where it reads the result

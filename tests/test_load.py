@@ -25,8 +25,8 @@ from hypothesis import strategies as st
 from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
-from planner.load.statics import start_hold
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
+from planner.load.statics import start_hold
 from planner.transforms import make_transform, rpy_to_matrix
 
 G = 9.81
@@ -280,17 +280,17 @@ def test_a_solver_that_stops_without_a_verdict_is_a_solver_error(monkeypatch):
     from planner.load import statics
 
     palms = {arm: palm_contacts(T, 0.06, 0.5, ContactModel()) for arm, T in aligned_palms().items()}
-    monkeypatch.setattr(statics._Program, "solve", lambda self, q, data, b: ("MaxIterations", np.zeros(self.size)))
+    monkeypatch.setattr(statics._Program, "_inline", lambda self, values, b: ("MaxIterations", np.zeros(self.size)))
     with pytest.raises(SolverError, match="MaxIterations"):
         hold(palms, np.zeros(3), load_wrench(1.0, np.array([0, 0, -G]), None, 1.0))
 
 
 def test_a_thread_solves_each_program_as_a_new_solver_does_whatever_it_solved_before(planners):
-    """Each program keeps one clarabel solver per thread and gives it each new posture's data (``solver.update``):
-    the result must be a new solver's, bit for bit, whatever the thread solved before, or a plan would depend on
-    its thread's history. Postures of three robots, random loads, the least squeeze with and without the torque
-    limits and the payload, interleaved; a new solver per program is the reference, and a second thread (its own
-    solvers, built by its first solves) gives the same bits."""
+    """Each program keeps the clarabel solvers it built and gives a free one each new posture's data
+    (``solver.update``): the result must be a new solver's, bit for bit, whatever that solver solved before, or a
+    plan would depend on what was planned before it. Postures of three robots, random loads, the least squeeze with
+    and without the torque limits and the payload, interleaved; a new solver per program is the reference; a second
+    thread, and the load worker (:data:`planner.load.selection.LOAD_WORKER`), give the same bits."""
     import threading
 
     import clarabel
@@ -322,11 +322,22 @@ def test_a_thread_solves_each_program_as_a_new_solver_does_whatever_it_solved_be
         for i in indices:
             payload, palms, com, statics, rhs, unit = calls[i]
             program = module._program(palms, payload, statics)
-            data, b = program.posed(palms, com, statics, rhs, unit)
-            out[i] = program.solve(program.q, data, b)
+            values, b = program.posed(palms, com, statics, rhs, unit)
+            out[i] = program.solve(values, b)
+
+    def in_the_worker(indices, out):
+        from planner.load.selection import LOAD_WORKER
+
+        for i in indices:
+            payload, palms, com, statics, rhs, unit = calls[i]
+            program = module._program(palms, payload, statics)
+            values, b = program.posed(palms, com, statics, rhs, unit)
+            out[i] = program.start(values, b, LOAD_WORKER)()
 
     ours = {}
     updated(order, ours)
+    worked = {}
+    in_the_worker(order[::2], worked)
     theirs = {}
     worker = threading.Thread(target=updated, args=(order[::-1], theirs))
     worker.start()
@@ -334,14 +345,15 @@ def test_a_thread_solves_each_program_as_a_new_solver_does_whatever_it_solved_be
     statuses = set()
     for i, (payload, palms, com, statics, rhs, unit) in enumerate(calls):
         program = module._program(palms, payload, statics)
-        data, b = program.posed(palms, com, statics, rhs, unit)
+        values, b = program.posed(palms, com, statics, rhs, unit)
+        data = program.matrix_data(values)
         cones = [clarabel.ZeroConeT(program.zero), clarabel.NonnegativeConeT(program.nonneg),
                  *[clarabel.SecondOrderConeT(3)] * program.cone_count]
         matrix = sp.csc_matrix((data, program.indices, program.indptr), shape=(b.size, program.size))
         new = clarabel.DefaultSolver(sp.csc_matrix((program.size, program.size)), program.q, matrix, b, cones,
                                      module._SETTINGS).solve()
         statuses.add(str(new.status))
-        for status, z in (ours[i], theirs[i]):
+        for status, z in (ours[i], theirs[i], *([worked[i]] if i in worked else [])):
             assert status == str(new.status) and np.array_equal(z, np.asarray(new.x))
     assert "Solved" in statuses
 
@@ -362,7 +374,8 @@ def test_a_programs_matrix_is_its_rows_written_out_with_the_postures_zeros_kept(
     for poses in (robot.palm_poses(theta), aligned_palms()):
         palms = {arm: palm_contacts(poses[arm], 0.05, 0.5, ContactModel()) for arm in robot.arms}
         program = module._program(palms, False, statics)
-        data, b = program.posed(palms, com, statics, -load)
+        values, b = program.posed(palms, com, statics, -load)
+        data = program.matrix_data(values)
         A = sp.csc_matrix((data, program.indices, program.indptr), shape=(b.size, program.size)).toarray()
         patterns.append((program.indices.copy(), program.indptr.copy()))
         n, w = program.n, program.w_at
@@ -633,22 +646,24 @@ def test_the_verifications_load_solved_beside_its_checks_is_the_analysis_bit_for
     (:func:`planner.load.selection.start_carry_check`): the report's analysis equals :func:`analyze_load` of the
     same posture in the calling thread, entry for entry, for a load that holds and one beyond the limits; the
     program ran in the worker."""
-    from planner.load import statics as module
+    from planner.load.selection import LOAD_WORKER
     from planner.verification import verify_grasp
 
     robot, plan = plan_of(planners, name)
     theta = robot.joint_vector(plan.q)
     threads = []
-    solve = module._Program.solve
+    submit = LOAD_WORKER.submit
 
-    def spied(self, q, data, b):
-        threads.append(threading.current_thread().name)
-        return solve(self, q, data, b)
+    def spied(call, *args):
+        def run(*a):
+            threads.append(threading.current_thread().name)
+            return call(*a)
+        return submit(run, *args)
 
-    monkeypatch.setattr(module._Program, "solve", spied)
+    monkeypatch.setattr(LOAD_WORKER, "submit", spied)
     report = verify_grasp(robot, plan.problem, plan.faces, theta, "Solve_Succeeded", True,
                           planners[plan.problem.robot].collisions)
-    assert report.load is not None and threads[0] == "palmgrasp-load"
+    assert report.load is not None and threads[:1] == ["palmgrasp-load"]
     alone = analyze_load(robot, plan.problem, theta)
     assert report.load.to_dict() == alone.to_dict() and report.load.status is alone.status
     assert all(np.array_equal(report.load.wrenches[arm], alone.wrenches[arm]) for arm in robot.arms)

@@ -47,11 +47,11 @@ largest effort use within 0.6 %: where several contact forces need the least squ
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
 
 import clarabel
 import numpy as np
@@ -95,7 +95,7 @@ def _quiet_settings() -> clarabel.DefaultSettings:
 _SETTINGS = _quiet_settings()  # clarabel copies them into each solver: one object serves every solve
 
 
-@lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=8)
 def _zeros(size: int) -> sp.csc_matrix:
     """The (size, size) zero cost Hessian (clarabel only reads it)."""
     return sp.csc_matrix((size, size))
@@ -166,7 +166,7 @@ def _equilibrium_w(palms: dict[str, PalmContacts], com: np.ndarray) -> np.ndarra
     return out
 
 
-@lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=4)
 def _equilibrium_pattern(palms: int) -> np.ndarray:
     """(6, 6 per palm) where :func:`_equilibrium_w` may be non-zero: per palm its three 3x3 blocks (``R``, ``R``
     and ``[c - com]x R``; the moment's block over the palm's force, ``f`` over ``m``, is 0)."""
@@ -201,12 +201,12 @@ class _Program:
     Built once (:func:`_program`) and kept, with the sparse matrix's pattern and its constant entries; a solve
     writes the posture's entries (``E``, ``T``, the payload's unit load) into a copy of them. The pattern is each
     block's structural non-zeros, not the entries 0 in one posture, so an entry that is 0 in this posture stays in
-    the matrix as an explicit zero. Each thread solves with its own clarabel solver of the program, built by its
-    first solve and given every later one's data (``solver.update``): building one (ordering and factoring its KKT
-    system's pattern symbolically) was 0.15 of the 0.6 ms a least squeeze took in clarabel on the warm re-plans of
-    ``python -m planner.benchmarks.planning`` (clarabel's timers, a one-off). With :func:`_quiet_settings` an updated
-    solver solves a program bit for bit as a new one does, whatever it solved before (``tests/test_load.py``), so a
-    plan does not depend on what its thread planned earlier; a clarabel solver must not serve two threads at once.
+    the matrix as an explicit zero. The program keeps the clarabel solvers it built and gives a free one each new
+    posture's data (``solver.update``): building one (ordering and factoring its KKT system's pattern symbolically)
+    was 0.15 of the 0.6 ms a least squeeze took in clarabel on the warm re-plans of ``python -m
+    planner.benchmarks.planning`` (clarabel's timers, a one-off). With :func:`_quiet_settings` an updated solver
+    solves a program bit for bit as a new one does, whatever it solved before (``tests/test_load.py``), so a plan
+    does not depend on what was planned before it; a solver serves one solve at a time.
     """
 
     def __init__(self, palms: dict[str, PalmContacts], payload: bool, chains: np.ndarray | None) -> None:
@@ -269,41 +269,97 @@ class _Program:
         self.torque_at = where[self.torque_rows, w_at:tau_at][chains] if n_tau else np.zeros(0, dtype=int)
         self.equilibrium_at = where[self.equilibrium_rows, w_at:tau_at][_equilibrium_pattern(len(palms))]
         self.unit_at = where[self.equilibrium_rows, n] if payload else None
+        self.variable_at = np.concatenate([self.equilibrium_at, *([self.unit_at] if payload else []), self.torque_at])
         self.chains = chains
-        self._local = threading.local()  # this thread's clarabel solver
+        self._solvers: list[clarabel.DefaultSolver] = []  # built ones no solve is using
+        self._solvers_lock = threading.Lock()
 
-    def solve(self, q: np.ndarray, data: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
-        """clarabel's status and ``z`` for the cost ``q``, the matrix entries ``data`` (in the pattern's order) and
-        the right-hand side ``b``."""
+    def solve(self, values: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
+        """clarabel's status and ``z`` for the posture's matrix entries ``values`` and right-hand side ``b``
+        (:meth:`posed`)."""
+        return self.start(values, b)()
+
+    def start(self, values: np.ndarray, b: np.ndarray,
+              worker: Background | None = None) -> Callable[[], tuple[str, np.ndarray]]:
+        """:meth:`solve` in two steps: a solver given the data now and its solve run in ``worker`` (where it is free;
+        else in the call that reads the result), which returns the result.
+
+        The data goes in here, in the calling thread (clarabel's ``update`` holds the GIL: in the worker, it would
+        keep the caller waiting), and the worker runs clarabel's solve alone, which releases it. A solver serves one
+        solve at a time: one in use makes another (every one solves bit for bit as a new one would).
+        """
+        if worker is None:
+            return functools.partial(self._inline, values, b)
+        solver = self._checkout(values, b)
+        future = worker.submit(solver.solve)
+        if future is None:  # the worker is busy (another thread's solve)
+            self._checkin(solver)
+            return functools.partial(self._inline, values, b)
+        future.add_done_callback(lambda _: self._checkin(solver))  # (read or not)
+
+        def result() -> tuple[str, np.ndarray]:
+            try:
+                solution = future.result()
+            except Exception as e:  # a malformed program is a bug, reported as the library's error
+                raise SolverError(f"clarabel failed on the load statics: {e}") from e
+            return str(solution.status), np.asarray(solution.x)
+
+        return result
+
+    def _inline(self, values: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
+        solver = self._checkout(values, b)
         try:
-            solver = getattr(self._local, "solver", None)
-            if solver is None:
-                cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
-                         *[clarabel.SecondOrderConeT(3)] * self.cone_count]
-                matrix = sp.csc_matrix((data, self.indices, self.indptr), shape=(self.b.size, self.size))
-                solver = self._local.solver = clarabel.DefaultSolver(_zeros(self.size), q, matrix, b, cones, _SETTINGS)
-            else:
-                solver.update(q=q, A=data, b=b)
             solution = solver.solve()
         except Exception as e:  # a malformed program is a bug, reported as the library's error
             raise SolverError(f"clarabel failed on the load statics: {e}") from e
+        finally:
+            self._checkin(solver)
         return str(solution.status), np.asarray(solution.x)
+
+    def _checkout(self, values: np.ndarray, b: np.ndarray) -> clarabel.DefaultSolver:
+        """A solver no other solve is using, given this posture's data (built with it if none is free). A kept
+        solver is given only the entries that change with the posture (the rest are the program's, the same in
+        every solver it built): half the time of updating them all (a one-off timing, 32 against 59 us)."""
+        with self._solvers_lock:
+            solver = self._solvers.pop() if self._solvers else None
+        try:
+            if solver is None:
+                cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
+                         *[clarabel.SecondOrderConeT(3)] * self.cone_count]
+                matrix = sp.csc_matrix((self.matrix_data(values), self.indices, self.indptr),
+                                       shape=(self.b.size, self.size))
+                return clarabel.DefaultSolver(_zeros(self.size), self.q, matrix, b, cones, _SETTINGS)
+            solver.update(A=(self.variable_at, values), b=b)
+            return solver
+        except Exception as e:  # a malformed program is a bug, reported as the library's error
+            raise SolverError(f"clarabel failed on the load statics: {e}") from e
+
+    def _checkin(self, solver: clarabel.DefaultSolver) -> None:
+        with self._solvers_lock:
+            self._solvers.append(solver)
 
     def posed(self, palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics | None, rhs: np.ndarray,
               unit: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """The matrix entries and the right-hand side of this posture: the equilibrium about ``com`` with ``rhs``
-        (and the payload's ``unit`` load), the limited joints' torque rows of ``statics``."""
-        data, b = self.data.copy(), self.b.copy()
-        data[self.equilibrium_at] = _equilibrium_w(palms, com)[_equilibrium_pattern(len(palms))]
+        """The entries this posture gives the matrix (at :attr:`variable_at`, in its order) and the right-hand side:
+        the equilibrium about ``com`` with ``rhs`` (and the payload's ``unit`` load), the limited joints' torque rows
+        of ``statics``."""
+        parts = [_equilibrium_w(palms, com)[_equilibrium_pattern(len(palms))]]
+        b = self.b.copy()
         b[self.equilibrium_rows] = rhs
         if unit is not None:
-            data[self.unit_at] = unit
+            parts.append(unit)
         if self.n_tau:
             T, idx = _torque_rows(palms, statics)
-            data[self.torque_at] = T[self.chains]
+            parts.append(T[self.chains])
             b[self.torque_rows] = -statics.gravity[idx]
             b[self.limit_rows] = np.tile(statics.effort[idx], 2)
-        return data, b
+        return np.concatenate(parts), b
+
+    def matrix_data(self, values: np.ndarray) -> np.ndarray:
+        """The matrix's entries (in its pattern's order) with the posture's ``values`` (:meth:`posed`)."""
+        data = self.data.copy()
+        data[self.variable_at] = values
+        return data
 
 
 PROGRAMS = 32
@@ -397,11 +453,11 @@ def start_hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray
     and without one, in the call that reads it); returns the call that gives the result (raising as
     :func:`hold` does)."""
     program = _program(palms, False, statics)
-    data, b = program.posed(palms, com, statics, -np.asarray(load, dtype=float))
-    future = None if worker is None else worker.submit(program.solve, program.q, data, b)
+    values, b = program.posed(palms, com, statics, -np.asarray(load, dtype=float))
+    solved = program.start(values, b, worker)
 
     def result() -> ContactForces:
-        status, z = program.solve(program.q, data, b) if future is None else future.result()
+        status, z = solved()
         return _result(palms, program, status, z, mass_kg)
 
     return result
@@ -420,7 +476,7 @@ def max_payload(palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmSta
     program = _program(palms, True, statics)
     unit = load_wrench(1.0, gravity, None, safety_factor)
     rest = load_wrench(0.0, gravity, disturbance, safety_factor)
-    data, b = program.posed(palms, com, statics, -rest, unit)
+    values, b = program.posed(palms, com, statics, -rest, unit)
     b[program.last_rows] = [0.0, cap_kg]
-    status, z = program.solve(program.q, data, b)
+    status, z = program.solve(values, b)
     return _result(palms, program, status, z, None)
