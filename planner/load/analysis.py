@@ -286,7 +286,7 @@ def start_analysis(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, n
     """:func:`analyze_posture` in two steps: its torque-limited least squeeze's program now, solved in ``worker``
     while the caller goes on (:func:`~planner.load.statics.start_hold`); returns the call that gives the analysis
     (the verification's, :func:`planner.load.selection.start_carry_check`)."""
-    model = model or ContactModel()
+    model = model or _DEFAULT_MODEL
     mass = float(problem.mass_kg or 0.0) if mass_kg is None else float(mass_kg)
     a = problem.contact_radius_m
     palms = {arm: palm_contacts(palm_poses[arm], a, problem.mu, model) for arm in robot.arms}
@@ -326,6 +326,8 @@ def start_analysis(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, n
 
     return result
 
+
+_DEFAULT_MODEL = ContactModel()  # (frozen, so shared: validating a new one took 24 us per analysis, a one-off profile)
 
 _AT_LIMIT = 1e-6
 """A joint whose torque comes within this fraction of its limit counts as at it (the interior-point

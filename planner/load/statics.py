@@ -352,7 +352,8 @@ class _Program:
             T, idx = _torque_rows(palms, statics)
             parts.append(T[self.chains])
             b[self.torque_rows] = -statics.gravity[idx]
-            b[self.limit_rows] = np.tile(statics.effort[idx], 2)
+            e = statics.effort[idx]
+            b[self.limit_rows] = np.concatenate((e, e))
         return np.concatenate(parts), b
 
     def matrix_data(self, values: np.ndarray) -> np.ndarray:
