@@ -149,7 +149,7 @@ def _parameters(faces: tuple[Face, Face], inset: float, damping: float, max_step
     if offsets_m is None:  # the face centres
         aim = [c[3] for c in columns]
     else:
-        aim = [(f.T_world_face[:3, 3] + f.T_world_face[:3, :3] @ np.r_[offset, 0.0]).tolist()
+        aim = [(f.T_world_face[:3, 3] + f.T_world_face[:3, :3] @ np.array([*offset, 0.0])).tolist()
                for f, offset in zip(faces, offsets_m, strict=True)]
     half = [[max(h - inset, 0.0) for h in f.half_extents] for f in faces]
     return np.array([*aim[0], *aim[1], *columns[0][2], *columns[1][2], *columns[0][3], *columns[1][3],

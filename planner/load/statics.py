@@ -51,7 +51,7 @@ import functools
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import clarabel
 import numpy as np
@@ -111,17 +111,24 @@ class ContactForces:
         squeeze_n: Per arm, the palm's total normal force ``N_i`` [N] (empty if infeasible).
         wrenches: Per arm, the palm's wrench on the object ``(f, m)`` about the palm
             centre, world axes [N, N m].
-        point_forces: Per arm, the (K, 3) force of each rim point on the object [N].
         mass_kg: The mass the forces hold [kg] (the solver's for :func:`max_payload`).
         status: clarabel's status.
+        point_forces: Per arm, the (K, 3) force of each rim point on the object [N] (computed when first read).
     """
 
     feasible: bool
     squeeze_n: dict[str, float]
     wrenches: dict[str, np.ndarray]
-    point_forces: dict[str, np.ndarray]
     mass_kg: float
     status: str
+    rim: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False,
+                                                                      compare=False)
+    """Per arm, what :attr:`point_forces` is computed from: the palm's rim-point force rows in its own axes, its
+    contact variables and its rotation."""
+
+    @functools.cached_property
+    def point_forces(self) -> dict[str, np.ndarray]:
+        return {arm: np.einsum("kin,n->ki", rows, x) @ R.T for arm, (rows, x, R) in self.rim.items()}
 
 
 def load_wrench(mass_kg: float, gravity: np.ndarray, disturbance: np.ndarray | None,
@@ -414,18 +421,17 @@ def _result(palms: dict[str, PalmContacts], program: _Program, status: str, z: n
             mass_kg: float | None) -> ContactForces:
     """The forces of a solved program (its wrenches ``w``, turned into the world), or its infeasible verdict."""
     if status in _SOLVED:
-        out_w, out_n, out_p = {}, {}, {}
+        out_w, out_n, rim = {}, {}, {}
         offset = 0
         for i, (arm, p) in enumerate(palms.items()):
             w, R = z[program.w_at + 6 * i:program.w_at + 6 * i + 6], p.rotation
             out_w[arm] = np.concatenate([R @ w[:3], R @ w[3:]])
             out_n[arm] = float(w[2])
-            out_p[arm] = np.einsum("kin,n->ki", p.local_force_rows, z[offset:offset + p.n]) @ R.T
+            rim[arm] = (p.local_force_rows, z[offset:offset + p.n], R)
             offset += p.n
-        return ContactForces(True, out_n, out_w, out_p, float(z[program.n]) if mass_kg is None else mass_kg,
-                             status)
+        return ContactForces(True, out_n, out_w, float(z[program.n]) if mass_kg is None else mass_kg, status, rim)
     if status in _INFEASIBLE:
-        return ContactForces(False, {}, {}, {}, 0.0 if mass_kg is None else mass_kg, status)
+        return ContactForces(False, {}, {}, 0.0 if mass_kg is None else mass_kg, status)
     raise SolverError(f"clarabel did not settle the load statics: {status}", status=status)
 
 
