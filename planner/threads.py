@@ -158,8 +158,9 @@ class Background:
     at once never queue behind one worker. The worker starts with the first call (a daemon thread named ``name``,
     idle on its queue between calls) and again in a forked child, which has none of its parent's threads.
 
-    Why a worker that stays (and not one per plan, like :class:`planner.speculation.Speculation`'s): starting a
-    thread costs about what the overlap saves on a warm re-plan (a tenth of a millisecond).
+    Why a worker that stays (and not one per plan, like :class:`planner.speculation.Speculation`'s): starting and
+    joining a thread took about 0.2 ms (a one-off timing, the machine busy), half or more of what running the load's
+    solve beside a verification's checks saves (0.3-0.5 ms, README "Speed", stop 39).
     """
 
     def __init__(self, name: str) -> None:
