@@ -206,7 +206,8 @@ class _Program:
     ``|tau| <= e`` and ``N_i <= t`` (or ``0 <= m <= cap``); then every rim point's cone.
 
     Built once (:func:`_program`) and kept, with the sparse matrix's pattern and its constant entries; a solve
-    writes the posture's entries (``E``, ``T``, the payload's unit load) into a copy of them. The pattern is each
+    gives a kept solver only the posture's entries (``E``, ``T``, the payload's unit load: :meth:`posed`) and the
+    right-hand side, and a new solver those written into a copy of the constant ones. The pattern is each
     block's structural non-zeros, not the entries 0 in one posture, so an entry that is 0 in this posture stays in
     the matrix as an explicit zero. The program keeps the clarabel solvers it built and gives a free one each new
     posture's data (``solver.update``): building one (ordering and factoring its KKT system's pattern symbolically)
