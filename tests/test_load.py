@@ -285,14 +285,45 @@ def test_a_solver_that_stops_without_a_verdict_is_a_solver_error(monkeypatch):
         hold(palms, np.zeros(3), load_wrench(1.0, np.array([0, 0, -G]), None, 1.0))
 
 
-def test_a_thread_solves_each_program_as_a_new_solver_does_whatever_it_solved_before(planners):
+def test_a_clarabel_error_is_the_librarys_in_the_caller_and_from_the_worker(monkeypatch):
+    """clarabel raising (a malformed program) reaches the caller as a :class:`~planner.SolverError`, whether it
+    raises while building the solver or in a solve run by the load worker."""
+    from planner import SolverError
+    from planner.load import statics as module
+    from planner.load.selection import LOAD_WORKER
+
+    palms = {arm: palm_contacts(T, 0.0613, 0.47, ContactModel()) for arm, T in aligned_palms().items()}  # (new)
+    load = -load_wrench(1.0, np.array([0, 0, -G]), None, 1.0)
+
+    def broken(*args, **kwargs):
+        raise ValueError("broken")
+
+    program = module._program(palms, False, None)
+    values, b = program.posed(palms, np.zeros(3), None, load)
+    with monkeypatch.context() as patch:
+        patch.setattr(module.clarabel, "DefaultSolver", broken)
+        with pytest.raises(SolverError, match="clarabel failed on the load statics: broken"):
+            program.solve(values, b)
+
+    class Solver:  # a kept solver whose solve raises
+        def update(self, **data):
+            pass
+
+        def solve(self):
+            raise ValueError("broken in the worker")
+
+    program._solvers.append(Solver())
+    result = program.start(values, b, LOAD_WORKER)
+    with pytest.raises(SolverError, match="broken in the worker"):
+        result()  # (the worker gives the fake back to this program's pool: the palms' radius is this test's alone)
+
+
+def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_before(planners):
     """Each program keeps the clarabel solvers it built and gives a free one each new posture's data
     (``solver.update``): the result must be a new solver's, bit for bit, whatever that solver solved before, or a
     plan would depend on what was planned before it. Postures of three robots, random loads, the least squeeze with
     and without the torque limits and the payload, interleaved; a new solver per program is the reference; a second
     thread, and the load worker (:data:`planner.load.selection.LOAD_WORKER`), give the same bits."""
-    import threading
-
     import clarabel
 
     from planner.load import statics as module
@@ -359,9 +390,10 @@ def test_a_thread_solves_each_program_as_a_new_solver_does_whatever_it_solved_be
 
 
 def test_a_programs_matrix_is_its_rows_written_out_with_the_postures_zeros_kept(planners):
-    """The program's sparse matrix holds every entry of the rows written out densely (``written_out``'s blocks
-    over ``x, t, w, tau``), and its pattern is the same for two postures, one of them with its box turned so
-    that the palms' axes are the world's (entries exactly 0 there stay as explicit zeros)."""
+    """The program's sparse matrix holds the rows: the palms' wrench maps over ``x``, the equilibrium and the
+    limited joints' torque rows over ``w`` (``T`` built here from the Jacobians and the palm axes), and their
+    right-hand sides; its pattern is the same for two postures, one of them with the palms' axes the world's
+    (``aligned_palms``: the entries exactly 0 there stay as explicit zeros)."""
     from planner.load import statics as module
     from planner.load.statics import _equilibrium_w
 

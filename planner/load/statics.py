@@ -37,7 +37,7 @@ casadi's conic interface would tie the numpy-only load layer to casadi.
 
 Each program's rows are built once per robot, palm and contact model and kept (:class:`_Program`, with its sparse
 pattern and its constant entries); a solve writes only what the posture changes (the equilibrium, the torque rows,
-the loads), and each thread's clarabel solver of a program is built once and then given each posture's data. On the
+the loads), and the clarabel solvers a program built are kept and given each posture's data. On the
 warm re-plans of ``python -m planner.benchmarks.planning`` that took a least squeeze from 1.24 to 0.83 ms on
 ``baxter_carton`` (one-off timings, each code in its own process). On 440 load analyses (88 verified postures of the
 suites and the built-in problems, five random loads, disturbances and contact models each; a one-off comparison)
@@ -52,6 +52,7 @@ import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import clarabel
 import numpy as np
@@ -63,6 +64,8 @@ from .contact import PalmContacts
 from .torques import ArmStatics
 
 __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
+
+_Out = TypeVar("_Out")
 
 _TIE = 1e-6  # weight of the total squeeze among equal maxima
 _SOLVED = ("Solved", "AlmostSolved")
@@ -77,7 +80,7 @@ def _quiet_settings() -> clarabel.DefaultSettings:
     one-off comparison) the same verdicts (906 solved, 234 infeasible, one "AlmostSolved" now "Solved"), the same
     iterations, objectives within 9e-10 relative, in 0.71x the time.
 
-    Without equilibration and presolve, a solver whose data is updated (:class:`_Layouts`) solves bit for bit what a
+    Without equilibration and presolve, a solver whose data is updated (:class:`_Program`) solves bit for bit what a
     new one does: clarabel scales updated data by the equilibration of the program it was built with, and presolve
     would bar updates. On 1087 programs (57 verified postures of the suites and the built-in problems with four random
     loads, disturbances and contact models each; and the warm re-plans of ``python -m planner.benchmarks.planning``; a
@@ -304,25 +307,14 @@ class _Program:
             self._checkin(solver)
             return functools.partial(self._inline, values, b)
         future.add_done_callback(lambda _: self._checkin(solver))  # (read or not)
-
-        def result() -> tuple[str, np.ndarray]:
-            try:
-                solution = future.result()
-            except Exception as e:  # a malformed program is a bug, reported as the library's error
-                raise SolverError(f"clarabel failed on the load statics: {e}") from e
-            return str(solution.status), np.asarray(solution.x)
-
-        return result
+        return functools.partial(_solution, future.result)
 
     def _inline(self, values: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
         solver = self._checkout(values, b)
         try:
-            solution = solver.solve()
-        except Exception as e:  # a malformed program is a bug, reported as the library's error
-            raise SolverError(f"clarabel failed on the load statics: {e}") from e
+            return _solution(solver.solve)
         finally:
             self._checkin(solver)
-        return str(solution.status), np.asarray(solution.x)
 
     def _checkout(self, values: np.ndarray, b: np.ndarray) -> clarabel.DefaultSolver:
         """A solver no other solve is using, given this posture's data (built with it if none is free). A kept
@@ -330,17 +322,14 @@ class _Program:
         every solver it built): half the time of updating them all (a one-off timing, 32 against 59 us)."""
         with self._solvers_lock:
             solver = self._solvers.pop() if self._solvers else None
-        try:
-            if solver is None:
-                cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
-                         *[clarabel.SecondOrderConeT(3)] * self.cone_count]
-                matrix = sp.csc_matrix((self.matrix_data(values), self.indices, self.indptr),
-                                       shape=(self.b.size, self.size))
-                return clarabel.DefaultSolver(_zeros(self.size), self.q, matrix, b, cones, _SETTINGS)
-            solver.update(A=(self.variable_at, values), b=b)
+        if solver is not None:
+            _clarabel(functools.partial(solver.update, A=(self.variable_at, values), b=b))
             return solver
-        except Exception as e:  # a malformed program is a bug, reported as the library's error
-            raise SolverError(f"clarabel failed on the load statics: {e}") from e
+        cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
+                 *[clarabel.SecondOrderConeT(3)] * self.cone_count]
+        matrix = sp.csc_matrix((self.matrix_data(values), self.indices, self.indptr), shape=(self.b.size, self.size))
+        return _clarabel(functools.partial(clarabel.DefaultSolver, _zeros(self.size), self.q, matrix, b, cones,
+                                           _SETTINGS))
 
     def _checkin(self, solver: clarabel.DefaultSolver) -> None:
         with self._solvers_lock:
@@ -369,6 +358,20 @@ class _Program:
         data = self.data.copy()
         data[self.variable_at] = values
         return data
+
+
+def _clarabel(call: Callable[[], _Out]) -> _Out:
+    """``call()``, a clarabel error raised as the library's (a malformed program is a bug)."""
+    try:
+        return call()
+    except Exception as e:
+        raise SolverError(f"clarabel failed on the load statics: {e}") from e
+
+
+def _solution(solve: Callable[[], object]) -> tuple[str, np.ndarray]:
+    """clarabel's status and ``z`` of ``solve()`` (a solver's solve, or the future of one run in a worker)."""
+    solution = _clarabel(solve)
+    return str(solution.status), np.asarray(solution.x)
 
 
 PROGRAMS = 32
