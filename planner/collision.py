@@ -57,6 +57,8 @@ def fixed_body_contacts(robot: RobotModel, box: Box) -> tuple[str, ...]:
         return ()
     centres, radii = robot.fixed_geometry_balls
     near = box.distance(centres) <= radii + _BALL_SLACK_M  # coal is asked only where a ball reaches the box
+    if not near.any():
+        return ()
     shape, request = coal.Box(*box.size), coal.CollisionRequest()
     return tuple(name for (name, geometry, T), reaches in zip(fixed, near.tolist(), strict=True)
                  if reaches and _collide(geometry, T, shape, box.pose, request))
@@ -159,9 +161,11 @@ class CollisionChecker:
         gid = {obj.name: k for k, obj in enumerate(self._objects)}
         self._palm_pairs: list[tuple[GeometryPair, str, int | str]] = []  # (pair, palm's arm, other gid or arm)
         self._pairs: list[GeometryPair] = []  # without a palm, in the order of the copy's collision pairs
-        # The pairs without a palm go to pinocchio, on a copy of the model that holds exactly them.
+        # The robot's own model without collision pairs: each thread's scenes (_Scene) add the box, the palm
+        # disks and the obstacles to a copy, then every pair to check.
         self._geom_model = geom.copy()
         self._geom_model.removeAllCollisionPairs()
+        self._robot_pairs: list[tuple[int, int]] = []
         for pair in robot.collision_pairs.checked:
             first, second = self._palm_of.get(pair.first), self._palm_of.get(pair.second)
             if first is not None:
@@ -169,23 +173,13 @@ class CollisionChecker:
             elif second is not None:
                 self._palm_pairs.append((pair, second, gid[pair.first]))
             else:
-                self._geom_model.addCollisionPair(pin.CollisionPair(gid[pair.first], gid[pair.second]))
+                self._robot_pairs.append((gid[pair.first], gid[pair.second]))
                 self._pairs.append(pair)
-        self._local = threading.local()  # per-thread pinocchio workspaces: a checker may be shared
+        self._local = threading.local()  # per-thread scenes (their shapes are set per check): a checker may be shared
         self._disk = {}  # per arm: the palm disk's centre frame in the palm frame (half its thickness behind)
         for arm, palm in robot.palms.items():
             self._disk[arm] = np.eye(4)
             self._disk[arm][2, 3] = -0.5 * palm.thickness_m
-        self._request = coal.CollisionRequest()
-        # A ball around each body geometry (its local AABB's): a box or table that ball does not reach
-        # cannot touch the geometry, so coal is not asked (most of an arm is far from the box it holds).
-        self._ball_centre, self._ball_radius = bounding_balls([self._objects[gid].geometry for gid in self._body])
-        # each palm pair's two balls: rows of the body's balls, then one per palm (in robot.arms' order)
-        row = {gid: k for k, gid in enumerate(self._body)}
-        row.update({arm: len(self._body) + k for k, arm in enumerate(robot.arms)})
-        self._ball_row = row
-        self._palm_ball_pairs = np.array([(row[arm], row[other]) for _, arm, other in self._palm_pairs],
-                                         dtype=int).reshape(-1, 2)
 
     def check(self, theta: np.ndarray, problem: GraspProblem, palm_poses: dict[str, np.ndarray]) -> CollisionReport:
         """Collisions of the posture ``theta`` with the problem's box, of the robot with itself, and with
@@ -199,68 +193,23 @@ class CollisionChecker:
             palm_poses: World pose of each palm at ``theta`` (from pinocchio).
         """
         problem = problem.for_robot(self.robot)  # no-op for a planner's problem: its palm radius is resolved
-        robot, box, obstacles = self.robot, problem.box, problem.obstacles
-        geom_data = getattr(self._local, "geom_data", None)
-        if geom_data is None:
-            geom_data = self._local.geom_data = pin.GeometryData(self._geom_model)
-        gdata = geom_data
-        any_pair = pin.computeCollisions(robot.model, robot.thread_data(), self._geom_model, gdata,
-                                         robot.configuration(theta), False)
-        objects = self._objects
-        placed = gdata.oMg  # (read once: each attribute read of it is a pybind11 call)
-        poses = np.array([placed[gid].homogeneous for gid in self._body]).reshape(-1, 4, 4)
-        placements = dict(zip(self._body, poses, strict=True))
-        balls = np.einsum("nij,nj->ni", poses[:, :3, :3], self._ball_centre) + poses[:, :3, 3]
-        box_shape, box_placed = coal.Box(*box.size), _transform(box.pose)  # (placed once, for every geometry)
-        box_contacts = tuple(
-            objects[gid].name for gid in np.asarray(self._body)[self._reaches(balls, box)].tolist()
-            if _hits(objects[gid].geometry, _transform(placements[gid]), box_shape, box_placed, self._request)
-        )
-        palms, palm_balls = {}, {}  # per arm: its disk and pose, its ball (centre, radius)
-        for arm in robot.arms:
-            # The palm disk at the problem's radius: contact face at z = 0, body behind it.
-            palm = robot.palms[arm]
-            palms[arm] = (coal.Cylinder(problem.palm_radius, palm.thickness_m), palm_poses[arm] @ self._disk[arm])
-            palm_balls[arm] = (palms[arm][1][:3, 3], float(np.hypot(problem.palm_radius, 0.5 * palm.thickness_m)))
-        contacts = []
-        for k, pair in enumerate(self._pairs if any_pair else ()):  # (pinocchio says whether any pair collides)
-            if gdata.collisionResults[k].isCollision():
-                a, b = (self._geom_model.collisionPairs[k].first, self._geom_model.collisionPairs[k].second)
-                depth = penetration_m(objects[a].geometry, placements[a], objects[b].geometry, placements[b])
-                contacts.append(PairContact(pair, depth))
-        # two balls apart cannot hold touching geometries: coal is asked only where they meet
-        centres = np.vstack([balls, [palm_balls[arm][0] for arm in robot.arms]])
-        radii = np.concatenate((self._ball_radius, [palm_balls[arm][1] for arm in robot.arms]))
-        gap = centres[self._palm_ball_pairs[:, 0]] - centres[self._palm_ball_pairs[:, 1]]
-        meet = np.sqrt(np.einsum("ni,ni->n", gap, gap)) <= radii[self._palm_ball_pairs].sum(axis=1) + _BALL_SLACK_M
-        for k in np.flatnonzero(meet):
-            pair, arm, other = self._palm_pairs[k]
-            g1, T1 = palms[arm]
-            g2, T2 = palms[other] if isinstance(other, str) else (objects[other].geometry, placements[other])
-            if _collide(g1, T1, g2, T2, self._request):
-                contacts.append(PairContact(pair, penetration_m(g1, T1, g2, T2)))
-        obstacle_contacts: list[tuple[str, str]] = []
-        if obstacles.boxes or obstacles.table_height_m is not None:
-            shapes = [(f"obstacle {i}", coal.Box(*b.size), b.pose) for i, b in enumerate(obstacles.boxes)]
-            if obstacles.table_height_m is not None:  # the half-space z <= height
-                shapes.append(("table", coal.Halfspace(np.array([0.0, 0.0, 1.0]), obstacles.table_height_m),
-                               np.eye(4)))
-            # The arms and palms only: the robot's fixed base stands where it stands (a table
-            # plane, being infinite, would otherwise cut through Baxter's pedestal).
-            for i, (label, shape, T) in enumerate(shapes):
-                if label == "table":
-                    near = balls[:, 2] - self._ball_radius <= obstacles.table_height_m + _BALL_SLACK_M
-                else:
-                    near = self._reaches(balls, obstacles.boxes[i])
-                parts = [part for arm in robot.arms for part in
-                         [(objects[g].name, objects[g].geometry, placements[g]) for g in self._by_arm[arm]
-                          if near[self._ball_row[g]]]
-                         + [(robot.palms[arm].frame, *palms[arm])]]
-                placed_shape = _transform(T)
-                obstacle_contacts += [(name, label) for name, g, Tg in parts
-                                      if _hits(g, _transform(Tg), shape, placed_shape, self._request)]
-        return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
-                               obstacle_contacts=tuple(obstacle_contacts))
+        robot, obstacles = self.robot, problem.obstacles
+        scene = self._scene(len(obstacles.boxes), obstacles.table_height_m is not None)
+        scene.place(problem, {arm: palm_poses[arm] @ self._disk[arm] for arm in robot.arms})
+        if not pin.computeCollisions(robot.model, robot.thread_data(), scene.model, scene.data,
+                                     robot.configuration(theta), False):
+            return _CLEAR
+        return scene.report(self)
+
+    def _scene(self, boxes: int, table: bool) -> _Scene:
+        """This thread's :class:`_Scene` for problems with ``boxes`` obstacle boxes and a table or not."""
+        scenes = getattr(self._local, "scenes", None)
+        if scenes is None:
+            scenes = self._local.scenes = {}
+        scene = scenes.get((boxes, table))
+        if scene is None:
+            scene = scenes[boxes, table] = _Scene(self, boxes, table)
+        return scene
 
     def arms_in_contact(self, report: CollisionReport) -> frozenset[str]:
         """The arms whose own geometry (links or palm) is in one of ``report``'s contacts with the box, with
@@ -272,14 +221,106 @@ class CollisionChecker:
                 names += [contact.pair.first, contact.pair.second]
         return frozenset(arm for name in names if (arm := self._arm_of_name.get(name)) is not None)
 
-    def _reaches(self, balls: np.ndarray, box: Box) -> np.ndarray:
-        """(n,) bool: which body geometries' balls (world centres ``balls``) reach into ``box``."""
-        return box.distance(balls) <= self._ball_radius + _BALL_SLACK_M
-
-
 _BALL_SLACK_M = 1e-6
-"""How much nearer than its ball's radius a box must come before a geometry is checked at all [m]
-(rounding: a ball that misses the box by less is checked by coal like any other)."""
+"""How much nearer than its ball's radius a box must come before a fixed geometry is checked against it at all
+[m] (:func:`fixed_body_contacts`; rounding: a ball that misses the box by less is checked by coal like any other)."""
+
+_CLEAR = CollisionReport(box_contacts=())
+
+
+class _Scene:
+    """One thread's collision model of a problem's scene: the robot's geometry, the box, the palm disks at the
+    problem's radius and, for problems with ``boxes`` obstacle boxes and ``table``, those, every pair the check asks
+    about, and pinocchio's workspace for it.
+
+    Each check gives the box, the disks and the obstacles their sizes and poses (:meth:`place`; coal shapes changed in
+    place, placed on the world frame: the poses given, bit for bit), and one ``computeCollisions`` asks coal about
+    every pair: the robot's own pairs without a palm (first, in the order of :attr:`CollisionChecker._pairs`), those
+    with a palm, each robot geometry against the box, then each arm's geometry and palm against each obstacle and the
+    table. The pairs that are not the robot's own ask coal what ``coal.collide`` with a default
+    ``CollisionRequest`` does. Asked in one call, the verification's collision check took 0.05 instead of 0.27 ms on
+    ``dual_panda_box``'s plan (a one-off timing; in Python, a ball around each geometry had spared coal the
+    geometries far from the box).
+    """
+
+    def __init__(self, checker: CollisionChecker, boxes: int, table: bool) -> None:
+        robot, objects = checker.robot, checker._objects
+        model = checker._geom_model.copy()  # (the robot's shapes shared: read only)
+        identity = pin.SE3.Identity()
+
+        def add(name: str, shape: coal.CollisionGeometry) -> int:
+            return model.addGeometryObject(pin.GeometryObject(f"palmgrasp::{name}", 0, identity, shape))
+
+        self.box = coal.Box(1.0, 1.0, 1.0)
+        self.box_id = add("box", self.box)
+        self.disks = {arm: coal.Cylinder(1.0, robot.palms[arm].thickness_m) for arm in robot.arms}
+        self.disk_ids = {arm: add(f"palm disk {arm}", self.disks[arm]) for arm in robot.arms}
+        self.obstacles = [coal.Box(1.0, 1.0, 1.0) for _ in range(boxes)]
+        self.obstacle_ids = [add(f"obstacle {i}", shape) for i, shape in enumerate(self.obstacles)]
+        self.table = coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0) if table else None
+        if self.table is not None:
+            self.obstacle_ids.append(add("table", self.table))
+        pairs: list[tuple[int, int]] = list(checker._robot_pairs)
+        self.robot_pairs = slice(0, len(pairs))
+        pairs += [(self.disk_ids[arm], self.disk_ids[other] if isinstance(other, str) else other)
+                  for _, arm, other in checker._palm_pairs]
+        self.palm_pairs = slice(self.robot_pairs.stop, len(pairs))
+        pairs += [(gid, self.box_id) for gid in checker._body]
+        self.box_pairs = slice(self.palm_pairs.stop, len(pairs))
+        # per obstacle (the table last), each arm's geometries then its palm disk, the arms in order
+        parts = [part for arm in robot.arms for part in
+                 [(objects[g].name, g) for g in checker._by_arm[arm]] + [(robot.palms[arm].frame, self.disk_ids[arm])]]
+        self.part_names = [name for name, _ in parts]
+        pairs += [(g, ob) for ob in self.obstacle_ids for _, g in parts]
+        self.obstacle_pairs = slice(self.box_pairs.stop, len(pairs))
+        for first, second in pairs:
+            model.addCollisionPair(pin.CollisionPair(first, second))
+        self.model, self.data = model, pin.GeometryData(model)
+        for k in range(self.robot_pairs.stop, len(pairs)):
+            self.data.collisionRequests[k] = coal.CollisionRequest()
+        self.pairs = pairs
+        self._objects = model.geometryObjects
+
+    def place(self, problem: GraspProblem, disks: dict[str, np.ndarray]) -> None:
+        """The box, the palm disks (at ``disks``, their centre frames) and the obstacles of ``problem``."""
+        box, objects = problem.box, self._objects
+        self.box.halfSide = 0.5 * np.asarray(box.size, dtype=float)
+        self.box.computeLocalAABB()
+        objects[self.box_id].placement = pin.SE3(box.pose)
+        for arm, shape in self.disks.items():
+            shape.radius = problem.palm_radius
+            shape.computeLocalAABB()
+            objects[self.disk_ids[arm]].placement = pin.SE3(disks[arm])
+        for i, (shape, obstacle) in enumerate(zip(self.obstacles, problem.obstacles.boxes, strict=True)):
+            shape.halfSide = 0.5 * np.asarray(obstacle.size, dtype=float)
+            shape.computeLocalAABB()
+            objects[self.obstacle_ids[i]].placement = pin.SE3(obstacle.pose)
+        if self.table is not None:
+            self.table.d = problem.obstacles.table_height_m
+            self.table.computeLocalAABB()
+
+    def report(self, checker: CollisionChecker) -> CollisionReport:
+        """The :class:`CollisionReport` of the last ``computeCollisions`` (which found a pair in collision)."""
+        results, placed, objects = self.data.collisionResults, self.data.oMg, self.model.geometryObjects
+        hits = [k for k in range(len(self.pairs)) if results[k].isCollision()]
+
+        def found(pairs: slice) -> list[int]:
+            return [k - pairs.start for k in hits if pairs.start <= k < pairs.stop]
+
+        def depth(k: int) -> float:
+            a, b = self.pairs[k]
+            return penetration_m(objects[a].geometry, placed[a].homogeneous, objects[b].geometry,
+                                 placed[b].homogeneous)
+
+        contacts = [PairContact(checker._pairs[k], depth(self.robot_pairs.start + k)) for k in found(self.robot_pairs)]
+        contacts += [PairContact(checker._palm_pairs[k][0], depth(self.palm_pairs.start + k))
+                     for k in found(self.palm_pairs)]
+        box_contacts = tuple(checker._objects[checker._body[k]].name for k in found(self.box_pairs))
+        labels = [f"obstacle {i}" for i in range(len(self.obstacles))] + (["table"] if self.table is not None else [])
+        parts = len(self.part_names)
+        obstacle_contacts = tuple((self.part_names[k % parts], labels[k // parts]) for k in found(self.obstacle_pairs))
+        return CollisionReport(box_contacts=box_contacts, robot_contacts=tuple(contacts),
+                               obstacle_contacts=obstacle_contacts)
 
 
 def bounding_balls(geometries: list[coal.CollisionGeometry]) -> tuple[np.ndarray, np.ndarray]:

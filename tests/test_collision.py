@@ -18,7 +18,7 @@ import pinocchio as pin
 import pytest
 
 from planner.box import Box
-from planner.collision import CollisionChecker, CollisionReport
+from planner.collision import CollisionChecker, CollisionReport, bounding_balls
 from planner.collision_pairs import PairKind
 from planner.data import data_dir
 from planner.obstacles import Obstacles
@@ -288,19 +288,19 @@ def test_each_palm_disk_has_its_own_arms_thickness(tmp_path):
 
 @pytest.mark.parametrize("name", ["baxter", "dual_panda", "dual_ur5"])
 def test_every_body_geometry_lies_inside_its_ball(name):
-    """The balls the checker skips coal by (issue 12): a 1 mm sphere just outside a geometry's ball, in
-    40 directions, is at a positive coal distance from the geometry, for every geometry but the palms."""
+    """The balls ``fixed_body_contacts`` skips coal by (issue 12): a 1 mm sphere just outside a geometry's ball,
+    in 40 directions, is at a positive coal distance from the geometry, for every geometry but the palms."""
     other = load_robot(name)
-    checker = CollisionChecker(other)
+    palms = {palm.frame for palm in other.palms.values()}
+    geometries = [obj.geometry for obj in other.collision_model.geometryObjects if obj.name not in palms]
+    centres, radii = bounding_balls(geometries)
     rng = np.random.default_rng(5)
     probe = coal.Sphere(1e-3)
-    for row, gid in enumerate(checker._body):
-        geometry = checker._objects[gid].geometry
-        centre, radius = checker._ball_centre[row], checker._ball_radius[row]
+    for geometry, centre, radius in zip(geometries, centres, radii, strict=True):
         assert np.isfinite(radius) and radius > 0.0
         for u in rng.normal(size=(40, 3)):
             where = make_transform(None, centre + (radius + 2e-3) * u / np.linalg.norm(u))
-            assert Reference.distance(geometry, np.eye(4), probe, where) > 0.0, checker._objects[gid].name
+            assert Reference.distance(geometry, np.eye(4), probe, where) > 0.0
 
 
 def test_obstacles_agree_with_brute_force_on_random_postures(robot, reference):
