@@ -131,13 +131,11 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
     inside_robot = fixed_body_contacts(robot, problem.box)
     table = table_screen(robot, problem)
     pairs = FACE_PAIRS if forced is None else [(forced[arms[0]], forced[arms[1]])]
-    reaches: dict[tuple[str, str], str] = {}
-
-    def reach_of(arm: str, name: str) -> str:
-        """:func:`out_of_reach` of one arm and face (each face is in two assignments per arm: asked once)."""
-        if (arm, name) not in reaches:
-            reaches[arm, name] = out_of_reach(robot, {arm: face[name]}, inset)
-        return reaches[arm, name]
+    names = list(face)
+    distances = reach_distances(robot, [face[name] for name in names], inset).tolist()
+    reaches = {(arm, name): _out_of_reach_reason(arm, face[name], distances[i][j], robot.reach_spheres[arm][1])
+               for i, arm in enumerate(arms) for j, name in enumerate(names)
+               if distances[i][j] > robot.reach_spheres[arm][1]}
 
     to_solve, skipped = [], []
     for pair in pairs:
@@ -159,34 +157,44 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
         for assignment in ([pair, pair[::-1]] if forced is None else [pair]):
             faces = dict(zip(arms, assignment, strict=True))
             why = reason or blocked_by_table(table, faces) or next(
-                (r for arm, name in faces.items() if (r := reach_of(arm, name))), "")
+                (r for arm, name in faces.items() if (r := reaches.get((arm, name)))), "")
             candidate = Candidate(faces=faces, width_m=width, bound_m=bound,
                                   outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
             (skipped if why else to_solve).append(candidate)
 
     rest_palms = robot.rest_palm_centres
     centres = {name: f.T_world_face[:3, 3].tolist() for name, f in face.items()}
-
-    def reach(candidate: Candidate) -> float:
-        return sum(math.dist(centres[candidate.faces[arm]], rest_palms[arm]) for arm in arms)
-
-    to_solve.sort(key=lambda c: (-c.bound_m, reach(c)))
+    rest = {(arm, name): math.dist(centres[name], rest_palms[arm]) for arm in arms for name in names}
+    to_solve.sort(key=lambda c: (-c.bound_m, sum(rest[arm, c.faces[arm]] for arm in arms)))
     return to_solve, skipped
 
 
 def out_of_reach(robot: RobotModel, faces: dict[str, Face], inset: float) -> str:
     """Why an arm provably cannot put its palm centre on its face ("" if it may)."""
     for arm, face in faces.items():
-        shoulder, radius = robot.reach_spheres[arm]
-        T = face.T_world_face
-        x, y, z = (T[:3, :3].T @ (shoulder - T[:3, 3])).tolist()  # the shoulder in the face's frame
-        hx, hy = (max(h - inset, 0.0) for h in face.half_extents)  # the face inset by ``inset``
-        dx, dy = x - min(max(x, -hx), hx), y - min(max(y, -hy), hy)  # from its nearest point
-        distance = math.sqrt(dx * dx + dy * dy + z * z)
+        distance, radius = float(reach_distances(robot, [face], inset, (arm,))[0, 0]), robot.reach_spheres[arm][1]
         if distance > radius:
-            return (f"out of reach: face {face.name} is {distance:.3f} m from the {arm} arm's first joint, "
-                    f"beyond the {radius:.3f} m its palm centre can reach")
+            return _out_of_reach_reason(arm, face, distance, radius)
     return ""
+
+
+def reach_distances(robot: RobotModel, faces: list[Face], inset: float,
+                    arms: tuple[str, ...] | None = None) -> np.ndarray:
+    """(arms, faces) the distance [m] from each arm's reach sphere's centre (its first joint) to each face inset by
+    ``inset``: beyond the sphere's radius, the arm cannot put its palm centre on the face; ``arms`` default:
+    ``robot.arms``."""
+    arms = robot.arms if arms is None else arms
+    shoulders = np.array([robot.reach_spheres[arm][0] for arm in arms])
+    frames = np.array([f.T_world_face for f in faces])
+    local = np.einsum("fji,afj->afi", frames[:, :3, :3], shoulders[:, None, :] - frames[None, :, :3, 3])  # R^T (s - o)
+    half = np.maximum(np.array([f.half_extents for f in faces]) - inset, 0.0)  # each face inset by ``inset``
+    side = local[..., :2] - np.minimum(np.maximum(local[..., :2], -half), half)  # from its nearest point
+    return np.sqrt(side[..., 0] * side[..., 0] + side[..., 1] * side[..., 1] + local[..., 2] * local[..., 2])
+
+
+def _out_of_reach_reason(arm: str, face: Face, distance: float, radius: float) -> str:
+    return (f"out of reach: face {face.name} is {distance:.3f} m from the {arm} arm's first joint, "
+            f"beyond the {radius:.3f} m its palm centre can reach")
 
 
 TABLE_TOLERANCE_M = 1e-3
