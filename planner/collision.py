@@ -13,20 +13,15 @@ Used by the verification post-step, on the robot's real collision geometry (pino
   half-space below its plane) and obstacle boxes (the fixed base is not checked against
   them: the robot stands where it stands).
 
-The pairs without a palm are checked in one call of pinocchio's ``computeCollisions`` on
-a copy of the collision model that holds exactly those pairs; the pairs with a palm, with
-coal directly, because the palm disks are drawn at the problem's palm radius and each
-arm's own palm thickness (the collision model's own disks have the setup's radius), as
-``coal.Cylinder`` whose contact face is the palm frame's z = 0 plane and whose body lies
-behind it, at the palm poses given. A pair found in collision is reported with its
-penetration (a negative distance, from coal's contacts).
-
-Coal is asked about a geometry only where it can touch: each body geometry has a ball that
-holds it (its local bounding box's circumscribed ball), and a geometry whose ball does not
-reach the box, an obstacle box or the table, or a palm's ball, is not checked against it
-(most of an arm is far from what it holds; the verdicts are the same, tested against coal
-asked about every pair). Of the pinocchio pairs, only a posture where pinocchio reports a
-collision has its pairs read.
+Every pair is checked in one call of pinocchio's ``computeCollisions`` on a copy of the
+collision model (one per thread, :class:`_Scene`) that holds the robot's geometry and, as
+coal shapes given each problem's sizes and poses, the box, the palm disks and the
+obstacles. The palm disks are drawn at the problem's palm radius and each arm's own palm
+thickness (the collision model's own disks have the setup's radius), as ``coal.Cylinder``
+whose contact face is the palm frame's z = 0 plane and whose body lies behind it, at the
+palm poses given. Only a posture where pinocchio reports a collision has its pairs read; a
+pair found in collision is reported with its penetration (a negative distance, from coal's
+contacts). The verdicts are tested against coal asked about every pair, one at a time.
 """
 
 from __future__ import annotations
