@@ -272,32 +272,40 @@ def _rim_min_newton(coefs: list[tuple[float, ...]], mu: float) -> list[tuple[flo
     scale = 1.0 / math.sqrt(1.0 + mu * mu)
     cell = 2.0 * math.pi / RIM_SAMPLES
     out = []
-    minima = is_min.tolist()
+    step_out = 0.25 * cell
     for row, (cg0, cg1, cg2, a0, b0, c0, d0, e0, f0) in enumerate(coefs):
         vrow = vals[row].tolist()
         best_v = min(vrow)
         best_t = vrow.index(best_v) * cell
-        ks = [k for k, m in enumerate(minima[row]) if m]
+        ks = np.flatnonzero(is_min[row]).tolist()
         if len(ks) > 4:  # f has at most 4 local minima (f' = 0 has <= 8 roots); plateaus give more
             ks = sorted(ks, key=vrow.__getitem__)[:4]
+        cb, f8 = c0 - b0, 8.0 * f0
         for k in ks:
             t0 = k * cell
+            lo, hi = t0 - cell, t0 + cell
             # Start from the vertex of the parabola through the three samples (error O(cell^3)).
             vm, v0, vp = vrow[k - 1], vrow[k], vrow[(k + 1) % RIM_SAMPLES]
             curv = vm - 2.0 * v0 + vp
             t = t0 + (0.5 * cell * (vm - vp) / curv if curv > 0.0 else 0.0)
+            # (cos, sin and h at t carry over from the step that reached t: the same values, computed once)
+            ct, st = math.cos(t), math.sin(t)
+            hh = a0 + b0 * ct * ct + c0 * st * st + 2.0 * (d0 * ct + e0 * st + f0 * ct * st)
             for _ in range(NEWTON_STEPS):
-                ct, st = math.cos(t), math.sin(t)
-                hh = a0 + b0 * ct * ct + c0 * st * st + 2.0 * (d0 * ct + e0 * st + f0 * ct * st)
                 if hh <= 1e-300:
                     break
                 sq = math.sqrt(hh)
-                dh = 2.0 * ((c0 - b0) * ct * st - d0 * st + e0 * ct + f0 * (ct * ct - st * st))
-                ddh = 2.0 * ((c0 - b0) * (ct * ct - st * st) - d0 * ct - e0 * st) - 8.0 * f0 * ct * st
+                c2 = ct * ct - st * st
+                dh = 2.0 * (cb * ct * st - d0 * st + e0 * ct + f0 * c2)
+                ddh = 2.0 * (cb * c2 - d0 * ct - e0 * st) - f8 * ct * st
                 df = mu * (cg2 * ct - cg1 * st) - 0.5 * dh / sq
                 ddf = -mu * (cg1 * ct + cg2 * st) - 0.5 * ddh / sq + 0.25 * dh * dh / (hh * sq)
-                step = -df / ddf if ddf > 0.0 else math.copysign(0.25 * cell, -df)
-                t_new = min(max(t + step, t0 - cell), t0 + cell)
+                step = -df / ddf if ddf > 0.0 else math.copysign(step_out, -df)
+                t_new = t + step  # (clipped to the two cells around the sample, as min(max(., lo), hi))
+                if lo > t_new:
+                    t_new = lo
+                if hi < t_new:
+                    t_new = hi
                 ct, st = math.cos(t_new), math.sin(t_new)
                 hh = a0 + b0 * ct * ct + c0 * st * st + 2.0 * (d0 * ct + e0 * st + f0 * ct * st)
                 v = mu * (cg0 + cg1 * ct + cg2 * st) - math.sqrt(max(hh, 0.0))
