@@ -220,7 +220,9 @@ class _Program:
     does not depend on what was planned before it; a solver serves one solve at a time.
     """
 
-    def __init__(self, palms: dict[str, PalmContacts], payload: bool, chains: np.ndarray | None) -> None:
+    def __init__(self, palms: dict[str, PalmContacts], payload: bool, statics: ArmStatics | None) -> None:
+        chains = _chains(palms, statics)
+        self.limited = None if chains is None else statics.limited()  # (the joints of the torque rows)
         self.n = sum(p.n for p in palms.values())
         self.n_w = 6 * len(palms)
         self.n_tau = 0 if chains is None else chains.shape[0]
@@ -281,6 +283,9 @@ class _Program:
         self.equilibrium_at = where[self.equilibrium_rows, w_at:tau_at][_equilibrium_pattern(len(palms))]
         self.unit_at = where[self.equilibrium_rows, n] if payload else None
         self.variable_at = np.concatenate([self.equilibrium_at, *([self.unit_at] if payload else []), self.torque_at])
+        # the right-hand side's rows a posture writes (:meth:`posed`); the rest are 0 in every posture
+        self.b_at = np.r_[self.torque_rows.start:self.zero, self.limit_rows.start:self.limit_rows.stop,
+                          *([np.arange(last.start, last.stop)] if payload else [])]
         self.chains = chains
         self._solvers: list[clarabel.DefaultSolver] = []  # built ones no solve is using
         self._solvers_lock = threading.Lock()
@@ -323,7 +328,7 @@ class _Program:
         with self._solvers_lock:
             solver = self._solvers.pop() if self._solvers else None
         if solver is not None:
-            _clarabel(functools.partial(solver.update, A=(self.variable_at, values), b=b))
+            _clarabel(functools.partial(solver.update, A=(self.variable_at, values), b=(self.b_at, b[self.b_at])))
             return solver
         cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
                  *[clarabel.SecondOrderConeT(3)] * self.cone_count]
@@ -346,8 +351,8 @@ class _Program:
         if unit is not None:
             parts.append(unit)
         if self.n_tau:
-            T, idx = _torque_rows(palms, statics)
-            parts.append(T[self.chains])
+            idx = self.limited
+            parts.append(_torque_rows(palms, statics, idx)[self.chains])
             b[self.torque_rows] = -statics.gravity[idx]
             e = statics.effort[idx]
             b[self.limit_rows] = np.concatenate((e, e))
@@ -378,7 +383,7 @@ PROGRAMS = 32
 """Programs :func:`_program` keeps (the least recently used goes first): a plan needs two or three per robot,
 palm radius, friction and contact model."""
 
-_PROGRAMS: OrderedDict[tuple, tuple[tuple[np.ndarray, ...], _Program]] = OrderedDict()
+_PROGRAMS: OrderedDict[tuple, tuple[tuple, _Program]] = OrderedDict()
 _PROGRAMS_LOCK = threading.Lock()
 
 
@@ -391,31 +396,31 @@ def _chains(palms: dict[str, PalmContacts], statics: ArmStatics | None) -> np.nd
     return np.repeat(np.column_stack([statics.palm_joints[arm][idx] for arm in palms]), 6, axis=1)
 
 
-def _torque_rows(palms: dict[str, PalmContacts], statics: ArmStatics) -> tuple[np.ndarray, np.ndarray]:
-    """``T`` of the limited joints' torques ``tau = g + T w`` (``J^T (R f_i, R m_i)`` per palm) and their indices."""
-    idx = statics.limited()
+def _torque_rows(palms: dict[str, PalmContacts], statics: ArmStatics, idx: np.ndarray) -> np.ndarray:
+    """``T`` of the torques ``tau = g + T w`` of the joints ``idx`` (``J^T (R f_i, R m_i)`` per palm)."""
     T = np.empty((idx.size, 6 * len(palms)))
     for i, (arm, p) in enumerate(palms.items()):
         J, R = statics.jacobians[arm][:, idx].T, p.rotation
         T[:, 6 * i:6 * i + 3], T[:, 6 * i + 3:6 * i + 6] = J[:, :3] @ R, J[:, 3:] @ R
-    return T, idx
+    return T
 
 
 def _program(palms: dict[str, PalmContacts], payload: bool, statics: ArmStatics | None) -> _Program:
     """The :class:`_Program` of these palms' contact model (their maps in their own axes, the same objects for every
-    pose), the payload's or the least squeeze's, with ``statics``' limited joints, built on first use."""
-    chains = _chains(palms, statics)
+    pose), the payload's or the least squeeze's, with ``statics``' limited joints (its robot's effort limits and palm
+    joints, the same arrays in every posture), built on first use."""
     maps = tuple(p.local_wrench_rows for p in palms.values())
-    # The palms' maps by identity: the entry holds them, so no other array can take their ids while it is kept.
-    key = (payload, tuple(id(m) for m in maps), None if chains is None else (chains.shape, chains.tobytes()))
+    limits = None if statics is None else (statics.palm_joints, statics.effort)
+    # The arrays by identity: the entry holds them, so no other array can take their ids while it is kept.
+    key = (payload, tuple(id(m) for m in maps), None if limits is None else tuple(map(id, limits)))
     with _PROGRAMS_LOCK:
         entry = _PROGRAMS.get(key)
         if entry is not None:
             _PROGRAMS.move_to_end(key)
             return entry[1]
-    program = _Program(palms, payload, chains)
+    program = _Program(palms, payload, statics)
     with _PROGRAMS_LOCK:
-        _PROGRAMS[key] = (maps, program)
+        _PROGRAMS[key] = ((maps, limits), program)
         while len(_PROGRAMS) > PROGRAMS:
             _PROGRAMS.popitem(last=False)
     return program
