@@ -182,6 +182,11 @@ def as_real_array(value: object, field: str, shape: tuple[int, ...]) -> np.ndarr
             entry; the message names ``field`` (and the entry's index) with a short
             description of the value.
     """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:  # (the planner's own arrays)
+        x = value.copy()
+        if not np.isfinite(x).all():
+            raise InputError(field, f"values must be finite, got {short_repr(x.tolist())}")
+        return x
     vector = len(shape) == 1
     expected = f"{shape[0]} numbers" if vector else "a " + "x".join(map(str, shape)) + " numeric matrix"
     if not isinstance(value, list | tuple) and hasattr(value, "__array__"):  # numpy, casadi DM, ...

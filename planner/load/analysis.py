@@ -304,7 +304,7 @@ def start_analysis(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, n
             status, chosen = LoadStatus.HOLDS, limited
             tau = statics.torques(limited.wrenches)
             use = statics.use(tau)
-            if np.max(use, initial=0.0) < 1.0 - _AT_LIMIT:
+            if use.max() < 1.0 - _AT_LIMIT:
                 free = limited  # no torque at its limit: the optimum without the limits too (module docstring)
         else:
             free = hold(palms, com, load, mass_kg=mass)
@@ -350,7 +350,7 @@ def _most_used(use: np.ndarray) -> int:
     :data:`_AT_LIMIT` (relative) of the largest. A symmetric posture loads its mirrored joints alike, and several
     joints sit at their limits at the payload; which of them comes out a rounding error ahead depends on how the
     solver's program is written, not on the robot."""
-    return int(np.flatnonzero(use >= np.max(use) * (1.0 - _AT_LIMIT))[0])
+    return int(np.argmax(use >= use.max() * (1.0 - _AT_LIMIT)))  # (the first True: the largest is one)
 
 
 def _payload_joint(statics, best: ContactForces, names: tuple[str, ...]) -> str:
