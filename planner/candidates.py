@@ -77,6 +77,13 @@ class Candidate:
     reason: str = ""
     margin: float | None = None
 
+    def decided(self, outcome: CandidateOutcome, *, reason: str | None = None,
+                margin: float | None = None) -> Candidate:
+        """This candidate with its outcome (and, if given, its reason and margin): ``dataclasses.replace`` without
+        its walk over the fields (the search decides every candidate of every plan)."""
+        return Candidate(self.faces, self.width_m, self.bound_m, outcome, self.reason if reason is None else reason,
+                         self.margin if margin is None else margin)
+
     def to_dict(self) -> dict:
         """Plain JSON types."""
         return {k: plain_json(v) for k, v in self.__dict__.items()} | {"outcome": str(self.outcome)}

@@ -1086,8 +1086,9 @@ class _Run:
         report = verify_grasp(self.robot, self.problem, candidate.faces, sol.theta, sol.status, sol.converged,
                               self.planner.collisions, self.opts.tolerances)
         out.attempts.append(_Attempt(candidate, name, solved, report))
-        logger.debug("%s from seed %s: %s, %s", faces_label(candidate.faces), name, sol.status,
-                     "verified" if report.passed else "failed " + ", ".join(c.name for c in report.failures))
+        if logger.isEnabledFor(logging.DEBUG):
+            logger.debug("%s from seed %s: %s, %s", faces_label(candidate.faces), name, sol.status,
+                         "verified" if report.passed else "failed " + ", ".join(c.name for c in report.failures))
         return report.passed
 
 
@@ -1135,30 +1136,35 @@ class _Search:
             top = verified[0]
             for t in verified[1:]:
                 top = t if self._better(t, top) else top
-            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.VERIFIED, margin=top.margin))
+            self.done.append(candidate.decided(CandidateOutcome.VERIFIED, margin=top.margin))
             if self.best is None or self._better(top, self.best):
                 self.best = top
             return
         if not attempts:  # screened out, or every solve of it stopped at the deadline
-            self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED, reason=solves.screened
-                                                 or "the time budget ran out while it was solved"))
+            self.done.append(candidate.decided(CandidateOutcome.FAILED, reason=solves.screened
+                                               or "the time budget ran out while it was solved"))
             return
         top = max(attempts, key=lambda t: t.rank)
         reason = top.describe_failure() + ("; then the time budget ran out" if out_of_time else "")
-        self.done.append(dataclasses.replace(candidate, outcome=CandidateOutcome.FAILED, reason=reason,
-                                             margin=top.margin))
+        self.done.append(candidate.decided(CandidateOutcome.FAILED, reason=reason, margin=top.margin))
         if self.fallback is None or top.rank > self.fallback.rank:
             self.fallback = top
 
     def leave_out(self, candidates: list[Candidate], outcome: CandidateOutcome, budget_s: float = math.inf) -> None:
         """Candidates the search does not solve: not needed (a verified margin reaches their bound),
         or not tried (the time budget ran out first)."""
+        if not candidates:
+            return
+        if outcome is CandidateOutcome.NOT_NEEDED:  # (each reason written once)
+            reason = reached = f"the verified margin {self.best.margin:.4g} m reaches this pair's bound"
+            least = None
+        else:
+            reason = f"the time budget ({1e3 * budget_s:.0f} ms) ran out before the search reached it"
         for c in candidates:
             if outcome is CandidateOutcome.NOT_NEEDED:
-                reason = f"the verified margin {self.best.margin:.4g} m reaches this pair's bound"
+                reason = reached
                 if self.problem.mass_kg is not None and abs(c.bound_m - self.best.margin) <= self.stop_tolerance_m:
-                    reason += (f", and its squeeze {self.best.load.squeeze:.4g} N is the least any posture on "
-                               "these faces can need")
-            else:
-                reason = f"the time budget ({1e3 * budget_s:.0f} ms) ran out before the search reached it"
-            self.done.append(dataclasses.replace(c, outcome=outcome, reason=reason))
+                    least = least or (f"{reached}, and its squeeze {self.best.load.squeeze:.4g} N is the least any "
+                                      "posture on these faces can need")
+                    reason = least
+            self.done.append(c.decided(outcome, reason=reason))
