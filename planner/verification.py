@@ -40,8 +40,8 @@ import numpy as np
 from .collision import CollisionChecker
 from .collision_pairs import PairKind
 from .fields import Fields
-from .geometry.margin import closure_margin_details
-from .geometry.paper3d import fcgc_verdict
+from .geometry.margin import margin_details_unchecked
+from .geometry.paper3d import fcgc_verdict_unchecked
 from .jsonable import plain_json
 from .load.selection import carry_check, start_carry_check
 from .nlp import BOUND_STATUS, PAIR_BOUND_STATUS
@@ -250,10 +250,11 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
     # geometric checks run (a posture that fails one of them leaves it unread)
     started = start_carry_check(robot, problem, theta, poses) if all(c.passed for c in checks) else None
     first, second = robot.arms
-    details = closure_margin_details(poses[first], poses[second], problem.palm_radius, problem.mu)
+    # (the palm poses are pinocchio's, the radius and friction the validated problem's: not validated again)
+    details = margin_details_unchecked(poses[first], poses[second], problem.palm_radius, problem.mu)
     checks.append(Check("closure_margin", details.margin, 0.0, details.margin > 0.0,
                         "exact closure margin [m]; > 0 is a force-closure grasp configuration"))
-    is_fcgc, failed_step = fcgc_verdict(poses[first], poses[second], problem.palm_radius, problem.mu)
+    is_fcgc, failed_step = fcgc_verdict_unchecked(poses[first], poses[second], problem.palm_radius, problem.mu)
     checks.append(Check("paper_algorithm", "FCGC" if is_fcgc else f"not FCGC (step {failed_step})",
                         None, bool(is_fcgc), "the paper's corrected 3-D algorithm (section 5.2.3)"))
 

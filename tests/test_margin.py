@@ -213,3 +213,21 @@ def test_rigid_tolerance_is_1e_6():
     closure_margin(almost, facing(1.0)[1], 0.1, 0.5)  # accepted
     with pytest.raises(InputError):
         closure_margin(NOT_RIGID, facing(1.0)[1], 0.1, 0.5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(pair())
+def test_the_verifications_unchecked_calls_give_the_checked_ones_results(p):
+    """The verification skips validating its own inputs (pinocchio's poses, a validated problem's radius and
+    friction): ``margin_details_unchecked`` and ``fcgc_verdict_unchecked`` give what ``closure_margin_details`` and
+    ``fcgc_verdict`` do, bit for bit, and leave the poses as they were."""
+    from planner.geometry.margin import margin_details_unchecked
+    from planner.geometry.paper3d import fcgc_verdict, fcgc_verdict_unchecked
+
+    T1, T2, a, mu, G = p
+    A, B = G @ T1, G @ T2
+    before = A.copy(), B.copy()
+    checked, unchecked = closure_margin_details(A, B, a, mu), margin_details_unchecked(A, B, a, mu)
+    assert checked.to_dict() == unchecked.to_dict()
+    assert fcgc_verdict(A, B, a, mu) == fcgc_verdict_unchecked(A, B, a, mu)
+    assert np.array_equal(A, before[0]) and np.array_equal(B, before[1])

@@ -399,6 +399,15 @@ def closure_margin_details(T1: object, T2: object, palm_radius: float, mu: float
             or ``mu`` not > 0, or an unknown ``grasp``.
     """
     A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
+    return margin_details_unchecked(A, B, a, mu, grasp)
+
+
+def margin_details_unchecked(A: np.ndarray, B: np.ndarray, palm_radius: float, mu: float,
+                             grasp: str = "outside-in") -> MarginDetails:
+    """:func:`closure_margin_details` of inputs already valid: the effective poses (:func:`checked_inputs`;
+    for an outside-in grasp, rigid 4x4 float poses as they are), a palm radius and a friction coefficient in range
+    (the verification's, from pinocchio and a validated problem). Reads, never writes, ``A`` and ``B``."""
+    a = palm_radius
     (m21, t21), (m12, t12) = _margins_pair(A, B, a, mu)
     p21 = B[:3, 3] + a * (math.cos(t21) * B[:3, 0] + math.sin(t21) * B[:3, 1])
     p12 = A[:3, 3] + a * (math.cos(t12) * A[:3, 0] + math.sin(t12) * A[:3, 1])

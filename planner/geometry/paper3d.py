@@ -409,23 +409,21 @@ def algorithm_arrays(T1: np.ndarray, T2: np.ndarray, a: float, mu: float | np.nd
     return {"is_fcgc": failed == 0, "failed_step": failed, "d21": d21, "d12": d12}
 
 
-def _steps(A: np.ndarray, B: np.ndarray, a: float, mu: float) -> tuple[DirectionParameters, DirectionParameters, int]:
-    """The corrected algorithm's parameters of both orders (palm 2 in palm 1's cone, then palm 1 in palm 2's) and
-    the step that failed (0: none), for validated poses (:func:`check_fcgc`)."""
+def _steps(A: np.ndarray, B: np.ndarray, a: float, mu: float) -> tuple[dict, dict, int]:
+    """The corrected algorithm's parameters of both orders (palm 2 in palm 1's cone, then palm 1 in palm 2's: the
+    fields of :class:`DirectionParameters`, which :func:`check_fcgc` makes of them) and the step that failed (0:
+    none), for validated poses."""
     d21 = _direction_scalar(A, B, a, mu)
     d12 = _direction_scalar(B, A, a, mu)
     lams = _companion_roots([quartic_coefficients(d["_cx"], d["_cy"], d["M"], d["N"], d["P"])
                              for d in (d21, d12)])
-    params = []
     for d, lam in zip((d21, d12), lams, strict=True):
         dist = _conic_distance_scalar(d.pop("_cx"), d.pop("_cy"), d["M"], d["N"], d["P"], lam.tolist())
-        params.append(DirectionParameters(**d, conic_distance=dist,
-                                          inside=d["centre_q"] < 0.0 and dist >= a))
-    p21, p12 = params
+        d["conic_distance"], d["inside"] = dist, d["centre_q"] < 0.0 and dist >= a
     # Step 3 (both orders), step 4 (replaced: step 5 with the roles swapped), step 5.
-    failed = (3 if not (p21.inequalities_45 and p12.inequalities_45)
-              else 4 if not p12.inside else 5 if not p21.inside else 0)
-    return p21, p12, failed
+    failed = (3 if not (d21["inequalities_45"] and d12["inequalities_45"])
+              else 4 if not d12["inside"] else 5 if not d21["inside"] else 0)
+    return d21, d12, failed
 
 
 def fcgc_verdict(T1: object, T2: object, palm_radius: float, mu: float, *,
@@ -437,8 +435,12 @@ def fcgc_verdict(T1: object, T2: object, palm_radius: float, mu: float, *,
     Raises:
         InputError: As :func:`check_fcgc`.
     """
-    A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
-    failed = _steps(A, B, a, mu)[2]
+    return fcgc_verdict_unchecked(*checked_inputs(T1, T2, palm_radius, mu, grasp))
+
+
+def fcgc_verdict_unchecked(A: np.ndarray, B: np.ndarray, palm_radius: float, mu: float) -> tuple[bool, int | None]:
+    """:func:`fcgc_verdict` of inputs already valid (:func:`~planner.geometry.margin.margin_details_unchecked`)."""
+    failed = _steps(A, B, palm_radius, mu)[2]
     return failed == 0, failed or None
 
 
@@ -467,8 +469,8 @@ def check_fcgc(T1: object, T2: object, palm_radius: float, mu: float, *,
             or ``mu`` not > 0, or an unknown ``grasp``.
     """
     A, B, a, mu = checked_inputs(T1, T2, palm_radius, mu, grasp)
-    p21, p12, failed = _steps(A, B, a, mu)
+    d21, d12, failed = _steps(A, B, a, mu)
     (m21, _), (m12, _) = _margins_pair(A, B, a, mu)
     return FcgcReport(is_fcgc=failed == 0, failed_step=failed or None, margin=min(m21, m12),
-                      palm2_in_palm1=p21, palm1_in_palm2=p12,
+                      palm2_in_palm1=DirectionParameters(**d21), palm1_in_palm2=DirectionParameters(**d12),
                       palm_radius=a, mu=mu, theta=math.atan(mu), b=a / mu, grasp=grasp)
