@@ -589,7 +589,7 @@ class GraspPlanner:
             margin_bound=attempt.candidate.bound_m,
             friction=deferred_friction(poses[first], poses[second], problem.palm_radius),  # (when first read)
             q=robot.split(theta),
-            joint_targets={name: float(v) for name, v in zip(robot.joint_names, theta, strict=True)},
+            joint_targets=dict(zip(robot.joint_names, theta.tolist(), strict=True)),
             palm_poses=poses, solver=solver, verification=report, load=attempt.load, **common)
 
 

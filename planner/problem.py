@@ -47,7 +47,6 @@ examples, the tests and the benchmarks. Format::
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -264,7 +263,8 @@ class GraspProblem:
         if self.palm_radius is None:
             # a copy with the radius set, not dataclasses.replace: the robot's radius is validated (its setup
             # file), every other field already was, and the re-validation is most of a warm re-plan's overhead
-            resolved = copy.copy(self)
+            resolved = object.__new__(type(self))
+            resolved.__dict__.update(self.__dict__)  # (every field validated; its read-only mappings shared)
             _set(resolved, "palm_radius", max(radii))
             return resolved
         if self.palm_radius > min(radii) * (1.0 + 1e-12):

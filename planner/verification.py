@@ -30,6 +30,7 @@ A plan is a grasp only if every check passes.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -128,7 +129,7 @@ class VerificationReport:
     critical_point: np.ndarray
     load: LoadAnalysis | None = None
 
-    @property
+    @functools.cached_property
     def passed(self) -> bool:
         """Every check passed."""
         return all(c.passed for c in self.checks)

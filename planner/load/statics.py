@@ -345,18 +345,28 @@ class _Program:
         """The entries this posture gives the matrix (at :attr:`variable_at`, in its order) and the right-hand side:
         the equilibrium about ``com`` with ``rhs`` (and the payload's ``unit`` load), the limited joints' torque rows
         of ``statics``."""
-        parts = [_equilibrium_w(palms, com)[_equilibrium_pattern(len(palms))]]
+        values = np.empty(self.variable_at.size)
+        # The equilibrium's entries in its pattern's order (``_equilibrium_w(palms, com)[_equilibrium_pattern]``,
+        # written without the zeros): its force rows hold each palm's R, its moment rows each palm's [c - com]x R, R.
+        k = len(palms)
+        top, bottom = values[:9 * k].reshape(3, k, 3), values[9 * k:27 * k].reshape(3, 2 * k, 3)
+        for i, p in enumerate(palms.values()):
+            R, (d0, d1, d2) = p.rotation, (p.centre - com).tolist()
+            top[:, i] = bottom[:, 2 * i + 1] = R
+            bottom[:, 2 * i] = np.array([[0.0, -d2, d1], [d2, 0.0, -d0], [-d1, d0, 0.0]]) @ R
+        at = 27 * k
+        if unit is not None:
+            values[at:at + 6] = unit
+            at += 6
         b = self.b.copy()
         b[self.equilibrium_rows] = rhs
-        if unit is not None:
-            parts.append(unit)
         if self.n_tau:
             idx = self.limited
-            parts.append(_torque_rows(palms, statics, idx)[self.chains])
+            values[at:] = _torque_rows(palms, statics, idx)[self.chains]
             b[self.torque_rows] = -statics.gravity[idx]
             e = statics.effort[idx]
             b[self.limit_rows] = np.concatenate((e, e))
-        return np.concatenate(parts), b
+        return values, b
 
     def matrix_data(self, values: np.ndarray) -> np.ndarray:
         """The matrix's entries (in its pattern's order) with the posture's ``values`` (:meth:`posed`)."""
