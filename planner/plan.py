@@ -39,7 +39,7 @@ import os
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,7 +53,7 @@ from .exceptions import InputError
 from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, deferred_friction, faces_label
 from .lazy_clearance import ClearanceUse, Solved, solve_lazily
 from .load.analysis import LoadAnalysis
-from .load.selection import better, com_seed_offsets, ties
+from .load.selection import better, com_seed_offsets, start_carry_check, ties
 from .nlp import (
     CAP_STATUS,
     DEADLINE_STATUS,
@@ -458,8 +458,9 @@ class GraspPlanner:
         nlp = self.nlp(problem.obstacles)  # built (or refused: obstacles need clearance rows) before any candidate
         deadline = time.perf_counter() + budget  # a first plan with new obstacles builds its NLP outside the budget
         faces = {f.name: f for f in problem.box.faces()}
-        to_solve, skipped = face_candidates(self.robot, problem, faces)
         run = _Run(self, problem, nlp, faces, theta_start, warm, deadline)
+        run.start_warm_load()  # (a warm re-plan with a mass: its first posture's load solve runs from here on)
+        to_solve, skipped = face_candidates(self.robot, problem, faces)
         search = _Search(self.options.stop_tolerance_m, problem)
         # The screen: each candidate's face IK from its first starting posture (milliseconds), best
         # bound first, its posture verified as it is where aligned (its margin is the bound: no NLP).
@@ -707,6 +708,7 @@ class _Run:
         self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
         self.speculation = (Speculation(planner._relaxation, problem, deadline, self.opts.screen_stall)
                             if planner._speculate else None)
+        self.started_load: tuple[np.ndarray, Callable[[], LoadAnalysis]] | None = None  # (start_warm_load)
 
     def check_time(self) -> None:
         if time.perf_counter() >= self.deadline:
@@ -753,19 +755,40 @@ class _Run:
             return WARM_NEAR, near
         return ("ik", self.robot.rest) if self.theta_start is None else ("ik", self.theta_start)
 
+    def start_warm_load(self) -> None:
+        """A warm re-plan with a mass: the search's first attempt is the previous pair's posture from the
+        centre-of-mass face IK, verified as it is where the IK centres it (:meth:`attempts`, cheap). That IK runs
+        now, before the candidates are screened, and the posture's load analysis starts
+        (:func:`~planner.load.selection.start_carry_check`), so its solve runs in the load worker while the search
+        goes on; :meth:`_verify` gives it to that posture's verification. A pair the candidates rule out leaves it
+        unread."""
+        if (self.problem.mass_kg is None or self.warm_faces is None or self._warm_enforced("warm")
+                or not self.opts.aligned_shortcut):
+            return
+        try:
+            _, ik = self._com_ik(self.warm_faces)
+        except _OutOfTime:
+            return  # (the search meets the deadline itself)
+        if ik.centred:
+            poses = self.robot.palm_poses(ik.theta)
+            self.started_load = (ik.theta, start_carry_check(self.robot, self.problem, ik.theta, poses))
+
     def com_ik(self, candidate: Candidate) -> tuple[str, IKResult] | None:
         """With a mass: the face IK aiming both palms at the centre of mass projected onto their faces
         (coaxial palms: the pair's bound, with the least squeeze), with its seed name (:data:`WARM_COM`
         when started from a warm re-plan's previous posture); None without a mass."""
         if self.problem.mass_kg is None:
             return None
-        key = ("com", *candidate.faces.values())
+        return self._com_ik(candidate.faces)
+
+    def _com_ik(self, faces: Mapping[str, str]) -> tuple[str, IKResult]:
+        key = ("com", *faces.values())
         if key not in self.iks:
             self.check_time()
             name, start = "com", self.robot.rest if self.theta_start is None else self.theta_start
-            if self.warm_faces == candidate.faces:  # a warm re-plan's pair: from the previous posture, nearby
+            if self.warm_faces == faces:  # a warm re-plan's pair: from the previous posture, nearby
                 name, start = WARM_COM, self.warm_theta
-            pair = self.pair(candidate)
+            pair = tuple(self.faces[faces[arm]] for arm in self.robot.arms)
             self.iks[key] = [(name, face_ik(self.robot, pair, start, self.problem.inset_m,
                                             max_iter=self.opts.ik_iterations,
                                             offsets_m=com_seed_offsets(self.problem, pair)))]
@@ -1083,8 +1106,11 @@ class _Run:
 
     def _verify(self, candidate: Candidate, name: str, solved: Solved, out: _Solves) -> bool:
         sol = solved.solution
+        started = None  # the load analysis start_warm_load started for this posture
+        if self.started_load is not None and self.started_load[0] is sol.theta:
+            started, self.started_load = self.started_load[1], None
         report = verify_grasp(self.robot, self.problem, candidate.faces, sol.theta, sol.status, sol.converged,
-                              self.planner.collisions, self.opts.tolerances)
+                              self.planner.collisions, self.opts.tolerances, load_started=started)
         out.attempts.append(_Attempt(candidate, name, solved, report))
         if logger.isEnabledFor(logging.DEBUG):
             logger.debug("%s from seed %s: %s, %s", faces_label(candidate.faces), name, sol.status,

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -196,7 +196,8 @@ class VerificationReport:
 
 def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, str], theta: np.ndarray,
                  solver_status: str, solver_converged: bool, collisions: CollisionChecker,
-                 tolerances: Tolerances | None = None) -> VerificationReport:
+                 tolerances: Tolerances | None = None, *,
+                 load_started: Callable[[], LoadAnalysis] | None = None) -> VerificationReport:
     """Verify the posture ``theta`` as a grasp of ``problem`` with the palms on ``faces``.
 
     Args:
@@ -209,6 +210,9 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
         solver_converged: Whether that status counts as converged.
         collisions: The collision checker of ``robot``.
         tolerances: Check tolerances (defaults: :class:`Tolerances`).
+        load_started: With a mass, this posture's load analysis already started
+            (:func:`planner.load.selection.start_carry_check` of the same robot, problem and posture: a warm
+            re-plan starts its first posture's early); read if the geometric checks pass.
     """
     tol = tolerances or Tolerances()
     problem = problem.for_robot(robot)  # no-op for a planner's problem: its palm radius is resolved
@@ -249,7 +253,9 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
 
     # With a mass and the palms on their faces: the load's least squeeze is solved in a worker thread while the
     # geometric checks run (a posture that fails one of them leaves it unread)
-    started = start_carry_check(robot, problem, theta, poses) if all(c.passed for c in checks) else None
+    started = None
+    if all(c.passed for c in checks):
+        started = load_started or start_carry_check(robot, problem, theta, poses)
     first, second = robot.arms
     # (the palm poses are pinocchio's, the radius and friction the validated problem's: not validated again)
     details = margin_details_unchecked(poses[first], poses[second], problem.palm_radius, problem.mu)

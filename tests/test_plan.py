@@ -555,6 +555,39 @@ def test_a_warm_replan_whose_rescreen_comes_near_gets_the_cold_search():
     assert warm.faces == cold.faces and warm.margin == pytest.approx(cold.margin, abs=1e-6)
 
 
+@pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box"])
+def test_a_warm_replan_starts_its_first_postures_load_before_the_candidates(name, monkeypatch):
+    """With a mass, a warm re-plan's first attempt is the previous pair's centre-of-mass posture: its load analysis
+    starts before the candidates are screened (``_Run.start_warm_load``), and its verification reads that analysis
+    instead of starting another. The plan is the one without the early start, bit for bit: the same posture,
+    verdicts and load analysis (the squeeze, the torques, the limiting joint)."""
+    import planner.plan as plan_module
+    import planner.verification as verification_module
+
+    problem = load_problem(name)
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    previous = planner.plan(problem)
+    moved = _moved(problem)
+    events = []
+    screen, start = plan_module.face_candidates, verification_module.start_carry_check
+    monkeypatch.setattr(plan_module, "face_candidates", lambda *a: events.append("candidates") or screen(*a))
+    monkeypatch.setattr(plan_module, "start_carry_check", lambda *a: events.append("early") or start(*a))
+    monkeypatch.setattr(verification_module, "start_carry_check", lambda *a: events.append("verify") or start(*a))
+    warm = planner.plan(moved, warm_start=previous)
+    assert warm.success and warm.solver.seed == "warm_com"
+    early = list(events)
+    monkeypatch.setattr(plan_module._Run, "start_warm_load", lambda self: None)
+    events.clear()
+    late = planner.plan(moved, warm_start=previous)
+    assert early[:2] == ["early", "candidates"] and events[0] == "candidates"
+    assert early.count("verify") == events.count("verify") - 1 >= 0  # (the first posture's: started early)
+    assert warm.q.keys() == late.q.keys() and all(np.array_equal(warm.q[a], late.q[a]) for a in warm.q)
+    assert warm.verification.checks == late.verification.checks
+    for field in ("squeeze_n", "joint_torques", "limiting_joint", "max_effort_use"):
+        assert getattr(warm.load, field) == getattr(late.load, field)
+    assert all(np.array_equal(warm.load.wrenches[a], late.load.wrenches[a]) for a in warm.load.wrenches)
+
+
 def test_the_search_memo_is_neither_saved_nor_compared():
     """A saved plan has no memo (to_dict leaves it out); a loaded plan still warm-starts, without it."""
     problem = load_problem("baxter_carton")
