@@ -47,7 +47,7 @@ import numpy as np
 
 from .box import Box, Face
 from .branches import BRANCH_PAIRS, BranchSearch, branch_starts, coaxial_offsets
-from .candidates import Candidate, CandidateOutcome, face_candidates
+from .candidates import Candidate, CandidateOutcome, blocked_by_table, face_candidates, table_screen
 from .collision import CollisionChecker
 from .exceptions import InputError
 from .grasp_plan import GraspPlan, PalmMountInfo, PlanStatus, SolverReport, deferred_friction, faces_label
@@ -765,6 +765,9 @@ class _Run:
         if (self.problem.mass_kg is None or self.warm_faces is None or self._warm_enforced("warm")
                 or not self.opts.aligned_shortcut):
             return
+        if self.problem.obstacles.table_height_m is not None and blocked_by_table(
+                table_screen(self.robot, self.problem), self.warm_faces):
+            return  # (a box moved into the table: the candidates rule every pair out, at once)
         try:
             _, ik = self._com_ik(self.warm_faces)
         except _OutOfTime:
