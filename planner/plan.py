@@ -1138,16 +1138,19 @@ class _Search:
     def reaches(self, candidate: Candidate) -> bool:
         """A verified margin reaches the candidate's bound: solving it cannot do better (with a mass: nor
         can it need less squeeze, :func:`~planner.load.selection.ties`)."""
-        if self.best is None or self.best.margin < candidate.bound_m - self.stop_tolerance_m:
+        best = self.best
+        if best is None:
             return False
         key = tuple(candidate.faces.values())
         known = self._reaches.get(key)
-        if known is not None and known[0] is self.best:  # (the search asks again and again, the best unchanged)
+        if known is not None and known[0] is best:  # (the search asks again and again, the best unchanged)
             return known[1]
-        normal = self.problem.box.face(key[0]).T_world_face[:3, 2]
-        reached = not ties(self.problem, self.best.margin, candidate.bound_m, self.stop_tolerance_m, self.best.load,
-                           normal)
-        self._reaches[key] = (self.best, reached)
+        if best.margin < candidate.bound_m - self.stop_tolerance_m:
+            reached = False
+        else:
+            normal = self.problem.box.face(key[0]).T_world_face[:3, 2]
+            reached = not ties(self.problem, best.margin, candidate.bound_m, self.stop_tolerance_m, best.load, normal)
+        self._reaches[key] = (best, reached)
         return reached
 
     def _better(self, a: _Attempt, b: _Attempt) -> bool:
