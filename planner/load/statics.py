@@ -208,9 +208,11 @@ class _Program:
     non-negative. Rows: ``W x - w = 0``, ``T w - tau = -g``, the equilibrium ``E w (+ m s [g ; 0]) = -L``; then
     ``|tau| <= e`` and ``N_i <= t`` (or ``0 <= m <= cap``); then every rim point's cone.
 
-    Built once (:func:`_program`) and kept, with the sparse matrix's pattern and its constant entries; a solve
-    gives a kept solver only the posture's entries (``E``, ``T``, the payload's unit load: :meth:`posed`) and the
-    right-hand side, and a new solver those written into a copy of the constant ones. The pattern is each
+    Built once per robot (its effort limits and palm joints: the limited joints and their chains) and palm model
+    (:func:`_program`) and kept, with the sparse matrix's pattern and its constant entries; a solve gives a kept
+    solver only the posture's entries (``E``, ``T``, the payload's unit load: :meth:`posed`) and the right-hand
+    side's rows it writes (:attr:`b_at`: the equilibrium, the torques, their limits and the payload's bounds; the
+    rest are 0 in every posture), and a new solver those written into a copy of the constant ones. The pattern is each
     block's structural non-zeros, not the entries 0 in one posture, so an entry that is 0 in this posture stays in
     the matrix as an explicit zero. The program keeps the clarabel solvers it built and gives a free one each new
     posture's data (``solver.update``): building one (ordering and factoring its KKT system's pattern symbolically)
