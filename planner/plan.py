@@ -763,7 +763,8 @@ class _Run:
         goes on; :meth:`_verify` gives it to that posture's verification. A pair the candidates rule out leaves it
         unread."""
         if (self.problem.mass_kg is None or self.warm_faces is None or self._warm_enforced("warm")
-                or not self.opts.aligned_shortcut):
+                or not self.opts.aligned_shortcut
+                or self.problem.forced_faces(self.robot.arms) not in (None, self.warm_faces)):
             return
         if self.problem.obstacles.table_height_m is not None and blocked_by_table(
                 table_screen(self.robot, self.problem), self.warm_faces):
