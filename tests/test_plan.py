@@ -9,6 +9,7 @@ plan's palm mounts; then the exact closure margin is recomputed from them.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import weakref
@@ -499,6 +500,36 @@ def test_the_warm_replan_benchmark_plans_each_moved_box_warm_and_cold(capsys, mo
     assert len(seen) == 1 + 2 * 3 and set(seen) == {mass}
     out = capsys.readouterr().out
     assert ("without the mass" in out) == without_mass and "baxter_carton" in out
+
+
+def test_the_tracking_loop_benchmark_replans_each_step_from_the_step_before(monkeypatch):
+    """``python -m planner.benchmarks.planning``'s tracking table, on the panda's box: each step of the path is
+    within 2 cm and 3 degrees of the step before and of the start, re-planned from the previous step's plan, and
+    its verified result is the cold plan's."""
+    from planner.benchmarks import planning
+
+    problem = load_problem("dual_panda_box")
+    path = planning.tracking_boxes(problem, 6)
+    poses = [problem.box.pose] + [p.box.pose for p in path]
+    for a, b in itertools.pairwise(poses):
+        for other in (a, problem.box.pose):
+            assert np.linalg.norm(b[:3, 3] - other[:3, 3]) <= 0.02 + 1e-12
+            cos = (np.trace(b[:3, :3].T @ other[:3, :3]) - 1.0) / 2.0
+            assert math.degrees(math.acos(min(1.0, cos))) <= 3.0 + 1e-9
+    starts = []
+    original = GraspPlanner.plan
+
+    def spy(self, problem, *args, warm_start=None, **kwargs):
+        plan = original(self, problem, *args, warm_start=warm_start, **kwargs)
+        starts.append((warm_start, plan))
+        return plan
+
+    monkeypatch.setattr(GraspPlanner, "plan", spy)
+    rows = planning.tracking_replans(3, problems=["dual_panda_box"])
+    assert rows[0]["same"] == rows[0]["steps"] == 3 and rows[0]["max_margin_diff_m"] <= 1e-6
+    first, *warm = [plan for _, plan in starts[:4]]
+    assert [start for start, _ in starts[1:4]] == [first, *warm[:2]]  # (each from the step before)
+    assert [start for start, _ in starts[4:]] == [None] * 3  # (then cold)
 
 
 def _moved(problem, move_m=(0.015, -0.01, 0.005), turn_rad=0.04):

@@ -14,7 +14,9 @@ each built-in problem planned with and without the clearance rows, with the coll
 built-in problem's box moved ``--moves`` times by up to 2 cm and 3 degrees (fixed seed),
 re-planned from the previous plan (``warm_start=``) and cold, interleaved in one process:
 the median times and the largest difference of the verified margins; then the same without the
-problems' masses (``mass_kg=None``), to show what the load analysis adds to each plan.
+problems' masses (``mass_kg=None``), to show what the load analysis adds to each plan. Last, a tracking
+loop: each box, with its mass, moved step by step around a 1 cm circle (each step within 2 cm and 3 degrees of
+the one before), each step re-planned from the plan of the step before, back to back, then planned cold.
 """
 
 from __future__ import annotations
@@ -136,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.moves:
         warm_replans(args.moves)
         warm_replans(args.moves, without_mass=True)
+        tracking_replans(args.moves)
     return 0
 
 
@@ -202,6 +205,68 @@ def warm_replans(moves: int, *, without_mass: bool = False, problems: list[str] 
     if all_warm:
         print(f"median over all moves: warm {1e3 * statistics.median(all_warm):.2f} ms, "
               f"cold {1e3 * statistics.median(all_cold):.2f} ms; largest margin difference {worst:.2e} m")
+    return rows
+
+
+def tracking_boxes(problem: GraspProblem, n: int, radius_m: float = 0.01,
+                   turn_rad: float = np.deg2rad(3.0)) -> list[GraspProblem]:
+    """``problem`` with its box moved along a closed path: ``n`` steps around a circle of ``radius_m`` in the
+    world's x-y plane, turning back and forth by up to ``turn_rad`` about the world's z (each step <= 2 cm and 3
+    degrees from the one before, and from where it started)."""
+    out = []
+    for k in range(1, n + 1):
+        phase = 2.0 * np.pi * k / n
+        shift = radius_m * np.array([np.cos(phase) - 1.0, np.sin(phase), 0.0])
+        pose = problem.box.pose.copy()
+        pose[:3, :3] = rot_z(turn_rad * np.sin(phase)) @ pose[:3, :3]
+        pose[:3, 3] = pose[:3, 3] + shift
+        out.append(dataclasses.replace(problem, box=Box(problem.box.size, pose)))
+    return out
+
+
+def tracking_replans(steps: int, *, problems: list[str] | None = None) -> list[dict]:
+    """A tracking loop (issue 12's use): per verified built-in problem with its mass, the box moved along
+    :func:`tracking_boxes`' path, each step re-planned from the plan of the step before (``warm_start=``), back to
+    back, as a loop that follows a box does; then each step planned cold (not timed with the loop) to compare.
+    Prints the table and returns its rows."""
+    print(f"\ntracking loop, with each problem's mass: {steps} steps around a 1 cm circle turning <= 3 deg, each "
+          "re-planned from the step before, back to back; then cold")
+    print(f"{'problem':26s} {'warm':>9s} {'cold':>9s} {'same':>9s} {'max |dm| [m]':>13s}")
+    planners: dict[str, GraspPlanner] = {}
+    all_warm, rows = [], []
+    for name in problems or available_problems():
+        p = load_problem(name)
+        if p.robot not in planners:
+            planners[p.robot] = GraspPlanner(p.robot)
+        planner = planners[p.robot]
+        previous = planner.plan(p)
+        if not previous.success:
+            continue
+        path = tracking_boxes(p, steps)
+        t_warm, warm_plans = [], []
+        for moved in path:
+            t0 = time.perf_counter()
+            plan = planner.plan(moved, warm_start=previous)
+            t_warm.append(time.perf_counter() - t0)
+            warm_plans.append(plan)
+            previous = plan if plan.success else previous
+        t_cold, same, diff = [], 0, 0.0
+        for moved, warm in zip(path, warm_plans, strict=True):
+            t0 = time.perf_counter()
+            cold = planner.plan(moved)
+            t_cold.append(time.perf_counter() - t0)
+            if warm.success == cold.success and (not warm.success or warm.faces == cold.faces):
+                same += 1
+            if warm.success and cold.success:
+                diff = max(diff, abs(warm.margin - cold.margin))
+        all_warm += t_warm
+        rows.append({"problem": name, "warm_s": statistics.median(t_warm), "cold_s": statistics.median(t_cold),
+                     "same": same, "steps": steps, "max_margin_diff_m": diff})
+        print(f"{name:26s} {1e3 * rows[-1]['warm_s']:7.2f}ms {1e3 * rows[-1]['cold_s']:7.2f}ms "
+              f"{same:>4d}/{steps:<4d} {diff:13.2e}")
+    if all_warm:
+        print(f"median over all steps: warm {1e3 * statistics.median(all_warm):.2f} ms; largest margin difference "
+              f"{max(r['max_margin_diff_m'] for r in rows):.2e} m")
     return rows
 
 
