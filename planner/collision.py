@@ -65,13 +65,7 @@ def _transform(T: np.ndarray) -> coal.Transform3s:
 
 def _collide(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray,
              request: coal.CollisionRequest) -> bool:
-    return _hits(g1, _transform(T1), g2, _transform(T2), request)
-
-
-def _hits(g1: coal.CollisionGeometry, placed1: coal.Transform3s, g2: coal.CollisionGeometry,
-          placed2: coal.Transform3s, request: coal.CollisionRequest) -> bool:
-    """:func:`_collide` of geometries already placed (a box asked about many geometries is placed once)."""
-    return coal.collide(g1, placed1, g2, placed2, request, coal.CollisionResult()) > 0
+    return coal.collide(g1, _transform(T1), g2, _transform(T2), request, coal.CollisionResult()) > 0
 
 
 def penetration_m(g1: coal.CollisionGeometry, T1: np.ndarray, g2: coal.CollisionGeometry, T2: np.ndarray) -> float:
@@ -233,7 +227,7 @@ class _Scene:
     every pair: the robot's own pairs without a palm (first, in the order of :attr:`CollisionChecker._pairs`), those
     with a palm, each robot geometry against the box, then each arm's geometry and palm against each obstacle and the
     table. The pairs that are not the robot's own ask coal what ``coal.collide`` with a default
-    ``CollisionRequest`` does. Asked in one call, the verification's collision check took 0.05 instead of 0.27 ms on
+    ``CollisionRequest`` does. Asked in one call, the verification's collision check took 0.11 instead of 0.27 ms on
     ``dual_panda_box``'s plan (a one-off timing; in Python, a ball around each geometry had spared coal the
     geometries far from the box).
     """

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..baselines import antipodal_grasp
 from ..box import Box
+from ..grasp_plan import GraspPlan
 from ..nlp import NLPOptions
 from ..plan import GraspPlanner, PlannerOptions
 from ..problem import GraspProblem, available_problems, load_problem
@@ -168,44 +169,17 @@ def warm_replans(moves: int, *, without_mass: bool = False, problems: list[str] 
     ``without_mass``: the problems with their mass left out (``mass_kg=None``: no load analysis);
     ``problems``: these built-in problems only. Prints the table and returns its rows."""
     what = "without the mass (no load analysis)" if without_mass else "with each problem's mass"
-    print(f"\nwarm re-plans, {what}: {moves} moves of <= 2 cm / 3 deg per problem, warm vs cold (same process)")
-    print(f"{'problem':26s} {'warm':>9s} {'cold':>9s} {'same':>9s} {'max |dm| [m]':>13s}")
-    planners: dict[str, GraspPlanner] = {}
-    all_warm, all_cold, worst, rows = [], [], 0.0, []
-    for name in problems or available_problems():
-        p = load_problem(name)
-        if without_mass:
-            p = dataclasses.replace(p, mass_kg=None)
-        if p.robot not in planners:
-            planners[p.robot] = GraspPlanner(p.robot)
-        planner = planners[p.robot]
-        previous = planner.plan(p)
-        if not previous.success:
-            continue
-        t_warm, t_cold, same, diff = [], [], 0, 0.0
-        for moved in moved_boxes(p, moves):
+
+    def replan(planner: GraspPlanner, problem: GraspProblem, previous: GraspPlan):
+        for moved in moved_boxes(problem, moves):  # warm and cold interleaved
             t0 = time.perf_counter()
             warm = planner.plan(moved, warm_start=previous)
             t1 = time.perf_counter()
             cold = planner.plan(moved)
-            t2 = time.perf_counter()
-            t_warm.append(t1 - t0)
-            t_cold.append(t2 - t1)
-            if warm.success == cold.success and (not warm.success or warm.faces == cold.faces):
-                same += 1
-            if warm.success and cold.success:
-                diff = max(diff, abs(warm.margin - cold.margin))
-        all_warm += t_warm
-        all_cold += t_cold
-        worst = max(worst, diff)
-        rows.append({"problem": name, "warm_s": statistics.median(t_warm), "cold_s": statistics.median(t_cold),
-                     "same": same, "moves": moves, "max_margin_diff_m": diff})
-        print(f"{name:26s} {1e3 * rows[-1]['warm_s']:7.2f}ms {1e3 * rows[-1]['cold_s']:7.2f}ms "
-              f"{same:>4d}/{moves:<4d} {diff:13.2e}")
-    if all_warm:
-        print(f"median over all moves: warm {1e3 * statistics.median(all_warm):.2f} ms, "
-              f"cold {1e3 * statistics.median(all_cold):.2f} ms; largest margin difference {worst:.2e} m")
-    return rows
+            yield warm, t1 - t0, cold, time.perf_counter() - t1
+
+    return _replan_table(f"warm re-plans, {what}: {moves} moves of <= 2 cm / 3 deg per problem, warm vs cold (same "
+                         "process)", "moves", moves, replan, without_mass=without_mass, problems=problems)
 
 
 def tracking_boxes(problem: GraspProblem, n: int, radius_m: float = 0.01,
@@ -229,44 +203,63 @@ def tracking_replans(steps: int, *, problems: list[str] | None = None) -> list[d
     :func:`tracking_boxes`' path, each step re-planned from the plan of the step before (``warm_start=``), back to
     back, as a loop that follows a box does; then each step planned cold (not timed with the loop) to compare.
     Prints the table and returns its rows."""
-    print(f"\ntracking loop, with each problem's mass: {steps} steps around a 1 cm circle turning <= 3 deg, each "
-          "re-planned from the step before, back to back; then cold")
+
+    def replan(planner: GraspPlanner, problem: GraspProblem, previous: GraspPlan):
+        path, warm = tracking_boxes(problem, steps), []
+        for moved in path:  # back to back
+            t0 = time.perf_counter()
+            plan = planner.plan(moved, warm_start=previous)
+            warm.append((plan, time.perf_counter() - t0))
+            previous = plan if plan.success else previous
+        for moved, (plan, t_warm) in zip(path, warm, strict=True):  # then cold
+            t0 = time.perf_counter()
+            cold = planner.plan(moved)
+            yield plan, t_warm, cold, time.perf_counter() - t0
+
+    return _replan_table(f"tracking loop, with each problem's mass: {steps} steps around a 1 cm circle turning <= 3 "
+                         "deg, each re-planned from the step before, back to back; then cold", "steps", steps, replan,
+                         problems=problems)
+
+
+def _replan_table(title: str, unit: str, count: int, replan, *, without_mass: bool = False,
+                  problems: list[str] | None = None) -> list[dict]:
+    """The table of :func:`warm_replans` and :func:`tracking_replans`: per verified built-in problem (``problems``,
+    default all; ``without_mass``: their masses left out), ``replan(planner, problem, previous plan)`` yields
+    ``count`` tuples ``(warm plan, its time, cold plan, its time)``; per problem the median times, how many warm
+    plans have the cold one's verdict and faces, and the largest margin difference. Prints it and returns its rows
+    (``unit``: what ``count`` counts)."""
+    print(f"\n{title}")
     print(f"{'problem':26s} {'warm':>9s} {'cold':>9s} {'same':>9s} {'max |dm| [m]':>13s}")
     planners: dict[str, GraspPlanner] = {}
-    all_warm, rows = [], []
+    all_warm, all_cold, worst, rows = [], [], 0.0, []
     for name in problems or available_problems():
         p = load_problem(name)
+        if without_mass:
+            p = dataclasses.replace(p, mass_kg=None)
         if p.robot not in planners:
             planners[p.robot] = GraspPlanner(p.robot)
         planner = planners[p.robot]
         previous = planner.plan(p)
         if not previous.success:
             continue
-        path = tracking_boxes(p, steps)
-        t_warm, warm_plans = [], []
-        for moved in path:
-            t0 = time.perf_counter()
-            plan = planner.plan(moved, warm_start=previous)
-            t_warm.append(time.perf_counter() - t0)
-            warm_plans.append(plan)
-            previous = plan if plan.success else previous
-        t_cold, same, diff = [], 0, 0.0
-        for moved, warm in zip(path, warm_plans, strict=True):
-            t0 = time.perf_counter()
-            cold = planner.plan(moved)
-            t_cold.append(time.perf_counter() - t0)
+        t_warm, t_cold, same, diff = [], [], 0, 0.0
+        for warm, time_warm, cold, time_cold in replan(planner, p, previous):
+            t_warm.append(time_warm)
+            t_cold.append(time_cold)
             if warm.success == cold.success and (not warm.success or warm.faces == cold.faces):
                 same += 1
             if warm.success and cold.success:
                 diff = max(diff, abs(warm.margin - cold.margin))
         all_warm += t_warm
+        all_cold += t_cold
+        worst = max(worst, diff)
         rows.append({"problem": name, "warm_s": statistics.median(t_warm), "cold_s": statistics.median(t_cold),
-                     "same": same, "steps": steps, "max_margin_diff_m": diff})
+                     "same": same, unit: count, "max_margin_diff_m": diff})
         print(f"{name:26s} {1e3 * rows[-1]['warm_s']:7.2f}ms {1e3 * rows[-1]['cold_s']:7.2f}ms "
-              f"{same:>4d}/{steps:<4d} {diff:13.2e}")
+              f"{same:>4d}/{count:<4d} {diff:13.2e}")
     if all_warm:
-        print(f"median over all steps: warm {1e3 * statistics.median(all_warm):.2f} ms; largest margin difference "
-              f"{max(r['max_margin_diff_m'] for r in rows):.2e} m")
+        print(f"median over all {unit}: warm {1e3 * statistics.median(all_warm):.2f} ms, "
+              f"cold {1e3 * statistics.median(all_cold):.2f} ms; largest margin difference {worst:.2e} m")
     return rows
 
 
