@@ -26,6 +26,7 @@ from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
+from planner.load.solver_process import SOLVER_PROCESS
 from planner.load.statics import start_hold
 from planner.transforms import make_transform, rpy_to_matrix
 
@@ -313,6 +314,7 @@ def test_a_clarabel_error_is_the_librarys_in_the_caller_and_from_the_worker(monk
             raise ValueError("broken in the worker")
 
     program._solvers.append(Solver())
+    monkeypatch.setattr(SOLVER_PROCESS, "enabled", False)  # (the thread worker's path: the process has its own test)
     result = program.start(values, b, LOAD_WORKER)
     with pytest.raises(SolverError, match="broken in the worker"):
         result()  # (the worker gives the fake back to this program's pool: the palms' radius is this test's alone)
@@ -323,7 +325,8 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
     (``solver.update``): the result must be a new solver's, bit for bit, whatever that solver solved before, or a
     plan would depend on what was planned before it. Postures of three robots, random loads, the least squeeze with
     and without the torque limits and the payload, interleaved; a new solver per program is the reference; a second
-    thread, and the load worker (:data:`planner.load.selection.LOAD_WORKER`), give the same bits."""
+    thread, the load worker (:data:`planner.load.selection.LOAD_WORKER`) and the solver process
+    (:data:`planner.load.solver_process.SOLVER_PROCESS`) give the same bits."""
     import clarabel
 
     from planner.load import statics as module
@@ -356,19 +359,31 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
             values, b = program.posed(palms, com, statics, rhs, unit)
             out[i] = program.solve(values, b)
 
-    def in_the_worker(indices, out):
+    def beside(indices, out, process):
+        """Solved beside the caller: in the solver process (each must go there) or the load worker thread."""
         from planner.load.selection import LOAD_WORKER
 
-        for i in indices:
-            payload, palms, com, statics, rhs, unit = calls[i]
-            program = module._program(palms, payload, statics)
-            values, b = program.posed(palms, com, statics, rhs, unit)
-            out[i] = program.start(values, b, LOAD_WORKER)()
+        SOLVER_PROCESS.enabled = process
+        try:
+            assert not process or SOLVER_PROCESS.wait_ready()
+            for i in indices:
+                payload, palms, com, statics, rhs, unit = calls[i]
+                program = module._program(palms, payload, statics)
+                values, b = program.posed(palms, com, statics, rhs, unit)
+                if process:
+                    request = SOLVER_PROCESS.submit(program.key, program.definition, values, b[program.b_at])
+                    assert request is not None
+                    out[i] = request()
+                else:
+                    out[i] = program.start(values, b, LOAD_WORKER)()
+        finally:
+            SOLVER_PROCESS.enabled = True
 
     ours = {}
     updated(order, ours)
-    worked = {}
-    in_the_worker(order[::2], worked)
+    worked, processed = {}, {}
+    beside(order[::2], worked, False)
+    beside(order[::-3], processed, True)
     theirs = {}
     worker = threading.Thread(target=updated, args=(order[::-1], theirs))
     worker.start()
@@ -384,7 +399,8 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
         new = clarabel.DefaultSolver(sp.csc_matrix((program.size, program.size)), program.q, matrix, b, cones,
                                      module._SETTINGS).solve()
         statuses.add(str(new.status))
-        for status, z in (ours[i], theirs[i], *([worked[i]] if i in worked else [])):
+        for status, z in (ours[i], theirs[i], *([worked[i]] if i in worked else []),
+                          *([processed[i]] if i in processed else [])):
             assert status == str(new.status) and np.array_equal(z, np.asarray(new.x))
     assert "Solved" in statuses
 
@@ -672,30 +688,46 @@ def test_the_statics_name_and_limit_every_joint_vector_entry_from_the_urdf(name)
                                                                     robot.split(np.arange(robot.nv))[arm]))
 
 
+@pytest.mark.parametrize("beside", ["process", "thread"])
 @pytest.mark.parametrize("name", ["baxter_carton", "dual_panda_box", "baxter_heavy_carton"])
-def test_the_verifications_load_solved_beside_its_checks_is_the_analysis_bit_for_bit(planners, monkeypatch, name):
-    """A verification with a mass solves the least squeeze in the load worker while its geometric checks run
-    (:func:`planner.load.selection.start_carry_check`): the report's analysis equals :func:`analyze_load` of the
-    same posture in the calling thread, entry for entry, for a load that holds and one beyond the limits; the
-    program ran in the worker."""
+def test_the_verifications_load_solved_beside_its_checks_is_the_analysis_bit_for_bit(planners, monkeypatch, name,
+                                                                                     beside):
+    """A verification with a mass solves the least squeeze beside its geometric checks
+    (:func:`planner.load.selection.start_carry_check`): in the solver process, or (the process off) in the load
+    worker thread. The report's analysis equals :func:`analyze_load` of the same posture in the calling thread,
+    entry for entry, for a load that holds and one beyond the limits; the program went where it should."""
     from planner.load.selection import LOAD_WORKER
     from planner.verification import verify_grasp
 
     robot, plan = plan_of(planners, name)
     theta = robot.joint_vector(plan.q)
-    threads = []
-    submit = LOAD_WORKER.submit
+    went = []
+    if beside == "thread":
+        monkeypatch.setattr(SOLVER_PROCESS, "enabled", False)
+        submit = LOAD_WORKER.submit
 
-    def spied(call, *args):
-        def run(*a):
-            threads.append(threading.current_thread().name)
-            return call(*a)
-        return submit(run, *args)
+        def spied(call, *args):
+            def run(*a):
+                went.append(threading.current_thread().name)
+                return call(*a)
+            return submit(run, *args)
 
-    monkeypatch.setattr(LOAD_WORKER, "submit", spied)
+        monkeypatch.setattr(LOAD_WORKER, "submit", spied)
+        expected = "palmgrasp-load"
+    else:
+        assert SOLVER_PROCESS.wait_ready()
+        send = SOLVER_PROCESS.submit
+
+        def sent(*args):
+            request = send(*args)
+            went.append(None if request is None else SOLVER_PROCESS.pid)
+            return request
+
+        monkeypatch.setattr(SOLVER_PROCESS, "submit", sent)
+        expected = SOLVER_PROCESS.pid
     report = verify_grasp(robot, plan.problem, plan.faces, theta, "Solve_Succeeded", True,
                           planners[plan.problem.robot].collisions)
-    assert report.load is not None and threads[:1] == ["palmgrasp-load"]
+    assert report.load is not None and went[:1] == [expected]
     alone = analyze_load(robot, plan.problem, theta)
     assert report.load.to_dict() == alone.to_dict() and report.load.status is alone.status
     assert all(np.array_equal(report.load.wrenches[arm], alone.wrenches[arm]) for arm in robot.arms)

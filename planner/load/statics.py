@@ -48,6 +48,7 @@ largest effort use within 0.6 %: where several contact forces need the least squ
 from __future__ import annotations
 
 import functools
+import itertools
 import threading
 from collections import OrderedDict
 from collections.abc import Callable
@@ -56,11 +57,11 @@ from typing import TypeVar
 
 import clarabel
 import numpy as np
-import scipy.sparse as sp
 
 from ..exceptions import SolverError
 from ..threads import Background
 from .contact import PalmContacts
+from .solver_process import SOLVER_PROCESS, ProgramData, quiet_settings
 from .torques import ArmStatics
 
 __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
@@ -72,36 +73,7 @@ _SOLVED = ("Solved", "AlmostSolved")
 _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 
-def _quiet_settings() -> clarabel.DefaultSettings:
-    """clarabel's defaults, quiet, without iterative refinement of the KKT solves, equilibration or presolve.
-
-    Without iterative refinement: on 1141 programs of the load analysis (111 verified postures of the suites and the
-    built-in problems, four random loads each, every program of :func:`hold` and :func:`max_payload` they need; a
-    one-off comparison) the same verdicts (906 solved, 234 infeasible, one "AlmostSolved" now "Solved"), the same
-    iterations, objectives within 9e-10 relative, in 0.71x the time.
-
-    Without equilibration and presolve, a solver whose data is updated (:class:`_Program`) solves bit for bit what a
-    new one does: clarabel scales updated data by the equilibration of the program it was built with, and presolve
-    would bar updates. On 1087 programs (57 verified postures of the suites and the built-in problems with four random
-    loads, disturbances and contact models each; and the warm re-plans of ``python -m planner.benchmarks.planning``; a
-    one-off comparison) the same verdicts (825 solved, 262 infeasible), objectives within 9.7e-8 relative (clarabel's
-    tolerances), iterations within 0 (676), +-1 (316) and at most 6 of the equilibrated solves'.
-    """
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.iterative_refinement_enable = False
-    settings.equilibrate_enable = False
-    settings.presolve_enable = False
-    return settings
-
-
-_SETTINGS = _quiet_settings()  # clarabel copies them into each solver: one object serves every solve
-
-
-@functools.lru_cache(maxsize=8)
-def _zeros(size: int) -> sp.csc_matrix:
-    """The (size, size) zero cost Hessian (clarabel only reads it)."""
-    return sp.csc_matrix((size, size))
+_SETTINGS = quiet_settings()  # (the child process's own: :mod:`planner.load.solver_process`)
 
 
 @dataclass(frozen=True)
@@ -217,7 +189,7 @@ class _Program:
     the matrix as an explicit zero. The program keeps the clarabel solvers it built and gives a free one each new
     posture's data (``solver.update``): building one (ordering and factoring its KKT system's pattern symbolically)
     was 0.15 of the 0.6 ms a least squeeze took in clarabel on the warm re-plans of ``python -m
-    planner.benchmarks.planning`` (clarabel's timers, a one-off). With :func:`_quiet_settings` an updated solver
+    planner.benchmarks.planning`` (clarabel's timers, a one-off). With ``quiet_settings`` an updated solver
     solves a program bit for bit as a new one does, whatever it solved before (``tests/test_load.py``), so a plan
     does not depend on what was planned before it; a solver serves one solve at a time.
     """
@@ -289,6 +261,10 @@ class _Program:
         self.b_at = np.r_[self.torque_rows.start:self.zero, self.limit_rows.start:self.limit_rows.stop,
                           *([np.arange(last.start, last.stop)] if payload else [])]
         self.chains = chains
+        self.key = next(_PROGRAM_KEYS)  # (what the solver process knows it by)
+        self.definition = ProgramData(q=self.q, data=self.data, indices=self.indices, indptr=self.indptr, b=self.b,
+                                      zero=self.zero, nonneg=self.nonneg, cone_count=self.cone_count,
+                                      variable_at=self.variable_at, b_at=self.b_at)
         self._solvers: list[clarabel.DefaultSolver] = []  # built ones no solve is using
         self._solvers_lock = threading.Lock()
 
@@ -308,6 +284,9 @@ class _Program:
         """
         if worker is None:
             return functools.partial(self._inline, values, b)
+        request = SOLVER_PROCESS.submit(self.key, self.definition, values, b[self.b_at])
+        if request is not None:
+            return functools.partial(self._answer, request, values, b)
         solver = self._checkout(values, b)
         future = worker.submit(solver.solve)
         if future is None:  # the worker is busy (another thread's solve)
@@ -315,6 +294,17 @@ class _Program:
             return functools.partial(self._inline, values, b)
         future.add_done_callback(lambda _: self._checkin(solver))  # (read or not)
         return functools.partial(_solution, future.result)
+
+    def _answer(self, request: Callable[[], tuple[str, np.ndarray] | None], values: np.ndarray,
+                b: np.ndarray) -> tuple[str, np.ndarray]:
+        """The solver process's answer to ``request`` (solved here if the process died before answering)."""
+        answer = request()
+        if answer is None:
+            return self._inline(values, b)
+        status, z = answer
+        if status.startswith("error: "):
+            raise SolverError(f"clarabel failed on the load statics: {status[len('error: '):]}")
+        return status, z
 
     def _inline(self, values: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
         solver = self._checkout(values, b)
@@ -330,13 +320,9 @@ class _Program:
         with self._solvers_lock:
             solver = self._solvers.pop() if self._solvers else None
         if solver is not None:
-            _clarabel(functools.partial(solver.update, A=(self.variable_at, values), b=(self.b_at, b[self.b_at])))
+            _clarabel(functools.partial(self.definition.update, solver, values, b[self.b_at]))
             return solver
-        cones = [clarabel.ZeroConeT(self.zero), clarabel.NonnegativeConeT(self.nonneg),
-                 *[clarabel.SecondOrderConeT(3)] * self.cone_count]
-        matrix = sp.csc_matrix((self.matrix_data(values), self.indices, self.indptr), shape=(self.b.size, self.size))
-        return _clarabel(functools.partial(clarabel.DefaultSolver, _zeros(self.size), self.q, matrix, b, cones,
-                                           _SETTINGS))
+        return _clarabel(functools.partial(self.definition.new_solver, values, b[self.b_at]))
 
     def _checkin(self, solver: clarabel.DefaultSolver) -> None:
         with self._solvers_lock:
@@ -390,6 +376,8 @@ def _solution(solve: Callable[[], object]) -> tuple[str, np.ndarray]:
     solution = _clarabel(solve)
     return str(solution.status), np.asarray(solution.x)
 
+
+_PROGRAM_KEYS = itertools.count()
 
 PROGRAMS = 32
 """Programs :func:`_program` keeps (the least recently used goes first): a plan needs two or three per robot,

@@ -1,0 +1,229 @@
+"""The load's solver process (:mod:`planner.load.solver_process`): a real child Python process, its answers against
+new clarabel solvers in this process, its errors, its death, a fork, and its end with the planner's process."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from palm_scenes import pid_gone
+
+from planner import SolverError, load_problem
+from planner.load import ContactModel, load_wrench
+from planner.load import solver_process as sp_module
+from planner.load.contact import palm_contacts
+from planner.load.solver_process import PROGRAM_LIMIT, SOLVER_PROCESS, ProgramData
+from planner.load.statics import _program
+from planner.transforms import make_transform, rpy_to_matrix
+
+G = 9.81
+
+
+@pytest.fixture
+def process():
+    """The solver process, up (started if it was not) and on; stopped after the test if the test broke it."""
+    SOLVER_PROCESS.enabled = True
+    assert SOLVER_PROCESS.wait_ready()
+    yield SOLVER_PROCESS
+    SOLVER_PROCESS.enabled = True
+    if not SOLVER_PROCESS.ready:
+        SOLVER_PROCESS.stop()
+
+
+def posture(rng, radius_m: float):
+    """A least squeeze's program (palm radius ``radius_m``: each radius its own program) at a random pair of
+    facing palms, with a random load: the program, its entries and its right-hand side."""
+    turn = rpy_to_matrix(*rng.normal(scale=0.3, size=3))
+    palms = {}
+    for arm, side in (("left", 1.0), ("right", -1.0)):
+        R = turn @ np.array([[1.0, 0, 0], [0, 0, -side], [0, side, 0]])
+        T = make_transform(R, turn @ np.array([0.0, 0.2 * side, 0.0]) + rng.normal(scale=0.02, size=3))
+        palms[arm] = palm_contacts(T, radius_m, 0.6, ContactModel())
+    load = load_wrench(rng.uniform(0.5, 6.0), np.array([0.0, 0.0, -G]), rng.normal(scale=1.0, size=6), 1.5)
+    program = _program(palms, False, None)
+    values, b = program.posed(palms, rng.normal(scale=0.03, size=3), None, -load)
+    return program, values, b
+
+
+def reference(program, values, b) -> tuple[str, np.ndarray]:
+    """A new clarabel solver in this process (the planner's own solves are bit for bit this: tests/test_load.py)."""
+    solution = program.definition.new_solver(values, b[program.b_at]).solve()
+    return str(solution.status), np.asarray(solution.x)
+
+
+def test_the_process_solves_as_a_new_solver_does_bit_for_bit_beyond_the_programs_it_keeps(process):
+    """More programs than the child keeps (:data:`PROGRAM_LIMIT`), visited in an order that makes it drop and be
+    sent again the ones it dropped: every answer is a new solver's in this process, status and solution bit for
+    bit, and the child is the same process throughout."""
+    rng = np.random.default_rng(3)
+    pid = process.pid
+    # each radius is a palm model, so a program (held here: the planner's own cache keeps fewer)
+    cases = [posture(rng, 0.03 + 0.0005 * k) for k in range(PROGRAM_LIMIT + 6)]
+    order = [*range(len(cases)), *range(8), *rng.integers(0, len(cases), size=40)]
+    solved = set()
+    for k in order:
+        program, values, b = cases[k]
+        request = process.submit(program.key, program.definition, values, b[program.b_at])
+        assert request is not None  # (one request at a time, each read before the next: never busy)
+        status, z = request()
+        want_status, want_z = reference(program, values, b)
+        assert status == want_status and np.array_equal(z, want_z)
+        solved.add(status)
+    assert "Solved" in solved and process.pid == pid and process.ready
+    assert len(process._known) == PROGRAM_LIMIT
+
+
+def test_an_unread_answer_is_kept_for_its_request_and_a_busy_process_declines(process):
+    """A request left unread is read by the next submit (when its answer is there) and kept for its caller; while the
+    child is still on it, the next submit is declined (None: the caller solves it itself), never queued."""
+    rng = np.random.default_rng(5)
+    first = posture(rng, 0.045)
+    second = posture(rng, 0.046)
+    program, values, b = first
+    early = process.submit(program.key, program.definition, values, b[program.b_at])
+    assert early is not None
+    program2, values2, b2 = second
+    declined = process.submit(program2.key, program2.definition, values2, b2[program2.b_at])
+    if declined is not None:  # (the child had answered already: that answer was read for its request)
+        assert early.answer is not None
+    deadline = time.monotonic() + 10.0
+    while declined is None and time.monotonic() < deadline:
+        declined = process.submit(program2.key, program2.definition, values2, b2[program2.b_at])
+    assert declined is not None
+    for request, case in ((early, first), (declined, second)):
+        status, z = request()
+        want_status, want_z = reference(*case)
+        assert status == want_status and np.array_equal(z, want_z)
+
+
+def test_a_clarabel_error_in_the_process_is_the_librarys_and_the_process_goes_on(process):
+    """clarabel raising in the child (a malformed program: its matrix's pattern is out of range) reaches the planner
+    as a :class:`~planner.SolverError` naming clarabel's message; the child answers the next program."""
+    rng = np.random.default_rng(7)
+    program, values, b = posture(rng, 0.051)
+    broken = ProgramData(**{**program.definition.fields(), "indices": program.definition.indices + 10_000})
+    request = process.submit(10**12, broken, values, b[program.b_at])  # (a key no program of this process has)
+    status, _ = request()
+    assert status.startswith("error: ")
+    with pytest.raises(SolverError, match="clarabel failed on the load statics: "):
+        program._answer(lambda: (status, np.zeros(0)), values, b)
+    status, z = process.submit(program.key, program.definition, values, b[program.b_at])()
+    want_status, want_z = reference(program, values, b)
+    assert status == want_status and np.array_equal(z, want_z)
+
+
+def test_a_killed_process_leaves_the_solve_to_the_planner_and_a_plan_goes_on(process):
+    """The child killed with a solve pending: reading it finds the child dead, the program is solved in the
+    planner's process (the same bits), later solves stay there (``submit`` declines), and a plan with a mass
+    succeeds; :meth:`~planner.load.solver_process.SolverProcess.stop` then lets a new child start."""
+    from planner import GraspPlanner
+    from planner.load.selection import LOAD_WORKER
+
+    rng = np.random.default_rng(9)
+    program, values, b = posture(rng, 0.052)
+    pid = process.pid
+    solved = program.start(values, b, LOAD_WORKER)  # (sent to the process)
+    os.kill(pid, signal.SIGKILL)
+    deadline = time.monotonic() + 10.0
+    while not pid_gone(pid) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    status, z = solved()
+    want_status, want_z = reference(program, values, b)
+    assert status == want_status and np.array_equal(z, want_z)
+    assert not process.ready and process.submit(program.key, program.definition, values, b[program.b_at]) is None
+    plan = GraspPlanner("dual_panda").plan(load_problem("dual_panda_box"))
+    assert plan.success and plan.verification.load.within_limits
+    process.stop()
+    assert process.wait_ready() and process.pid != pid
+
+
+def test_a_forked_child_starts_its_own_process_and_leaves_its_parents_alone(process):
+    """A fork (a multiprocessing pool's, say) has its parent's solver process object but not its process: it starts
+    its own for its solves, which answer right, and stops it; the parent's child still answers."""
+    rng = np.random.default_rng(13)
+    program, values, b = posture(rng, 0.053)
+    parent_pid = process.pid
+    read, write = os.pipe()
+    child = os.fork()
+    if child == 0:  # (the fork: report its own process and answer on the pipe, then leave without clean-up)
+        code = 1
+        try:
+            os.close(read)
+            before = SOLVER_PROCESS.pid
+            ok = SOLVER_PROCESS.wait_ready()
+            request = SOLVER_PROCESS.submit(program.key, program.definition, values, b[program.b_at])
+            status, z = request()
+            want_status, want_z = reference(program, values, b)
+            mine = SOLVER_PROCESS.pid
+            SOLVER_PROCESS.stop()
+            os.write(write, f"{before} {ok} {mine} {status == want_status and np.array_equal(z, want_z)}".encode())
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(write)
+    with os.fdopen(read) as f:
+        before, ok, mine, right = f.read().split()
+    _, code = os.waitpid(child, 0)
+    assert code == 0 and before == "None" and ok == "True" and right == "True"
+    assert int(mine) != parent_pid and pid_gone(int(mine))
+    request = process.submit(program.key, program.definition, values, b[program.b_at])
+    assert process.pid == parent_pid and np.array_equal(request()[1], reference(program, values, b)[1])
+
+
+_PLANNER = """
+import sys
+from planner import GraspPlanner, load_problem
+from planner.load.solver_process import SOLVER_PROCESS
+planner = GraspPlanner("dual_panda")
+plan = planner.plan(load_problem("dual_panda_box"))
+SOLVER_PROCESS.wait_ready()
+plan = planner.plan(load_problem("dual_panda_box"))
+print(SOLVER_PROCESS.pid, plan.success, flush=True)
+if sys.argv[1] == "wait":
+    sys.stdin.read()
+"""
+
+
+@pytest.mark.parametrize("end", ["exits", "killed"])
+def test_the_process_ends_with_the_planners_process(end):
+    """A planner's process that exits stops its child (by its PID, at exit); one killed (no clean-up runs) leaves it
+    the end of its pipe, and it ends too."""
+    planner = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_PLANNER), "wait" if end == "killed" else "go"],
+                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        pid, success = planner.stdout.readline().split()
+        assert success == "True" and pid != "None"
+        if end == "killed":
+            planner.kill()
+        assert planner.wait(timeout=60) == (-signal.SIGKILL if end == "killed" else 0)
+    finally:
+        if planner.poll() is None:
+            planner.kill()
+            planner.wait()
+    deadline = time.monotonic() + 10.0
+    while not pid_gone(int(pid)) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert pid_gone(int(pid))
+
+
+def test_the_environment_switch_keeps_every_solve_in_the_planners_process():
+    """``PALMGRASP_SOLVER_PROCESS=0``: a plan with a mass starts no solver process (and still holds its load)."""
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(_PLANNER), "go"], capture_output=True, text=True,
+                         timeout=120, env={**os.environ, "PALMGRASP_SOLVER_PROCESS": "0"})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["None", "True"]
+
+
+def test_the_child_imports_neither_casadi_nor_pinocchio(process):
+    """The child runs this module as a script: numpy, scipy and clarabel only (a pickle of the planner's own objects
+    would import :mod:`planner`, and its casadi and pinocchio, there)."""
+    with open(f"/proc/{process.pid}/maps") as f:
+        maps = f.read()
+    assert "clarabel" in maps and "casadi" not in maps and "pinocchio" not in maps
+    assert sp_module.__file__.endswith("solver_process.py")
