@@ -25,6 +25,7 @@ the environment, or ``SOLVER_PROCESS.enabled = False``, keeps every solve in the
 from __future__ import annotations
 
 import atexit
+import dataclasses
 import os
 import pickle
 import select
@@ -34,7 +35,6 @@ import subprocess
 import sys
 import threading
 from collections import OrderedDict
-import dataclasses
 from dataclasses import dataclass
 
 import clarabel

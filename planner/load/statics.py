@@ -183,8 +183,9 @@ class _Program:
     Built once per robot (its effort limits and palm joints: the limited joints and their chains) and palm model
     (:func:`_program`) and kept, with the sparse matrix's pattern and its constant entries; a solve gives a kept
     solver only the posture's entries (``E``, ``T``, the payload's unit load: :meth:`posed`) and the right-hand
-    side's rows it writes (:attr:`b_at`: the equilibrium, the torques, their limits and the payload's bounds; the
-    rest are 0 in every posture), and a new solver those written into a copy of the constant ones. The pattern is each
+    side's rows it writes (:attr:`b_at`: the equilibrium, the torques and the payload's bounds; the rest are the
+    same in every posture, 0 or the program's effort limits), and a new solver those written into a copy of the
+    constant ones. The pattern is each
     block's structural non-zeros, not the entries 0 in one posture, so an entry that is 0 in this posture stays in
     the matrix as an explicit zero. The program keeps the clarabel solvers it built and gives a free one each new
     posture's data (``solver.update``): building one (ordering and factoring its KKT system's pattern symbolically)
@@ -225,6 +226,8 @@ class _Program:
         self.limit_rows = slice(self.zero, self.zero + 2 * n_tau)  # |tau| <= e
         if n_tau:
             A[self.limit_rows, tau_at:] = np.vstack([np.eye(n_tau), -np.eye(n_tau)])
+            e = statics.effort[self.limited]  # (the program's effort limits: the same in every posture)
+            b[self.limit_rows] = np.concatenate((e, e))
         last = slice(self.zero + 2 * n_tau, self.zero + self.nonneg)
         if payload:  # 0 <= m <= cap
             A[last, n] = [-1.0, 1.0]
@@ -257,9 +260,9 @@ class _Program:
         self.equilibrium_at = where[self.equilibrium_rows, w_at:tau_at][_equilibrium_pattern(len(palms))]
         self.unit_at = where[self.equilibrium_rows, n] if payload else None
         self.variable_at = np.concatenate([self.equilibrium_at, *([self.unit_at] if payload else []), self.torque_at])
-        # the right-hand side's rows a posture writes (:meth:`posed`); the rest are 0 in every posture
-        self.b_at = np.r_[self.torque_rows.start:self.zero, self.limit_rows.start:self.limit_rows.stop,
-                          *([np.arange(last.start, last.stop)] if payload else [])]
+        # the right-hand side's rows a posture writes (:meth:`posed`); the rest are the same in every posture (0, or
+        # the effort limits)
+        self.b_at = np.r_[self.torque_rows.start:self.zero, *([np.arange(last.start, last.stop)] if payload else [])]
         self.chains = chains
         self.key = next(_PROGRAM_KEYS)  # (what the solver process knows it by)
         self.definition = ProgramData(q=self.q, data=self.data, indices=self.indices, indptr=self.indptr, b=self.b,
@@ -352,8 +355,6 @@ class _Program:
             idx = self.limited
             values[at:] = _torque_rows(palms, statics, idx)[self.chains]
             b[self.torque_rows] = -statics.gravity[idx]
-            e = statics.effort[idx]
-            b[self.limit_rows] = np.concatenate((e, e))
         return values, b
 
     def matrix_data(self, values: np.ndarray) -> np.ndarray:
@@ -434,7 +435,9 @@ def _result(palms: dict[str, PalmContacts], program: _Program, status: str, z: n
         offset = 0
         for i, (arm, p) in enumerate(palms.items()):
             w, R = z[program.w_at + 6 * i:program.w_at + 6 * i + 6], p.rotation
-            out_w[arm] = np.concatenate([R @ w[:3], R @ w[3:]])
+            out_w[arm] = turned = np.empty(6)
+            np.matmul(R, w[:3], out=turned[:3])
+            np.matmul(R, w[3:], out=turned[3:])
             out_n[arm] = float(w[2])
             rim[arm] = (p.local_force_rows, z[offset:offset + p.n], R)
             offset += p.n
