@@ -26,7 +26,7 @@ from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
-from planner.load.solver_process import SOLVER_PROCESS
+from planner.load.solver_process import SOLVER_PROCESS, posture_bytes
 from planner.load.statics import start_hold
 from planner.transforms import make_transform, rpy_to_matrix
 
@@ -370,8 +370,9 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
                 payload, palms, com, statics, rhs, unit = calls[i]
                 program = module._program(palms, payload, statics)
                 values, b = program.posed(palms, com, statics, rhs, unit)
-                if process:
-                    request = SOLVER_PROCESS.submit(program.key, program.definition, values, b[program.b_at])
+                if process:  # (the child computes the entries itself, from the posture)
+                    posture = posture_bytes(*program._posture(palms, com, statics, rhs, unit))
+                    request = SOLVER_PROCESS.submit(program.key, program.definition, posture)
                     assert request is not None
                     out[i] = request()
                 else:

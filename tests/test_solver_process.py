@@ -3,6 +3,8 @@ new clarabel solvers in this process, its errors, its death, a fork, and its end
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 import signal
 import subprocess
@@ -18,7 +20,7 @@ from planner import SolverError, load_problem
 from planner.load import ContactModel, load_wrench
 from planner.load import solver_process as sp_module
 from planner.load.contact import palm_contacts
-from planner.load.solver_process import PROGRAM_LIMIT, SOLVER_PROCESS, ProgramData
+from planner.load.solver_process import PROGRAM_LIMIT, SOLVER_PROCESS, ProgramData, posture_bytes
 from planner.load.statics import _program
 from planner.transforms import make_transform, rpy_to_matrix
 
@@ -47,14 +49,36 @@ def posture(rng, radius_m: float):
         palms[arm] = palm_contacts(T, radius_m, 0.6, ContactModel())
     load = load_wrench(rng.uniform(0.5, 6.0), np.array([0.0, 0.0, -G]), rng.normal(scale=1.0, size=6), 1.5)
     program = _program(palms, False, None)
-    values, b = program.posed(palms, rng.normal(scale=0.03, size=3), None, -load)
-    return program, values, b
+    com = rng.normal(scale=0.03, size=3)
+    values, b = program.posed(palms, com, None, -load)
+    return Case(program, program._posture(palms, com, None, -load, None), values, b)
 
 
-def reference(program, values, b) -> tuple[str, np.ndarray]:
-    """A new clarabel solver in this process (the planner's own solves are bit for bit this: tests/test_load.py)."""
-    solution = program.definition.new_solver(values, b[program.b_at]).solve()
-    return str(solution.status), np.asarray(solution.x)
+@dataclasses.dataclass
+class Case:
+    program: object
+    raw: tuple  # (the posture: the arguments of ProgramData.entries)
+    values: np.ndarray  # (its entries posed here)
+    b: np.ndarray
+
+    @property
+    def posture(self) -> bytes:
+        return posture_bytes(*self.raw)  # (what the child is sent)
+
+    def send(self, process):
+        return process.submit(self.program.key, self.program.definition, self.posture)
+
+    def reference(self) -> tuple[str, np.ndarray]:
+        """A new clarabel solver in this process, of the entries posed here (the planner's own solves are bit for
+        bit this: tests/test_load.py)."""
+        solution = self.program.definition.new_solver(self.values, self.b[self.program.b_at]).solve()
+        return str(solution.status), np.asarray(solution.x)
+
+    def check(self, answer) -> str:
+        status, z = answer
+        want_status, want_z = self.reference()
+        assert status == want_status and np.array_equal(z, want_z)
+        return status
 
 
 def test_the_process_solves_as_a_new_solver_does_bit_for_bit_beyond_the_programs_it_keeps(process):
@@ -68,13 +92,9 @@ def test_the_process_solves_as_a_new_solver_does_bit_for_bit_beyond_the_programs
     order = [*range(len(cases)), *range(8), *rng.integers(0, len(cases), size=40)]
     solved = set()
     for k in order:
-        program, values, b = cases[k]
-        request = process.submit(program.key, program.definition, values, b[program.b_at])
+        request = cases[k].send(process)
         assert request is not None  # (one request at a time, each read before the next: never busy)
-        status, z = request()
-        want_status, want_z = reference(program, values, b)
-        assert status == want_status and np.array_equal(z, want_z)
-        solved.add(status)
+        solved.add(cases[k].check(request()))
     assert "Solved" in solved and process.pid == pid and process.ready
     assert len(process._known) == PROGRAM_LIMIT
 
@@ -83,39 +103,33 @@ def test_an_unread_answer_is_kept_for_its_request_and_a_busy_process_declines(pr
     """A request left unread is read by the next submit (when its answer is there) and kept for its caller; while the
     child is still on it, the next submit is declined (None: the caller solves it itself), never queued."""
     rng = np.random.default_rng(5)
-    first = posture(rng, 0.045)
-    second = posture(rng, 0.046)
-    program, values, b = first
-    early = process.submit(program.key, program.definition, values, b[program.b_at])
+    first, second = posture(rng, 0.045), posture(rng, 0.046)
+    early = first.send(process)
     assert early is not None
-    program2, values2, b2 = second
-    declined = process.submit(program2.key, program2.definition, values2, b2[program2.b_at])
-    if declined is not None:  # (the child had answered already: that answer was read for its request)
+    later = second.send(process)
+    if later is not None:  # (the child had answered already: that answer was read for its request)
         assert early.answer is not None
     deadline = time.monotonic() + 10.0
-    while declined is None and time.monotonic() < deadline:
-        declined = process.submit(program2.key, program2.definition, values2, b2[program2.b_at])
-    assert declined is not None
-    for request, case in ((early, first), (declined, second)):
-        status, z = request()
-        want_status, want_z = reference(*case)
-        assert status == want_status and np.array_equal(z, want_z)
+    while later is None and time.monotonic() < deadline:
+        later = second.send(process)
+    assert later is not None
+    first.check(early())
+    second.check(later())
 
 
 def test_a_clarabel_error_in_the_process_is_the_librarys_and_the_process_goes_on(process):
     """clarabel raising in the child (a malformed program: its matrix's pattern is out of range) reaches the planner
     as a :class:`~planner.SolverError` naming clarabel's message; the child answers the next program."""
     rng = np.random.default_rng(7)
-    program, values, b = posture(rng, 0.051)
+    case = posture(rng, 0.051)
+    program = case.program
     broken = ProgramData(**{**program.definition.fields(), "indices": program.definition.indices + 10_000})
-    request = process.submit(10**12, broken, values, b[program.b_at])  # (a key no program of this process has)
+    request = process.submit(10**12, broken, case.posture)  # (a key no program of this process has)
     status, _ = request()
     assert status.startswith("error: ")
     with pytest.raises(SolverError, match="clarabel failed on the load statics: "):
-        program._answer(lambda: (status, np.zeros(0)), values, b)
-    status, z = process.submit(program.key, program.definition, values, b[program.b_at])()
-    want_status, want_z = reference(program, values, b)
-    assert status == want_status and np.array_equal(z, want_z)
+        program._answer(lambda: (status, np.zeros(0)), None)
+    case.check(case.send(process)())
 
 
 def test_a_killed_process_leaves_the_solve_to_the_planner_and_a_plan_goes_on(process):
@@ -123,20 +137,18 @@ def test_a_killed_process_leaves_the_solve_to_the_planner_and_a_plan_goes_on(pro
     planner's process (the same bits), later solves stay there (``submit`` declines), and a plan with a mass
     succeeds; :meth:`~planner.load.solver_process.SolverProcess.stop` then lets a new child start."""
     from planner import GraspPlanner
-    from planner.load.selection import LOAD_WORKER
 
     rng = np.random.default_rng(9)
-    program, values, b = posture(rng, 0.052)
+    case = posture(rng, 0.052)
     pid = process.pid
-    solved = program.start(values, b, LOAD_WORKER)  # (sent to the process)
+    request = case.send(process)
+    solved = functools.partial(case.program._answer, request, case.raw)
     os.kill(pid, signal.SIGKILL)
     deadline = time.monotonic() + 10.0
     while not pid_gone(pid) and time.monotonic() < deadline:
         time.sleep(0.01)
-    status, z = solved()
-    want_status, want_z = reference(program, values, b)
-    assert status == want_status and np.array_equal(z, want_z)
-    assert not process.ready and process.submit(program.key, program.definition, values, b[program.b_at]) is None
+    case.check(solved())  # (posed and solved here)
+    assert not process.ready and case.send(process) is None
     plan = GraspPlanner("dual_panda").plan(load_problem("dual_panda_box"))
     assert plan.success and plan.verification.load.within_limits
     process.stop()
@@ -147,7 +159,7 @@ def test_a_forked_child_starts_its_own_process_and_leaves_its_parents_alone(proc
     """A fork (a multiprocessing pool's, say) has its parent's solver process object but not its process: it starts
     its own for its solves, which answer right, and stops it; the parent's child still answers."""
     rng = np.random.default_rng(13)
-    program, values, b = posture(rng, 0.053)
+    case = posture(rng, 0.053)
     parent_pid = process.pid
     read, write = os.pipe()
     child = os.fork()
@@ -157,9 +169,8 @@ def test_a_forked_child_starts_its_own_process_and_leaves_its_parents_alone(proc
             os.close(read)
             before = SOLVER_PROCESS.pid
             ok = SOLVER_PROCESS.wait_ready()
-            request = SOLVER_PROCESS.submit(program.key, program.definition, values, b[program.b_at])
-            status, z = request()
-            want_status, want_z = reference(program, values, b)
+            status, z = case.send(SOLVER_PROCESS)()
+            want_status, want_z = case.reference()
             mine = SOLVER_PROCESS.pid
             SOLVER_PROCESS.stop()
             os.write(write, f"{before} {ok} {mine} {status == want_status and np.array_equal(z, want_z)}".encode())
@@ -172,8 +183,8 @@ def test_a_forked_child_starts_its_own_process_and_leaves_its_parents_alone(proc
     _, code = os.waitpid(child, 0)
     assert code == 0 and before == "None" and ok == "True" and right == "True"
     assert int(mine) != parent_pid and pid_gone(int(mine))
-    request = process.submit(program.key, program.definition, values, b[program.b_at])
-    assert process.pid == parent_pid and np.array_equal(request()[1], reference(program, values, b)[1])
+    case.check(case.send(process)())
+    assert process.pid == parent_pid
 
 
 _PLANNER = """

@@ -41,7 +41,8 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["PROGRAM_LIMIT", "SOLVER_PROCESS", "ProgramData", "SolverProcess", "quiet_settings"]
+__all__ = ["PROGRAM_LIMIT", "SOLVER_PROCESS", "ProgramData", "SolverProcess", "posture_bytes", "quiet_settings",
+           "torque_rows"]
 
 PROGRAM_LIMIT = 64
 """Programs the child keeps (the least recently used goes first; the planner's side mirrors the same order, so
@@ -88,7 +89,11 @@ class ProgramData:
     """What a clarabel solver of one program is built from, the same for every posture: ``min q.z`` subject to
     ``A z + s = b``, ``s`` in ``zero`` zero cones, ``nonneg`` non-negative ones and ``cone_count`` 3-D second-order
     cones. A posture gives the matrix entries at ``variable_at`` (in the order of ``data``, the matrix's entries in
-    its pattern's order) and the right-hand side's rows ``b_at`` (the others are ``b``'s in every posture).
+    its pattern's order) and the right-hand side's rows ``b_at`` (the others are ``b``'s in every posture):
+    :meth:`entries` computes them from the posture (:meth:`planner.load.statics._Program.posed`), here or in the
+    child. The layout: ``palms`` palms' equilibrium rows ``equilibrium_rows`` (start, stop) over their wrenches, the
+    payload's unit load (``payload``), and with torque limits the torque rows ``torque_rows`` of the joints
+    ``limited`` (of ``nv``), whose entries are where ``chains`` is True.
 
     Plain arrays and numbers: the child rebuilds it from :meth:`fields` (a pickle of the object itself would
     import :mod:`planner` there, its casadi and pinocchio with it).
@@ -104,6 +109,13 @@ class ProgramData:
     cone_count: int
     variable_at: np.ndarray
     b_at: np.ndarray
+    palms: int = 2
+    equilibrium_rows: tuple[int, int] = (0, 0)
+    payload: bool = False
+    torque_rows: tuple[int, int] = (0, 0)
+    limited: np.ndarray | None = None
+    chains: np.ndarray | None = None
+    nv: int = 0
 
     def __post_init__(self) -> None:
         # clarabel's update takes index lists faster than arrays (24 against 56 us for a least squeeze's, a
@@ -119,6 +131,34 @@ class ProgramData:
     def size(self) -> int:
         return self.q.size
 
+    def entries(self, rotations, centres, com: np.ndarray, rhs: np.ndarray, unit: np.ndarray | None,
+                jacobians, gravity: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The entries a posture gives the matrix (at :attr:`variable_at`, in its order) and the right-hand side:
+        the palms' equilibrium (their ``rotations``, ``centres`` [m]) about ``com`` [m] with ``rhs`` (and the
+        payload's ``unit`` load); with torque limits, the limited joints' torque rows ``J^T (R f_i, R m_i)`` of the
+        palms' ``jacobians`` ((6, nv) each) and their gravity torques ``gravity`` ((nv,))."""
+        values = np.empty(self.variable_at.size)
+        # The equilibrium's entries in its pattern's order (``_equilibrium_w(palms, com)[_equilibrium_pattern]`` of
+        # :mod:`planner.load.statics`, written without the zeros): its force rows hold each palm's R, its moment rows
+        # each palm's [c - com]x R, R.
+        k = self.palms
+        top, bottom = values[:9 * k].reshape(3, k, 3), values[9 * k:27 * k].reshape(3, 2 * k, 3)
+        for i, (R, centre) in enumerate(zip(rotations, centres, strict=True)):
+            d0, d1, d2 = (centre - com).tolist()
+            top[:, i] = bottom[:, 2 * i + 1] = R
+            bottom[:, 2 * i] = np.array([[0.0, -d2, d1], [d2, 0.0, -d0], [-d1, d0, 0.0]]) @ R
+        at = 27 * k
+        if unit is not None:
+            values[at:at + 6] = unit
+            at += 6
+        b = self.b.copy()
+        b[slice(*self.equilibrium_rows)] = rhs
+        if self.limited is not None:
+            idx = self.limited
+            values[at:] = torque_rows(rotations, jacobians, idx)[self.chains]
+            b[slice(*self.torque_rows)] = -gravity[idx]
+        return values, b
+
     def new_solver(self, values: np.ndarray, b_rows: np.ndarray) -> clarabel.DefaultSolver:
         """A solver of this program with a posture's entries ``values`` and right-hand side rows ``b_rows``."""
         data = self.data.copy()
@@ -133,6 +173,45 @@ class ProgramData:
     def update(self, solver: clarabel.DefaultSolver, values: np.ndarray, b_rows: np.ndarray) -> None:
         """Give a solver this program built another posture's entries (it then solves as a new one would)."""
         solver.update(A=(self._variable_list, values.tolist()), b=(self._b_list, b_rows.tolist()))
+
+
+def torque_rows(rotations, jacobians, idx: np.ndarray) -> np.ndarray:
+    """``T`` of the torques ``tau = g + T w`` of the joints ``idx`` (``J^T (R f_i, R m_i)`` per palm, of its rotation
+    and its (6, nv) Jacobian)."""
+    T = np.empty((idx.size, 6 * len(rotations)))
+    for i, (R, jacobian) in enumerate(zip(rotations, jacobians, strict=True)):
+        J = jacobian[:, idx].T
+        T[:, 6 * i:6 * i + 3], T[:, 6 * i + 3:6 * i + 6] = J[:, :3] @ R, J[:, 3:] @ R
+    return T
+
+
+def posture_bytes(rotations, centres, com: np.ndarray, rhs: np.ndarray, unit: np.ndarray | None, jacobians,
+                  gravity: np.ndarray | None) -> bytes:
+    """:meth:`ProgramData.entries`' arguments as the child reads them (:func:`_posture`): float64, in that order."""
+    parts = [x for pair in zip(rotations, centres, strict=True) for x in pair]
+    parts += [com, rhs, *([] if unit is None else [unit]), *([] if gravity is None else [*jacobians, gravity])]
+    return b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in parts)
+
+
+def _posture(program: ProgramData, payload: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """The entries of the posture in ``payload`` (:func:`posture_bytes`)."""
+    x = np.frombuffer(payload, dtype=float)
+    at, rotations, centres = 0, [], []
+    for _ in range(program.palms):
+        rotations.append(x[at:at + 9].reshape(3, 3))
+        centres.append(x[at + 9:at + 12])
+        at += 12
+    com, rhs = x[at:at + 3], x[at + 3:at + 9]
+    at += 9
+    unit = None
+    if program.payload:
+        unit, at = x[at:at + 6], at + 6
+    jacobians, gravity = None, None
+    if program.limited is not None:
+        nv = program.nv
+        jacobians = [x[at + 6 * nv * i:at + 6 * nv * (i + 1)].reshape(6, nv) for i in range(program.palms)]
+        gravity = x[at + 6 * nv * program.palms:]
+    return program.entries(rotations, centres, com, rhs, unit, jacobians, gravity)
 
 
 # --- the child ---------------------------------------------------------------------------------------------------
@@ -176,9 +255,9 @@ def serve(inp: int, out: int) -> None:
             continue
         programs.move_to_end(key)
         program, kept = programs[key]
-        values = np.frombuffer(payload, dtype=float, count=program.variable_at.size)
-        b_rows = np.frombuffer(payload, dtype=float, offset=8 * program.variable_at.size)
         try:
+            values, b = _posture(program, payload)
+            b_rows = b[program.b_at]
             if kept:
                 program.update(kept[0], values, b_rows)
             else:
@@ -284,10 +363,10 @@ class SolverProcess:
         except OSError:
             self._dead = True
 
-    def submit(self, key: int, program: ProgramData, values: np.ndarray, b_rows: np.ndarray) -> _Request | None:
-        """Send the posture (``values`` and ``b_rows`` of ``program``, known to the child by ``key``, a number no
-        other program of this process has) to the child: the call that reads its answer, or None (solve it
-        yourself)."""
+    def submit(self, key: int, program: ProgramData, posture: bytes) -> _Request | None:
+        """Send a posture of ``program`` (known to the child by ``key``, a number no other program of this process
+        has; ``posture``: :func:`posture_bytes`) to the child, which computes its entries
+        (:meth:`ProgramData.entries`) and solves it: the call that reads its answer, or None (solve it yourself)."""
         if not self.enabled or not self._lock.acquire(blocking=False):
             return None
         try:
@@ -311,8 +390,7 @@ class SolverProcess:
                 self._known[key] = None
                 while len(self._known) > PROGRAM_LIMIT:
                     self._known.popitem(last=False)
-            data = values.tobytes() + b_rows.tobytes()
-            message += [_HEADER.pack(_SOLVE, key, len(data)), data]
+            message += [_HEADER.pack(_SOLVE, key, len(posture)), posture]
             try:
                 _write_all(self._process.stdin.fileno(), b"".join(message))
             except OSError:

@@ -61,7 +61,7 @@ import numpy as np
 from ..exceptions import SolverError
 from ..threads import Background
 from .contact import PalmContacts
-from .solver_process import SOLVER_PROCESS, ProgramData, quiet_settings
+from .solver_process import SOLVER_PROCESS, ProgramData, posture_bytes, quiet_settings
 from .torques import ArmStatics
 
 __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
@@ -265,9 +265,12 @@ class _Program:
         self.b_at = np.r_[self.torque_rows.start:self.zero, *([np.arange(last.start, last.stop)] if payload else [])]
         self.chains = chains
         self.key = next(_PROGRAM_KEYS)  # (what the solver process knows it by)
-        self.definition = ProgramData(q=self.q, data=self.data, indices=self.indices, indptr=self.indptr, b=self.b,
-                                      zero=self.zero, nonneg=self.nonneg, cone_count=self.cone_count,
-                                      variable_at=self.variable_at, b_at=self.b_at)
+        self.definition = ProgramData(
+            q=self.q, data=self.data, indices=self.indices, indptr=self.indptr, b=self.b, zero=self.zero,
+            nonneg=self.nonneg, cone_count=self.cone_count, variable_at=self.variable_at, b_at=self.b_at,
+            palms=len(palms), equilibrium_rows=(self.equilibrium_rows.start, self.equilibrium_rows.stop),
+            payload=payload, torque_rows=(self.torque_rows.start, self.torque_rows.stop), limited=self.limited,
+            chains=chains, nv=0 if statics is None else statics.gravity.size)
         self._solvers: list[clarabel.DefaultSolver] = []  # built ones no solve is using
         self._solvers_lock = threading.Lock()
 
@@ -287,9 +290,6 @@ class _Program:
         """
         if worker is None:
             return functools.partial(self._inline, values, b)
-        request = SOLVER_PROCESS.submit(self.key, self.definition, values, b[self.b_at])
-        if request is not None:
-            return functools.partial(self._answer, request, values, b)
         solver = self._checkout(values, b)
         future = worker.submit(solver.solve)
         if future is None:  # the worker is busy (another thread's solve)
@@ -298,12 +298,12 @@ class _Program:
         future.add_done_callback(lambda _: self._checkin(solver))  # (read or not)
         return functools.partial(_solution, future.result)
 
-    def _answer(self, request: Callable[[], tuple[str, np.ndarray] | None], values: np.ndarray,
-                b: np.ndarray) -> tuple[str, np.ndarray]:
-        """The solver process's answer to ``request`` (solved here if the process died before answering)."""
+    def _answer(self, request: Callable[[], tuple[str, np.ndarray] | None], posture: tuple) -> tuple[str, np.ndarray]:
+        """The solver process's answer to ``request`` (posed and solved here if the process died before answering;
+        ``posture``: :meth:`_posture`'s)."""
         answer = request()
         if answer is None:
-            return self._inline(values, b)
+            return self._inline(*self.definition.entries(*posture))
         status, z = answer
         if status.startswith("error: "):
             raise SolverError(f"clarabel failed on the load statics: {status[len('error: '):]}")
@@ -335,27 +335,27 @@ class _Program:
               unit: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The entries this posture gives the matrix (at :attr:`variable_at`, in its order) and the right-hand side:
         the equilibrium about ``com`` with ``rhs`` (and the payload's ``unit`` load), the limited joints' torque rows
-        of ``statics``."""
-        values = np.empty(self.variable_at.size)
-        # The equilibrium's entries in its pattern's order (``_equilibrium_w(palms, com)[_equilibrium_pattern]``,
-        # written without the zeros): its force rows hold each palm's R, its moment rows each palm's [c - com]x R, R.
-        k = len(palms)
-        top, bottom = values[:9 * k].reshape(3, k, 3), values[9 * k:27 * k].reshape(3, 2 * k, 3)
-        for i, p in enumerate(palms.values()):
-            R, (d0, d1, d2) = p.rotation, (p.centre - com).tolist()
-            top[:, i] = bottom[:, 2 * i + 1] = R
-            bottom[:, 2 * i] = np.array([[0.0, -d2, d1], [d2, 0.0, -d0], [-d1, d0, 0.0]]) @ R
-        at = 27 * k
-        if unit is not None:
-            values[at:at + 6] = unit
-            at += 6
-        b = self.b.copy()
-        b[self.equilibrium_rows] = rhs
-        if self.n_tau:
-            idx = self.limited
-            values[at:] = _torque_rows(palms, statics, idx)[self.chains]
-            b[self.torque_rows] = -statics.gravity[idx]
-        return values, b
+        of ``statics`` (:meth:`~planner.load.solver_process.ProgramData.entries`)."""
+        return self.definition.entries(*self._posture(palms, com, statics, rhs, unit))
+
+    def _posture(self, palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics | None,
+                 rhs: np.ndarray, unit: np.ndarray | None) -> tuple:
+        """The arguments of :meth:`~planner.load.solver_process.ProgramData.entries` for this posture."""
+        limited = self.n_tau > 0
+        return ([p.rotation for p in palms.values()], [p.centre for p in palms.values()], com, rhs, unit,
+                [statics.jacobians[arm] for arm in palms] if limited else None, statics.gravity if limited else None)
+
+    def start_posed(self, palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics | None,
+                    rhs: np.ndarray, worker: Background | None = None) -> Callable[[], tuple[str, np.ndarray]]:
+        """:meth:`start` of this posture (:meth:`posed`): with a ``worker``, the posture goes to the solver
+        process first, which computes its entries itself (the same code, so the same bits), so this thread spends
+        on it only the sending; else (the process declines it) it is posed here and started as :meth:`start` does."""
+        if worker is not None:
+            posture = self._posture(palms, com, statics, rhs, None)
+            request = SOLVER_PROCESS.submit(self.key, self.definition, posture_bytes(*posture))
+            if request is not None:
+                return functools.partial(self._answer, request, posture)
+        return self.start(*self.posed(palms, com, statics, rhs), worker)
 
     def matrix_data(self, values: np.ndarray) -> np.ndarray:
         """The matrix's entries (in its pattern's order) with the posture's ``values`` (:meth:`posed`)."""
@@ -395,15 +395,6 @@ def _chains(palms: dict[str, PalmContacts], statics: ArmStatics | None) -> np.nd
         return None
     idx = statics.limited()
     return np.repeat(np.column_stack([statics.palm_joints[arm][idx] for arm in palms]), 6, axis=1)
-
-
-def _torque_rows(palms: dict[str, PalmContacts], statics: ArmStatics, idx: np.ndarray) -> np.ndarray:
-    """``T`` of the torques ``tau = g + T w`` of the joints ``idx`` (``J^T (R f_i, R m_i)`` per palm)."""
-    T = np.empty((idx.size, 6 * len(palms)))
-    for i, (arm, p) in enumerate(palms.items()):
-        J, R = statics.jacobians[arm][:, idx].T, p.rotation
-        T[:, 6 * i:6 * i + 3], T[:, 6 * i + 3:6 * i + 6] = J[:, :3] @ R, J[:, 3:] @ R
-    return T
 
 
 def _program(palms: dict[str, PalmContacts], payload: bool, statics: ArmStatics | None) -> _Program:
@@ -472,8 +463,7 @@ def start_hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray
     and without one, in the call that reads it); returns the call that gives the result (raising as
     :func:`hold` does)."""
     program = _program(palms, False, statics)
-    values, b = program.posed(palms, com, statics, -np.asarray(load, dtype=float))
-    solved = program.start(values, b, worker)
+    solved = program.start_posed(palms, com, statics, -np.asarray(load, dtype=float), worker)
 
     def result() -> ContactForces:
         status, z = solved()
