@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import atexit
 import dataclasses
+import multiprocessing.spawn
 import os
 import pickle
 import select
 import signal
 import struct
 import subprocess
-import sys
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -347,8 +347,9 @@ class SolverProcess:
         if self._process is not None or self._dead or not self.enabled:
             return
         boot = "import runpy, sys; del sys.path[0]; runpy.run_path(sys.argv[1], run_name='__main__')"
-        try:
-            self._process = subprocess.Popen([sys.executable, "-c", boot, os.path.abspath(__file__)],
+        try:  # (the interpreter multiprocessing starts its children with: an embedding application can set it)
+            self._process = subprocess.Popen([multiprocessing.spawn.get_executable(), "-c", boot,
+                                              os.path.abspath(__file__)],
                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0,
                                              close_fds=True)
         except OSError:
