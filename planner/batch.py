@@ -496,8 +496,16 @@ def warm_worker(robot: str | os.PathLike, options: PlannerOptions | None = None)
 
 
 def _init_worker(robot_key: str | None, options_blob: bytes) -> None:
-    """Start of a worker of the default pool: leave Ctrl-C to the caller, exit with it, build the planner."""
+    """Start of a worker of the default pool: leave Ctrl-C to the caller, exit with it, keep the load's solves in
+    this process, build the planner.
+
+    The workers run one plan per core already: a load solver process of their own
+    (:mod:`planner.load.solver_process`) would add a process (about 48 MB) per worker and no core to run it on.
+    """
+    from .load.solver_process import SOLVER_PROCESS
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    SOLVER_PROCESS.enabled = False
     # The parent is the caller (spawn, fork) or the fork server, which exits with the caller.
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True, name="palmgrasp-parent").start()
     if robot_key is not None:

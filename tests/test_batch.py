@@ -297,3 +297,34 @@ def test_a_problem_that_is_none_or_names_no_robot_is_refused_before_any_process_
 def test_process_pool_refuses_a_bad_start_method():
     with pytest.raises(InputError, match="start_method"):
         batch.process_pool(1, start_method="threads")
+
+
+def _child_commands(parents: set[int]) -> list[str]:
+    """The command lines of the running processes whose parent is one of ``parents`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            if ppid in parents:
+                with open(f"/proc/{entry}/cmdline", "rb") as f:
+                    out.append(f.read().replace(b"\0", b" ").decode(errors="replace"))
+        except (OSError, ValueError, IndexError):
+            continue
+    return out
+
+
+def test_the_pools_workers_keep_the_loads_solves_in_their_own_processes():
+    """The default pool's workers plan one problem per core: they start no load solver process of their own
+    (:mod:`planner.load.solver_process`), while plans with a mass verify their loads as the caller's do."""
+    before = children()
+    plans = plan_many([load_problem("baxter_carton")] * 4, "baxter", workers=2, progress=False)
+    first = next(plans)
+    workers = new_children(before)
+    assert len(workers) == 2 and first.success and first.verification.load is not None
+    assert not [c for c in _child_commands(workers) if "solver_process" in c]
+    rest = list(plans)
+    assert [p.faces for p in rest] == [first.faces] * 3 and all(p.verification.load.within_limits for p in rest)
+    assert all_gone(workers)
