@@ -251,8 +251,8 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
                             f"how far the {arm} palm centre is beyond the face edge inset by {inset:.4g} m "
                             "(negative: inside) [m]"))
 
-    # With a mass and the palms on their faces: the load's least squeeze is solved in a worker thread while the
-    # geometric checks run (a posture that fails one of them leaves it unread)
+    # With a mass and the palms on their faces: the load's least squeeze is solved in the load's solver process (or
+    # a worker thread) while the geometric checks run (a posture that fails one of them leaves it unread)
     started = None
     if all(c.passed for c in checks):
         started = load_started or start_carry_check(robot, problem, theta, poses)

@@ -283,9 +283,10 @@ def analyze_posture(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, 
 def start_analysis(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, np.ndarray], *,
                    mass_kg: float | None = None, model: ContactModel | None = None,
                    worker: Background | None = None) -> Callable[[], LoadAnalysis]:
-    """:func:`analyze_posture` in two steps: its torque-limited least squeeze's program now, solved in ``worker``
-    while the caller goes on (:func:`~planner.load.statics.start_hold`); returns the call that gives the analysis
-    (the verification's, :func:`planner.load.selection.start_carry_check`)."""
+    """:func:`analyze_posture` in two steps: its torque-limited least squeeze's posture now, solved beside the
+    caller where ``worker`` is given (in the solver process, else in ``worker``:
+    :func:`~planner.load.statics.start_hold`); returns the call that gives the analysis (the verification's,
+    :func:`planner.load.selection.start_carry_check`)."""
     model = model or _DEFAULT_MODEL
     mass = float(problem.mass_kg or 0.0) if mass_kg is None else float(mass_kg)
     a = problem.contact_radius_m

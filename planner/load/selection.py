@@ -3,8 +3,8 @@
 The verification and the search of :mod:`planner.plan` call these:
 
 - :func:`carry_check` at the end of :func:`planner.verification.verify_grasp` (so a saved
-  plan's re-verification runs it too; :func:`start_carry_check` starts its solve in a worker thread
-  once the palms are on their faces, to run beside the geometric checks): with a mass, a posture
+  plan's re-verification runs it too; :func:`start_carry_check` starts its solve once the palms are on their
+  faces, in the load's solver process or a worker thread, to run beside the geometric checks): with a mass, a posture
   that passed every geometric check must also hold the load with every joint within its
   URDF effort limit; the verdict joins the report as the check ``joint_effort`` (value:
   the largest ``|tau| / limit``, tolerance 1), so a posture that cannot carry the load is
@@ -39,14 +39,16 @@ LOAD_CHECK = "joint_effort"
 
 
 LOAD_WORKER = Background("palmgrasp-load")
-"""The worker that solves a verification's least squeeze while it runs its geometric checks
-(:func:`start_carry_check`)."""
+"""The worker thread that solves a verification's least squeeze while it runs its geometric checks
+(:func:`start_carry_check`) where the solver process (:data:`planner.load.solver_process.SOLVER_PROCESS`, which
+takes it first) cannot."""
 
 
 def start_carry_check(robot, problem, theta: np.ndarray, palm_poses) -> Callable[[], LoadAnalysis] | None:
-    """With a mass, the load analysis of ``theta`` started for :func:`carry_check`: its program now, its solve in
-    :data:`LOAD_WORKER` while the verification goes on (clarabel releases the GIL; ``palm_poses`` are the
-    verification's). None without a mass."""
+    """With a mass, the load analysis of ``theta`` started for :func:`carry_check`: its posture now, its solve
+    beside the verification (in the solver process, :mod:`planner.load.solver_process`; where that cannot take it,
+    in :data:`LOAD_WORKER`, clarabel releasing the GIL; ``palm_poses`` are the verification's). None without a
+    mass."""
     if problem.mass_kg is None:
         return None
     return start_analysis(robot, problem, theta, palm_poses, worker=LOAD_WORKER)

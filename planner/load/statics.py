@@ -43,6 +43,12 @@ warm re-plans of ``python -m planner.benchmarks.planning`` that took a least squ
 suites and the built-in problems, five random loads, disturbances and contact models each; a one-off comparison)
 the same verdicts (196 hold, 244 exceed the limits), squeezes within 1.5e-7 and payloads within 1.6e-7 relative; the
 largest effort use within 0.6 %: where several contact forces need the least squeeze, the solver's path picks one.
+
+A verification's least squeeze is solved beside its geometric checks (:func:`start_hold` with a worker): in the
+load's solver process (:mod:`planner.load.solver_process`), which computes the posture's entries itself with this
+module's code (:meth:`_Program.posed` is :meth:`~planner.load.solver_process.ProgramData.entries`) and keeps its
+own solvers of each program, so the same bits; where the process cannot take it (starting, busy with another
+thread's solve, disabled), in the worker thread, as before.
 """
 
 from __future__ import annotations
@@ -459,9 +465,9 @@ def hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
 def start_hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray,
                statics: ArmStatics | None = None, *, mass_kg: float = 0.0,
                worker: Background | None = None) -> Callable[[], ContactForces]:
-    """:func:`hold` in two steps: the program's rows now, its solve in ``worker`` (where the worker is free: else,
-    and without one, in the call that reads it); returns the call that gives the result (raising as
-    :func:`hold` does)."""
+    """:func:`hold` in two steps: the posture now, its solve beside the caller where ``worker`` is given (in the
+    solver process, :mod:`planner.load.solver_process`, else in ``worker`` where it is free; else, and without one,
+    in the call that reads it); returns the call that gives the result (raising as :func:`hold` does)."""
     program = _program(palms, False, statics)
     solved = program.start_posed(palms, com, statics, -np.asarray(load, dtype=float), worker)
 
