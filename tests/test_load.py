@@ -26,7 +26,7 @@ from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
-from planner.load.solver_process import SOLVER_PROCESS, posture_bytes
+from planner.load.solver_process import SOLVER_PROCESS, posture_bytes, turned_wrenches
 from planner.load.statics import start_hold
 from planner.transforms import make_transform, rpy_to_matrix
 
@@ -374,7 +374,9 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
                     posture = posture_bytes(*program._posture(palms, com, statics, rhs, unit))
                     request = SOLVER_PROCESS.submit(program.key, program.definition, posture)
                     assert request is not None
-                    out[i] = request()
+                    status, x = request()
+                    out[i] = status, x[:program.size]
+                    extras[i] = x[program.size:]  # (solved with torque limits: the turned wrenches, the torques)
                 else:
                     out[i] = program.start(values, b, LOAD_WORKER)()
         finally:
@@ -382,7 +384,7 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
 
     ours = {}
     updated(order, ours)
-    worked, processed = {}, {}
+    worked, processed, extras = {}, {}, {}
     beside(order[::2], worked, False)
     beside(order[::-3], processed, True)
     theirs = {}
@@ -400,6 +402,12 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
         new = clarabel.DefaultSolver(sp.csc_matrix((program.size, program.size)), program.q, matrix, b, cones,
                                      module._SETTINGS).solve()
         statuses.add(str(new.status))
+        if i in extras:  # what the process computed beside the solve: this process's own code, bit for bit
+            turned = turned_wrenches([p.rotation for p in palms.values()],
+                                     np.asarray(new.x)[program.w_at:program.w_at + 6 * len(palms)])
+            want = ([] if statics is None or payload or str(new.status) not in ("Solved", "AlmostSolved")
+                    else [*turned, statics.torques(dict(zip(palms, turned, strict=True)))])
+            assert np.array_equal(extras[i], np.concatenate(want) if want else np.zeros(0))
         for status, z in (ours[i], theirs[i], *([worked[i]] if i in worked else []),
                           *([processed[i]] if i in processed else [])):
             assert status == str(new.status) and np.array_equal(z, np.asarray(new.x))

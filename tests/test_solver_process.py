@@ -147,7 +147,9 @@ def test_a_killed_process_leaves_the_solve_to_the_planner_and_a_plan_goes_on(pro
     deadline = time.monotonic() + 10.0
     while not pid_gone(pid) and time.monotonic() < deadline:
         time.sleep(0.01)
-    case.check(solved())  # (posed and solved here)
+    status, z, known = solved()  # (posed and solved here: nothing computed beside)
+    case.check((status, z))
+    assert known is None
     assert not process.ready and case.send(process) is None
     plan = GraspPlanner("dual_panda").plan(load_problem("dual_panda_box"))
     assert plan.success and plan.verification.load.within_limits

@@ -303,7 +303,7 @@ def start_analysis(robot, problem, theta: np.ndarray, palm_poses: Mapping[str, n
         free = None  # the least squeeze without the limits: solved only where it is needed
         if limited.feasible:
             status, chosen = LoadStatus.HOLDS, limited
-            tau = statics.torques(limited.wrenches)
+            tau = statics.torques(limited.wrenches) if limited.joint_torques is None else limited.joint_torques
             use = statics.use(tau)
             if use.max() < 1.0 - _AT_LIMIT:
                 free = limited  # no torque at its limit: the optimum without the limits too (module docstring)

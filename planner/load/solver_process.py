@@ -9,8 +9,11 @@ planner.benchmarks.planning`` those waits took 75-87 us at the start and 87-106 
 update 61-73 us, in every plan (``baxter_carton`` and ``dual_ur5_crossed``, a one-off timing of each step).
 
 :class:`SolverProcess` is a child Python process that holds each program's clarabel solver and solves what the
-planner sends it through a pipe: the posture's matrix entries and right-hand side rows (about 1.5 kB), answered
-with clarabel's status and solution. The planner's side of a solve is one write; reading it is one read of a
+planner sends it through a pipe: the posture (the palms' axes and centres, the centre of mass, the load, the
+Jacobians and gravity torques: about 1.7 kB), from which it computes the program's entries with the planner's own
+code (:meth:`ProgramData.entries`), answered with clarabel's status and solution (with torque limits, also the
+palms' wrenches in world axes and the joint torques, which the planner reads next: :func:`turned_wrenches`,
+:func:`joint_torques`). The planner's side of a solve is one write; reading it is one read of a
 result that is usually there already. The child imports only numpy, scipy and clarabel (this file, run as a
 script), solves with the same settings as the planner's own solvers (:func:`quiet_settings`), and so gives the
 same solutions bit for bit (``tests/test_load.py``).
@@ -41,8 +44,8 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["PROGRAM_LIMIT", "SOLVER_PROCESS", "ProgramData", "SolverProcess", "posture_bytes", "quiet_settings",
-           "torque_rows"]
+__all__ = ["PROGRAM_LIMIT", "SOLVED", "SOLVER_PROCESS", "ProgramData", "SolverProcess", "joint_torques",
+           "posture_bytes", "quiet_settings", "torque_rows", "turned_wrenches"]
 
 PROGRAM_LIMIT = 64
 """Programs the child keeps (the least recently used goes first; the planner's side mirrors the same order, so
@@ -52,6 +55,8 @@ _DEFINE, _SOLVE = 1, 2
 _HEADER = struct.Struct("<BQI")  # kind, program key, payload bytes
 _ANSWER = struct.Struct("<HI")  # status bytes, solution entries
 _READY = b"R"
+SOLVED = ("Solved", "AlmostSolved")
+"""clarabel's statuses of a solved program."""
 _ANSWER_TIMEOUT_S = 10.0
 """Longest the planner waits for an answer [s] (a solve takes about a millisecond): past it the child is stopped as
 hung, and the planner solves the program itself."""
@@ -93,7 +98,8 @@ class ProgramData:
     :meth:`entries` computes them from the posture (:meth:`planner.load.statics._Program.posed`), here or in the
     child. The layout: ``palms`` palms' equilibrium rows ``equilibrium_rows`` (start, stop) over their wrenches, the
     payload's unit load (``payload``), and with torque limits the torque rows ``torque_rows`` of the joints
-    ``limited`` (of ``nv``), whose entries are where ``chains`` is True.
+    ``limited`` (of ``nv``), whose entries are where ``chains`` is True; the palms' wrenches are the variables
+    from ``w_at`` on.
 
     Plain arrays and numbers: the child rebuilds it from :meth:`fields` (a pickle of the object itself would
     import :mod:`planner` there, its casadi and pinocchio with it).
@@ -116,6 +122,7 @@ class ProgramData:
     limited: np.ndarray | None = None
     chains: np.ndarray | None = None
     nv: int = 0
+    w_at: int = 0
 
     def __post_init__(self) -> None:
         # clarabel's update takes index lists faster than arrays (24 against 56 us for a least squeeze's, a
@@ -185,6 +192,27 @@ def torque_rows(rotations, jacobians, idx: np.ndarray) -> np.ndarray:
     return T
 
 
+def turned_wrenches(rotations, w: np.ndarray) -> list[np.ndarray]:
+    """Each palm's wrench ``(f, m)`` on the object in world axes, of its wrench in its own axes (``w``: 6 per palm,
+    in order; ``rotations``: the palms' axes)."""
+    out = []
+    for i, R in enumerate(rotations):
+        turned = np.empty(6)
+        np.matmul(R, w[6 * i:6 * i + 3], out=turned[:3])
+        np.matmul(R, w[6 * i + 3:6 * i + 6], out=turned[3:])
+        out.append(turned)
+    return out
+
+
+def joint_torques(gravity: np.ndarray, jacobians, wrenches) -> np.ndarray:
+    """(nv,) the joint torques ``g + sum_i J_i^T w_i`` holding the palms' world-axes ``wrenches`` (their
+    (6, nv) ``jacobians``, the arms' ``gravity`` torques; :meth:`planner.load.torques.ArmStatics.torques`)."""
+    tau = gravity.copy()
+    for J, w in zip(jacobians, wrenches, strict=True):
+        tau += J.T @ w
+    return tau
+
+
 def posture_bytes(rotations, centres, com: np.ndarray, rhs: np.ndarray, unit: np.ndarray | None, jacobians,
                   gravity: np.ndarray | None) -> bytes:
     """:meth:`ProgramData.entries`' arguments as the child reads them (:func:`_posture`): float64, in that order."""
@@ -193,8 +221,8 @@ def posture_bytes(rotations, centres, com: np.ndarray, rhs: np.ndarray, unit: np
     return b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in parts)
 
 
-def _posture(program: ProgramData, payload: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """The entries of the posture in ``payload`` (:func:`posture_bytes`)."""
+def _posture(program: ProgramData, payload: bytes) -> tuple:
+    """The arguments of :meth:`ProgramData.entries` in ``payload`` (:func:`posture_bytes`)."""
     x = np.frombuffer(payload, dtype=float)
     at, rotations, centres = 0, [], []
     for _ in range(program.palms):
@@ -211,7 +239,7 @@ def _posture(program: ProgramData, payload: bytes) -> tuple[np.ndarray, np.ndarr
         nv = program.nv
         jacobians = [x[at + 6 * nv * i:at + 6 * nv * (i + 1)].reshape(6, nv) for i in range(program.palms)]
         gravity = x[at + 6 * nv * program.palms:]
-    return program.entries(rotations, centres, com, rhs, unit, jacobians, gravity)
+    return rotations, centres, com, rhs, unit, jacobians, gravity
 
 
 # --- the child ---------------------------------------------------------------------------------------------------
@@ -256,7 +284,8 @@ def serve(inp: int, out: int) -> None:
         programs.move_to_end(key)
         program, kept = programs[key]
         try:
-            values, b = _posture(program, payload)
+            posture = _posture(program, payload)
+            values, b = program.entries(*posture)
             b_rows = b[program.b_at]
             if kept:
                 program.update(kept[0], values, b_rows)
@@ -264,6 +293,10 @@ def serve(inp: int, out: int) -> None:
                 kept.append(program.new_solver(values, b_rows))
             solution = kept[0].solve()
             status, x = str(solution.status).encode(), np.asarray(solution.x, dtype=float)
+            if program.limited is not None and not program.payload and str(solution.status) in SOLVED:  # (read next)
+                rotations, jacobians, gravity = posture[0], posture[5], posture[6]
+                turned = turned_wrenches(rotations, x[program.w_at:program.w_at + 6 * program.palms])
+                x = np.concatenate([x, *turned, joint_torques(gravity, jacobians, turned)])
         except BaseException as e:  # (a malformed program is the planner's bug: raised there, as its own solves
             if isinstance(e, (KeyboardInterrupt, SystemExit)):  # raise; clarabel's panics are BaseExceptions)
                 raise

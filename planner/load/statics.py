@@ -67,7 +67,7 @@ import numpy as np
 from ..exceptions import SolverError
 from ..threads import Background
 from .contact import PalmContacts
-from .solver_process import SOLVER_PROCESS, ProgramData, posture_bytes, quiet_settings
+from .solver_process import SOLVED, SOLVER_PROCESS, ProgramData, posture_bytes, quiet_settings, turned_wrenches
 from .torques import ArmStatics
 
 __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
@@ -75,7 +75,7 @@ __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
 _Out = TypeVar("_Out")
 
 _TIE = 1e-6  # weight of the total squeeze among equal maxima
-_SOLVED = ("Solved", "AlmostSolved")
+_SOLVED = SOLVED
 _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 
@@ -95,6 +95,9 @@ class ContactForces:
         mass_kg: The mass the forces hold [kg] (the solver's for :func:`max_payload`).
         status: clarabel's status.
         point_forces: Per arm, the (K, 3) force of each rim point on the object [N] (computed when first read).
+        joint_torques: (nv,) the joint torques holding these forces, ``g + sum_i J_i^T w_i`` [N m], where the solve
+            computed them (the load's solver process does, for a torque-limited least squeeze); else None
+            (:meth:`~planner.load.torques.ArmStatics.torques` gives them, the same bits).
     """
 
     feasible: bool
@@ -106,6 +109,7 @@ class ContactForces:
                                                                       compare=False)
     """Per arm, what :attr:`point_forces` is computed from: the palm's rim-point force rows in its own axes, its
     contact variables and its rotation."""
+    joint_torques: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @functools.cached_property
     def point_forces(self) -> dict[str, np.ndarray]:
@@ -276,7 +280,7 @@ class _Program:
             nonneg=self.nonneg, cone_count=self.cone_count, variable_at=self.variable_at, b_at=self.b_at,
             palms=len(palms), equilibrium_rows=(self.equilibrium_rows.start, self.equilibrium_rows.stop),
             payload=payload, torque_rows=(self.torque_rows.start, self.torque_rows.stop), limited=self.limited,
-            chains=chains, nv=0 if statics is None else statics.gravity.size)
+            chains=chains, nv=0 if statics is None else statics.gravity.size, w_at=self.w_at)
         self._solvers: list[clarabel.DefaultSolver] = []  # built ones no solve is using
         self._solvers_lock = threading.Lock()
 
@@ -304,16 +308,20 @@ class _Program:
         future.add_done_callback(lambda _: self._checkin(solver))  # (read or not)
         return functools.partial(_solution, future.result)
 
-    def _answer(self, request: Callable[[], tuple[str, np.ndarray] | None], posture: tuple) -> tuple[str, np.ndarray]:
-        """The solver process's answer to ``request`` (posed and solved here if the process died before answering;
-        ``posture``: :meth:`_posture`'s)."""
+    def _answer(self, request: Callable[[], tuple[str, np.ndarray] | None], posture: tuple) -> tuple:
+        """The solver process's answer to ``request``: status, ``z`` and, with torque limits and solved, the turned
+        wrenches and the joint torques (posed and solved here if the process died before answering; ``posture``:
+        :meth:`_posture`'s)."""
         answer = request()
         if answer is None:
-            return self._inline(*self.definition.entries(*posture))
-        status, z = answer
+            return *self._inline(*self.definition.entries(*posture)), None
+        status, x = answer
         if status.startswith("error: "):
             raise SolverError(f"clarabel failed on the load statics: {status[len('error: '):]}")
-        return status, z
+        if x.size == self.size:
+            return status, x, None
+        k, at = len(posture[0]), self.size
+        return status, x[:at], ([x[at + 6 * i:at + 6 * i + 6] for i in range(k)], x[at + 6 * k:])
 
     def _inline(self, values: np.ndarray, b: np.ndarray) -> tuple[str, np.ndarray]:
         solver = self._checkout(values, b)
@@ -352,16 +360,18 @@ class _Program:
                 [statics.jacobians[arm] for arm in palms] if limited else None, statics.gravity if limited else None)
 
     def start_posed(self, palms: dict[str, PalmContacts], com: np.ndarray, statics: ArmStatics | None,
-                    rhs: np.ndarray, worker: Background | None = None) -> Callable[[], tuple[str, np.ndarray]]:
+                    rhs: np.ndarray, worker: Background | None = None) -> Callable[[], tuple]:
         """:meth:`start` of this posture (:meth:`posed`): with a ``worker``, the posture goes to the solver
         process first, which computes its entries itself (the same code, so the same bits), so this thread spends
-        on it only the sending; else (the process declines it) it is posed here and started as :meth:`start` does."""
+        on it only the sending; else (the process declines it) it is posed here and started as :meth:`start` does.
+        Returns the call that gives clarabel's status, ``z`` and what the process computed beside (the turned
+        wrenches and the joint torques; None where this process solved it)."""
         if worker is not None:
             posture = self._posture(palms, com, statics, rhs, None)
             request = SOLVER_PROCESS.submit(self.key, self.definition, posture_bytes(*posture))
             if request is not None:
                 return functools.partial(self._answer, request, posture)
-        return self.start(*self.posed(palms, com, statics, rhs), worker)
+        return functools.partial(_unknown, self.start(*self.posed(palms, com, statics, rhs), worker))
 
     def matrix_data(self, values: np.ndarray) -> np.ndarray:
         """The matrix's entries (in its pattern's order) with the posture's ``values`` (:meth:`posed`)."""
@@ -376,6 +386,11 @@ def _clarabel(call: Callable[[], _Out]) -> _Out:
         return call()
     except Exception as e:
         raise SolverError(f"clarabel failed on the load statics: {e}") from e
+
+
+def _unknown(solved: Callable[[], tuple[str, np.ndarray]]) -> tuple[str, np.ndarray, None]:
+    """``solved()`` and nothing computed beside (:meth:`_Program.start_posed`)."""
+    return *solved(), None
 
 
 def _solution(solve: Callable[[], object]) -> tuple[str, np.ndarray]:
@@ -425,20 +440,21 @@ def _program(palms: dict[str, PalmContacts], payload: bool, statics: ArmStatics 
 
 
 def _result(palms: dict[str, PalmContacts], program: _Program, status: str, z: np.ndarray,
-            mass_kg: float | None) -> ContactForces:
-    """The forces of a solved program (its wrenches ``w``, turned into the world), or its infeasible verdict."""
+            mass_kg: float | None, known: tuple[list[np.ndarray], np.ndarray] | None = None) -> ContactForces:
+    """The forces of a solved program (its wrenches ``w``, turned into the world), or its infeasible verdict;
+    ``known``: the turned wrenches and the joint torques, where the solver process computed them."""
     if status in _SOLVED:
+        w = z[program.w_at:program.w_at + 6 * len(palms)]
+        turned, tau = known if known is not None else (turned_wrenches([p.rotation for p in palms.values()], w), None)
         out_w, out_n, rim = {}, {}, {}
         offset = 0
         for i, (arm, p) in enumerate(palms.items()):
-            w, R = z[program.w_at + 6 * i:program.w_at + 6 * i + 6], p.rotation
-            out_w[arm] = turned = np.empty(6)
-            np.matmul(R, w[:3], out=turned[:3])
-            np.matmul(R, w[3:], out=turned[3:])
-            out_n[arm] = float(w[2])
-            rim[arm] = (p.local_force_rows, z[offset:offset + p.n], R)
+            out_w[arm] = turned[i]
+            out_n[arm] = float(w[6 * i + 2])
+            rim[arm] = (p.local_force_rows, z[offset:offset + p.n], p.rotation)
             offset += p.n
-        return ContactForces(True, out_n, out_w, float(z[program.n]) if mass_kg is None else mass_kg, status, rim)
+        return ContactForces(True, out_n, out_w, float(z[program.n]) if mass_kg is None else mass_kg, status, rim,
+                             tau)
     if status in _INFEASIBLE:
         return ContactForces(False, {}, {}, 0.0 if mass_kg is None else mass_kg, status)
     raise SolverError(f"clarabel did not settle the load statics: {status}", status=status)
@@ -472,8 +488,8 @@ def start_hold(palms: dict[str, PalmContacts], com: np.ndarray, load: np.ndarray
     solved = program.start_posed(palms, com, statics, -np.asarray(load, dtype=float), worker)
 
     def result() -> ContactForces:
-        status, z = solved()
-        return _result(palms, program, status, z, mass_kg)
+        status, z, known = solved()
+        return _result(palms, program, status, z, mass_kg, known)
 
     return result
 

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .solver_process import joint_torques
+
 __all__ = ["ArmStatics", "arm_statics"]
 
 
@@ -44,10 +46,8 @@ class ArmStatics:
 
     def torques(self, wrenches: dict[str, np.ndarray]) -> np.ndarray:
         """(nv,) joint torques holding the palms' wrenches ``{arm: (f, m)}`` on the object."""
-        tau = self.gravity.copy()
-        for arm, w in wrenches.items():
-            tau += self.jacobians[arm].T @ np.asarray(w, dtype=float)
-        return tau
+        return joint_torques(self.gravity, [self.jacobians[arm] for arm in wrenches],
+                             [np.asarray(w, dtype=float) for w in wrenches.values()])
 
     def use(self, tau: np.ndarray) -> np.ndarray:
         """(nv,) ``|tau_j| / limit_j`` (0 for unlimited joints)."""
