@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -180,10 +181,18 @@ def test_a_forked_child_starts_its_own_process_and_leaves_its_parents_alone(proc
         finally:
             os._exit(code)
     os.close(write)
+    deadline = time.monotonic() + 60.0  # (a fork that hangs is killed, and the test fails, rather than wait forever)
+    while (status := os.waitpid(child, os.WNOHANG)) == (0, 0):
+        if time.monotonic() > deadline:
+            os.kill(child, signal.SIGKILL)
+            status = os.waitpid(child, 0)
+            break
+        time.sleep(0.05)
     with os.fdopen(read) as f:
-        before, ok, mine, right = f.read().split()
-    _, code = os.waitpid(child, 0)
-    assert code == 0 and before == "None" and ok == "True" and right == "True"
+        report = f.read().split()
+    assert status[1] == 0 and len(report) == 4, (status, report)
+    before, ok, mine, right = report
+    assert before == "None" and ok == "True" and right == "True"
     assert int(mine) != parent_pid and pid_gone(int(mine))
     case.check(case.send(process)())
     assert process.pid == parent_pid
@@ -210,6 +219,7 @@ def test_the_process_ends_with_the_planners_process(end):
     planner = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_PLANNER), "wait" if end == "killed" else "go"],
                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
+        assert select.select([planner.stdout], [], [], 120.0)[0], "the planner printed nothing in 120 s"
         pid, success = planner.stdout.readline().split()
         assert success == "True" and pid != "None"
         if end == "killed":

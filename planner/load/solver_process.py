@@ -470,11 +470,16 @@ class SolverProcess:
 
     def stop(self) -> None:
         """Stop the child (by its PID: the end of its pipe, then a kill if it has not ended within 2 s); the next
-        :meth:`submit` starts a new one."""
-        with self._lock:
+        :meth:`submit` starts a new one. (At exit a thread may still be reading an answer: the lock is waited for
+        2 s at most, so that the exit is not held up.)"""
+        locked = self._lock.acquire(timeout=2.0)
+        try:
             process, self._process = self._process, None
             self._ready, self._dead, self._pending = False, False, None
             self._known.clear()
+        finally:
+            if locked:
+                self._lock.release()
         if process is None:
             return
         try:
@@ -488,8 +493,8 @@ class SolverProcess:
 
 
 SOLVER_PROCESS = SolverProcess()
-"""The child every load solve run beside a verification goes to first (:meth:`planner.load.statics._Program.start`;
-in the child itself, unused)."""
+"""The child every load solve run beside a verification goes to first
+(:meth:`planner.load.statics._Program.start_posed`; in the child itself, unused)."""
 
 
 if __name__ == "__main__":
