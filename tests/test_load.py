@@ -26,7 +26,7 @@ from planner import GraspPlanner, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
-from planner.load.solver_process import SOLVER_PROCESS, posture_bytes, turned_wrenches
+from planner.load.solver_process import SOLVER_PROCESS, posture_bytes, quiet_settings, turned_wrenches
 from planner.load.statics import start_hold
 from planner.transforms import make_transform, rpy_to_matrix
 
@@ -400,7 +400,7 @@ def test_a_kept_solver_solves_each_program_as_a_new_one_does_whatever_it_solved_
                  *[clarabel.SecondOrderConeT(3)] * program.cone_count]
         matrix = sp.csc_matrix((data, program.indices, program.indptr), shape=(b.size, program.size))
         new = clarabel.DefaultSolver(sp.csc_matrix((program.size, program.size)), program.q, matrix, b, cones,
-                                     module._SETTINGS).solve()
+                                     quiet_settings()).solve()
         statuses.add(str(new.status))
         if i in extras:  # what the process computed beside the solve: this process's own code, bit for bit
             turned = turned_wrenches([p.rotation for p in palms.values()],

@@ -19,7 +19,6 @@ from palm_scenes import pid_gone
 
 from planner import SolverError, load_problem
 from planner.load import ContactModel, load_wrench
-from planner.load import solver_process as sp_module
 from planner.load.contact import palm_contacts
 from planner.load.solver_process import PROGRAM_LIMIT, SOLVER_PROCESS, ProgramData, posture_bytes
 from planner.load.statics import _program
@@ -249,4 +248,3 @@ def test_the_child_imports_neither_casadi_nor_pinocchio(process):
     with open(f"/proc/{process.pid}/maps") as f:
         maps = f.read()
     assert "clarabel" in maps and "casadi" not in maps and "pinocchio" not in maps
-    assert sp_module.__file__.endswith("solver_process.py")

@@ -67,7 +67,7 @@ import numpy as np
 from ..exceptions import SolverError
 from ..threads import Background
 from .contact import PalmContacts
-from .solver_process import SOLVED, SOLVER_PROCESS, ProgramData, posture_bytes, quiet_settings, turned_wrenches
+from .solver_process import SOLVED, SOLVER_PROCESS, ProgramData, posture_bytes, turned_wrenches
 from .torques import ArmStatics
 
 __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
@@ -75,11 +75,9 @@ __all__ = ["ContactForces", "hold", "load_wrench", "max_payload", "start_hold"]
 _Out = TypeVar("_Out")
 
 _TIE = 1e-6  # weight of the total squeeze among equal maxima
-_SOLVED = SOLVED
 _INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 
-_SETTINGS = quiet_settings()  # (the child process's own: :mod:`planner.load.solver_process`)
 
 
 @dataclass(frozen=True)
@@ -443,7 +441,7 @@ def _result(palms: dict[str, PalmContacts], program: _Program, status: str, z: n
             mass_kg: float | None, known: tuple[list[np.ndarray], np.ndarray] | None = None) -> ContactForces:
     """The forces of a solved program (its wrenches ``w``, turned into the world), or its infeasible verdict;
     ``known``: the turned wrenches and the joint torques, where the solver process computed them."""
-    if status in _SOLVED:
+    if status in SOLVED:
         w = z[program.w_at:program.w_at + 6 * len(palms)]
         turned, tau = known if known is not None else (turned_wrenches([p.rotation for p in palms.values()], w), None)
         out_w, out_n, rim = {}, {}, {}
