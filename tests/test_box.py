@@ -128,13 +128,31 @@ def test_faces_returns_all_six_in_order():
         np.testing.assert_array_equal(f.T_world_face, box.face(f.name).T_world_face)
 
 
+def _axis_aligned_pose(rng: np.random.Generator) -> np.ndarray:
+    """A pose whose rotation is a signed permutation (a box standing square, as most built-in boxes do), its zeros
+    signed at random (-0.0 or 0.0), and a translation with a signed zero."""
+    while True:
+        R = np.zeros((3, 3))
+        R[np.arange(3), rng.permutation(3)] = rng.choice([-1.0, 1.0], size=3)
+        if np.linalg.det(R) > 0.0:
+            break
+    R[R == 0.0] = rng.choice([-0.0, 0.0], size=6)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, rng.uniform(-1.0, 1.0, size=3)
+    T[rng.integers(3), 3] = -0.0
+    return T
+
+
 def test_faces_are_built_once_read_only_and_equal_to_the_cross_product_frame():
     """A box builds its faces once (issue 12: a plan asked for them eight times); their poses are
-    read-only, and bit for bit ``pose @ [x, z cross x, z | c]`` with z the inward normal."""
+    read-only, and bit for bit (signed zeros too) ``pose @ [x, z cross x, z | c]`` with z the inward normal, the
+    product numpy computes for each face alone (the box computes the six in one product: issue 12), on rotated and
+    on square-standing boxes."""
     rng = np.random.default_rng(9)
-    for _ in range(20):
-        box = Box(size=tuple(rng.uniform(0.05, 1.0, size=3)),
-                  pose=quaternion_pose(rng.normal(size=4), rng.uniform(-1.0, 1.0, size=3)))
+    for k in range(60):
+        pose = (quaternion_pose(rng.normal(size=4), rng.uniform(-1.0, 1.0, size=3)) if k % 2 else
+                _axis_aligned_pose(rng))
+        box = Box(size=tuple(rng.uniform(0.05, 1.0, size=3)), pose=pose)
         for name in FACE_NAMES:
             face = box.face(name)
             assert face is box.face(name) and face in box.faces()
@@ -146,7 +164,10 @@ def test_faces_are_built_once_read_only_and_equal_to_the_cross_product_frame():
             T = np.eye(4)
             T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
             T[axis, 3] = sign * box.half_size[axis]
-            np.testing.assert_array_equal(face.T_world_face, box.pose @ T)
+            assert face.T_world_face.tobytes() == (box.pose @ T).tobytes()
+            half = box.half_size
+            assert face.half_extents == (float(half[(axis + 1) % 3]), float(half[(axis + 2) % 3]))
+            assert face.width == box.size[axis] and all(type(v) is float for v in (*face.half_extents, face.width))
     moved = dataclasses.replace(box, pose=quaternion_pose(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3)))
     assert moved.face("+x") is not box.face("+x")  # a new box, its own faces
 
