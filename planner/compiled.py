@@ -46,7 +46,7 @@ import numpy as np
 
 from .exceptions import InputError
 
-__all__ = ["CHECK_INPUTS", "FLAGS", "cache_dir", "compiled", "compiler", "enabled"]
+__all__ = ["CHECK_INPUTS", "FLAGS", "cache_dir", "compiled", "compiled_library", "compiler", "enabled"]
 
 logger = logging.getLogger(__name__)
 
@@ -105,26 +105,37 @@ def compiled(function: ca.Function) -> ca.Function:
     Raises:
         InputError: ``PALMGRASP_COMPILE`` is malformed.
     """
+    return compiled_library(function)[0]
+
+
+def compiled_library(function: ca.Function, extra_source: str = "") -> tuple[ca.Function, Path | None]:
+    """:func:`compiled`, and the shared library it loaded (None where ``function`` itself is returned).
+
+    ``extra_source``: C code compiled into the same library after the generated code, with the same flags, which
+    may call the generated function by its name (``function.name()``, with the generated ``_work`` function's
+    sizes): a loop in C around it (:func:`planner.seeds.face_ik_step`'s), loaded from the library with
+    :mod:`ctypes`.
+    """
     if not enabled():
-        return function
+        return function, None
     command = compiler()
     if command is None:
         logger.info("no C compiler found (cc, gcc, clang or $CC): %s runs in CasADi's virtual machine",
                     function.name())
-        return function
+        return function, None
     try:
-        library = _library(function, command)
+        library = _library(function, command, extra_source)
         out = ca.external(function.name(), str(library))
     except (OSError, RuntimeError, subprocess.SubprocessError) as e:
         logger.warning("could not compile %s (%s): it runs in CasADi's virtual machine (set PALMGRASP_CACHE_DIR to a "
                        "writable folder, CC to another compiler, or PALMGRASP_COMPILE=0)", function.name(),
                        _first_line(e))
-        return function
+        return function, None
     if not same_numbers(function, out):
         logger.warning("the compiled %s differs from CasADi's virtual machine (compiler %s): the virtual machine "
                        "is used", function.name(), command[0])
-        return function
-    return out
+        return function, None
+    return out, library
 
 
 def same_numbers(reference: ca.Function, candidate: ca.Function, count: int = CHECK_INPUTS) -> bool:
@@ -142,11 +153,12 @@ def same_numbers(reference: ca.Function, candidate: ca.Function, count: int = CH
     return True
 
 
-def _library(function: ca.Function, command: list[str]) -> Path:
-    """The shared library of ``function``'s generated C, from the cache or compiled into it."""
+def _library(function: ca.Function, command: list[str], extra_source: str = "") -> Path:
+    """The shared library of ``function``'s generated C (and ``extra_source`` after it), from the cache or
+    compiled into it."""
     generator = ca.CodeGenerator(f"{function.name()}.c")
     generator.add(function)
-    source = generator.dump()
+    source = generator.dump() + extra_source
     key = hashlib.sha256("\0".join([source, *command, *FLAGS, ca.__version__]).encode()).hexdigest()[:20]
     folder = cache_dir()
     library = folder / f"{function.name()}-{key}.so"

@@ -17,27 +17,35 @@ is a seed, not a plan: the NLP and the verification decide.
 
 Build and solve are split: one CasADi SX Function per robot model (:func:`face_ik_step`,
 read as ``robot.face_ik_step``) evaluates everything an iteration needs at a posture, the
-residual, its errors and the damped, bounded, clipped step, in one call; :func:`face_ik`
-keeps only the accept/reject logic in Python. Far from reach (most of the planner's
+residual, its errors and the damped, bounded, clipped step, in one call; the accept/reject logic around it
+(:meth:`FaceIKStep.run`) runs in C, compiled into the step's library, where the step is compiled (else in
+Python: the same operations, the same results bit for bit). Far from reach (most of the planner's
 candidates) the iteration amplifies rounding: a one-ulp change of the start moves the result
 by ~1e-6 rad, so its results are reproducible bit for bit only by the same arithmetic.
 """
 
 from __future__ import annotations
 
+import ctypes
+import logging
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
 from .box import Face
-from .compiled import compiled
+from .compiled import compiled_library
 from .kinematics import FramePoseEvaluator, frame_jacobian_expressions
 from .threads import symbolic
 
 if TYPE_CHECKING:
     from .robot_model import RobotModel
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -114,7 +122,201 @@ def face_ik_step(robot: RobotModel, *, differentiated: bool = False, compile: bo
     out = ca.vertcat(ca.sumsqr(r), ca.sqrt(ca.fmax(dp2[0], dp2[1])), ca.sqrt(ca.fmax(dz2[0], dz2[1])), theta_new)
     x = ca.vertcat(theta, aim, normal, origin, rotation, half, relaxed, lam, max_step)
     step = ca.Function("face_ik_step", [x], [ca.densify(out)])
-    return FramePoseEvaluator(compiled(step) if compile else step)
+    if not compile:
+        return FaceIKStep(step)
+    loop = _LOOP_SOURCE.replace("@STEP@", step.name()).replace("@PARAMETERS@", str(_PARAMETERS))
+    function, library = compiled_library(step, loop)
+    out = FaceIKStep(function, None if library is None else _native_loop(library))
+    if out.loop is not None and not out.same_runs(robot):
+        logger.warning("the face IK's loop in C differs from its loop in Python (compiler %s): the Python loop is "
+                       "used", library)
+        out = FaceIKStep(function)
+    return out
+
+
+class FaceIKStep(FramePoseEvaluator):
+    """The face IK's step (:func:`face_ik_step`) and the Levenberg-Marquardt loop around it (:meth:`run`): in C
+    where the step is compiled (``loop``: the library's ``palmgrasp_face_ik``, :data:`_LOOP_SOURCE`), else in
+    Python (:meth:`run_python`). The two are the same operations on the same doubles, so the same results bit for
+    bit (:meth:`same_runs` checks it when the library is loaded; ``tests/test_compiled.py`` on random runs).
+
+    The loop in C spends about 1 us per iteration besides the step, the one in Python 5-6 us (a one-off timing;
+    ``python -m planner.benchmarks.kinematics`` times the face IK both ways). It releases the GIL while it runs.
+    """
+
+    def __init__(self, function: ca.Function, loop: Callable | None = None) -> None:
+        super().__init__(function)
+        self.loop = loop
+        self._native = threading.local()
+
+    def run(self, theta: np.ndarray, parameters: np.ndarray, max_iter: int, tolerance: float, damping: float,
+            relax: bool) -> tuple[np.ndarray, float, float, int, bool]:
+        """:func:`face_ik`'s loop from ``theta`` (within the joint limits) with the step's ``parameters``
+        (:func:`_parameters`): the final posture, its position and normal errors, the iterations and whether it
+        relaxed its target to the inset face rectangles."""
+        if self.loop is None:
+            return self.run_python(theta, parameters, max_iter, tolerance, damping, relax)
+        nv = theta.size
+        native = getattr(self._native, "buffers", None)
+        if native is None:  # this thread's: the arrays and their addresses (reading an address costs 2.4 us)
+            arrays = (np.empty(nv + _PARAMETERS), np.empty(nv), np.empty(4))
+            native = self._native.buffers = (*arrays, *(a.ctypes.data for a in arrays))
+        x, out, info, x_at, out_at, info_at = native
+        x[:nv] = theta
+        x[nv:] = parameters
+        self.loop(x_at, nv, max_iter, tolerance, damping, int(relax), out_at, info_at)
+        pos_err, nrm_err, iterations, relaxed = info.tolist()
+        return out.copy(), pos_err, nrm_err, int(iterations), relaxed != 0.0
+
+    def run_python(self, theta: np.ndarray, parameters: np.ndarray, max_iter: int, tolerance: float,
+                   damping: float, relax: bool) -> tuple[np.ndarray, float, float, int, bool]:
+        """:meth:`run` in Python (where the step runs in CasADi's virtual machine; and the reference of the loop
+        in C)."""
+        nv = theta.size
+        # This thread's buffers, bound once per run: an iteration writes theta and lambda in place, runs the
+        # step and copies the new posture out (a call through the evaluator per iteration cost 2-3x the step).
+        x, (out,), evaluate = self.bound()
+        x[:nv] = theta
+        x[nv:] = parameters
+        relaxed_at, lam_at = nv + _PARAMETERS - 3, nv + _PARAMETERS - 2
+        errors, stepped = out[:3], out[3:]
+
+        def iterate(theta: np.ndarray, lam: float) -> tuple[float, float, float, np.ndarray]:
+            """|r|^2, pos_err, nrm_err at theta, and where the step with damping lam leads."""
+            x[:nv] = theta
+            x[lam_at] = lam
+            evaluate()
+            cost, pos_err, nrm_err = errors.tolist()
+            return cost, pos_err, nrm_err, stepped.copy()
+
+        relaxed = False
+        lam = damping
+        cost, pos_err, nrm_err, candidate = iterate(theta, lam)
+        stalled = 0
+        iterations = 0
+        for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
+            if pos_err < tolerance and nrm_err < tolerance:
+                break
+            if candidate is None:  # lambda changed at the same theta
+                _, _, _, candidate = iterate(theta, lam)
+            # The candidate's step is taken with the damping it gets if it is accepted.
+            lam_accepted = max(lam * 0.3, 1e-7)
+            cost_new, p_new, n_new, next_candidate = iterate(candidate, lam_accepted)
+            if cost_new < cost:
+                stalled = 0 if cost_new < 0.9 * cost else stalled + 1  # progress of 10 % or more
+                theta, pos_err, nrm_err, cost = candidate, p_new, n_new, cost_new
+                lam, candidate = lam_accepted, next_candidate
+            else:
+                stalled += 1
+                lam, candidate = min(lam * 10.0, 1e2), None
+            if relaxed and stalled >= 5:  # no progress towards the faces either: more iterations will not help
+                break
+            if relax and stalled >= 3 and not relaxed:
+                relaxed = True  # the centres are out of reach: settle for anywhere on the faces
+                x[relaxed_at] = 1.0
+                lam, stalled = damping, 0
+                cost, pos_err, nrm_err, candidate = iterate(theta, lam)
+        return theta, pos_err, nrm_err, iterations, relaxed
+
+    def same_runs(self, robot: RobotModel, count: int = 8) -> bool:
+        """Whether :meth:`run` (the loop in C) gives :meth:`run_python`'s results bit for bit on ``count`` random
+        runs of ``robot`` (a fixed seed: postures within its joint limits, aims and frames near its palms' reach,
+        relaxed and not, converging and not)."""
+        rng = np.random.default_rng(0xFACE)
+        lower, upper = robot.sampling_limits
+        for k in range(count):
+            theta = rng.uniform(lower, upper)
+            parameters = rng.normal(size=_PARAMETERS) * 0.5
+            parameters[-3:] = (0.0, 1e-3, 1.0)
+            args = (theta, parameters, 30, 1e-10, 1e-3, k % 2 == 0)
+            a, b = self.run(*args), self.run_python(*args)
+            if a[0].tobytes() != b[0].tobytes() or a[1:] != b[1:]:
+                return False
+        return True
+
+
+def _native_loop(library: Path) -> Callable:
+    """The library's ``palmgrasp_face_ik`` (:data:`_LOOP_SOURCE`) as a :mod:`ctypes` function."""
+    function = ctypes.CDLL(str(library)).palmgrasp_face_ik
+    function.argtypes = [ctypes.c_void_p, ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double, ctypes.c_double,
+                         ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
+    function.restype = ctypes.c_int
+    return function
+
+
+_LOOP_SOURCE = """
+/* palmgrasp: the face IK's Levenberg-Marquardt loop (planner.seeds.FaceIKStep.run_python, operation for
+   operation) around the generated step @STEP@. x: the step's input [theta; parameters] (theta the start,
+   within the joint limits; overwritten); out: the final theta (nv); info: its position and normal errors, the
+   iterations and whether it relaxed. Returns 0, or 1 where it could not allocate its work arrays. */
+#include <stdlib.h>
+#include <string.h>
+CASADI_SYMBOL_EXPORT int palmgrasp_face_ik(casadi_real* x, casadi_int nv, casadi_int max_iter, casadi_real tolerance,
+                                           casadi_real damping, int relax, casadi_real* out, casadi_real* info) {
+  casadi_int sz_arg, sz_res, sz_iw, sz_w, it, iterations = 0;
+  casadi_int relaxed_at = nv + @PARAMETERS@ - 3, lam_at = nv + @PARAMETERS@ - 2;
+  casadi_real *block, *theta, *candidate, *next, *tmp, *result, *w, cost, pos_err, nrm_err, lam, lam_accepted, c, p, n;
+  casadi_int* iw;
+  const casadi_real** arg;
+  casadi_real** res;
+  int relaxed = 0, stalled = 0, have_candidate, failed;
+  @STEP@_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  arg = malloc(sizeof(const casadi_real*) * (sz_arg > 1 ? sz_arg : 1));
+  res = malloc(sizeof(casadi_real*) * (sz_res > 1 ? sz_res : 1));
+  iw = malloc(sizeof(casadi_int) * (sz_iw > 1 ? sz_iw : 1));
+  w = malloc(sizeof(casadi_real) * (sz_w > 1 ? sz_w : 1));
+  block = malloc(sizeof(casadi_real) * (4 * nv + 3));
+  failed = !arg || !res || !iw || !w || !block;
+  if (!failed) {
+    theta = block;
+    candidate = theta + nv;
+    next = candidate + nv;
+    result = next + nv;
+    memcpy(theta, x, sizeof(casadi_real) * nv);
+    arg[0] = x;
+    res[0] = result;
+#define ITERATE(at, damping_, into) do { memcpy(x, (at), sizeof(casadi_real) * nv); x[lam_at] = (damping_); \
+    @STEP@(arg, res, iw, w, 0); memcpy((into), result + 3, sizeof(casadi_real) * nv); } while (0)
+    lam = damping;
+    ITERATE(theta, lam, candidate);
+    cost = result[0]; pos_err = result[1]; nrm_err = result[2];
+    have_candidate = 1;
+    for (it = 1; it <= max_iter; ++it) {
+      iterations = it;
+      if (pos_err < tolerance && nrm_err < tolerance) break;
+      if (!have_candidate) { ITERATE(theta, lam, candidate); have_candidate = 1; }
+      lam_accepted = lam * 0.3;
+      if (1e-7 > lam_accepted) lam_accepted = 1e-7;  /* Python's max(lam * 0.3, 1e-7) */
+      ITERATE(candidate, lam_accepted, next);
+      c = result[0]; p = result[1]; n = result[2];
+      if (c < cost) {
+        stalled = c < 0.9 * cost ? 0 : stalled + 1;
+        tmp = theta; theta = candidate; candidate = next; next = tmp;
+        pos_err = p; nrm_err = n; cost = c; lam = lam_accepted;
+      } else {
+        stalled += 1;
+        lam = lam * 10.0;
+        if (1e2 < lam) lam = 1e2;  /* Python's min(lam * 10.0, 1e2) */
+        have_candidate = 0;
+      }
+      if (relaxed && stalled >= 5) break;
+      if (relax && stalled >= 3 && !relaxed) {
+        relaxed = 1;
+        x[relaxed_at] = 1.0;
+        lam = damping; stalled = 0;
+        ITERATE(theta, lam, candidate);
+        cost = result[0]; pos_err = result[1]; nrm_err = result[2];
+        have_candidate = 1;
+      }
+    }
+#undef ITERATE
+    memcpy(out, theta, sizeof(casadi_real) * nv);
+    info[0] = pos_err; info[1] = nrm_err; info[2] = (casadi_real) iterations; info[3] = relaxed;
+  }
+  free(arg); free(res); free(iw); free(w); free(block);
+  return failed;
+}
+"""
 
 
 def _cholesky_solve(A: ca.SX, b: ca.SX) -> ca.SX:
@@ -139,22 +341,36 @@ def _cholesky_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     return ca.vertcat(*x)
 
 
+def _frame_entries() -> np.ndarray:
+    """Where :func:`_parameters`' normals, origins and rotations are in the two face frames, flattened one after
+    the other (2 x 16 entries, row-major): the z columns, the origins, then each frame's x, y and z columns."""
+    at = [[16 * f + 4 * i + k for i in range(3)] for f in range(2) for k in range(4)]  # (face, column) rows
+    z, o = [at[4 * f + 2] for f in range(2)], [at[4 * f + 3] for f in range(2)]
+    rotations = [at[4 * f + k] for f in range(2) for k in range(3)]
+    return np.array([i for column in (*z, *o, *rotations) for i in column])
+
+
+_FRAME_ENTRIES = _frame_entries()
+_ORIGIN_ENTRIES = _FRAME_ENTRIES[6:12]
+
+
 def _parameters(faces: tuple[Face, Face], inset: float, damping: float, max_step_rad: float,
                 offsets_m: tuple[tuple[float, float], tuple[float, float]] | None = None) -> np.ndarray:
     """The parameter block of :func:`face_ik_step` (not relaxed, ``lambda = damping``); the
-    arguments are :func:`face_ik`'s."""
-    # In Python lists (numpy's small-array calls were most of its time): the face frames' columns
-    frames = [f.T_world_face.tolist() for f in faces]
-    columns = [[[T[i][k] for i in range(3)] for k in range(4)] for T in frames]  # x, y, z axes, origin
+    arguments are :func:`face_ik`'s. The frames' entries are copied by one index (:data:`_FRAME_ENTRIES`)."""
+    first, second = faces[0].T_world_face, faces[1].T_world_face
+    frames = np.concatenate((first.ravel(), second.ravel()))
+    out = np.empty(_PARAMETERS)
     if offsets_m is None:  # the face centres
-        aim = [c[3] for c in columns]
+        out[:6] = frames[_ORIGIN_ENTRIES]
     else:
-        aim = [(f.T_world_face[:3, 3] + f.T_world_face[:3, :3] @ np.array([*offset, 0.0])).tolist()
-               for f, offset in zip(faces, offsets_m, strict=True)]
-    half = [[max(h - inset, 0.0) for h in f.half_extents] for f in faces]
-    return np.array([*aim[0], *aim[1], *columns[0][2], *columns[1][2], *columns[0][3], *columns[1][3],
-                     *columns[0][0], *columns[0][1], *columns[0][2], *columns[1][0], *columns[1][1], *columns[1][2],
-                     *half[0], *half[1], 0.0, damping, max_step_rad])
+        for k, (T, (x, y)) in enumerate(zip((first, second), offsets_m, strict=True)):
+            out[3 * k:3 * k + 3] = T[:3, 3] + T[:3, :3] @ np.array([x, y, 0.0])
+    out[6:36] = frames[_FRAME_ENTRIES]
+    (hx0, hy0), (hx1, hy1) = faces[0].half_extents, faces[1].half_extents
+    out[36:] = (max(hx0 - inset, 0.0), max(hy0 - inset, 0.0), max(hx1 - inset, 0.0), max(hy1 - inset, 0.0), 0.0,
+                damping, max_step_rad)
+    return out
 
 
 def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray, inset: float, *,
@@ -181,51 +397,9 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
     Returns:
         The final joint vector and its errors.
     """
-    nv = robot.nv
     theta = np.clip(np.asarray(theta_start, dtype=float), robot.lower, robot.upper)
-    # This thread's buffers, bound once per run: an iteration writes theta and lambda in place, runs the
-    # step and copies the new posture out (a call through the evaluator per iteration cost 2-3x the step).
-    x, (out,), evaluate = robot.face_ik_step.bound()
-    x[:nv] = theta
-    x[nv:] = _parameters(faces, inset, damping, max_step_rad, offsets_m)
-    relaxed_at, lam_at = nv + _PARAMETERS - 3, nv + _PARAMETERS - 2
-    errors, stepped = out[:3], out[3:]
-
-    def iterate(theta: np.ndarray, lam: float) -> tuple[float, float, float, np.ndarray]:
-        """|r|^2, pos_err, nrm_err at theta, and where the step with damping lam leads."""
-        x[:nv] = theta
-        x[lam_at] = lam
-        evaluate()
-        cost, pos_err, nrm_err = errors.tolist()
-        return cost, pos_err, nrm_err, stepped.copy()
-
-    relaxed = False
-    lam = damping
-    cost, pos_err, nrm_err, candidate = iterate(theta, lam)
-    stalled = 0
-    iterations = 0
-    for iterations in range(1, max_iter + 1):  # noqa: B007 (the count is reported)
-        if pos_err < tolerance and nrm_err < tolerance:
-            break
-        if candidate is None:  # lambda changed at the same theta
-            _, _, _, candidate = iterate(theta, lam)
-        # The candidate's step is taken with the damping it gets if it is accepted.
-        lam_accepted = max(lam * 0.3, 1e-7)
-        cost_new, p_new, n_new, next_candidate = iterate(candidate, lam_accepted)
-        if cost_new < cost:
-            stalled = 0 if cost_new < 0.9 * cost else stalled + 1  # progress of 10 % or more
-            theta, pos_err, nrm_err, cost = candidate, p_new, n_new, cost_new
-            lam, candidate = lam_accepted, next_candidate
-        else:
-            stalled += 1
-            lam, candidate = min(lam * 10.0, 1e2), None
-        if relaxed and stalled >= 5:  # no progress towards the faces either: more iterations will not help
-            break
-        if relax and stalled >= 3 and not relaxed:
-            relaxed = True  # the centres are out of reach: settle for anywhere on the faces
-            x[relaxed_at] = 1.0
-            lam, stalled = damping, 0
-            cost, pos_err, nrm_err, candidate = iterate(theta, lam)
+    theta, pos_err, nrm_err, iterations, relaxed = robot.face_ik_step.run(
+        theta, _parameters(faces, inset, damping, max_step_rad, offsets_m), max_iter, tolerance, damping, relax)
     converged = bool(pos_err < tolerance and nrm_err < tolerance)
     return IKResult(theta=theta, position_error_m=pos_err, normal_error=nrm_err, iterations=iterations,
                     converged=converged, centred=converged and not relaxed)

@@ -19,7 +19,7 @@ from planner import GraspPlanner, load_problem, load_robot
 from planner.benchmarks.suite import generate_suite
 from planner.compiled import cache_dir, compiled, compiler, enabled, same_numbers
 from planner.exceptions import InputError
-from planner.seeds import _PARAMETERS, face_ik_step
+from planner.seeds import _PARAMETERS, _parameters, face_ik, face_ik_step
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 
@@ -60,6 +60,76 @@ def test_the_compiled_face_ik_step_gives_the_virtual_machines_numbers_bit_for_bi
     params[-1] = data.draw(st.sampled_from([0.05, 1.0]))  # the step bound
     x = np.concatenate([theta, params])
     assert step(x)[0].tobytes() == vm(x)[0].tobytes()
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@settings(max_examples=30, deadline=None)
+@given(data=st.data())
+def test_the_face_iks_loop_in_c_gives_the_python_loops_results_bit_for_bit(name, data):
+    """The face IK's Levenberg-Marquardt loop in C (``robot.face_ik_step.run``, the planner's) against the same loop
+    in Python (``run_python``, around the same compiled step) on whole runs: a random face pair of a random box of
+    the robot's benchmark suite, aimed at the centres or at random offsets (the centre-of-mass seed's), from a random
+    posture within the joint limits, relaxing or not, with the iteration limits the planner uses: the same posture,
+    errors, iterations and relaxed flag, every bit. Most of these runs stall off their faces and relax, the branches
+    a converging run never takes."""
+    robot = load_robot(name)
+    step = robot.face_ik_step
+    assert step.loop is not None  # (a compiler is here: the module is skipped without one)
+    problems = _suite(name)
+    problem = problems[data.draw(st.integers(0, len(problems) - 1))]
+    names = data.draw(st.sampled_from([("+x", "-x"), ("-x", "+x"), ("+y", "-y"), ("-y", "+y"), ("+z", "-z"),
+                                       ("-z", "+z")]))
+    faces = tuple(problem.box.face(n) for n in names)
+    offsets = data.draw(st.none() | st.tuples(*[st.tuples(st.floats(-0.1, 0.1), st.floats(-0.1, 0.1))] * 2))
+    lower, upper = robot.sampling_limits
+    theta = np.array([data.draw(st.floats(lo, hi)) for lo, hi in zip(lower, upper, strict=True)])
+    parameters = _parameters(faces, problem.inset_m, 1e-3, 1.0, offsets)
+    args = (theta, parameters, data.draw(st.sampled_from([8, 30, 60])), 1e-10, 1e-3, data.draw(st.booleans()))
+    native, python = step.run(*args), step.run_python(*args)
+    assert native[0].tobytes() == python[0].tobytes() and native[1:] == python[1:]
+
+
+def test_the_face_iks_loop_in_c_converges_where_the_python_loop_does():
+    """Runs that converge (the built-in problems' own pairs from the rest posture and from their plans' postures, on
+    every built-in robot) also agree bit for bit, and :func:`~planner.seeds.face_ik` reports them as converged: the
+    loop's early exit and its count of iterations."""
+    converged = 0
+    for problem_name in ("baxter_carton", "dual_ur5_box", "dual_panda_box", "dual_ur5_crossed"):
+        planner = GraspPlanner(load_problem(problem_name).robot)
+        plan = planner.plan(load_problem(problem_name))
+        robot, problem = planner.robot, plan.problem  # (its palm radius resolved)
+        faces = tuple(problem.box.face(plan.faces[arm]) for arm in robot.arms)
+        for start in (robot.rest, robot.joint_vector(plan.q)):
+            parameters = _parameters(faces, problem.inset_m, 1e-3, 1.0)
+            args = (np.clip(start, robot.lower, robot.upper), parameters, 30, 1e-10, 1e-3, True)
+            native, python = robot.face_ik_step.run(*args), robot.face_ik_step.run_python(*args)
+            assert native[0].tobytes() == python[0].tobytes() and native[1:] == python[1:]
+            ik = face_ik(robot, faces, start, problem.inset_m)
+            converged += ik.converged
+            assert ik.theta.tobytes() == native[0].tobytes() and ik.iterations == native[3]
+    assert converged >= 6
+
+
+def test_a_loop_that_differs_from_pythons_is_not_used(monkeypatch, caplog):
+    """The check run when the library is loaded (:meth:`~planner.seeds.FaceIKStep.same_runs`) rejects a loop in C
+    that is off by one iteration's damping (a loop whose ``lam * 0.3`` is ``lam * 0.31``): a WARNING, and the face
+    IK runs its Python loop around the compiled step."""
+    import planner.seeds as seeds
+
+    monkeypatch.setattr(seeds, "_LOOP_SOURCE", seeds._LOOP_SOURCE.replace("lam * 0.3;", "lam * 0.31;"))
+    with caplog.at_level(logging.WARNING, logger="planner.seeds"):
+        step = face_ik_step(load_robot("dual_ur5"))
+    assert step.function.class_name() == "External" and step.loop is None
+    assert any("differs from its loop in Python" in r.getMessage() for r in caplog.records)
+
+
+_SUITES: dict[str, list] = {}
+
+
+def _suite(name: str) -> list:
+    if name not in _SUITES:
+        _SUITES[name] = [b.problem for b in generate_suite(name, 12, seed=5)]
+    return _SUITES[name]
 
 
 def test_plans_are_the_same_with_the_compiled_step_and_without(monkeypatch):

@@ -758,3 +758,11 @@ def test_kinematics_benchmark_times_the_face_ik_step_against_its_differentiated_
     # the planner's step, compiled where the machine has a C compiler (the benchmark raises unless it gives the
     # virtual machine's step bit for bit)
     assert row[6] == ("yes" if compiler() is not None else "no") and float(row[7]) > 0.0
+    # whole face IK runs: the loop in C where the step is compiled, timed against the Python loop around the same
+    # step (the benchmark raises unless both give the same runs bit for bit); the far faces stall it quickly
+    runs = out.split("Whole face IK runs")[1].splitlines()
+    row = next(line.split() for line in runs if line.startswith("dual_ur5"))
+    assert row[1] == ("yes" if compiler() is not None else "no")
+    near_iterations, far_iterations = int(row[2]), int(row[6])
+    assert 0 < far_iterations < near_iterations <= 30
+    assert all(float(row[k]) > 0.0 for k in (3, 4, 7, 8))

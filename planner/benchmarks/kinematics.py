@@ -18,12 +18,16 @@ the sampling). For each built-in setup it prints medians of:
   iteration makes) [us], with the geometric Jacobian the planner uses and, as the baseline, with
   ``ca.jacobian`` of the palm centres and normals (``differentiated=True``, the planner's before),
   interleaved, with each one's SX instruction count; and the planner's step compiled to machine code
-  (:mod:`planner.compiled`, where the machine has a C compiler) against the same step in CasADi's virtual machine.
+  (:mod:`planner.compiled`, where the machine has a C compiler) against the same step in CasADi's virtual machine;
+- whole face IK runs (:func:`planner.seeds.face_ik`'s loop, :meth:`planner.seeds.FaceIKStep.run`) [us]: the loop in C
+  compiled with the step against the same loop in Python around the same step (the baseline), towards near faces
+  (it converges or relaxes) and far ones (it stalls and stops), with their iterations.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import subprocess
 import sys
@@ -158,6 +162,23 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
         "step_compiled_us": lambda: compiled_step(x),
         "step_ad_us": lambda: differentiated(x),
     }, number, repeat))
+    # Whole face IK runs with the planner's step: the loop in C (FaceIKStep.run, where the step is compiled) against
+    # the same loop in Python around the same step (run_python, the baseline), from the rest posture towards those
+    # faces and towards faces out of reach (the planner's screens that fail: they stall and relax); bit for bit alike.
+    far = tuple(Face(f.name, f.T_world_face + np.pad(np.full((3, 1), 3.0), ((0, 1), (3, 0))), f.half_extents,
+                     f.width) for f in faces)  # (each face 3 m further along x, y and z)
+    runs = {}
+    for label, target in (("near", faces), ("far", far)):
+        args = (np.clip(robot.rest, robot.lower, robot.upper), step_parameters(target, 0.02, 1e-3, 1.0), 30, 1e-10,
+                1e-3, True)
+        native, python = compiled_step.run(*args), compiled_step.run_python(*args)
+        if native[0].tobytes() != python[0].tobytes() or native[1:] != python[1:]:
+            raise RuntimeError(f"{name}: the face IK's loop in C differs from its loop in Python ({label})")
+        result[f"ik_{label}_iterations"] = native[3]
+        runs[f"ik_{label}_us"] = functools.partial(compiled_step.run, *args)
+        runs[f"ik_{label}_python_us"] = functools.partial(compiled_step.run_python, *args)
+    result["ik_loop_in_c"] = compiled_step.loop is not None
+    result.update(_median_us(runs, max(1, number // 20), repeat))
     result["import_s"], result["load_s"] = _cold_load(name, cold_runs)
     return result
 
@@ -207,6 +228,17 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['step_ad_us']:>8.2f} {r['step_us'] / r['step_ad_us']:>6.2f} "
             f"{'yes' if r['step_compiled'] else 'no':>8} {r['step_compiled_us']:>8.2f} "
             f"{r['step_compiled_us'] / r['step_us']:>6.2f}" for name, r in rows.items()])
+    _table(f"Whole face IK runs from the rest posture, medians of {args.repeat} x {max(1, args.number // 20)} runs "
+           "[us]: "
+           "the Levenberg-Marquardt loop in C (robot.face_ik_step.run; 'no': no compiler, the loop in Python) against "
+           "the same loop in Python around the same step (baseline), towards faces at a random posture's palms "
+           "(near) and 3 m away (far: it stalls, relaxes and stops, as a failing screen does)",
+           f"{'setup':<11} {'in C':>5} {'near it':>7} {'C':>8} {'Python':>8} {'ratio':>6} {'far it':>6} {'C':>8} "
+           f"{'Python':>8} {'ratio':>6}",
+           [f"{_label(name):<11} {'yes' if r['ik_loop_in_c'] else 'no':>5} {r['ik_near_iterations']:>7} "
+            f"{r['ik_near_us']:>8.1f} {r['ik_near_python_us']:>8.1f} {r['ik_near_us'] / r['ik_near_python_us']:>6.2f} "
+            f"{r['ik_far_iterations']:>6} {r['ik_far_us']:>8.1f} {r['ik_far_python_us']:>8.1f} "
+            f"{r['ik_far_us'] / r['ik_far_python_us']:>6.2f}" for name, r in rows.items()])
     _table(f"One-time costs, medians: load_robot cold ({args.cold_runs} fresh subprocesses, no visuals), "
            "their imports, build_frame_kinematics (5 builds)",
            f"{'setup':<11} {'imports [s]':>11} {'load [s]':>9} {'build [ms]':>10}",
