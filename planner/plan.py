@@ -708,7 +708,8 @@ class _Run:
         self.screened: dict[tuple[str, ...], np.ndarray] = {}  # this plan's screened out candidates (its memo)
         self.speculation = (Speculation(planner._relaxation, problem, deadline, self.opts.screen_stall)
                             if planner._speculate else None)
-        self.started_load: tuple[np.ndarray, Callable[[], LoadAnalysis]] | None = None  # (start_warm_load)
+        # (start_warm_load: the posture, its palm poses and its started load analysis)
+        self.started_load: tuple[np.ndarray, dict[str, np.ndarray], Callable[[], LoadAnalysis]] | None = None
 
     def check_time(self) -> None:
         if time.perf_counter() >= self.deadline:
@@ -775,7 +776,7 @@ class _Run:
             return  # (the search meets the deadline itself)
         if ik.centred:
             poses = self.robot.palm_poses(ik.theta)
-            self.started_load = (ik.theta, start_carry_check(self.robot, self.problem, ik.theta, poses))
+            self.started_load = (ik.theta, poses, start_carry_check(self.robot, self.problem, ik.theta, poses))
 
     def com_ik(self, candidate: Candidate) -> tuple[str, IKResult] | None:
         """With a mass: the face IK aiming both palms at the centre of mass projected onto their faces
@@ -1110,11 +1111,11 @@ class _Run:
 
     def _verify(self, candidate: Candidate, name: str, solved: Solved, out: _Solves) -> bool:
         sol = solved.solution
-        started = None  # the load analysis start_warm_load started for this posture
+        started = poses = None  # the load analysis start_warm_load started for this posture, and its palm poses
         if self.started_load is not None and self.started_load[0] is sol.theta:
-            started, self.started_load = self.started_load[1], None
+            (_, poses, started), self.started_load = self.started_load, None
         report = verify_grasp(self.robot, self.problem, candidate.faces, sol.theta, sol.status, sol.converged,
-                              self.planner.collisions, self.opts.tolerances, load_started=started)
+                              self.planner.collisions, self.opts.tolerances, load_started=started, palm_poses=poses)
         out.attempts.append(_Attempt(candidate, name, solved, report))
         if logger.isEnabledFor(logging.DEBUG):
             logger.debug("%s from seed %s: %s, %s", faces_label(candidate.faces), name, sol.status,

@@ -197,7 +197,8 @@ class VerificationReport:
 def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, str], theta: np.ndarray,
                  solver_status: str, solver_converged: bool, collisions: CollisionChecker,
                  tolerances: Tolerances | None = None, *,
-                 load_started: Callable[[], LoadAnalysis] | None = None) -> VerificationReport:
+                 load_started: Callable[[], LoadAnalysis] | None = None,
+                 palm_poses: Mapping[str, np.ndarray] | None = None) -> VerificationReport:
     """Verify the posture ``theta`` as a grasp of ``problem`` with the palms on ``faces``.
 
     Args:
@@ -213,6 +214,8 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
         load_started: With a mass, this posture's load analysis already started
             (:func:`planner.load.selection.start_carry_check` of the same robot, problem and posture: a warm
             re-plan starts its first posture's early); read if the geometric checks pass.
+        palm_poses: ``robot.palm_poses(theta)``, where the caller computed them already (the warm re-plan's
+            early load analysis did: the same pinocchio poses, not computed twice).
     """
     tol = tolerances or Tolerances()
     problem = problem.for_robot(robot)  # no-op for a planner's problem: its palm radius is resolved
@@ -233,7 +236,7 @@ def verify_grasp(robot: RobotModel, problem: GraspProblem, faces: Mapping[str, s
                         bool(excess[worst] <= tol.joint_limit_rad),
                         f"largest excursion beyond a limit, at joint {robot.joint_names[worst]}"))
 
-    poses = robot.palm_poses(theta)
+    poses = robot.palm_poses(theta) if palm_poses is None else palm_poses
     for arm in robot.arms:
         T, F = poses[arm], faces[arm].T_world_face
         d = T[:3, 3] - F[:3, 3]
