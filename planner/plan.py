@@ -1135,7 +1135,7 @@ class _Search:
         self.fallback: _Attempt | None = None
         self.solves = self.iterations = 0
         self.out_of_time = False
-        self._reaches: dict[tuple[str, ...], tuple[_Attempt, bool]] = {}  # per face pair: (the best then, reached)
+        self._reaches: dict[int, tuple[_Attempt, Candidate, bool]] = {}  # per candidate: (the best then, it, reached)
 
     def reaches(self, candidate: Candidate) -> bool:
         """A verified margin reaches the candidate's bound: solving it cannot do better (with a mass: nor
@@ -1143,16 +1143,15 @@ class _Search:
         best = self.best
         if best is None:
             return False
-        key = tuple(candidate.faces.values())
-        known = self._reaches.get(key)
-        if known is not None and known[0] is best:  # (the search asks again and again, the best unchanged)
-            return known[1]
+        known = self._reaches.get(id(candidate))
+        if known is not None and known[0] is best and known[1] is candidate:  # (asked again and again, the best
+            return known[2]                                                     # unchanged)
         if best.margin < candidate.bound_m - self.stop_tolerance_m:
             reached = False
         else:
-            normal = self.problem.box.face(key[0]).T_world_face[:3, 2]
+            normal = self.problem.box.face(next(iter(candidate.faces.values()))).T_world_face[:3, 2]
             reached = not ties(self.problem, best.margin, candidate.bound_m, self.stop_tolerance_m, best.load, normal)
-        self._reaches[key] = (best, reached)
+        self._reaches[id(candidate)] = (best, candidate, reached)  # (the candidate held: its id stays its own)
         return reached
 
     def _better(self, a: _Attempt, b: _Attempt) -> bool:
