@@ -231,3 +231,38 @@ def test_the_verifications_unchecked_calls_give_the_checked_ones_results(p):
     assert checked.to_dict() == unchecked.to_dict()
     assert fcgc_verdict(A, B, a, mu) == fcgc_verdict_unchecked(A, B, a, mu)
     assert np.array_equal(A, before[0]) and np.array_equal(B, before[1])
+
+
+def test_the_pose_coefficients_are_the_array_coefficients_bit_for_bit():
+    """``_margins_pair`` computes each rim's coefficients from the two poses as lists of floats
+    (``_pose_coefficients``): the same operations as ``_coefficients`` on the arrays, so the same bits, signed zeros
+    too, on 20 000 random pairs: rotated, square-standing (signed permutations, their zeros signed at random) and
+    facing palms (the one's normal the other's reversed, the planner's grasps)."""
+    from planner.geometry.margin import _coefficients, _pose_coefficients
+
+    rng = np.random.default_rng(17)
+    for k in range(20_000):
+        A, B = np.eye(4), np.eye(4)
+        A[:3, :3] = _rotation(rng)
+        if k % 3 == 1:
+            P = np.zeros((3, 3))
+            P[np.arange(3), rng.permutation(3)] = rng.choice([-1.0, 1.0], 3)
+            P[P == 0.0] = rng.choice([0.0, -0.0], 6)
+            A[:3, :3], B[:3, :3] = P, -P if k % 2 else P
+        else:
+            B[:3, :3] = A[:3, :3] @ np.diag([1.0, -1.0, -1.0]) if k % 3 == 2 else _rotation(rng)
+        A[:3, 3], B[:3, 3] = (rng.normal(size=3) * rng.choice([0.0, 0.1, 1.0]) for _ in range(2))
+        a, mu = float(rng.uniform(0.01, 0.1)), float(rng.uniform(0.1, 1.5))
+        b = a / mu
+        arrays = [_coefficients(B[:3, 3], B[:3, 0], B[:3, 1], a, A[:3, 3] + b * A[:3, 2], A[:3, 2]),
+                  _coefficients(A[:3, 3], A[:3, 0], A[:3, 1], a, B[:3, 3] + b * B[:3, 2], B[:3, 2])]
+        lists = [_pose_coefficients(B.tolist(), A.tolist(), a, b), _pose_coefficients(A.tolist(), B.tolist(), a, b)]
+        assert np.array(arrays).tobytes() == np.array(lists).tobytes()
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    """A random rotation (a normalized random quaternion, written out)."""
+    w, x, y, z = (q := rng.normal(size=4)) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])

@@ -337,13 +337,34 @@ def _margins_batch(T1: np.ndarray, T2: np.ndarray, a: float, mu: float | np.ndar
     return m[:B], m[B:], t[:B], t[B:]
 
 
+def _pose_coefficients(rim: list[list[float]], cone: list[list[float]], radius: float,
+                       b: float) -> tuple[float, ...]:
+    """:func:`_coefficients` of the rim of the palm at pose ``rim`` in the cone of the palm at pose ``cone`` (both
+    4x4 poses as nested lists; the cone's apex ``c + b n``, ``b = a / mu``): the same operations in floats, so the
+    same bits, without the arrays (``tests/test_margin.py`` compares them)."""
+    (c0, u0, v0, o0, n0), (c1, u1, v1, o1, n1), (c2, u2, v2, o2, n2) = (
+        (rim[i][3], rim[i][0], rim[i][1], cone[i][3], cone[i][2]) for i in range(3))
+    d0, d1, d2 = c0 - (o0 + b * n0), c1 - (o1 + b * n1), c2 - (o2 + b * n2)  # centre - apex
+    uu0, uu1, uu2 = radius * u0, radius * u1, radius * u2
+    vv0, vv1, vv2 = radius * v0, radius * v1, radius * v2
+    # (sum() of three floats is ((0.0 + x) + y) + z)
+    g0 = 0.0 + d0 * n0 + d1 * n1 + d2 * n2
+    g1 = 0.0 + uu0 * n0 + uu1 * n1 + uu2 * n2
+    g2 = 0.0 + vv0 * n0 + vv1 * n1 + vv2 * n2
+    p00, p01, p02 = d0 - g0 * n0, d1 - g0 * n1, d2 - g0 * n2
+    p10, p11, p12 = uu0 - g1 * n0, uu1 - g1 * n1, uu2 - g1 * n2
+    p20, p21, p22 = vv0 - g2 * n0, vv1 - g2 * n1, vv2 - g2 * n2
+    return (g0, g1, g2, p00 * p00 + p01 * p01 + p02 * p02, p10 * p10 + p11 * p11 + p12 * p12,
+            p20 * p20 + p21 * p21 + p22 * p22, p00 * p10 + p01 * p11 + p02 * p12, p00 * p20 + p01 * p21 + p02 * p22,
+            p10 * p20 + p11 * p21 + p12 * p22)
+
+
 def _margins_pair(A: np.ndarray, B: np.ndarray, a: float, mu: float
                   ) -> list[tuple[float, float]]:
     """``[(m_2_in_1, t), (m_1_in_2, t)]`` for one pair of (valid, outside-in) poses."""
     b = a / mu
-    coefs = [_coefficients(B[:3, 3], B[:3, 0], B[:3, 1], a, A[:3, 3] + b * A[:3, 2], A[:3, 2]),
-             _coefficients(A[:3, 3], A[:3, 0], A[:3, 1], a, B[:3, 3] + b * B[:3, 2], B[:3, 2])]
-    return _rim_min_newton(coefs, mu)
+    rows_a, rows_b = A.tolist(), B.tolist()
+    return _rim_min_newton([_pose_coefficients(rows_b, rows_a, a, b), _pose_coefficients(rows_a, rows_b, a, b)], mu)
 
 
 def closure_margin_batch(T1: np.ndarray, T2: np.ndarray, palm_radius: float, mu: float | np.ndarray,
