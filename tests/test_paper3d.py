@@ -222,3 +222,24 @@ def test_bad_input(kwargs, field):
     with pytest.raises(InputError) as e:
         check_fcgc(args.pop("T1"), args.pop("T2"), **args)
     assert e.value.field == field
+
+
+def test_the_companion_roots_are_numpys_eigenvalues_bit_for_bit():
+    """The paper's step 5 finds the conic's nearest points from a quartic's roots, the eigenvalues of its companion
+    matrices (``_companion_roots``): computed by numpy's LAPACK call without its wrapper's checks, they are
+    ``np.linalg.eigvals``' values bit for bit (10 000 random stacks of two companion matrices, with real and complex
+    roots, and ones with repeated roots); a matrix with a NaN (which the planner never builds) goes to the wrapper,
+    which raises as before."""
+    from planner.geometry.paper3d import _eigvals
+
+    rng = np.random.default_rng(5)
+    for k in range(10_000):
+        comp = np.zeros((2, 4, 4))
+        comp[:, 0, :] = rng.normal(size=(2, 4)) * rng.choice([1e-3, 1.0, 1e3])
+        if k % 10 == 0:
+            comp[0, 0, :] = [4.0, -6.0, 4.0, -1.0]  # (x - 1)^4: a repeated root
+        comp[:, 1, 0] = comp[:, 2, 1] = comp[:, 3, 2] = 1.0
+        assert _eigvals(comp).tobytes() == np.asarray(np.linalg.eigvals(comp), dtype=complex).tobytes()
+    comp[0, 0, 0] = np.nan
+    with pytest.raises(np.linalg.LinAlgError):
+        _eigvals(comp)

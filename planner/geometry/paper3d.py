@@ -312,7 +312,26 @@ def _companion_roots(coefs: list[tuple[float, ...]]) -> np.ndarray:
                 c = [0.0, *c[:4]]
         comp[k, 0, :] = [-c[3] / c[4], -c[2] / c[4], -c[1] / c[4], -c[0] / c[4]]
         comp[k, 1, 0] = comp[k, 2, 1] = comp[k, 3, 2] = 1.0
-    return np.linalg.eigvals(comp).real
+    return _eigvals(comp).real
+
+
+def _eigvals(matrices: np.ndarray) -> np.ndarray:
+    """``np.linalg.eigvals`` of a stack of finite real square matrices, complex: numpy's own LAPACK call without
+    its wrapper's checks (11 against 27 us for two 4x4 matrices, a one-off timing; the same values bit for bit,
+    ``tests/test_paper3d.py``); the wrapper itself where numpy has no such call, or where LAPACK did not converge
+    (NaN: the wrapper raises)."""
+    if _umath_eigvals is not None and np.isfinite(matrices).all():  # (LAPACK prints its complaint about a NaN)
+        with np.errstate(invalid="ignore"):  # (a LAPACK that did not converge: NaN, and the wrapper below)
+            values = _umath_eigvals(matrices, signature="d->D")
+        if np.isfinite(values).all():
+            return values
+    return np.linalg.eigvals(matrices)
+
+
+try:  # (numpy's private ufunc under np.linalg.eigvals, numpy 1.x and 2.x)
+    from numpy.linalg._umath_linalg import eigvals as _umath_eigvals
+except ImportError:  # pragma: no cover - a numpy without it
+    _umath_eigvals = None
 
 
 def _direction_scalar(Ti: np.ndarray, Tj: np.ndarray, a: float, mu: float) -> dict[str, float]:
