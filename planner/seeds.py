@@ -140,8 +140,9 @@ class FaceIKStep(FramePoseEvaluator):
     Python (:meth:`run_python`). The two are the same operations on the same doubles, so the same results bit for
     bit (:meth:`same_runs` checks it when the library is loaded; ``tests/test_compiled.py`` on random runs).
 
-    The loop in C spends about 1 us per iteration besides the step, the one in Python 5-6 us (a one-off timing;
-    ``python -m planner.benchmarks.kinematics`` times the face IK both ways). It releases the GIL while it runs.
+    A whole run in C takes 0.36-0.41x the time of the same run in Python on the built-in robots (``python -m
+    planner.benchmarks.kinematics``, its last table: Baxter 42 against 116 us converging in 22 iterations). The loop
+    in C releases the GIL while it runs.
     """
 
     def __init__(self, function: ca.Function, loop: Callable | None = None) -> None:
@@ -164,7 +165,8 @@ class FaceIKStep(FramePoseEvaluator):
         x, out, info, x_at, out_at, info_at = native
         x[:nv] = theta
         x[nv:] = parameters
-        self.loop(x_at, nv, max_iter, tolerance, damping, int(relax), out_at, info_at)
+        if self.loop(x_at, nv, max_iter, tolerance, damping, int(relax), out_at, info_at):  # (no memory for it)
+            return self.run_python(theta, parameters, max_iter, tolerance, damping, relax)
         pos_err, nrm_err, iterations, relaxed = info.tolist()
         return out.copy(), pos_err, nrm_err, int(iterations), relaxed != 0.0
 
@@ -218,17 +220,23 @@ class FaceIKStep(FramePoseEvaluator):
                 cost, pos_err, nrm_err, candidate = iterate(theta, lam)
         return theta, pos_err, nrm_err, iterations, relaxed
 
-    def same_runs(self, robot: RobotModel, count: int = 8) -> bool:
-        """Whether :meth:`run` (the loop in C) gives :meth:`run_python`'s results bit for bit on ``count`` random
-        runs of ``robot`` (a fixed seed: postures within its joint limits, aims and frames near its palms' reach,
-        relaxed and not, converging and not)."""
+    def same_runs(self, robot: RobotModel, count: int = 16) -> bool:
+        """Whether :meth:`run` (the loop in C) gives :meth:`run_python`'s results bit for bit on ``count`` runs of
+        ``robot`` (a fixed seed): from random postures within its joint limits, half of them towards faces at the
+        palms of another random posture (runs that converge, or relax onto the faces), half with random parameter
+        blocks (runs that stall and stop), relaxing or not."""
         rng = np.random.default_rng(0xFACE)
         lower, upper = robot.sampling_limits
         for k in range(count):
             theta = rng.uniform(lower, upper)
-            parameters = rng.normal(size=_PARAMETERS) * 0.5
-            parameters[-3:] = (0.0, 1e-3, 1.0)
-            args = (theta, parameters, 30, 1e-10, 1e-3, k % 2 == 0)
+            if k % 2:
+                poses = robot.palm_poses(rng.uniform(lower, upper))
+                faces = tuple(Face(arm, poses[arm], (0.1, 0.1), 0.3) for arm in robot.arms)
+                parameters = _parameters(faces, 0.02, 1e-3, 1.0)
+            else:
+                parameters = rng.normal(size=_PARAMETERS) * 0.5
+                parameters[-3:] = (0.0, 1e-3, 1.0)
+            args = (theta, parameters, 30, 1e-10, 1e-3, k % 4 != 3)
             a, b = self.run(*args), self.run_python(*args)
             if a[0].tobytes() != b[0].tobytes() or a[1:] != b[1:]:
                 return False
