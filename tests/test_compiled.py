@@ -110,10 +110,10 @@ def test_the_face_iks_loop_in_c_converges_where_the_python_loop_does():
     assert converged >= 6
 
 
-def test_a_loop_that_differs_from_pythons_is_not_used(monkeypatch, caplog):
+def test_a_loop_that_differs_from_pythons_is_not_used(cache, monkeypatch, caplog):
     """The check run when the library is loaded (:meth:`~planner.seeds.FaceIKStep.same_runs`) rejects a loop in C
     that is off by one iteration's damping (a loop whose ``lam * 0.3`` is ``lam * 0.31``): a WARNING, and the face
-    IK runs its Python loop around the compiled step."""
+    IK runs its Python loop around the compiled step (compiled into a cache folder of its own)."""
     import planner.seeds as seeds
 
     monkeypatch.setattr(seeds, "_LOOP_SOURCE", seeds._LOOP_SOURCE.replace("lam * 0.3;", "lam * 0.31;"))
