@@ -47,13 +47,7 @@ _FACE_FRAMES.setflags(write=False)
 _FACE_AXIS = np.array(["xyz".index(name[1]) for name in FACE_NAMES])
 _FACE_SIGN = np.array([1.0 if name[0] == "+" else -1.0 for name in FACE_NAMES])
 _FACE_AT = (np.arange(len(FACE_NAMES)), _FACE_AXIS, np.full(len(FACE_NAMES), 3))
-"""Where each face's origin goes in the stack of :func:`_face_frames`: its axis's row of the last column."""
-
-
-def _face_frames() -> np.ndarray:
-    """(6, 4, 4) a new stack of the faces' frames in box coordinates, their origins at 0 (:data:`FACE_NAMES`
-    order)."""
-    return _FACE_FRAMES.copy()
+"""Where each face's origin goes in the stack of the face frames: its axis's row of the last column."""
 
 
 @dataclass(frozen=True)
@@ -146,11 +140,11 @@ class Box:
     def _faces(self) -> dict[str, Face]:
         """The six faces, built on first use (a box does not change; their poses are read-only).
 
-        All six face frames are one product ``pose @ T_box_face`` over the stack of the six (:func:`_face_frames`):
+        All six face frames are one product ``pose @ T_box_face`` over the stack of the six (:data:`_FACE_FRAMES`):
         the products numpy computes for each face alone, in one call (a sixth of the 94 us the six took one by one,
         a one-off timing; ``tests/test_box.py`` checks the poses bit for bit against the products one by one)."""
-        half = 0.5 * np.asarray(self.size)
-        T_box_face = _face_frames()
+        half = self.half_size
+        T_box_face = _FACE_FRAMES.copy()
         T_box_face[_FACE_AT] = _FACE_SIGN * half[_FACE_AXIS]  # each frame's origin: the face centre
         T_world_face = self.pose @ T_box_face
         T_world_face.setflags(write=False)

@@ -163,7 +163,7 @@ def face_candidates(robot: RobotModel, problem: GraspProblem, faces: dict[str, F
                     break
         for assignment in ([pair, pair[::-1]] if forced is None else [pair]):
             faces = dict(zip(arms, assignment, strict=True))
-            why = reason or (table and blocked_by_table(table, faces)) or next(
+            why = reason or blocked_by_table(table, faces) or next(
                 (r for arm, name in faces.items() if (r := reaches.get((arm, name)))), "")
             candidate = Candidate(faces=faces, width_m=width, bound_m=bound,
                                   outcome=CandidateOutcome.SKIPPED if why else CandidateOutcome.PENDING, reason=why)
@@ -259,6 +259,8 @@ def table_screen(robot: RobotModel, problem: GraspProblem) -> dict[str, dict[str
 def blocked_by_table(screen: dict[str, dict[str, str]], faces: dict[str, str]) -> str:
     """Why the table rules out putting each arm on its face (``faces``), "" if it does not
     (``screen`` from :func:`table_screen`)."""
+    if not screen:  # (no table: every candidate of every plan asks)
+        return ""
     for arm, name in faces.items():
         why = screen.get(arm, {}).get(name, "")
         if why:

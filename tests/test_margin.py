@@ -233,12 +233,12 @@ def test_the_verifications_unchecked_calls_give_the_checked_ones_results(p):
     assert np.array_equal(A, before[0]) and np.array_equal(B, before[1])
 
 
-def test_the_pose_coefficients_are_the_array_coefficients_bit_for_bit():
-    """``_margins_pair`` computes each rim's coefficients from the two poses as lists of floats
-    (``_pose_coefficients``): the same operations as ``_coefficients`` on the arrays, so the same bits, signed zeros
-    too, on 20 000 random pairs: rotated, square-standing (signed permutations, their zeros signed at random) and
-    facing palms (the one's normal the other's reversed, the planner's grasps)."""
-    from planner.geometry.margin import _coefficients, _pose_coefficients
+def test_the_rim_coefficients_are_the_array_versions_bit_for_bit():
+    """``_margins_pair`` computes each rim's coefficients from the two poses as lists of floats (``_coefficients``):
+    the same operations as the array version it replaced (:func:`_array_coefficients`, kept here as the reference),
+    so the same bits, signed zeros too, on 20 000 random pairs: rotated, square-standing (signed permutations, their
+    zeros signed at random) and facing palms (the one's normal the other's reversed, the planner's grasps)."""
+    from planner.geometry.margin import _coefficients
 
     rng = np.random.default_rng(17)
     for k in range(20_000):
@@ -254,10 +254,30 @@ def test_the_pose_coefficients_are_the_array_coefficients_bit_for_bit():
         A[:3, 3], B[:3, 3] = (rng.normal(size=3) * rng.choice([0.0, 0.1, 1.0]) for _ in range(2))
         a, mu = float(rng.uniform(0.01, 0.1)), float(rng.uniform(0.1, 1.5))
         b = a / mu
-        arrays = [_coefficients(B[:3, 3], B[:3, 0], B[:3, 1], a, A[:3, 3] + b * A[:3, 2], A[:3, 2]),
-                  _coefficients(A[:3, 3], A[:3, 0], A[:3, 1], a, B[:3, 3] + b * B[:3, 2], B[:3, 2])]
-        lists = [_pose_coefficients(B.tolist(), A.tolist(), a, b), _pose_coefficients(A.tolist(), B.tolist(), a, b)]
+        arrays = [_array_coefficients(B[:3, 3], B[:3, 0], B[:3, 1], a, A[:3, 3] + b * A[:3, 2], A[:3, 2]),
+                  _array_coefficients(A[:3, 3], A[:3, 0], A[:3, 1], a, B[:3, 3] + b * B[:3, 2], B[:3, 2])]
+        lists = [_coefficients(B.tolist(), A.tolist(), a, b), _coefficients(A.tolist(), B.tolist(), a, b)]
         assert np.array(arrays).tobytes() == np.array(lists).tobytes()
+
+
+def _array_coefficients(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: float, apex: np.ndarray,
+                        axis: np.ndarray) -> tuple[float, ...]:
+    """The rim coefficients as the planner computed them before stop 42, from arrays (the reference above)."""
+    d0 = (centre - apex).tolist()
+    n = axis.tolist()
+    uu = (radius * u).tolist()
+    vv = (radius * v).tolist()
+    g0 = sum(p * q for p, q in zip(d0, n, strict=True))
+    g1 = sum(p * q for p, q in zip(uu, n, strict=True))
+    g2 = sum(p * q for p, q in zip(vv, n, strict=True))
+    P0 = [p - g0 * q for p, q in zip(d0, n, strict=True)]
+    P1 = [p - g1 * q for p, q in zip(uu, n, strict=True)]
+    P2 = [p - g2 * q for p, q in zip(vv, n, strict=True)]
+
+    def dot(x: list[float], y: list[float]) -> float:
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+    return (g0, g1, g2, dot(P0, P0), dot(P1, P1), dot(P2, P2), dot(P0, P1), dot(P0, P2), dot(P1, P2))
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:

@@ -165,10 +165,13 @@ def _bench_setup(name: str, *, number: int, repeat: int, cold_runs: int, seed: i
     # Whole face IK runs with the planner's step: the loop in C (FaceIKStep.run, where the step is compiled) against
     # the same loop in Python around the same step (run_python, the baseline), from the rest posture towards those
     # faces and towards faces out of reach (the planner's screens that fail: they stall and relax); bit for bit alike.
-    far = tuple(Face(f.name, f.T_world_face + np.pad(np.full((3, 1), 3.0), ((0, 1), (3, 0))), f.half_extents,
-                     f.width) for f in faces)  # (each face 3 m further along x, y and z)
+    far = []
+    for f in faces:  # each face 3 m further along x, y and z
+        T = f.T_world_face.copy()
+        T[:3, 3] += 3.0
+        far.append(Face(f.name, T, f.half_extents, f.width))
     runs = {}
-    for label, target in (("near", faces), ("far", far)):
+    for label, target in (("near", faces), ("far", tuple(far))):
         args = (np.clip(robot.rest, robot.lower, robot.upper), step_parameters(target, 0.02, 1e-3, 1.0), 30, 1e-10,
                 1e-3, True)
         native, python = compiled_step.run(*args), compiled_step.run_python(*args)

@@ -235,26 +235,6 @@ def rim_min_batch(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: floa
     return vals[rows, k], ts[rows, k]
 
 
-def _coefficients(centre: np.ndarray, u: np.ndarray, v: np.ndarray, radius: float,
-                  apex: np.ndarray, axis: np.ndarray) -> tuple[float, ...]:
-    """Coefficients ``(g0, g1, g2, hA, hB, hC, hD, hE, hF)`` of ``g(t)`` and ``h(t)`` for one rim."""
-    d0 = (centre - apex).tolist()
-    n = axis.tolist()
-    uu = (radius * u).tolist()
-    vv = (radius * v).tolist()
-    g0 = sum(p * q for p, q in zip(d0, n, strict=True))
-    g1 = sum(p * q for p, q in zip(uu, n, strict=True))
-    g2 = sum(p * q for p, q in zip(vv, n, strict=True))
-    P0 = [p - g0 * q for p, q in zip(d0, n, strict=True)]
-    P1 = [p - g1 * q for p, q in zip(uu, n, strict=True)]
-    P2 = [p - g2 * q for p, q in zip(vv, n, strict=True)]
-
-    def dot(x: list[float], y: list[float]) -> float:
-        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
-
-    return (g0, g1, g2, dot(P0, P0), dot(P1, P1), dot(P2, P2), dot(P0, P1), dot(P0, P2), dot(P1, P2))
-
-
 def _rim_min_newton(coefs: list[tuple[float, ...]], mu: float) -> list[tuple[float, float]]:
     """Scalar fast path of :func:`rim_min_batch` for a few rims: sampling + bracketed Newton.
 
@@ -337,11 +317,11 @@ def _margins_batch(T1: np.ndarray, T2: np.ndarray, a: float, mu: float | np.ndar
     return m[:B], m[B:], t[:B], t[B:]
 
 
-def _pose_coefficients(rim: list[list[float]], cone: list[list[float]], radius: float,
-                       b: float) -> tuple[float, ...]:
-    """:func:`_coefficients` of the rim of the palm at pose ``rim`` in the cone of the palm at pose ``cone`` (both
-    4x4 poses as nested lists; the cone's apex ``c + b n``, ``b = a / mu``): the same operations in floats, so the
-    same bits, without the arrays (``tests/test_margin.py`` compares them)."""
+def _coefficients(rim: list[list[float]], cone: list[list[float]], radius: float, b: float) -> tuple[float, ...]:
+    """Coefficients ``(g0, g1, g2, hA, hB, hC, hD, hE, hF)`` of ``g(t)`` and ``h(t)`` for the rim (of ``radius``) of
+    the palm at pose ``rim`` in the cone of the palm at pose ``cone`` (both 4x4 poses as nested lists; the cone's
+    apex ``c + b n``, ``b = a / mu``). In floats: the operations of the array version it replaced, so the same bits
+    (``tests/test_margin.py`` keeps that version as its reference), without the arrays' calls."""
     (c0, u0, v0, o0, n0), (c1, u1, v1, o1, n1), (c2, u2, v2, o2, n2) = (
         (rim[i][3], rim[i][0], rim[i][1], cone[i][3], cone[i][2]) for i in range(3))
     d0, d1, d2 = c0 - (o0 + b * n0), c1 - (o1 + b * n1), c2 - (o2 + b * n2)  # centre - apex
@@ -364,7 +344,7 @@ def _margins_pair(A: np.ndarray, B: np.ndarray, a: float, mu: float
     """``[(m_2_in_1, t), (m_1_in_2, t)]`` for one pair of (valid, outside-in) poses."""
     b = a / mu
     rows_a, rows_b = A.tolist(), B.tolist()
-    return _rim_min_newton([_pose_coefficients(rows_b, rows_a, a, b), _pose_coefficients(rows_a, rows_b, a, b)], mu)
+    return _rim_min_newton([_coefficients(rows_b, rows_a, a, b), _coefficients(rows_a, rows_b, a, b)], mu)
 
 
 def closure_margin_batch(T1: np.ndarray, T2: np.ndarray, palm_radius: float, mu: float | np.ndarray,

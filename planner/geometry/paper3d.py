@@ -44,6 +44,11 @@ import numpy as np
 
 from .margin import _margins_pair, checked_inputs
 
+try:  # (numpy's private ufunc under np.linalg.eigvals, numpy 1.x and 2.x: :func:`_eigvals`)
+    from numpy.linalg._umath_linalg import eigvals as _umath_eigvals
+except ImportError:  # pragma: no cover - a numpy without it
+    _umath_eigvals = None
+
 
 @dataclass(frozen=True)
 class DirectionParameters:
@@ -327,11 +332,6 @@ def _eigvals(matrices: np.ndarray) -> np.ndarray:
             return values
     return np.linalg.eigvals(matrices)
 
-
-try:  # (numpy's private ufunc under np.linalg.eigvals, numpy 1.x and 2.x)
-    from numpy.linalg._umath_linalg import eigvals as _umath_eigvals
-except ImportError:  # pragma: no cover - a numpy without it
-    _umath_eigvals = None
 
 
 def _direction_scalar(Ti: np.ndarray, Tj: np.ndarray, a: float, mu: float) -> dict[str, float]:
