@@ -536,8 +536,8 @@ class GraspPlanner:
             search.out_of_time = True
         finally:
             run.close()  # the solves run ahead that the search did not need: stopped, their threads joined
-        decided = {faces_label(c.faces) for c in search.done}
-        rest = [c for c in to_solve if faces_label(c.faces) not in decided]
+        decided = {tuple(c.faces.values()) for c in search.done}  # (the faces in the arms' order, as ``states``)
+        rest = [c for c in to_solve if tuple(c.faces.values()) not in decided]
         for candidate in rest:  # seeded, then its clearance NLP not needed: its solves count all the same
             if (state := state_of(candidate)) is not None:
                 search.solves += state.solves

@@ -57,7 +57,7 @@ class Speculation:
         self._executor: ThreadPoolExecutor | None = None  # started by the first solve
         self._futures: dict[tuple, Future] = {}
         self._ahead: dict[tuple[str, ...], Replay] = {}
-        self._cancel = threading.Event()
+        self._cancel: threading.Event | None = None  # with the executor (most plans start none: no Event to set)
 
     @property
     def started(self) -> int:
@@ -100,6 +100,7 @@ class Speculation:
         if future is None:
             if self._executor is None:
                 self._executor = ThreadPoolExecutor(WORKERS, thread_name_prefix="palmgrasp-speculation")
+                self._cancel = threading.Event()
             future = self._executor.submit(self._nlp.solve, self._problem, faces, np.array(seed, dtype=float),
                                            deadline=self._deadline, max_iter=cap, cancel=self._cancel,
                                            stall=self._stall_of(cap))
@@ -109,8 +110,8 @@ class Speculation:
     def close(self) -> None:
         """Stop the solves still running (at their next IPOPT iteration), drop the queued ones, and join the
         workers."""
-        self._cancel.set()
         if self._executor is not None:
+            self._cancel.set()
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
 

@@ -22,7 +22,7 @@ import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import GraspPlanner, InputError, load_problem
+from planner import Box, GraspPlanner, GraspProblem, InputError, load_problem
 from planner.load import ContactModel, LoadStatus, analyze_load, arm_statics, hold, load_wrench, max_payload
 from planner.load.contact import palm_contacts
 from planner.load.selection import LOAD_CHECK, com_seed_offsets
@@ -224,6 +224,32 @@ def test_with_a_mass_the_plan_puts_the_grasp_axis_through_the_centre_of_mass(pla
     _, without = plan_of(planners, "baxter_carton", mass_kg=None, com_box_m=(0.06, 0.0, 0.0))
     assert without.load is None
     assert LOAD_CHECK not in [c.name for c in without.verification.checks]
+
+
+def _numpy_com_seed_offsets(problem, faces):
+    """The arrays version :func:`com_seed_offsets` replaced (the reference of its bits)."""
+    com, inset, out = problem.com_world, problem.inset_m, []
+    for face in faces:
+        R, o = face.T_world_face[:3, :3], face.T_world_face[:3, 3]
+        x, y = (R.T @ (com - o))[:2].tolist()
+        hx, hy = (max(h - inset, 0.0) for h in face.half_extents)
+        out.append((min(max(x, -hx), hx), min(max(y, -hy), hy)))
+    return tuple(out)
+
+
+@settings(max_examples=300, deadline=None)
+@given(rpy=st.tuples(*[st.floats(-math.pi, math.pi)] * 3), xyz=st.tuples(*[st.floats(-2.0, 2.0)] * 3),
+       size=st.tuples(*[st.floats(0.05, 1.0)] * 3), com=st.tuples(*[st.floats(-0.5, 0.5)] * 3),
+       pair=st.sampled_from([("+x", "-x"), ("-y", "+y"), ("+z", "-z")]))
+def test_com_seed_offsets_are_numpys_bit_for_bit(rpy, xyz, size, com, pair):
+    """The centre of mass's projections onto a face pair, computed in floats, are the numpy products' bits (the
+    centre of mass anywhere in or beyond the box: clipped to the inset faces or not)."""
+    box = Box(size, make_transform(rpy_to_matrix(*rpy), xyz))
+    problem = GraspProblem(box, 0.5, mass_kg=1.0, com_box_m=tuple(0.5 * s * c for s, c in zip(size, com, strict=True)),
+                           palm_radius=0.02)
+    faces = tuple(box.face(name) for name in pair)
+    got, want = com_seed_offsets(problem, faces), _numpy_com_seed_offsets(problem, faces)
+    assert np.array([got]).tobytes() == np.array([want]).tobytes()
 
 
 def test_load_in_summary_and_json(planners):

@@ -83,12 +83,15 @@ def carry_check(robot, problem, theta: np.ndarray, report, started: Callable[[],
 def com_seed_offsets(problem, faces) -> tuple[tuple[float, float], tuple[float, float]]:
     """Per face, the ``(x, y)`` offset [m] from its centre of the centre of mass projected onto it,
     kept inside the inset face (the target of :func:`planner.seeds.face_ik`'s ``offsets_m``)."""
-    com = problem.com_world
+    c0, c1, c2 = problem.com_world.tolist()
     inset = problem.inset_m
     out = []
     for face in faces:
-        R, o = face.T_world_face[:3, :3], face.T_world_face[:3, 3]
-        x, y = (R.T @ (com - o))[:2].tolist()
+        (r00, r01, _, o0), (r10, r11, _, o1), (r20, r21, _, o2), _ = face.T_world_face.tolist()
+        d0, d1, d2 = c0 - o0, c1 - o1, c2 - o2
+        # ``(R^T (com - o))[:2]`` in floats: numpy's products and sums in its order, from 0.0 (so a sum of
+        # zeros is +0.0), so the same bits (tests/test_load.py compares them), in a third of its time
+        x, y = 0.0 + r00 * d0 + r10 * d1 + r20 * d2, 0.0 + r01 * d0 + r11 * d1 + r21 * d2
         hx, hy = (max(h - inset, 0.0) for h in face.half_extents)
         out.append((min(max(x, -hx), hx), min(max(y, -hy), hy)))  # (np.clip's values, in floats: 0.4x numpy's time)
     return tuple(out)
@@ -119,11 +122,12 @@ def least_squeeze(load: LoadAnalysis, normal: np.ndarray, mu: float) -> float:
     ``(N_1 + N_2) / 2 >= |F_t| / (2 mu')`` (``mu' = mu / friction_margin``, the statics' friction).
     Torque limits, the pressure model and the load's moment only add to it; coaxial palms through the
     centre of mass within the limits reach it."""
-    force = np.asarray(load.load[:3], dtype=float)
-    n = np.asarray(normal, dtype=float)
-    tangential = force - float(force @ n) * n
-    # (numpy's norm of a vector is this: the square root of its dot with itself, the same bits in 0.4x the time)
-    return math.sqrt(float(tangential @ tangential)) / (2.0 * mu / load.contact_model.friction_margin)
+    f0, f1, f2 = np.asarray(load.load[:3], dtype=float).tolist()
+    n0, n1, n2 = np.asarray(normal, dtype=float).tolist()
+    along = f0 * n0 + f1 * n1 + f2 * n2
+    t0, t1, t2 = f0 - along * n0, f1 - along * n1, f2 - along * n2
+    # (in floats: a third of the arrays' time; read twice a warm re-plan, only compared to a squeeze)
+    return math.sqrt(t0 * t0 + t1 * t1 + t2 * t2) / (2.0 * mu / load.contact_model.friction_margin)
 
 
 def ties(problem, best_margin: float, bound_m: float, tolerance_m: float, best_load: LoadAnalysis | None = None,
@@ -134,6 +138,6 @@ def ties(problem, best_margin: float, bound_m: float, tolerance_m: float, best_l
     (:func:`least_squeeze`, to :data:`SQUEEZE_FLOOR_RTOL`); without a mass it is not."""
     if problem.mass_kg is None or abs(bound_m - best_margin) > tolerance_m:
         return False
-    if best_load is None or normal is None or not np.isfinite(best_load.squeeze):
+    if best_load is None or normal is None or not math.isfinite(best_load.squeeze):
         return True
     return best_load.squeeze > least_squeeze(best_load, normal, problem.mu) * (1.0 + SQUEEZE_FLOOR_RTOL)
