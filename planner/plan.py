@@ -544,11 +544,10 @@ class GraspPlanner:
                 search.iterations += state.iterations
         search.leave_out([c for c in rest if search.reaches(c)], CandidateOutcome.NOT_NEEDED)
         search.leave_out([c for c in rest if not search.reaches(c)], CandidateOutcome.NOT_TRIED, budget)
-        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget,
-                              SearchMemo(screened=run.screened))
+        return self._assemble(problem, search, to_solve, skipped, time.perf_counter() - t0, budget, run.screened)
 
-    def _assemble(self, problem: GraspProblem, search: _Search, to_solve: list[Candidate],
-                  skipped: list[Candidate], elapsed: float, budget_s: float, memo: SearchMemo) -> GraspPlan:
+    def _assemble(self, problem: GraspProblem, search: _Search, to_solve: list[Candidate], skipped: list[Candidate],
+                  elapsed: float, budget_s: float, screened: dict[tuple[str, ...], np.ndarray]) -> GraspPlan:
         robot = self.robot
         candidates = tuple(search.done + skipped)
         if search.best is not None:
@@ -571,15 +570,17 @@ class GraspPlanner:
                 reason += "; skipped: " + "; ".join(dict.fromkeys(c.reason for c in skipped))
         mounts = {arm: PalmMountInfo(palm.parent_frame, palm.T_parent_palm.copy()) for arm, palm in robot.palms.items()}
         common = dict(status=status, reason=reason, problem=problem, robot=self._source, palm_mounts=mounts,
-                      arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed, search=memo)
+                      arm_joints=dict(robot.arm_joints), candidates=candidates, time_s=elapsed)
         attempt = search.best or search.fallback
         if attempt is None:
             return GraspPlan(success=False, faces={}, margin=None, margin_bound=None, friction=None, q={},
-                             joint_targets={}, palm_poses={}, solver=None, verification=None, **common)
+                             joint_targets={}, palm_poses={}, solver=None, verification=None,
+                             search=SearchMemo(screened=screened), **common)
         sol, report = attempt.solved.solution, attempt.report
         poses = report.palm_poses
         first, second = robot.arms
         theta = wrap_continuous(robot, sol.theta)  # targets of continuous joints in (-pi, pi]
+        theta.setflags(write=False)  # (the memo's: q and the joint targets are copies)
         solver = SolverReport(status=sol.status, converged=sol.converged, iterations=sol.iterations,
                               time_s=sol.time_s, seed=attempt.seed, margin_lower_bound=sol.margin_lower_bound,
                               max_violation=sol.max_violation, clearance=attempt.solved.clearance,
@@ -591,7 +592,8 @@ class GraspPlanner:
             friction=deferred_friction(poses[first], poses[second], problem.palm_radius),  # (when first read)
             q=robot.split(theta),
             joint_targets=dict(zip(robot.joint_names, theta.tolist(), strict=True)),
-            palm_poses=poses, solver=solver, verification=report, load=attempt.load, **common)
+            palm_poses=poses, solver=solver, verification=report, load=attempt.load,
+            search=SearchMemo(screened=screened, theta=theta), **common)
 
 
 @dataclass(frozen=True)
@@ -683,6 +685,9 @@ class SearchMemo:
     """
 
     screened: Mapping[tuple[str, ...], np.ndarray] = field(default_factory=dict)
+    theta: np.ndarray | None = None
+    """The plan's joint vector (read-only; None where the plan has no posture): a warm re-plan starts from it
+    without assembling it again from :attr:`GraspPlan.q` (whose arrays are copies of it)."""
 
 
 class _Run:
@@ -694,13 +699,16 @@ class _Run:
         self.planner, self.robot, self.opts = planner, planner.robot, planner.options
         self.problem, self.nlp, self.faces, self.deadline = problem, nlp, faces, deadline
         self.theta_start = theta_start
+        memo = warm.search if warm is not None and isinstance(warm.search, SearchMemo) else None
         self.warm_faces = dict(warm.faces) if warm is not None and warm.q else None
-        self.warm_theta = self.robot.joint_vector(dict(warm.q)) if self.warm_faces else None
+        self.warm_theta = None
+        if self.warm_faces:
+            self.warm_theta = memo.theta if memo is not None and memo.theta is not None else \
+                self.robot.joint_vector(dict(warm.q))
         # the previous posture came from the clearance rows (hard or elastic): they start from it, not from a
         # relaxed optimum
         self.warm_enforced = (self.warm_faces is not None and warm.success and warm.solver is not None
                               and warm.solver.clearance in (ClearanceUse.ENFORCED, ClearanceUse.ELASTIC))
-        memo = warm.search if warm is not None and isinstance(warm.search, SearchMemo) else None
         self.rescreen = dict(memo.screened) if memo is not None else {}  # the warm rule (SearchMemo)
         self.iks: dict[tuple[str, ...], list[tuple[str, IKResult]]] = {}
         # per candidate: the face IK run that came nearest its faces, and the name of the posture it started from

@@ -558,6 +558,26 @@ def test_a_warm_replan_screens_again_from_the_previous_plans_nearest_posture(nam
     assert "warm re-plan" not in {tuple(c.faces.values()): c for c in cold.candidates}[swapped].reason
 
 
+@pytest.mark.parametrize("name", ["baxter_carton", "dual_ur5_crossed"])
+def test_a_warm_replan_starts_from_the_memos_posture_as_from_q(name):
+    """The memo keeps the plan's joint vector, read-only: a warm re-plan starts from it, and plans bit for bit what
+    it plans from the posture read back from ``q`` (a memo without it: a plan saved and loaded has none)."""
+    from planner.plan import SearchMemo
+
+    problem = load_problem(name)
+    planner = GraspPlanner(problem.robot, UNTIMED)
+    previous = planner.plan(problem)
+    theta = previous.search.theta
+    assert not theta.flags.writeable
+    assert theta.tobytes() == planner.robot.joint_vector(previous.q).tobytes()
+    without = dataclasses.replace(previous, search=SearchMemo(screened=previous.search.screened))
+    for moved in (_moved(problem), _moved(problem, (-0.01, 0.012, 0.0), -0.03)):
+        a, b = planner.plan(moved, warm_start=previous), planner.plan(moved, warm_start=without)
+        assert a.success and b.success and a.faces == b.faces and a.margin == b.margin
+        assert a.solver.seed == b.solver.seed
+        assert all(a.q[arm].tobytes() == b.q[arm].tobytes() for arm in planner.robot.arms)
+
+
 def test_a_warm_replan_whose_rescreen_comes_near_gets_the_cold_search():
     """A remembered posture from which the face IK comes near the faces: the candidate gets every start
     (here dual_ur5_box's swapped pair, which the NLP fails, remembered at the first fixed start from which
