@@ -708,7 +708,7 @@ class GraspNLP:
         base = self.parameters(faces, problem.mu, problem.palm_radius, self.robot.rest)
         p = np.r_[base, self.environment_parameters(faces, problem.obstacles)]
         lbg, ubg = self.bounds(faces, problem.inset_m)
-        theta0 = np.clip(np.asarray(theta0, dtype=float), self.robot.lower, self.robot.upper)
+        theta0 = np.minimum(np.maximum(np.asarray(theta0, dtype=float), self.robot.lower), self.robot.upper)
         m = self._n_clearance
         with self._functions.checkout() as (solver, closure, clearance, elastic_solver):
             s0 = float(np.min(np.asarray(closure(theta0, base)).ravel()))

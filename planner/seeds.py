@@ -405,7 +405,7 @@ def face_ik(robot: RobotModel, faces: tuple[Face, Face], theta_start: np.ndarray
     Returns:
         The final joint vector and its errors.
     """
-    theta = np.clip(np.asarray(theta_start, dtype=float), robot.lower, robot.upper)
+    theta = np.minimum(np.maximum(np.asarray(theta_start, dtype=float), robot.lower), robot.upper)  # (np.clip: 2x)
     theta, pos_err, nrm_err, iterations, relaxed = robot.face_ik_step.run(
         theta, _parameters(faces, inset, damping, max_step_rad, offsets_m), max_iter, tolerance, damping, relax)
     converged = bool(pos_err < tolerance and nrm_err < tolerance)
