@@ -570,6 +570,8 @@ def test_a_warm_replan_starts_from_the_memos_posture_as_from_q(name):
     theta = previous.search.theta
     assert not theta.flags.writeable
     assert theta.tobytes() == planner.robot.joint_vector(previous.q).tobytes()
+    assert all(previous.q[arm].flags.writeable and not np.shares_memory(previous.q[arm], theta)  # q: copies
+               for arm in planner.robot.arms)
     without = dataclasses.replace(previous, search=SearchMemo(screened=previous.search.screened))
     for moved in (_moved(problem), _moved(problem, (-0.01, 0.012, 0.0), -0.03)):
         a, b = planner.plan(moved, warm_start=previous), planner.plan(moved, warm_start=without)
