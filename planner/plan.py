@@ -677,6 +677,9 @@ class SearchMemo:
     Attributes:
         screened: Each candidate the search screened out (its faces in the robot's arm order) ->
             the posture at which its face IK came nearest its faces.
+        theta: The plan's joint vector (read-only; None where the plan has no posture): a warm
+            re-plan starts from it without assembling it again from :attr:`GraspPlan.q` (whose
+            arrays are copies of it).
 
     The warm rule (:meth:`GraspPlanner.plan`): a candidate the previous plan screened out is
     screened again by one face IK from that posture; if it ends farther than
@@ -686,8 +689,6 @@ class SearchMemo:
 
     screened: Mapping[tuple[str, ...], np.ndarray] = field(default_factory=dict)
     theta: np.ndarray | None = None
-    """The plan's joint vector (read-only; None where the plan has no posture): a warm re-plan starts from it
-    without assembling it again from :attr:`GraspPlan.q` (whose arrays are copies of it)."""
 
 
 class _Run:
