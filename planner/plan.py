@@ -590,7 +590,7 @@ class GraspPlanner:
             success=search.best is not None, faces=dict(attempt.candidate.faces), margin=report.margin,
             margin_bound=attempt.candidate.bound_m,
             friction=deferred_friction(poses[first], poses[second], problem.palm_radius),  # (when first read)
-            q={arm: theta[robot.arm_joint_indices[arm]] for arm in robot.arms},  # (robot.split, unvalidated: copies)
+            q=robot.split(theta),
             joint_targets=dict(zip(robot.joint_names, theta.tolist(), strict=True)),
             palm_poses=poses, solver=solver, verification=report, load=attempt.load,
             search=SearchMemo(screened=screened, theta=theta), **common)

@@ -233,7 +233,7 @@ class RobotModel:
             InputError: ``theta`` has the wrong length or non-finite values.
         """
         theta = as_vector(theta, self.nv, "theta")
-        return {arm: theta[self.arm_joint_indices[arm]].copy() for arm in self.arms}
+        return {arm: theta[self.arm_joint_indices[arm]] for arm in self.arms}  # (an index array's entries: copies)
 
     def palm_poses(self, theta) -> dict[str, np.ndarray]:
         """World poses ``T_world_palm`` (4x4) of both palms, by pinocchio's numeric FK.

@@ -333,7 +333,6 @@ def _eigvals(matrices: np.ndarray) -> np.ndarray:
     return np.linalg.eigvals(matrices)
 
 
-
 def _direction_scalar(Ti: np.ndarray, Tj: np.ndarray, a: float, mu: float) -> dict[str, float]:
     """Scalar twin of :func:`direction_arrays` up to the conic (fast path of :func:`check_fcgc`)."""
     b = a / mu
